@@ -1,0 +1,17 @@
+# microvol: the CLI. Offline subcommands link the pipeline; the online ones will use the
+# generated gRPC client (daemon issue).
+add_executable(microvol
+    chain_options.cpp
+    main.cpp
+    process_command.cpp
+    report.cpp
+    segment_command.cpp
+    zones_command.cpp
+)
+target_link_libraries(microvol PRIVATE
+    microvol_pipeline
+    CLI11::CLI11
+    nlohmann_json::nlohmann_json
+    TBB::tbb
+)
+microvol_set_warnings(microvol)

@@ -1,0 +1,23 @@
+#pragma once
+
+// Subcommands of the `microvol` CLI. Each add…Command registers a subcommand and its options on
+// the app and returns how to run it once parsing chose it. Contract for every command: exit
+// status 0 on success; on failure one line "microvol <command>: <message>" on stderr and a
+// non-zero status.
+
+#include <functional>
+
+#include <CLI/CLI.hpp>
+
+namespace microvol::cli {
+
+struct Command {
+    CLI::App* subcommand;
+    std::function<int()> run;  // owns the parsed option values
+};
+
+Command addProcessCommand(CLI::App& app);
+Command addSegmentCommand(CLI::App& app);
+Command addZonesCommand(CLI::App& app);
+
+}  // namespace microvol::cli

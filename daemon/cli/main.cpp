@@ -1,0 +1,31 @@
+// microvol: the command-line client. Offline subcommands work on image files directly; the
+// online ones (daemon issue) talk to microvold over its socket.
+
+#include <vector>
+
+#include <CLI/CLI.hpp>
+
+#include "daemon/cli/commands.h"
+#include "daemon/cli/report.h"
+
+int main(int argc, char** argv) {
+    CLI::App app{"microvol: serial-section microscopy to 3D volumes"};
+    app.require_subcommand(1);
+    app.set_version_flag("--version", "microvol 0.1.0");
+    const std::vector<microvol::cli::Command> commands{
+        microvol::cli::addSegmentCommand(app),
+        microvol::cli::addProcessCommand(app),
+        microvol::cli::addZonesCommand(app),
+    };
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+        return app.exit(e);
+    }
+    for (const auto& command : commands) {
+        if (command.subcommand->parsed()) {
+            return command.run();
+        }
+    }
+    return microvol::cli::kExitFailure;  // unreachable: require_subcommand(1)
+}

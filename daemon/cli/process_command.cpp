@@ -1,0 +1,190 @@
+// microvol process INPUTS... -o OUTDIR: the 2D chain over a whole series, slices in parallel.
+// One threshold serves the whole series, as in the paper: the given one, or Otsu's suggestion on
+// the first slice. Every slice that can be processed is written; each failure is reported by
+// file, and the exit status is non-zero if any slice failed.
+
+#include <unistd.h>
+
+#include <atomic>
+#include <filesystem>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include <fmt/core.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "daemon/cli/chain_options.h"
+#include "daemon/cli/commands.h"
+#include "daemon/cli/report.h"
+#include "pipeline/io/file_list.h"
+#include "pipeline/io/image_file.h"
+
+namespace microvol::cli {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct ProcessOptions {
+    std::vector<std::string> inputs;
+    std::string outputDir;
+    ChainOptions chain;
+    int threads = 0;
+    bool previews = false;
+};
+
+struct SliceSummary {
+    std::string source;
+    int objects = -1;
+    int objectPixels = -1;
+    std::string error;
+};
+
+SliceSummary processOne(const fs::path& source, int index, const pipeline::SliceChainParams& params,
+                        const fs::path& outDir, bool preview) {
+    SliceSummary summary;
+    summary.source = source.string();
+    auto raw = pipeline::readImage(source);
+    if (!raw) {
+        summary.error = raw.error().message();
+        return summary;
+    }
+    auto processed = pipeline::processSlice(*raw, params, index);
+    if (!processed) {
+        summary.error = processed.error().message();
+        return summary;
+    }
+    const std::string stem = fmt::format("{:04}", index);
+    std::vector<std::pair<fs::path, cv::Mat>> outputs{
+        {outDir / "processed" / (stem + ".png"), processed->image},
+        {outDir / "masks" / (stem + ".png"), processed->mask}};
+    if (preview) {
+        auto overlay = pipeline::segmentationPreview(*raw, processed->mask, {});
+        if (!overlay) {
+            summary.error = overlay.error().message();
+            return summary;
+        }
+        outputs.emplace_back(outDir / "previews" / (stem + ".png"), *overlay);
+    }
+    for (const auto& [path, image] : outputs) {
+        if (auto ok = pipeline::writeImage(path, image); !ok) {
+            summary.error = ok.error().message();
+            return summary;
+        }
+    }
+    cv::Mat labels;
+    summary.objects = cv::connectedComponents(processed->mask, labels, 8, CV_32S) - 1;
+    summary.objectPixels = cv::countNonZero(processed->mask);
+    return summary;
+}
+
+int runProcess(const ProcessOptions& o) {
+    constexpr std::string_view kName = "process";
+    std::vector<fs::path> inputs(o.inputs.begin(), o.inputs.end());
+    auto files = pipeline::expandSliceInputs(inputs);
+    if (!files) {
+        return reportError(kName, files.error());
+    }
+    if (o.threads < 0) {
+        return reportError(kName, Error(ErrorCode::InvalidArgument,
+                                        fmt::format("threads must be >= 0, got {}", o.threads)));
+    }
+    auto first = pipeline::readImage(files->front());
+    if (!first) {
+        return reportError(kName, first.error());
+    }
+    auto chain = resolveChain(o.chain, *first);
+    if (!chain) {
+        return reportError(kName, chain.error());
+    }
+    const fs::path outDir = o.outputDir;
+    std::error_code ec;
+    for (const char* sub : {"processed", "masks", "previews"}) {
+        if (std::string(sub) != "previews" || o.previews) {
+            fs::create_directories(outDir / sub, ec);
+            if (ec) {
+                return reportError(
+                    kName, Error(ErrorCode::Io,
+                                 fmt::format("{}: {}", (outDir / sub).string(), ec.message())));
+            }
+        }
+    }
+
+    // Slices are independent, so the results do not depend on the thread count. OpenCV's own
+    // threads would compete with TBB's here; slices are the unit of parallelism.
+    cv::setNumThreads(1);
+    std::vector<SliceSummary> summaries(files->size());
+    tbb::task_arena arena(o.threads == 0 ? tbb::task_arena::automatic : o.threads);
+    const bool showProgress = ::isatty(STDERR_FILENO) != 0;  // no carriage returns in logs
+    std::mutex progressMutex;
+    std::atomic<int> done{0};
+    arena.execute([&] {
+        tbb::parallel_for(std::size_t{0}, files->size(), [&](std::size_t i) {
+            summaries[i] =
+                processOne((*files)[i], static_cast<int>(i), chain->params, outDir, o.previews);
+            const int finished = ++done;
+            if (showProgress) {
+                std::lock_guard lock(progressMutex);
+                fmt::print(stderr, "\rmicrovol process: {}/{} slices", finished, files->size());
+            }
+        });
+    });
+    if (showProgress) {
+        fmt::print(stderr, "\n");
+    }
+
+    nlohmann::json report;
+    report["threshold"] = chain->params.segment->threshold;
+    report["threshold_source"] = chain->thresholdSuggested ? "otsu" : "given";
+    int failures = 0;
+    for (std::size_t i = 0; i < summaries.size(); ++i) {
+        const auto& s = summaries[i];
+        nlohmann::json entry{{"index", i}, {"source", s.source}};
+        if (s.error.empty()) {
+            entry["objects"] = s.objects;
+            entry["object_pixels"] = s.objectPixels;
+        } else {
+            entry["error"] = s.error;
+            fmt::print(stderr, "microvol process: slice {}: {}\n", i, s.error);
+            ++failures;
+        }
+        report["slices"].push_back(entry);
+    }
+    const fs::path reportPath = outDir / "series.json";
+    if (FILE* f = std::fopen(reportPath.c_str(), "w")) {
+        std::fputs(report.dump(2).c_str(), f);
+        std::fclose(f);
+    }
+    fmt::print("{}\n", nlohmann::json{{"slices", summaries.size()},
+                                      {"failed", failures},
+                                      {"threshold", report["threshold"]},
+                                      {"report", reportPath.string()}}
+                           .dump());
+    return failures == 0 ? kExitOk : kExitFailure;
+}
+
+}  // namespace
+
+Command addProcessCommand(CLI::App& app) {
+    auto options = std::make_shared<ProcessOptions>();
+    CLI::App* sub = app.add_subcommand("process", "Run the 2D chain over a series of slice images");
+    sub->add_option("INPUTS", options->inputs,
+                    "Slice images, or directories of them (natural order of names)")
+        ->required();
+    sub->add_option("-o,--output-dir", options->outputDir,
+                    "Writes processed/NNNN.png, masks/NNNN.png and series.json here")
+        ->required();
+    addChainOptions(*sub, options->chain);
+    sub->add_option("--threads", options->threads, "Worker threads, 0 = one per core")
+        ->capture_default_str();
+    sub->add_flag("--previews", options->previews, "Also write previews/NNNN.png overlays");
+    return Command{sub, [options] { return runProcess(*options); }};
+}
+
+}  // namespace microvol::cli

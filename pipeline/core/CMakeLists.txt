@@ -1,0 +1,18 @@
+# microvol_core: errors, frames, pixel formats, slice metadata, logging, bounded queue.
+# Depends on neither OpenCV nor gRPC (DESIGN.md).
+add_library(microvol_core STATIC
+    error.cpp
+    frame.cpp
+    logging.cpp
+    pixel_format.cpp
+    slice_metadata.cpp
+)
+target_include_directories(microvol_core PUBLIC "${PROJECT_SOURCE_DIR}")
+target_link_libraries(microvol_core
+    PUBLIC
+        tl::expected
+        fmt::fmt
+        spdlog::spdlog
+        Threads::Threads
+)
+microvol_set_warnings(microvol_core)

@@ -1,0 +1,34 @@
+#pragma once
+
+// What microvol records about every slice at capture. Thickness comes first: without it the
+// stack has no z scale. Units are in the names (µm, µs, dB).
+
+#include <chrono>
+#include <cstdint>
+#include <string>
+
+#include "pipeline/core/error.h"
+
+namespace microvol {
+
+struct SliceMetadata {
+    int index = 0;             // position in the series, 0-based, >= 0
+    double thicknessUm = 0.0;  // section thickness, > 0 and finite (microtomes: 1..100 µm)
+    double pixelSizeUm = 0.0;  // camera pixel size in the specimen plane, > 0 and finite
+    std::chrono::system_clock::time_point captureTime{};
+    std::string cameraId;        // driver URI or model/serial of the camera
+    double exposureUs = 0.0;     // >= 0 (0 = unknown)
+    double gainDb = 0.0;         // finite
+    int bitDepth = 8;            // significant bits per sample, 1..16
+    std::uint64_t sequence = 0;  // the camera's frame sequence number
+};
+
+// Upper bound for a plausible section thickness; thicker "sections" are almost certainly a unit
+// mistake (mm typed as µm).
+inline constexpr double kMaxThicknessUm = 1000.0;
+
+// Checks every field against its rule; the first violation is returned with the slice named, e.g.
+// "slice 12: thickness must be > 0 µm, got -3".
+Status validate(const SliceMetadata& metadata);
+
+}  // namespace microvol

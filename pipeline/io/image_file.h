@@ -1,0 +1,25 @@
+#pragma once
+
+// Reading and writing image files through OpenImageIO. Any TIFF/PNG/JPEG (or other format OIIO
+// reads) of 8- or 16-bit unsigned samples loads as a pipeline image (see image.h): 1 channel →
+// gray, 3 → RGB; a 2nd (gray) or 4th (RGB) alpha channel is dropped, as microscope images carry
+// no meaningful transparency.
+
+#include <filesystem>
+
+#include <opencv2/core.hpp>
+
+#include "pipeline/core/error.h"
+
+namespace microvol::pipeline {
+
+// Errors: NotFound (no such file), DataLoss (corrupt or truncated), InvalidArgument (sample type
+// or channel count microvol does not handle, e.g. float or CMYK).
+Result<cv::Mat> readImage(const std::filesystem::path& path);
+
+// Writes by extension (.png, .tif/.tiff, .jpg/.jpeg, ...). The file appears complete or not at all:
+// pixels go to a temporary file in the same directory that is renamed into place. JPEG cannot
+// hold 16-bit samples, so writing a Mono16 image as JPEG is an InvalidArgument error.
+Status writeImage(const std::filesystem::path& path, const cv::Mat& image);
+
+}  // namespace microvol::pipeline

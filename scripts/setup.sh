@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# Installs every Debian 12 package that microvol's build, tests, demo and benchmarks need.
+# Idempotent and non-interactive: packages already present are left alone, and `apt-get update`
+# runs only when something is missing (and at most once).
+set -euo pipefail
+
+packages=(
+  # toolchain
+  build-essential cmake pkg-config git ca-certificates clang-format
+  # core libraries (see DESIGN.md "Dependencies")
+  libexpected-dev libspdlog-dev libfmt-dev nlohmann-json3-dev libcli11-dev
+  libopencv-dev libopenimageio-dev openimageio-tools libtbb-dev libglm-dev
+  # tests and benchmarks
+  libgtest-dev libgmock-dev libbenchmark-dev
+  # peer comparison in bench/peers and independent checks in tests
+  python3 python3-numpy python3-opencv
+)
+
+missing=()
+for p in "${packages[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "setup: all ${#packages[@]} packages present"
+  exit 0
+fi
+
+echo "setup: installing ${missing[*]}"
+sudo_cmd=()
+[ "$(id -u)" -eq 0 ] || sudo_cmd=(sudo)
+export DEBIAN_FRONTEND=noninteractive
+"${sudo_cmd[@]}" apt-get update -q
+"${sudo_cmd[@]}" apt-get install -y -q --no-install-recommends "${missing[@]}"

@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# The README's test command: installs what is missing (apt), checks formatting, builds, and runs
+# every test with CTest. Exits non-zero on any failure.
+#   BUILD_DIR  build folder (default: build)
+#   JOBS       parallel build and test jobs (default: nproc)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+build_dir=${BUILD_DIR:-build}
+jobs=${JOBS:-$(nproc)}
+
+bash scripts/setup.sh
+bash scripts/check-format.sh
+cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=Release
+cmake --build "$build_dir" -j "$jobs"
+ctest --test-dir "$build_dir" --output-on-failure -j "$jobs"

@@ -1,0 +1,57 @@
+include(GoogleTest)
+
+# Shared by tests and benchmarks: the synthetic-section generator and test-data locations.
+add_library(microvol_test_support STATIC
+    tools/synthetic_section.cpp
+)
+target_link_libraries(microvol_test_support PUBLIC microvol_pipeline)
+target_compile_definitions(microvol_test_support
+    PUBLIC MICROVOL_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
+microvol_set_warnings(microvol_test_support)
+
+add_executable(microvol-synth tools/synth_main.cpp)
+target_link_libraries(microvol-synth PRIVATE microvol_test_support CLI11::CLI11)
+microvol_set_warnings(microvol-synth)
+
+add_executable(microvol_unit_tests
+    unit/bounded_queue_test.cpp
+    unit/contrast_test.cpp
+    unit/core_test.cpp
+    unit/image_file_test.cpp
+    unit/median_test.cpp
+    unit/merge_test.cpp
+    unit/segment_test.cpp
+    unit/slice_chain_test.cpp
+    unit/stain_test.cpp
+    unit/zones_geojson_test.cpp
+    unit/zones_test.cpp
+)
+target_link_libraries(microvol_unit_tests PRIVATE
+    microvol_test_support
+    OpenImageIO::OpenImageIO
+    GTest::gtest_main
+)
+microvol_set_warnings(microvol_unit_tests)
+gtest_discover_tests(microvol_unit_tests PROPERTIES LABELS unit)
+
+# Ground truth: synthetic sections with known masks, and the real ihc.png checked against an
+# independent brute-force implementation.
+add_executable(microvol_segmentation_tests
+    unit/ihc_segmentation_test.cpp
+    unit/synthetic_segmentation_test.cpp
+)
+target_link_libraries(microvol_segmentation_tests PRIVATE microvol_test_support GTest::gtest_main)
+microvol_set_warnings(microvol_segmentation_tests)
+gtest_discover_tests(microvol_segmentation_tests PROPERTIES LABELS unit)
+
+# The CLI binary as a user runs it.
+add_executable(microvol_cli_tests unit/cli_test.cpp)
+target_link_libraries(microvol_cli_tests PRIVATE
+    microvol_test_support
+    nlohmann_json::nlohmann_json
+    GTest::gtest_main
+)
+target_compile_definitions(microvol_cli_tests PRIVATE MICROVOL_CLI="$<TARGET_FILE:microvol>")
+add_dependencies(microvol_cli_tests microvol)
+microvol_set_warnings(microvol_cli_tests)
+gtest_discover_tests(microvol_cli_tests PROPERTIES LABELS cli)

@@ -1,0 +1,141 @@
+// The microvol binary as a user runs it: outputs on success, one-line errors and non-zero exit
+// codes on bad input.
+
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <string>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "pipeline/io/image_file.h"
+#include "tests/support/test_data.h"
+
+namespace microvol {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct RunResult {
+    int exitCode;
+    std::string out;  // stdout and stderr together
+};
+
+RunResult runCli(const std::string& args) {
+    const std::string command = std::string(MICROVOL_CLI) + " " + args + " 2>&1";
+    FILE* pipe = ::popen(command.c_str(), "r");
+    if (pipe == nullptr) {
+        return {-1, "popen failed"};
+    }
+    std::string out;
+    std::array<char, 4096> buffer{};
+    while (std::fgets(buffer.data(), buffer.size(), pipe) != nullptr) {
+        out += buffer.data();
+    }
+    const int status = ::pclose(pipe);
+    return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+class CliTest : public ::testing::Test {
+  protected:
+    void SetUp() override {
+        dir_ = fs::temp_directory_path() /
+               ("microvol-cli-" +
+                std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+        fs::remove_all(dir_);
+        fs::create_directories(dir_);
+    }
+    void TearDown() override { fs::remove_all(dir_); }
+    std::string path(const std::string& name) const { return (dir_ / name).string(); }
+
+    fs::path dir_;
+};
+
+TEST_F(CliTest, SegmentWritesMergedMaskAndPreview) {
+    const auto r =
+        runCli("segment " + testing::ihcImagePath().string() + " -o " + path("m.png") +
+               " --channel hematoxylin --threshold 170 --min-size 20 --mask-out " +
+               path("mask.png") + " --preview-out " + path("p.png") + " --slice-index 3");
+    ASSERT_EQ(r.exitCode, 0) << r.out;
+    const auto summary = nlohmann::json::parse(r.out);
+    EXPECT_EQ(summary["threshold"], 170);
+    EXPECT_EQ(summary["threshold_source"], "given");
+    EXPECT_GT(summary["objects"].get<int>(), 10);
+
+    auto mask = pipeline::readImage(path("mask.png"));
+    ASSERT_TRUE(mask);
+    EXPECT_EQ(mask->size(), cv::Size(512, 512));
+    EXPECT_EQ(mask->type(), CV_8UC1);
+    cv::Mat notBinary = (*mask != 0) & (*mask != 255);
+    EXPECT_EQ(cv::countNonZero(notBinary), 0);
+    EXPECT_EQ(cv::countNonZero(*mask), summary["object_pixels"].get<int>());
+    EXPECT_EQ(pipeline::readImage(path("m.png"))->type(), CV_8UC3);
+    EXPECT_EQ(pipeline::readImage(path("p.png"))->type(), CV_8UC3);
+}
+
+TEST_F(CliTest, SegmentSuggestsOtsuWithoutAThreshold) {
+    const auto r = runCli("segment " + testing::ihcImagePath().string() + " -o " + path("m.tif"));
+    ASSERT_EQ(r.exitCode, 0) << r.out;
+    const auto summary = nlohmann::json::parse(r.out);
+    EXPECT_EQ(summary["threshold_source"], "otsu");
+    EXPECT_GT(summary["threshold"].get<int>(), 0);
+    EXPECT_LT(summary["threshold"].get<int>(), 255);
+}
+
+TEST_F(CliTest, BadInputGivesOneLineErrorsAndNonZeroExit) {
+    const std::string ihc = testing::ihcImagePath().string();
+    const struct {
+        std::string args;
+        std::string message;
+    } cases[] = {
+        {"segment " + path("absent.png") + " -o " + path("o.png"), "no such image file"},
+        {"segment " + ihc + " -o " + path("o.png") + " --median 4",
+         "median: size must be 0 (off) or odd"},
+        {"segment " + ihc + " -o " + path("o.png") + " --threshold 300",
+         "segment: threshold must be within 0..255"},
+        {"segment " + ihc + " -o " + path("o.png") + " --slice-index -2",
+         "slice index must be >= 0"},
+        {"segment " + ihc + " -o " + path("o.png") + " --contrast gamma",
+         "method 'gamma' is unknown"},
+        {"zones " + ihc + " -o " + path("o.png"), "exactly one of --labels and --geojson"},
+    };
+    for (const auto& c : cases) {
+        const auto r = runCli(c.args);
+        EXPECT_NE(r.exitCode, 0) << c.args;
+        EXPECT_NE(r.out.find(c.message), std::string::npos) << c.args << "\n" << r.out;
+        EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << r.out;
+        EXPECT_FALSE(fs::exists(path("o.png")));
+    }
+    EXPECT_NE(runCli("segment").exitCode, 0);
+    EXPECT_NE(runCli("frobnicate").exitCode, 0);
+}
+
+TEST_F(CliTest, ZonesFromGeoJsonWithThePaperTable) {
+    const std::string geojson = path("zones.geojson");
+    FILE* f = std::fopen(geojson.c_str(), "w");
+    ASSERT_NE(f, nullptr);
+    std::fputs(R"({"type": "FeatureCollection", "features": [{"type": "Feature", "geometry":
+        {"type": "Polygon", "coordinates": [[[0, 0], [256, 0], [256, 512], [0, 512], [0, 0]]]},
+        "properties": {"classification": {"name": "region2"}}}]})",
+               f);
+    std::fclose(f);
+    const auto r =
+        runCli("zones " + testing::ihcImagePath().string() + " --geojson " + geojson +
+               " --preset table1 -o " + path("z.png") + " --labels-out " + path("l.png"));
+    ASSERT_EQ(r.exitCode, 0) << r.out;
+    auto zoned = pipeline::readImage(path("z.png"));
+    ASSERT_TRUE(zoned);
+    ASSERT_EQ(zoned->type(), CV_8UC1);
+    double maxLeft = 0;
+    cv::minMaxLoc((*zoned)(cv::Rect(0, 0, 256, 512)), nullptr, &maxLeft);
+    EXPECT_LE(maxLeft, 63);  // region 2 -> 0..63
+    double maxRight = 0;
+    cv::minMaxLoc((*zoned)(cv::Rect(256, 0, 256, 512)), nullptr, &maxRight);
+    EXPECT_GT(maxRight, 63);  // outside every region: luma unchanged
+}
+
+}  // namespace
+}  // namespace microvol

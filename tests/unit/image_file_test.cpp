@@ -1,0 +1,177 @@
+#include "pipeline/io/image_file.h"
+
+#include <filesystem>
+#include <fstream>
+
+#include <OpenImageIO/imageio.h>
+#include <gtest/gtest.h>
+#include <opencv2/core.hpp>
+
+#include "pipeline/io/image.h"
+#include "tests/support/mat_helpers.h"
+#include "tests/support/test_data.h"
+
+namespace microvol::pipeline {
+namespace {
+
+namespace fs = std::filesystem;
+using microvol::testing::sameImage;
+
+class ImageFileTest : public ::testing::Test {
+  protected:
+    void SetUp() override {
+        dir_ = fs::temp_directory_path() /
+               ("microvol-image-file-" +
+                std::to_string(::testing::UnitTest::GetInstance()->random_seed()) + "-" +
+                ::testing::UnitTest::GetInstance()->current_test_info()->name());
+        fs::remove_all(dir_);
+        fs::create_directories(dir_);
+    }
+    void TearDown() override { fs::remove_all(dir_); }
+
+    // Writes raw samples through OIIO directly, to produce files microvol's writer would refuse.
+    void writeWithOiio(const fs::path& path, int channels, OIIO::TypeDesc type, const void* data,
+                       int width, int height) {
+        auto out = OIIO::ImageOutput::create(path.string());
+        ASSERT_TRUE(out);
+        OIIO::ImageSpec spec(width, height, channels, type);
+        spec.attribute("oiio:UnassociatedAlpha", 1);  // store the samples as given
+        ASSERT_TRUE(out->open(path.string(), spec));
+        ASSERT_TRUE(out->write_image(type, data));
+        ASSERT_TRUE(out->close());
+    }
+
+    fs::path dir_;
+};
+
+cv::Mat patterned(int type) {
+    cv::Mat m(7, 5, type);
+    cv::RNG rng(3);
+    rng.fill(m, cv::RNG::UNIFORM, 0, m.depth() == CV_16U ? 65536 : 256);
+    return m;
+}
+
+TEST_F(ImageFileTest, RoundTripsEveryFormatThroughPngAndTiff) {
+    for (int type : {CV_8UC1, CV_16UC1, CV_8UC3}) {
+        for (const char* ext : {".png", ".tif"}) {
+            const cv::Mat original = patterned(type);
+            const fs::path path = dir_ / (std::string("image") + ext);
+            ASSERT_TRUE(writeImage(path, original));
+            auto back = readImage(path);
+            ASSERT_TRUE(back) << back.error().message();
+            EXPECT_TRUE(sameImage(*back, original)) << ext << " type " << type;
+        }
+    }
+}
+
+TEST_F(ImageFileTest, RgbChannelOrderIsPreserved) {
+    cv::Mat red(1, 1, CV_8UC3, cv::Scalar(200, 10, 20));  // R, G, B
+    ASSERT_TRUE(writeImage(dir_ / "red.png", red));
+    auto back = readImage(dir_ / "red.png");
+    ASSERT_TRUE(back);
+    EXPECT_EQ(back->at<cv::Vec3b>(0, 0), cv::Vec3b(200, 10, 20));
+}
+
+TEST_F(ImageFileTest, AlphaChannelsAreDropped) {
+    const std::uint8_t rgba[] = {10, 20, 30, 255, 40, 50, 60, 128};
+    writeWithOiio(dir_ / "rgba.png", 4, OIIO::TypeDesc::UINT8, rgba, 2, 1);
+    auto rgb = readImage(dir_ / "rgba.png");
+    ASSERT_TRUE(rgb) << rgb.error().message();
+    ASSERT_EQ(rgb->type(), CV_8UC3);
+    EXPECT_EQ(rgb->at<cv::Vec3b>(0, 1), cv::Vec3b(40, 50, 60));
+
+    const std::uint16_t grayAlpha[] = {1000, 65535, 2000, 0};
+    writeWithOiio(dir_ / "ga.png", 2, OIIO::TypeDesc::UINT16, grayAlpha, 2, 1);
+    auto gray = readImage(dir_ / "ga.png");
+    ASSERT_TRUE(gray) << gray.error().message();
+    ASSERT_EQ(gray->type(), CV_16UC1);
+    EXPECT_EQ(gray->at<std::uint16_t>(0, 1), 2000);
+}
+
+TEST_F(ImageFileTest, MissingFileIsNotFound) {
+    auto r = readImage(dir_ / "absent.png");
+    ASSERT_FALSE(r);
+    EXPECT_EQ(r.error().code(), ErrorCode::NotFound);
+    EXPECT_NE(r.error().message().find("absent.png"), std::string::npos);
+}
+
+TEST_F(ImageFileTest, TruncatedFileIsDataLoss) {
+    ASSERT_TRUE(writeImage(dir_ / "whole.png", patterned(CV_8UC3)));
+    std::ifstream in(dir_ / "whole.png", std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), {});
+    std::ofstream(dir_ / "cut.png", std::ios::binary)
+        .write(bytes.data(), static_cast<std::streamsize>(bytes.size() / 2));
+    auto r = readImage(dir_ / "cut.png");
+    ASSERT_FALSE(r);
+    EXPECT_EQ(r.error().code(), ErrorCode::DataLoss) << r.error().message();
+
+    std::ofstream(dir_ / "noise.tif", std::ios::binary) << "this is not a TIFF file";
+    auto noise = readImage(dir_ / "noise.tif");
+    ASSERT_FALSE(noise);
+    EXPECT_EQ(noise.error().code(), ErrorCode::DataLoss);
+}
+
+TEST_F(ImageFileTest, FloatSamplesAreRefusedWithTheirType) {
+    const float samples[] = {0.5f, 0.25f};
+    writeWithOiio(dir_ / "float.tif", 1, OIIO::TypeDesc::FLOAT, samples, 2, 1);
+    auto r = readImage(dir_ / "float.tif");
+    ASSERT_FALSE(r);
+    EXPECT_EQ(r.error().code(), ErrorCode::InvalidArgument);
+    EXPECT_NE(r.error().message().find("float"), std::string::npos) << r.error().message();
+}
+
+TEST_F(ImageFileTest, SixteenBitJpegIsRefusedAndNothingIsWritten) {
+    auto r = writeImage(dir_ / "deep.jpg", patterned(CV_16UC1));
+    ASSERT_FALSE(r);
+    EXPECT_NE(r.error().message().find("JPEG holds only 8-bit"), std::string::npos);
+    EXPECT_FALSE(fs::exists(dir_ / "deep.jpg"));
+}
+
+TEST_F(ImageFileTest, WriteLeavesNoTemporaryFilesAndReplacesAtomically) {
+    ASSERT_TRUE(writeImage(dir_ / "a.png", patterned(CV_8UC1)));
+    ASSERT_TRUE(writeImage(dir_ / "a.png", patterned(CV_16UC1)));  // replace in place
+    int files = 0;
+    for (const auto& entry : fs::directory_iterator(dir_)) {
+        EXPECT_EQ(entry.path().filename(), "a.png");
+        ++files;
+    }
+    EXPECT_EQ(files, 1);
+    EXPECT_EQ(readImage(dir_ / "a.png")->type(), CV_16UC1);
+}
+
+TEST_F(ImageFileTest, UnwritableDirectoryIsAnIoError) {
+    auto r = writeImage(dir_ / "no" / "such" / "dir.png", patterned(CV_8UC1));
+    ASSERT_FALSE(r);
+    EXPECT_EQ(r.error().code(), ErrorCode::Io);
+}
+
+TEST_F(ImageFileTest, ReadsTheBundledRealImages) {
+    auto ihc = readImage(microvol::testing::ihcImagePath());
+    ASSERT_TRUE(ihc) << ihc.error().message();
+    EXPECT_EQ(ihc->type(), CV_8UC3);
+    EXPECT_EQ(ihc->size(), cv::Size(512, 512));
+}
+
+TEST(ImageContract, CheckImageRejectsUnsupportedTypes) {
+    EXPECT_FALSE(checkImage(cv::Mat(), "x"));
+    EXPECT_FALSE(checkImage(cv::Mat(2, 2, CV_32F), "x"));
+    auto r = checkImage(cv::Mat(2, 2, CV_16UC3), "median");
+    ASSERT_FALSE(r);
+    EXPECT_EQ(r.error().message().find("median: "), 0u);
+    EXPECT_TRUE(checkImage(cv::Mat(2, 2, CV_8UC3), "x"));
+}
+
+TEST(ImageContract, FrameAndMatConvertWithoutLoss) {
+    cv::Mat rgb = patterned(CV_8UC3);
+    auto frame = toFrame(rgb);
+    ASSERT_TRUE(frame);
+    EXPECT_EQ(frame->format(), PixelFormat::RGB8);
+    EXPECT_TRUE(sameImage(viewOf(*frame), rgb));
+    cv::Mat roi = patterned(CV_16UC1)(cv::Rect(1, 1, 3, 4));  // not continuous
+    auto fromRoi = toFrame(roi);
+    ASSERT_TRUE(fromRoi);
+    EXPECT_TRUE(sameImage(viewOf(*fromRoi), roi));
+}
+
+}  // namespace
+}  // namespace microvol::pipeline
