@@ -33,11 +33,18 @@ echo "demo: segmenting nuclei in tests/data/ihc-colon/ihc.png"
   --channel hematoxylin --threshold 170 --disk-diameter 3 --min-size 20 --mask-out "$out_dir/ihc/mask.png" \
   --preview-out "$out_dir/ihc/preview.png" --slice-index 1
 
+# 3. Tissue zones from QuPath-style outlines (GeoJSON), compressed into gray ranges.
+echo "demo: mapping tissue zones of the IHC section"
+"$microvol" zones tests/data/ihc-colon/ihc.png --geojson config/examples/zones-ihc.geojson \
+  --table config/examples/zones-tissues.json -o "$out_dir/ihc/zoned.png" \
+  --labels-out "$out_dir/ihc/zone-labels.png"
+
 cat <<MSG
 demo: done. Results:
   $out_dir/series/processed/NNNN.png   processed sections with the segmentation merged in
   $out_dir/series/masks/NNNN.png       0/255 masks
   $out_dir/series/previews/NNNN.png    masks overlaid on the raw sections
   $out_dir/series/series.json          per-section summary (threshold, objects, pixels)
-  $out_dir/ihc/{merged,mask,preview}.png  nuclei of the IHC section
+  $out_dir/ihc/{merged,mask,preview}.png  nuclei of the IHC section (hematoxylin channel)
+  $out_dir/ihc/zoned.png               tissue zones mapped to their gray ranges
 MSG

@@ -51,7 +51,9 @@ target_link_libraries(microvol_cli_tests PRIVATE
     nlohmann_json::nlohmann_json
     GTest::gtest_main
 )
-target_compile_definitions(microvol_cli_tests PRIVATE MICROVOL_CLI="$<TARGET_FILE:microvol>")
+target_compile_definitions(microvol_cli_tests PRIVATE
+    MICROVOL_CLI="$<TARGET_FILE:microvol>"
+    MICROVOL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(microvol_cli_tests microvol)
 microvol_set_warnings(microvol_cli_tests)
 gtest_discover_tests(microvol_cli_tests PROPERTIES LABELS cli)

@@ -5,6 +5,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "pipeline/core/enum_names.h"
 #include "pipeline/io/image.h"
 #include "pipeline/stages/lookup.h"
 
@@ -12,12 +13,12 @@ namespace microvol::pipeline {
 
 namespace {
 
-constexpr std::array<std::pair<ContrastMethod, std::string_view>, 4> kMethodNames{{
+constexpr EnumNames kMethodNames{std::array<std::pair<ContrastMethod, std::string_view>, 4>{{
     {ContrastMethod::None, "none"},
     {ContrastMethod::Stretch, "stretch"},
     {ContrastMethod::Equalize, "equalize"},
     {ContrastMethod::Clahe, "clahe"},
-}};
+}}};
 
 // Smallest level whose cumulative count reaches `fraction` of `total`.
 int levelAtFraction(const std::vector<std::uint32_t>& bins, std::uint64_t total, double fraction) {
@@ -86,22 +87,11 @@ cv::Mat equalizeGray(const cv::Mat& gray, const ContrastParams& params) {
 }  // namespace
 
 std::string_view contrastMethodName(ContrastMethod method) {
-    for (const auto& [m, name] : kMethodNames) {
-        if (m == method) {
-            return name;
-        }
-    }
-    return "none";
+    return kMethodNames.name(method);
 }
 
 Result<ContrastMethod> parseContrastMethod(std::string_view name) {
-    for (const auto& [method, n] : kMethodNames) {
-        if (n == name) {
-            return method;
-        }
-    }
-    return fail(ErrorCode::InvalidArgument,
-                "contrast: method '{}' is unknown (valid: none, stretch, equalize, clahe)", name);
+    return kMethodNames.parse(name, "contrast: method");
 }
 
 StretchRange percentileRange(const cv::Mat& gray, double lowPercentile, double highPercentile) {

@@ -5,20 +5,21 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "pipeline/core/enum_names.h"
 #include "pipeline/io/image.h"
 
 namespace microvol::pipeline {
 
 namespace {
 
-constexpr std::array<std::pair<GrayChannel, std::string_view>, 6> kChannelNames{{
+constexpr EnumNames kChannelNames{std::array<std::pair<GrayChannel, std::string_view>, 6>{{
     {GrayChannel::Luma, "luma"},
     {GrayChannel::Red, "red"},
     {GrayChannel::Green, "green"},
     {GrayChannel::Blue, "blue"},
     {GrayChannel::Hematoxylin, "hematoxylin"},
     {GrayChannel::Dab, "dab"},
-}};
+}}};
 
 // Optical-density vectors (R, G, B) of the stains, from Ruifrok & Johnston (2001), Table 1.
 constexpr std::array<double, 3> kHematoxylin{0.650, 0.704, 0.286};
@@ -66,22 +67,11 @@ cv::Mat deconvolve(const cv::Mat& rgb, int stainRow) {
 }  // namespace
 
 std::string_view grayChannelName(GrayChannel channel) {
-    for (const auto& [c, name] : kChannelNames) {
-        if (c == channel) {
-            return name;
-        }
-    }
-    return "luma";
+    return kChannelNames.name(channel);
 }
 
 Result<GrayChannel> parseGrayChannel(std::string_view name) {
-    for (const auto& [channel, n] : kChannelNames) {
-        if (n == name) {
-            return channel;
-        }
-    }
-    return fail(ErrorCode::InvalidArgument,
-                "channel '{}' is unknown (valid: luma, red, green, blue, hematoxylin, dab)", name);
+    return kChannelNames.parse(name, "channel");
 }
 
 Result<cv::Mat> grayForThreshold(const cv::Mat& image, GrayChannel channel) {

@@ -137,5 +137,21 @@ TEST_F(CliTest, ZonesFromGeoJsonWithThePaperTable) {
     EXPECT_GT(maxRight, 63);  // outside every region: luma unchanged
 }
 
+// The example zone table and GeoJSON in config/examples stay usable.
+TEST_F(CliTest, ConfigExamplesWork) {
+    const fs::path config = fs::path(MICROVOL_SOURCE_DIR) / "config" / "examples";
+    const auto r = runCli("zones " + testing::ihcImagePath().string() + " --geojson " +
+                          (config / "zones-ihc.geojson").string() + " --table " +
+                          (config / "zones-tissues.json").string() + " -o " + path("z.png") +
+                          " --labels-out " + path("l.png"));
+    ASSERT_EQ(r.exitCode, 0) << r.out;
+    auto labels = pipeline::readImage(path("l.png"));
+    ASSERT_TRUE(labels);
+    double maxLabel = 0;
+    cv::minMaxLoc(*labels, nullptr, &maxLabel);
+    EXPECT_EQ(maxLabel, 2);  // Tumor (1) and Stroma (2) outlines
+    EXPECT_GT(cv::countNonZero(*labels == 1), 50000);
+}
+
 }  // namespace
 }  // namespace microvol
