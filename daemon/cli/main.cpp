@@ -12,6 +12,10 @@ int main(int argc, char** argv) {
     CLI::App app{"microvol: serial-section microscopy to 3D volumes"};
     app.require_subcommand(1);
     app.set_version_flag("--version", "microvol 0.1.0");
+    // Usage errors as one line, like every other error the CLI reports.
+    app.failure_message([](const CLI::App* /*failed*/, const CLI::Error& e) {
+        return "microvol: " + std::string(e.what()) + " (see --help)\n";
+    });
     const std::vector<microvol::cli::Command> commands{
         microvol::cli::addSegmentCommand(app),
         microvol::cli::addProcessCommand(app),
