@@ -6,6 +6,9 @@ add_library(microvol_pipeline STATIC
     io/file_list.cpp
     io/image.cpp
     io/image_file.cpp
+    register/register.cpp
+    register/transform.cpp
+    register/warp.cpp
     stages/contrast.cpp
     stages/lookup.cpp
     stages/median.cpp
@@ -21,6 +24,7 @@ target_link_libraries(microvol_pipeline
         microvol_core
         opencv_core
         opencv_imgproc
+        opencv_video
     PRIVATE
         OpenImageIO::OpenImageIO
         nlohmann_json::nlohmann_json

@@ -44,6 +44,20 @@ target_link_libraries(microvol_segmentation_tests PRIVATE microvol_test_support 
 microvol_set_warnings(microvol_segmentation_tests)
 gtest_discover_tests(microvol_segmentation_tests PROPERTIES LABELS unit)
 
+# Registration: transform model, and automatic registration on real sections and landmarks.
+add_executable(microvol_registration_tests
+    unit/registration_test.cpp
+    unit/transform_test.cpp
+    unit/warp_test.cpp
+)
+target_link_libraries(microvol_registration_tests PRIVATE
+    microvol_test_support
+    nlohmann_json::nlohmann_json
+    GTest::gtest_main
+)
+microvol_set_warnings(microvol_registration_tests)
+gtest_discover_tests(microvol_registration_tests PROPERTIES LABELS unit)
+
 # The CLI binary as a user runs it.
 add_executable(microvol_cli_tests unit/cli_test.cpp)
 target_link_libraries(microvol_cli_tests PRIVATE

@@ -4,6 +4,7 @@ add_executable(microvol
     chain_options.cpp
     main.cpp
     process_command.cpp
+    register_command.cpp
     report.cpp
     segment_command.cpp
     zones_command.cpp

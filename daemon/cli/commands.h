@@ -17,6 +17,7 @@ struct Command {
 };
 
 Command addProcessCommand(CLI::App& app);
+Command addRegisterCommand(CLI::App& app);
 Command addSegmentCommand(CLI::App& app);
 Command addZonesCommand(CLI::App& app);
 

@@ -19,6 +19,7 @@ int main(int argc, char** argv) {
     const std::vector<microvol::cli::Command> commands{
         microvol::cli::addSegmentCommand(app),
         microvol::cli::addProcessCommand(app),
+        microvol::cli::addRegisterCommand(app),
         microvol::cli::addZonesCommand(app),
     };
     try {

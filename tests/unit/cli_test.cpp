@@ -137,6 +137,40 @@ TEST_F(CliTest, ZonesFromGeoJsonWithThePaperTable) {
     EXPECT_GT(maxRight, 63);  // outside every region: luma unchanged
 }
 
+TEST_F(CliTest, RegisterPrintsTheTransformAndWritesWarpedAndOverlay) {
+    const auto series = testing::sampleSeriesDir();
+    const std::string ref = (series / "641_2002_2568_NM01_s064.png").string();
+    const std::string mov = (series / "641_2002_2568_NM01_s069.png").string();
+    const auto r = runCli("register " + ref + " " + mov + " --warped " + path("w.png") +
+                          " --overlay " + path("o.png") + " --blink-mode checkerboard");
+    ASSERT_EQ(r.exitCode, 0) << r.out;
+    const auto j = nlohmann::json::parse(r.out.substr(0, r.out.find('\n')));
+    EXPECT_EQ(j["model"], "affine");
+    EXPECT_EQ(j["provenance"], "automatic");
+    EXPECT_EQ(j["matrix"].size(), 2u);
+    EXPECT_GT(j["score"].get<double>(), 0.5);
+    auto warped = pipeline::readImage(path("w.png"));
+    auto refImage = pipeline::readImage(ref);
+    ASSERT_TRUE(warped && refImage);
+    EXPECT_EQ(warped->size(), refImage->size());
+    EXPECT_EQ(pipeline::readImage(path("o.png"))->type(), CV_8UC3);
+
+    // The expert's transform as a start, saved with -o.
+    FILE* f = std::fopen(path("init.json").c_str(), "w");
+    ASSERT_NE(f, nullptr);
+    std::fputs(j.dump().c_str(), f);
+    std::fclose(f);
+    const auto again = runCli("register " + ref + " " + mov + " --init " + path("init.json") +
+                              " -o " + path("t.json"));
+    ASSERT_EQ(again.exitCode, 0) << again.out;
+    EXPECT_TRUE(fs::exists(path("t.json")));
+
+    const auto bad = runCli("register " + ref + " " + mov + " --model elastic");
+    EXPECT_NE(bad.exitCode, 0);
+    EXPECT_NE(bad.out.find("registration: model 'elastic' is unknown"), std::string::npos)
+        << bad.out;
+}
+
 // The example zone table and GeoJSON in config/examples stay usable.
 TEST_F(CliTest, ConfigExamplesWork) {
     const fs::path config = fs::path(MICROVOL_SOURCE_DIR) / "config" / "examples";

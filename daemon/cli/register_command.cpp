@@ -1,0 +1,171 @@
+// microvol register REF MOVING: automatic registration of one section to its neighbour, with the
+// warped slice and a blink-comparator overlay for the expert, and an expert's transform as the
+// starting point (--init).
+
+#include <fstream>
+#include <memory>
+#include <optional>
+#include <sstream>
+#include <string>
+
+#include <fmt/core.h>
+
+#include "daemon/cli/commands.h"
+#include "daemon/cli/report.h"
+#include "pipeline/io/image_file.h"
+#include "pipeline/register/register.h"
+#include "pipeline/register/warp.h"
+
+namespace microvol::cli {
+
+namespace {
+
+struct RegisterOptions {
+    std::string reference;
+    std::string moving;
+    std::string model = "affine";
+    std::string output;
+    std::string warped;
+    std::string overlay;
+    std::string blinkMode = "blend";
+    double opacity = 0.5;
+    std::string interpolation = "linear";
+    std::string init;
+    int workingSide = 512;
+    double maxRotation = 180;
+};
+
+Status writeText(const std::string& path, const std::string& text) {
+    const std::string temp = path + ".tmp";
+    {
+        std::ofstream out(temp, std::ios::binary | std::ios::trunc);
+        out << text << '\n';
+        if (!out) {
+            return fail(ErrorCode::Io, "{}: cannot write", path);
+        }
+    }
+    if (std::rename(temp.c_str(), path.c_str()) != 0) {
+        return fail(ErrorCode::Io, "{}: cannot move into place", path);
+    }
+    return {};
+}
+
+Result<pipeline::Transform2D> readTransform(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) {
+        return fail(ErrorCode::NotFound, "{}: cannot open", path);
+    }
+    std::ostringstream text;
+    text << in.rdbuf();
+    auto t = pipeline::transformFromJson(text.str());
+    if (!t) {
+        return tl::unexpected(t.error().withContext(path));
+    }
+    return t;
+}
+
+int runRegister(const RegisterOptions& o) {
+    constexpr std::string_view kName = "register";
+    auto reference = pipeline::readImage(o.reference);
+    if (!reference) {
+        return reportError(kName, reference.error());
+    }
+    auto moving = pipeline::readImage(o.moving);
+    if (!moving) {
+        return reportError(kName, moving.error());
+    }
+    pipeline::RegistrationParams params;
+    auto model = pipeline::parseTransformModel(o.model);
+    if (!model) {
+        return reportError(kName, model.error());
+    }
+    params.model = *model;
+    params.workingSide = o.workingSide;
+    params.maxRotationDeg = o.maxRotation;
+    std::optional<pipeline::Transform2D> initial;
+    if (!o.init.empty()) {
+        auto t = readTransform(o.init);
+        if (!t) {
+            return reportError(kName, t.error());
+        }
+        initial = *t;
+    }
+    auto transform =
+        pipeline::registerSlices(*reference, *moving, params, initial ? &*initial : nullptr);
+    if (!transform) {
+        return reportError(kName, transform.error());
+    }
+    const std::string json = pipeline::toJson(*transform);
+    if (o.output.empty()) {
+        fmt::print("{}\n", json);
+    } else if (auto ok = writeText(o.output, json); !ok) {
+        return reportError(kName, ok.error());
+    }
+    if (!o.warped.empty()) {
+        auto interpolation = pipeline::parseInterpolation(o.interpolation);
+        if (!interpolation) {
+            return reportError(kName, interpolation.error());
+        }
+        auto warped = pipeline::warpToReference(*moving, *transform, reference->size(),
+                                                {*interpolation, -1.0});
+        if (!warped) {
+            return reportError(kName, warped.error());
+        }
+        if (auto ok = pipeline::writeImage(o.warped, *warped); !ok) {
+            return reportError(kName, ok.error());
+        }
+    }
+    if (!o.overlay.empty()) {
+        auto mode = pipeline::parseBlinkMode(o.blinkMode);
+        if (!mode) {
+            return reportError(kName, mode.error());
+        }
+        auto overlay =
+            pipeline::blinkImage(*reference, *moving, *transform, *mode, {o.opacity, 32});
+        if (!overlay) {
+            return reportError(kName, overlay.error());
+        }
+        if (auto ok = pipeline::writeImage(o.overlay, *overlay); !ok) {
+            return reportError(kName, ok.error());
+        }
+    }
+    if (transform->needsReview) {
+        fmt::print(stderr, "microvol register: score {:.3f} is below {:.2f}: needs review\n",
+                   transform->score, params.acceptScore);
+    }
+    return kExitOk;
+}
+
+}  // namespace
+
+Command addRegisterCommand(CLI::App& app) {
+    auto options = std::make_shared<RegisterOptions>();
+    CLI::App* sub = app.add_subcommand(
+        "register", "Register a section to its neighbour (moving -> reference transform)");
+    sub->add_option("REF", options->reference, "Reference slice image")->required();
+    sub->add_option("MOVING", options->moving, "Moving slice image")->required();
+    sub->add_option("--model", options->model, "translation|rigid|similarity|affine")
+        ->capture_default_str();
+    sub->add_option("-o,--output", options->output,
+                    "Write the transform JSON here (default: stdout)");
+    sub->add_option("--warped", options->warped,
+                    "Write the moving slice warped onto the reference");
+    sub->add_option("--overlay", options->overlay, "Write a blink-comparator image");
+    sub->add_option("--blink-mode", options->blinkMode, "blend|checkerboard|difference")
+        ->capture_default_str();
+    sub->add_option("--opacity", options->opacity, "Blend: opacity of the moving slice")
+        ->capture_default_str();
+    sub->add_option("--interpolation", options->interpolation, "nearest|linear|cubic|lanczos")
+        ->capture_default_str();
+    sub->add_option("--init", options->init,
+                    "Start from this transform JSON instead of the global search");
+    sub->add_option("--working-side", options->workingSide,
+                    "Longest side of the finest registration level, px")
+        ->capture_default_str();
+    sub->add_option("--max-rotation", options->maxRotation,
+                    "Global search range, +- degrees (0 = none)")
+        ->capture_default_str();
+    return Command{sub, [options] { return runRegister(*options); }};
+}
+
+}  // namespace microvol::cli

@@ -1,0 +1,219 @@
+#include "pipeline/register/transform.h"
+
+#include <cmath>
+#include <numbers>
+
+#include <nlohmann/json.hpp>
+
+#include "pipeline/core/enum_names.h"
+
+namespace microvol::pipeline {
+
+namespace {
+
+constexpr EnumNames kModelNames{std::array<std::pair<TransformModel, std::string_view>, 4>{{
+    {TransformModel::Translation, "translation"},
+    {TransformModel::Rigid, "rigid"},
+    {TransformModel::Similarity, "similarity"},
+    {TransformModel::Affine, "affine"},
+}}};
+
+constexpr double kDegPerRad = 180.0 / std::numbers::pi;
+
+cv::Matx23d fromHomogeneous(const cv::Matx33d& h) {
+    return cv::Matx23d(h(0, 0), h(0, 1), h(0, 2), h(1, 0), h(1, 1), h(1, 2));
+}
+
+}  // namespace
+
+std::string_view transformModelName(TransformModel model) {
+    return kModelNames.name(model);
+}
+
+Result<TransformModel> parseTransformModel(std::string_view name) {
+    return kModelNames.parse(name, "registration: model");
+}
+
+Transform2D::Transform2D(const cv::Matx23d& matrix, TransformModel m) : model(m), matrix_(matrix) {}
+
+Transform2D Transform2D::fromParams(const TransformParams& p, TransformModel m) {
+    const double theta = p.rotationDeg / kDegPerRad;
+    const double cs = std::cos(theta);
+    const double sn = std::sin(theta);
+    // R * S * K with S = diag(sx, sy), K = [[1, k], [0, 1]]: S*K = [[sx, sx*k], [0, sy]].
+    const double u00 = p.scaleX;
+    const double u01 = p.scaleX * p.skew;
+    const double u11 = p.scaleY;
+    return Transform2D(cv::Matx23d(cs * u00, cs * u01 - sn * u11, p.tx,  //
+                                   sn * u00, sn * u01 + cs * u11, p.ty),
+                       m);
+}
+
+Transform2D Transform2D::translation(double tx, double ty) {
+    return Transform2D(cv::Matx23d(1, 0, tx, 0, 1, ty), TransformModel::Translation);
+}
+
+cv::Matx33d Transform2D::homogeneous() const {
+    const auto& m = matrix_;
+    return cv::Matx33d(m(0, 0), m(0, 1), m(0, 2), m(1, 0), m(1, 1), m(1, 2), 0, 0, 1);
+}
+
+TransformParams Transform2D::params() const {
+    // QR-style split of the linear part: the first column fixes rotation and scale_x; the
+    // rest is the upper-triangular factor [[sx, sx*k], [0, sy]].
+    const double a = matrix_(0, 0);
+    const double b = matrix_(0, 1);
+    const double c = matrix_(1, 0);
+    const double d = matrix_(1, 1);
+    TransformParams p;
+    p.scaleX = std::hypot(a, c);
+    const double theta = std::atan2(c, a);
+    p.rotationDeg = theta * kDegPerRad;
+    const double cs = std::cos(theta);
+    const double sn = std::sin(theta);
+    const double u01 = cs * b + sn * d;  // R^T applied to the second column
+    p.scaleY = -sn * b + cs * d;
+    p.skew = p.scaleX > 0 ? u01 / p.scaleX : 0.0;
+    p.tx = matrix_(0, 2);
+    p.ty = matrix_(1, 2);
+    return p;
+}
+
+cv::Point2d Transform2D::apply(const cv::Point2d& q) const {
+    const auto& m = matrix_;
+    return {m(0, 0) * q.x + m(0, 1) * q.y + m(0, 2), m(1, 0) * q.x + m(1, 1) * q.y + m(1, 2)};
+}
+
+Transform2D Transform2D::compose(const Transform2D& other) const {
+    Transform2D out(fromHomogeneous(homogeneous() * other.homogeneous()),
+                    std::max(model, other.model));
+    out.provenance = provenance == Provenance::Manual || other.provenance == Provenance::Manual
+                         ? Provenance::Manual
+                         : Provenance::Automatic;
+    return out;
+}
+
+Result<Transform2D> Transform2D::inverse() const {
+    const double det = matrix_(0, 0) * matrix_(1, 1) - matrix_(0, 1) * matrix_(1, 0);
+    if (!(std::abs(det) >= 1e-12)) {
+        return fail(ErrorCode::InvalidArgument, "transform: matrix is singular (det = {})", det);
+    }
+    Transform2D out(fromHomogeneous(homogeneous().inv()), model);
+    out.provenance = provenance;
+    out.score = score;
+    out.needsReview = needsReview;
+    return out;
+}
+
+std::string toJson(const Transform2D& t) {
+    const auto& m = t.matrix();
+    const auto p = t.params();
+    nlohmann::ordered_json j;
+    j["model"] = transformModelName(t.model);
+    j["provenance"] = t.provenance == Provenance::Manual ? "manual" : "automatic";
+    j["matrix"] = {{m(0, 0), m(0, 1), m(0, 2)}, {m(1, 0), m(1, 1), m(1, 2)}};
+    j["scale_x"] = p.scaleX;
+    j["scale_y"] = p.scaleY;
+    j["rotation_deg"] = p.rotationDeg;
+    j["skew"] = p.skew;
+    j["tx"] = p.tx;
+    j["ty"] = p.ty;
+    j["score"] = t.score;
+    j["needs_review"] = t.needsReview;
+    return j.dump();
+}
+
+Result<Transform2D> transformFromJson(std::string_view text) {
+    nlohmann::json j;
+    try {
+        j = nlohmann::json::parse(text);
+    } catch (const nlohmann::json::exception& e) {
+        return fail(ErrorCode::InvalidArgument, "transform: malformed JSON: {}", e.what());
+    }
+    if (!j.is_object() || !j.contains("matrix") || !j["matrix"].is_array() ||
+        j["matrix"].size() != 2) {
+        return fail(ErrorCode::InvalidArgument,
+                    "transform: \"matrix\" must be [[a, b, tx], [c, d, ty]]");
+    }
+    cv::Matx23d m;
+    for (int r = 0; r < 2; ++r) {
+        const auto& row = j["matrix"][static_cast<std::size_t>(r)];
+        if (!row.is_array() || row.size() != 3) {
+            return fail(ErrorCode::InvalidArgument,
+                        "transform: \"matrix\" must be [[a, b, tx], [c, d, ty]]");
+        }
+        for (int c = 0; c < 3; ++c) {
+            const auto& v = row[static_cast<std::size_t>(c)];
+            if (!v.is_number() || !std::isfinite(v.get<double>())) {
+                return fail(ErrorCode::InvalidArgument,
+                            "transform: matrix entry [{}][{}] must be a finite number", r, c);
+            }
+            m(r, c) = v.get<double>();
+        }
+    }
+    Transform2D t(m);
+    if (j.contains("model")) {
+        if (!j["model"].is_string()) {
+            return fail(ErrorCode::InvalidArgument, "transform: \"model\" must be a string");
+        }
+        auto model = parseTransformModel(j["model"].get<std::string>());
+        if (!model) {
+            return tl::unexpected(model.error());
+        }
+        t.model = *model;
+    }
+    const std::string provenance = j.value("provenance", "manual");
+    if (provenance != "manual" && provenance != "automatic") {
+        return fail(ErrorCode::InvalidArgument,
+                    "transform: provenance '{}' is unknown (valid: automatic, manual)", provenance);
+    }
+    t.provenance = provenance == "automatic" ? Provenance::Automatic : Provenance::Manual;
+    t.score = j.value("score", 0.0);
+    t.needsReview = j.value("needs_review", false);
+    if (auto inv = t.inverse(); !inv) {
+        return tl::unexpected(inv.error());
+    }
+    return t;
+}
+
+Result<std::vector<Transform2D>> composeToReference(const std::vector<Transform2D>& toPrevious,
+                                                    const ReferenceChoice& reference) {
+    const int n = static_cast<int>(toPrevious.size());
+    if (n == 0) {
+        return fail(ErrorCode::InvalidArgument, "stack: no slices to compose");
+    }
+    int r = 0;
+    switch (reference.kind) {
+        case ReferenceChoice::Kind::First:
+            r = 0;
+            break;
+        case ReferenceChoice::Kind::Middle:
+            r = (n - 1) / 2;
+            break;
+        case ReferenceChoice::Kind::Index:
+            r = reference.index;
+            break;
+    }
+    if (r < 0 || r >= n) {
+        return fail(ErrorCode::OutOfRange, "stack: reference slice {} is outside 0..{}", r, n - 1);
+    }
+    std::vector<Transform2D> toReference(static_cast<std::size_t>(n),
+                                         Transform2D::translation(0, 0));
+    // After the reference: slice i -> i-1 -> ... -> r.
+    for (int i = r + 1; i < n; ++i) {
+        const auto k = static_cast<std::size_t>(i);
+        toReference[k] = toReference[k - 1].compose(toPrevious[k]);
+    }
+    // Before the reference: slice i -> i+1 is the inverse of (i+1 -> i).
+    for (int i = r - 1; i >= 0; --i) {
+        const auto k = static_cast<std::size_t>(i);
+        auto toNext = toPrevious[k + 1].inverse();
+        if (!toNext) {
+            return tl::unexpected(toNext.error().withContext(fmt::format("slice {}", i + 1)));
+        }
+        toReference[k] = toReference[k + 1].compose(*toNext);
+    }
+    return toReference;
+}
+
+}  // namespace microvol::pipeline

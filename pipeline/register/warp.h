@@ -1,0 +1,54 @@
+#pragma once
+
+// Resampling a moving slice into the reference canvas, and the blink-comparator images an expert
+// judges an alignment with. All take a Transform2D that maps moving -> reference (transform.h).
+
+#include <string_view>
+#include <utility>
+
+#include <opencv2/core.hpp>
+
+#include "pipeline/core/error.h"
+#include "pipeline/register/transform.h"
+
+namespace microvol::pipeline {
+
+enum class Interpolation { Nearest, Linear, Cubic, Lanczos };
+std::string_view interpolationName(Interpolation interpolation);
+Result<Interpolation> parseInterpolation(std::string_view name);
+
+struct WarpParams {
+    Interpolation interpolation = Interpolation::Linear;
+    // Value for canvas pixels the moving slice does not cover; negative = the image's maximum
+    // (white: empty glass in brightfield, so uncovered areas read as "no tissue").
+    double fill = -1.0;
+};
+
+// The moving slice resampled onto a canvas of `canvas` size in reference coordinates. Keeps the
+// pixel format (16-bit stays 16-bit).
+Result<cv::Mat> warpToReference(const cv::Mat& moving, const Transform2D& transform,
+                                cv::Size canvas, const WarpParams& params = {});
+
+// Blink comparator, on the reference canvas, as RGB8 (16-bit scaled to 8-bit):
+enum class BlinkMode {
+    Blend,         // moving over reference with the given opacity
+    Checkerboard,  // alternating tiles of reference and moving
+    Difference,    // |reference - moving| of their gray levels, stretched to full range
+};
+std::string_view blinkModeName(BlinkMode mode);
+Result<BlinkMode> parseBlinkMode(std::string_view name);
+
+struct BlinkParams {
+    double opacity = 0.5;  // Blend: weight of the moving slice, [0, 1]
+    int tileSize = 32;     // Checkerboard: tile side in px, >= 1
+};
+
+Result<cv::Mat> blinkImage(const cv::Mat& reference, const cv::Mat& moving,
+                           const Transform2D& transform, BlinkMode mode,
+                           const BlinkParams& params = {});
+
+// The flicker pair: reference and warped moving as RGB8 on the same canvas, to alternate.
+Result<std::pair<cv::Mat, cv::Mat>> flickerPair(const cv::Mat& reference, const cv::Mat& moving,
+                                                const Transform2D& transform);
+
+}  // namespace microvol::pipeline
