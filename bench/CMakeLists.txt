@@ -6,3 +6,10 @@ target_link_libraries(microvol_bench_stages PRIVATE
     TBB::tbb
 )
 microvol_set_warnings(microvol_bench_stages)
+
+add_executable(microvol_bench_registration registration_bench.cpp)
+target_link_libraries(microvol_bench_registration PRIVATE
+    microvol_test_support
+    benchmark::benchmark
+)
+microvol_set_warnings(microvol_bench_registration)

@@ -8,7 +8,8 @@ build_dir=${BUILD_DIR:-build}
 results=${RESULTS:-bench/results}
 mkdir -p "$results"
 
-cmake --build "$build_dir" -j "$(nproc)" --target microvol_bench_stages microvol-synth >/dev/null
+cmake --build "$build_dir" -j "$(nproc)" --target microvol_bench_stages microvol_bench_registration \
+  microvol-synth >/dev/null
 
 # Identical inputs for both sides: the synthetic sections the C++ benchmark generates (seed 1).
 synth_dir="$results/inputs"
@@ -20,7 +21,7 @@ trgb=$("$build_dir/tests/microvol-synth" -o "$synth_dir/rgb8" --width 640 --heig
 
 "$build_dir/bench/microvol_bench_stages" --benchmark_format=json \
   --benchmark_out="$results/stages.json" --benchmark_out_format=json \
-  --benchmark_min_time=0.5 >/dev/null
+  --benchmark_min_time=0.5 >/dev/null 2>&1
 /usr/bin/python3 bench/peers/opencv_peer.py \
   "Mono16_1280x1024=$synth_dir/mono16/section_000.png" "$t16" \
   "RGB8_640x480=$synth_dir/rgb8/section_000.png" "$trgb" > "$results/opencv_peer.json"
@@ -45,4 +46,41 @@ for name, b in ours.items():
     if name.startswith("BM_ChainThroughput"):
         _, shape, threads, _ = name.split("/")
         print(f"| {shape} | {threads} | {b['slices/s']:.0f} |")
+PY
+
+# Registration: microvol on the ANHIR pairs and at the series shapes, elastix on the same pairs.
+"$build_dir/bench/microvol_bench_registration" --benchmark_out="$results/registration.json" \
+  --benchmark_out_format=json >/dev/null 2>&1
+anhir=tests/data/anhir-lung-lesion-3
+elastix_rows=""
+if command -v elastix >/dev/null; then
+  for params in bench/peers/elastix-affine.txt bench/peers/elastix-affine-long.txt; do
+    name=$(basename "$params" .txt)
+    /usr/bin/python3 bench/peers/elastix_peer.py "$anhir" "$results/elastix-work" "$params" 2 \
+      > "$results/$name.json"
+    elastix_rows="$elastix_rows $results/$name.json"
+  done
+else
+  echo "(elastix not installed: apt-get install elastix for the registration peer)" >&2
+fi
+/usr/bin/python3 - "$results/registration.json" $elastix_rows <<'PY'
+import json, os, sys
+ours = {b["name"]: b for b in json.load(open(sys.argv[1]))["benchmarks"]}
+anhir = ours["BM_RegisterAnhir/real_time"]
+print()
+print("| registration (4 ANHIR lung-lesion-3 pairs, 5 % images) | mean TRE px | time per pair |")
+print("|---|---:|---:|")
+print(f"| before registration (identity) | {anhir['TRE_before_px']:.2f} | |")
+print(f"| microvol affine | {anhir['TRE_px']:.2f} | {anhir['ms_per_pair']:.1f} ms |")
+for path in sys.argv[2:]:
+    peer = json.load(open(path))
+    print(f"| elastix affine, {os.path.basename(path)[:-5]} | {peer['mean_tre_px']:.2f} | "
+          f"{peer['mean_seconds']*1e3:.0f} ms |")
+print()
+print("| microvol registration of one pair | time |")
+print("|---|---:|")
+for name, b in ours.items():
+    if name.startswith("BM_RegisterPair"):
+        _, w, h, _ = name.split("/")
+        print(f"| {w}x{h} | {b['real_time']:.1f} ms |")
 PY

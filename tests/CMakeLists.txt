@@ -2,6 +2,7 @@ include(GoogleTest)
 
 # Shared by tests and benchmarks: the synthetic-section generator and test-data locations.
 add_library(microvol_test_support STATIC
+    support/anhir.cpp
     tools/synthetic_section.cpp
 )
 target_link_libraries(microvol_test_support PUBLIC microvol_pipeline)

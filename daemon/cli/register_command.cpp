@@ -31,7 +31,7 @@ struct RegisterOptions {
     double opacity = 0.5;
     std::string interpolation = "linear";
     std::string init;
-    int workingSide = 512;
+    int workingSide = 384;
     double maxRotation = 180;
 };
 

@@ -60,26 +60,37 @@ cv::Matx23d fromScale(const cv::Matx23d& level, double s) {
     return fromHomogeneous(scaling(s).inv() * toHomogeneous(level) * scaling(s));
 }
 
-// Pyramid of both slices with one common scale per level (coarsest first).
+// Pyramid of both slices with one common scale per level (coarsest first). Images are reduced
+// before conversion to float, and each level is made from the next finer one, so the cost is
+// dominated by one area-averaging pass over the full-resolution slice.
 std::vector<std::pair<Level, Level>> pyramid(const cv::Mat& reference, const cv::Mat& moving,
                                              int workingSide, int levels) {
     const int longest = std::max({reference.cols, reference.rows, moving.cols, moving.rows});
     const double finest = std::min(1.0, static_cast<double>(workingSide) / longest);
-    std::vector<std::pair<Level, Level>> out;
-    const cv::Mat refSignal = signalOf(reference);
-    const cv::Mat movSignal = signalOf(moving);
-    for (int l = levels - 1; l >= 0; --l) {
-        const double s = finest / std::pow(2.0, l);
-        const auto make = [s](const cv::Mat& signal) {
-            Level level;
+    const auto chain = [&](const cv::Mat& image) {
+        const cv::Mat gray = grayOf(image);
+        std::vector<Level> out(static_cast<std::size_t>(levels));
+        cv::Mat current = gray;
+        for (int l = 0; l < levels; ++l) {  // finest first
+            const double s = finest / std::pow(2.0, l);
+            const cv::Size size(std::max(8, static_cast<int>(std::lround(gray.cols * s))),
+                                std::max(8, static_cast<int>(std::lround(gray.rows * s))));
+            if (current.size() != size) {
+                cv::resize(current, current, size, 0, 0, cv::INTER_AREA);
+            }
+            Level& level = out[static_cast<std::size_t>(levels - 1 - l)];
             level.scale = s;
-            const cv::Size size(std::max(8, static_cast<int>(std::lround(signal.cols * s))),
-                                std::max(8, static_cast<int>(std::lround(signal.rows * s))));
-            cv::resize(signal, level.signal, size, 0, 0, cv::INTER_AREA);
+            level.signal = signalOf(current);
             level.mask = tissueMaskOf(level.signal);
-            return level;
-        };
-        out.emplace_back(make(refSignal), make(movSignal));
+        }
+        return out;
+    };
+    const auto refLevels = chain(reference);
+    const auto movLevels = chain(moving);
+    std::vector<std::pair<Level, Level>> out;
+    for (int l = 0; l < levels; ++l) {
+        out.emplace_back(refLevels[static_cast<std::size_t>(l)],
+                         movLevels[static_cast<std::size_t>(l)]);
     }
     return out;
 }
@@ -131,12 +142,35 @@ double scoreAt(const Level& ref, const Level& mov, const cv::Matx23d& movingToRe
 }
 
 // Global search: rotate the moving tissue about its centroid onto the reference centroid, for
-// every angle in the range; keep the best-correlating one. Returns a level-coordinate matrix.
+// every angle in the range; keep the best-correlating one. Candidates are compared by the
+// normalised correlation of the smoothed signals over the whole coarse canvas (glass is ~0 in
+// both), one warp per angle. Returns a level-coordinate matrix.
 cv::Matx23d globalSearch(const Level& ref, const Level& mov, const RegistrationParams& p) {
     const cv::Point2d cr = centroidOf(ref.mask);
     const cv::Point2d cm = centroidOf(mov.mask);
+    cv::Mat refSmooth;
+    cv::Mat movSmooth;
+    cv::GaussianBlur(ref.signal, refSmooth, cv::Size(5, 5), 0);
+    cv::GaussianBlur(mov.signal, movSmooth, cv::Size(5, 5), 0);
+    cv::Scalar refMean;
+    cv::Scalar refStd;
+    cv::meanStdDev(refSmooth, refMean, refStd);
+    const double n = static_cast<double>(refSmooth.total());
+    const auto correlation = [&](const cv::Matx23d& candidate) {
+        cv::Mat warped;
+        cv::warpAffine(movSmooth, warped, cv::Mat(candidate), refSmooth.size(), cv::INTER_LINEAR,
+                       cv::BORDER_CONSTANT, cv::Scalar(0));
+        cv::Scalar mean;
+        cv::Scalar stddev;
+        cv::meanStdDev(warped, mean, stddev);
+        if (stddev[0] <= 1e-9 || refStd[0] <= 1e-9) {
+            return 0.0;
+        }
+        const double covariance = refSmooth.dot(warped) / n - refMean[0] * mean[0];
+        return covariance / (refStd[0] * stddev[0]);
+    };
     cv::Matx23d best(1, 0, cr.x - cm.x, 0, 1, cr.y - cm.y);
-    double bestScore = scoreAt(ref, mov, best);
+    double bestScore = correlation(best);
     const int steps = static_cast<int>(std::floor(p.maxRotationDeg / p.rotationStepDeg));
     for (int i = -steps; i <= steps; ++i) {
         if (i == 0) {
@@ -148,8 +182,8 @@ cv::Matx23d globalSearch(const Level& ref, const Level& mov, const RegistrationP
         // x_ref = R (x_mov − cm) + cr
         const cv::Matx23d candidate(c, -s, cr.x - (c * cm.x - s * cm.y),  //
                                     s, c, cr.y - (s * cm.x + c * cm.y));
-        const double score = scoreAt(ref, mov, candidate);
-        if (score > bestScore) {  // strict: ties keep the smaller |angle| found first
+        const double score = correlation(candidate);
+        if (score > bestScore) {  // strict: ties keep the angle found first
             bestScore = score;
             best = candidate;
         }
@@ -199,23 +233,35 @@ cv::Matx23d projectToModel(const cv::Matx23d& m, TransformModel model) {
 // (moving) coordinates, the inverse of our convention. Returns false when ECC does not converge
 // (the caller keeps the previous estimate).
 bool refineWithEcc(const Level& ref, const Level& mov, cv::Matx23d& movingToRef,
-                   const RegistrationParams& p) {
-    const cv::Matx33d inverse = toHomogeneous(movingToRef).inv();
-    cv::Mat warp = cv::Mat(fromHomogeneous(inverse)).clone();
-    warp.convertTo(warp, CV_32F);
+                   const RegistrationParams& p, int iterations) {
+    // ECC runs over the reference's tissue bounding box (plus a margin of glass): outside it the
+    // template is empty glass that carries no information but costs as much per pixel.
+    const cv::Rect all(0, 0, ref.signal.cols, ref.signal.rows);
+    cv::Rect box = cv::boundingRect(ref.mask);
+    const int margin = std::max(4, std::max(all.width, all.height) / 20);
+    box = box.empty() ? all
+                      : (cv::Rect(box.x - margin, box.y - margin, box.width + 2 * margin,
+                                  box.height + 2 * margin) &
+                         all);
+    // Template coordinates are reference coordinates shifted by the box origin.
+    const cv::Matx33d boxToRef(1, 0, box.x, 0, 1, box.y, 0, 0, 1);
+    const cv::Matx33d templateToMoving = toHomogeneous(movingToRef).inv() * boxToRef;
+    cv::Mat warp;
+    cv::Mat(fromHomogeneous(templateToMoving)).convertTo(warp, CV_32F);
     cv::Mat movingMask;
     cv::dilate(mov.mask, movingMask, cv::Mat::ones(7, 7, CV_8U));
-    const cv::TermCriteria criteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, p.iterations,
-                                    1e-6);
+    const cv::TermCriteria criteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, iterations,
+                                    1e-5);
     try {
-        cv::findTransformECC(ref.signal, mov.signal, warp, eccMotion(p.model), criteria, movingMask,
-                             5);
+        cv::findTransformECC(ref.signal(box), mov.signal, warp, eccMotion(p.model), criteria,
+                             movingMask, 5);
     } catch (const cv::Exception&) {
         return false;  // diverged or degenerate at this level
     }
-    cv::Matx23d refToMoving;
-    cv::Mat(warp).convertTo(cv::Mat(2, 3, CV_64F, refToMoving.val), CV_64F);
-    movingToRef = projectToModel(fromHomogeneous(toHomogeneous(refToMoving).inv()), p.model);
+    cv::Matx23d estimate;
+    warp.convertTo(cv::Mat(2, 3, CV_64F, estimate.val), CV_64F);
+    const cv::Matx33d refToMoving = toHomogeneous(estimate) * boxToRef.inv();
+    movingToRef = projectToModel(fromHomogeneous(refToMoving.inv()), p.model);
     return true;
 }
 
@@ -284,10 +330,14 @@ Result<Transform2D> registerSlices(const cv::Mat& reference, const cv::Mat& movi
                                              : globalSearch(coarse.first, coarse.second, search);
     bool converged = true;
     double previousScale = coarse.first.scale;
+    // Coarse levels do the travelling and get the full iteration budget; each finer level only
+    // polishes (an ECC iteration costs 4x more per level), so it gets half the previous budget.
+    int iterations = params.iterations;
     for (const auto& [ref, mov] : levels) {
         current = atScale(fromScale(current, previousScale), ref.scale);
         previousScale = ref.scale;
-        converged = refineWithEcc(ref, mov, current, params) && converged;
+        converged = refineWithEcc(ref, mov, current, params, iterations) && converged;
+        iterations = std::max(5, iterations / 4);
     }
     const auto& finest = levels.back();
     Transform2D result(fromScale(current, finest.first.scale), params.model);

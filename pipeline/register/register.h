@@ -21,7 +21,7 @@ namespace microvol::pipeline {
 
 struct RegistrationParams {
     TransformModel model = TransformModel::Affine;
-    int workingSide = 512;        // longest side of the finest pyramid level, px (64..4096)
+    int workingSide = 384;        // longest side of the finest pyramid level, px (64..4096)
     int pyramidLevels = 3;        // ECC levels, each half the size of the next (1..6)
     double maxRotationDeg = 180;  // global search range, ± degrees (0 = no search)
     double rotationStepDeg = 3;   // global search step (> 0)
@@ -40,7 +40,7 @@ Result<Transform2D> registerSlices(const cv::Mat& reference, const cv::Mat& movi
 
 // The score registerSlices reports, for any transform (an expert's included).
 Result<double> alignmentScore(const cv::Mat& reference, const cv::Mat& moving,
-                              const Transform2D& transform, int workingSide = 512);
+                              const Transform2D& transform, int workingSide = 384);
 
 // Expert correction: increments to the decomposed parameters (transform.h), all 0 by default.
 struct TransformNudge {

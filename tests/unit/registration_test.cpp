@@ -2,22 +2,18 @@
 // transforms (corner error), determinism, expert correction, and landmark error on the ANHIR
 // lung-lesion-3 sections (target registration error before and after).
 
-#include <fstream>
-#include <sstream>
-
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
 #include "pipeline/io/image_file.h"
 #include "pipeline/register/register.h"
 #include "pipeline/register/warp.h"
+#include "tests/support/anhir.h"
 #include "tests/support/mat_helpers.h"
 #include "tests/support/test_data.h"
 
 namespace microvol::pipeline {
 namespace {
-
-namespace fs = std::filesystem;
 
 cv::Mat section(const std::string& number) {
     auto image = readImage(microvol::testing::sampleSeriesDir() /
@@ -176,25 +172,6 @@ TEST(Registration, ValidatesParameters) {
 
 // --- ANHIR landmarks ---
 
-std::vector<cv::Point2d> readLandmarks(const fs::path& csv) {
-    std::ifstream in(csv);
-    std::string line;
-    std::getline(in, line);  // header: " ,X,Y"
-    std::vector<cv::Point2d> points;
-    while (std::getline(in, line)) {
-        std::stringstream fields(line);
-        std::string index;
-        std::string x;
-        std::string y;
-        std::getline(fields, index, ',');
-        std::getline(fields, x, ',');
-        std::getline(fields, y, ',');
-        // Landmarks are at 50 % scale, the images at 5 %; pixel centres as in microvol.
-        points.emplace_back(std::stod(x) / 10.0, std::stod(y) / 10.0);
-    }
-    return points;
-}
-
 double meanError(const std::vector<cv::Point2d>& reference, const std::vector<cv::Point2d>& moving,
                  const Transform2D& t) {
     double sum = 0;
@@ -205,37 +182,30 @@ double meanError(const std::vector<cv::Point2d>& reference, const std::vector<cv
 }
 
 TEST(Registration, AnhirLandmarkErrorDropsOnConsecutiveSections) {
-    const fs::path dir = microvol::testing::testDataDir() / "anhir-lung-lesion-3";
-    // Consecutive sections in cutting order (the number in the stain name; H&E first).
-    const std::vector<std::string> stains = {"He", "CD31-3", "proSPC-4", "Cc10-5", "Ki67-7"};
+    const auto pairs = microvol::testing::anhirConsecutivePairs();
+    ASSERT_EQ(pairs.size(), 4u);
     double before = 0;
     double after = 0;
-    for (std::size_t i = 1; i < stains.size(); ++i) {
-        const std::string refName = "29-041-Izd2-w35-" + stains[i - 1] + "-les3";
-        const std::string movName = "29-041-Izd2-w35-" + stains[i] + "-les3";
-        auto ref = readImage(dir / "scale-5pc" / (refName + ".jpg"));
-        auto mov = readImage(dir / "scale-5pc" / (movName + ".jpg"));
+    for (const auto& pair : pairs) {
+        auto ref = readImage(pair.referenceImage);
+        auto mov = readImage(pair.movingImage);
         ASSERT_TRUE(ref && mov);
-        const auto refPoints =
-            readLandmarks(dir / "landmarks-scale-50pc/user-PS" / (refName + ".csv"));
-        const auto movPoints =
-            readLandmarks(dir / "landmarks-scale-50pc/user-PS" / (movName + ".csv"));
-        ASSERT_EQ(refPoints.size(), movPoints.size());
-        ASSERT_GE(refPoints.size(), 50u);
+        ASSERT_EQ(pair.referencePoints.size(), pair.movingPoints.size());
+        ASSERT_GE(pair.referencePoints.size(), 50u);
         auto t = registerSlices(*ref, *mov);
         ASSERT_TRUE(t) << t.error().message();
-        const double pairBefore = meanError(refPoints, movPoints, Transform2D());
-        const double pairAfter = meanError(refPoints, movPoints, *t);
-        std::cout << "[ TRE      ] " << stains[i] << " -> " << stains[i - 1] << ": " << pairBefore
-                  << " px -> " << pairAfter << " px (score " << t->score << ")\n";
-        EXPECT_LT(pairAfter, pairBefore);
+        const double pairBefore = meanError(pair.referencePoints, pair.movingPoints, Transform2D());
+        const double pairAfter = meanError(pair.referencePoints, pair.movingPoints, *t);
+        std::cout << "[ TRE      ] " << pair.movingName << " -> " << pair.referenceName << ": "
+                  << pairBefore << " px -> " << pairAfter << " px (score " << t->score << ")\n";
+        EXPECT_LT(pairAfter, 0.5 * pairBefore);
         before += pairBefore;
         after += pairAfter;
     }
-    before /= static_cast<double>(stains.size() - 1);
-    after /= static_cast<double>(stains.size() - 1);
+    before /= static_cast<double>(pairs.size());
+    after /= static_cast<double>(pairs.size());
     std::cout << "[ TRE      ] mean: " << before << " px -> " << after << " px\n";
-    EXPECT_LT(after, 0.4 * before);
+    EXPECT_LT(after, 0.2 * before);
 }
 
 }  // namespace

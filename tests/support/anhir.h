@@ -1,0 +1,30 @@
+#pragma once
+
+// The ANHIR lung-lesion-3 sections in tests/data: consecutive pairs with their landmarks, for
+// target-registration-error tests and benchmarks.
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+namespace microvol::testing {
+
+struct AnhirPair {
+    std::string referenceName;  // e.g. "29-041-Izd2-w35-He-les3"
+    std::string movingName;
+    std::filesystem::path referenceImage;
+    std::filesystem::path movingImage;
+    std::vector<cv::Point2d> referencePoints;  // in 5 % image px, pixel centres at integers
+    std::vector<cv::Point2d> movingPoints;     // same index = same structure
+};
+
+// Landmarks of one CSV (" ,X,Y" rows at 50 % scale), divided by 10 for the 5 % images.
+std::vector<cv::Point2d> readAnhirLandmarks(const std::filesystem::path& csv);
+
+// The four consecutive pairs in cutting order (H&E, CD31-3, proSPC-4, Cc10-5, Ki67-7), each
+// moving section registered to the one before it; landmarks of annotator user-PS.
+std::vector<AnhirPair> anhirConsecutivePairs();
+
+}  // namespace microvol::testing
