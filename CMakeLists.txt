@@ -25,6 +25,8 @@ find_package(CLI11 CONFIG REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc video)
 find_package(OpenImageIO CONFIG REQUIRED)
 find_package(TBB CONFIG REQUIRED)
+find_package(pugixml CONFIG REQUIRED)
+find_package(glm CONFIG REQUIRED)
 find_package(Threads REQUIRED)
 
 add_subdirectory(pipeline)

@@ -1,12 +1,17 @@
 add_subdirectory(core)
 
-# microvol_pipeline: image I/O and the 2D slice stages (registration, volume and rendering join
-# it in later issues). Depends on microvol_core, OpenCV, OpenImageIO; never on gRPC.
+# microvol_pipeline: image I/O, the 2D slice stages, registration, volumes and their files, and
+# the renderer. Depends on microvol_core, OpenCV, OpenImageIO, TBB, GLM; never on gRPC.
 add_library(microvol_pipeline STATIC
+    export/ome_tiff.cpp
+    io/atomic_file.cpp
     io/file_list.cpp
     io/image.cpp
     io/image_file.cpp
     register/register.cpp
+    render/camera.cpp
+    render/classifier.cpp
+    render/renderer.cpp
     register/transform.cpp
     register/warp.cpp
     stages/contrast.cpp
@@ -18,6 +23,8 @@ add_library(microvol_pipeline STATIC
     stages/stain.cpp
     stages/zones.cpp
     stages/zones_geojson.cpp
+    volume/slice_stack.cpp
+    volume/volume.cpp
 )
 target_link_libraries(microvol_pipeline
     PUBLIC
@@ -25,8 +32,11 @@ target_link_libraries(microvol_pipeline
         opencv_core
         opencv_imgproc
         opencv_video
+        glm::glm
     PRIVATE
         OpenImageIO::OpenImageIO
         nlohmann_json::nlohmann_json
+        pugixml::pugixml
+        TBB::tbb
 )
 microvol_set_warnings(microvol_pipeline)

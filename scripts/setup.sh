@@ -9,11 +9,11 @@ packages=(
   build-essential cmake pkg-config git ca-certificates clang-format
   # core libraries (see DESIGN.md "Dependencies")
   libexpected-dev libspdlog-dev libfmt-dev nlohmann-json3-dev libcli11-dev
-  libopencv-dev libopenimageio-dev openimageio-tools libtbb-dev libglm-dev
+  libopencv-dev libopenimageio-dev openimageio-tools libtbb-dev libglm-dev libpugixml-dev
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev
-  # peer comparison in bench/peers and independent checks in tests
-  python3 python3-numpy python3-opencv
+  # peer comparison in bench/peers and independent checks in tests (tifffile: OME-TIFF interop)
+  python3 python3-numpy python3-opencv python3-tifffile
 )
 
 missing=()

@@ -7,6 +7,7 @@ add_executable(microvol
     register_command.cpp
     report.cpp
     segment_command.cpp
+    volume_commands.cpp
     zones_command.cpp
 )
 target_link_libraries(microvol PRIVATE

@@ -16,7 +16,9 @@ struct Command {
     std::function<int()> run;  // owns the parsed option values
 };
 
+Command addBuildCommand(CLI::App& app);
 Command addProcessCommand(CLI::App& app);
+Command addRenderCommand(CLI::App& app);
 Command addRegisterCommand(CLI::App& app);
 Command addSegmentCommand(CLI::App& app);
 Command addZonesCommand(CLI::App& app);

@@ -17,10 +17,9 @@ int main(int argc, char** argv) {
         return "microvol: " + std::string(e.what()) + " (see --help)\n";
     });
     const std::vector<microvol::cli::Command> commands{
-        microvol::cli::addSegmentCommand(app),
-        microvol::cli::addProcessCommand(app),
-        microvol::cli::addRegisterCommand(app),
-        microvol::cli::addZonesCommand(app),
+        microvol::cli::addSegmentCommand(app),  microvol::cli::addProcessCommand(app),
+        microvol::cli::addRegisterCommand(app), microvol::cli::addBuildCommand(app),
+        microvol::cli::addRenderCommand(app),   microvol::cli::addZonesCommand(app),
     };
     try {
         app.parse(argc, argv);

@@ -1,36 +1,16 @@
 #include "pipeline/io/image_file.h"
 
-#include <fcntl.h>
-#include <unistd.h>
-
 #include <string>
 #include <system_error>
 
 #include <OpenImageIO/imageio.h>
-#include <fmt/format.h>
 
+#include "pipeline/io/atomic_file.h"
 #include "pipeline/io/image.h"
 
 namespace microvol::pipeline {
 
 namespace {
-
-// fsync(2) on a path; directories too, so a rename inside them is durable.
-Status syncPath(const std::filesystem::path& path) {
-    const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-    if (fd < 0) {
-        return fail(ErrorCode::Io, "{}: cannot open for fsync: {}", path.string(),
-                    std::generic_category().message(errno));
-    }
-    const int rc = ::fsync(fd);
-    const int savedErrno = errno;
-    ::close(fd);
-    if (rc != 0) {
-        return fail(ErrorCode::Io, "{}: fsync failed: {}", path.string(),
-                    std::generic_category().message(savedErrno));
-    }
-    return {};
-}
 
 std::string lowerExtension(const std::filesystem::path& path) {
     std::string ext = path.extension().string();
@@ -97,8 +77,10 @@ Result<cv::Mat> readImage(const std::filesystem::path& path) {
 }
 
 Status writeImage(const std::filesystem::path& path, const cv::Mat& image) {
-    if (auto ok = checkImage(image, path.string()); !ok) {
-        return ok;
+    if (image.type() != CV_8UC4) {  // RGBA8: renders, the one output-only layout
+        if (auto ok = checkImage(image, path.string()); !ok) {
+            return ok;
+        }
     }
     const std::string ext = lowerExtension(path);
     if (image.depth() == CV_16U && (ext == ".jpg" || ext == ".jpeg")) {
@@ -117,14 +99,11 @@ Status writeImage(const std::filesystem::path& path, const cv::Mat& image) {
     if (ext == ".tif" || ext == ".tiff") {
         spec.attribute("compression", "zip");
     }
-    const std::filesystem::path dir = path.has_parent_path() ? path.parent_path() : ".";
-    std::error_code dirError;
-    if (!std::filesystem::is_directory(dir, dirError)) {
-        return fail(ErrorCode::Io, "{}: directory {} does not exist", path.string(), dir.string());
+    const auto temp = tempPathFor(path);
+    if (!temp) {
+        return tl::unexpected(temp.error());
     }
-    const std::filesystem::path temp =
-        dir / fmt::format(".{}.tmp{}", path.filename().string(), ::getpid());
-    if (!output->open(temp.string(), spec)) {
+    if (!output->open(temp->string(), spec)) {
         return fail(ErrorCode::Io, "{}: cannot create: {}", path.string(), output->geterror());
     }
     const bool written =
@@ -133,19 +112,10 @@ Status writeImage(const std::filesystem::path& path, const cv::Mat& image) {
     const bool closed = output->close();
     if (!written || !closed) {
         std::error_code ignored;
-        std::filesystem::remove(temp, ignored);
+        std::filesystem::remove(*temp, ignored);
         return fail(ErrorCode::Io, "{}: write failed: {}", path.string(), output->geterror());
     }
-    if (auto ok = syncPath(temp); !ok) {
-        return ok;
-    }
-    std::error_code ec;
-    std::filesystem::rename(temp, path, ec);
-    if (ec) {
-        std::filesystem::remove(temp, ec);
-        return fail(ErrorCode::Io, "{}: cannot move into place: {}", path.string(), ec.message());
-    }
-    return syncPath(dir);
+    return commitFile(*temp, path);
 }
 
 }  // namespace microvol::pipeline

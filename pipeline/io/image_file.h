@@ -17,7 +17,8 @@ namespace microvol::pipeline {
 // or channel count microvol does not handle, e.g. float or CMYK).
 Result<cv::Mat> readImage(const std::filesystem::path& path);
 
-// Writes by extension (.png, .tif/.tiff, .jpg/.jpeg, ...). The file appears complete or not at all:
+// Writes a pipeline image, or an RGBA8 render (CV_8UC4, R G B A order), by extension (.png,
+// .tif/.tiff, .jpg/.jpeg, ...). The file appears complete or not at all:
 // pixels go to a temporary file in the same directory that is renamed into place. JPEG cannot
 // hold 16-bit samples, so writing a Mono16 image as JPEG is an InvalidArgument error.
 Status writeImage(const std::filesystem::path& path, const cv::Mat& image);

@@ -361,6 +361,29 @@ Result<double> alignmentScore(const cv::Mat& reference, const cv::Mat& moving,
     return scoreAt(ref, mov, atScale(transform.matrix(), ref.scale));
 }
 
+Result<SeriesRegistration> registerSeries(const std::vector<cv::Mat>& slices,
+                                          const RegistrationParams& params,
+                                          const ReferenceChoice& reference) {
+    if (slices.empty()) {
+        return fail(ErrorCode::InvalidArgument, "registration: the series has no slices");
+    }
+    SeriesRegistration out;
+    out.toPrevious.push_back(Transform2D::translation(0, 0));
+    for (std::size_t i = 1; i < slices.size(); ++i) {
+        auto t = registerSlices(slices[i - 1], slices[i], params);
+        if (!t) {
+            return tl::unexpected(t.error().withContext(fmt::format("slice {}", i)));
+        }
+        out.toPrevious.push_back(*t);
+    }
+    auto composed = composeToReference(out.toPrevious, reference);
+    if (!composed) {
+        return tl::unexpected(composed.error());
+    }
+    out.toReference = std::move(*composed);
+    return out;
+}
+
 Transform2D nudge(const Transform2D& transform, const TransformNudge& d) {
     TransformParams p = transform.params();
     p.scaleX += d.scaleX;

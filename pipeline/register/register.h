@@ -42,6 +42,19 @@ Result<Transform2D> registerSlices(const cv::Mat& reference, const cv::Mat& movi
 Result<double> alignmentScore(const cv::Mat& reference, const cv::Mat& moving,
                               const Transform2D& transform, int workingSide = 384);
 
+// Registers a series: each slice to the one before it (the previous result seeds nothing: every
+// pair gets its own global search), then composes the pairwise transforms to `reference`.
+// Returns one transform per slice into the reference slice's frame; pairwise scores and review
+// flags are carried by the transforms of the moving slices (index 0 of the pairs is the reference
+// itself, always identity).
+struct SeriesRegistration {
+    std::vector<Transform2D> toPrevious;   // [i] maps slice i into slice i - 1; [0] identity
+    std::vector<Transform2D> toReference;  // [i] maps slice i into the reference slice
+};
+Result<SeriesRegistration> registerSeries(const std::vector<cv::Mat>& slices,
+                                          const RegistrationParams& params,
+                                          const ReferenceChoice& reference);
+
 // Expert correction: increments to the decomposed parameters (transform.h), all 0 by default.
 struct TransformNudge {
     double scaleX = 0.0;

@@ -1,0 +1,347 @@
+// microvol build: slices -> 2D chain -> registration -> volume (OME-TIFF).
+// microvol render: volume -> ray-cast image (PNG), with a timing mode (--repeat).
+
+#include <algorithm>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <fmt/core.h>
+#include <nlohmann/json.hpp>
+
+#include "daemon/cli/chain_options.h"
+#include "daemon/cli/commands.h"
+#include "daemon/cli/report.h"
+#include "pipeline/export/ome_tiff.h"
+#include "pipeline/io/file_list.h"
+#include "pipeline/io/image_file.h"
+#include "pipeline/register/register.h"
+#include "pipeline/render/renderer.h"
+#include "pipeline/volume/slice_stack.h"
+
+namespace microvol::cli {
+
+namespace {
+
+struct BuildOptions {
+    std::vector<std::string> inputs;
+    std::string thickness;
+    double pixelSize = 0;
+    std::string registration = "affine";
+    std::string reference = "middle";
+    ChainOptions chain;
+    bool segment = false;
+    std::string output;
+    std::string transformsOut;
+};
+
+Result<std::vector<double>> parseThicknesses(const std::string& text, std::size_t count) {
+    std::vector<double> values;
+    std::stringstream in(text);
+    std::string item;
+    while (std::getline(in, item, ',')) {
+        try {
+            std::size_t used = 0;
+            values.push_back(std::stod(item, &used));
+            if (used != item.size()) {
+                throw std::invalid_argument(item);
+            }
+        } catch (const std::exception&) {
+            return fail(ErrorCode::InvalidArgument, "thickness '{}' is not a number", item);
+        }
+    }
+    if (values.size() == 1) {
+        values.assign(count, values.front());
+    }
+    if (values.size() != count) {
+        return fail(ErrorCode::InvalidArgument,
+                    "give one thickness for all slices or one per slice: {} slices, {} thicknesses",
+                    count, values.size());
+    }
+    for (std::size_t k = 0; k < values.size(); ++k) {
+        if (!(values[k] > 0) || values[k] > 1000) {
+            return fail(ErrorCode::InvalidArgument,
+                        "slice {}: thickness must be > 0 µm (and <= 1000), got {}", k, values[k]);
+        }
+    }
+    return values;
+}
+
+Result<pipeline::ReferenceChoice> parseReference(const std::string& text) {
+    if (text == "first") {
+        return pipeline::ReferenceChoice{pipeline::ReferenceChoice::Kind::First, 0};
+    }
+    if (text == "middle") {
+        return pipeline::ReferenceChoice{pipeline::ReferenceChoice::Kind::Middle, 0};
+    }
+    try {
+        return pipeline::ReferenceChoice{pipeline::ReferenceChoice::Kind::Index, std::stoi(text)};
+    } catch (const std::exception&) {
+        return fail(ErrorCode::InvalidArgument,
+                    "reference '{}' must be first, middle or a slice index", text);
+    }
+}
+
+int runBuild(const BuildOptions& o) {
+    constexpr std::string_view kName = "build";
+    std::vector<std::filesystem::path> inputs(o.inputs.begin(), o.inputs.end());
+    auto files = pipeline::expandSliceInputs(inputs);
+    if (!files) {
+        return reportError(kName, files.error());
+    }
+    auto thicknesses = parseThicknesses(o.thickness, files->size());
+    if (!thicknesses) {
+        return reportError(kName, thicknesses.error());
+    }
+    if (!(o.pixelSize > 0) || o.pixelSize > 1000) {
+        return reportError(kName,
+                           Error(ErrorCode::InvalidArgument,
+                                 fmt::format("pixel size must be > 0 µm, got {}", o.pixelSize)));
+    }
+    auto reference = parseReference(o.reference);
+    if (!reference) {
+        return reportError(kName, reference.error());
+    }
+    std::vector<cv::Mat> raw;
+    for (const auto& file : *files) {
+        auto image = pipeline::readImage(file);
+        if (!image) {
+            return reportError(kName, image.error());
+        }
+        raw.push_back(std::move(*image));
+    }
+    auto chain = resolveChain(o.chain, raw.front());
+    if (!chain) {
+        return reportError(kName, chain.error());
+    }
+    if (!o.segment) {
+        chain->params.segment.reset();
+    }
+    std::vector<pipeline::StackSlice> stack;
+    std::vector<cv::Mat> processed;
+    for (std::size_t k = 0; k < raw.size(); ++k) {
+        auto slice = pipeline::processSlice(raw[k], chain->params, static_cast<int>(k));
+        if (!slice) {
+            return reportError(kName, slice.error().withContext((*files)[k].string()));
+        }
+        processed.push_back(slice->image);
+        stack.push_back({slice->image, slice->mask, (*thicknesses)[k], {}});
+    }
+    nlohmann::json report;
+    if (o.registration != "none") {
+        pipeline::RegistrationParams params;
+        auto model = pipeline::parseTransformModel(o.registration);
+        if (!model) {
+            return reportError(kName, model.error());
+        }
+        params.model = *model;
+        auto series = pipeline::registerSeries(processed, params, *reference);
+        if (!series) {
+            return reportError(kName, series.error());
+        }
+        for (std::size_t k = 0; k < stack.size(); ++k) {
+            stack[k].toReference = series->toReference[k];
+            const auto& pair = series->toPrevious[k];
+            if (k > 0 && pair.needsReview) {
+                fmt::print(stderr, "microvol build: slice {} -> {}: score {:.3f}, needs review\n",
+                           k, k - 1, pair.score);
+            }
+            report["slices"].push_back(
+                {{"source", (*files)[k].string()},
+                 {"thickness_um", (*thicknesses)[k]},
+                 {"to_previous", nlohmann::json::parse(pipeline::toJson(pair))},
+                 {"to_reference",
+                  nlohmann::json::parse(pipeline::toJson(series->toReference[k]))}});
+        }
+    }
+    pipeline::StackParams stackParams;
+    const int r = reference->kind == pipeline::ReferenceChoice::Kind::First
+                      ? 0
+                      : (reference->kind == pipeline::ReferenceChoice::Kind::Middle
+                             ? (static_cast<int>(stack.size()) - 1) / 2
+                             : std::clamp(reference->index, 0, static_cast<int>(stack.size()) - 1));
+    stackParams.canvas = stack[static_cast<std::size_t>(r)].image.size();
+    stackParams.pixelSizeUm = o.pixelSize;
+    auto volume = pipeline::assembleVolume(stack, stackParams);
+    if (!volume) {
+        return reportError(kName, volume.error());
+    }
+    if (auto ok = pipeline::writeOmeTiff(o.output, *volume); !ok) {
+        return reportError(kName, ok.error());
+    }
+    if (!o.transformsOut.empty()) {
+        if (FILE* f = std::fopen(o.transformsOut.c_str(), "w")) {
+            std::fputs(report.dump(2).c_str(), f);
+            std::fclose(f);
+        } else {
+            return reportError(
+                kName, Error(ErrorCode::Io, fmt::format("{}: cannot write", o.transformsOut)));
+        }
+    }
+    fmt::print(
+        "{}\n",
+        nlohmann::json{
+            {"volume", o.output},
+            {"size", {volume->width(), volume->height(), volume->depth()}},
+            {"spacing_um", {volume->spacingXUm(), volume->spacingYUm(), volume->meanThicknessUm()}}}
+            .dump());
+    return kExitOk;
+}
+
+struct RenderOptions {
+    std::string input;
+    std::string output;
+    pipeline::RenderParams params;
+    std::string projection = "ortho";
+    std::string classifier = "density";
+    std::string colourSource = "classifier";
+    std::string shading = "on";
+    std::string attenuation = "off";
+    int repeat = 1;
+};
+
+Result<bool> parseOnOff(const std::string& text, std::string_view what) {
+    if (text == "on") {
+        return true;
+    }
+    if (text == "off") {
+        return false;
+    }
+    return fail(ErrorCode::InvalidArgument, "render: {} must be on or off, got '{}'", what, text);
+}
+
+int runRender(RenderOptions o) {
+    constexpr std::string_view kName = "render";
+    auto volume = pipeline::readOmeTiff(o.input);
+    if (!volume) {
+        return reportError(kName, volume.error());
+    }
+    auto projection = pipeline::parseProjection(o.projection);
+    auto classifier = pipeline::parseClassifier(o.classifier);
+    auto colour = pipeline::parseColourSource(o.colourSource);
+    auto shading = parseOnOff(o.shading, "shading");
+    auto attenuation = parseOnOff(o.attenuation, "attenuation");
+    for (const Error* e :
+         {projection ? nullptr : &projection.error(), classifier ? nullptr : &classifier.error(),
+          colour ? nullptr : &colour.error(), shading ? nullptr : &shading.error(),
+          attenuation ? nullptr : &attenuation.error()}) {
+        if (e != nullptr) {
+            return reportError(kName, *e);
+        }
+    }
+    if (o.repeat < 1 || o.repeat > 10000) {
+        return reportError(kName,
+                           Error(ErrorCode::InvalidArgument,
+                                 fmt::format("repeat must be within 1..10000, got {}", o.repeat)));
+    }
+    o.params.camera.projection = *projection;
+    o.params.classifier.kind = *classifier;
+    o.params.colourSource = *colour;
+    o.params.shading.enabled = *shading;
+    o.params.attenuation.enabled = *attenuation;
+    const pipeline::VolumeRenderer renderer(*volume);
+    std::vector<double> times;
+    std::uint64_t samples = 0;
+    cv::Mat image;
+    for (int i = 0; i < o.repeat; ++i) {
+        pipeline::RenderStats stats;
+        auto rendered = renderer.render(o.params, &stats);
+        if (!rendered) {
+            return reportError(kName, rendered.error());
+        }
+        if (i == 0) {
+            image = *rendered;
+        }
+        times.push_back(stats.milliseconds);
+        samples = stats.samples;
+        o.params.camera.azimuthDeg += 1.0;  // --repeat orbits one degree per frame
+    }
+    if (auto ok = pipeline::writeImage(o.output, image); !ok) {
+        return reportError(kName, ok.error());
+    }
+    if (o.repeat > 1) {
+        std::sort(times.begin(), times.end());
+        fmt::print("{}\n", nlohmann::json{{"renders", o.repeat},
+                                          {"median_ms", times[times.size() / 2]},
+                                          {"samples", samples},
+                                          {"width", o.params.width},
+                                          {"height", o.params.height}}
+                               .dump());
+    }
+    return kExitOk;
+}
+
+}  // namespace
+
+Command addBuildCommand(CLI::App& app) {
+    auto o = std::make_shared<BuildOptions>();
+    CLI::App* sub =
+        app.add_subcommand("build", "Slices -> 2D processing -> registration -> OME-TIFF volume");
+    sub->add_option("INPUTS", o->inputs, "Slice images in stack order, or directories of them")
+        ->required();
+    sub->add_option("--thickness", o->thickness,
+                    "Section thickness in µm: one value, or one per slice separated by commas")
+        ->required();
+    sub->add_option("--pixel-size", o->pixelSize, "Pixel size in the specimen plane, µm")
+        ->required();
+    sub->add_option("--register", o->registration, "none|translation|rigid|similarity|affine")
+        ->capture_default_str();
+    sub->add_option("--reference", o->reference, "Reference slice: first, middle or an index")
+        ->capture_default_str();
+    addChainOptions(*sub, o->chain);
+    sub->add_flag("--segment", o->segment, "Segment nuclei and merge them into the slices");
+    sub->add_option("-o,--output", o->output, "Volume file (.ome.tif)")->required();
+    sub->add_option("--transforms-out", o->transformsOut, "Write every slice's transforms as JSON");
+    return Command{sub, [o] { return runBuild(*o); }};
+}
+
+Command addRenderCommand(CLI::App& app) {
+    auto o = std::make_shared<RenderOptions>();
+    auto& p = o->params;
+    CLI::App* sub = app.add_subcommand("render", "Ray-cast a volume into an RGBA PNG");
+    sub->add_option("VOLUME", o->input, "OME-TIFF volume")->required();
+    sub->add_option("-o,--output", o->output, "Output image (.png)")->required();
+    sub->add_option("--width", p.width)->capture_default_str();
+    sub->add_option("--height", p.height)->capture_default_str();
+    sub->add_option("--azimuth", p.camera.azimuthDeg, "degrees")->capture_default_str();
+    sub->add_option("--elevation", p.camera.elevationDeg, "degrees")->capture_default_str();
+    sub->add_option("--roll", p.camera.rollDeg, "degrees")->capture_default_str();
+    sub->add_option("--zoom", p.camera.zoom)->capture_default_str();
+    sub->add_option("--projection", o->projection, "ortho|perspective")->capture_default_str();
+    sub->add_option("--fov", p.camera.fieldOfViewDeg, "perspective field of view, degrees")
+        ->capture_default_str();
+    sub->add_option("--classifier", o->classifier, "density|levoy|drebin")->capture_default_str();
+    sub->add_option("--colour", o->colourSource, "classifier|slices|labels")->capture_default_str();
+    sub->add_option("--step", p.stepVoxels, "sample distance, voxels")->capture_default_str();
+    sub->add_option("--shading", o->shading, "on|off")->capture_default_str();
+    sub->add_option("--attenuation", o->attenuation, "on|off")->capture_default_str();
+    sub->add_option("--attenuation-constant", p.attenuation.constant)->capture_default_str();
+    sub->add_option("--l-inf", p.classifier.density.lInf, "density: L_inf")->capture_default_str();
+    sub->add_option("--l-sup", p.classifier.density.lSup, "density: L_sup")->capture_default_str();
+    sub->add_option("--l", p.classifier.density.l, "density: L of eq. 2")->capture_default_str();
+    sub->add_option("--opacity-scale", p.classifier.density.opacityScale)->capture_default_str();
+    sub->add_option("--exp-constant", p.classifier.density.expConstant,
+                    "density: the constant of eq. 2 (paper 10)")
+        ->capture_default_str();
+    sub->add_option("--iso", p.classifier.levoy.surfaces.front().value, "levoy: iso-value")
+        ->capture_default_str();
+    sub->add_option("--iso-opacity", p.classifier.levoy.surfaces.front().opacity)
+        ->capture_default_str();
+    sub->add_option("--iso-width", p.classifier.levoy.surfaces.front().width, "levoy: r, voxels")
+        ->capture_default_str();
+    sub->add_option("--gradient-threshold", p.classifier.levoy.gradientThreshold)
+        ->capture_default_str();
+    sub->add_option("--ambient", p.shading.ambient)->capture_default_str();
+    sub->add_option("--diffuse", p.shading.diffuse)->capture_default_str();
+    sub->add_option("--specular", p.shading.specular)->capture_default_str();
+    sub->add_option("--specular-exponent", p.shading.exponent)->capture_default_str();
+    sub->add_flag("--preview", p.preview, "Half resolution, double step (interactive use)");
+    sub->add_option("--threads", p.threads, "0 = all cores")->capture_default_str();
+    sub->add_option("--repeat", o->repeat,
+                    "Render R times (orbiting 1° each) and print the median time as JSON")
+        ->capture_default_str();
+    return Command{sub, [o] { return runRender(*o); }};
+}
+
+}  // namespace microvol::cli

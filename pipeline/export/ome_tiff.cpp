@@ -1,0 +1,238 @@
+#include "pipeline/export/ome_tiff.h"
+
+#include <cmath>
+#include <sstream>
+
+#include <OpenImageIO/imageio.h>
+#include <pugixml.hpp>
+
+#include "pipeline/io/atomic_file.h"
+
+namespace microvol::pipeline {
+
+namespace {
+
+std::string omeXml(const Volume& v) {
+    pugi::xml_document doc;
+    auto decl = doc.append_child(pugi::node_declaration);
+    decl.append_attribute("version") = "1.0";
+    decl.append_attribute("encoding") = "UTF-8";
+    auto ome = doc.append_child("OME");
+    ome.append_attribute("xmlns") = "http://www.openmicroscopy.org/Schemas/OME/2016-06";
+    ome.append_attribute("xmlns:xsi") = "http://www.w3.org/2001/XMLSchema-instance";
+    ome.append_attribute("xsi:schemaLocation") =
+        "http://www.openmicroscopy.org/Schemas/OME/2016-06 "
+        "http://www.openmicroscopy.org/Schemas/OME/2016-06/ome.xsd";
+    ome.append_attribute("Creator") = "microvol 0.1.0";
+    auto image = ome.append_child("Image");
+    image.append_attribute("ID") = "Image:0";
+    auto pixels = image.append_child("Pixels");
+    pixels.append_attribute("ID") = "Pixels:0";
+    pixels.append_attribute("DimensionOrder") = "XYZCT";
+    pixels.append_attribute("Type") = v.bits() == 16 ? "uint16" : "uint8";
+    pixels.append_attribute("SizeX") = v.width();
+    pixels.append_attribute("SizeY") = v.height();
+    pixels.append_attribute("SizeZ") = v.depth();
+    pixels.append_attribute("SizeC") = 1;
+    pixels.append_attribute("SizeT") = 1;
+    pixels.append_attribute("PhysicalSizeX") = v.spacingXUm();
+    pixels.append_attribute("PhysicalSizeXUnit") = "µm";
+    pixels.append_attribute("PhysicalSizeY") = v.spacingYUm();
+    pixels.append_attribute("PhysicalSizeYUnit") = "µm";
+    pixels.append_attribute("PhysicalSizeZ") = v.meanThicknessUm();
+    pixels.append_attribute("PhysicalSizeZUnit") = "µm";
+    pixels.append_attribute("BigEndian") = "false";
+    auto channel = pixels.append_child("Channel");
+    channel.append_attribute("ID") = "Channel:0:0";
+    channel.append_attribute("SamplesPerPixel") = 1;
+    auto tiffData = pixels.append_child("TiffData");
+    tiffData.append_attribute("IFD") = 0;
+    tiffData.append_attribute("PlaneCount") = v.depth();
+    const auto z = v.zPositionsUm();
+    for (int k = 0; k < v.depth(); ++k) {
+        auto plane = pixels.append_child("Plane");
+        plane.append_attribute("TheZ") = k;
+        plane.append_attribute("TheC") = 0;
+        plane.append_attribute("TheT") = 0;
+        plane.append_attribute("PositionZ") = z[static_cast<std::size_t>(k)];
+        plane.append_attribute("PositionZUnit") = "µm";
+    }
+    std::ostringstream out;
+    doc.save(out, "  ", pugi::format_default, pugi::encoding_utf8);
+    return out.str();
+}
+
+// Factor from an OME length unit to µm; 0 for units microvol does not convert.
+double toMicrometres(std::string_view unit) {
+    if (unit.empty() || unit == "µm" || unit == "um" || unit == "\xCE\xBCm" || unit == "micron") {
+        return 1.0;
+    }
+    if (unit == "nm") {
+        return 1e-3;
+    }
+    if (unit == "mm") {
+        return 1e3;
+    }
+    if (unit == "m") {
+        return 1e6;
+    }
+    return 0.0;
+}
+
+Result<double> lengthAttribute(const pugi::xml_node& node, const char* name, const char* unitName,
+                               const std::string& where) {
+    const auto attribute = node.attribute(name);
+    if (!attribute) {
+        return fail(ErrorCode::InvalidArgument, "{}: OME-XML has no {}", where, name);
+    }
+    const double value = attribute.as_double(-1.0);
+    const double factor = toMicrometres(node.attribute(unitName).as_string());
+    if (factor == 0.0) {
+        return fail(ErrorCode::InvalidArgument,
+                    "{}: {} unit '{}' is not a length microvol converts", where, name,
+                    node.attribute(unitName).as_string());
+    }
+    if (!std::isfinite(value) || value <= 0) {
+        return fail(ErrorCode::InvalidArgument, "{}: {} must be > 0, got '{}'", where, name,
+                    attribute.as_string());
+    }
+    return value * factor;
+}
+
+}  // namespace
+
+Status writeOmeTiff(const std::filesystem::path& path, const Volume& v) {
+    const auto tempPath = tempPathFor(path);
+    if (!tempPath) {
+        return tl::unexpected(tempPath.error());
+    }
+    const std::filesystem::path& temp = *tempPath;
+    std::error_code ec;
+    auto output = OIIO::ImageOutput::create("tif");
+    if (!output) {
+        return fail(ErrorCode::Internal, "{}: OpenImageIO has no TIFF writer", path.string());
+    }
+    const OIIO::TypeDesc type = v.bits() == 16 ? OIIO::TypeDesc::UINT16 : OIIO::TypeDesc::UINT8;
+    std::vector<OIIO::ImageSpec> specs(static_cast<std::size_t>(v.depth()),
+                                       OIIO::ImageSpec(v.width(), v.height(), 1, type));
+    for (auto& spec : specs) {
+        spec.attribute("compression", "zip");
+        spec.attribute("tiff:PlanarConfiguration", "contig");
+    }
+    specs.front().attribute("ImageDescription", omeXml(v));
+    if (!output->open(temp.string(), static_cast<int>(specs.size()), specs.data())) {
+        return fail(ErrorCode::Io, "{}: cannot create: {}", path.string(), output->geterror());
+    }
+    bool ok = true;
+    for (int k = 0; k < v.depth() && ok; ++k) {
+        if (k > 0) {
+            ok = output->open(temp.string(), specs[static_cast<std::size_t>(k)],
+                              OIIO::ImageOutput::AppendSubimage);
+        }
+        ok = ok && output->write_image(type, v.slice(k).data);
+    }
+    ok = output->close() && ok;
+    if (!ok) {
+        std::filesystem::remove(temp, ec);
+        return fail(ErrorCode::Io, "{}: write failed: {}", path.string(), output->geterror());
+    }
+    return commitFile(temp, path);
+}
+
+Result<Volume> readOmeTiff(const std::filesystem::path& path) {
+    const std::string where = path.string();
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec)) {
+        return fail(ErrorCode::NotFound, "{}: no such volume file", where);
+    }
+    auto input = OIIO::ImageInput::open(where);
+    if (!input) {
+        return fail(ErrorCode::DataLoss, "{}: cannot read TIFF: {}", where, OIIO::geterror());
+    }
+    const std::string description = input->spec().get_string_attribute("ImageDescription");
+    pugi::xml_document doc;
+    if (description.empty() || !doc.load_string(description.c_str())) {
+        return fail(ErrorCode::InvalidArgument,
+                    "{}: no OME-XML in the first page's ImageDescription", where);
+    }
+    const pugi::xml_node pixels = doc.select_node("//*[local-name()='Pixels']").node();
+    if (!pixels) {
+        return fail(ErrorCode::InvalidArgument, "{}: OME-XML has no Pixels element", where);
+    }
+    const std::string type = pixels.attribute("Type").as_string();
+    if (type != "uint8" && type != "uint16") {
+        return fail(ErrorCode::InvalidArgument, "{}: pixel type must be uint8 or uint16, got '{}'",
+                    where, type);
+    }
+    const int sizeX = pixels.attribute("SizeX").as_int();
+    const int sizeY = pixels.attribute("SizeY").as_int();
+    const int sizeZ = pixels.attribute("SizeZ").as_int(1);
+    const int sizeC = pixels.attribute("SizeC").as_int(1);
+    const int sizeT = pixels.attribute("SizeT").as_int(1);
+    if (sizeC != 1 || sizeT != 1) {
+        return fail(ErrorCode::InvalidArgument,
+                    "{}: microvol reads one channel and one time point, got SizeC={} SizeT={}",
+                    where, sizeC, sizeT);
+    }
+    auto sx = lengthAttribute(pixels, "PhysicalSizeX", "PhysicalSizeXUnit", where);
+    auto sy = lengthAttribute(pixels, "PhysicalSizeY", "PhysicalSizeYUnit", where);
+    auto sz = lengthAttribute(pixels, "PhysicalSizeZ", "PhysicalSizeZUnit", where);
+    for (const auto* r : {&sx, &sy, &sz}) {
+        if (!*r) {
+            return tl::unexpected(r->error());
+        }
+    }
+    // Per-slice thickness from plane positions when every plane has one, else uniform.
+    std::vector<double> thicknesses(static_cast<std::size_t>(std::max(sizeZ, 0)), *sz);
+    std::vector<double> positions(thicknesses.size(), std::nan(""));
+    for (const auto& plane : pixels.children()) {
+        if (std::string_view(plane.name()).ends_with("Plane") && plane.attribute("PositionZ")) {
+            const int z = plane.attribute("TheZ").as_int(-1);
+            const double factor = toMicrometres(plane.attribute("PositionZUnit").as_string());
+            if (z >= 0 && z < sizeZ && factor > 0) {
+                positions[static_cast<std::size_t>(z)] =
+                    plane.attribute("PositionZ").as_double() * factor;
+            }
+        }
+    }
+    const bool allPositions = sizeZ > 1 && std::none_of(positions.begin(), positions.end(),
+                                                        [](double p) { return std::isnan(p); });
+    if (allPositions) {
+        // Centres z_k with thickness t_k: z_(k+1) - z_k = (t_k + t_(k+1)) / 2, t_0 from
+        // PhysicalSizeZ consistent with the first gap.
+        std::vector<double> t(thicknesses.size());
+        t[0] = std::max(1e-9, 2.0 * positions[0]);
+        bool monotonic = true;
+        for (std::size_t k = 1; k < t.size(); ++k) {
+            t[k] = 2.0 * (positions[k] - positions[k - 1]) - t[k - 1];
+            monotonic = monotonic && positions[k] > positions[k - 1] && t[k] > 0;
+        }
+        if (monotonic && positions[0] > 0) {
+            thicknesses = t;
+        }
+    }
+    auto volume = Volume::create(sizeX, sizeY, thicknesses, type == "uint16" ? 16 : 8, *sx, *sy);
+    if (!volume) {
+        return tl::unexpected(volume.error().withContext(where));
+    }
+    const OIIO::TypeDesc pixelType =
+        type == "uint16" ? OIIO::TypeDesc::UINT16 : OIIO::TypeDesc::UINT8;
+    for (int k = 0; k < sizeZ; ++k) {
+        if (!input->seek_subimage(k, 0)) {
+            return fail(ErrorCode::DataLoss, "{}: SizeZ is {} but the file has {} pages", where,
+                        sizeZ, k);
+        }
+        const auto& spec = input->spec();
+        if (spec.width != sizeX || spec.height != sizeY || spec.nchannels != 1) {
+            return fail(ErrorCode::DataLoss, "{}: page {} is {}x{}x{} channel(s), expected {}x{}x1",
+                        where, k, spec.width, spec.height, spec.nchannels, sizeX, sizeY);
+        }
+        if (!input->read_image(k, 0, 0, 1, pixelType, volume->slice(k).data)) {
+            return fail(ErrorCode::DataLoss, "{}: page {} is corrupt or truncated: {}", where, k,
+                        input->geterror());
+        }
+    }
+    return volume;
+}
+
+}  // namespace microvol::pipeline

@@ -1,0 +1,59 @@
+#include "pipeline/io/atomic_file.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <system_error>
+
+#include <fmt/format.h>
+
+namespace microvol::pipeline {
+
+namespace {
+
+Status syncPath(const std::filesystem::path& path) {
+    const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd < 0) {
+        return fail(ErrorCode::Io, "{}: cannot open for fsync: {}", path.string(),
+                    std::generic_category().message(errno));
+    }
+    const int rc = ::fsync(fd);
+    const int savedErrno = errno;
+    ::close(fd);
+    if (rc != 0) {
+        return fail(ErrorCode::Io, "{}: fsync failed: {}", path.string(),
+                    std::generic_category().message(savedErrno));
+    }
+    return {};
+}
+
+std::filesystem::path directoryOf(const std::filesystem::path& path) {
+    return path.has_parent_path() ? path.parent_path() : std::filesystem::path(".");
+}
+
+}  // namespace
+
+Result<std::filesystem::path> tempPathFor(const std::filesystem::path& path) {
+    const auto dir = directoryOf(path);
+    std::error_code ec;
+    if (!std::filesystem::is_directory(dir, ec)) {
+        return fail(ErrorCode::Io, "{}: directory {} does not exist", path.string(), dir.string());
+    }
+    return dir / fmt::format(".{}.tmp{}", path.filename().string(), ::getpid());
+}
+
+Status commitFile(const std::filesystem::path& temp, const std::filesystem::path& path) {
+    std::error_code ec;
+    if (auto ok = syncPath(temp); !ok) {
+        std::filesystem::remove(temp, ec);
+        return ok;
+    }
+    std::filesystem::rename(temp, path, ec);
+    if (ec) {
+        std::filesystem::remove(temp, ec);
+        return fail(ErrorCode::Io, "{}: cannot move into place: {}", path.string(), ec.message());
+    }
+    return syncPath(directoryOf(path));
+}
+
+}  // namespace microvol::pipeline

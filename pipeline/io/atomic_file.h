@@ -1,0 +1,20 @@
+#pragma once
+
+// Files that appear complete or not at all: write to tempPathFor(path), then commitFile moves it
+// into place. A crash leaves at most a hidden temporary file, never a half-written target.
+
+#include <filesystem>
+
+#include "pipeline/core/error.h"
+
+namespace microvol::pipeline {
+
+// A hidden temporary name beside `path` (same directory, so the rename is atomic). Fails with Io
+// when the directory does not exist.
+Result<std::filesystem::path> tempPathFor(const std::filesystem::path& path);
+
+// fsync the temporary file, rename it over `path`, fsync the directory. On failure the
+// temporary file is removed.
+Status commitFile(const std::filesystem::path& temp, const std::filesystem::path& path);
+
+}  // namespace microvol::pipeline

@@ -1,0 +1,106 @@
+#pragma once
+
+// The ray caster (METHOD.md stage 5): for every pixel a ray through the volume, samples every
+// `stepVoxels` voxels (of the smallest spacing) by trilinear interpolation, classification,
+// central-difference gradients in physical units, Phong shading, distance attenuation of the
+// incident light, and front-to-back compositing with early ray termination; empty space (blocks
+// of 8³ voxels the classifier makes fully transparent) is skipped without changing any sample.
+// Parallel over 16×16-pixel tiles with TBB; each pixel depends only on its own ray, so the output
+// is bit-identical for any thread count.
+
+#include <array>
+#include <cstdint>
+#include <memory>
+
+#include <opencv2/core.hpp>
+
+#include "pipeline/core/error.h"
+#include "pipeline/render/camera.h"
+#include "pipeline/render/classifier.h"
+#include "pipeline/volume/volume.h"
+
+namespace microvol::pipeline {
+
+// Phong illumination (eq. 5-6): I = C (Ka Ia + Kd Ii max(0, N·L)) + Ks Ii max(0, R·V)^n, with
+// N = −∇f / |∇f| (two-sided), L toward the light, V toward the viewer. Samples whose gradient
+// magnitude is below gradientThreshold (gray levels per voxel) are lit as if facing the light
+// (no highlight): homogeneous tissue has no surface to shade.
+struct ShadingParams {
+    bool enabled = true;
+    double ambient = 0.35;   // Ka (Ia = 1)
+    double diffuse = 0.65;   // Kd
+    double specular = 0.3;   // Ks
+    double exponent = 20.0;  // n
+    double gradientThreshold = 0.5;
+    // Direction toward the light in camera coordinates (x right, y down, z along the view);
+    // (0, 0, -1): a headlight from the viewer.
+    std::array<double, 3> lightDirection{0.0, 0.0, -1.0};
+    double lightIntensity = 1.0;  // Ii
+};
+
+// Distance attenuation of the incident light (eq. 7): Ii · exp(−d² / constant), d the distance
+// from the sample to the observer in voxels (see Camera::observerDistance).
+struct AttenuationParams {
+    bool enabled = false;
+    double constant = 10000.0;
+};
+
+enum class ColourSource {
+    Classifier,  // the classifier's colours
+    Slices,      // the RGB colours of the sections (volumes built from RGB slices)
+    Labels,  // a fixed palette by label (segmented nuclei, zones); label 0 keeps the classifier's
+};
+std::string_view colourSourceName(ColourSource source);
+Result<ColourSource> parseColourSource(std::string_view name);
+
+struct RenderParams {
+    int width = 512;  // 1..8192
+    int height = 512;
+    CameraParams camera;
+    ClassifierParams classifier;
+    ColourSource colourSource = ColourSource::Classifier;
+    double stepVoxels = 1.0;  // sample distance in voxels of the smallest spacing, [0.05, 16]
+    ShadingParams shading;
+    AttenuationParams attenuation;
+    std::array<double, 4> background{0.0, 0.0, 0.0, 1.0};  // RGBA in [0, 1]
+    // Preview: half the resolution and twice the step, scaled up to the requested size.
+    bool preview = false;
+    bool emptySpaceSkipping = true;                 // off only to check that it changes nothing
+    double terminationTransmittance = 1.0 / 512.0;  // stop a ray once less light gets through
+    int threads = 0;                                // 0 = all cores
+};
+
+Status validate(const RenderParams& params);
+
+struct RenderStats {
+    std::uint64_t samples = 0;  // samples classified (skipped empty space not counted)
+    double milliseconds = 0;
+};
+
+class PreparedVolume;
+
+// Renders one volume many times: construction prepares what every render shares (a uniform-z
+// copy when slice thicknesses differ, block min/max for empty-space skipping); render() may be
+// called from several threads at once. Memory beyond the volume: the block grid (1/256 of the
+// voxel bytes), plus one copy of the voxels only for non-uniform thickness.
+class VolumeRenderer {
+  public:
+    explicit VolumeRenderer(const Volume& volume);
+    ~VolumeRenderer();
+    VolumeRenderer(VolumeRenderer&&) noexcept;
+    VolumeRenderer& operator=(VolumeRenderer&&) noexcept;
+
+    // RGBA8 image (CV_8UC4, R G B A): colour composited over the background.
+    Result<cv::Mat> render(const RenderParams& params, RenderStats* stats = nullptr) const;
+
+  private:
+    std::unique_ptr<PreparedVolume> prepared_;
+};
+
+// Central-difference gradient of the trilinearly interpolated volume at index position (x, y, z),
+// in gray levels (0-255 scale) per voxel of the smallest spacing: each axis' difference of the
+// samples one voxel either side, divided by twice that axis' spacing in smallest-spacing units.
+// Exposed for tests; the renderer uses the same code.
+std::array<double, 3> volumeGradient(const Volume& volume, double x, double y, double z);
+
+}  // namespace microvol::pipeline

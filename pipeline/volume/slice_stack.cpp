@@ -1,0 +1,69 @@
+#include "pipeline/volume/slice_stack.h"
+
+#include <opencv2/imgproc.hpp>
+
+#include "pipeline/io/image.h"
+
+namespace microvol::pipeline {
+
+Result<Volume> assembleVolume(const std::vector<StackSlice>& slices, const StackParams& params) {
+    if (slices.empty()) {
+        return fail(ErrorCode::InvalidArgument, "stack: no slices");
+    }
+    const int type = slices.front().image.type();
+    std::vector<double> thicknesses;
+    for (std::size_t k = 0; k < slices.size(); ++k) {
+        const auto& s = slices[k];
+        if (auto ok = checkImage(s.image, fmt::format("slice {}", k)); !ok) {
+            return tl::unexpected(ok.error());
+        }
+        if (s.image.type() != type) {
+            return fail(ErrorCode::InvalidArgument,
+                        "slice {}: pixel format differs from slice 0 (one series, one format)", k);
+        }
+        if (!s.labels.empty() &&
+            (s.labels.type() != CV_8UC1 || s.labels.size() != s.image.size())) {
+            return fail(ErrorCode::InvalidArgument, "slice {}: labels must be 8-bit, slice-sized",
+                        k);
+        }
+        thicknesses.push_back(s.thicknessUm);
+    }
+    auto volume = Volume::create(params.canvas.width, params.canvas.height, thicknesses,
+                                 type == CV_16UC1 ? 16 : 8, params.pixelSizeUm, params.pixelSizeUm);
+    if (!volume) {
+        return volume;
+    }
+    const bool colour = type == CV_8UC3;
+    const bool labels = std::any_of(slices.begin(), slices.end(),
+                                    [](const StackSlice& s) { return !s.labels.empty(); });
+    if (colour) {
+        volume->enableColour();
+    }
+    if (labels) {
+        volume->enableLabels();
+    }
+    for (std::size_t k = 0; k < slices.size(); ++k) {
+        const auto& s = slices[k];
+        const int z = static_cast<int>(k);
+        auto warped =
+            warpToReference(s.image, s.toReference, params.canvas, {params.interpolation, -1.0});
+        if (!warped) {
+            return tl::unexpected(warped.error().withContext(fmt::format("slice {}", k)));
+        }
+        grayOf(*warped).copyTo(volume->slice(z));
+        if (colour) {
+            warped->copyTo(volume->colourSlice(z));
+        }
+        if (!s.labels.empty()) {
+            auto warpedLabels = warpToReference(s.labels, s.toReference, params.canvas,
+                                                {Interpolation::Nearest, 0.0});
+            if (!warpedLabels) {
+                return tl::unexpected(warpedLabels.error().withContext(fmt::format("slice {}", k)));
+            }
+            warpedLabels->copyTo(volume->labelSlice(z));
+        }
+    }
+    return volume;
+}
+
+}  // namespace microvol::pipeline

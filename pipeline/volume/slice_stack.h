@@ -1,0 +1,34 @@
+#pragma once
+
+// Stacking registered slices into a Volume: every slice is warped onto the reference slice's
+// canvas with its transform; gray slices give the density directly (8- or 16-bit), RGB slices
+// give 8-bit luma density plus their colours. Uncovered canvas becomes white (glass: no tissue).
+
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "pipeline/core/error.h"
+#include "pipeline/register/transform.h"
+#include "pipeline/register/warp.h"
+#include "pipeline/volume/volume.h"
+
+namespace microvol::pipeline {
+
+struct StackSlice {
+    cv::Mat image;            // pipeline image (Mono8, Mono16 or RGB8)
+    cv::Mat labels;           // optional CV_8UC1 labels (e.g. the nuclei mask), same size
+    double thicknessUm = 0;   // > 0
+    Transform2D toReference;  // maps this slice into the reference canvas
+};
+
+struct StackParams {
+    cv::Size canvas;         // the reference slice's size
+    double pixelSizeUm = 0;  // > 0
+    Interpolation interpolation = Interpolation::Linear;
+};
+
+// All slices must share one pixel format. Errors name the slice.
+Result<Volume> assembleVolume(const std::vector<StackSlice>& slices, const StackParams& params);
+
+}  // namespace microvol::pipeline

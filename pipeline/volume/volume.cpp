@@ -1,0 +1,163 @@
+#include "pipeline/volume/volume.h"
+
+#include <cmath>
+#include <numeric>
+
+#include <opencv2/core.hpp>
+
+namespace microvol::pipeline {
+
+Result<Volume> Volume::create(int width, int height, std::vector<double> thicknessesUm, int bits,
+                              double spacingXUm, double spacingYUm) {
+    if (width < 1 || height < 1 || thicknessesUm.empty()) {
+        return fail(ErrorCode::InvalidArgument, "volume: size must be at least 1x1x1, got {}x{}x{}",
+                    width, height, thicknessesUm.size());
+    }
+    if (bits != 8 && bits != 16) {
+        return fail(ErrorCode::InvalidArgument, "volume: samples must be 8 or 16 bits, got {}",
+                    bits);
+    }
+    for (double s : {spacingXUm, spacingYUm}) {
+        if (!std::isfinite(s) || s <= 0) {
+            return fail(ErrorCode::InvalidArgument, "volume: pixel size must be > 0 µm, got {}", s);
+        }
+    }
+    for (std::size_t k = 0; k < thicknessesUm.size(); ++k) {
+        if (!std::isfinite(thicknessesUm[k]) || thicknessesUm[k] <= 0) {
+            return fail(ErrorCode::InvalidArgument, "slice {}: thickness must be > 0 µm, got {}", k,
+                        thicknessesUm[k]);
+        }
+    }
+    const std::uint64_t voxels = static_cast<std::uint64_t>(width) *
+                                 static_cast<std::uint64_t>(height) * thicknessesUm.size();
+    if (voxels > kMaxVoxels) {
+        return fail(ErrorCode::ResourceExhausted, "volume: {}x{}x{} voxels exceed the limit of {}",
+                    width, height, thicknessesUm.size(), kMaxVoxels);
+    }
+    Volume v;
+    v.width_ = width;
+    v.height_ = height;
+    v.bits_ = bits;
+    v.spacingX_ = spacingXUm;
+    v.spacingY_ = spacingYUm;
+    v.thicknesses_ = std::move(thicknessesUm);
+    v.samples_.assign(voxels * v.bytesPerSample(), 0);
+    return v;
+}
+
+std::vector<double> Volume::zPositionsUm() const {
+    std::vector<double> z(thicknesses_.size());
+    double below = 0;
+    for (std::size_t k = 0; k < thicknesses_.size(); ++k) {
+        z[k] = below + thicknesses_[k] / 2;
+        below += thicknesses_[k];
+    }
+    return z;
+}
+
+bool Volume::uniformZ() const {
+    for (double t : thicknesses_) {
+        if (std::abs(t - thicknesses_.front()) > 1e-9 * thicknesses_.front()) {
+            return false;
+        }
+    }
+    return true;
+}
+
+double Volume::meanThicknessUm() const {
+    return std::accumulate(thicknesses_.begin(), thicknesses_.end(), 0.0) /
+           static_cast<double>(thicknesses_.size());
+}
+
+std::uint64_t Volume::voxelCount() const {
+    return static_cast<std::uint64_t>(width_) * static_cast<std::uint64_t>(height_) *
+           thicknesses_.size();
+}
+
+cv::Mat Volume::slice(int z) {
+    const std::size_t sliceBytes = static_cast<std::size_t>(width_) * height_ * bytesPerSample();
+    return cv::Mat(height_, width_, bits_ == 16 ? CV_16UC1 : CV_8UC1,
+                   samples_.data() + static_cast<std::size_t>(z) * sliceBytes);
+}
+
+cv::Mat Volume::slice(int z) const {
+    return const_cast<Volume*>(this)->slice(z);
+}
+
+void Volume::enableColour() {
+    if (colour_.empty()) {
+        colour_.assign(voxelCount() * 3, 0);
+    }
+}
+
+cv::Mat Volume::colourSlice(int z) {
+    const std::size_t sliceBytes = static_cast<std::size_t>(width_) * height_ * 3;
+    return cv::Mat(height_, width_, CV_8UC3,
+                   colour_.data() + static_cast<std::size_t>(z) * sliceBytes);
+}
+
+cv::Mat Volume::colourSlice(int z) const {
+    return const_cast<Volume*>(this)->colourSlice(z);
+}
+
+void Volume::enableLabels() {
+    if (labels_.empty()) {
+        labels_.assign(voxelCount(), 0);
+    }
+}
+
+cv::Mat Volume::labelSlice(int z) {
+    const std::size_t sliceBytes = static_cast<std::size_t>(width_) * height_;
+    return cv::Mat(height_, width_, CV_8UC1,
+                   labels_.data() + static_cast<std::size_t>(z) * sliceBytes);
+}
+
+cv::Mat Volume::labelSlice(int z) const {
+    return const_cast<Volume*>(this)->labelSlice(z);
+}
+
+Volume resampledToUniformZ(const Volume& v) {
+    if (v.uniformZ()) {
+        return v;
+    }
+    const double total = std::accumulate(v.thicknessesUm().begin(), v.thicknessesUm().end(), 0.0);
+    const double spacing = v.meanThicknessUm();
+    const int depth = std::max(1, static_cast<int>(std::lround(total / spacing)));
+    Volume out = *Volume::create(
+        v.width(), v.height(), std::vector<double>(static_cast<std::size_t>(depth), total / depth),
+        v.bits(), v.spacingXUm(), v.spacingYUm());
+    if (v.hasColour()) {
+        out.enableColour();
+    }
+    if (v.hasLabels()) {
+        out.enableLabels();
+    }
+    const auto from = v.zPositionsUm();
+    const auto to = out.zPositionsUm();
+    std::size_t k = 0;
+    for (int z = 0; z < depth; ++z) {
+        const double zz = to[static_cast<std::size_t>(z)];
+        while (k + 2 < from.size() && from[k + 1] < zz) {
+            ++k;
+        }
+        const std::size_t k1 = std::min(k + 1, from.size() - 1);
+        const double span = from[k1] - from[k];
+        const double w = span > 0 ? std::clamp((zz - from[k]) / span, 0.0, 1.0) : 0.0;
+        // Destination headers share the volume's memory; same size and type, so no reallocation.
+        cv::Mat density = out.slice(z);
+        cv::addWeighted(v.slice(static_cast<int>(k)), 1.0 - w, v.slice(static_cast<int>(k1)), w,
+                        0.0, density, density.type());
+        if (v.hasColour()) {
+            cv::Mat colour = out.colourSlice(z);
+            cv::addWeighted(v.colourSlice(static_cast<int>(k)), 1.0 - w,
+                            v.colourSlice(static_cast<int>(k1)), w, 0.0, colour, CV_8UC3);
+        }
+        if (v.hasLabels()) {  // labels are categories: nearest slice, not a blend
+            (w < 0.5 ? v.labelSlice(static_cast<int>(k)) : v.labelSlice(static_cast<int>(k1)))
+                .copyTo(out.labelSlice(z));
+        }
+    }
+    return out;
+}
+
+}  // namespace microvol::pipeline

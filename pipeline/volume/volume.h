@@ -1,0 +1,85 @@
+#pragma once
+
+// A stack of registered sections as a 3D grid with anisotropic spacing (METHOD.md stage 5).
+// Samples are 8- or 16-bit density (the slices' gray levels; dense tissue dark), x fastest, then
+// y, then z (slice index). x/y spacing is the camera pixel size in the specimen plane; each slice
+// has its own thickness, and slice centres sit at the accumulated thicknesses:
+//     z_k = t_0 + ... + t_(k-1) + t_k / 2   (µm).
+// Optional companions of the same grid: RGB colours of RGB sections, and a label volume
+// (segmented nuclei or tissue zones) for colouring by material.
+
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "pipeline/core/error.h"
+
+namespace microvol::pipeline {
+
+// Largest grid accepted (voxels), to refuse absurd requests before allocating: 2^31.
+inline constexpr std::uint64_t kMaxVoxels = 1ull << 31;
+
+class Volume {
+  public:
+    // Zero-filled volume. bits must be 8 or 16; sizes >= 1; spacings > 0 and finite; one thickness
+    // per slice.
+    static Result<Volume> create(int width, int height, std::vector<double> thicknessesUm, int bits,
+                                 double spacingXUm, double spacingYUm);
+
+    int width() const { return width_; }
+    int height() const { return height_; }
+    int depth() const { return static_cast<int>(thicknesses_.size()); }
+    int bits() const { return bits_; }
+    double maxValue() const { return bits_ == 16 ? 65535.0 : 255.0; }
+    double spacingXUm() const { return spacingX_; }
+    double spacingYUm() const { return spacingY_; }
+    const std::vector<double>& thicknessesUm() const { return thicknesses_; }
+    // Centre of each slice along z, µm.
+    std::vector<double> zPositionsUm() const;
+    // True when all thicknesses are equal (within 1e-9 relative).
+    bool uniformZ() const;
+    // Mean slice thickness (the z spacing of a uniform volume), µm.
+    double meanThicknessUm() const;
+    std::uint64_t voxelCount() const;
+    std::size_t bytesPerSample() const { return bits_ == 16 ? 2 : 1; }
+
+    // Slice z as a Mat sharing the volume's memory (CV_8UC1 or CV_16UC1).
+    cv::Mat slice(int z);
+    cv::Mat slice(int z) const;  // do not write through it
+    const std::uint8_t* data() const { return samples_.data(); }
+
+    // Optional RGB colours (CV_8UC3 per slice, R G B order).
+    bool hasColour() const { return !colour_.empty(); }
+    void enableColour();
+    cv::Mat colourSlice(int z);
+    cv::Mat colourSlice(int z) const;
+    const std::uint8_t* colourData() const { return colour_.data(); }
+
+    // Optional label volume (CV_8UC1 per slice; 0 = no label).
+    bool hasLabels() const { return !labels_.empty(); }
+    void enableLabels();
+    cv::Mat labelSlice(int z);
+    cv::Mat labelSlice(int z) const;
+    const std::uint8_t* labelData() const { return labels_.data(); }
+
+  private:
+    Volume() = default;
+
+    int width_ = 0;
+    int height_ = 0;
+    int bits_ = 8;
+    double spacingX_ = 1.0;
+    double spacingY_ = 1.0;
+    std::vector<double> thicknesses_;
+    std::vector<std::uint8_t> samples_;
+    std::vector<std::uint8_t> colour_;
+    std::vector<std::uint8_t> labels_;
+};
+
+// A copy with uniform z spacing (the mean thickness), each new slice linearly interpolated
+// between the two original slices around its z; the volume itself when already uniform.
+Volume resampledToUniformZ(const Volume& volume);
+
+}  // namespace microvol::pipeline
