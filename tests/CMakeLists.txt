@@ -59,6 +59,23 @@ target_link_libraries(microvol_registration_tests PRIVATE
 microvol_set_warnings(microvol_registration_tests)
 gtest_discover_tests(microvol_registration_tests PROPERTIES LABELS unit)
 
+# Volumes, OME-TIFF files and the renderer (analytic checks, then golden images).
+add_executable(microvol_volume_tests
+    unit/render_test.cpp
+    unit/volume_test.cpp
+)
+target_link_libraries(microvol_volume_tests PRIVATE microvol_test_support GTest::gtest_main)
+microvol_set_warnings(microvol_volume_tests)
+gtest_discover_tests(microvol_volume_tests PROPERTIES LABELS unit)
+
+add_executable(microvol_golden_tests unit/golden_test.cpp)
+target_link_libraries(microvol_golden_tests PRIVATE microvol_test_support GTest::gtest_main)
+target_compile_definitions(microvol_golden_tests PRIVATE
+    MICROVOL_GOLDEN_DIR="${CMAKE_CURRENT_SOURCE_DIR}/golden"
+    MICROVOL_BINARY_DIR="${CMAKE_CURRENT_BINARY_DIR}")
+microvol_set_warnings(microvol_golden_tests)
+gtest_discover_tests(microvol_golden_tests PROPERTIES LABELS golden)
+
 # The CLI binary as a user runs it.
 add_executable(microvol_cli_tests unit/cli_test.cpp)
 target_link_libraries(microvol_cli_tests PRIVATE

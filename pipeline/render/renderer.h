@@ -39,7 +39,8 @@ struct ShadingParams {
 };
 
 // Distance attenuation of the incident light (eq. 7): Ii · exp(−d² / constant), d the distance
-// from the sample to the observer in voxels (see Camera::observerDistance).
+// from the sample to the observer in voxels (see Camera::observerDistance). It dims the light of
+// the Phong model, so it acts only with shading enabled.
 struct AttenuationParams {
     bool enabled = false;
     double constant = 10000.0;

@@ -6,6 +6,7 @@
 #include <array>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -169,6 +170,61 @@ TEST_F(CliTest, RegisterPrintsTheTransformAndWritesWarpedAndOverlay) {
     EXPECT_NE(bad.exitCode, 0);
     EXPECT_NE(bad.out.find("registration: model 'elastic' is unknown"), std::string::npos)
         << bad.out;
+}
+
+TEST_F(CliTest, BuildThenRenderASampleSeries) {
+    const auto series = testing::sampleSeriesDir();
+    std::string inputs;
+    for (const char* n : {"054", "059", "064", "069"}) {
+        inputs += " " + (series / ("641_2002_2568_NM01_s" + std::string(n) + ".png")).string();
+    }
+    const auto built = runCli("build" + inputs + " --thickness 50,50,40,60 --pixel-size 4 -o " +
+                              path("v.ome.tif") + " --transforms-out " + path("t.json"));
+    ASSERT_EQ(built.exitCode, 0) << built.out;
+    const auto summary = nlohmann::json::parse(built.out.substr(built.out.find('{')));
+    EXPECT_EQ(summary["size"], nlohmann::json({512, 335, 4}));
+    EXPECT_DOUBLE_EQ(summary["spacing_um"][0].get<double>(), 4.0);
+    EXPECT_DOUBLE_EQ(summary["spacing_um"][2].get<double>(), 50.0);
+    std::ifstream transforms(path("t.json"));
+    const auto t = nlohmann::json::parse(transforms);
+    ASSERT_EQ(t["slices"].size(), 4u);
+    EXPECT_EQ(t["slices"][2]["thickness_um"], 40.0);
+
+    const auto rendered = runCli("render " + path("v.ome.tif") + " -o " + path("r.png") +
+                                 " --width 96 --height 64 --classifier drebin --azimuth 20 "
+                                 "--elevation 30 --repeat 3");
+    ASSERT_EQ(rendered.exitCode, 0) << rendered.out;
+    const auto timing = nlohmann::json::parse(rendered.out);
+    EXPECT_EQ(timing["renders"], 3);
+    EXPECT_GT(timing["median_ms"].get<double>(), 0.0);
+    EXPECT_GT(timing["samples"].get<std::uint64_t>(), 1000u);
+    auto image = pipeline::readImage(path("r.png"));
+    ASSERT_TRUE(image);
+    EXPECT_EQ(image->size(), cv::Size(96, 64));
+
+    const struct {
+        std::string args;
+        std::string message;
+    } bad[] = {
+        {"build" + inputs + " --thickness -5 --pixel-size 4 -o " + path("x.ome.tif"),
+         "slice 0: thickness must be > 0 µm"},
+        {"build" + inputs + " --thickness 5,5 --pixel-size 4 -o " + path("x.ome.tif"),
+         "4 slices, 2 thicknesses"},
+        {"build" + inputs + " --thickness 5 --pixel-size 0 -o " + path("x.ome.tif"),
+         "pixel size must be > 0"},
+        {"render " + path("v.ome.tif") + " -o " + path("x.png") + " --classifier mip",
+         "render: classifier 'mip' is unknown"},
+        {"render " + path("v.ome.tif") + " -o " + path("x.png") + " --width 0",
+         "image size must be within 1..8192"},
+        {"render " + path("absent.ome.tif") + " -o " + path("x.png"), "no such volume file"},
+    };
+    for (const auto& c : bad) {
+        const auto r = runCli(c.args);
+        EXPECT_NE(r.exitCode, 0) << c.args;
+        EXPECT_NE(r.out.find(c.message), std::string::npos) << c.args << "\n" << r.out;
+    }
+    EXPECT_FALSE(fs::exists(path("x.ome.tif")));
+    EXPECT_FALSE(fs::exists(path("x.png")));
 }
 
 // The example zone table and GeoJSON in config/examples stay usable.

@@ -1,0 +1,322 @@
+// Renderer correctness against closed-form results (OpenVKL's order: analytic volumes first).
+
+#include "pipeline/render/renderer.h"
+
+#include <cmath>
+#include <numbers>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
+
+#include "pipeline/io/image.h"
+#include "tests/support/mat_helpers.h"
+
+namespace microvol::pipeline {
+namespace {
+
+Volume uniformVolume(int n, int depth, std::uint8_t value, double dz = 1.0) {
+    auto v =
+        Volume::create(n, n, std::vector<double>(static_cast<std::size_t>(depth), dz), 8, 1.0, 1.0);
+    EXPECT_TRUE(v);
+    for (int z = 0; z < depth; ++z) {
+        v->slice(z).setTo(cv::Scalar(value));
+    }
+    return *v;
+}
+
+RenderParams plain(int size) {
+    RenderParams p;
+    p.width = size;
+    p.height = size;
+    p.shading.enabled = false;
+    p.background = {0, 0, 0, 0};
+    p.terminationTransmittance = 0;
+    return p;
+}
+
+double alphaOf(const cv::Mat& image, int x, int y) {
+    return image.at<cv::Vec4b>(y, x)[3] / 255.0;
+}
+
+TEST(Render, UniformSlabCompositesToOneMinusTransmittanceToTheN) {
+    const Volume v = uniformVolume(20, 20, 50);
+    RenderParams p = plain(1);
+    p.classifier.density.expConstant = 200;  // a moderate opacity at f = 50
+    p.classifier.density.opacityScale = 0.1;
+    const double alpha = classifyDensity(p.classifier.density, 50).a;
+    ASSERT_GT(alpha, 0.02);
+    ASSERT_LT(alpha, 0.2);
+    for (double step : {1.0, 0.5, 0.25}) {
+        p.stepVoxels = step;
+        RenderStats stats;
+        auto image = VolumeRenderer(v).render(p, &stats);
+        ASSERT_TRUE(image) << image.error().message();
+        // The central ray crosses 20 voxels: 20 / step samples on the lattice.
+        EXPECT_EQ(stats.samples, static_cast<std::uint64_t>(std::lround(20 / step)));
+        const double n = static_cast<double>(stats.samples);
+        const double corrected = 1.0 - std::pow(1.0 - alpha, step);
+        const double expected = 1.0 - std::pow(1.0 - corrected, n);
+        EXPECT_NEAR(alphaOf(*image, 0, 0), expected, 0.5 / 255 + 1e-6) << "step " << step;
+        // Opacity correction makes the result independent of the step.
+        EXPECT_NEAR(expected, 1.0 - std::pow(1.0 - alpha, 20.0), 1e-9);
+    }
+}
+
+TEST(Render, EmptyVolumeGivesTheBackgroundAndSkipsEverything) {
+    const Volume v = uniformVolume(24, 24, 255);  // glass everywhere: transparent
+    RenderParams p = plain(32);
+    p.background = {0.2, 0.4, 0.6, 1.0};
+    p.camera.azimuthDeg = 25;
+    p.camera.elevationDeg = 10;
+    RenderStats stats;
+    auto image = VolumeRenderer(v).render(p, &stats);
+    ASSERT_TRUE(image);
+    const cv::Vec4b bg(51, 102, 153, 255);
+    for (int y = 0; y < image->rows; ++y) {
+        for (int x = 0; x < image->cols; ++x) {
+            ASSERT_EQ(image->at<cv::Vec4b>(y, x), bg) << x << "," << y;
+        }
+    }
+    EXPECT_EQ(stats.samples, 0u);
+}
+
+// A sphere as a smooth field: gray 128 exactly on the surface, darker inside, lighter outside
+// (16 gray levels per voxel), so the trilinear iso-surface at 128 is the analytic sphere.
+Volume sphere(int n, double radius) {
+    auto v =
+        Volume::create(n, n, std::vector<double>(static_cast<std::size_t>(n), 1.0), 8, 1.0, 1.0);
+    const double c = (n - 1) / 2.0;
+    for (int z = 0; z < n; ++z) {
+        cv::Mat s = v->slice(z);
+        for (int y = 0; y < n; ++y) {
+            for (int x = 0; x < n; ++x) {
+                const double r =
+                    std::sqrt((x - c) * (x - c) + (y - c) * (y - c) + (z - c) * (z - c));
+                s.at<std::uint8_t>(y, x) = static_cast<std::uint8_t>(
+                    std::clamp(std::lround(128 + 16 * (r - radius)), 0L, 255L));
+            }
+        }
+    }
+    return *v;
+}
+
+// Opaque below gray 128, clear above: a hard iso-surface.
+RenderParams hardSurface(int size) {
+    RenderParams p = plain(size);
+    p.classifier.kind = ClassifierKind::Drebin;
+    p.classifier.drebin.materials = {{"inside", 0, 0, 127.9, 128.0, 1.0, {1, 1, 1}}};
+    p.stepVoxels = 0.25;
+    return p;
+}
+
+double silhouetteRadiusPx(const cv::Mat& image) {
+    int count = 0;
+    for (int y = 0; y < image.rows; ++y) {
+        for (int x = 0; x < image.cols; ++x) {
+            count += alphaOf(image, x, y) > 0.5 ? 1 : 0;
+        }
+    }
+    return std::sqrt(count / std::numbers::pi);
+}
+
+TEST(Render, SphereSilhouetteMatchesItsProjectedRadius) {
+    constexpr int kN = 64;
+    constexpr double kRadius = 20.0;
+    const Volume v = sphere(kN, kRadius);
+    const VolumeRenderer renderer(v);
+    const double boundingRadius = 0.5 * kN * std::sqrt(3.0);
+    RenderParams p = hardSurface(256);
+    auto ortho = renderer.render(p);
+    ASSERT_TRUE(ortho);
+    EXPECT_NEAR(silhouetteRadiusPx(*ortho), kRadius * 128.0 / boundingRadius, 0.75);
+
+    p.camera.projection = Projection::Perspective;
+    p.camera.fieldOfViewDeg = 40;
+    auto persp = renderer.render(p);
+    ASSERT_TRUE(persp);
+    const double half = 20.0 * std::numbers::pi / 180.0;
+    const double distance = boundingRadius / std::sin(half);  // the bounding sphere fits
+    const double expected = std::tan(std::asin(kRadius / distance)) / std::tan(half) * 128.0;
+    EXPECT_NEAR(silhouetteRadiusPx(*persp), expected, 0.75);
+    // Zoom 2 doubles the ortho radius.
+    p.camera.projection = Projection::Orthographic;
+    p.camera.zoom = 2;
+    auto zoomed = renderer.render(p);
+    ASSERT_TRUE(zoomed);
+    EXPECT_NEAR(silhouetteRadiusPx(*zoomed), 2 * kRadius * 128.0 / boundingRadius, 1.0);
+}
+
+cv::Rect opaqueBox(const cv::Mat& image) {
+    cv::Mat mask(image.size(), CV_8U);
+    for (int y = 0; y < image.rows; ++y) {
+        for (int x = 0; x < image.cols; ++x) {
+            mask.at<std::uint8_t>(y, x) = alphaOf(image, x, y) > 0.5 ? 255 : 0;
+        }
+    }
+    return cv::boundingRect(mask);
+}
+
+TEST(Render, AnisotropicSpacingStretchesTheImage) {
+    // A dense cube of 16³ voxels, slices three times as thick as the pixels are wide: seen from
+    // the side it is three times as wide (z) as it is high (y).
+    const Volume v = uniformVolume(16, 16, 0, 3.0);
+    RenderParams p = hardSurface(200);
+    p.camera.azimuthDeg = 90;
+    auto image = VolumeRenderer(v).render(p);
+    ASSERT_TRUE(image);
+    const cv::Rect box = opaqueBox(*image);
+    EXPECT_NEAR(static_cast<double>(box.width) / box.height, 3.0, 0.1);
+    p.camera.azimuthDeg = 0;  // face-on: square
+    auto face = VolumeRenderer(v).render(p);
+    ASSERT_TRUE(face);
+    const cv::Rect faceBox = opaqueBox(*face);
+    EXPECT_NEAR(static_cast<double>(faceBox.width) / faceBox.height, 1.0, 0.05);
+}
+
+TEST(Render, GradientOfALinearRampIsExact) {
+    // f = 2x + 3y + 5z gray levels per voxel; z slices twice the pixel size, so per unit length
+    // (one pixel) the z gradient is 2.5.
+    auto v = Volume::create(12, 12, std::vector<double>(10, 2.0), 8, 1.0, 1.0);
+    ASSERT_TRUE(v);
+    for (int z = 0; z < 10; ++z) {
+        for (int y = 0; y < 12; ++y) {
+            for (int x = 0; x < 12; ++x) {
+                v->slice(z).at<std::uint8_t>(y, x) =
+                    static_cast<std::uint8_t>(2 * x + 3 * y + 5 * z);
+            }
+        }
+    }
+    const auto g = volumeGradient(*v, 5.3, 6.7, 4.2);
+    EXPECT_NEAR(g[0], 2.0, 1e-4);
+    EXPECT_NEAR(g[1], 3.0, 1e-4);
+    EXPECT_NEAR(g[2], 2.5, 1e-4);
+}
+
+Volume texturedVolume() {
+    auto v = Volume::create(40, 36, std::vector<double>(20, 2.0), 8, 1.0, 1.0);
+    cv::RNG rng(7);
+    for (int z = 0; z < 20; ++z) {
+        cv::Mat s = v->slice(z);
+        s.setTo(cv::Scalar(255));
+        cv::circle(s, cv::Point(20, 18), 14 - std::abs(z - 10) / 2, cv::Scalar(120), cv::FILLED);
+        cv::circle(s, cv::Point(16 + z % 5, 15), 4, cv::Scalar(10), cv::FILLED);
+        cv::Mat noise(s.size(), CV_8U);
+        rng.fill(noise, cv::RNG::UNIFORM, 0, 20);
+        cv::subtract(s, noise, s);
+    }
+    return *v;
+}
+
+TEST(Render, IdenticalBytesForAnyThreadCountAndWithOrWithoutSkipping) {
+    const Volume v = texturedVolume();
+    const VolumeRenderer renderer(v);
+    for (ClassifierKind kind :
+         {ClassifierKind::Density, ClassifierKind::Levoy, ClassifierKind::Drebin}) {
+        RenderParams p;
+        p.width = 70;
+        p.height = 50;
+        p.camera.azimuthDeg = 35;
+        p.camera.elevationDeg = 20;
+        p.classifier.kind = kind;
+        p.classifier.levoy.surfaces.front().value = 100;
+        p.attenuation.enabled = true;
+        p.attenuation.constant = 500;
+        p.threads = 1;
+        auto one = renderer.render(p);
+        ASSERT_TRUE(one);
+        cv::Mat alpha;
+        cv::extractChannel(*one, alpha, 3);
+        EXPECT_GT(cv::countNonZero(alpha), 100) << "nothing rendered";
+        for (int threads : {2, 8}) {
+            p.threads = threads;
+            auto many = renderer.render(p);
+            ASSERT_TRUE(many);
+            EXPECT_EQ(microvol::testing::countDifferences(*one, *many), 0)
+                << classifierName(kind) << " threads " << threads;
+        }
+        p.emptySpaceSkipping = false;
+        auto unskipped = renderer.render(p);
+        ASSERT_TRUE(unskipped);
+        EXPECT_EQ(microvol::testing::countDifferences(*one, *unskipped), 0) << classifierName(kind);
+    }
+}
+
+TEST(Render, PreviewHasTheRequestedSizeAndTakesFewerSamples) {
+    const Volume v = texturedVolume();
+    const VolumeRenderer renderer(v);
+    RenderParams p;
+    p.width = 64;
+    p.height = 48;
+    RenderStats full;
+    RenderStats quick;
+    ASSERT_TRUE(renderer.render(p, &full));
+    p.preview = true;
+    auto preview = renderer.render(p, &quick);
+    ASSERT_TRUE(preview);
+    EXPECT_EQ(preview->size(), cv::Size(64, 48));
+    EXPECT_LT(quick.samples * 4, full.samples);
+}
+
+TEST(Render, ValidatesParameters) {
+    const Volume v = uniformVolume(4, 4, 100);
+    const VolumeRenderer renderer(v);
+    const auto message = [&](auto mutate) {
+        RenderParams p;
+        mutate(p);
+        auto r = renderer.render(p);
+        return r ? std::string("accepted") : r.error().message();
+    };
+    EXPECT_EQ(message([](RenderParams& p) { p.width = 0; }),
+              "render: image size must be within 1..8192 px, got 0x512");
+    EXPECT_EQ(message([](RenderParams& p) { p.stepVoxels = 0; }),
+              "render: step must be within [0.05, 16] voxels, got 0");
+    EXPECT_NE(message([](RenderParams& p) { p.camera.zoom = -1; }).find("zoom"), std::string::npos);
+    EXPECT_NE(message([](RenderParams& p) {
+                  p.classifier.density.lSup = 10;
+                  p.classifier.density.lInf = 20;
+              }).find("L_sup must be > L_inf"),
+              std::string::npos);
+    EXPECT_NE(message([](RenderParams& p) {
+                  p.classifier.kind = ClassifierKind::Levoy;
+                  p.classifier.levoy.surfaces.clear();
+              }).find("1..16 iso-surfaces"),
+              std::string::npos);
+    EXPECT_NE(message([](RenderParams& p) {
+                  p.shading.lightDirection = {0, 0, 0};
+              }).find("light"),
+              std::string::npos);
+    EXPECT_EQ(message([](RenderParams& p) {
+                  p.width = 8;
+                  p.height = 8;
+              }),
+              "accepted");
+}
+
+TEST(Classifiers, PaperFormulas) {
+    DensityParams d;                                 // L_inf 20, L_sup 200, L 120, constant 10
+    EXPECT_FLOAT_EQ(classifyDensity(d, 0).a, 1.0f);  // segmented nuclei marked 0
+    EXPECT_FLOAT_EQ(classifyDensity(d, 1).a, 1.0f);
+    EXPECT_NEAR(classifyDensity(d, 21).a, (200 - 21) / 180.0 * std::exp(-441.0 / 600.0), 1e-6);
+    EXPECT_NEAR(std::exp(-441.0 / 600.0), 0.48, 0.01);  // the text's "opacity 0.5"
+    EXPECT_FLOAT_EQ(classifyDensity(d, 200).a, 0.0f);
+
+    LevoyParams l;
+    l.surfaces = {{100, 0.8, 2.0, {1, 1, 1}}};
+    l.gradientThreshold = 0.5;
+    EXPECT_NEAR(classifyLevoy(l, 100, 10).a, 0.8, 1e-6);
+    EXPECT_NEAR(classifyLevoy(l, 110, 10).a, 0.8 * (1 - 10.0 / 20.0), 1e-6);
+    EXPECT_FLOAT_EQ(classifyLevoy(l, 130, 10).a, 0.0f);
+    EXPECT_FLOAT_EQ(classifyLevoy(l, 100, 0.2).a, 0.0f);  // below the gradient threshold
+    l.surfaces.push_back({110, 0.5, 2.0, {0, 0, 0}});
+    EXPECT_NEAR(classifyLevoy(l, 110, 10).a, 1 - (1 - 0.4) * (1 - 0.5), 1e-6);
+
+    const auto materials = drebinPaperMaterials();
+    EXPECT_NEAR(classifyDrebin(materials, 10).a, 0.9, 1e-6);  // nucleus only
+    // Halfway along the nucleus/cytoplasm ramp: half of each.
+    EXPECT_NEAR(classifyDrebin(materials, 40).a, 0.5 * 0.9 + 0.5 * 0.06, 1e-6);
+    EXPECT_FLOAT_EQ(classifyDrebin(materials, 250).a, 0.0f);  // air
+    EXPECT_NEAR(correctOpacity(0.5, 2.0), 0.75, 1e-12);
+}
+
+}  // namespace
+}  // namespace microvol::pipeline

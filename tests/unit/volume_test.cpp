@@ -1,0 +1,211 @@
+#include "pipeline/volume/volume.h"
+
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include <gtest/gtest.h>
+
+#include "pipeline/export/ome_tiff.h"
+#include "pipeline/io/image_file.h"
+#include "pipeline/volume/slice_stack.h"
+#include "tests/support/mat_helpers.h"
+
+namespace microvol::pipeline {
+namespace {
+
+namespace fs = std::filesystem;
+
+Volume ramp(int bits, std::vector<double> thicknesses) {
+    auto v = Volume::create(5, 4, std::move(thicknesses), bits, 0.65, 0.7);
+    EXPECT_TRUE(v);
+    for (int z = 0; z < v->depth(); ++z) {
+        cv::Mat s = v->slice(z);
+        for (int y = 0; y < s.rows; ++y) {
+            for (int x = 0; x < s.cols; ++x) {
+                const int value = (bits == 16 ? 1000 : 10) * (x + 2 * y + 7 * z);
+                if (bits == 16) {
+                    s.at<std::uint16_t>(y, x) = static_cast<std::uint16_t>(value);
+                } else {
+                    s.at<std::uint8_t>(y, x) = static_cast<std::uint8_t>(value);
+                }
+            }
+        }
+    }
+    return *v;
+}
+
+class VolumeFiles : public ::testing::Test {
+  protected:
+    void SetUp() override {
+        dir_ = fs::temp_directory_path() /
+               ("microvol-volume-" +
+                std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+        fs::remove_all(dir_);
+        fs::create_directories(dir_);
+    }
+    void TearDown() override { fs::remove_all(dir_); }
+
+    // Runs python3 with a script; returns its exit status and output.
+    std::pair<int, std::string> python(const std::string& script) {
+        const fs::path file = dir_ / "script.py";
+        std::ofstream(file) << script;
+        FILE* pipe = ::popen(("/usr/bin/python3 " + file.string() + " 2>&1").c_str(), "r");
+        std::string out;
+        char buffer[512];
+        while (pipe != nullptr && std::fgets(buffer, sizeof buffer, pipe) != nullptr) {
+            out += buffer;
+        }
+        const int status = pipe != nullptr ? ::pclose(pipe) : -1;
+        return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+    }
+    bool haveTifffile() { return python("import tifffile\n").first == 0; }
+
+    fs::path dir_;
+};
+
+TEST(Volume, ZPositionsAccumulateThicknesses) {
+    auto v = Volume::create(2, 2, {3, 5, 4}, 8, 1, 1);
+    ASSERT_TRUE(v);
+    const auto z = v->zPositionsUm();
+    EXPECT_DOUBLE_EQ(z[0], 1.5);
+    EXPECT_DOUBLE_EQ(z[1], 3 + 2.5);
+    EXPECT_DOUBLE_EQ(z[2], 8 + 2);
+    EXPECT_FALSE(v->uniformZ());
+    EXPECT_DOUBLE_EQ(v->meanThicknessUm(), 4.0);
+}
+
+TEST(Volume, CreateValidates) {
+    auto bad = Volume::create(2, 2, {3, -1}, 8, 1, 1);
+    ASSERT_FALSE(bad);
+    EXPECT_EQ(bad.error().message(), "slice 1: thickness must be > 0 µm, got -1");
+    EXPECT_FALSE(Volume::create(2, 2, {1}, 12, 1, 1));
+    EXPECT_FALSE(Volume::create(2, 2, {1}, 8, 0, 1));
+    EXPECT_FALSE(Volume::create(0, 2, {1}, 8, 1, 1));
+    auto huge = Volume::create(32768, 32768, std::vector<double>(8, 1.0), 8, 1, 1);
+    ASSERT_FALSE(huge);
+    EXPECT_EQ(huge.error().code(), ErrorCode::ResourceExhausted);
+}
+
+TEST(Volume, ResampleToUniformZInterpolatesBetweenSliceCentres) {
+    // Thicknesses 2 and 6: centres at 1 and 5, total 8, mean 4 -> two slices centred at 2 and 6.
+    auto v = Volume::create(1, 1, {2, 6}, 8, 1, 1);
+    ASSERT_TRUE(v);
+    v->slice(0).at<std::uint8_t>(0, 0) = 0;
+    v->slice(1).at<std::uint8_t>(0, 0) = 200;
+    const Volume u = resampledToUniformZ(*v);
+    ASSERT_EQ(u.depth(), 2);
+    EXPECT_TRUE(u.uniformZ());
+    EXPECT_EQ(u.slice(0).at<std::uint8_t>(0, 0), 50);   // z = 2: a quarter of the way from 1 to 5
+    EXPECT_EQ(u.slice(1).at<std::uint8_t>(0, 0), 200);  // z = 6: beyond the last centre
+}
+
+TEST_F(VolumeFiles, OmeTiffRoundTripKeepsSamplesSpacingAndThicknesses) {
+    for (int bits : {8, 16}) {
+        const Volume original = ramp(bits, {3, 5, 4});
+        const fs::path path = dir_ / "v.ome.tif";
+        ASSERT_TRUE(writeOmeTiff(path, original));
+        auto back = readOmeTiff(path);
+        ASSERT_TRUE(back) << back.error().message();
+        EXPECT_EQ(back->width(), 5);
+        EXPECT_EQ(back->height(), 4);
+        EXPECT_EQ(back->depth(), 3);
+        EXPECT_EQ(back->bits(), bits);
+        EXPECT_DOUBLE_EQ(back->spacingXUm(), 0.65);
+        EXPECT_DOUBLE_EQ(back->spacingYUm(), 0.7);
+        for (int k = 0; k < 3; ++k) {
+            EXPECT_NEAR(back->thicknessesUm()[static_cast<std::size_t>(k)],
+                        original.thicknessesUm()[static_cast<std::size_t>(k)], 1e-9);
+            EXPECT_TRUE(microvol::testing::sameImage(back->slice(k), original.slice(k)));
+        }
+    }
+}
+
+TEST_F(VolumeFiles, ReadsAVolumeWrittenByTifffile) {
+    if (!haveTifffile()) {
+        GTEST_SKIP() << "python3-tifffile is not installed (scripts/setup.sh installs it)";
+    }
+    const fs::path path = dir_ / "tifffile.ome.tif";
+    const auto [status, out] = python(
+        "import numpy, tifffile\n"
+        "data = numpy.arange(4 * 6 * 7, dtype=numpy.uint16).reshape(4, 6, 7) * 50\n"
+        "tifffile.imwrite('" +
+        path.string() +
+        "', data, ome=True, metadata={'axes': 'ZYX', "
+        "'PhysicalSizeX': 0.325, 'PhysicalSizeY': 0.325, 'PhysicalSizeZ': 5.0})\n");
+    ASSERT_EQ(status, 0) << out;
+    auto v = readOmeTiff(path);
+    ASSERT_TRUE(v) << v.error().message();
+    EXPECT_EQ(v->width(), 7);
+    EXPECT_EQ(v->height(), 6);
+    EXPECT_EQ(v->depth(), 4);
+    EXPECT_EQ(v->bits(), 16);
+    EXPECT_DOUBLE_EQ(v->spacingXUm(), 0.325);
+    EXPECT_DOUBLE_EQ(v->meanThicknessUm(), 5.0);
+    EXPECT_EQ(v->slice(2).at<std::uint16_t>(3, 4), (2 * 42 + 3 * 7 + 4) * 50);
+}
+
+TEST_F(VolumeFiles, TifffileReadsOurVolumeWithItsMetadata) {
+    if (!haveTifffile()) {
+        GTEST_SKIP() << "python3-tifffile is not installed (scripts/setup.sh installs it)";
+    }
+    const fs::path path = dir_ / "ours.ome.tif";
+    ASSERT_TRUE(writeOmeTiff(path, ramp(8, {5, 5, 5})));
+    const auto [status, out] = python(
+        "import tifffile\n"
+        "with tifffile.TiffFile('" +
+        path.string() +
+        "') as f:\n"
+        "    assert f.is_ome, 'not OME'\n"
+        "    data = f.asarray()\n"
+        "    assert data.shape == (3, 4, 5), data.shape\n"
+        "    assert data.dtype.name == 'uint8', data.dtype\n"
+        "    assert int(data[2, 3, 4]) == 10 * (4 + 6 + 14), data[2, 3, 4]\n"
+        "    xml = tifffile.xml2dict(f.ome_metadata)\n"
+        "    px = xml['OME']['Image']['Pixels']\n"
+        "    assert abs(float(px['PhysicalSizeX']) - 0.65) < 1e-9, px['PhysicalSizeX']\n"
+        "    assert abs(float(px['PhysicalSizeZ']) - 5) < 1e-9, px['PhysicalSizeZ']\n"
+        "print('ok')\n");
+    EXPECT_EQ(status, 0) << out;
+}
+
+TEST_F(VolumeFiles, BadFilesGetClearErrors) {
+    auto missing = readOmeTiff(dir_ / "absent.ome.tif");
+    ASSERT_FALSE(missing);
+    EXPECT_EQ(missing.error().code(), ErrorCode::NotFound);
+    std::ofstream(dir_ / "junk.ome.tif") << "not a tiff";
+    auto junk = readOmeTiff(dir_ / "junk.ome.tif");
+    ASSERT_FALSE(junk);
+    EXPECT_EQ(junk.error().code(), ErrorCode::DataLoss);
+    // A plain TIFF without OME-XML.
+    ASSERT_TRUE(writeImage(dir_ / "plain.tif", cv::Mat(3, 3, CV_8U, cv::Scalar(1))));
+    auto plain = readOmeTiff(dir_ / "plain.tif");
+    ASSERT_FALSE(plain);
+    EXPECT_NE(plain.error().message().find("no OME-XML"), std::string::npos);
+}
+
+TEST(SliceStack, SlicesAreWarpedOntoTheReferenceCanvas) {
+    cv::Mat a(6, 8, CV_8U, cv::Scalar(255));
+    cv::Mat b(6, 8, CV_8U, cv::Scalar(255));
+    a.at<std::uint8_t>(2, 3) = 0;
+    b.at<std::uint8_t>(2, 5) = 0;  // the same structure, 2 px to the right
+    std::vector<StackSlice> slices{{a, {}, 5, Transform2D::translation(0, 0)},
+                                   {b, {}, 7, Transform2D::translation(-2, 0)}};
+    auto v = assembleVolume(slices, {a.size(), 0.5, Interpolation::Nearest});
+    ASSERT_TRUE(v) << v.error().message();
+    EXPECT_EQ(v->depth(), 2);
+    EXPECT_EQ(v->slice(1).at<std::uint8_t>(2, 3), 0);
+    EXPECT_EQ(v->slice(1).at<std::uint8_t>(2, 7), 255);  // uncovered: glass
+    EXPECT_DOUBLE_EQ(v->thicknessesUm()[1], 7);
+    EXPECT_FALSE(v->hasColour());
+
+    slices[1].image = cv::Mat(6, 8, CV_16U, cv::Scalar(1));
+    auto mixed = assembleVolume(slices, {a.size(), 0.5, Interpolation::Nearest});
+    ASSERT_FALSE(mixed);
+    EXPECT_NE(mixed.error().message().find("slice 1: pixel format differs"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace microvol::pipeline
