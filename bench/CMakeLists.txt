@@ -13,3 +13,10 @@ target_link_libraries(microvol_bench_registration PRIVATE
     benchmark::benchmark
 )
 microvol_set_warnings(microvol_bench_registration)
+
+add_executable(microvol_bench_render render_bench.cpp)
+target_link_libraries(microvol_bench_render PRIVATE
+    microvol_test_support
+    benchmark::benchmark
+)
+microvol_set_warnings(microvol_bench_render)

@@ -9,7 +9,7 @@ results=${RESULTS:-bench/results}
 mkdir -p "$results"
 
 cmake --build "$build_dir" -j "$(nproc)" --target microvol_bench_stages microvol_bench_registration \
-  microvol-synth >/dev/null
+  microvol_bench_render microvol-synth microvol-synth-volume >/dev/null
 
 # Identical inputs for both sides: the synthetic sections the C++ benchmark generates (seed 1).
 synth_dir="$results/inputs"
@@ -83,4 +83,40 @@ for name, b in ours.items():
     if name.startswith("BM_RegisterPair"):
         _, w, h, _ = name.split("/")
         print(f"| {w}x{h} | {b['real_time']:.1f} ms |")
+PY
+
+# Rendering: microvol and VTK's fixed-point ray caster on the same synthetic volumes.
+"$build_dir/bench/microvol_bench_render" --benchmark_out="$results/render.json" \
+  --benchmark_out_format=json >/dev/null 2>&1
+vtk_rows=""
+if /usr/bin/python3 -c 'import vtk' 2>/dev/null && command -v xvfb-run >/dev/null; then
+  for shape in 1280x1024 640x480; do
+    w=${shape%x*}; h=${shape#*x}
+    "$build_dir/tests/microvol-synth-volume" -o "$results/inputs/volume-$shape.ome.tif" --width "$w" \
+      --height "$h" --depth 44 --pixel-size 0.5 --thickness 5 --nuclei $((w * h / 3000))
+    xvfb-run -a /usr/bin/python3 bench/peers/vtk_render_peer.py "$results/inputs/volume-$shape.ome.tif" \
+      --size 512 --threads 2 --step 1 --exp-constant 200 --opacity-scale 0.5 --repeat 5 \
+      > "$results/vtk-$shape.json"
+    vtk_rows="$vtk_rows $shape=$results/vtk-$shape.json"
+  done
+else
+  echo "(python3-vtk9 or xvfb missing: apt-get install python3-vtk9 xvfb for the render peer)" >&2
+fi
+/usr/bin/python3 - "$results/render.json" $vtk_rows <<'PY'
+import json, sys
+ours = {b["name"]: b for b in json.load(open(sys.argv[1]))["benchmarks"]}
+peers = dict(arg.split("=", 1) for arg in sys.argv[2:])
+print()
+print("| render 512x512, shading on, step 1 voxel, 2 threads | microvol ms | VTK fixed-point ms | VTK time / microvol time |")
+print("|---|---:|---:|---:|")
+for name, b in ours.items():
+    _, w, h, _ = name.split("/")
+    shape = f"{w}x{h}"
+    line = f"| {shape}x44 8-bit | {b['real_time']:.0f} |"
+    if shape in peers:
+        vtk_ms = json.load(open(peers[shape]))["median_ms"]
+        line += f" {vtk_ms:.0f} | {vtk_ms / b['real_time']:.2f}x |"
+    else:
+        line += " | |"
+    print(line)
 PY

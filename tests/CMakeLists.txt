@@ -4,11 +4,16 @@ include(GoogleTest)
 add_library(microvol_test_support STATIC
     support/anhir.cpp
     tools/synthetic_section.cpp
+    tools/synthetic_volume.cpp
 )
 target_link_libraries(microvol_test_support PUBLIC microvol_pipeline)
 target_compile_definitions(microvol_test_support
     PUBLIC MICROVOL_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
 microvol_set_warnings(microvol_test_support)
+
+add_executable(microvol-synth-volume tools/volume_synth_main.cpp)
+target_link_libraries(microvol-synth-volume PRIVATE microvol_test_support CLI11::CLI11)
+microvol_set_warnings(microvol-synth-volume)
 
 add_executable(microvol-synth tools/synth_main.cpp)
 target_link_libraries(microvol-synth PRIVATE microvol_test_support CLI11::CLI11)

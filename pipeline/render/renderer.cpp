@@ -108,10 +108,46 @@ struct Sampler {
         return clampRound(x, nx) + clampRound(y, ny) * strideY + clampRound(z, nz) * strideZ;
     }
 
+    // Central differences of the trilinear field, f(p + e_a) − f(p − e_a) per axis, from the
+    // 2×2×2 cell around p and its 24 face neighbours (32 loads instead of six full trilinear
+    // samples); identical to the six samples wherever p ± e_a stays inside the grid.
     Vec3f gradient(float x, float y, float z) const {
-        return {(trilinear(x + 1, y, z) - trilinear(x - 1, y, z)) * gradientScale[0],
-                (trilinear(x, y + 1, z) - trilinear(x, y - 1, z)) * gradientScale[1],
-                (trilinear(x, y, z + 1) - trilinear(x, y, z - 1)) * gradientScale[2]};
+        x = std::clamp(x, 0.0f, static_cast<float>(nx - 1));
+        y = std::clamp(y, 0.0f, static_cast<float>(ny - 1));
+        z = std::clamp(z, 0.0f, static_cast<float>(nz - 1));
+        const int x0 = static_cast<int>(x);
+        const int y0 = static_cast<int>(y);
+        const int z0 = static_cast<int>(z);
+        const int xs[4] = {std::max(x0 - 1, 0), x0, std::min(x0 + 1, nx - 1),
+                           std::min(x0 + 2, nx - 1)};
+        const int ys[4] = {std::max(y0 - 1, 0), y0, std::min(y0 + 1, ny - 1),
+                           std::min(y0 + 2, ny - 1)};
+        const int zs[4] = {std::max(z0 - 1, 0), z0, std::min(z0 + 1, nz - 1),
+                           std::min(z0 + 2, nz - 1)};
+        const float fx = x - static_cast<float>(x0);
+        const float fy = y - static_cast<float>(y0);
+        const float fz = z - static_cast<float>(z0);
+        const auto at = [&](int i, int j, int k) {
+            return static_cast<float>(
+                data[static_cast<std::size_t>(xs[i]) + static_cast<std::size_t>(ys[j]) * strideY +
+                     static_cast<std::size_t>(zs[k]) * strideZ]);
+        };
+        const auto lerp = [](float a, float b, float w) { return a + w * (b - a); };
+        // Difference along x in each of the four (y, z) rows of the cell, then blended in y, z.
+        const auto dx = [&](int j, int k) {
+            return lerp(at(2, j, k), at(3, j, k), fx) - lerp(at(0, j, k), at(1, j, k), fx);
+        };
+        const auto dy = [&](int i, int k) {
+            return lerp(at(i, 2, k), at(i, 3, k), fy) - lerp(at(i, 0, k), at(i, 1, k), fy);
+        };
+        const auto dz = [&](int i, int j) {
+            return lerp(at(i, j, 2), at(i, j, 3), fz) - lerp(at(i, j, 0), at(i, j, 1), fz);
+        };
+        const float gx = lerp(lerp(dx(1, 1), dx(2, 1), fy), lerp(dx(1, 2), dx(2, 2), fy), fz);
+        const float gy = lerp(lerp(dy(1, 1), dy(2, 1), fx), lerp(dy(1, 2), dy(2, 2), fx), fz);
+        const float gz = lerp(lerp(dz(1, 1), dz(2, 1), fx), lerp(dz(1, 2), dz(2, 2), fx), fy);
+        return {gx * scale * gradientScale[0], gy * scale * gradientScale[1],
+                gz * scale * gradientScale[2]};
     }
 };
 
@@ -256,6 +292,9 @@ std::uint64_t renderTile(const Frame& f, const PreparedVolume& prepared, const S
     const float kd = static_cast<float>(p.shading.diffuse);
     const float ks = static_cast<float>(p.shading.specular);
     const float exponent = static_cast<float>(p.shading.exponent);
+    const float specularCutoff = p.shading.exponent > 0
+                                     ? static_cast<float>(std::pow(1e-4, 1.0 / p.shading.exponent))
+                                     : 0.0f;
     const float shadeThreshold = static_cast<float>(p.shading.gradientThreshold);
     const float termination = static_cast<float>(p.terminationTransmittance);
     const glm::vec3 light(f.lightWorld);
@@ -386,8 +425,10 @@ std::uint64_t renderTile(const Frame& f, const PreparedVolume& prepared, const S
                             const float nl = glm::dot(n, light);
                             lit = ka + kd * incident * std::max(0.0f, nl);
                             const glm::vec3 reflected = 2.0f * nl * n - light;
-                            const float rv = std::max(0.0f, glm::dot(reflected, viewer));
-                            highlight = ks * incident * std::pow(rv, exponent);
+                            const float rv = glm::dot(reflected, viewer);
+                            // Below the cutoff (R·V)^n < 1e-4: not worth a pow.
+                            highlight =
+                                rv > specularCutoff ? ks * incident * std::pow(rv, exponent) : 0.0f;
                         }
                         c.r = c.r * lit + highlight;
                         c.g = c.g * lit + highlight;

@@ -1,0 +1,58 @@
+// Render time of 512×512 images of synthetic 8-bit section stacks in the paper's series shapes
+// (1280×1024×44 and 640×480×44: fine pixels, thick slices), shading on, step 1 voxel, 2 threads —
+// the settings bench/peers/vtk_render_peer.py uses for VTK's vtkFixedPointVolumeRayCastMapper.
+// The renderer is prepared once per volume (as VTK caches its gradients on the first render).
+
+#include <benchmark/benchmark.h>
+
+#include "pipeline/render/renderer.h"
+#include "tests/tools/synthetic_volume.h"
+
+namespace {
+
+using namespace microvol;
+using namespace microvol::pipeline;
+
+// The classifier settings both sides use: the density classifier with a gentler eq. 2 constant
+// (200) and half opacity, so rays cross semi-transparent tissue (the expensive case).
+RenderParams benchParams() {
+    RenderParams p;
+    p.width = 512;
+    p.height = 512;
+    p.camera.azimuthDeg = 30;
+    p.camera.elevationDeg = 20;
+    p.classifier.density.expConstant = 200;
+    p.classifier.density.opacityScale = 0.5;
+    p.stepVoxels = 1.0;
+    p.shading.enabled = true;
+    p.threads = 2;
+    return p;
+}
+
+void BM_Render(benchmark::State& state) {
+    testing::SyntheticVolumeOptions o;
+    o.width = static_cast<int>(state.range(0));
+    o.height = static_cast<int>(state.range(1));
+    o.depth = 44;
+    o.pixelSizeUm = 0.5;
+    o.thicknessUm = 5.0;
+    o.nuclei = o.width * o.height / 3000;
+    const Volume volume = testing::makeSyntheticVolume(o);
+    const VolumeRenderer renderer(volume);
+    RenderParams p = benchParams();
+    RenderStats stats;
+    for (auto _ : state) {
+        benchmark::DoNotOptimize(renderer.render(p, &stats));
+        p.camera.azimuthDeg += 1.0;
+    }
+    state.counters["Msamples"] = static_cast<double>(stats.samples) / 1e6;
+}
+BENCHMARK(BM_Render)
+    ->Args({1280, 1024})
+    ->Args({640, 480})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+
+}  // namespace
+
+BENCHMARK_MAIN();
