@@ -33,6 +33,9 @@ struct RegisterOptions {
     std::string init;
     int workingSide = 384;
     double maxRotation = 180;
+    bool manual = false;
+    pipeline::TransformNudge nudge;
+    std::string flicker;
 };
 
 Status writeText(const std::string& path, const std::string& text) {
@@ -90,10 +93,23 @@ int runRegister(const RegisterOptions& o) {
         }
         initial = *t;
     }
-    auto transform =
-        pipeline::registerSlices(*reference, *moving, params, initial ? &*initial : nullptr);
-    if (!transform) {
-        return reportError(kName, transform.error());
+    Result<pipeline::Transform2D> transform = pipeline::Transform2D();
+    if (o.manual) {
+        // The expert's transform (or the identity), nudged, re-scored; no automatic refinement.
+        auto corrected = pipeline::nudge(initial ? *initial : pipeline::Transform2D(), o.nudge);
+        auto score = pipeline::alignmentScore(*reference, *moving, corrected, o.workingSide);
+        if (!score) {
+            return reportError(kName, score.error());
+        }
+        corrected.score = *score;
+        corrected.needsReview = false;  // an expert's decision
+        transform = corrected;
+    } else {
+        transform =
+            pipeline::registerSlices(*reference, *moving, params, initial ? &*initial : nullptr);
+        if (!transform) {
+            return reportError(kName, transform.error());
+        }
     }
     const std::string json = pipeline::toJson(*transform);
     if (o.output.empty()) {
@@ -127,6 +143,18 @@ int runRegister(const RegisterOptions& o) {
         }
         if (auto ok = pipeline::writeImage(o.overlay, *overlay); !ok) {
             return reportError(kName, ok.error());
+        }
+    }
+    if (!o.flicker.empty()) {
+        auto pair = pipeline::flickerPair(*reference, *moving, *transform);
+        if (!pair) {
+            return reportError(kName, pair.error());
+        }
+        for (const auto& [suffix, image] :
+             {std::pair{"-reference.png", pair->first}, std::pair{"-moving.png", pair->second}}) {
+            if (auto ok = pipeline::writeImage(o.flicker + suffix, image); !ok) {
+                return reportError(kName, ok.error());
+            }
         }
     }
     if (transform->needsReview) {
@@ -165,6 +193,17 @@ Command addRegisterCommand(CLI::App& app) {
     sub->add_option("--max-rotation", options->maxRotation,
                     "Global search range, +- degrees (0 = none)")
         ->capture_default_str();
+    sub->add_flag("--manual", options->manual,
+                  "Expert correction: take --init (or the identity), apply the --nudge-* "
+                  "increments, re-score; no automatic registration");
+    sub->add_option("--nudge-rotate", options->nudge.rotationDeg, "degrees");
+    sub->add_option("--nudge-scale-x", options->nudge.scaleX, "added to scale_x");
+    sub->add_option("--nudge-scale-y", options->nudge.scaleY, "added to scale_y");
+    sub->add_option("--nudge-skew", options->nudge.skew, "added to skew");
+    sub->add_option("--nudge-tx", options->nudge.tx, "reference px");
+    sub->add_option("--nudge-ty", options->nudge.ty, "reference px");
+    sub->add_option("--flicker", options->flicker,
+                    "Write PREFIX-reference.png and PREFIX-moving.png on one canvas, to alternate");
     return Command{sub, [options] { return runRegister(*options); }};
 }
 

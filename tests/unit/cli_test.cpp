@@ -166,6 +166,18 @@ TEST_F(CliTest, RegisterPrintsTheTransformAndWritesWarpedAndOverlay) {
     ASSERT_EQ(again.exitCode, 0) << again.out;
     EXPECT_TRUE(fs::exists(path("t.json")));
 
+    // Expert correction: the saved transform nudged by 2°, 3 px, re-scored, marked manual.
+    const auto manual = runCli("register " + ref + " " + mov + " --init " + path("init.json") +
+                               " --manual --nudge-rotate 2 --nudge-tx 3 --flicker " + path("f"));
+    ASSERT_EQ(manual.exitCode, 0) << manual.out;
+    const auto m = nlohmann::json::parse(manual.out);
+    EXPECT_EQ(m["provenance"], "manual");
+    EXPECT_NEAR(m["rotation_deg"].get<double>(), j["rotation_deg"].get<double>() + 2, 1e-6);
+    EXPECT_NEAR(m["tx"].get<double>(), j["tx"].get<double>() + 3, 1e-6);
+    EXPECT_LT(m["score"].get<double>(), j["score"].get<double>());
+    EXPECT_TRUE(fs::exists(path("f-reference.png")));
+    EXPECT_TRUE(fs::exists(path("f-moving.png")));
+
     const auto bad = runCli("register " + ref + " " + mov + " --model elastic");
     EXPECT_NE(bad.exitCode, 0);
     EXPECT_NE(bad.out.find("registration: model 'elastic' is unknown"), std::string::npos)
@@ -190,6 +202,22 @@ TEST_F(CliTest, BuildThenRenderASampleSeries) {
     ASSERT_EQ(t["slices"].size(), 4u);
     EXPECT_EQ(t["slices"][2]["thickness_um"], 40.0);
 
+    for (const char* classifier :
+         {"density --l-inf 60 --l-sup 230 --l 150 --exp-constant 300 --opacity-scale 0.5",
+          "levoy --iso 150", "drebin"}) {
+        for (const char* angles :
+             {"--azimuth 0", "--azimuth 60 --elevation 20 --projection perspective"}) {
+            const auto view =
+                runCli("render " + path("v.ome.tif") + " -o " + path("c.png") +
+                       " --width 64 --height 48 --classifier " + classifier + " " + angles);
+            ASSERT_EQ(view.exitCode, 0) << classifier << " " << angles << "\n" << view.out;
+            auto image = pipeline::readImage(path("c.png"));
+            ASSERT_TRUE(image);
+            double brightest = 0;
+            cv::minMaxLoc(image->reshape(1), nullptr, &brightest);
+            EXPECT_GT(brightest, 30) << classifier << " " << angles << ": nothing visible";
+        }
+    }
     const auto rendered = runCli("render " + path("v.ome.tif") + " -o " + path("r.png") +
                                  " --width 96 --height 64 --classifier drebin --azimuth 20 "
                                  "--elevation 30 --repeat 3");
