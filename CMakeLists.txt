@@ -30,6 +30,7 @@ find_package(glm CONFIG REQUIRED)
 find_package(Threads REQUIRED)
 
 add_subdirectory(pipeline)
+add_subdirectory(drivers)
 add_subdirectory(daemon)
 
 if(MICROVOL_BUILD_TESTS)

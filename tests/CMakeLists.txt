@@ -81,6 +81,16 @@ target_compile_definitions(microvol_golden_tests PRIVATE
 microvol_set_warnings(microvol_golden_tests)
 gtest_discover_tests(microvol_golden_tests PROPERTIES LABELS golden)
 
+# Every camera driver through one parameterised suite.
+add_executable(microvol_conformance_tests conformance/camera_conformance_test.cpp)
+target_link_libraries(microvol_conformance_tests PRIVATE
+    microvol_drivers
+    microvol_test_support
+    GTest::gtest_main
+)
+microvol_set_warnings(microvol_conformance_tests)
+gtest_discover_tests(microvol_conformance_tests PROPERTIES LABELS conformance)
+
 # The CLI binary as a user runs it.
 add_executable(microvol_cli_tests unit/cli_test.cpp)
 target_link_libraries(microvol_cli_tests PRIVATE

@@ -1,6 +1,7 @@
 # microvol: the CLI. Offline subcommands link the pipeline; the online ones will use the
 # generated gRPC client (daemon issue).
 add_executable(microvol
+    camera_commands.cpp
     chain_options.cpp
     main.cpp
     process_command.cpp
@@ -12,6 +13,7 @@ add_executable(microvol
 )
 target_link_libraries(microvol PRIVATE
     microvol_pipeline
+    microvol_drivers
     CLI11::CLI11
     nlohmann_json::nlohmann_json
     TBB::tbb

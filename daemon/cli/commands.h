@@ -17,10 +17,12 @@ struct Command {
 };
 
 Command addBuildCommand(CLI::App& app);
+Command addCamerasCommand(CLI::App& app);
 Command addProcessCommand(CLI::App& app);
 Command addRenderCommand(CLI::App& app);
 Command addRegisterCommand(CLI::App& app);
 Command addSegmentCommand(CLI::App& app);
+Command addSnapCommand(CLI::App& app);
 Command addZonesCommand(CLI::App& app);
 
 }  // namespace microvol::cli

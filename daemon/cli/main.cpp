@@ -19,7 +19,8 @@ int main(int argc, char** argv) {
     const std::vector<microvol::cli::Command> commands{
         microvol::cli::addSegmentCommand(app),  microvol::cli::addProcessCommand(app),
         microvol::cli::addRegisterCommand(app), microvol::cli::addBuildCommand(app),
-        microvol::cli::addRenderCommand(app),   microvol::cli::addZonesCommand(app),
+        microvol::cli::addRenderCommand(app),   microvol::cli::addCamerasCommand(app),
+        microvol::cli::addSnapCommand(app),     microvol::cli::addZonesCommand(app),
     };
     try {
         app.parse(argc, argv);

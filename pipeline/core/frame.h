@@ -41,6 +41,10 @@ class Frame {
     std::uint64_t sequence = 0;
     // When the sensor finished exposing the frame, as reported by the driver.
     std::chrono::system_clock::time_point timestamp{};
+    // Hints from the source about the section, 0 when unknown (a camera knows neither; the replay
+    // driver's sidecar may give both).
+    double thicknessUm = 0.0;
+    double pixelSizeUm = 0.0;
 
   private:
     Frame(PixelFormat format, int width, int height, int significantBits);

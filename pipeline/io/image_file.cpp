@@ -22,7 +22,24 @@ std::string lowerExtension(const std::filesystem::path& path) {
 
 }  // namespace
 
-Result<cv::Mat> readImage(const std::filesystem::path& path) {
+Result<int> countPages(const std::filesystem::path& path) {
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec)) {
+        return fail(ErrorCode::NotFound, "{}: no such image file", path.string());
+    }
+    auto input = OIIO::ImageInput::open(path.string());
+    if (!input) {
+        return fail(ErrorCode::DataLoss, "{}: cannot read image: {}", path.string(),
+                    OIIO::geterror());
+    }
+    int pages = 1;
+    while (input->seek_subimage(pages, 0)) {
+        ++pages;
+    }
+    return pages;
+}
+
+Result<cv::Mat> readImage(const std::filesystem::path& path, int page) {
     std::error_code ec;
     if (!std::filesystem::is_regular_file(path, ec)) {
         return fail(ErrorCode::NotFound, "{}: no such image file", path.string());
@@ -34,6 +51,9 @@ Result<cv::Mat> readImage(const std::filesystem::path& path) {
     if (!input) {
         return fail(ErrorCode::DataLoss, "{}: cannot read image: {}", path.string(),
                     OIIO::geterror());
+    }
+    if (page < 0 || (page > 0 && !input->seek_subimage(page, 0))) {
+        return fail(ErrorCode::OutOfRange, "{}: has no page {}", path.string(), page);
     }
     const OIIO::ImageSpec& spec = input->spec();
     if (spec.format != OIIO::TypeDesc::UINT8 && spec.format != OIIO::TypeDesc::UINT16) {
@@ -65,8 +85,8 @@ Result<cv::Mat> readImage(const std::filesystem::path& path) {
     const bool sixteen = spec.format == OIIO::TypeDesc::UINT16;
     const int type = CV_MAKETYPE(sixteen ? CV_16U : CV_8U, keep);
     cv::Mat image(spec.height, spec.width, type);
-    if (!input->read_image(0, 0, 0, keep, sixteen ? OIIO::TypeDesc::UINT16 : OIIO::TypeDesc::UINT8,
-                           image.data)) {
+    if (!input->read_image(page, 0, 0, keep,
+                           sixteen ? OIIO::TypeDesc::UINT16 : OIIO::TypeDesc::UINT8, image.data)) {
         return fail(ErrorCode::DataLoss, "{}: image data is corrupt or truncated: {}",
                     path.string(), input->geterror());
     }

@@ -15,7 +15,11 @@ namespace microvol::pipeline {
 
 // Errors: NotFound (no such file), DataLoss (corrupt or truncated), InvalidArgument (sample type
 // or channel count microvol does not handle, e.g. float or CMYK).
-Result<cv::Mat> readImage(const std::filesystem::path& path);
+// `page` selects a page of a multi-page TIFF (0 = the first; every format has page 0).
+Result<cv::Mat> readImage(const std::filesystem::path& path, int page = 0);
+
+// Number of pages (subimages) of an image file: 1 for single images, N for multi-page TIFF.
+Result<int> countPages(const std::filesystem::path& path);
 
 // Writes a pipeline image, or an RGBA8 render (CV_8UC4, R G B A order), by extension (.png,
 // .tif/.tiff, .jpg/.jpeg, ...). The file appears complete or not at all:

@@ -255,6 +255,28 @@ TEST_F(CliTest, BuildThenRenderASampleSeries) {
     EXPECT_FALSE(fs::exists(path("x.png")));
 }
 
+TEST_F(CliTest, CamerasAndSnapFromTheReplayDriver) {
+    const auto list = runCli("cameras");
+    ASSERT_EQ(list.exitCode, 0) << list.out;
+    EXPECT_NE(list.out.find("replay:"), std::string::npos);
+    const std::string uri = "replay:" + testing::sampleSeriesDir().string();
+    const auto snap = runCli("snap " + uri + " -o " + path("s.tif") + " --format Mono16");
+    ASSERT_EQ(snap.exitCode, 0) << snap.out;
+    const auto j = nlohmann::json::parse(snap.out);
+    EXPECT_EQ(j["format"], "Mono16");
+    auto image = pipeline::readImage(path("s.tif"));
+    ASSERT_TRUE(image);
+    EXPECT_EQ(image->type(), CV_16UC1);
+    EXPECT_EQ(image->size(), cv::Size(512, 335));
+    const auto corrupt = runCli("snap '" + uri + "?fault=corrupt@0' -o " + path("c.tif"));
+    EXPECT_NE(corrupt.exitCode, 0);
+    EXPECT_NE(corrupt.out.find("arrived corrupt"), std::string::npos) << corrupt.out;
+    EXPECT_FALSE(fs::exists(path("c.tif")));
+    const auto unknown = runCli("snap v4l3:/dev/video0 -o " + path("u.tif"));
+    EXPECT_NE(unknown.exitCode, 0);
+    EXPECT_NE(unknown.out.find("unknown driver 'v4l3'"), std::string::npos) << unknown.out;
+}
+
 // The example zone table and GeoJSON in config/examples stay usable.
 TEST_F(CliTest, ConfigExamplesWork) {
     const fs::path config = fs::path(MICROVOL_SOURCE_DIR) / "config" / "examples";

@@ -1,0 +1,103 @@
+// microvol cameras: what every built-in driver sees. microvol snap URI -o slice.tif: one frame.
+
+#include <chrono>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include <fmt/core.h>
+
+#include "daemon/cli/commands.h"
+#include "daemon/cli/report.h"
+#include "drivers/registry.h"
+#include "pipeline/io/image.h"
+#include "pipeline/io/image_file.h"
+
+namespace microvol::cli {
+
+namespace {
+
+int runCameras() {
+    for (const auto& driver : drivers::builtInDrivers()) {
+        const auto cameras = driver->enumerate();
+        if (cameras.empty()) {
+            fmt::print("{}: no devices{}\n", driver->name(),
+                       driver->name() == "replay"
+                           ? " to list (open one as replay:DIR or replay:FILE)"
+                           : "");
+        }
+        for (const auto& camera : cameras) {
+            fmt::print("{}  {} {} ({}x{})\n", camera.uri, camera.model, camera.serial,
+                       camera.maxWidth, camera.maxHeight);
+        }
+    }
+    return kExitOk;
+}
+
+struct SnapOptions {
+    std::string uri;
+    std::string output;
+    std::optional<double> exposureUs;
+    std::optional<double> gainDb;
+    std::string format = "Mono8";
+    int timeoutMs = 2000;
+};
+
+int runSnap(const SnapOptions& o) {
+    constexpr std::string_view kName = "snap";
+    auto format = parsePixelFormat(o.format);
+    if (!format) {
+        return reportError(kName, format.error());
+    }
+    if (o.timeoutMs < 1 || o.timeoutMs > 600000) {
+        return reportError(
+            kName, Error(ErrorCode::InvalidArgument,
+                         fmt::format("timeout must be within 1..600000 ms, got {}", o.timeoutMs)));
+    }
+    auto camera = drivers::openCamera(o.uri);
+    if (!camera) {
+        return reportError(kName, camera.error());
+    }
+    drivers::CameraConfig config;
+    config.format = *format;
+    config.exposureUs = o.exposureUs.value_or(0.0);
+    config.gainDb = o.gainDb.value_or(0.0);
+    if (auto ok = (*camera)->configure(config); !ok) {
+        return reportError(kName, ok.error());
+    }
+    if (auto ok = (*camera)->start(); !ok) {
+        return reportError(kName, ok.error());
+    }
+    auto frame = (*camera)->grab(std::chrono::milliseconds(o.timeoutMs));
+    (*camera)->stop();
+    if (!frame) {
+        return reportError(kName, frame.error());
+    }
+    if (auto ok = pipeline::writeImage(o.output, pipeline::viewOf(*frame)); !ok) {
+        return reportError(kName, ok.error());
+    }
+    fmt::print("{{\"sequence\": {}, \"format\": \"{}\", \"width\": {}, \"height\": {}}}\n",
+               frame->sequence, pixelFormatName(frame->format()), frame->width(), frame->height());
+    return kExitOk;
+}
+
+}  // namespace
+
+Command addCamerasCommand(CLI::App& app) {
+    CLI::App* sub = app.add_subcommand("cameras", "List the cameras every built-in driver sees");
+    return Command{sub, [] { return runCameras(); }};
+}
+
+Command addSnapCommand(CLI::App& app) {
+    auto o = std::make_shared<SnapOptions>();
+    CLI::App* sub = app.add_subcommand("snap", "Grab one frame from a camera into an image file");
+    sub->add_option("URI", o->uri, "Camera URI, e.g. replay:DIR")->required();
+    sub->add_option("-o,--output", o->output, "Image file (.tif keeps 16-bit)")->required();
+    sub->add_option("--exposure", o->exposureUs, "µs");
+    sub->add_option("--gain", o->gainDb, "dB");
+    sub->add_option("--format", o->format, "Mono8|Mono16|RGB8")->capture_default_str();
+    sub->add_option("--timeout", o->timeoutMs, "ms to wait for the frame")->capture_default_str();
+    return Command{sub, [o] { return runSnap(*o); }};
+}
+
+}  // namespace microvol::cli

@@ -1,0 +1,30 @@
+#include "drivers/registry.h"
+
+#include "drivers/replay/replay_driver.h"
+
+namespace microvol::drivers {
+
+const std::vector<std::unique_ptr<Driver>>& builtInDrivers() {
+    static const auto table = [] {
+        std::vector<std::unique_ptr<Driver>> drivers;
+        drivers.push_back(makeReplayDriver());
+        return drivers;
+    }();
+    return table;
+}
+
+Result<std::unique_ptr<Camera>> openCamera(std::string_view uri) {
+    const auto colon = uri.find(':');
+    const std::string_view scheme = uri.substr(0, colon);
+    std::string known;
+    for (const auto& driver : builtInDrivers()) {
+        if (colon != std::string_view::npos && driver->name() == scheme) {
+            return driver->open(uri.substr(colon + 1));
+        }
+        known += (known.empty() ? "" : ", ") + std::string(driver->name());
+    }
+    return fail(ErrorCode::InvalidArgument, "camera '{}': unknown driver '{}' (built in: {})", uri,
+                scheme, known);
+}
+
+}  // namespace microvol::drivers

@@ -1,0 +1,353 @@
+#include "drivers/replay/replay_driver.h"
+
+#include <charconv>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <set>
+#include <sstream>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "pipeline/io/file_list.h"
+#include "pipeline/io/image.h"
+#include "pipeline/io/image_file.h"
+
+namespace microvol::drivers {
+
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+enum class FaultKind { Drop, Stall, Corrupt, Disconnect };
+
+struct Source {
+    fs::path file;
+    int page = 0;
+    double thicknessUm = 0;
+    double pixelSizeUm = 0;
+};
+
+struct ReplayOptions {
+    double fps = 0;
+    bool loop = false;
+    std::multimap<std::uint64_t, FaultKind> faults;
+};
+
+Result<ReplayOptions> parseQuery(std::string_view query) {
+    ReplayOptions o;
+    std::stringstream in{std::string(query)};
+    std::string item;
+    while (std::getline(in, item, '&')) {
+        if (item.empty()) {
+            continue;
+        }
+        const auto eq = item.find('=');
+        const std::string key = item.substr(0, eq);
+        const std::string value = eq == std::string::npos ? "" : item.substr(eq + 1);
+        if (key == "fps") {
+            try {
+                o.fps = std::stod(value);
+            } catch (const std::exception&) {
+                o.fps = -1;
+            }
+            if (!(o.fps >= 0) || o.fps > 10000) {
+                return fail(ErrorCode::InvalidArgument,
+                            "replay: fps must be within 0..10000, got '{}'", value);
+            }
+        } else if (key == "loop") {
+            if (value != "0" && value != "1") {
+                return fail(ErrorCode::InvalidArgument, "replay: loop must be 0 or 1, got '{}'",
+                            value);
+            }
+            o.loop = value == "1";
+        } else if (key == "fault") {
+            std::stringstream faults(value);
+            std::string fault;
+            while (std::getline(faults, fault, ',')) {
+                const auto at = fault.find('@');
+                const std::string kind = fault.substr(0, at);
+                std::uint64_t n = 0;
+                const char* first =
+                    fault.data() + (at == std::string::npos ? fault.size() : at + 1);
+                const auto [end, ec] = std::from_chars(first, fault.data() + fault.size(), n);
+                if (at == std::string::npos || ec != std::errc() ||
+                    end != fault.data() + fault.size()) {
+                    return fail(ErrorCode::InvalidArgument, "replay: fault '{}' must be KIND@N",
+                                fault);
+                }
+                static const std::map<std::string, FaultKind> kinds{
+                    {"drop", FaultKind::Drop},
+                    {"stall", FaultKind::Stall},
+                    {"corrupt", FaultKind::Corrupt},
+                    {"disconnect", FaultKind::Disconnect}};
+                const auto k = kinds.find(kind);
+                if (k == kinds.end()) {
+                    return fail(ErrorCode::InvalidArgument,
+                                "replay: fault kind '{}' is unknown (valid: drop, stall, corrupt, "
+                                "disconnect)",
+                                kind);
+                }
+                o.faults.emplace(n, k->second);
+            }
+        } else {
+            return fail(ErrorCode::InvalidArgument,
+                        "replay: option '{}' is unknown (valid: fps, loop, fault)", key);
+        }
+    }
+    return o;
+}
+
+Result<std::vector<Source>> listSources(const fs::path& path) {
+    auto files = pipeline::expandSliceInputs({path});
+    if (!files) {
+        return tl::unexpected(files.error().withContext("replay"));
+    }
+    // Sidecar hints.
+    const fs::path dir = fs::is_directory(path) ? path : path.parent_path();
+    nlohmann::json sidecar = nlohmann::json::object();
+    if (std::ifstream in(dir / "replay.json"); in) {
+        try {
+            sidecar = nlohmann::json::parse(in);
+        } catch (const nlohmann::json::exception& e) {
+            return fail(ErrorCode::InvalidArgument, "replay: {}: malformed JSON: {}",
+                        (dir / "replay.json").string(), e.what());
+        }
+    }
+    const auto hint = [&](const std::string& name, const char* key) {
+        if (sidecar.contains("files") && sidecar["files"].contains(name) &&
+            sidecar["files"][name].contains(key)) {
+            return sidecar["files"][name][key].get<double>();
+        }
+        if (sidecar.contains("default") && sidecar["default"].contains(key)) {
+            return sidecar["default"][key].get<double>();
+        }
+        return 0.0;
+    };
+    std::vector<Source> sources;
+    for (const auto& file : *files) {
+        auto pages = pipeline::countPages(file);
+        if (!pages) {
+            return tl::unexpected(pages.error().withContext("replay"));
+        }
+        for (int page = 0; page < *pages; ++page) {
+            const std::string name = file.filename().string();
+            sources.push_back(
+                {file, page, hint(name, "thickness_um"), hint(name, "pixel_size_um")});
+        }
+    }
+    return sources;
+}
+
+// Converts a pipeline image to the requested pixel format.
+cv::Mat convert(const cv::Mat& image, PixelFormat format) {
+    cv::Mat gray = pipeline::grayOf(image);
+    switch (format) {
+        case PixelFormat::RGB8: {
+            if (image.channels() == 3) {
+                return image;
+            }
+            cv::Mat eight = gray;
+            if (gray.depth() == CV_16U) {
+                gray.convertTo(eight, CV_8U, 255.0 / 65535.0);
+            }
+            cv::Mat rgb;
+            cv::cvtColor(eight, rgb, cv::COLOR_GRAY2RGB);
+            return rgb;
+        }
+        case PixelFormat::Mono16: {
+            if (gray.depth() == CV_16U) {
+                return gray;
+            }
+            cv::Mat sixteen;
+            gray.convertTo(sixteen, CV_16U, 257.0);
+            return sixteen;
+        }
+        case PixelFormat::Mono8:
+            break;
+    }
+    if (gray.depth() == CV_8U) {
+        return gray;
+    }
+    cv::Mat eight;
+    gray.convertTo(eight, CV_8U, 255.0 / 65535.0);
+    return eight;
+}
+
+class ReplayCamera final : public Camera {
+  public:
+    ReplayCamera(CameraInfo info, std::vector<Source> sources, ReplayOptions options, cv::Size size)
+        : Camera(std::move(info)),
+          sources_(std::move(sources)),
+          options_(std::move(options)),
+          size_(size) {}
+
+  protected:
+    ConfigStatus validateDevice(CameraConfig& config) const override {
+        // Every format is served by conversion; the size is the files' size.
+        ConfigStatus status = ConfigStatus::Valid;
+        if ((config.width != 0 && config.width != size_.width) ||
+            (config.height != 0 && config.height != size_.height)) {
+            status = ConfigStatus::Adjusted;
+        }
+        config.width = size_.width;
+        config.height = size_.height;
+        if (config.frameRate == 0 && options_.fps > 0) {
+            config.frameRate = options_.fps;
+        }
+        return status;
+    }
+
+    Status configureDevice(const CameraConfig& config) override {
+        format_ = config.format;
+        fps_ = config.frameRate;
+        return {};
+    }
+
+    Status startDevice() override {
+        if (disconnected_) {
+            return fail(ErrorCode::Unavailable, "{}: the camera is gone; reopen it", info().uri);
+        }
+        sequence_ = 0;
+        position_ = 0;
+        stalled_.clear();
+        started_ = Clock::now();
+        return {};
+    }
+
+    void stopDevice() override {}
+
+    Result<Frame> grabDevice(std::chrono::milliseconds timeout) override {
+        for (;;) {
+            if (!options_.loop && position_ >= sources_.size()) {
+                std::this_thread::sleep_for(timeout);  // the stream ended: nothing arrives
+                return fail(ErrorCode::Timeout, "{}: no frame within {} ms (end of the replay)",
+                            info().uri, timeout.count());
+            }
+            const std::uint64_t n = sequence_;
+            const auto faults = options_.faults.equal_range(n);
+            bool drop = false;
+            for (auto f = faults.first; f != faults.second; ++f) {
+                switch (f->second) {
+                    case FaultKind::Disconnect:
+                        disconnected_ = true;
+                        return fail(ErrorCode::Unavailable,
+                                    "{}: camera disconnected before frame {}", info().uri, n);
+                    case FaultKind::Stall:
+                        if (stalled_.insert(n).second) {
+                            std::this_thread::sleep_for(timeout);
+                            return fail(ErrorCode::Timeout, "{}: no frame within {} ms", info().uri,
+                                        timeout.count());
+                        }
+                        break;
+                    case FaultKind::Drop:
+                        drop = true;
+                        break;
+                    case FaultKind::Corrupt:
+                        break;
+                }
+            }
+            const Source& source = sources_[position_ % sources_.size()];
+            ++position_;
+            ++sequence_;
+            if (drop) {
+                continue;  // lost on the way: the next frame shows the gap
+            }
+            if (fps_ > 0) {
+                const auto due =
+                    started_ + std::chrono::duration_cast<Clock::duration>(
+                                   std::chrono::duration<double>(static_cast<double>(n) / fps_));
+                if (due > Clock::now() + timeout) {
+                    std::this_thread::sleep_for(timeout);
+                    --position_;
+                    --sequence_;
+                    return fail(ErrorCode::Timeout, "{}: no frame within {} ms", info().uri,
+                                timeout.count());
+                }
+                std::this_thread::sleep_until(due);
+            }
+            for (auto f = faults.first; f != faults.second; ++f) {
+                if (f->second == FaultKind::Corrupt) {
+                    return fail(ErrorCode::DataLoss, "{}: frame {} ({}) arrived corrupt",
+                                info().uri, n, source.file.filename().string());
+                }
+            }
+            auto image = pipeline::readImage(source.file, source.page);
+            if (!image) {
+                return fail(image.error().code() == ErrorCode::NotFound ? ErrorCode::Unavailable
+                                                                        : ErrorCode::DataLoss,
+                            "{}: frame {}: {}", info().uri, n, image.error().message());
+            }
+            if (image->size() != size_) {
+                return fail(ErrorCode::DataLoss, "{}: frame {} ({}) is {}x{}, the stream is {}x{}",
+                            info().uri, n, source.file.filename().string(), image->cols,
+                            image->rows, size_.width, size_.height);
+            }
+            auto frame = pipeline::toFrame(convert(*image, format_));
+            if (!frame) {
+                return tl::unexpected(frame.error());
+            }
+            frame->sequence = n;
+            frame->timestamp = std::chrono::system_clock::now();
+            frame->thicknessUm = source.thicknessUm;
+            frame->pixelSizeUm = source.pixelSizeUm;
+            return frame;
+        }
+    }
+
+  private:
+    std::vector<Source> sources_;
+    ReplayOptions options_;
+    cv::Size size_;
+    PixelFormat format_ = PixelFormat::Mono8;
+    double fps_ = 0;
+    std::uint64_t sequence_ = 0;
+    std::size_t position_ = 0;
+    std::set<std::uint64_t> stalled_;
+    Clock::time_point started_{};
+    bool disconnected_ = false;
+};
+
+class ReplayDriver final : public Driver {
+  public:
+    std::string_view name() const override { return "replay"; }
+    std::vector<CameraInfo> enumerate() const override { return {}; }
+
+    Result<std::unique_ptr<Camera>> open(std::string_view target) const override {
+        const auto question = target.find('?');
+        const fs::path path{std::string(target.substr(0, question))};
+        auto options =
+            parseQuery(question == std::string_view::npos ? "" : target.substr(question + 1));
+        if (!options) {
+            return tl::unexpected(options.error());
+        }
+        auto sources = listSources(path);
+        if (!sources) {
+            return tl::unexpected(sources.error());
+        }
+        auto first = pipeline::readImage(sources->front().file, sources->front().page);
+        if (!first) {
+            return tl::unexpected(first.error().withContext("replay"));
+        }
+        CameraInfo info;
+        info.uri = "replay:" + std::string(target);
+        info.model = "replay";
+        info.serial = path.filename().string();
+        info.formats = {PixelFormat::Mono8, PixelFormat::Mono16, PixelFormat::RGB8};
+        info.maxWidth = first->cols;
+        info.maxHeight = first->rows;
+        return std::unique_ptr<Camera>(new ReplayCamera(std::move(info), std::move(*sources),
+                                                        std::move(*options), first->size()));
+    }
+};
+
+}  // namespace
+
+std::unique_ptr<Driver> makeReplayDriver() {
+    return std::make_unique<ReplayDriver>();
+}
+
+}  // namespace microvol::drivers

@@ -1,0 +1,28 @@
+#pragma once
+
+// The replay driver: image files played as if a camera produced them (tests, demos,
+// re-processing). URI: replay:PATH[?fps=F&loop=0|1&fault=KIND@N,...] where PATH is a directory
+// (its TIFF/PNG/JPEG files in natural name order), one image file, or a multi-page TIFF (each page
+// a frame). fps = 0 (default) delivers as fast as grab() is called; loop=1 starts over at the end
+// (sequence numbers keep counting), otherwise the stream ends and grab() times out like a camera
+// that is no longer triggered.
+//
+// Fault injection, each at the frame with sequence number N (counted from 0 per start):
+//   drop@N        frame N is lost: the next delivered frame jumps a sequence number
+//   stall@N       nothing arrives for one grab() (Timeout), then frame N
+//   corrupt@N     frame N arrives corrupt (DataLoss), as a truncated file would
+//   disconnect@N  the camera goes away (Unavailable) before frame N; reopen to recover
+//
+// Sidecar: a "replay.json" in the directory gives per-file section thickness and pixel size,
+// copied into the frames' hints: {"default": {"thickness_um": 5, "pixel_size_um": 0.65},
+// "files": {"s004.png": {"thickness_um": 7}}}.
+
+#include <memory>
+
+#include "drivers/camera.h"
+
+namespace microvol::drivers {
+
+std::unique_ptr<Driver> makeReplayDriver();
+
+}  // namespace microvol::drivers
