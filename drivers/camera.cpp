@@ -88,6 +88,18 @@ Result<Frame> Camera::grab(std::chrono::milliseconds timeout) {
     return frame;
 }
 
+Status Camera::trigger() {
+    if (state_ != CameraState::Running || !config_.softwareTrigger) {
+        return fail(ErrorCode::FailedPrecondition,
+                    "{}: trigger needs a running camera in software-trigger mode", info_.uri);
+    }
+    auto ok = triggerDevice();
+    if (!ok && ok.error().code() == ErrorCode::Unavailable) {
+        state_ = CameraState::Unavailable;
+    }
+    return ok;
+}
+
 CaptureCounters Camera::counters() const {
     std::lock_guard lock(countersMutex_);
     return counters_;

@@ -36,6 +36,9 @@ struct CameraConfig {
     double frameRate = 0.0;   // frames/s; 0 = as fast as the device goes
     double exposureUs = 0.0;  // 0 = device default / automatic
     double gainDb = 0.0;
+    // Software trigger: the camera waits for trigger() before each frame (the microtome
+    // workflow: cut, mount, trigger); off = free-running.
+    bool softwareTrigger = false;
 };
 
 // libcamera's negotiation: Valid as given, Adjusted (the config now holds what will be used), or
@@ -77,6 +80,8 @@ class Camera {
     // running), DataLoss (a corrupt frame; keeps running), Unavailable (the device is gone; the
     // camera moves to Unavailable), FailedPrecondition (not running).
     Result<Frame> grab(std::chrono::milliseconds timeout);
+    // With softwareTrigger: asks for one frame. FailedPrecondition unless Running in that mode.
+    Status trigger();
     CaptureCounters counters() const;
 
   protected:
@@ -87,6 +92,7 @@ class Camera {
     virtual Status startDevice() = 0;
     virtual void stopDevice() = 0;
     virtual Result<Frame> grabDevice(std::chrono::milliseconds timeout) = 0;
+    virtual Status triggerDevice() = 0;
 
   private:
     CameraInfo info_;

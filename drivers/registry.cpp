@@ -1,6 +1,9 @@
 #include "drivers/registry.h"
 
 #include "drivers/replay/replay_driver.h"
+#ifdef MICROVOL_HAVE_ARAVIS
+#include "drivers/aravis/aravis_driver.h"
+#endif
 
 namespace microvol::drivers {
 
@@ -8,6 +11,9 @@ const std::vector<std::unique_ptr<Driver>>& builtInDrivers() {
     static const auto table = [] {
         std::vector<std::unique_ptr<Driver>> drivers;
         drivers.push_back(makeReplayDriver());
+#ifdef MICROVOL_HAVE_ARAVIS
+        drivers.push_back(makeAravisDriver());
+#endif
         return drivers;
     }();
     return table;

@@ -10,6 +10,8 @@ packages=(
   # core libraries (see DESIGN.md "Dependencies")
   libexpected-dev libspdlog-dev libfmt-dev nlohmann-json3-dev libcli11-dev
   libopencv-dev libopenimageio-dev openimageio-tools libtbb-dev libglm-dev libpugixml-dev
+  # camera drivers (libusb: Aravis' pkg-config file needs it; aravis-tools: the fake GigE camera)
+  libaravis-dev libusb-1.0-0-dev aravis-tools
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev
   # peer comparison in bench/peers and independent checks in tests (tifffile: OME-TIFF interop)

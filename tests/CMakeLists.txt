@@ -89,7 +89,9 @@ target_link_libraries(microvol_conformance_tests PRIVATE
     GTest::gtest_main
 )
 microvol_set_warnings(microvol_conformance_tests)
-gtest_discover_tests(microvol_conformance_tests PROPERTIES LABELS conformance)
+# The Aravis cases each start a fake GigE Vision camera on 127.0.0.1's GVCP port: one at a time.
+gtest_discover_tests(microvol_conformance_tests PROPERTIES LABELS conformance
+    RESOURCE_LOCK gige-loopback)
 
 # The CLI binary as a user runs it.
 add_executable(microvol_cli_tests unit/cli_test.cpp)

@@ -204,6 +204,12 @@ class ReplayCamera final : public Camera {
     Status configureDevice(const CameraConfig& config) override {
         format_ = config.format;
         fps_ = config.frameRate;
+        softwareTrigger_ = config.softwareTrigger;
+        return {};
+    }
+
+    Status triggerDevice() override {
+        ++pendingTriggers_;
         return {};
     }
 
@@ -213,6 +219,7 @@ class ReplayCamera final : public Camera {
         }
         sequence_ = 0;
         position_ = 0;
+        pendingTriggers_ = 0;
         stalled_.clear();
         started_ = Clock::now();
         return {};
@@ -221,6 +228,14 @@ class ReplayCamera final : public Camera {
     void stopDevice() override {}
 
     Result<Frame> grabDevice(std::chrono::milliseconds timeout) override {
+        if (softwareTrigger_) {
+            if (pendingTriggers_ == 0) {
+                std::this_thread::sleep_for(timeout);  // no trigger, no frame
+                return fail(ErrorCode::Timeout, "{}: no frame within {} ms (waiting for a trigger)",
+                            info().uri, timeout.count());
+            }
+            --pendingTriggers_;
+        }
         for (;;) {
             if (!options_.loop && position_ >= sources_.size()) {
                 std::this_thread::sleep_for(timeout);  // the stream ended: nothing arrives
@@ -304,6 +319,8 @@ class ReplayCamera final : public Camera {
     cv::Size size_;
     PixelFormat format_ = PixelFormat::Mono8;
     double fps_ = 0;
+    bool softwareTrigger_ = false;
+    int pendingTriggers_ = 0;
     std::uint64_t sequence_ = 0;
     std::size_t position_ = 0;
     std::set<std::uint64_t> stalled_;

@@ -3,10 +3,13 @@
 // instantiated by their own issues and skip with the reason; replay runs everywhere, on
 // synthetic sections written into a temporary directory.
 
+#include <signal.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
+#include <thread>
 
 #include <gtest/gtest.h>
 
@@ -22,7 +25,7 @@ namespace fs = std::filesystem;
 using std::chrono::milliseconds;
 
 constexpr int kFrames = 6;
-constexpr milliseconds kTimeout{200};
+constexpr milliseconds kTimeout{1000};
 constexpr milliseconds kShortTimeout{30};
 
 // A directory of kFrames synthetic 16-bit sections (96x64) with a sidecar.
@@ -59,32 +62,119 @@ const ReplaySeries& replaySeries() {
     return series;
 }
 
-struct DriverCase {
-    const char* name;
-    // The camera under test with the given fault spec ("" = none) and end-of-stream behaviour.
-    std::string (*uri)(const std::string& faults, bool loop);
+// What the suite needs from each backend: a camera to open, and a way to make it vanish and
+// come back (unplug and replug).
+class Backend {
+  public:
+    virtual ~Backend() = default;
+    // Empty when the backend cannot run here; the tests then skip with this reason.
+    virtual std::string unavailableReason() { return {}; }
+    virtual std::string uri() = 0;
+    // Makes the open camera go away (the backend's own way: a fault, a killed peer).
+    virtual std::string disconnectingUri() { return uri(); }
+    virtual void disconnect() {}
+    virtual void reconnect() {}
 };
 
-std::string replayUri(const std::string& faults, bool loop) {
-    std::string query = std::string("loop=") + (loop ? "1" : "0");
-    if (!faults.empty()) {
-        query += "&fault=" + faults;
+class ReplayBackend final : public Backend {
+  public:
+    std::string uri() override { return replaySeries().uri("loop=1"); }
+    std::string disconnectingUri() override {
+        return replaySeries().uri("loop=1&fault=disconnect@2");
     }
-    return replaySeries().uri(query);
+};
+
+class AravisBackend final : public Backend {
+  public:
+    ~AravisBackend() override { disconnect(); }
+    std::string unavailableReason() override {
+        if (!hasDriver("aravis")) {
+            return "microvol was built without the Aravis driver";
+        }
+        if (::access(kFake, X_OK) != 0) {
+            return std::string(kFake) + " is missing (apt-get install aravis-tools)";
+        }
+        if (fake_ <= 0) {
+            reconnect();
+        }
+        return {};
+    }
+    std::string uri() override { return "aravis:127.0.0.1"; }
+    void disconnect() override {
+        if (fake_ > 0) {
+            ::kill(fake_, SIGKILL);
+            ::waitpid(fake_, nullptr, 0);
+            fake_ = 0;
+        }
+    }
+    void reconnect() override {
+        disconnect();
+        fake_ = ::fork();
+        if (fake_ == 0) {
+            ::execl(kFake, kFake, "-i", "127.0.0.1", static_cast<char*>(nullptr));
+            ::_exit(127);
+        }
+        // Ready when it answers discovery: poll by opening (bounded, not a fixed sleep).
+        for (int attempt = 0; attempt < 100; ++attempt) {
+            if (openCamera(uri())) {
+                return;
+            }
+            std::this_thread::sleep_for(milliseconds(50));
+        }
+    }
+
+  private:
+    static constexpr const char* kFake = "/usr/bin/arv-fake-gv-camera-0.8";
+    static bool hasDriver(std::string_view name) {
+        for (const auto& d : builtInDrivers()) {
+            if (d->name() == name) {
+                return true;
+            }
+        }
+        return false;
+    }
+    pid_t fake_ = 0;
+};
+
+struct DriverCase {
+    const char* name;
+    Backend* (*backend)();
+};
+
+Backend* replayBackend() {
+    static ReplayBackend backend;
+    return &backend;
+}
+Backend* aravisBackend() {
+    static AravisBackend backend;
+    return &backend;
 }
 
 class CameraConformance : public ::testing::TestWithParam<DriverCase> {
   protected:
-    std::unique_ptr<Camera> open(const std::string& faults = "", bool loop = true) {
-        auto camera = openCamera(GetParam().uri(faults, loop));
+    void SetUp() override {
+        backend_ = GetParam().backend();
+        if (const std::string reason = backend_->unavailableReason(); !reason.empty()) {
+            GTEST_SKIP() << reason;
+        }
+    }
+    std::unique_ptr<Camera> open(const std::string& uri) {
+        auto camera = openCamera(uri);
         EXPECT_TRUE(camera) << camera.error().message();
         return camera ? std::move(*camera) : nullptr;
     }
-    static Status configure(Camera& camera, PixelFormat format = PixelFormat::Mono16) {
+    std::unique_ptr<Camera> open() { return open(backend_->uri()); }
+    static Status configure(Camera& camera, PixelFormat format = PixelFormat::Mono16,
+                            bool softwareTrigger = false) {
         CameraConfig config;
         config.format = format;
+        config.width = 256;
+        config.height = 0;
+        config.softwareTrigger = softwareTrigger;
         return camera.configure(config);
     }
+
+    Backend* backend_ = nullptr;
 };
 
 // Purpose: several start/stop cycles on one camera. Example failure: a backend that does not
@@ -166,27 +256,32 @@ TEST_P(CameraConformance, FramesHaveIncreasingSequenceAndMetadata) {
     EXPECT_EQ(camera->counters().sequenceGaps, 0u);
 }
 
-// Purpose: when nothing arrives, grab reports Timeout and the camera keeps running.
+// Purpose: when nothing arrives (software trigger, no trigger), grab reports Timeout and the
+// camera keeps running; a trigger then brings one frame.
 TEST_P(CameraConformance, TimeoutWhenNothingArrives) {
-    auto camera = open("", /*loop=*/false);
+    auto camera = open();
     ASSERT_TRUE(camera);
-    ASSERT_TRUE(configure(*camera));
+    ASSERT_TRUE(configure(*camera, PixelFormat::Mono8, /*softwareTrigger=*/true));
     ASSERT_TRUE(camera->start());
-    for (int i = 0; i < kFrames; ++i) {
-        ASSERT_TRUE(camera->grab(kTimeout));
-    }
     auto none = camera->grab(kShortTimeout);
     ASSERT_FALSE(none);
     EXPECT_EQ(none.error().code(), ErrorCode::Timeout);
     EXPECT_EQ(camera->state(), CameraState::Running);
+    ASSERT_TRUE(camera->trigger());
+    auto frame = camera->grab(milliseconds(2000));
+    EXPECT_TRUE(frame) << (frame ? "" : frame.error().message());
 }
 
 // Purpose: a stalled, a dropped and a corrupt frame each give the error a real camera gives,
 // and capture goes on; the drop shows as a sequence gap.
-TEST_P(CameraConformance, FaultsAreReportedAndCounted) {
-    auto camera = open("stall@1,drop@2,corrupt@4");
+TEST(ReplayFaults, FaultsAreReportedAndCounted) {
+    auto opened = openCamera(replaySeries().uri("loop=1&fault=stall@1,drop@2,corrupt@4"));
+    ASSERT_TRUE(opened) << opened.error().message();
+    auto camera = std::move(*opened);
+    CameraConfig config;
+    config.format = PixelFormat::Mono16;
+    ASSERT_TRUE(camera->configure(config));
     ASSERT_TRUE(camera);
-    ASSERT_TRUE(configure(*camera));
     ASSERT_TRUE(camera->start());
     ASSERT_EQ(camera->grab(kTimeout)->sequence, 0u);
     auto stalled = camera->grab(kShortTimeout);
@@ -207,18 +302,27 @@ TEST_P(CameraConformance, FaultsAreReportedAndCounted) {
 // Purpose: a disconnect is reported as Unavailable, the camera refuses to restart, and reopening
 // through the driver recovers. Example failure: a backend that hangs in grab after unplugging.
 TEST_P(CameraConformance, DisconnectIsUnavailableThenReopenRecovers) {
-    auto camera = open("disconnect@2");
+    auto camera = open(backend_->disconnectingUri());
     ASSERT_TRUE(camera);
     ASSERT_TRUE(configure(*camera));
     ASSERT_TRUE(camera->start());
     ASSERT_TRUE(camera->grab(kTimeout));
     ASSERT_TRUE(camera->grab(kTimeout));
-    auto gone = camera->grab(kTimeout);
-    ASSERT_FALSE(gone);
-    EXPECT_EQ(gone.error().code(), ErrorCode::Unavailable);
+    backend_->disconnect();
+    // The loss shows within a bounded number of grabs (Aravis notices a missing heartbeat).
+    std::optional<Error> gone;
+    for (int attempt = 0; attempt < 40 && !gone; ++attempt) {
+        auto frame = camera->grab(milliseconds(250));
+        if (!frame && frame.error().code() == ErrorCode::Unavailable) {
+            gone = frame.error();
+        }
+    }
+    ASSERT_TRUE(gone) << "the camera never reported the disconnect";
     EXPECT_EQ(camera->state(), CameraState::Unavailable);
     EXPECT_FALSE(camera->start());
     EXPECT_FALSE(configure(*camera));
+    camera.reset();
+    backend_->reconnect();
     auto again = open();
     ASSERT_TRUE(again);
     ASSERT_TRUE(configure(*again));
@@ -227,7 +331,8 @@ TEST_P(CameraConformance, DisconnectIsUnavailableThenReopenRecovers) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Drivers, CameraConformance,
-                         ::testing::Values(DriverCase{"replay", replayUri}),
+                         ::testing::Values(DriverCase{"replay", replayBackend},
+                                           DriverCase{"aravis", aravisBackend}),
                          [](const auto& instance) { return std::string(instance.param.name); });
 
 // --- replay specifics ---
@@ -260,7 +365,7 @@ TEST(Replay, BadUrisGetClearErrors) {
         auto c = openCamera(uri);
         return c ? std::string("opened") : c.error().message();
     };
-    EXPECT_NE(message("gige:10.0.0.1").find("unknown driver 'gige' (built in: replay)"),
+    EXPECT_NE(message("gige:10.0.0.1").find("unknown driver 'gige' (built in: replay"),
               std::string::npos);
     EXPECT_NE(message("replay:/no/such/dir").find("no such file or directory"), std::string::npos);
     EXPECT_NE(message(replaySeries().uri("fps=fast")).find("fps must be"), std::string::npos);
