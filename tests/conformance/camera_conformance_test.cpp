@@ -84,56 +84,90 @@ class ReplayBackend final : public Backend {
     }
 };
 
-class AravisBackend final : public Backend {
+bool hasDriver(std::string_view name) {
+    for (const auto& d : builtInDrivers()) {
+        if (d->name() == name) {
+            return true;
+        }
+    }
+    return false;
+}
+
+// A real arv-fake-gv-camera-0.8 process on 127.0.0.1 (GigE Vision over loopback).
+class FakeGigECamera {
   public:
-    ~AravisBackend() override { disconnect(); }
-    std::string unavailableReason() override {
+    static constexpr const char* kPath = "/usr/bin/arv-fake-gv-camera-0.8";
+    static constexpr const char* kUri = "aravis:127.0.0.1";
+
+    ~FakeGigECamera() { stop(); }
+
+    // Empty when it can run here, else why not.
+    static std::string unavailableReason() {
         if (!hasDriver("aravis")) {
             return "microvol was built without the Aravis driver";
         }
-        if (::access(kFake, X_OK) != 0) {
-            return std::string(kFake) + " is missing (apt-get install aravis-tools)";
-        }
-        if (fake_ <= 0) {
-            reconnect();
+        if (::access(kPath, X_OK) != 0) {
+            return std::string(kPath) + " is missing (apt-get install aravis-tools)";
         }
         return {};
     }
-    std::string uri() override { return "aravis:127.0.0.1"; }
-    void disconnect() override {
-        if (fake_ > 0) {
-            ::kill(fake_, SIGKILL);
-            ::waitpid(fake_, nullptr, 0);
-            fake_ = 0;
-        }
-    }
-    void reconnect() override {
-        disconnect();
-        fake_ = ::fork();
-        if (fake_ == 0) {
-            ::execl(kFake, kFake, "-i", "127.0.0.1", static_cast<char*>(nullptr));
+
+    // Starts it (with e.g. {"-r", "20"} for 2 % lost packets) and waits until it answers.
+    bool start(std::vector<std::string> extra = {}) {
+        stop();
+        pid_ = ::fork();
+        if (pid_ == 0) {
+            std::vector<std::string> args{kPath, "-i", "127.0.0.1"};
+            args.insert(args.end(), extra.begin(), extra.end());
+            std::vector<char*> argv;
+            for (auto& a : args) {
+                argv.push_back(a.data());
+            }
+            argv.push_back(nullptr);
+            ::execv(kPath, argv.data());
             ::_exit(127);
         }
-        // Ready when it answers discovery: poll by opening (bounded, not a fixed sleep).
+        // Bounded polling for readiness (discovery answers), not a fixed sleep.
         for (int attempt = 0; attempt < 100; ++attempt) {
-            if (openCamera(uri())) {
-                return;
+            if (openCamera(kUri)) {
+                return true;
             }
             std::this_thread::sleep_for(milliseconds(50));
         }
-    }
-
-  private:
-    static constexpr const char* kFake = "/usr/bin/arv-fake-gv-camera-0.8";
-    static bool hasDriver(std::string_view name) {
-        for (const auto& d : builtInDrivers()) {
-            if (d->name() == name) {
-                return true;
-            }
-        }
         return false;
     }
-    pid_t fake_ = 0;
+
+    // Kills it: to the client, the camera was unplugged.
+    void stop() {
+        if (pid_ > 0) {
+            ::kill(pid_, SIGKILL);
+            ::waitpid(pid_, nullptr, 0);
+            pid_ = 0;
+        }
+    }
+    bool running() const { return pid_ > 0; }
+
+  private:
+    pid_t pid_ = 0;
+};
+
+class AravisBackend final : public Backend {
+  public:
+    std::string unavailableReason() override {
+        if (auto reason = FakeGigECamera::unavailableReason(); !reason.empty()) {
+            return reason;
+        }
+        if (!fake_.running() && !fake_.start()) {
+            return "arv-fake-gv-camera-0.8 did not answer on 127.0.0.1";
+        }
+        return {};
+    }
+    std::string uri() override { return FakeGigECamera::kUri; }
+    void disconnect() override { fake_.stop(); }
+    void reconnect() override { fake_.start(); }
+
+  private:
+    FakeGigECamera fake_;
 };
 
 struct DriverCase {
@@ -145,7 +179,7 @@ Backend* replayBackend() {
     static ReplayBackend backend;
     return &backend;
 }
-Backend* aravisBackend() {
+Backend* aravisBackend() {  // NOLINT: one fake camera process per test process
     static AravisBackend backend;
     return &backend;
 }
@@ -334,6 +368,65 @@ INSTANTIATE_TEST_SUITE_P(Drivers, CameraConformance,
                          ::testing::Values(DriverCase{"replay", replayBackend},
                                            DriverCase{"aravis", aravisBackend}),
                          [](const auto& instance) { return std::string(instance.param.name); });
+
+// --- Aravis specifics ---
+
+// A complete frame of the fake camera's Mono8 pattern is a diagonal ramp, value = (x + y + c)
+// mod 255 for one c; a frame with lost or stale packets breaks it.
+bool isIntactFakePattern(const Frame& frame) {
+    const int c = frame.row(0)[0];
+    for (int y = 0; y < frame.height(); ++y) {
+        const std::uint8_t* row = frame.row(y);
+        for (int x = 0; x < frame.width(); ++x) {
+            if (row[x] != (x + y + c) % 255) {
+                return false;
+            }
+        }
+    }
+    return true;
+}
+
+// Purpose: with 0.5 % of the GVSP packets lost, every delivered frame is intact (resent packets
+// recovered it) and every frame that could not be recovered is an error — never a silently
+// corrupt frame. The counts are reported.
+TEST(AravisPacketLoss, FramesAreCompleteOrFlaggedNeverSilentlyCorrupt) {
+    if (const auto reason = FakeGigECamera::unavailableReason(); !reason.empty()) {
+        GTEST_SKIP() << reason;
+    }
+    FakeGigECamera fake;
+    ASSERT_TRUE(fake.start({"-r", "5"}));
+    auto camera = openCamera(FakeGigECamera::kUri);
+    ASSERT_TRUE(camera) << camera.error().message();
+    CameraConfig config;
+    config.format = PixelFormat::Mono8;
+    config.width = 512;
+    config.height = 512;
+    ASSERT_TRUE((*camera)->configure(config));
+    ASSERT_TRUE((*camera)->start());
+    int intact = 0;
+    int flagged = 0;
+    int timeouts = 0;
+    for (int i = 0; i < 40; ++i) {
+        auto frame = (*camera)->grab(milliseconds(2000));
+        if (frame) {
+            EXPECT_TRUE(isIntactFakePattern(*frame))
+                << "frame " << frame->sequence << " is corrupt";
+            ++intact;
+        } else if (frame.error().code() == ErrorCode::DataLoss) {
+            ++flagged;
+        } else {
+            ++timeouts;
+        }
+    }
+    const auto counters = (*camera)->counters();
+    std::cout << "[ LOSS     ] 0.5 % packets lost: " << intact << " intact, " << flagged
+              << " flagged incomplete, " << timeouts << " timeouts, " << counters.sequenceGaps
+              << " sequence gaps\n";
+    EXPECT_GT(intact, 5);
+    EXPECT_GT(flagged, 0);  // the loss did happen, and was reported
+    EXPECT_EQ(counters.delivered, static_cast<std::uint64_t>(intact));
+    EXPECT_EQ(counters.errors, static_cast<std::uint64_t>(flagged + timeouts));
+}
 
 // --- replay specifics ---
 
