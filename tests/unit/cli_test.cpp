@@ -1,9 +1,6 @@
 // The microvol binary as a user runs it: outputs on success, one-line errors and non-zero exit
 // codes on bad input.
 
-#include <sys/wait.h>
-
-#include <array>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -13,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "pipeline/io/image_file.h"
+#include "tests/support/scratch.h"
 #include "tests/support/test_data.h"
 
 namespace microvol {
@@ -20,39 +18,15 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct RunResult {
-    int exitCode;
-    std::string out;  // stdout and stderr together
-};
-
-RunResult runCli(const std::string& args) {
-    const std::string command = std::string(MICROVOL_CLI) + " " + args + " 2>&1";
-    FILE* pipe = ::popen(command.c_str(), "r");
-    if (pipe == nullptr) {
-        return {-1, "popen failed"};
-    }
-    std::string out;
-    std::array<char, 4096> buffer{};
-    while (std::fgets(buffer.data(), buffer.size(), pipe) != nullptr) {
-        out += buffer.data();
-    }
-    const int status = ::pclose(pipe);
-    return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+testing::CommandResult runCli(const std::string& args) {
+    return testing::runCommand(std::string(MICROVOL_CLI) + " " + args);
 }
 
 class CliTest : public ::testing::Test {
   protected:
-    void SetUp() override {
-        dir_ = fs::temp_directory_path() /
-               ("microvol-cli-" +
-                std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
-        fs::remove_all(dir_);
-        fs::create_directories(dir_);
-    }
-    void TearDown() override { fs::remove_all(dir_); }
-    std::string path(const std::string& name) const { return (dir_ / name).string(); }
+    std::string path(const std::string& name) const { return scratch_ / name; }
 
-    fs::path dir_;
+    testing::ScratchDir scratch_{"microvol-cli"};
 };
 
 TEST_F(CliTest, SegmentWritesMergedMaskAndPreview) {
@@ -60,8 +34,8 @@ TEST_F(CliTest, SegmentWritesMergedMaskAndPreview) {
         runCli("segment " + testing::ihcImagePath().string() + " -o " + path("m.png") +
                " --channel hematoxylin --threshold 170 --min-size 20 --mask-out " +
                path("mask.png") + " --preview-out " + path("p.png") + " --slice-index 3");
-    ASSERT_EQ(r.exitCode, 0) << r.out;
-    const auto summary = nlohmann::json::parse(r.out);
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    const auto summary = nlohmann::json::parse(r.output);
     EXPECT_EQ(summary["threshold"], 170);
     EXPECT_EQ(summary["threshold_source"], "given");
     EXPECT_GT(summary["objects"].get<int>(), 10);
@@ -79,8 +53,8 @@ TEST_F(CliTest, SegmentWritesMergedMaskAndPreview) {
 
 TEST_F(CliTest, SegmentSuggestsOtsuWithoutAThreshold) {
     const auto r = runCli("segment " + testing::ihcImagePath().string() + " -o " + path("m.tif"));
-    ASSERT_EQ(r.exitCode, 0) << r.out;
-    const auto summary = nlohmann::json::parse(r.out);
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    const auto summary = nlohmann::json::parse(r.output);
     EXPECT_EQ(summary["threshold_source"], "otsu");
     EXPECT_GT(summary["threshold"].get<int>(), 0);
     EXPECT_LT(summary["threshold"].get<int>(), 255);
@@ -106,8 +80,8 @@ TEST_F(CliTest, BadInputGivesOneLineErrorsAndNonZeroExit) {
     for (const auto& c : cases) {
         const auto r = runCli(c.args);
         EXPECT_NE(r.exitCode, 0) << c.args;
-        EXPECT_NE(r.out.find(c.message), std::string::npos) << c.args << "\n" << r.out;
-        EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << r.out;
+        EXPECT_NE(r.output.find(c.message), std::string::npos) << c.args << "\n" << r.output;
+        EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << r.output;
         EXPECT_FALSE(fs::exists(path("o.png")));
     }
     EXPECT_NE(runCli("segment").exitCode, 0);
@@ -126,7 +100,7 @@ TEST_F(CliTest, ZonesFromGeoJsonWithThePaperTable) {
     const auto r =
         runCli("zones " + testing::ihcImagePath().string() + " --geojson " + geojson +
                " --preset table1 -o " + path("z.png") + " --labels-out " + path("l.png"));
-    ASSERT_EQ(r.exitCode, 0) << r.out;
+    ASSERT_EQ(r.exitCode, 0) << r.output;
     auto zoned = pipeline::readImage(path("z.png"));
     ASSERT_TRUE(zoned);
     ASSERT_EQ(zoned->type(), CV_8UC1);
@@ -144,8 +118,8 @@ TEST_F(CliTest, RegisterPrintsTheTransformAndWritesWarpedAndOverlay) {
     const std::string mov = (series / "641_2002_2568_NM01_s069.png").string();
     const auto r = runCli("register " + ref + " " + mov + " --warped " + path("w.png") +
                           " --overlay " + path("o.png") + " --blink-mode checkerboard");
-    ASSERT_EQ(r.exitCode, 0) << r.out;
-    const auto j = nlohmann::json::parse(r.out.substr(0, r.out.find('\n')));
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    const auto j = nlohmann::json::parse(r.output.substr(0, r.output.find('\n')));
     EXPECT_EQ(j["model"], "affine");
     EXPECT_EQ(j["provenance"], "automatic");
     EXPECT_EQ(j["matrix"].size(), 2u);
@@ -163,14 +137,14 @@ TEST_F(CliTest, RegisterPrintsTheTransformAndWritesWarpedAndOverlay) {
     std::fclose(f);
     const auto again = runCli("register " + ref + " " + mov + " --init " + path("init.json") +
                               " -o " + path("t.json"));
-    ASSERT_EQ(again.exitCode, 0) << again.out;
+    ASSERT_EQ(again.exitCode, 0) << again.output;
     EXPECT_TRUE(fs::exists(path("t.json")));
 
     // Expert correction: the saved transform nudged by 2°, 3 px, re-scored, marked manual.
     const auto manual = runCli("register " + ref + " " + mov + " --init " + path("init.json") +
                                " --manual --nudge-rotate 2 --nudge-tx 3 --flicker " + path("f"));
-    ASSERT_EQ(manual.exitCode, 0) << manual.out;
-    const auto m = nlohmann::json::parse(manual.out);
+    ASSERT_EQ(manual.exitCode, 0) << manual.output;
+    const auto m = nlohmann::json::parse(manual.output);
     EXPECT_EQ(m["provenance"], "manual");
     EXPECT_NEAR(m["rotation_deg"].get<double>(), j["rotation_deg"].get<double>() + 2, 1e-6);
     EXPECT_NEAR(m["tx"].get<double>(), j["tx"].get<double>() + 3, 1e-6);
@@ -180,8 +154,8 @@ TEST_F(CliTest, RegisterPrintsTheTransformAndWritesWarpedAndOverlay) {
 
     const auto bad = runCli("register " + ref + " " + mov + " --model elastic");
     EXPECT_NE(bad.exitCode, 0);
-    EXPECT_NE(bad.out.find("registration: model 'elastic' is unknown"), std::string::npos)
-        << bad.out;
+    EXPECT_NE(bad.output.find("registration: model 'elastic' is unknown"), std::string::npos)
+        << bad.output;
 }
 
 TEST_F(CliTest, BuildThenRenderASampleSeries) {
@@ -192,8 +166,8 @@ TEST_F(CliTest, BuildThenRenderASampleSeries) {
     }
     const auto built = runCli("build" + inputs + " --thickness 50,50,40,60 --pixel-size 4 -o " +
                               path("v.ome.tif") + " --transforms-out " + path("t.json"));
-    ASSERT_EQ(built.exitCode, 0) << built.out;
-    const auto summary = nlohmann::json::parse(built.out.substr(built.out.find('{')));
+    ASSERT_EQ(built.exitCode, 0) << built.output;
+    const auto summary = nlohmann::json::parse(built.output.substr(built.output.find('{')));
     EXPECT_EQ(summary["size"], nlohmann::json({512, 335, 4}));
     EXPECT_DOUBLE_EQ(summary["spacing_um"][0].get<double>(), 4.0);
     EXPECT_DOUBLE_EQ(summary["spacing_um"][2].get<double>(), 50.0);
@@ -210,7 +184,7 @@ TEST_F(CliTest, BuildThenRenderASampleSeries) {
             const auto view =
                 runCli("render " + path("v.ome.tif") + " -o " + path("c.png") +
                        " --width 64 --height 48 --classifier " + classifier + " " + angles);
-            ASSERT_EQ(view.exitCode, 0) << classifier << " " << angles << "\n" << view.out;
+            ASSERT_EQ(view.exitCode, 0) << classifier << " " << angles << "\n" << view.output;
             auto image = pipeline::readImage(path("c.png"));
             ASSERT_TRUE(image);
             double brightest = 0;
@@ -221,8 +195,8 @@ TEST_F(CliTest, BuildThenRenderASampleSeries) {
     const auto rendered = runCli("render " + path("v.ome.tif") + " -o " + path("r.png") +
                                  " --width 96 --height 64 --classifier drebin --azimuth 20 "
                                  "--elevation 30 --repeat 3");
-    ASSERT_EQ(rendered.exitCode, 0) << rendered.out;
-    const auto timing = nlohmann::json::parse(rendered.out);
+    ASSERT_EQ(rendered.exitCode, 0) << rendered.output;
+    const auto timing = nlohmann::json::parse(rendered.output);
     EXPECT_EQ(timing["renders"], 3);
     EXPECT_GT(timing["median_ms"].get<double>(), 0.0);
     EXPECT_GT(timing["samples"].get<std::uint64_t>(), 1000u);
@@ -249,7 +223,7 @@ TEST_F(CliTest, BuildThenRenderASampleSeries) {
     for (const auto& c : bad) {
         const auto r = runCli(c.args);
         EXPECT_NE(r.exitCode, 0) << c.args;
-        EXPECT_NE(r.out.find(c.message), std::string::npos) << c.args << "\n" << r.out;
+        EXPECT_NE(r.output.find(c.message), std::string::npos) << c.args << "\n" << r.output;
     }
     EXPECT_FALSE(fs::exists(path("x.ome.tif")));
     EXPECT_FALSE(fs::exists(path("x.png")));
@@ -257,12 +231,12 @@ TEST_F(CliTest, BuildThenRenderASampleSeries) {
 
 TEST_F(CliTest, CamerasAndSnapFromTheReplayDriver) {
     const auto list = runCli("cameras");
-    ASSERT_EQ(list.exitCode, 0) << list.out;
-    EXPECT_NE(list.out.find("replay:"), std::string::npos);
+    ASSERT_EQ(list.exitCode, 0) << list.output;
+    EXPECT_NE(list.output.find("replay:"), std::string::npos);
     const std::string uri = "replay:" + testing::sampleSeriesDir().string();
     const auto snap = runCli("snap " + uri + " -o " + path("s.tif") + " --format Mono16");
-    ASSERT_EQ(snap.exitCode, 0) << snap.out;
-    const auto j = nlohmann::json::parse(snap.out);
+    ASSERT_EQ(snap.exitCode, 0) << snap.output;
+    const auto j = nlohmann::json::parse(snap.output);
     EXPECT_EQ(j["format"], "Mono16");
     auto image = pipeline::readImage(path("s.tif"));
     ASSERT_TRUE(image);
@@ -270,11 +244,11 @@ TEST_F(CliTest, CamerasAndSnapFromTheReplayDriver) {
     EXPECT_EQ(image->size(), cv::Size(512, 335));
     const auto corrupt = runCli("snap '" + uri + "?fault=corrupt@0' -o " + path("c.tif"));
     EXPECT_NE(corrupt.exitCode, 0);
-    EXPECT_NE(corrupt.out.find("arrived corrupt"), std::string::npos) << corrupt.out;
+    EXPECT_NE(corrupt.output.find("arrived corrupt"), std::string::npos) << corrupt.output;
     EXPECT_FALSE(fs::exists(path("c.tif")));
     const auto unknown = runCli("snap v4l3:/dev/video0 -o " + path("u.tif"));
     EXPECT_NE(unknown.exitCode, 0);
-    EXPECT_NE(unknown.out.find("unknown driver 'v4l3'"), std::string::npos) << unknown.out;
+    EXPECT_NE(unknown.output.find("unknown driver 'v4l3'"), std::string::npos) << unknown.output;
 }
 
 // The example zone table and GeoJSON in config/examples stay usable.
@@ -284,7 +258,7 @@ TEST_F(CliTest, ConfigExamplesWork) {
                           (config / "zones-ihc.geojson").string() + " --table " +
                           (config / "zones-tissues.json").string() + " -o " + path("z.png") +
                           " --labels-out " + path("l.png"));
-    ASSERT_EQ(r.exitCode, 0) << r.out;
+    ASSERT_EQ(r.exitCode, 0) << r.output;
     auto labels = pipeline::readImage(path("l.png"));
     ASSERT_TRUE(labels);
     double maxLabel = 0;

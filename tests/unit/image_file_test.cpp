@@ -9,6 +9,7 @@
 
 #include "pipeline/io/image.h"
 #include "tests/support/mat_helpers.h"
+#include "tests/support/scratch.h"
 #include "tests/support/test_data.h"
 
 namespace microvol::pipeline {
@@ -19,16 +20,6 @@ using microvol::testing::sameImage;
 
 class ImageFileTest : public ::testing::Test {
   protected:
-    void SetUp() override {
-        dir_ = fs::temp_directory_path() /
-               ("microvol-image-file-" +
-                std::to_string(::testing::UnitTest::GetInstance()->random_seed()) + "-" +
-                ::testing::UnitTest::GetInstance()->current_test_info()->name());
-        fs::remove_all(dir_);
-        fs::create_directories(dir_);
-    }
-    void TearDown() override { fs::remove_all(dir_); }
-
     // Writes raw samples through OIIO directly, to produce files microvol's writer would refuse.
     void writeWithOiio(const fs::path& path, int channels, OIIO::TypeDesc type, const void* data,
                        int width, int height) {
@@ -41,7 +32,8 @@ class ImageFileTest : public ::testing::Test {
         ASSERT_TRUE(out->close());
     }
 
-    fs::path dir_;
+    microvol::testing::ScratchDir scratch_{"microvol-image-file"};
+    const fs::path& dir_ = scratch_.path();
 };
 
 cv::Mat patterned(int type) {

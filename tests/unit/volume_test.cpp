@@ -1,7 +1,5 @@
 #include "pipeline/volume/volume.h"
 
-#include <sys/wait.h>
-
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -12,6 +10,7 @@
 #include "pipeline/io/image_file.h"
 #include "pipeline/volume/slice_stack.h"
 #include "tests/support/mat_helpers.h"
+#include "tests/support/scratch.h"
 
 namespace microvol::pipeline {
 namespace {
@@ -39,31 +38,16 @@ Volume ramp(int bits, std::vector<double> thicknesses) {
 
 class VolumeFiles : public ::testing::Test {
   protected:
-    void SetUp() override {
-        dir_ = fs::temp_directory_path() /
-               ("microvol-volume-" +
-                std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
-        fs::remove_all(dir_);
-        fs::create_directories(dir_);
-    }
-    void TearDown() override { fs::remove_all(dir_); }
-
     // Runs python3 with a script; returns its exit status and output.
-    std::pair<int, std::string> python(const std::string& script) {
+    testing::CommandResult python(const std::string& script) {
         const fs::path file = dir_ / "script.py";
         std::ofstream(file) << script;
-        FILE* pipe = ::popen(("/usr/bin/python3 " + file.string() + " 2>&1").c_str(), "r");
-        std::string out;
-        char buffer[512];
-        while (pipe != nullptr && std::fgets(buffer, sizeof buffer, pipe) != nullptr) {
-            out += buffer;
-        }
-        const int status = pipe != nullptr ? ::pclose(pipe) : -1;
-        return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+        return testing::runCommand("/usr/bin/python3 " + file.string());
     }
-    bool haveTifffile() { return python("import tifffile\n").first == 0; }
+    bool haveTifffile() { return python("import tifffile\n").exitCode == 0; }
 
-    fs::path dir_;
+    testing::ScratchDir scratch_{"microvol-volume"};
+    const fs::path& dir_ = scratch_.path();
 };
 
 TEST(Volume, ZPositionsAccumulateThicknesses) {
