@@ -10,6 +10,7 @@ packages=(
   # core libraries (see DESIGN.md "Dependencies")
   libexpected-dev libspdlog-dev libfmt-dev nlohmann-json3-dev libcli11-dev
   libopencv-dev libopenimageio-dev openimageio-tools libtbb-dev libglm-dev libpugixml-dev
+  libsqlite3-dev
   # camera drivers (libusb: Aravis' pkg-config file needs it; aravis-tools: the fake GigE camera)
   libaravis-dev libusb-1.0-0-dev aravis-tools
   # tests and benchmarks

@@ -93,6 +93,20 @@ microvol_set_warnings(microvol_conformance_tests)
 gtest_discover_tests(microvol_conformance_tests PROPERTIES LABELS conformance
     RESOURCE_LOCK gige-loopback)
 
+# The daemon's slice store: SQLite catalog + slice files, crash safety under SIGKILL.
+find_package(SQLite3 REQUIRED)
+add_executable(microvol_store_tests unit/store_test.cpp)
+target_link_libraries(microvol_store_tests PRIVATE
+    microvol_store
+    microvol_test_support
+    OpenImageIO::OpenImageIO
+    SQLite::SQLite3
+    nlohmann_json::nlohmann_json
+    GTest::gtest_main
+)
+microvol_set_warnings(microvol_store_tests)
+gtest_discover_tests(microvol_store_tests PROPERTIES LABELS unit)
+
 # The CLI binary as a user runs it.
 add_executable(microvol_cli_tests unit/cli_test.cpp)
 target_link_libraries(microvol_cli_tests PRIVATE

@@ -96,7 +96,8 @@ Result<cv::Mat> readImage(const std::filesystem::path& path, int page) {
     return image;
 }
 
-Status writeImage(const std::filesystem::path& path, const cv::Mat& image) {
+Status writeImage(const std::filesystem::path& path, const cv::Mat& image,
+                  std::string_view description) {
     if (image.type() != CV_8UC4) {  // RGBA8: renders, the one output-only layout
         if (auto ok = checkImage(image, path.string()); !ok) {
             return ok;
@@ -118,6 +119,9 @@ Status writeImage(const std::filesystem::path& path, const cv::Mat& image) {
     OIIO::ImageSpec spec(image.cols, image.rows, image.channels(), type);
     if (ext == ".tif" || ext == ".tiff") {
         spec.attribute("compression", "zip");
+    }
+    if (!description.empty()) {
+        spec.attribute("ImageDescription", std::string(description));
     }
     const auto temp = tempPathFor(path);
     if (!temp) {

@@ -25,6 +25,8 @@ Result<int> countPages(const std::filesystem::path& path);
 // .tif/.tiff, .jpg/.jpeg, ...). The file appears complete or not at all:
 // pixels go to a temporary file in the same directory that is renamed into place. JPEG cannot
 // hold 16-bit samples, so writing a Mono16 image as JPEG is an InvalidArgument error.
-Status writeImage(const std::filesystem::path& path, const cv::Mat& image);
+// `description`, when given, goes into the file's ImageDescription (TIFF) / comment.
+Status writeImage(const std::filesystem::path& path, const cv::Mat& image,
+                  std::string_view description = {});
 
 }  // namespace microvol::pipeline

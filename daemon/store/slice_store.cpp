@@ -1,0 +1,335 @@
+#include "daemon/store/slice_store.h"
+
+#include <sqlite3.h>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "pipeline/io/image.h"
+#include "pipeline/io/image_file.h"
+
+namespace microvol::daemon {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+// Schema migrations: entry v brings a catalog from version v to v + 1. Add, never edit.
+constexpr const char* kMigrations[] = {
+    R"sql(
+    CREATE TABLE sessions (
+        id INTEGER PRIMARY KEY,
+        specimen TEXT NOT NULL,
+        stain TEXT NOT NULL,
+        magnification REAL NOT NULL,
+        pixel_size_um REAL NOT NULL CHECK (pixel_size_um > 0),
+        default_thickness_um REAL NOT NULL CHECK (default_thickness_um > 0),
+        camera_uri TEXT NOT NULL
+    );
+    CREATE TABLE slices (
+        id INTEGER PRIMARY KEY,
+        session_id INTEGER NOT NULL REFERENCES sessions (id),
+        slice_index INTEGER NOT NULL CHECK (slice_index >= 0),
+        thickness_um REAL NOT NULL CHECK (thickness_um > 0),
+        pixel_size_um REAL NOT NULL CHECK (pixel_size_um > 0),
+        capture_time_ns INTEGER NOT NULL,
+        camera_id TEXT NOT NULL,
+        exposure_us REAL NOT NULL,
+        gain_db REAL NOT NULL,
+        bit_depth INTEGER NOT NULL,
+        sequence INTEGER NOT NULL,
+        file TEXT NOT NULL,
+        status TEXT NOT NULL,
+        notes TEXT NOT NULL,
+        UNIQUE (session_id, slice_index)
+    );
+    )sql",
+};
+static_assert(std::size(kMigrations) == SliceStore::kSchemaVersion);
+
+// A prepared statement that finalises itself.
+class Statement {
+  public:
+    Statement(sqlite3* db, const char* sql) { sqlite3_prepare_v2(db, sql, -1, &stmt_, nullptr); }
+    ~Statement() { sqlite3_finalize(stmt_); }
+    Statement(const Statement&) = delete;
+    Statement& operator=(const Statement&) = delete;
+    bool ok() const { return stmt_ != nullptr; }
+    Statement& bind(int i, std::int64_t v) {
+        sqlite3_bind_int64(stmt_, i, v);
+        return *this;
+    }
+    Statement& bind(int i, double v) {
+        sqlite3_bind_double(stmt_, i, v);
+        return *this;
+    }
+    Statement& bind(int i, const std::string& v) {
+        sqlite3_bind_text(stmt_, i, v.c_str(), static_cast<int>(v.size()), SQLITE_TRANSIENT);
+        return *this;
+    }
+    int step() { return sqlite3_step(stmt_); }
+    std::int64_t integer(int column) const { return sqlite3_column_int64(stmt_, column); }
+    double real(int column) const { return sqlite3_column_double(stmt_, column); }
+    std::string text(int column) const {
+        const auto* t = sqlite3_column_text(stmt_, column);
+        return t != nullptr ? reinterpret_cast<const char*>(t) : "";
+    }
+
+  private:
+    sqlite3_stmt* stmt_ = nullptr;
+};
+
+Status exec(sqlite3* db, const char* sql, std::string_view what) {
+    char* message = nullptr;
+    if (sqlite3_exec(db, sql, nullptr, nullptr, &message) != SQLITE_OK) {
+        const std::string text = message != nullptr ? message : sqlite3_errmsg(db);
+        sqlite3_free(message);
+        return fail(ErrorCode::Io, "catalog: {}: {}", what, text);
+    }
+    return {};
+}
+
+std::string metadataJson(const SliceMetadata& m) {
+    return nlohmann::json{{"microvol_slice", 1},
+                          {"index", m.index},
+                          {"thickness_um", m.thicknessUm},
+                          {"pixel_size_um", m.pixelSizeUm},
+                          {"capture_time_ns", std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                                  m.captureTime.time_since_epoch())
+                                                  .count()},
+                          {"camera", m.cameraId},
+                          {"exposure_us", m.exposureUs},
+                          {"gain_db", m.gainDb},
+                          {"bit_depth", m.bitDepth},
+                          {"sequence", m.sequence}}
+        .dump();
+}
+
+SessionRecord sessionFrom(const Statement& s) {
+    return {s.integer(0), s.text(1), s.text(2), s.real(3), s.real(4), s.real(5), s.text(6)};
+}
+
+}  // namespace
+
+SliceStore::SliceStore(fs::path dataDir, sqlite3* db) : dataDir_(std::move(dataDir)), db_(db) {}
+
+SliceStore::~SliceStore() {
+    sqlite3_close(db_);
+}
+
+Result<std::unique_ptr<SliceStore>> SliceStore::open(const fs::path& dataDir) {
+    std::error_code ec;
+    fs::create_directories(dataDir / "sessions", ec);
+    if (ec) {
+        return fail(ErrorCode::Io, "{}: cannot create the data directory: {}", dataDir.string(),
+                    ec.message());
+    }
+    // A crash may have left temporary files of unfinished writes: they were never slices.
+    for (auto it = fs::recursive_directory_iterator(dataDir / "sessions", ec);
+         !ec && it != fs::end(it); it.increment(ec)) {
+        const std::string name = it->path().filename().string();
+        if (it->is_regular_file() && name.starts_with(".") &&
+            name.find(".tmp") != std::string::npos) {
+            fs::remove(it->path(), ec);
+        }
+    }
+    sqlite3* db = nullptr;
+    const fs::path catalog = dataDir / "catalog.sqlite";
+    if (sqlite3_open_v2(catalog.c_str(), &db,
+                        SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_FULLMUTEX,
+                        nullptr) != SQLITE_OK) {
+        const std::string message = db != nullptr ? sqlite3_errmsg(db) : "out of memory";
+        sqlite3_close(db);
+        return fail(ErrorCode::Io, "{}: cannot open: {}", catalog.string(), message);
+    }
+    std::unique_ptr<SliceStore> store(new SliceStore(dataDir, db));
+    sqlite3_busy_timeout(db, 5000);
+    // WAL with full sync: a committed transaction survives a crash or power loss.
+    for (const char* pragma :
+         {"PRAGMA journal_mode=WAL;", "PRAGMA synchronous=FULL;", "PRAGMA foreign_keys=ON;"}) {
+        if (auto ok = exec(db, pragma, pragma); !ok) {
+            return fail(ErrorCode::DataLoss, "{}: not a usable SQLite catalog: {}",
+                        catalog.string(), ok.error().message());
+        }
+    }
+    const int version = store->schemaVersion();
+    if (version > kSchemaVersion) {
+        return fail(ErrorCode::DataLoss, "{}: schema version {} is newer than this microvol ({})",
+                    catalog.string(), version, kSchemaVersion);
+    }
+    for (int v = version; v < kSchemaVersion; ++v) {
+        const std::string migration = fmt::format(
+            "BEGIN IMMEDIATE; {} PRAGMA user_version = {}; COMMIT;", kMigrations[v], v + 1);
+        if (auto ok = exec(db, migration.c_str(), fmt::format("migration to version {}", v + 1));
+            !ok) {
+            exec(db, "ROLLBACK;", "rollback");
+            return tl::unexpected(ok.error());
+        }
+    }
+    return store;
+}
+
+int SliceStore::schemaVersion() const {
+    Statement s(db_, "PRAGMA user_version;");
+    return s.ok() && s.step() == SQLITE_ROW ? static_cast<int>(s.integer(0)) : -1;
+}
+
+Result<SessionRecord> SliceStore::createSession(const SessionRecord& r) {
+    if (!(r.pixelSizeUm > 0) || r.pixelSizeUm > 1000) {
+        return fail(ErrorCode::InvalidArgument, "session: pixel size must be > 0 µm, got {}",
+                    r.pixelSizeUm);
+    }
+    if (!(r.defaultThicknessUm > 0) || r.defaultThicknessUm > kMaxThicknessUm) {
+        return fail(ErrorCode::InvalidArgument, "session: default thickness must be > 0 µm, got {}",
+                    r.defaultThicknessUm);
+    }
+    if (!(r.magnification >= 0)) {
+        return fail(ErrorCode::InvalidArgument, "session: magnification must be >= 0, got {}",
+                    r.magnification);
+    }
+    std::lock_guard lock(mutex_);
+    Statement s(db_,
+                "INSERT INTO sessions (specimen, stain, magnification, pixel_size_um, "
+                "default_thickness_um, "
+                "camera_uri) VALUES (?, ?, ?, ?, ?, ?);");
+    s.bind(1, r.specimen).bind(2, r.stain).bind(3, r.magnification).bind(4, r.pixelSizeUm);
+    s.bind(5, r.defaultThicknessUm).bind(6, r.cameraUri);
+    if (s.step() != SQLITE_DONE) {
+        return fail(ErrorCode::Io, "session: cannot store: {}", sqlite3_errmsg(db_));
+    }
+    SessionRecord out = r;
+    out.id = sqlite3_last_insert_rowid(db_);
+    return out;
+}
+
+Result<SessionRecord> SliceStore::session(std::int64_t id) const {
+    std::lock_guard lock(mutex_);
+    Statement s(db_,
+                "SELECT id, specimen, stain, magnification, pixel_size_um, default_thickness_um, "
+                "camera_uri FROM sessions WHERE id = ?;");
+    s.bind(1, id);
+    if (s.step() != SQLITE_ROW) {
+        return fail(ErrorCode::NotFound, "session {}: not found", id);
+    }
+    return sessionFrom(s);
+}
+
+Result<std::vector<SessionRecord>> SliceStore::sessions() const {
+    std::lock_guard lock(mutex_);
+    Statement s(db_,
+                "SELECT id, specimen, stain, magnification, pixel_size_um, default_thickness_um, "
+                "camera_uri FROM sessions ORDER BY id;");
+    std::vector<SessionRecord> out;
+    while (s.step() == SQLITE_ROW) {
+        out.push_back(sessionFrom(s));
+    }
+    return out;
+}
+
+Result<SliceRecord> SliceStore::commitSlice(std::int64_t sessionId, const SliceMetadata& m,
+                                            const Frame& frame) {
+    if (auto ok = validate(m); !ok) {
+        return tl::unexpected(ok.error());
+    }
+    if (m.bitDepth > frame.significantBits()) {
+        return fail(ErrorCode::InvalidArgument,
+                    "slice {}: bit depth {} exceeds the frame's {} bits", m.index, m.bitDepth,
+                    frame.significantBits());
+    }
+    if (auto s = session(sessionId); !s) {
+        return tl::unexpected(s.error().withContext(fmt::format("slice {}", m.index)));
+    }
+    {
+        std::lock_guard lock(mutex_);
+        Statement taken(db_, "SELECT 1 FROM slices WHERE session_id = ? AND slice_index = ?;");
+        taken.bind(1, sessionId).bind(2, static_cast<std::int64_t>(m.index));
+        if (taken.step() == SQLITE_ROW) {
+            return fail(ErrorCode::AlreadyExists, "slice {}: session {} already has a slice {}",
+                        m.index, sessionId, m.index);
+        }
+    }
+    // Pixels first (atomic, durable), then the row: the row never points at a missing file.
+    const fs::path rawDir = dataDir_ / "sessions" / std::to_string(sessionId) / "raw";
+    std::error_code ec;
+    fs::create_directories(rawDir, ec);
+    const fs::path file = rawDir / fmt::format("{:04}.tif", m.index);
+    if (auto ok = pipeline::writeImage(file, pipeline::viewOf(frame), metadataJson(m)); !ok) {
+        return tl::unexpected(ok.error().withContext(fmt::format("slice {}", m.index)));
+    }
+    std::lock_guard lock(mutex_);
+    Statement insert(db_,
+                     "INSERT INTO slices (session_id, slice_index, thickness_um, pixel_size_um, "
+                     "capture_time_ns, "
+                     "camera_id, exposure_us, gain_db, bit_depth, sequence, file, status, notes) "
+                     "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, 'captured', '');");
+    insert.bind(1, sessionId).bind(2, static_cast<std::int64_t>(m.index)).bind(3, m.thicknessUm);
+    insert.bind(4, m.pixelSizeUm)
+        .bind(5, static_cast<std::int64_t>(std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                               m.captureTime.time_since_epoch())
+                                               .count()));
+    insert.bind(6, m.cameraId)
+        .bind(7, m.exposureUs)
+        .bind(8, m.gainDb)
+        .bind(9, static_cast<std::int64_t>(m.bitDepth));
+    insert.bind(10, static_cast<std::int64_t>(m.sequence)).bind(11, file.string());
+    if (insert.step() != SQLITE_DONE) {
+        const std::string message = sqlite3_errmsg(db_);
+        fs::remove(file, ec);
+        return fail(ErrorCode::Io, "slice {}: cannot commit: {}", m.index, message);
+    }
+    SliceRecord record;
+    record.id = sqlite3_last_insert_rowid(db_);
+    record.session = sessionId;
+    record.metadata = m;
+    record.file = file;
+    return record;
+}
+
+Result<std::vector<SliceRecord>> SliceStore::slices(std::int64_t sessionId) const {
+    std::lock_guard lock(mutex_);
+    Statement s(db_,
+                "SELECT id, slice_index, thickness_um, pixel_size_um, capture_time_ns, camera_id, "
+                "exposure_us, gain_db, bit_depth, sequence, file, status, notes FROM slices "
+                "WHERE session_id = ? ORDER BY slice_index;");
+    s.bind(1, sessionId);
+    std::vector<SliceRecord> out;
+    while (s.step() == SQLITE_ROW) {
+        SliceRecord r;
+        r.id = s.integer(0);
+        r.session = sessionId;
+        r.metadata.index = static_cast<int>(s.integer(1));
+        r.metadata.thicknessUm = s.real(2);
+        r.metadata.pixelSizeUm = s.real(3);
+        r.metadata.captureTime = std::chrono::system_clock::time_point(
+            std::chrono::duration_cast<std::chrono::system_clock::duration>(
+                std::chrono::nanoseconds(s.integer(4))));
+        r.metadata.cameraId = s.text(5);
+        r.metadata.exposureUs = s.real(6);
+        r.metadata.gainDb = s.real(7);
+        r.metadata.bitDepth = static_cast<int>(s.integer(8));
+        r.metadata.sequence = static_cast<std::uint64_t>(s.integer(9));
+        r.file = s.text(10);
+        r.status = s.text(11);
+        r.notes = s.text(12);
+        out.push_back(std::move(r));
+    }
+    return out;
+}
+
+Result<Frame> SliceStore::readSlicePixels(const SliceRecord& slice) const {
+    auto image = pipeline::readImage(slice.file);
+    if (!image) {
+        return tl::unexpected(
+            image.error().withContext(fmt::format("slice {}", slice.metadata.index)));
+    }
+    auto frame = Frame::create(pipeline::pixelFormatOf(*image), image->cols, image->rows,
+                               slice.metadata.bitDepth);
+    if (!frame) {
+        return frame;
+    }
+    image->copyTo(pipeline::viewOf(*frame));
+    frame->sequence = slice.metadata.sequence;
+    return frame;
+}
+
+}  // namespace microvol::daemon

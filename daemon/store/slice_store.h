@@ -1,0 +1,74 @@
+#pragma once
+
+// The safe slice store (DESIGN.md "Store"): a SQLite catalog (WAL) of sessions and slices in
+// <data_dir>/catalog.sqlite, and each slice's pixels as captured in
+// <data_dir>/sessions/<session>/raw/NNNN.tif (bit depth preserved, the metadata also in the TIFF's
+// ImageDescription as JSON). A slice is committed by writing its file first (temporary file,
+// fsync, rename) and then inserting its row in one transaction: a crash at any point leaves
+// either no slice or a complete one, and a committed slice is never lost. Temporary files a crash
+// left behind are removed when the store opens. Thread-safe: one connection behind a mutex.
+
+#include <filesystem>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "pipeline/core/error.h"
+#include "pipeline/core/frame.h"
+#include "pipeline/core/slice_metadata.h"
+
+struct sqlite3;
+
+namespace microvol::daemon {
+
+struct SessionRecord {
+    std::int64_t id = 0;
+    std::string specimen;
+    std::string stain;
+    double magnification = 0;       // objective, e.g. 20 (x)
+    double pixelSizeUm = 0;         // > 0
+    double defaultThicknessUm = 0;  // > 0
+    std::string cameraUri;
+};
+
+struct SliceRecord {
+    std::int64_t id = 0;
+    std::int64_t session = 0;
+    SliceMetadata metadata;
+    std::filesystem::path file;  // absolute path of the raw TIFF
+    std::string status = "captured";
+    std::string notes;
+};
+
+class SliceStore {
+  public:
+    // Opens or creates the store (schema migrations applied). Errors: Io, DataLoss (a catalog that
+    // is not a microvol catalog or is newer than this build).
+    static Result<std::unique_ptr<SliceStore>> open(const std::filesystem::path& dataDir);
+    ~SliceStore();
+
+    static constexpr int kSchemaVersion = 1;
+    int schemaVersion() const;
+
+    Result<SessionRecord> createSession(const SessionRecord& session);
+    Result<SessionRecord> session(std::int64_t id) const;
+    Result<std::vector<SessionRecord>> sessions() const;
+
+    // Validates the metadata, stores the pixels and commits the row. Errors name the slice:
+    // "slice 12: thickness must be > 0 µm, got -3"; AlreadyExists when the index is taken.
+    Result<SliceRecord> commitSlice(std::int64_t session, const SliceMetadata& metadata,
+                                    const Frame& frame);
+    Result<std::vector<SliceRecord>> slices(std::int64_t session) const;
+    // The stored pixels of a slice as captured.
+    Result<Frame> readSlicePixels(const SliceRecord& slice) const;
+
+  private:
+    SliceStore(std::filesystem::path dataDir, sqlite3* db);
+
+    std::filesystem::path dataDir_;
+    sqlite3* db_;
+    mutable std::mutex mutex_;
+};
+
+}  // namespace microvol::daemon

@@ -1,0 +1,225 @@
+// The slice store: round trips, validation, and crash safety under SIGKILL.
+
+#include "daemon/store/slice_store.h"
+
+#include <signal.h>
+#include <sqlite3.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <fstream>
+
+#include <OpenImageIO/imageio.h>
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "pipeline/io/image.h"
+#include "tests/support/scratch.h"
+
+namespace microvol::daemon {
+namespace {
+
+namespace fs = std::filesystem;
+
+SessionRecord session() {
+    return {0, "mouse brain", "DAB", 20, 0.65, 5, "replay:/data"};
+}
+
+SliceMetadata metadata(int index, int bits = 16) {
+    SliceMetadata m;
+    m.index = index;
+    m.thicknessUm = 5 + index % 3;
+    m.pixelSizeUm = 0.65;
+    m.captureTime = std::chrono::system_clock::time_point(std::chrono::seconds(1765500000 + index));
+    m.cameraId = "aravis:127.0.0.1";
+    m.exposureUs = 8000;
+    m.gainDb = 1.5;
+    m.bitDepth = bits;
+    m.sequence = static_cast<std::uint64_t>(100 + index);
+    return m;
+}
+
+// Pixels that depend on the slice index, to check what comes back.
+Frame frameFor(int index, PixelFormat format = PixelFormat::Mono16, int bits = 0) {
+    auto f = Frame::create(format, 40, 30, bits);
+    for (std::size_t i = 0; i < f->bytes().size(); ++i) {
+        f->bytes()[i] =
+            static_cast<std::uint8_t>((i * 7 + static_cast<std::size_t>(index) * 13) % 251);
+    }
+    return std::move(*f);
+}
+
+bool samePixels(const Frame& a, const Frame& b) {
+    return a.format() == b.format() && a.width() == b.width() && a.height() == b.height() &&
+           std::equal(a.bytes().begin(), a.bytes().end(), b.bytes().begin());
+}
+
+class Store : public ::testing::Test {
+  protected:
+    testing::ScratchDir dir_{"microvol-store"};
+};
+
+TEST_F(Store, CommittedSlicesComeBackWithTheirMetadataAndPixels) {
+    auto store = SliceStore::open(dir_.path());
+    ASSERT_TRUE(store) << store.error().message();
+    EXPECT_EQ((*store)->schemaVersion(), SliceStore::kSchemaVersion);
+    auto s = (*store)->createSession(session());
+    ASSERT_TRUE(s);
+    const struct {
+        PixelFormat format;
+        int bits;
+    } cases[] = {{PixelFormat::Mono8, 8}, {PixelFormat::Mono16, 12}, {PixelFormat::RGB8, 8}};
+    int index = 0;
+    for (const auto& c : cases) {
+        const Frame frame = frameFor(index, c.format, c.bits);
+        auto record = (*store)->commitSlice(s->id, metadata(index, c.bits), frame);
+        ASSERT_TRUE(record) << record.error().message();
+        ++index;
+    }
+    store->reset();  // reopen: everything is on disk
+    auto reopened = SliceStore::open(dir_.path());
+    ASSERT_TRUE(reopened);
+    auto slices = (*reopened)->slices(s->id);
+    ASSERT_TRUE(slices);
+    ASSERT_EQ(slices->size(), 3u);
+    for (int i = 0; i < 3; ++i) {
+        const auto& r = (*slices)[static_cast<std::size_t>(i)];
+        const auto m = metadata(i, cases[i].bits);
+        EXPECT_EQ(r.metadata.index, i);
+        EXPECT_DOUBLE_EQ(r.metadata.thicknessUm, m.thicknessUm);
+        EXPECT_EQ(r.metadata.captureTime, m.captureTime);
+        EXPECT_EQ(r.metadata.cameraId, m.cameraId);
+        EXPECT_EQ(r.metadata.bitDepth, cases[i].bits);
+        EXPECT_EQ(r.metadata.sequence, m.sequence);
+        auto pixels = (*reopened)->readSlicePixels(r);
+        ASSERT_TRUE(pixels) << pixels.error().message();
+        EXPECT_TRUE(samePixels(*pixels, frameFor(i, cases[i].format, cases[i].bits)));
+        EXPECT_EQ(pixels->significantBits(), cases[i].bits);
+    }
+    // The metadata travels in the TIFF too.
+    auto input = OIIO::ImageInput::open((*slices)[1].file.string());
+    ASSERT_TRUE(input);
+    const auto tags = nlohmann::json::parse(input->spec().get_string_attribute("ImageDescription"));
+    EXPECT_DOUBLE_EQ(tags["thickness_um"].get<double>(), metadata(1).thicknessUm);
+    EXPECT_EQ(tags["bit_depth"], 12);
+}
+
+TEST_F(Store, BadInputIsRefusedAndLeavesNothingBehind) {
+    auto store = SliceStore::open(dir_.path());
+    ASSERT_TRUE(store);
+    auto s = (*store)->createSession(session());
+    ASSERT_TRUE(s);
+    auto m = metadata(12);
+    m.thicknessUm = -3;
+    auto bad = (*store)->commitSlice(s->id, m, frameFor(12));
+    ASSERT_FALSE(bad);
+    EXPECT_EQ(bad.error().message(), "slice 12: thickness must be > 0 µm, got -3");
+    EXPECT_FALSE(fs::exists(dir_.path() / "sessions" / std::to_string(s->id) / "raw" / "0012.tif"));
+    auto unknown = (*store)->commitSlice(999, metadata(1), frameFor(1));
+    ASSERT_FALSE(unknown);
+    EXPECT_EQ(unknown.error().code(), ErrorCode::NotFound);
+    ASSERT_TRUE((*store)->commitSlice(s->id, metadata(2), frameFor(2)));
+    auto twice = (*store)->commitSlice(s->id, metadata(2), frameFor(7));
+    ASSERT_FALSE(twice);
+    EXPECT_EQ(twice.error().code(), ErrorCode::AlreadyExists);
+    auto kept = (*store)->slices(s->id);
+    ASSERT_TRUE(kept);
+    ASSERT_EQ(kept->size(), 1u);
+    EXPECT_TRUE(
+        samePixels(*(*store)->readSlicePixels(kept->front()), frameFor(2)));  // not overwritten
+    auto tooDeep = (*store)->commitSlice(s->id, metadata(3, 16), frameFor(3, PixelFormat::Mono8));
+    ASSERT_FALSE(tooDeep);
+    EXPECT_NE(tooDeep.error().message().find("exceeds"), std::string::npos);
+    auto badSession = session();
+    badSession.defaultThicknessUm = 0;
+    EXPECT_FALSE((*store)->createSession(badSession));
+}
+
+TEST_F(Store, ForeignOrNewerCatalogsAreRefused) {
+    {
+        auto store = SliceStore::open(dir_.path());
+        ASSERT_TRUE(store);
+    }
+    sqlite3* db = nullptr;
+    ASSERT_EQ(sqlite3_open((dir_.path() / "catalog.sqlite").c_str(), &db), SQLITE_OK);
+    sqlite3_exec(db, "PRAGMA user_version = 99;", nullptr, nullptr, nullptr);
+    sqlite3_close(db);
+    auto newer = SliceStore::open(dir_.path());
+    ASSERT_FALSE(newer);
+    EXPECT_EQ(newer.error().code(), ErrorCode::DataLoss);
+    EXPECT_NE(newer.error().message().find("newer"), std::string::npos);
+
+    testing::ScratchDir other{"microvol-store-junk"};
+    std::ofstream(other.path() / "catalog.sqlite")
+        << "this is not a database, just some bytes.............";
+    auto junk = SliceStore::open(other.path());
+    ASSERT_FALSE(junk);
+}
+
+// A writer is killed with SIGKILL while committing; after reopening, every slice it reported as
+// committed is there and reads back exactly, no row points at a missing file, and no temporary
+// file is left. The child reports each commit through a pipe: the kill lands at a point the
+// parent chose by count, while the child is busy with the next slice.
+TEST_F(Store, SigkillDuringCaptureNeverLosesACommittedSlice) {
+    std::int64_t sessionId = 0;
+    {
+        auto store = SliceStore::open(dir_.path());
+        ASSERT_TRUE(store);
+        sessionId = (*store)->createSession(session())->id;
+    }
+    int next = 0;
+    for (int killAfter : {1, 4, 9}) {
+        int fds[2];
+        ASSERT_EQ(::pipe(fds), 0);
+        const pid_t child = ::fork();
+        if (child == 0) {
+            ::close(fds[0]);
+            auto store = SliceStore::open(dir_.path());
+            for (int i = next; store; ++i) {
+                if ((*store)->commitSlice(sessionId, metadata(i), frameFor(i))) {
+                    const int acknowledged = i;
+                    if (::write(fds[1], &acknowledged, sizeof acknowledged) !=
+                        sizeof acknowledged) {
+                        break;
+                    }
+                }
+            }
+            ::_exit(0);
+        }
+        ::close(fds[1]);
+        int acknowledged = -1;
+        int count = 0;
+        while (count < killAfter &&
+               ::read(fds[0], &acknowledged, sizeof acknowledged) == sizeof acknowledged) {
+            ++count;
+        }
+        ::kill(child, SIGKILL);
+        ::waitpid(child, nullptr, 0);
+        // Acknowledgements already in the pipe are commits too.
+        while (::read(fds[0], &acknowledged, sizeof acknowledged) == sizeof acknowledged) {
+        }
+        ::close(fds[0]);
+        ASSERT_GE(acknowledged, next) << "the child committed nothing";
+
+        auto store = SliceStore::open(dir_.path());
+        ASSERT_TRUE(store) << store.error().message();
+        auto slices = (*store)->slices(sessionId);
+        ASSERT_TRUE(slices);
+        ASSERT_GE(static_cast<int>(slices->size()), acknowledged + 1);
+        for (const auto& r : *slices) {
+            auto pixels = (*store)->readSlicePixels(r);
+            ASSERT_TRUE(pixels) << "slice " << r.metadata.index << ": " << pixels.error().message();
+            EXPECT_TRUE(samePixels(*pixels, frameFor(r.metadata.index)))
+                << "slice " << r.metadata.index;
+            EXPECT_EQ(r.metadata.index, &r - &slices->front());  // contiguous: nothing half-made
+        }
+        for (const auto& entry : fs::recursive_directory_iterator(dir_.path() / "sessions")) {
+            EXPECT_EQ(entry.path().filename().string().find(".tmp"), std::string::npos)
+                << entry.path();
+        }
+        next = static_cast<int>(slices->size());
+    }
+}
+
+}  // namespace
+}  // namespace microvol::daemon
