@@ -22,6 +22,7 @@
 #include "daemon/cli/chain_options.h"
 #include "daemon/cli/commands.h"
 #include "daemon/cli/report.h"
+#include "pipeline/io/atomic_file.h"
 #include "pipeline/io/file_list.h"
 #include "pipeline/io/image_file.h"
 
@@ -157,9 +158,8 @@ int runProcess(const ProcessOptions& o) {
         report["slices"].push_back(entry);
     }
     const fs::path reportPath = outDir / "series.json";
-    if (FILE* f = std::fopen(reportPath.c_str(), "w")) {
-        std::fputs(report.dump(2).c_str(), f);
-        std::fclose(f);
+    if (auto ok = pipeline::writeTextFile(reportPath, report.dump(2)); !ok) {
+        return reportError(kName, ok.error());
     }
     fmt::print("{}\n", nlohmann::json{{"slices", summaries.size()},
                                       {"failed", failures},

@@ -12,6 +12,7 @@
 
 #include "daemon/cli/commands.h"
 #include "daemon/cli/report.h"
+#include "pipeline/io/atomic_file.h"
 #include "pipeline/io/image_file.h"
 #include "pipeline/register/register.h"
 #include "pipeline/register/warp.h"
@@ -37,21 +38,6 @@ struct RegisterOptions {
     pipeline::TransformNudge nudge;
     std::string flicker;
 };
-
-Status writeText(const std::string& path, const std::string& text) {
-    const std::string temp = path + ".tmp";
-    {
-        std::ofstream out(temp, std::ios::binary | std::ios::trunc);
-        out << text << '\n';
-        if (!out) {
-            return fail(ErrorCode::Io, "{}: cannot write", path);
-        }
-    }
-    if (std::rename(temp.c_str(), path.c_str()) != 0) {
-        return fail(ErrorCode::Io, "{}: cannot move into place", path);
-    }
-    return {};
-}
 
 Result<pipeline::Transform2D> readTransform(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
@@ -114,7 +100,7 @@ int runRegister(const RegisterOptions& o) {
     const std::string json = pipeline::toJson(*transform);
     if (o.output.empty()) {
         fmt::print("{}\n", json);
-    } else if (auto ok = writeText(o.output, json); !ok) {
+    } else if (auto ok = pipeline::writeTextFile(o.output, json + "\n"); !ok) {
         return reportError(kName, ok.error());
     }
     if (!o.warped.empty()) {

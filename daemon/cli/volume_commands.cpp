@@ -14,6 +14,7 @@
 #include "daemon/cli/commands.h"
 #include "daemon/cli/report.h"
 #include "pipeline/export/ome_tiff.h"
+#include "pipeline/io/atomic_file.h"
 #include "pipeline/io/file_list.h"
 #include "pipeline/io/image_file.h"
 #include "pipeline/register/register.h"
@@ -171,12 +172,8 @@ int runBuild(const BuildOptions& o) {
         return reportError(kName, ok.error());
     }
     if (!o.transformsOut.empty()) {
-        if (FILE* f = std::fopen(o.transformsOut.c_str(), "w")) {
-            std::fputs(report.dump(2).c_str(), f);
-            std::fclose(f);
-        } else {
-            return reportError(
-                kName, Error(ErrorCode::Io, fmt::format("{}: cannot write", o.transformsOut)));
+        if (auto ok = pipeline::writeTextFile(o.transformsOut, report.dump(2)); !ok) {
+            return reportError(kName, ok.error());
         }
     }
     fmt::print(

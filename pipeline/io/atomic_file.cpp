@@ -3,6 +3,7 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <fstream>
 #include <system_error>
 
 #include <fmt/format.h>
@@ -54,6 +55,23 @@ Status commitFile(const std::filesystem::path& temp, const std::filesystem::path
         return fail(ErrorCode::Io, "{}: cannot move into place: {}", path.string(), ec.message());
     }
     return syncPath(directoryOf(path));
+}
+
+Status writeTextFile(const std::filesystem::path& path, std::string_view text) {
+    auto temp = tempPathFor(path);
+    if (!temp) {
+        return tl::unexpected(temp.error());
+    }
+    {
+        std::ofstream out(*temp, std::ios::binary | std::ios::trunc);
+        out.write(text.data(), static_cast<std::streamsize>(text.size()));
+        if (!out.flush()) {
+            std::error_code ignored;
+            std::filesystem::remove(*temp, ignored);
+            return fail(ErrorCode::Io, "{}: cannot write", path.string());
+        }
+    }
+    return commitFile(*temp, path);
 }
 
 }  // namespace microvol::pipeline

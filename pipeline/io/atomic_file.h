@@ -4,6 +4,7 @@
 // into place. A crash leaves at most a hidden temporary file, never a half-written target.
 
 #include <filesystem>
+#include <string_view>
 
 #include "pipeline/core/error.h"
 
@@ -16,5 +17,8 @@ Result<std::filesystem::path> tempPathFor(const std::filesystem::path& path);
 // fsync the temporary file, rename it over `path`, fsync the directory. On failure the
 // temporary file is removed.
 Status commitFile(const std::filesystem::path& temp, const std::filesystem::path& path);
+
+// Writes a whole text file atomically (temporary file, fsync, rename).
+Status writeTextFile(const std::filesystem::path& path, std::string_view text);
 
 }  // namespace microvol::pipeline
