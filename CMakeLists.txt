@@ -29,6 +29,7 @@ find_package(pugixml CONFIG REQUIRED)
 find_package(glm CONFIG REQUIRED)
 find_package(Threads REQUIRED)
 
+add_subdirectory(proto)
 add_subdirectory(pipeline)
 add_subdirectory(drivers)
 add_subdirectory(daemon)

@@ -11,6 +11,8 @@ packages=(
   libexpected-dev libspdlog-dev libfmt-dev nlohmann-json3-dev libcli11-dev
   libopencv-dev libopenimageio-dev openimageio-tools libtbb-dev libglm-dev libpugixml-dev
   libsqlite3-dev
+  # the gRPC API
+  libgrpc++-dev libprotobuf-dev protobuf-compiler protobuf-compiler-grpc
   # camera drivers (libusb: Aravis' pkg-config file needs it; aravis-tools: the fake GigE camera)
   libaravis-dev libusb-1.0-0-dev aravis-tools
   # tests and benchmarks

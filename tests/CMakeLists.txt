@@ -120,3 +120,18 @@ target_compile_definitions(microvol_cli_tests PRIVATE
 add_dependencies(microvol_cli_tests microvol)
 microvol_set_warnings(microvol_cli_tests)
 gtest_discover_tests(microvol_cli_tests PROPERTIES LABELS cli)
+
+# The real microvold on a temporary socket, with the real gRPC client and the CLI.
+add_executable(microvol_integration_tests integration/daemon_test.cpp)
+target_link_libraries(microvol_integration_tests PRIVATE
+    microvol_proto
+    nlohmann_json::nlohmann_json
+    GTest::gtest_main
+)
+target_compile_definitions(microvol_integration_tests PRIVATE
+    MICROVOLD="$<TARGET_FILE:microvold>"
+    MICROVOL_CLI="$<TARGET_FILE:microvol>")
+target_include_directories(microvol_integration_tests PRIVATE "${PROJECT_SOURCE_DIR}")
+add_dependencies(microvol_integration_tests microvold microvol)
+microvol_set_warnings(microvol_integration_tests)
+gtest_discover_tests(microvol_integration_tests PROPERTIES LABELS integration)

@@ -1,9 +1,10 @@
-# microvol: the CLI. Offline subcommands link the pipeline; the online ones will use the
-# generated gRPC client (daemon issue).
+# microvol: the CLI. Offline subcommands link the pipeline; the online ones use the generated
+# gRPC client.
 add_executable(microvol
     camera_commands.cpp
     chain_options.cpp
     main.cpp
+    online_commands.cpp
     process_command.cpp
     register_command.cpp
     report.cpp
@@ -14,6 +15,7 @@ add_executable(microvol
 target_link_libraries(microvol PRIVATE
     microvol_pipeline
     microvol_drivers
+    microvol_proto
     CLI11::CLI11
     nlohmann_json::nlohmann_json
     TBB::tbb

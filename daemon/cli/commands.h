@@ -11,6 +11,9 @@
 
 namespace microvol::cli {
 
+// --socket PATH: where the online commands find microvold.
+void addSocketOption(CLI::App& app);
+
 struct Command {
     CLI::App* subcommand;
     std::function<int()> run;  // owns the parsed option values
@@ -18,10 +21,12 @@ struct Command {
 
 Command addBuildCommand(CLI::App& app);
 Command addCamerasCommand(CLI::App& app);
+Command addInfoCommand(CLI::App& app);
 Command addProcessCommand(CLI::App& app);
 Command addRenderCommand(CLI::App& app);
 Command addRegisterCommand(CLI::App& app);
 Command addSegmentCommand(CLI::App& app);
+Command addSessionCommand(CLI::App& app);
 Command addSnapCommand(CLI::App& app);
 Command addZonesCommand(CLI::App& app);
 

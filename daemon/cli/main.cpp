@@ -16,11 +16,13 @@ int main(int argc, char** argv) {
     app.failure_message([](const CLI::App* /*failed*/, const CLI::Error& e) {
         return "microvol: " + std::string(e.what()) + " (see --help)\n";
     });
+    microvol::cli::addSocketOption(app);
     const std::vector<microvol::cli::Command> commands{
         microvol::cli::addSegmentCommand(app),  microvol::cli::addProcessCommand(app),
         microvol::cli::addRegisterCommand(app), microvol::cli::addBuildCommand(app),
         microvol::cli::addRenderCommand(app),   microvol::cli::addCamerasCommand(app),
-        microvol::cli::addSnapCommand(app),     microvol::cli::addZonesCommand(app),
+        microvol::cli::addSnapCommand(app),     microvol::cli::addInfoCommand(app),
+        microvol::cli::addSessionCommand(app),  microvol::cli::addZonesCommand(app),
     };
     try {
         app.parse(argc, argv);

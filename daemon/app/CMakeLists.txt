@@ -1,0 +1,3 @@
+add_library(microvol_app STATIC app.cpp)
+target_link_libraries(microvol_app PUBLIC microvol_rpc microvol_store PRIVATE CLI11::CLI11)
+microvol_set_warnings(microvol_app)

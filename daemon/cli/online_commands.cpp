@@ -1,0 +1,143 @@
+// The online subcommands: talk to microvold over its socket (--socket, before the subcommand).
+
+#include <memory>
+#include <string>
+
+#include <fmt/core.h>
+#include <grpcpp/grpcpp.h>
+#include <nlohmann/json.hpp>
+
+#include "daemon/cli/commands.h"
+#include "daemon/cli/report.h"
+#include "microvol/v1/microvol.grpc.pb.h"
+
+namespace microvol::cli {
+
+namespace {
+
+constexpr std::string_view kDefaultSocket = "/run/microvol/microvold.sock";
+
+// The socket chosen by --socket, shared by every online command.
+std::string& socketOption() {
+    static std::string socket(kDefaultSocket);
+    return socket;
+}
+
+std::unique_ptr<v1::Microvol::Stub> connect() {
+    return v1::Microvol::NewStub(
+        grpc::CreateChannel("unix:" + socketOption(), grpc::InsecureChannelCredentials()));
+}
+
+// One line "microvol <command>: <status message>", exit status 1.
+int reportStatus(std::string_view command, const grpc::Status& status) {
+    const std::string message = status.error_code() == grpc::StatusCode::UNAVAILABLE
+                                    ? fmt::format("cannot reach microvold at unix:{} ({})",
+                                                  socketOption(), status.error_message())
+                                    : status.error_message();
+    fmt::print(stderr, "microvol {}: {}\n", command, message);
+    return kExitFailure;
+}
+
+std::unique_ptr<grpc::ClientContext> contextWithDeadline() {
+    auto context = std::make_unique<grpc::ClientContext>();
+    context->set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
+    return context;
+}
+
+nlohmann::json sessionJson(const v1::Session& s) {
+    return {{"id", s.id()},
+            {"specimen", s.specimen()},
+            {"stain", s.stain()},
+            {"magnification", s.magnification()},
+            {"pixel_size_um", s.pixel_size_um()},
+            {"default_thickness_um", s.default_thickness_um()},
+            {"camera_uri", s.camera_uri()}};
+}
+
+}  // namespace
+
+void addSocketOption(CLI::App& app) {
+    app.add_option("--socket", socketOption(), "microvold's Unix socket")->capture_default_str();
+}
+
+Command addInfoCommand(CLI::App& app) {
+    CLI::App* sub = app.add_subcommand("info", "Show microvold's API version and capabilities");
+    return Command{sub, [] {
+                       v1::ServerInfo info;
+                       auto context = contextWithDeadline();
+                       const auto status = connect()->GetServerInfo(context.get(), {}, &info);
+                       if (!status.ok()) {
+                           return reportStatus("info", status);
+                       }
+                       fmt::print("{}\n", nlohmann::json{{"api_version", info.api_version()},
+                                                         {"server_version", info.server_version()},
+                                                         {"drivers", info.drivers()},
+                                                         {"classifiers", info.classifiers()},
+                                                         {"data_dir", info.data_dir()}}
+                                              .dump());
+                       return kExitOk;
+                   }};
+}
+
+Command addSessionCommand(CLI::App& app) {
+    CLI::App* sub = app.add_subcommand("session", "Create, list or show capture sessions");
+    sub->require_subcommand(1);
+    auto request = std::make_shared<v1::CreateSessionRequest>();
+    auto specimen = std::make_shared<std::string>();
+    auto stain = std::make_shared<std::string>();
+    auto camera = std::make_shared<std::string>();
+    auto magnification = std::make_shared<double>(0);
+    auto pixelSize = std::make_shared<double>(0);
+    auto thickness = std::make_shared<double>(0);
+    auto id = std::make_shared<std::int64_t>(0);
+    CLI::App* create = sub->add_subcommand("create", "Start a new session (one specimen series)");
+    create->add_option("--specimen", *specimen)->required();
+    create->add_option("--stain", *stain);
+    create->add_option("--magnification", *magnification, "objective, e.g. 20");
+    create->add_option("--pixel-size", *pixelSize, "µm in the specimen plane")->required();
+    create->add_option("--thickness", *thickness, "default section thickness, µm")->required();
+    create->add_option("--camera", *camera, "camera URI");
+    CLI::App* list = sub->add_subcommand("list", "List sessions");
+    CLI::App* show = sub->add_subcommand("show", "Show one session");
+    show->add_option("ID", *id)->required();
+    return Command{sub, [=] {
+                       auto stub = connect();
+                       auto context = contextWithDeadline();
+                       if (create->parsed()) {
+                           request->set_specimen(*specimen);
+                           request->set_stain(*stain);
+                           request->set_magnification(*magnification);
+                           request->set_pixel_size_um(*pixelSize);
+                           request->set_default_thickness_um(*thickness);
+                           request->set_camera_uri(*camera);
+                           v1::Session session;
+                           const auto status =
+                               stub->CreateSession(context.get(), *request, &session);
+                           if (!status.ok()) {
+                               return reportStatus("session create", status);
+                           }
+                           fmt::print("{}\n", sessionJson(session).dump());
+                       } else if (list->parsed()) {
+                           v1::ListSessionsResponse response;
+                           const auto status = stub->ListSessions(context.get(), {}, &response);
+                           if (!status.ok()) {
+                               return reportStatus("session list", status);
+                           }
+                           for (const auto& s : response.sessions()) {
+                               fmt::print("{}\n", sessionJson(s).dump());
+                           }
+                       } else {
+                           v1::GetSessionRequest get;
+                           get.set_id(*id);
+                           v1::Session session;
+                           const auto status = stub->GetSession(context.get(), get, &session);
+                           if (!status.ok()) {
+                               return reportStatus("session show", status);
+                           }
+                           fmt::print("{}\n", sessionJson(session).dump());
+                       }
+                       return kExitOk;
+                   }};
+}
+
+}  // namespace microvol::cli

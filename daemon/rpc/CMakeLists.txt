@@ -1,0 +1,11 @@
+# microvol_rpc: the gRPC adapter (the only code that includes gRPC headers besides the CLI's
+# client calls).
+add_library(microvol_rpc STATIC
+    microvol_service.cpp
+    status.cpp
+)
+target_link_libraries(microvol_rpc
+    PUBLIC microvol_proto microvol_store
+    PRIVATE microvol_drivers
+)
+microvol_set_warnings(microvol_rpc)

@@ -1,0 +1,152 @@
+// The real microvold binary on a temporary socket and data directory, spoken to with the real
+// gRPC client and with the microvol CLI.
+
+#include <signal.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <grpcpp/grpcpp.h>
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "microvol/v1/microvol.grpc.pb.h"
+#include "tests/support/scratch.h"
+
+namespace microvol {
+namespace {
+
+namespace fs = std::filesystem;
+
+class Daemon {
+  public:
+    explicit Daemon(const fs::path& dataDir) : socket_((dataDir / "microvold.sock").string()) {
+        pid_ = ::fork();
+        if (pid_ == 0) {
+            ::execl(MICROVOLD, MICROVOLD, "--data-dir", dataDir.c_str(), "--log-level", "warn",
+                    static_cast<char*>(nullptr));
+            ::_exit(127);
+        }
+        channel_ = grpc::CreateChannel("unix:" + socket_, grpc::InsecureChannelCredentials());
+        // Ready when the channel connects (bounded wait, no fixed sleep).
+        ready_ =
+            channel_->WaitForConnected(std::chrono::system_clock::now() + std::chrono::seconds(20));
+        stub_ = v1::Microvol::NewStub(channel_);
+    }
+    ~Daemon() {
+        if (pid_ > 0) {
+            ::kill(pid_, SIGKILL);
+            ::waitpid(pid_, nullptr, 0);
+        }
+    }
+    bool ready() const { return ready_; }
+    const std::string& socket() const { return socket_; }
+    v1::Microvol::Stub& stub() { return *stub_; }
+
+    // SIGTERM, then the exit status.
+    int stop() {
+        ::kill(pid_, SIGTERM);
+        int status = 0;
+        ::waitpid(pid_, &status, 0);
+        pid_ = 0;
+        return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    }
+
+  private:
+    std::string socket_;
+    pid_t pid_ = 0;
+    std::shared_ptr<grpc::Channel> channel_;
+    std::unique_ptr<v1::Microvol::Stub> stub_;
+    bool ready_ = false;
+};
+
+std::unique_ptr<grpc::ClientContext> context() {
+    auto c = std::make_unique<grpc::ClientContext>();
+    c->set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
+    return c;
+}
+
+class DaemonTest : public ::testing::Test {
+  protected:
+    testing::ScratchDir dir_{"microvol-daemon"};
+};
+
+TEST_F(DaemonTest, ServesInfoAndSessionsOverItsUnixSocket) {
+    Daemon daemon(dir_.path());
+    ASSERT_TRUE(daemon.ready()) << "microvold did not come up on " << daemon.socket();
+    struct stat st {};
+    ASSERT_EQ(::stat(daemon.socket().c_str(), &st), 0);
+    EXPECT_EQ(st.st_mode & 0777, 0660u);
+
+    v1::ServerInfo info;
+    ASSERT_TRUE(daemon.stub().GetServerInfo(context().get(), {}, &info).ok());
+    EXPECT_EQ(info.api_version(), "v1");
+    EXPECT_NE(std::find(info.drivers().begin(), info.drivers().end(), "replay"),
+              info.drivers().end());
+
+    v1::CreateSessionRequest request;
+    request.set_specimen("mouse brain");
+    request.set_pixel_size_um(4.0);
+    request.set_default_thickness_um(50.0);
+    v1::Session created;
+    ASSERT_TRUE(daemon.stub().CreateSession(context().get(), request, &created).ok());
+    EXPECT_GT(created.id(), 0);
+
+    request.set_default_thickness_um(-3);
+    v1::Session rejected;
+    const auto bad = daemon.stub().CreateSession(context().get(), request, &rejected);
+    EXPECT_EQ(bad.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_EQ(bad.error_message(), "session: default thickness must be > 0 µm, got -3");
+
+    v1::GetSessionRequest get;
+    get.set_id(999);
+    v1::Session missing;
+    const auto notFound = daemon.stub().GetSession(context().get(), get, &missing);
+    EXPECT_EQ(notFound.error_code(), grpc::StatusCode::NOT_FOUND);
+    EXPECT_EQ(notFound.error_message(), "session 999: not found");
+
+    // The CLI against the same daemon.
+    const auto cli = testing::runCommand(std::string(MICROVOL_CLI) + " --socket " +
+                                         daemon.socket() + " session list");
+    ASSERT_EQ(cli.exitCode, 0) << cli.output;
+    EXPECT_EQ(nlohmann::json::parse(cli.output)["specimen"], "mouse brain");
+    const auto cliBad =
+        testing::runCommand(std::string(MICROVOL_CLI) + " --socket " + daemon.socket() +
+                            " session create --specimen x --pixel-size 0 --thickness 5");
+    EXPECT_NE(cliBad.exitCode, 0);
+    EXPECT_NE(cliBad.output.find("pixel size must be > 0"), std::string::npos) << cliBad.output;
+
+    EXPECT_EQ(daemon.stop(), 0);  // SIGTERM: graceful
+    EXPECT_FALSE(fs::exists(daemon.socket()));
+}
+
+TEST_F(DaemonTest, SessionsSurviveARestartAndAKill) {
+    {
+        Daemon daemon(dir_.path());
+        ASSERT_TRUE(daemon.ready());
+        v1::CreateSessionRequest request;
+        request.set_specimen("first");
+        request.set_pixel_size_um(1);
+        request.set_default_thickness_um(5);
+        v1::Session s;
+        ASSERT_TRUE(daemon.stub().CreateSession(context().get(), request, &s).ok());
+    }  // SIGKILL: no graceful shutdown
+    Daemon again(dir_.path());
+    ASSERT_TRUE(again.ready());
+    v1::ListSessionsResponse list;
+    ASSERT_TRUE(again.stub().ListSessions(context().get(), {}, &list).ok());
+    ASSERT_EQ(list.sessions_size(), 1);
+    EXPECT_EQ(list.sessions(0).specimen(), "first");
+}
+
+TEST(DaemonCli, UnreachableDaemonIsAOneLineError) {
+    const auto r = testing::runCommand(std::string(MICROVOL_CLI) +
+                                       " --socket /nonexistent/microvold.sock info");
+    EXPECT_NE(r.exitCode, 0);
+    EXPECT_NE(r.output.find("cannot reach microvold at unix:/nonexistent/microvold.sock"),
+              std::string::npos)
+        << r.output;
+}
+
+}  // namespace
+}  // namespace microvol
