@@ -1,3 +1,4 @@
+add_subdirectory(config)
 add_subdirectory(store)
 add_subdirectory(rpc)
 add_subdirectory(app)

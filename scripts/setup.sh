@@ -10,7 +10,7 @@ packages=(
   # core libraries (see DESIGN.md "Dependencies")
   libexpected-dev libspdlog-dev libfmt-dev nlohmann-json3-dev libcli11-dev
   libopencv-dev libopenimageio-dev openimageio-tools libtbb-dev libglm-dev libpugixml-dev
-  libsqlite3-dev
+  libsqlite3-dev libyaml-cpp-dev
   # the gRPC API
   libgrpc++-dev libprotobuf-dev protobuf-compiler protobuf-compiler-grpc
   # camera drivers (libusb: Aravis' pkg-config file needs it; aravis-tools: the fake GigE camera)

@@ -4,12 +4,15 @@
 #include <sys/stat.h>
 
 #include <filesystem>
+#include <optional>
 #include <string>
 
 #include <fmt/core.h>
 #include <grpcpp/grpcpp.h>
 #include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
 
+#include "daemon/config/daemon_config.h"
 #include "daemon/rpc/microvol_service.h"
 #include "daemon/store/slice_store.h"
 #include "pipeline/core/logging.h"
@@ -26,14 +29,40 @@ constexpr std::size_t kMaxUnixPath = 107;  // sockaddr_un.sun_path less the term
 
 int runDaemon(int argc, char** argv) {
     CLI::App app{"microvold: serial-section capture, processing and rendering service"};
-    std::string dataDir;
-    std::string socketPath;
-    std::string logLevel = "info";
-    app.add_option("--data-dir", dataDir, "Catalog and slice files live here")->required();
-    app.add_option("--socket", socketPath, "Unix socket path (default: <data-dir>/microvold.sock)");
-    app.add_option("--log-level", logLevel, "trace|debug|info|warn|error|off")
-        ->capture_default_str();
+    std::string configFile;
+    std::optional<std::string> dataDirOption;
+    std::optional<std::string> socketOption;
+    std::optional<std::string> logLevelOption;
+    bool checkOnly = false;
+    app.add_option("--config", configFile,
+                   "YAML configuration (config/microvold.yaml documents it)");
+    app.add_option("--data-dir", dataDirOption, "Catalog and slice files (overrides data_dir)");
+    app.add_option("--socket", socketOption, "Unix socket path (overrides socket)");
+    app.add_option("--log-level", logLevelOption,
+                   "trace|debug|info|warn|error|off (overrides log_level)");
+    app.add_flag("--check-config", checkOnly, "Validate the configuration, print it, and exit");
     CLI11_PARSE(app, argc, argv);
+
+    DaemonConfig config;
+    if (!configFile.empty()) {
+        auto loaded = loadConfig(configFile);
+        if (!loaded) {
+            fmt::print(stderr, "microvold: {}\n", loaded.error().message());
+            return 2;
+        }
+        config = *loaded;
+    }
+    config.dataDir = dataDirOption.value_or(config.dataDir);
+    config.socket = socketOption.value_or(config.socket);
+    config.logLevel = logLevelOption.value_or(config.logLevel);
+    if (config.dataDir.empty()) {
+        fmt::print(stderr,
+                   "microvold: no data directory: give --data-dir or data_dir in --config\n");
+        return 2;
+    }
+    const std::string dataDir = config.dataDir;
+    std::string socketPath = config.socket;
+    const std::string logLevel = config.logLevel;
 
     auto logger = log::get("daemon");
     if (auto ok = log::setLevel(logLevel); !ok) {
@@ -47,6 +76,13 @@ int runDaemon(int argc, char** argv) {
         fmt::print(stderr, "microvold: socket path must be at most {} bytes, got {}\n",
                    kMaxUnixPath, socketPath.size());
         return 2;
+    }
+    if (checkOnly) {
+        fmt::print(
+            "{}\n",
+            nlohmann::json{{"data_dir", dataDir}, {"socket", socketPath}, {"log_level", logLevel}}
+                .dump());
+        return 0;
     }
 
     // Signals are taken synchronously on this thread: block them before any thread starts.

@@ -6,6 +6,8 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <fstream>
+
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -137,6 +139,24 @@ TEST_F(DaemonTest, SessionsSurviveARestartAndAKill) {
     ASSERT_TRUE(again.stub().ListSessions(context().get(), {}, &list).ok());
     ASSERT_EQ(list.sessions_size(), 1);
     EXPECT_EQ(list.sessions(0).specimen(), "first");
+}
+
+TEST(DaemonConfigCheck, BadConfigurationFailsStartupNamingTheKey) {
+    testing::ScratchDir dir{"microvol-config"};
+    std::ofstream(dir / "bad.yaml") << "data_dir: " << dir.path().string() << "\nworkers: 4\n";
+    const auto bad =
+        testing::runCommand(std::string(MICROVOLD) + " --config " + (dir / "bad.yaml"));
+    EXPECT_EQ(bad.exitCode, 2);
+    EXPECT_NE(bad.output.find("unknown key 'workers'"), std::string::npos) << bad.output;
+    std::ofstream(dir / "good.yaml")
+        << "data_dir: " << dir.path().string() << "\nlog_level: warn\n";
+    const auto good =
+        testing::runCommand(std::string(MICROVOLD) + " --config " + (dir / "good.yaml") +
+                            " --check-config --socket " + (dir / "s.sock"));
+    ASSERT_EQ(good.exitCode, 0) << good.output;
+    const auto effective = nlohmann::json::parse(good.output);
+    EXPECT_EQ(effective["log_level"], "warn");
+    EXPECT_EQ(effective["socket"], dir / "s.sock");  // the command line overrides the file
 }
 
 TEST(DaemonCli, UnreachableDaemonIsAOneLineError) {

@@ -1,0 +1,70 @@
+#include "daemon/config/daemon_config.h"
+
+#include <fstream>
+#include <sstream>
+
+#include <yaml-cpp/yaml.h>
+
+namespace microvol::daemon {
+
+namespace {
+
+constexpr const char* kKnownKeys = "data_dir, socket, log_level";
+
+Result<std::string> stringValue(const YAML::Node& node, const std::string& key,
+                                const std::string& source) {
+    if (!node.IsScalar()) {
+        return fail(ErrorCode::InvalidArgument, "{}: '{}' must be a string", source, key);
+    }
+    return node.as<std::string>();
+}
+
+}  // namespace
+
+Result<DaemonConfig> parseConfig(const std::string& yaml, const std::string& source) {
+    YAML::Node root;
+    try {
+        root = YAML::Load(yaml);
+    } catch (const YAML::Exception& e) {
+        return fail(ErrorCode::InvalidArgument, "{}: malformed YAML: {}", source, e.what());
+    }
+    DaemonConfig config;
+    if (root.IsNull()) {
+        return config;  // an empty file: all defaults
+    }
+    if (!root.IsMap()) {
+        return fail(ErrorCode::InvalidArgument, "{}: expected a mapping of keys to values", source);
+    }
+    for (const auto& entry : root) {
+        const std::string key = entry.first.as<std::string>();
+        std::string* target = nullptr;
+        if (key == "data_dir") {
+            target = &config.dataDir;
+        } else if (key == "socket") {
+            target = &config.socket;
+        } else if (key == "log_level") {
+            target = &config.logLevel;
+        } else {
+            return fail(ErrorCode::InvalidArgument, "{}: unknown key '{}' (known: {})", source, key,
+                        kKnownKeys);
+        }
+        auto value = stringValue(entry.second, key, source);
+        if (!value) {
+            return tl::unexpected(value.error());
+        }
+        *target = *value;
+    }
+    return config;
+}
+
+Result<DaemonConfig> loadConfig(const std::filesystem::path& file) {
+    std::ifstream in(file);
+    if (!in) {
+        return fail(ErrorCode::NotFound, "{}: cannot open the configuration", file.string());
+    }
+    std::ostringstream text;
+    text << in.rdbuf();
+    return parseConfig(text.str(), file.string());
+}
+
+}  // namespace microvol::daemon
