@@ -61,25 +61,35 @@ struct Sampler {
     // Gradient scaling per axis: 1 / (2 · spacing_axis / smallest spacing).
     float gradientScale[3];
 
-    float voxel(int x, int y, int z) const {
-        return static_cast<float>(
-            data[static_cast<std::size_t>(x) + static_cast<std::size_t>(y) * strideY +
-                 static_cast<std::size_t>(z) * strideZ]);
-    }
-
-    float trilinear(float x, float y, float z) const {
+    // The grid cell around (x, y, z), clamped to the grid: its lower corner and the fractions.
+    struct Cell {
+        int x0;
+        int y0;
+        int z0;
+        float fx;
+        float fy;
+        float fz;
+    };
+    Cell cellAt(float x, float y, float z) const {
         x = std::clamp(x, 0.0f, static_cast<float>(nx - 1));
         y = std::clamp(y, 0.0f, static_cast<float>(ny - 1));
         z = std::clamp(z, 0.0f, static_cast<float>(nz - 1));
-        const int x0 = static_cast<int>(x);
+        const int x0 = static_cast<int>(x);  // >= 0 after clamping: truncation is floor
         const int y0 = static_cast<int>(y);
         const int z0 = static_cast<int>(z);
+        return {x0,
+                y0,
+                z0,
+                x - static_cast<float>(x0),
+                y - static_cast<float>(y0),
+                z - static_cast<float>(z0)};
+    }
+
+    float trilinear(float x, float y, float z) const {
+        const auto [x0, y0, z0, fx, fy, fz] = cellAt(x, y, z);
         const int x1 = std::min(x0 + 1, nx - 1);
         const int y1 = std::min(y0 + 1, ny - 1);
         const int z1 = std::min(z0 + 1, nz - 1);
-        const float fx = x - static_cast<float>(x0);
-        const float fy = y - static_cast<float>(y0);
-        const float fz = z - static_cast<float>(z0);
         const std::size_t r00 =
             static_cast<std::size_t>(y0) * strideY + static_cast<std::size_t>(z0) * strideZ;
         const std::size_t r10 =
@@ -112,21 +122,13 @@ struct Sampler {
     // 2×2×2 cell around p and its 24 face neighbours (32 loads instead of six full trilinear
     // samples); identical to the six samples wherever p ± e_a stays inside the grid.
     Vec3f gradient(float x, float y, float z) const {
-        x = std::clamp(x, 0.0f, static_cast<float>(nx - 1));
-        y = std::clamp(y, 0.0f, static_cast<float>(ny - 1));
-        z = std::clamp(z, 0.0f, static_cast<float>(nz - 1));
-        const int x0 = static_cast<int>(x);
-        const int y0 = static_cast<int>(y);
-        const int z0 = static_cast<int>(z);
+        const auto [x0, y0, z0, fx, fy, fz] = cellAt(x, y, z);
         const int xs[4] = {std::max(x0 - 1, 0), x0, std::min(x0 + 1, nx - 1),
                            std::min(x0 + 2, nx - 1)};
         const int ys[4] = {std::max(y0 - 1, 0), y0, std::min(y0 + 1, ny - 1),
                            std::min(y0 + 2, ny - 1)};
         const int zs[4] = {std::max(z0 - 1, 0), z0, std::min(z0 + 1, nz - 1),
                            std::min(z0 + 2, nz - 1)};
-        const float fx = x - static_cast<float>(x0);
-        const float fy = y - static_cast<float>(y0);
-        const float fz = z - static_cast<float>(z0);
         const auto at = [&](int i, int j, int k) {
             return static_cast<float>(
                 data[static_cast<std::size_t>(xs[i]) + static_cast<std::size_t>(ys[j]) * strideY +
