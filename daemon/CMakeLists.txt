@@ -1,5 +1,6 @@
 add_subdirectory(config)
 add_subdirectory(store)
+add_subdirectory(session)
 add_subdirectory(rpc)
 add_subdirectory(app)
 add_subdirectory(cli)

@@ -50,6 +50,9 @@ struct CameraInfo {
     std::string model;
     std::string serial;
     std::vector<PixelFormat> formats;
+    // What the source delivers without conversion (replay: the files' format; a camera: its
+    // current PixelFormat): the format to use when the user asks for none.
+    PixelFormat nativeFormat = PixelFormat::Mono8;
     int maxWidth = 0;
     int maxHeight = 0;
 };

@@ -136,7 +136,8 @@ target_link_libraries(microvol_integration_tests PRIVATE
 )
 target_compile_definitions(microvol_integration_tests PRIVATE
     MICROVOLD="$<TARGET_FILE:microvold>"
-    MICROVOL_CLI="$<TARGET_FILE:microvol>")
+    MICROVOL_CLI="$<TARGET_FILE:microvol>"
+    MICROVOL_SAMPLE_SERIES="${CMAKE_CURRENT_SOURCE_DIR}/data/deepslice-glta/sections-50pc")
 target_include_directories(microvol_integration_tests PRIVATE "${PROJECT_SOURCE_DIR}")
 add_dependencies(microvol_integration_tests microvold microvol)
 microvol_set_warnings(microvol_integration_tests)

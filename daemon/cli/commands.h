@@ -21,12 +21,14 @@ struct Command {
 
 Command addBuildCommand(CLI::App& app);
 Command addCamerasCommand(CLI::App& app);
+Command addCaptureCommand(CLI::App& app);
 Command addInfoCommand(CLI::App& app);
 Command addProcessCommand(CLI::App& app);
 Command addRenderCommand(CLI::App& app);
 Command addRegisterCommand(CLI::App& app);
 Command addSegmentCommand(CLI::App& app);
 Command addSessionCommand(CLI::App& app);
+Command addSlicesCommand(CLI::App& app);
 Command addSnapCommand(CLI::App& app);
 Command addZonesCommand(CLI::App& app);
 

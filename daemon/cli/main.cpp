@@ -22,7 +22,8 @@ int main(int argc, char** argv) {
         microvol::cli::addRegisterCommand(app), microvol::cli::addBuildCommand(app),
         microvol::cli::addRenderCommand(app),   microvol::cli::addCamerasCommand(app),
         microvol::cli::addSnapCommand(app),     microvol::cli::addInfoCommand(app),
-        microvol::cli::addSessionCommand(app),  microvol::cli::addZonesCommand(app),
+        microvol::cli::addSessionCommand(app),  microvol::cli::addCaptureCommand(app),
+        microvol::cli::addSlicesCommand(app),   microvol::cli::addZonesCommand(app),
     };
     try {
         app.parse(argc, argv);

@@ -54,6 +54,19 @@ nlohmann::json sessionJson(const v1::Session& s) {
             {"camera_uri", s.camera_uri()}};
 }
 
+nlohmann::json sliceJson(const v1::Slice& s) {
+    return {{"id", s.id()},
+            {"session", s.session_id()},
+            {"index", s.index()},
+            {"thickness_um", s.thickness_um()},
+            {"pixel_size_um", s.pixel_size_um()},
+            {"camera", s.camera()},
+            {"bit_depth", s.bit_depth()},
+            {"sequence", s.sequence()},
+            {"status", s.status()},
+            {"file", s.file()}};
+}
+
 }  // namespace
 
 void addSocketOption(CLI::App& app) {
@@ -135,6 +148,65 @@ Command addSessionCommand(CLI::App& app) {
                                return reportStatus("session show", status);
                            }
                            fmt::print("{}\n", sessionJson(session).dump());
+                       }
+                       return kExitOk;
+                   }};
+}
+
+Command addCaptureCommand(CLI::App& app) {
+    struct Options {
+        std::int64_t session = 0;
+        double thickness = 0;
+        int count = 1;
+    };
+    auto o = std::make_shared<Options>();
+    CLI::App* sub =
+        app.add_subcommand("capture", "Capture slices from the session's camera (stored first)");
+    sub->add_option("--session", o->session, "Session id")->required();
+    sub->add_option("--thickness", o->thickness,
+                    "Section thickness, µm (0 = the session's default)")
+        ->required();
+    sub->add_option("--count", o->count, "Slices to capture, one after the other")
+        ->capture_default_str();
+    return Command{sub, [o] {
+                       if (o->count < 1 || o->count > 100000) {
+                           fmt::print(stderr,
+                                      "microvol capture: count must be within 1..100000, got {}\n",
+                                      o->count);
+                           return kExitFailure;
+                       }
+                       auto stub = connect();
+                       for (int i = 0; i < o->count; ++i) {
+                           v1::CaptureSliceRequest request;
+                           request.set_session_id(o->session);
+                           request.set_thickness_um(o->thickness);
+                           v1::Slice slice;
+                           auto context = contextWithDeadline();
+                           const auto status = stub->CaptureSlice(context.get(), request, &slice);
+                           if (!status.ok()) {
+                               return reportStatus("capture", status);
+                           }
+                           fmt::print("{}\n", sliceJson(slice).dump());
+                       }
+                       return kExitOk;
+                   }};
+}
+
+Command addSlicesCommand(CLI::App& app) {
+    auto session = std::make_shared<std::int64_t>(0);
+    CLI::App* sub = app.add_subcommand("slices", "List a session's slices");
+    sub->add_option("--session", *session, "Session id")->required();
+    return Command{sub, [session] {
+                       v1::ListSlicesRequest request;
+                       request.set_session_id(*session);
+                       v1::ListSlicesResponse response;
+                       auto context = contextWithDeadline();
+                       const auto status = connect()->ListSlices(context.get(), request, &response);
+                       if (!status.ok()) {
+                           return reportStatus("slices", status);
+                       }
+                       for (const auto& s : response.slices()) {
+                           fmt::print("{}\n", sliceJson(s).dump());
                        }
                        return kExitOk;
                    }};

@@ -5,7 +5,7 @@ add_library(microvol_rpc STATIC
     status.cpp
 )
 target_link_libraries(microvol_rpc
-    PUBLIC microvol_proto microvol_store
+    PUBLIC microvol_proto microvol_store microvol_session
     PRIVATE microvol_drivers
 )
 microvol_set_warnings(microvol_rpc)

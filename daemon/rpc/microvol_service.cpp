@@ -3,6 +3,8 @@
 #include "daemon/rpc/status.h"
 #include "drivers/registry.h"
 
+#include <fmt/format.h>
+
 namespace microvol::daemon {
 
 namespace {
@@ -22,6 +24,26 @@ void toProto(const SessionRecord& s, v1::Session* out) {
     out->set_default_thickness_um(s.defaultThicknessUm);
     out->set_camera_uri(s.cameraUri);
 }
+
+void toProto(const SliceRecord& r, v1::Slice* out) {
+    out->set_id(r.id);
+    out->set_session_id(r.session);
+    out->set_index(r.metadata.index);
+    out->set_thickness_um(r.metadata.thicknessUm);
+    out->set_pixel_size_um(r.metadata.pixelSizeUm);
+    out->set_capture_time_ns(std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                 r.metadata.captureTime.time_since_epoch())
+                                 .count());
+    out->set_camera(r.metadata.cameraId);
+    out->set_exposure_us(r.metadata.exposureUs);
+    out->set_gain_db(r.metadata.gainDb);
+    out->set_bit_depth(r.metadata.bitDepth);
+    out->set_sequence(r.metadata.sequence);
+    out->set_status(r.status);
+    out->set_file(r.file.string());
+}
+
+constexpr std::chrono::milliseconds kCaptureTimeout{5000};
 
 }  // namespace
 
@@ -82,6 +104,68 @@ grpc::ServerUnaryReactor* MicrovolService::GetSession(grpc::CallbackServerContex
         return finish(context, toGrpcStatus(s.error()));
     }
     toProto(*s, response);
+    return finish(context, grpc::Status::OK);
+}
+
+}  // namespace microvol::daemon
+
+namespace microvol::daemon {
+
+grpc::ServerUnaryReactor* MicrovolService::CaptureSlice(grpc::CallbackServerContext* context,
+                                                        const v1::CaptureSliceRequest* request,
+                                                        v1::Slice* response) {
+    auto session = store_.session(request->session_id());
+    if (!session) {
+        return finish(context, toGrpcStatus(session.error()));
+    }
+    if (session->cameraUri.empty()) {
+        return finish(context,
+                      grpc::Status(grpc::StatusCode::FAILED_PRECONDITION,
+                                   fmt::format("session {}: has no camera URI", session->id)));
+    }
+    auto existing = store_.slices(session->id);
+    if (!existing) {
+        return finish(context, toGrpcStatus(existing.error()));
+    }
+    SliceMetadata m;
+    m.index = static_cast<int>(existing->size());
+    m.thicknessUm =
+        request->thickness_um() == 0 ? session->defaultThicknessUm : request->thickness_um();
+    m.pixelSizeUm = session->pixelSizeUm;
+    m.cameraId = session->cameraUri;
+    // Validate before touching the camera: a rejected request must not consume a frame.
+    if (auto ok = validate(m); !ok) {
+        return finish(context, toGrpcStatus(ok.error()));
+    }
+    auto frame = cameras_.grab(session->id, session->cameraUri, kCaptureTimeout);
+    if (!frame) {
+        return finish(context,
+                      toGrpcStatus(frame.error().withContext(fmt::format("slice {}", m.index))));
+    }
+    m.captureTime = std::chrono::system_clock::now();
+    m.bitDepth = frame->significantBits();
+    m.sequence = frame->sequence;
+    auto record = store_.commitSlice(session->id, m, *frame);
+    if (!record) {
+        return finish(context, toGrpcStatus(record.error()));
+    }
+    toProto(*record, response);
+    return finish(context, grpc::Status::OK);
+}
+
+grpc::ServerUnaryReactor* MicrovolService::ListSlices(grpc::CallbackServerContext* context,
+                                                      const v1::ListSlicesRequest* request,
+                                                      v1::ListSlicesResponse* response) {
+    if (auto session = store_.session(request->session_id()); !session) {
+        return finish(context, toGrpcStatus(session.error()));
+    }
+    auto slices = store_.slices(request->session_id());
+    if (!slices) {
+        return finish(context, toGrpcStatus(slices.error()));
+    }
+    for (const auto& r : *slices) {
+        toProto(r, response->add_slices());
+    }
     return finish(context, grpc::Status::OK);
 }
 

@@ -6,6 +6,7 @@
 
 #include <string>
 
+#include "daemon/session/session_cameras.h"
 #include "daemon/store/slice_store.h"
 #include "microvol/v1/microvol.grpc.pb.h"
 
@@ -28,10 +29,17 @@ class MicrovolService final : public microvol::v1::Microvol::CallbackService {
     grpc::ServerUnaryReactor* GetSession(grpc::CallbackServerContext* context,
                                          const v1::GetSessionRequest* request,
                                          v1::Session* response) override;
+    grpc::ServerUnaryReactor* CaptureSlice(grpc::CallbackServerContext* context,
+                                           const v1::CaptureSliceRequest* request,
+                                           v1::Slice* response) override;
+    grpc::ServerUnaryReactor* ListSlices(grpc::CallbackServerContext* context,
+                                         const v1::ListSlicesRequest* request,
+                                         v1::ListSlicesResponse* response) override;
 
   private:
     SliceStore& store_;
     std::string dataDir_;
+    SessionCameras cameras_;
 };
 
 }  // namespace microvol::daemon

@@ -318,6 +318,12 @@ class AravisDriver final : public Driver {
             }
         }
         g_free(formats);
+        const ArvPixelFormat current = arv_camera_get_pixel_format(camera, nullptr);
+        for (const auto& entry : kFormats) {
+            if (entry.arv == current) {
+                info.nativeFormat = entry.format;
+            }
+        }
         return std::unique_ptr<Camera>(
             new AravisCamera(std::move(info), camera, std::move(available)));
     }

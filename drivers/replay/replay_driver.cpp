@@ -354,6 +354,7 @@ class ReplayDriver final : public Driver {
         info.model = "replay";
         info.serial = path.filename().string();
         info.formats = {PixelFormat::Mono8, PixelFormat::Mono16, PixelFormat::RGB8};
+        info.nativeFormat = pipeline::pixelFormatOf(*first);
         info.maxWidth = first->cols;
         info.maxHeight = first->rows;
         return std::unique_ptr<Camera>(new ReplayCamera(std::move(info), std::move(*sources),

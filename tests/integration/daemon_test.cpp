@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <fstream>
+#include <sstream>
 
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
@@ -139,6 +140,60 @@ TEST_F(DaemonTest, SessionsSurviveARestartAndAKill) {
     ASSERT_TRUE(again.stub().ListSessions(context().get(), {}, &list).ok());
     ASSERT_EQ(list.sessions_size(), 1);
     EXPECT_EQ(list.sessions(0).specimen(), "first");
+}
+
+// The microtome workflow through the daemon: capture slices one by one from a replay camera with
+// their thicknesses; each is stored before the call returns and survives a kill.
+TEST_F(DaemonTest, CapturedSlicesAreStoredWithTheirThicknesses) {
+    const std::string cli = std::string(MICROVOL_CLI) + " --socket ";
+    std::string socket;
+    {
+        Daemon daemon(dir_.path());
+        ASSERT_TRUE(daemon.ready());
+        socket = daemon.socket();
+        v1::CreateSessionRequest request;
+        request.set_specimen("mouse brain");
+        request.set_pixel_size_um(4);
+        request.set_default_thickness_um(50);
+        request.set_camera_uri("replay:" + std::string(MICROVOL_SAMPLE_SERIES));
+        v1::Session session;
+        ASSERT_TRUE(daemon.stub().CreateSession(context().get(), request, &session).ok());
+        const std::string id = std::to_string(session.id());
+
+        const auto two = testing::runCommand(cli + socket + " capture --session " + id +
+                                             " --thickness 40 --count 2");
+        ASSERT_EQ(two.exitCode, 0) << two.output;
+        const auto third =
+            testing::runCommand(cli + socket + " capture --session " + id + " --thickness 0");
+        ASSERT_EQ(third.exitCode, 0) << third.output;
+        const auto bad =
+            testing::runCommand(cli + socket + " capture --session " + id + " --thickness -3");
+        EXPECT_NE(bad.exitCode, 0);
+        EXPECT_NE(bad.output.find("slice 3: thickness must be > 0 µm, got -3"), std::string::npos)
+            << bad.output;
+        const auto noSession =
+            testing::runCommand(cli + socket + " capture --session 99 --thickness 5");
+        EXPECT_NE(noSession.output.find("session 99: not found"), std::string::npos)
+            << noSession.output;
+    }  // SIGKILL
+    Daemon again(dir_.path());
+    ASSERT_TRUE(again.ready());
+    const auto list = testing::runCommand(cli + again.socket() + " slices --session 1");
+    ASSERT_EQ(list.exitCode, 0) << list.output;
+    std::vector<nlohmann::json> slices;
+    std::istringstream lines(list.output);
+    for (std::string line; std::getline(lines, line);) {
+        slices.push_back(nlohmann::json::parse(line));
+    }
+    ASSERT_EQ(slices.size(), 3u);
+    EXPECT_EQ(slices[0]["thickness_um"], 40.0);
+    EXPECT_EQ(slices[2]["thickness_um"], 50.0);  // 0 = the session's default
+    EXPECT_EQ(slices[1]["sequence"].get<std::uint64_t>(),
+              slices[0]["sequence"].get<std::uint64_t>() + 1);
+    for (const auto& s : slices) {
+        EXPECT_TRUE(fs::exists(s["file"].get<std::string>())) << s.dump();
+        EXPECT_EQ(s["bit_depth"], 8);
+    }
 }
 
 TEST(DaemonConfigCheck, BadConfigurationFailsStartupNamingTheKey) {

@@ -1,0 +1,3 @@
+add_library(microvol_session STATIC session_cameras.cpp)
+target_link_libraries(microvol_session PUBLIC microvol_drivers microvol_core)
+microvol_set_warnings(microvol_session)

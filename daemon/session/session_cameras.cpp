@@ -1,0 +1,42 @@
+#include "daemon/session/session_cameras.h"
+
+#include "drivers/registry.h"
+
+namespace microvol::daemon {
+
+Result<Frame> SessionCameras::grab(std::int64_t session, const std::string& uri,
+                                   std::chrono::milliseconds timeout) {
+    Entry* entry = nullptr;
+    {
+        std::lock_guard lock(mutex_);
+        auto& slot = entries_[session];
+        if (!slot) {
+            slot = std::make_unique<Entry>();
+        }
+        entry = slot.get();
+    }
+    std::lock_guard lock(entry->mutex);
+    if (entry->camera &&
+        (entry->uri != uri || entry->camera->state() == drivers::CameraState::Unavailable)) {
+        entry->camera.reset();
+    }
+    if (!entry->camera) {
+        auto camera = drivers::openCamera(uri);
+        if (!camera) {
+            return tl::unexpected(camera.error());
+        }
+        drivers::CameraConfig config;
+        config.format = (*camera)->info().nativeFormat;  // pixels as the source has them
+        if (auto ok = (*camera)->configure(config); !ok) {
+            return tl::unexpected(ok.error());
+        }
+        if (auto ok = (*camera)->start(); !ok) {
+            return tl::unexpected(ok.error());
+        }
+        entry->camera = std::move(*camera);
+        entry->uri = uri;
+    }
+    return entry->camera->grab(timeout);
+}
+
+}  // namespace microvol::daemon

@@ -1,0 +1,35 @@
+#pragma once
+
+// One running camera per session, opened on the first capture and kept (so a replay source moves
+// on frame by frame and a GigE camera is not renegotiated per slice). Captures of one session are
+// serialised; different sessions capture independently. A camera that became Unavailable is
+// dropped and reopened by the next capture.
+
+#include <chrono>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+
+#include "drivers/camera.h"
+#include "pipeline/core/error.h"
+
+namespace microvol::daemon {
+
+class SessionCameras {
+  public:
+    // Grabs one frame from the session's camera (opening and starting it when needed).
+    Result<Frame> grab(std::int64_t session, const std::string& uri,
+                       std::chrono::milliseconds timeout);
+
+  private:
+    struct Entry {
+        std::mutex mutex;
+        std::string uri;
+        std::unique_ptr<drivers::Camera> camera;
+    };
+    std::mutex mutex_;
+    std::map<std::int64_t, std::unique_ptr<Entry>> entries_;
+};
+
+}  // namespace microvol::daemon
