@@ -343,9 +343,10 @@ TEST_P(CameraConformance, DisconnectIsUnavailableThenReopenRecovers) {
     ASSERT_TRUE(camera->grab(kTimeout));
     ASSERT_TRUE(camera->grab(kTimeout));
     backend_->disconnect();
-    // The loss shows within a bounded number of grabs (Aravis notices a missing heartbeat).
+    // The loss shows within a bounded number of grabs (Aravis notices a missing heartbeat after
+    // about 10 s here).
     std::optional<Error> gone;
-    for (int attempt = 0; attempt < 40 && !gone; ++attempt) {
+    for (int attempt = 0; attempt < 160 && !gone; ++attempt) {  // up to ~40 s
         auto frame = camera->grab(milliseconds(250));
         if (!frame && frame.error().code() == ErrorCode::Unavailable) {
             gone = frame.error();
