@@ -157,12 +157,11 @@ int runBuild(const BuildOptions& o) {
         }
     }
     pipeline::StackParams stackParams;
-    const int r = reference->kind == pipeline::ReferenceChoice::Kind::First
-                      ? 0
-                      : (reference->kind == pipeline::ReferenceChoice::Kind::Middle
-                             ? (static_cast<int>(stack.size()) - 1) / 2
-                             : std::clamp(reference->index, 0, static_cast<int>(stack.size()) - 1));
-    stackParams.canvas = stack[static_cast<std::size_t>(r)].image.size();
+    auto r = pipeline::referenceIndex(*reference, static_cast<int>(stack.size()));
+    if (!r) {
+        return reportError(kName, r.error());
+    }
+    stackParams.canvas = stack[static_cast<std::size_t>(*r)].image.size();
     stackParams.pixelSizeUm = o.pixelSize;
     auto volume = pipeline::assembleVolume(stack, stackParams);
     if (!volume) {

@@ -176,27 +176,37 @@ Result<Transform2D> transformFromJson(std::string_view text) {
     return t;
 }
 
-Result<std::vector<Transform2D>> composeToReference(const std::vector<Transform2D>& toPrevious,
-                                                    const ReferenceChoice& reference) {
-    const int n = static_cast<int>(toPrevious.size());
-    if (n == 0) {
-        return fail(ErrorCode::InvalidArgument, "stack: no slices to compose");
-    }
+Result<int> referenceIndex(const ReferenceChoice& reference, int count) {
     int r = 0;
     switch (reference.kind) {
         case ReferenceChoice::Kind::First:
             r = 0;
             break;
         case ReferenceChoice::Kind::Middle:
-            r = (n - 1) / 2;
+            r = (count - 1) / 2;
             break;
         case ReferenceChoice::Kind::Index:
             r = reference.index;
             break;
     }
-    if (r < 0 || r >= n) {
-        return fail(ErrorCode::OutOfRange, "stack: reference slice {} is outside 0..{}", r, n - 1);
+    if (r < 0 || r >= count) {
+        return fail(ErrorCode::OutOfRange, "stack: reference slice {} is outside 0..{}", r,
+                    count - 1);
     }
+    return r;
+}
+
+Result<std::vector<Transform2D>> composeToReference(const std::vector<Transform2D>& toPrevious,
+                                                    const ReferenceChoice& reference) {
+    const int n = static_cast<int>(toPrevious.size());
+    if (n == 0) {
+        return fail(ErrorCode::InvalidArgument, "stack: no slices to compose");
+    }
+    auto index = referenceIndex(reference, n);
+    if (!index) {
+        return tl::unexpected(index.error());
+    }
+    const int r = *index;
     std::vector<Transform2D> toReference(static_cast<std::size_t>(n),
                                          Transform2D::translation(0, 0));
     // After the reference: slice i -> i-1 -> ... -> r.

@@ -88,6 +88,9 @@ struct ReferenceChoice {
     int index = 0;  // for Kind::Index
 };
 
+// The slice index a choice names in a stack of `count` slices; OutOfRange outside 0..count-1.
+Result<int> referenceIndex(const ReferenceChoice& reference, int count);
+
 // Composes pairwise transforms along the stack into transforms to one reference slice.
 // `toPrevious[i]` maps slice i into slice i - 1 (toPrevious[0] is ignored). Returns, for every
 // slice, the transform into the reference slice (identity for the reference itself). Slices before
