@@ -15,22 +15,42 @@ target_link_libraries(microvol_drivers
 microvol_set_warnings(microvol_drivers)
 
 # Optional backends: AUTO builds one when its library is installed, ON requires it, OFF skips it.
-set(MICROVOL_DRIVER_ARAVIS AUTO CACHE STRING "Aravis (GenICam) camera driver: AUTO, ON or OFF")
+# optional_driver(NAME PKG_MODULE APT_PACKAGES SOURCES...) adds MICROVOL_DRIVER_<NAME> (the
+# option), MICROVOL_HAVE_<NAME> (the compile definition and, in the parent scope, whether it was
+# built) and appends the driver to built_drivers.
 set(built_drivers replay)
-if(NOT MICROVOL_DRIVER_ARAVIS STREQUAL "OFF")
-    find_package(PkgConfig)
-    if(PkgConfig_FOUND)
-        pkg_check_modules(ARAVIS IMPORTED_TARGET aravis-0.8)
+function(optional_driver name module apt_packages)
+    string(TOUPPER "${name}" upper)
+    set(MICROVOL_DRIVER_${upper} AUTO CACHE STRING "${name} camera driver: AUTO, ON or OFF")
+    set(found FALSE)
+    if(NOT MICROVOL_DRIVER_${upper} STREQUAL "OFF")
+        find_package(PkgConfig)
+        if(PkgConfig_FOUND)
+            pkg_check_modules(${upper}_PKG IMPORTED_TARGET ${module})
+        endif()
+        if(${upper}_PKG_FOUND)
+            target_sources(microvol_drivers PRIVATE ${ARGN})
+            target_link_libraries(microvol_drivers PRIVATE PkgConfig::${upper}_PKG)
+            target_compile_definitions(microvol_drivers PRIVATE MICROVOL_HAVE_${upper}=1)
+            set(found TRUE)
+            set(built_drivers ${built_drivers} ${name} PARENT_SCOPE)
+        elseif(MICROVOL_DRIVER_${upper} STREQUAL "ON")
+            message(FATAL_ERROR "MICROVOL_DRIVER_${upper}=ON but ${module} was not found "
+                                "(apt-get install ${apt_packages})")
+        endif()
     endif()
-    if(ARAVIS_FOUND)
-        target_sources(microvol_drivers PRIVATE aravis/aravis_driver.cpp)
-        target_link_libraries(microvol_drivers PRIVATE PkgConfig::ARAVIS)
-        target_compile_definitions(microvol_drivers PRIVATE MICROVOL_HAVE_ARAVIS=1)
-        list(APPEND built_drivers aravis)
-    elseif(MICROVOL_DRIVER_ARAVIS STREQUAL "ON")
-        message(FATAL_ERROR "MICROVOL_DRIVER_ARAVIS=ON but aravis-0.8 was not found "
-                            "(apt-get install libaravis-dev libusb-1.0-0-dev)")
-    endif()
-endif()
+    set(MICROVOL_HAVE_${upper} ${found} PARENT_SCOPE)
+endfunction()
+
+# GenICam (GigE Vision, USB3 Vision); Aravis' pkg-config file needs libusb's.
+optional_driver(aravis aravis-0.8 "libaravis-dev libusb-1.0-0-dev" aravis/aravis_driver.cpp)
+# V4L2: the kernel headers and libv4lconvert (unpacks and decodes YUYV, MJPEG, ...).
+optional_driver(v4l2 libv4lconvert libv4l-dev
+    v4l2/v4l2_device.cpp v4l2/v4l2_driver.cpp v4l2/ycbcr.cpp)
+# libcamera (Debian 12: 0.0.3).
+optional_driver(libcamera libcamera libcamera-dev libcamera/libcamera_driver.cpp)
+# The tests build their own static copy of the V4L2 driver for the kernel VM.
+set(MICROVOL_HAVE_V4L2 ${MICROVOL_HAVE_V4L2} PARENT_SCOPE)
+
 list(JOIN built_drivers ", " built_drivers_text)
 message(STATUS "microvol camera drivers: ${built_drivers_text}")

@@ -4,6 +4,12 @@
 #ifdef MICROVOL_HAVE_ARAVIS
 #include "drivers/aravis/aravis_driver.h"
 #endif
+#ifdef MICROVOL_HAVE_V4L2
+#include "drivers/v4l2/v4l2_driver.h"
+#endif
+#ifdef MICROVOL_HAVE_LIBCAMERA
+#include "drivers/libcamera/libcamera_driver.h"
+#endif
 
 namespace microvol::drivers {
 
@@ -13,6 +19,12 @@ const std::vector<std::unique_ptr<Driver>>& builtInDrivers() {
         drivers.push_back(makeReplayDriver());
 #ifdef MICROVOL_HAVE_ARAVIS
         drivers.push_back(makeAravisDriver());
+#endif
+#ifdef MICROVOL_HAVE_V4L2
+        drivers.push_back(makeV4l2Driver());
+#endif
+#ifdef MICROVOL_HAVE_LIBCAMERA
+        drivers.push_back(makeLibcameraDriver());
 #endif
         return drivers;
     }();

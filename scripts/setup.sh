@@ -15,6 +15,11 @@ packages=(
   libgrpc++-dev libprotobuf-dev protobuf-compiler protobuf-compiler-grpc
   # camera drivers (libusb: Aravis' pkg-config file needs it; aravis-tools: the fake GigE camera)
   libaravis-dev libusb-1.0-0-dev aravis-tools
+  # V4L2 (libv4lconvert, static archives for the in-VM test; libjpeg for its MJPEG path) and
+  # libcamera 0.0.3
+  libv4l-dev libjpeg62-turbo-dev libcamera-dev libcamera-ipa
+  # the V4L2 kernel test: Debian's kernel (fetched with apt-get download), busybox, qemu
+  qemu-system-x86 busybox-static cpio xz-utils
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev
   # peer comparison in bench/peers and independent checks in tests (tifffile: OME-TIFF interop)

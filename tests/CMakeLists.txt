@@ -37,6 +37,10 @@ target_link_libraries(microvol_unit_tests PRIVATE
     OpenImageIO::OpenImageIO
     GTest::gtest_main
 )
+if(MICROVOL_HAVE_V4L2)
+    target_sources(microvol_unit_tests PRIVATE unit/ycbcr_test.cpp)
+    target_link_libraries(microvol_unit_tests PRIVATE microvol_drivers)
+endif()
 microvol_set_warnings(microvol_unit_tests)
 gtest_discover_tests(microvol_unit_tests PROPERTIES LABELS unit)
 
@@ -82,7 +86,10 @@ microvol_set_warnings(microvol_golden_tests)
 gtest_discover_tests(microvol_golden_tests PROPERTIES LABELS golden)
 
 # Every camera driver through one parameterised suite.
-add_executable(microvol_conformance_tests conformance/camera_conformance_test.cpp)
+add_executable(microvol_conformance_tests
+    conformance/camera_conformance.cpp
+    conformance/host_cameras_test.cpp
+)
 target_link_libraries(microvol_conformance_tests PRIVATE
     microvol_drivers
     microvol_test_support
@@ -92,6 +99,42 @@ microvol_set_warnings(microvol_conformance_tests)
 # The Aravis cases each start a fake GigE Vision camera on 127.0.0.1's GVCP port: one at a time.
 gtest_discover_tests(microvol_conformance_tests PROPERTIES LABELS conformance
     RESOURCE_LOCK gige-loopback)
+
+# The V4L2 driver against a real kernel: the conformance suite linked statically (it runs as the
+# only program of a busybox initramfs) and booted with Debian's kernel and vivid under qemu by
+# kernel/run-in-vm.sh. Its own copies of the few core sources it needs, built with header-only
+# fmt, because Debian ships fmt and spdlog as shared libraries only.
+if(MICROVOL_HAVE_V4L2)
+    find_package(PkgConfig REQUIRED)
+    pkg_check_modules(V4LCONVERT_STATIC REQUIRED libv4lconvert)
+    add_executable(microvol_v4l2_kernel_tests
+        conformance/camera_conformance.cpp
+        conformance/v4l2_kernel_test.cpp
+        ${PROJECT_SOURCE_DIR}/drivers/camera.cpp
+        ${PROJECT_SOURCE_DIR}/drivers/v4l2/v4l2_device.cpp
+        ${PROJECT_SOURCE_DIR}/drivers/v4l2/v4l2_driver.cpp
+        ${PROJECT_SOURCE_DIR}/drivers/v4l2/ycbcr.cpp
+        ${PROJECT_SOURCE_DIR}/pipeline/core/error.cpp
+        ${PROJECT_SOURCE_DIR}/pipeline/core/frame.cpp
+        ${PROJECT_SOURCE_DIR}/pipeline/core/pixel_format.cpp
+    )
+    target_include_directories(microvol_v4l2_kernel_tests PRIVATE "${PROJECT_SOURCE_DIR}")
+    target_link_libraries(microvol_v4l2_kernel_tests PRIVATE
+        fmt::fmt-header-only
+        tl::expected
+        GTest::gtest_main
+        ${V4LCONVERT_STATIC_STATIC_LIBRARIES}
+        -static
+    )
+    microvol_set_warnings(microvol_v4l2_kernel_tests)
+    find_program(QEMU_SYSTEM_X86_64 qemu-system-x86_64)
+    add_test(NAME v4l2_kernel_vivid
+        COMMAND "${CMAKE_CURRENT_SOURCE_DIR}/kernel/run-in-vm.sh"
+                "$<TARGET_FILE:microvol_v4l2_kernel_tests>")
+    # 77: the VM could not be built here (no qemu, no kernel package); the script says why.
+    set_tests_properties(v4l2_kernel_vivid PROPERTIES LABELS kernel SKIP_RETURN_CODE 77
+        TIMEOUT 600)
+endif()
 
 # The daemon's slice store: SQLite catalog + slice files, crash safety under SIGKILL.
 find_package(SQLite3 REQUIRED)

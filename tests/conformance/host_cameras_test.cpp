@@ -1,7 +1,6 @@
-// One conformance suite for every camera driver (libcamera's lc-compliance idea). Each case
-// opens a camera through the driver table by URI. Backends whose hardware is missing here are
-// instantiated by their own issues and skip with the reason; replay runs everywhere, on
-// synthetic sections written into a temporary directory.
+// The conformance suite (camera_conformance.h) for the backends that run on the host: replay,
+// on synthetic sections written into a temporary directory, and aravis, against a real
+// arv-fake-gv-camera-0.8 on 127.0.0.1. Then what is particular to each of them.
 
 #include <signal.h>
 #include <sys/wait.h>
@@ -16,12 +15,16 @@
 #include "drivers/registry.h"
 #include "pipeline/export/ome_tiff.h"
 #include "pipeline/io/image_file.h"
+#include "tests/conformance/camera_conformance.h"
 #include "tests/tools/synthetic_section.h"
 
 namespace microvol::drivers {
 namespace {
 
 namespace fs = std::filesystem;
+using conformance::Backend;
+using conformance::CameraConformance;
+using conformance::DriverCase;
 using std::chrono::milliseconds;
 
 constexpr int kFrames = 6;
@@ -62,21 +65,15 @@ const ReplaySeries& replaySeries() {
     return series;
 }
 
-// What the suite needs from each backend: a camera to open, and a way to make it vanish and
-// come back (unplug and replug).
-class Backend {
+// Both host backends open through the driver table.
+class HostBackend : public Backend {
   public:
-    virtual ~Backend() = default;
-    // Empty when the backend cannot run here; the tests then skip with this reason.
-    virtual std::string unavailableReason() { return {}; }
-    virtual std::string uri() = 0;
-    // Makes the open camera go away (the backend's own way: a fault, a killed peer).
-    virtual std::string disconnectingUri() { return uri(); }
-    virtual void disconnect() {}
-    virtual void reconnect() {}
+    Result<std::unique_ptr<Camera>> open(const std::string& uri) override {
+        return openCamera(uri);
+    }
 };
 
-class ReplayBackend final : public Backend {
+class ReplayBackend final : public HostBackend {
   public:
     std::string uri() override { return replaySeries().uri("loop=1"); }
     std::string disconnectingUri() override {
@@ -151,7 +148,7 @@ class FakeGigECamera {
     pid_t pid_ = 0;
 };
 
-class AravisBackend final : public Backend {
+class AravisBackend final : public HostBackend {
   public:
     std::string unavailableReason() override {
         if (auto reason = FakeGigECamera::unavailableReason(); !reason.empty()) {
@@ -170,9 +167,34 @@ class AravisBackend final : public Backend {
     FakeGigECamera fake_;
 };
 
-struct DriverCase {
-    const char* name;
-    Backend* (*backend)();
+// Whatever camera libcamera finds. Debian's kernel has no vimc (libcamera's virtual test
+// camera) and libcamera 0.0.3 has no pipeline handler for vivid, so on machines without a CSI or
+// UVC camera this skips, saying so.
+class LibcameraBackend final : public HostBackend {
+  public:
+    std::string unavailableReason() override {
+        if (!hasDriver("libcamera")) {
+            return "microvol was built without the libcamera driver";
+        }
+        if (uri_.empty()) {
+            for (const auto& driver : builtInDrivers()) {
+                if (driver->name() == "libcamera") {
+                    const auto cameras = driver->enumerate();
+                    uri_ = cameras.empty() ? "" : cameras.front().uri;
+                }
+            }
+        }
+        return uri_.empty() ? "libcamera sees no camera here (no CSI or UVC camera; Debian's "
+                              "kernel ships no vimc module for libcamera's virtual camera)"
+                            : "";
+    }
+    std::string uri() override { return uri_; }
+    std::string cannotDisconnectReason() override {
+        return "a real camera cannot be unplugged by the test";
+    }
+
+  private:
+    std::string uri_;
 };
 
 Backend* replayBackend() {
@@ -183,128 +205,16 @@ Backend* aravisBackend() {  // NOLINT: one fake camera process per test process
     static AravisBackend backend;
     return &backend;
 }
-
-class CameraConformance : public ::testing::TestWithParam<DriverCase> {
-  protected:
-    void SetUp() override {
-        backend_ = GetParam().backend();
-        if (const std::string reason = backend_->unavailableReason(); !reason.empty()) {
-            GTEST_SKIP() << reason;
-        }
-    }
-    std::unique_ptr<Camera> open(const std::string& uri) {
-        auto camera = openCamera(uri);
-        EXPECT_TRUE(camera) << camera.error().message();
-        return camera ? std::move(*camera) : nullptr;
-    }
-    std::unique_ptr<Camera> open() { return open(backend_->uri()); }
-    static Status configure(Camera& camera, PixelFormat format = PixelFormat::Mono16,
-                            bool softwareTrigger = false) {
-        CameraConfig config;
-        config.format = format;
-        config.width = 256;
-        config.height = 0;
-        config.softwareTrigger = softwareTrigger;
-        return camera.configure(config);
-    }
-
-    Backend* backend_ = nullptr;
-};
-
-// Purpose: several start/stop cycles on one camera. Example failure: a backend that does not
-// release its buffers on stop and fails the second start.
-TEST_P(CameraConformance, RepeatedStartStopCycles) {
-    auto camera = open();
-    ASSERT_TRUE(camera);
-    ASSERT_TRUE(configure(*camera));
-    for (int cycle = 0; cycle < 5; ++cycle) {
-        ASSERT_TRUE(camera->start()) << "cycle " << cycle;
-        for (int i = 0; i < 2; ++i) {
-            auto frame = camera->grab(kTimeout);
-            ASSERT_TRUE(frame) << frame.error().message();
-        }
-        camera->stop();
-        EXPECT_EQ(camera->state(), CameraState::Configured);
-    }
+Backend* libcameraBackend() {
+    static LibcameraBackend backend;
+    return &backend;
 }
 
-// Purpose: stop is safe in every state. Example failure: stopDevice called on an idle device.
-TEST_P(CameraConformance, StopWithoutStart) {
-    auto camera = open();
-    ASSERT_TRUE(camera);
-    camera->stop();
-    EXPECT_EQ(camera->state(), CameraState::Opened);
-    ASSERT_TRUE(configure(*camera));
-    camera->stop();
-    camera->stop();
-    EXPECT_EQ(camera->state(), CameraState::Configured);
-    EXPECT_FALSE(camera->grab(kShortTimeout));  // not running
-    EXPECT_EQ(camera->start().has_value(), true);
-}
-
-// Purpose: impossible requests are adjusted, and frames follow the adjusted configuration.
-TEST_P(CameraConformance, AdjustedConfigurationIsReportedAndUsed) {
-    auto camera = open();
-    ASSERT_TRUE(camera);
-    CameraConfig config;
-    config.format = PixelFormat::Mono8;
-    config.width = 4000;
-    config.height = 3;
-    EXPECT_EQ(camera->validate(config), ConfigStatus::Adjusted);
-    EXPECT_NE(config.width, 4000);
-    ASSERT_TRUE(camera->configure(config));
-    EXPECT_EQ(camera->config().width, config.width);
-    ASSERT_TRUE(camera->start());
-    auto frame = camera->grab(kTimeout);
-    ASSERT_TRUE(frame);
-    EXPECT_EQ(frame->width(), config.width);
-    EXPECT_EQ(frame->height(), config.height);
-    EXPECT_EQ(frame->format(), PixelFormat::Mono8);
-    CameraConfig invalid;
-    invalid.width = -1;
-    EXPECT_EQ(camera->validate(invalid), ConfigStatus::Invalid);
-    EXPECT_FALSE(camera->configure(invalid));  // and not while running either
-}
-
-// Purpose: N frames with increasing sequence numbers, timestamps and metadata filled.
-TEST_P(CameraConformance, FramesHaveIncreasingSequenceAndMetadata) {
-    auto camera = open();
-    ASSERT_TRUE(camera);
-    ASSERT_TRUE(configure(*camera));
-    ASSERT_TRUE(camera->start());
-    std::optional<std::uint64_t> last;
-    std::chrono::system_clock::time_point lastTime{};
-    for (int i = 0; i < kFrames + 3; ++i) {  // past the end: the loop continues counting
-        auto frame = camera->grab(kTimeout);
-        ASSERT_TRUE(frame) << frame.error().message();
-        if (last) {
-            EXPECT_EQ(frame->sequence, *last + 1);
-        }
-        EXPECT_GE(frame->timestamp, lastTime);
-        EXPECT_EQ(frame->format(), PixelFormat::Mono16);
-        EXPECT_GT(frame->width(), 0);
-        last = frame->sequence;
-        lastTime = frame->timestamp;
-    }
-    EXPECT_EQ(camera->counters().delivered, static_cast<std::uint64_t>(kFrames + 3));
-    EXPECT_EQ(camera->counters().sequenceGaps, 0u);
-}
-
-// Purpose: when nothing arrives (software trigger, no trigger), grab reports Timeout and the
-// camera keeps running; a trigger then brings one frame.
-TEST_P(CameraConformance, TimeoutWhenNothingArrives) {
-    auto camera = open();
-    ASSERT_TRUE(camera);
-    ASSERT_TRUE(configure(*camera, PixelFormat::Mono8, /*softwareTrigger=*/true));
-    ASSERT_TRUE(camera->start());
-    auto none = camera->grab(kShortTimeout);
-    ASSERT_FALSE(none);
-    EXPECT_EQ(none.error().code(), ErrorCode::Timeout);
-    EXPECT_EQ(camera->state(), CameraState::Running);
-    ASSERT_TRUE(camera->trigger());
-    auto frame = camera->grab(milliseconds(2000));
-    EXPECT_TRUE(frame) << (frame ? "" : frame.error().message());
-}
+INSTANTIATE_TEST_SUITE_P(Drivers, CameraConformance,
+                         ::testing::Values(DriverCase{"replay", replayBackend},
+                                           DriverCase{"aravis", aravisBackend},
+                                           DriverCase{"libcamera", libcameraBackend}),
+                         [](const auto& instance) { return std::string(instance.param.name); });
 
 // Purpose: a stalled, a dropped and a corrupt frame each give the error a real camera gives,
 // and capture goes on; the drop shows as a sequence gap.
@@ -332,43 +242,6 @@ TEST(ReplayFaults, FaultsAreReportedAndCounted) {
     EXPECT_EQ(counters.sequenceGaps, 2u);  // 2 (dropped) and 4 (corrupt) never delivered
     EXPECT_EQ(counters.errors, 2u);
 }
-
-// Purpose: a disconnect is reported as Unavailable, the camera refuses to restart, and reopening
-// through the driver recovers. Example failure: a backend that hangs in grab after unplugging.
-TEST_P(CameraConformance, DisconnectIsUnavailableThenReopenRecovers) {
-    auto camera = open(backend_->disconnectingUri());
-    ASSERT_TRUE(camera);
-    ASSERT_TRUE(configure(*camera));
-    ASSERT_TRUE(camera->start());
-    ASSERT_TRUE(camera->grab(kTimeout));
-    ASSERT_TRUE(camera->grab(kTimeout));
-    backend_->disconnect();
-    // The loss shows within a bounded number of grabs (Aravis notices a missing heartbeat after
-    // about 10 s here).
-    std::optional<Error> gone;
-    for (int attempt = 0; attempt < 160 && !gone; ++attempt) {  // up to ~40 s
-        auto frame = camera->grab(milliseconds(250));
-        if (!frame && frame.error().code() == ErrorCode::Unavailable) {
-            gone = frame.error();
-        }
-    }
-    ASSERT_TRUE(gone) << "the camera never reported the disconnect";
-    EXPECT_EQ(camera->state(), CameraState::Unavailable);
-    EXPECT_FALSE(camera->start());
-    EXPECT_FALSE(configure(*camera));
-    camera.reset();
-    backend_->reconnect();
-    auto again = open();
-    ASSERT_TRUE(again);
-    ASSERT_TRUE(configure(*again));
-    ASSERT_TRUE(again->start());
-    EXPECT_TRUE(again->grab(kTimeout));
-}
-
-INSTANTIATE_TEST_SUITE_P(Drivers, CameraConformance,
-                         ::testing::Values(DriverCase{"replay", replayBackend},
-                                           DriverCase{"aravis", aravisBackend}),
-                         [](const auto& instance) { return std::string(instance.param.name); });
 
 // --- Aravis specifics ---
 
@@ -427,6 +300,38 @@ TEST(AravisPacketLoss, FramesAreCompleteOrFlaggedNeverSilentlyCorrupt) {
     EXPECT_GT(flagged, 0);  // the loss did happen, and was reported
     EXPECT_EQ(counters.delivered, static_cast<std::uint64_t>(intact));
     EXPECT_EQ(counters.errors, static_cast<std::uint64_t>(flagged + timeouts));
+}
+
+// --- V4L2: what can be checked without a device (the rest runs in the kernel VM) ---
+
+TEST(V4l2Uris, BadUrisGetClearErrors) {
+    if (!hasDriver("v4l2")) {
+        GTEST_SKIP() << "microvol was built without the V4L2 driver";
+    }
+    const auto error = [](const std::string& uri) {
+        auto c = openCamera(uri);
+        return c ? Error(ErrorCode::Internal, "opened") : c.error();
+    };
+    EXPECT_EQ(error("v4l2:/dev/no-such-video").code(), ErrorCode::NotFound);
+    const Error notV4l2 = error("v4l2:/dev/null");
+    EXPECT_EQ(notV4l2.code(), ErrorCode::InvalidArgument);
+    EXPECT_NE(notV4l2.message().find("not a V4L2 device"), std::string::npos) << notV4l2.message();
+    EXPECT_NE(error("v4l2:").message().find("needs a device node"), std::string::npos);
+    EXPECT_NE(error("v4l2:/dev/video0?speed=2").message().find("option 'speed=2' is unknown"),
+              std::string::npos);
+    EXPECT_NE(error("v4l2:/dev/video0?source=TOOLONG").message().find("fourcc of 1-4"),
+              std::string::npos);
+}
+
+TEST(LibcameraUris, UnknownCameraIsNotFoundAndListsWhatLibcameraSees) {
+    if (!hasDriver("libcamera")) {
+        GTEST_SKIP() << "microvol was built without the libcamera driver";
+    }
+    auto camera = openCamera("libcamera:/no/such/sensor@1a");
+    ASSERT_FALSE(camera);
+    EXPECT_EQ(camera.error().code(), ErrorCode::NotFound);
+    EXPECT_NE(camera.error().message().find("libcamera sees:"), std::string::npos)
+        << camera.error().message();
 }
 
 // --- replay specifics ---
