@@ -31,7 +31,8 @@ function(optional_driver name module apt_packages)
         if(${upper}_PKG_FOUND)
             target_sources(microvol_drivers PRIVATE ${ARGN})
             target_link_libraries(microvol_drivers PRIVATE PkgConfig::${upper}_PKG)
-            target_compile_definitions(microvol_drivers PRIVATE MICROVOL_HAVE_${upper}=1)
+            # Public: the CLI and tests offer what depends on a backend only when it is built.
+            target_compile_definitions(microvol_drivers PUBLIC MICROVOL_HAVE_${upper}=1)
             set(found TRUE)
             set(built_drivers ${built_drivers} ${name} PARENT_SCOPE)
         elseif(MICROVOL_DRIVER_${upper} STREQUAL "ON")
@@ -43,14 +44,17 @@ function(optional_driver name module apt_packages)
 endfunction()
 
 # GenICam (GigE Vision, USB3 Vision); Aravis' pkg-config file needs libusb's.
-optional_driver(aravis aravis-0.8 "libaravis-dev libusb-1.0-0-dev" aravis/aravis_driver.cpp)
+optional_driver(aravis aravis-0.8 "libaravis-dev libusb-1.0-0-dev"
+    aravis/aravis_driver.cpp aravis/gige_replay_server.cpp)
 # V4L2: the kernel headers and libv4lconvert (unpacks and decodes YUYV, MJPEG, ...).
 optional_driver(v4l2 libv4lconvert libv4l-dev
     v4l2/v4l2_device.cpp v4l2/v4l2_driver.cpp v4l2/ycbcr.cpp)
 # libcamera (Debian 12: 0.0.3).
 optional_driver(libcamera libcamera libcamera-dev libcamera/libcamera_driver.cpp)
-# The tests build their own static copy of the V4L2 driver for the kernel VM.
+# For the tests: which backends (and their extra tests) exist.
+set(MICROVOL_HAVE_ARAVIS ${MICROVOL_HAVE_ARAVIS} PARENT_SCOPE)
 set(MICROVOL_HAVE_V4L2 ${MICROVOL_HAVE_V4L2} PARENT_SCOPE)
+set(MICROVOL_HAVE_LIBCAMERA ${MICROVOL_HAVE_LIBCAMERA} PARENT_SCOPE)
 
 list(JOIN built_drivers ", " built_drivers_text)
 message(STATUS "microvol camera drivers: ${built_drivers_text}")

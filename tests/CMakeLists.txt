@@ -168,7 +168,10 @@ target_compile_definitions(microvol_cli_tests PRIVATE
     MICROVOL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(microvol_cli_tests microvol)
 microvol_set_warnings(microvol_cli_tests)
-gtest_discover_tests(microvol_cli_tests PROPERTIES LABELS cli)
+# serve-gige listens on 127.0.0.1's GVCP port like the Aravis conformance cases: one at a time.
+gtest_discover_tests(microvol_cli_tests TEST_FILTER "-*Gige*" PROPERTIES LABELS cli)
+gtest_discover_tests(microvol_cli_tests TEST_FILTER "*Gige*" PROPERTIES LABELS cli
+    RESOURCE_LOCK gige-loopback)
 
 # The real microvold on a temporary socket, with the real gRPC client and the CLI.
 add_executable(microvol_integration_tests integration/daemon_test.cpp)

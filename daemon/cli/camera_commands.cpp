@@ -1,4 +1,8 @@
 // microvol cameras: what every built-in driver sees. microvol snap URI -o slice.tif: one frame.
+// microvol serve-gige URI: a camera (typically a replay) served as a GigE Vision camera.
+
+#include <pthread.h>
+#include <signal.h>
 
 #include <chrono>
 #include <memory>
@@ -10,6 +14,9 @@
 #include "daemon/cli/commands.h"
 #include "daemon/cli/report.h"
 #include "drivers/registry.h"
+#ifdef MICROVOL_HAVE_ARAVIS
+#include "drivers/aravis/gige_replay_server.h"
+#endif
 #include "pipeline/io/image.h"
 #include "pipeline/io/image_file.h"
 
@@ -81,7 +88,75 @@ int runSnap(const SnapOptions& o) {
     return kExitOk;
 }
 
+struct ServeGigeOptions {
+    std::string uri;
+    std::string interfaceAddress = "127.0.0.1";
+    std::string serial = "microvol-replay";
+    std::string format = "Mono8";
+};
+
+int runServeGige(const ServeGigeOptions& o) {
+    constexpr std::string_view kName = "serve-gige";
+#ifdef MICROVOL_HAVE_ARAVIS
+    auto format = parsePixelFormat(o.format);
+    if (!format) {
+        return reportError(kName, format.error());
+    }
+    // Blocked before Aravis starts its threads, so that they inherit the mask and only sigwait
+    // below sees SIGINT and SIGTERM.
+    sigset_t stopSignals;
+    sigemptyset(&stopSignals);
+    sigaddset(&stopSignals, SIGINT);
+    sigaddset(&stopSignals, SIGTERM);
+    pthread_sigmask(SIG_BLOCK, &stopSignals, nullptr);
+    auto source = drivers::openCamera(o.uri);
+    if (!source) {
+        return reportError(kName, source.error());
+    }
+    drivers::CameraConfig config;
+    config.format = *format;
+    if (auto ok = (*source)->configure(config); !ok) {
+        return reportError(kName, ok.error());
+    }
+    if (auto ok = (*source)->start(); !ok) {
+        return reportError(kName, ok.error());
+    }
+    auto server =
+        drivers::GigeReplayServer::start(std::move(*source), o.interfaceAddress, o.serial);
+    if (!server) {
+        return reportError(kName, server.error());
+    }
+    fmt::print("serving {} as GigE Vision camera {} on {} (aravis:{}); Ctrl-C stops\n", o.uri,
+               o.serial, o.interfaceAddress, o.interfaceAddress);
+    std::fflush(stdout);
+    int signal = 0;
+    sigwait(&stopSignals, &signal);
+    fmt::print("{{\"served\": {}, \"source_failures\": {}}}\n", (*server)->framesServed(),
+               (*server)->sourceFailures());
+    return kExitOk;
+#else
+    (void)o;
+    return reportError(kName, Error(ErrorCode::Unimplemented,
+                                    "microvol was built without Aravis (apt-get install "
+                                    "libaravis-dev, then rebuild)"));
+#endif
+}
+
 }  // namespace
+
+Command addServeGigeCommand(CLI::App& app) {
+    auto o = std::make_shared<ServeGigeOptions>();
+    CLI::App* sub = app.add_subcommand(
+        "serve-gige", "Serve a camera (e.g. a replay of sections) as a GigE Vision camera");
+    sub->add_option("URI", o->uri, "Source camera, e.g. replay:DIR?fps=5&loop=1")->required();
+    sub->add_option("--interface", o->interfaceAddress, "Address to serve on")
+        ->capture_default_str();
+    sub->add_option("--serial", o->serial, "Serial number the camera reports")
+        ->capture_default_str();
+    sub->add_option("--format", o->format, "Source format: Mono8|Mono16|RGB8")
+        ->capture_default_str();
+    return Command{sub, [o] { return runServeGige(*o); }};
+}
 
 Command addCamerasCommand(CLI::App& app) {
     CLI::App* sub = app.add_subcommand("cameras", "List the cameras every built-in driver sees");

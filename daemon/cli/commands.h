@@ -27,6 +27,7 @@ Command addProcessCommand(CLI::App& app);
 Command addRenderCommand(CLI::App& app);
 Command addRegisterCommand(CLI::App& app);
 Command addSegmentCommand(CLI::App& app);
+Command addServeGigeCommand(CLI::App& app);
 Command addSessionCommand(CLI::App& app);
 Command addSlicesCommand(CLI::App& app);
 Command addSnapCommand(CLI::App& app);

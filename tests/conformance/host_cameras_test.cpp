@@ -13,9 +13,13 @@
 #include <gtest/gtest.h>
 
 #include "drivers/registry.h"
+#ifdef MICROVOL_HAVE_ARAVIS
+#include "drivers/aravis/gige_replay_server.h"
+#endif
 #include "pipeline/export/ome_tiff.h"
 #include "pipeline/io/image_file.h"
 #include "tests/conformance/camera_conformance.h"
+#include "tests/support/test_data.h"
 #include "tests/tools/synthetic_section.h"
 
 namespace microvol::drivers {
@@ -301,6 +305,68 @@ TEST(AravisPacketLoss, FramesAreCompleteOrFlaggedNeverSilentlyCorrupt) {
     EXPECT_EQ(counters.delivered, static_cast<std::uint64_t>(intact));
     EXPECT_EQ(counters.errors, static_cast<std::uint64_t>(flagged + timeouts));
 }
+
+#ifdef MICROVOL_HAVE_ARAVIS
+// Purpose: real sections travel intact over the real GigE Vision protocol: a replay of the
+// DeepSlice series served by an in-process ArvGvFakeCamera, received by the aravis driver,
+// compared byte for byte with the same replay read directly. Example failure: a fill callback
+// that copies with the wrong row pitch, or frames served out of order.
+TEST(GigeReplay, RealSectionsArriveIntactOverGigEVision) {
+    const std::string uri = "replay:" + testing::sampleSeriesDir().string();
+    const auto startedReplay = [&]() -> std::unique_ptr<Camera> {
+        auto camera = openCamera(uri);
+        EXPECT_TRUE(camera) << camera.error().message();
+        CameraConfig config;
+        config.format = PixelFormat::Mono8;
+        EXPECT_TRUE((*camera)->configure(config));
+        EXPECT_TRUE((*camera)->start());
+        return std::move(*camera);
+    };
+    std::vector<Frame> expected;
+    {
+        auto direct = startedReplay();
+        for (auto frame = direct->grab(kTimeout); frame; frame = direct->grab(kShortTimeout)) {
+            expected.push_back(std::move(*frame));
+        }
+    }
+    ASSERT_EQ(expected.size(), 35u);
+    ASSERT_FALSE(std::equal(expected[0].bytes().begin(), expected[0].bytes().end(),
+                            expected[1].bytes().begin()));  // the sections differ
+    auto server = GigeReplayServer::start(startedReplay(), "127.0.0.1", "microvol-replay");
+    ASSERT_TRUE(server) << server.error().message();
+    auto client = openCamera("aravis:127.0.0.1");
+    ASSERT_TRUE(client) << client.error().message();
+    CameraConfig config;
+    config.format = PixelFormat::Mono8;
+    config.width = expected[0].width();
+    config.height = expected[0].height();
+    ASSERT_EQ((*client)->validate(config), ConfigStatus::Valid);
+    ASSERT_TRUE((*client)->configure(config));
+    ASSERT_TRUE((*client)->start());
+    // The driver numbers buffers from 0 at start, lost ones included, and the fake camera fills
+    // one source frame per buffer: frame n carries section n.
+    int compared = 0;
+    for (int i = 0; i < 12; ++i) {
+        auto frame = (*client)->grab(milliseconds(3000));
+        if (!frame && frame.error().code() == ErrorCode::DataLoss) {
+            continue;  // a frame lost on the wire also used up its source frame: see sequence
+        }
+        ASSERT_TRUE(frame) << frame.error().message();
+        const std::uint64_t index = frame->sequence;
+        ASSERT_LT(index, expected.size());
+        ASSERT_EQ(frame->width(), expected[index].width());
+        ASSERT_EQ(frame->height(), expected[index].height());
+        EXPECT_TRUE(std::equal(frame->bytes().begin(), frame->bytes().end(),
+                               expected[index].bytes().begin()))
+            << "frame " << frame->sequence << " differs from section " << index;
+        ++compared;
+    }
+    (*client)->stop();
+    EXPECT_GE(compared, 10);
+    EXPECT_GE((*server)->framesServed(), static_cast<std::uint64_t>(compared));
+    EXPECT_EQ((*server)->sourceFailures(), 0u);
+}
+#endif
 
 // --- V4L2: what can be checked without a device (the rest runs in the kernel VM) ---
 

@@ -1,7 +1,11 @@
 // The microvol binary as a user runs it: outputs on success, one-line errors and non-zero exit
 // codes on bad input.
 
+#include <signal.h>
+#include <sys/wait.h>
+
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -9,6 +13,10 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <opencv2/core.hpp>
+
+#include "pipeline/io/file_list.h"
+#include "pipeline/io/image.h"
 #include "pipeline/io/image_file.h"
 #include "tests/support/scratch.h"
 #include "tests/support/test_data.h"
@@ -249,6 +257,47 @@ TEST_F(CliTest, CamerasAndSnapFromTheReplayDriver) {
     const auto unknown = runCli("snap v4l3:/dev/video0 -o " + path("u.tif"));
     EXPECT_NE(unknown.exitCode, 0);
     EXPECT_NE(unknown.output.find("unknown driver 'v4l3'"), std::string::npos) << unknown.output;
+}
+
+// Purpose: `microvol serve-gige` plays a series as a GigE Vision camera that `microvol snap
+// aravis:127.0.0.1` (another process, the real protocol over loopback) grabs section 0 from;
+// SIGTERM stops it cleanly with its counts. Example failure: a server that never reports ready,
+// or dies on the signal.
+TEST_F(CliTest, ServeGigeThenSnapOverGigEVision) {
+    if (runCli("serve-gige --help").output.find("GigE Vision") == std::string::npos) {
+        GTEST_SKIP() << "microvol was built without Aravis";
+    }
+    const std::string uri = "replay:" + testing::sampleSeriesDir().string();
+    // The shell prints its pid, then becomes the server; its first line says it is serving.
+    FILE* server = ::popen(("sh -c 'echo $$; exec " + std::string(MICROVOL_CLI) + " serve-gige " +
+                            uri + " --interface 127.0.0.1' 2>&1")
+                               .c_str(),
+                           "r");
+    ASSERT_NE(server, nullptr);
+    char line[512];
+    ASSERT_NE(std::fgets(line, sizeof line, server), nullptr);
+    const int pid = std::atoi(line);
+    ASSERT_GT(pid, 0);
+    ASSERT_NE(std::fgets(line, sizeof line, server), nullptr);
+    EXPECT_NE(std::string(line).find("serving"), std::string::npos) << line;
+    const auto snap = runCli("snap aravis:127.0.0.1 --format Mono8 -o " + path("g.tif"));
+    ::kill(pid, SIGTERM);
+    std::string rest;
+    while (std::fgets(line, sizeof line, server) != nullptr) {
+        rest += line;
+    }
+    const int status = ::pclose(server);
+    ASSERT_EQ(snap.exitCode, 0) << snap.output;
+    EXPECT_EQ(WEXITSTATUS(status), 0) << rest;
+    EXPECT_NE(rest.find("\"source_failures\": 0"), std::string::npos) << rest;
+    // The fake camera's full frame holds the first section in its top-left corner.
+    auto grabbed = pipeline::readImage(path("g.tif"));
+    auto section =
+        pipeline::readImage(pipeline::expandSliceInputs({testing::sampleSeriesDir()})->front());
+    ASSERT_TRUE(grabbed && section);
+    const cv::Mat expected = pipeline::grayOf(*section);
+    const cv::Mat corner = (*grabbed)(cv::Rect(0, 0, expected.cols, expected.rows));
+    EXPECT_EQ(cv::countNonZero(corner != expected), 0);
 }
 
 // The example zone table and GeoJSON in config/examples stay usable.
