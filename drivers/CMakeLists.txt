@@ -48,7 +48,7 @@ optional_driver(aravis aravis-0.8 "libaravis-dev libusb-1.0-0-dev"
     aravis/aravis_driver.cpp aravis/gige_replay_server.cpp)
 # V4L2: the kernel headers and libv4lconvert (unpacks and decodes YUYV, MJPEG, ...).
 optional_driver(v4l2 libv4lconvert libv4l-dev
-    v4l2/v4l2_device.cpp v4l2/v4l2_driver.cpp v4l2/ycbcr.cpp)
+    v4l2/v4l2_device.cpp v4l2/v4l2_driver.cpp v4l2/ycbcr.cpp v4l2/ycbcr_decoder.cpp)
 # libcamera (Debian 12: 0.0.3).
 optional_driver(libcamera libcamera libcamera-dev libcamera/libcamera_driver.cpp)
 # For the tests: which backends (and their extra tests) exist.

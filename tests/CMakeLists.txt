@@ -39,7 +39,8 @@ target_link_libraries(microvol_unit_tests PRIVATE
 )
 if(MICROVOL_HAVE_V4L2)
     target_sources(microvol_unit_tests PRIVATE unit/ycbcr_test.cpp)
-    target_link_libraries(microvol_unit_tests PRIVATE microvol_drivers)
+    # imgcodecs: OpenCV's JPEG codec, the independent side of the MJPG decoding check.
+    target_link_libraries(microvol_unit_tests PRIVATE microvol_drivers opencv_imgcodecs)
 endif()
 microvol_set_warnings(microvol_unit_tests)
 gtest_discover_tests(microvol_unit_tests PROPERTIES LABELS unit)
@@ -114,6 +115,7 @@ if(MICROVOL_HAVE_V4L2)
         ${PROJECT_SOURCE_DIR}/drivers/v4l2/v4l2_device.cpp
         ${PROJECT_SOURCE_DIR}/drivers/v4l2/v4l2_driver.cpp
         ${PROJECT_SOURCE_DIR}/drivers/v4l2/ycbcr.cpp
+        ${PROJECT_SOURCE_DIR}/drivers/v4l2/ycbcr_decoder.cpp
         ${PROJECT_SOURCE_DIR}/pipeline/core/error.cpp
         ${PROJECT_SOURCE_DIR}/pipeline/core/frame.cpp
         ${PROJECT_SOURCE_DIR}/pipeline/core/pixel_format.cpp

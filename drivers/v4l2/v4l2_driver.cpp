@@ -14,7 +14,7 @@
 #include <filesystem>
 
 #include "drivers/v4l2/v4l2_device.h"
-#include "drivers/v4l2/ycbcr.h"
+#include "drivers/v4l2/ycbcr_decoder.h"
 
 namespace microvol::drivers {
 
@@ -165,14 +165,9 @@ class V4l2Camera final : public Camera {
                         chosen.size.height);
         }
         wire_ = wire;
-        converted_ = {};
+        decoder_.reset();
         if (chosen.converted) {
-            converted_.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
-            converted_.fmt.pix = wire.fmt.pix;
-            converted_.fmt.pix.pixelformat = V4L2_PIX_FMT_YUV420;
-            v4lconvert_fixup_fmt(&converted_);
-            encoding_ = v4l2::encodingOf(wire.fmt.pix.pixelformat, wire.fmt.pix.colorspace,
-                                         wire.fmt.pix.ycbcr_enc, wire.fmt.pix.quantization);
+            decoder_.emplace(converter_, wire);
         }
         if (auto ok = applyFrameRate(config.frameRate); !ok) {
             return ok;
@@ -446,18 +441,10 @@ class V4l2Camera final : public Camera {
                 std::memcpy(frame->row(y), data + pitch * y, rowBytes);
             }
         } else {
-            converted_buffer_.resize(converted_.fmt.pix.sizeimage);
-            const int written =
-                v4lconvert_convert(converter_, &wire_, &converted_, const_cast<std::uint8_t*>(data),
-                                   static_cast<int>(buffer.bytesused), converted_buffer_.data(),
-                                   static_cast<int>(converted_buffer_.size()));
-            if (written < 0) {
-                return fail(ErrorCode::DataLoss, "{}: frame {} ({}) cannot be decoded: {}",
-                            info().uri, sequence, v4l2::fourccName(plan_.source),
-                            v4lconvert_get_error_message(converter_));
+            if (auto ok = decoder_->decode({data, buffer.bytesused}, *frame); !ok) {
+                return tl::unexpected(
+                    ok.error().withContext(fmt::format("{}: frame {}", info().uri, sequence)));
             }
-            const std::size_t pitch = converted_.fmt.pix.bytesperline;
-            v4l2::convertYuv420(converted_buffer_.data(), pitch, pitch / 2, encoding_, *frame);
         }
         frame->sequence = delivered;
         frame->timestamp =
@@ -508,9 +495,7 @@ class V4l2Camera final : public Camera {
     std::uint32_t forcedSource_;
     CapturePlan plan_;
     v4l2_format wire_{};
-    v4l2_format converted_{};
-    v4l2::YCbCrEncoding encoding_;
-    std::vector<std::uint8_t> converted_buffer_;
+    std::optional<v4l2::YCbCrDecoder> decoder_;  // for Y'CbCr wire formats
     std::vector<Mapping> mapped_;
     bool streaming_ = false;
     std::uint64_t sequenceBase_ = 0;

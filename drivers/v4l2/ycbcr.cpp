@@ -64,11 +64,15 @@ void convertYuv420(const std::uint8_t* planes, std::size_t yPitch, std::size_t c
     const double cbToG = -2.0 * encoding.kb * (1.0 - encoding.kb) / kg * cScale;
     const double crToG = -2.0 * encoding.kr * (1.0 - encoding.kr) / kg * cScale;
     const std::uint8_t* cbPlane = yPlane + yPitch * static_cast<std::size_t>(height);
-    const std::uint8_t* crPlane = cbPlane + cPitch * static_cast<std::size_t>((height + 1) / 2);
+    // libv4lconvert's 4:2:0 layout has height / 2 chroma rows (an odd last row reuses the one
+    // above).
+    const int chromaRows = std::max(1, height / 2);
+    const std::uint8_t* crPlane = cbPlane + cPitch * static_cast<std::size_t>(chromaRows);
     for (int y = 0; y < height; ++y) {
         const std::uint8_t* in = yPlane + yPitch * y;
-        const std::uint8_t* cb = cbPlane + cPitch * (y / 2);
-        const std::uint8_t* cr = crPlane + cPitch * (y / 2);
+        const int chromaRow = std::min(y / 2, chromaRows - 1);
+        const std::uint8_t* cb = cbPlane + cPitch * chromaRow;
+        const std::uint8_t* cr = crPlane + cPitch * chromaRow;
         std::uint8_t* row = out.row(y);
         for (int x = 0; x < width; ++x) {
             const double l = (in[x] - yOffset) * yScale;

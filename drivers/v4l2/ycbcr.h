@@ -24,8 +24,9 @@ struct YCbCrEncoding {
 YCbCrEncoding encodingOf(std::uint32_t pixelFormat, std::uint32_t colorspace,
                          std::uint32_t ycbcrEncoding, std::uint32_t quantization);
 
-// Fills `out` (Mono8: the luma; RGB8: R, G, B) from planar 4:2:0 (Y plane `yPitch` bytes per
-// row, then Cb and Cr planes of half width and height, `cPitch` bytes per row).
+// Fills `out` (Mono8: the luma; RGB8: R, G, B) from planar 4:2:0 as libv4lconvert lays it out:
+// the Y plane (`yPitch` bytes per row), then Cb and Cr planes of half width and height / 2 rows
+// (at least 1), `cPitch` bytes per row.
 void convertYuv420(const std::uint8_t* planes, std::size_t yPitch, std::size_t cPitch,
                    const YCbCrEncoding& encoding, Frame& out);
 
