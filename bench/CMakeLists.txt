@@ -20,3 +20,16 @@ target_link_libraries(microvol_bench_render PRIVATE
     benchmark::benchmark
 )
 microvol_set_warnings(microvol_bench_render)
+
+# The daemon end to end (starts the real microvold; see daemon_bench.cpp).
+add_executable(microvol_bench_daemon daemon_bench.cpp)
+target_link_libraries(microvol_bench_daemon PRIVATE
+    microvol_proto
+    benchmark::benchmark
+)
+target_include_directories(microvol_bench_daemon PRIVATE "${PROJECT_SOURCE_DIR}")
+target_compile_definitions(microvol_bench_daemon PRIVATE
+    MICROVOLD="$<TARGET_FILE:microvold>"
+    MICROVOL_SAMPLE_SERIES="${PROJECT_SOURCE_DIR}/tests/data/deepslice-glta/sections-50pc")
+add_dependencies(microvol_bench_daemon microvold)
+microvol_set_warnings(microvol_bench_daemon)

@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
-# The README's main job, offline for now: sets up and builds microvol, runs the 2D slice pipeline
-# over the bundled sample series and a real IHC section, builds the series into a registered
-# volume (OME-TIFF) and renders it from several angles with each classifier, writing everything
-# to out/. The daemon issue turns this into the full daemon run (capture -> process -> render ->
-# export over gRPC).
+# The README's main job: sets up and builds microvol, starts microvold with the replay driver
+# playing the bundled sample series as a camera, creates a session (pixel size and thickness
+# stated), captures every section through the daemon, waits until all are processed and
+# registered into the live volume, renders views and exports the volume over gRPC, and stops
+# the daemon. Around it, the offline tools on the same data: the 2D chain over the series, nuclei
+# and zones of a real IHC section, and renders of the exported volume with each classifier.
+# Everything lands in out/.
 #   BUILD_DIR  build folder (default: build)    OUT_DIR  results (default: out)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -13,8 +15,9 @@ out_dir=${OUT_DIR:-out}
 
 bash scripts/setup.sh
 cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=Release >/dev/null
-cmake --build "$build_dir" -j "$(nproc)" --target microvol
+cmake --build "$build_dir" -j "$(nproc)" --target microvol microvold
 microvol="$build_dir/daemon/cli/microvol"
+microvold="$build_dir/daemon/microvold"
 
 rm -rf "$out_dir"
 mkdir -p "$out_dir/ihc" "$out_dir/volume" "$out_dir/renders"
@@ -41,23 +44,51 @@ echo "demo: mapping tissue zones of the IHC section"
   --table config/examples/zones-tissues.json -o "$out_dir/ihc/zoned.png" \
   --labels-out "$out_dir/ihc/zone-labels.png"
 
-# 4. The series as a volume: 2D chain, registration of every section to its neighbour, stacking.
-#    The sections are every 5th of a series; pixel size and thickness are stated assumptions
+# 4. The daemon: the series played by the replay driver as the session's camera, in section
+#    order (links named by section number), captured slice by slice as at the microtome. The
+#    sections are every 5th of a series; pixel size and thickness are stated assumptions
 #    (tests/data/deepslice-glta/SOURCE.txt): 4 µm pixels at this 50 % size, 5 x 10 µm apart.
-echo "demo: building the registered volume"
-"$microvol" build "${slices[@]}" --thickness 50 --pixel-size 4 --median 3 --register affine \
-  -o "$out_dir/volume/series.ome.tif" --transforms-out "$out_dir/volume/transforms.json"
+mkdir -p "$out_dir/camera"
+for k in "${!slices[@]}"; do
+  ln -s "$(realpath "${slices[$k]}")" "$out_dir/camera/$(printf %03d "$k").png"
+done
+socket_dir=$(mktemp -d)
+socket="$socket_dir/microvold.sock"
+"$microvold" --data-dir "$out_dir/daemon-data" --socket "$socket" --log-level warn &
+daemon_pid=$!
+trap 'kill "$daemon_pid" 2>/dev/null; wait "$daemon_pid" 2>/dev/null; rm -rf "$socket_dir"' EXIT
+online() { "$microvol" --socket "$socket" "$@"; }
+for _ in $(seq 100); do online info > /dev/null 2>&1 && break; sleep 0.1; done
+online info > /dev/null
+session=$(online session create --specimen "mouse brain (DeepSlice GLTa)" --stain DAB \
+  --pixel-size 4 --thickness 50 --camera "replay:$(realpath "$out_dir/camera")" \
+  | sed -n 's/.*"id":\([0-9]*\).*/\1/p')
+echo "demo: microvold session $session: capturing ${#slices[@]} sections through the daemon"
+online capture --session "$session" --thickness 50 --count "${#slices[@]}" > "$out_dir/volume/captured.jsonl"
+online watch --session "$session" --until-volume "${#slices[@]}" --timeout 300 --quiet
+echo "demo: rendering the live volume and exporting it"
+online render --session "$session" -o "$out_dir/renders/drebin-az30-el30.png" --width 512 \
+  --height 512 --classifier drebin --azimuth 30 --elevation 30
+online render --session "$session" -o "$out_dir/renders/drebin-az120-el20.png" --width 512 \
+  --height 512 --classifier drebin --azimuth 120 --elevation 20
+online render --session "$session" -o "$out_dir/renders/drebin-perspective-attenuated.png" \
+  --width 512 --height 512 --classifier drebin --azimuth -40 --elevation 25 \
+  --projection perspective --attenuation on --attenuation-constant 3000000
+online render --session "$session" -o "$out_dir/renders/levoy-az30-el30.png" --width 512 \
+  --height 512 --classifier levoy --iso 150 --azimuth 30 --elevation 30
+online render --session "$session" -o "$out_dir/renders/density-az30-el30.png" --width 512 \
+  --height 512 --classifier density --l-inf 60 --l-sup 230 --l 150 --exp-constant 300 \
+  --opacity-scale 0.3 --azimuth 30 --elevation 30
+online export --session "$session" -o "$out_dir/volume/series.ome.tif"
+online slices --session "$session" > "$out_dir/volume/slices.jsonl"
+kill "$daemon_pid"
+wait "$daemon_pid" || true
+trap 'rm -rf "$socket_dir"' EXIT
 
-# 5. Renders: the three classifiers, shaded, from a few angles.
-echo "demo: rendering"
-render() { "$microvol" render "$out_dir/volume/series.ome.tif" --width 512 --height 512 "$@"; }
-render -o "$out_dir/renders/drebin-az30-el30.png" --classifier drebin --azimuth 30 --elevation 30
-render -o "$out_dir/renders/drebin-az120-el20.png" --classifier drebin --azimuth 120 --elevation 20
-render -o "$out_dir/renders/levoy-az30-el30.png" --classifier levoy --iso 150 --azimuth 30 --elevation 30
-render -o "$out_dir/renders/density-az30-el30.png" --classifier density --l-inf 60 --l-sup 230 \
-  --l 150 --exp-constant 300 --opacity-scale 0.3 --azimuth 30 --elevation 30
-render -o "$out_dir/renders/drebin-perspective-attenuated.png" --classifier drebin --azimuth -40 \
-  --elevation 25 --projection perspective --attenuation on --attenuation-constant 3000000
+# 5. The exported volume is a plain OME-TIFF: the offline renderer (and Fiji, napari...) open it.
+echo "demo: rendering the exported volume offline"
+"$microvol" render "$out_dir/volume/series.ome.tif" --width 512 --height 512 --classifier drebin \
+  --azimuth 210 --elevation -20 -o "$out_dir/renders/offline-drebin-az210.png"
 
 cat <<MSG
 demo: done. Results:
@@ -67,7 +98,9 @@ demo: done. Results:
   $out_dir/series/series.json          per-section summary (threshold, objects, pixels)
   $out_dir/ihc/{merged,mask,preview}.png  nuclei of the IHC section (hematoxylin channel)
   $out_dir/ihc/zoned.png               tissue zones mapped to their gray ranges
-  $out_dir/volume/series.ome.tif       the registered series as an OME-TIFF volume (4x4x50 µm)
-  $out_dir/volume/transforms.json      every section's transform and registration score
-  $out_dir/renders/*.png               ray-cast views (Drebin, Levoy, density classifiers)
+  $out_dir/volume/series.ome.tif       the live volume microvold built, exported (4x4x50 µm)
+  $out_dir/volume/slices.jsonl         every captured slice as the daemon stored it
+  $out_dir/daemon-data/                microvold's store: catalog.sqlite and the raw slices
+  $out_dir/renders/*.png               views rendered by microvold (Drebin, Levoy, density)
+  $out_dir/renders/offline-*.png       the exported volume rendered offline
 MSG

@@ -176,9 +176,13 @@ gtest_discover_tests(microvol_cli_tests TEST_FILTER "*Gige*" PROPERTIES LABELS c
     RESOURCE_LOCK gige-loopback)
 
 # The real microvold on a temporary socket, with the real gRPC client and the CLI.
-add_executable(microvol_integration_tests integration/daemon_test.cpp)
+add_executable(microvol_integration_tests
+    integration/daemon_test.cpp
+    integration/live_volume_test.cpp
+)
 target_link_libraries(microvol_integration_tests PRIVATE
     microvol_proto
+    microvol_pipeline
     nlohmann_json::nlohmann_json
     GTest::gtest_main
 )

@@ -14,6 +14,9 @@
 
 #include "daemon/config/daemon_config.h"
 #include "daemon/rpc/microvol_service.h"
+#include "daemon/session/event_bus.h"
+#include "daemon/session/live_sessions.h"
+#include "daemon/session/work_pool.h"
 #include "daemon/store/slice_store.h"
 #include "pipeline/core/logging.h"
 
@@ -24,6 +27,13 @@ namespace {
 namespace fs = std::filesystem;
 
 constexpr std::size_t kMaxUnixPath = 107;  // sockaddr_un.sun_path less the terminator
+// Bounds on work in flight. Slices beyond the processing queue stay stored and are processed
+// at the next start; captures and renders beyond their backlog get RESOURCE_EXHAUSTED.
+constexpr std::size_t kProcessingQueue = 4096;
+constexpr int kCaptureThreads = 2;
+constexpr std::size_t kCaptureBacklog = 16;
+constexpr int kRenderThreads = 2;  // each render is itself parallel over tiles
+constexpr std::size_t kRenderBacklog = 32;
 
 }  // namespace
 
@@ -97,7 +107,19 @@ int runDaemon(int argc, char** argv) {
         fmt::print(stderr, "microvold: {}\n", store.error().message());
         return 1;
     }
-    MicrovolService service(**store, fs::absolute(dataDir).string());
+    // Start-up order: store, events, live sessions (resuming stored slices), work pools, then
+    // the server; teardown runs in reverse (members of this scope), so nothing outlives what it
+    // borrows.
+    EventBus events;
+    LiveSessions sessions(**store, events, kProcessingQueue);
+    if (auto ok = sessions.resume(); !ok) {
+        fmt::print(stderr, "microvold: resuming stored slices: {}\n", ok.error().message());
+        return 1;
+    }
+    WorkPool captures("capture", kCaptureThreads, kCaptureBacklog);
+    WorkPool renders("render", kRenderThreads, kRenderBacklog);
+    MicrovolService service(
+        {**store, sessions, events, captures, renders, fs::absolute(dataDir).string()});
     std::error_code ec;
     fs::remove(socketPath, ec);  // a stale socket of a previous run
     grpc::ServerBuilder builder;

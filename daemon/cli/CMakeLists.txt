@@ -3,6 +3,8 @@
 add_executable(microvol
     camera_commands.cpp
     chain_options.cpp
+    daemon_client.cpp
+    live_volume_commands.cpp
     main.cpp
     online_commands.cpp
     process_command.cpp

@@ -22,6 +22,7 @@ struct Command {
 Command addBuildCommand(CLI::App& app);
 Command addCamerasCommand(CLI::App& app);
 Command addCaptureCommand(CLI::App& app);
+Command addExportCommand(CLI::App& app);
 Command addInfoCommand(CLI::App& app);
 Command addProcessCommand(CLI::App& app);
 Command addRenderCommand(CLI::App& app);
@@ -31,6 +32,7 @@ Command addServeGigeCommand(CLI::App& app);
 Command addSessionCommand(CLI::App& app);
 Command addSlicesCommand(CLI::App& app);
 Command addSnapCommand(CLI::App& app);
+Command addWatchCommand(CLI::App& app);
 Command addZonesCommand(CLI::App& app);
 
 }  // namespace microvol::cli

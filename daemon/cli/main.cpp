@@ -24,7 +24,8 @@ int main(int argc, char** argv) {
         microvol::cli::addSnapCommand(app),      microvol::cli::addInfoCommand(app),
         microvol::cli::addSessionCommand(app),   microvol::cli::addCaptureCommand(app),
         microvol::cli::addSlicesCommand(app),    microvol::cli::addZonesCommand(app),
-        microvol::cli::addServeGigeCommand(app),
+        microvol::cli::addServeGigeCommand(app), microvol::cli::addWatchCommand(app),
+        microvol::cli::addExportCommand(app),
     };
     try {
         app.parse(argc, argv);

@@ -4,45 +4,15 @@
 #include <string>
 
 #include <fmt/core.h>
-#include <grpcpp/grpcpp.h>
 #include <nlohmann/json.hpp>
 
 #include "daemon/cli/commands.h"
+#include "daemon/cli/daemon_client.h"
 #include "daemon/cli/report.h"
-#include "microvol/v1/microvol.grpc.pb.h"
 
 namespace microvol::cli {
 
 namespace {
-
-constexpr std::string_view kDefaultSocket = "/run/microvol/microvold.sock";
-
-// The socket chosen by --socket, shared by every online command.
-std::string& socketOption() {
-    static std::string socket(kDefaultSocket);
-    return socket;
-}
-
-std::unique_ptr<v1::Microvol::Stub> connect() {
-    return v1::Microvol::NewStub(
-        grpc::CreateChannel("unix:" + socketOption(), grpc::InsecureChannelCredentials()));
-}
-
-// One line "microvol <command>: <status message>", exit status 1.
-int reportStatus(std::string_view command, const grpc::Status& status) {
-    const std::string message = status.error_code() == grpc::StatusCode::UNAVAILABLE
-                                    ? fmt::format("cannot reach microvold at unix:{} ({})",
-                                                  socketOption(), status.error_message())
-                                    : status.error_message();
-    fmt::print(stderr, "microvol {}: {}\n", command, message);
-    return kExitFailure;
-}
-
-std::unique_ptr<grpc::ClientContext> contextWithDeadline() {
-    auto context = std::make_unique<grpc::ClientContext>();
-    context->set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
-    return context;
-}
 
 nlohmann::json sessionJson(const v1::Session& s) {
     return {{"id", s.id()},
@@ -51,7 +21,11 @@ nlohmann::json sessionJson(const v1::Session& s) {
             {"magnification", s.magnification()},
             {"pixel_size_um", s.pixel_size_um()},
             {"default_thickness_um", s.default_thickness_um()},
-            {"camera_uri", s.camera_uri()}};
+            {"camera_uri", s.camera_uri()},
+            {"volume_version", s.volume_version()},
+            {"slices_queued", s.slices_queued()},
+            {"slices_processed", s.slices_processed()},
+            {"slices_failed", s.slices_failed()}};
 }
 
 nlohmann::json sliceJson(const v1::Slice& s) {
@@ -68,10 +42,6 @@ nlohmann::json sliceJson(const v1::Slice& s) {
 }
 
 }  // namespace
-
-void addSocketOption(CLI::App& app) {
-    app.add_option("--socket", socketOption(), "microvold's Unix socket")->capture_default_str();
-}
 
 Command addInfoCommand(CLI::App& app) {
     CLI::App* sub = app.add_subcommand("info", "Show microvold's API version and capabilities");

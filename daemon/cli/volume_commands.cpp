@@ -3,8 +3,10 @@
 
 #include <algorithm>
 #include <memory>
+#include <set>
 #include <sstream>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include <fmt/core.h>
@@ -12,6 +14,7 @@
 
 #include "daemon/cli/chain_options.h"
 #include "daemon/cli/commands.h"
+#include "daemon/cli/live_volume.h"
 #include "daemon/cli/report.h"
 #include "pipeline/export/ome_tiff.h"
 #include "pipeline/io/atomic_file.h"
@@ -187,6 +190,7 @@ int runBuild(const BuildOptions& o) {
 
 struct RenderOptions {
     std::string input;
+    std::int64_t session = 0;  // > 0: render the session's live volume on microvold
     std::string output;
     pipeline::RenderParams params;
     std::string projection = "ortho";
@@ -207,8 +211,107 @@ Result<bool> parseOnOff(const std::string& text, std::string_view what) {
     return fail(ErrorCode::InvalidArgument, "render: {} must be on or off, got '{}'", what, text);
 }
 
+// The render options the API carries; the rest (shading coefficients, threads, repeat) are
+// offline only.
+bool carriedByTheApi(const std::string& option) {
+    static const std::set<std::string> carried{"--output",
+                                               "--width",
+                                               "--height",
+                                               "--azimuth",
+                                               "--elevation",
+                                               "--roll",
+                                               "--zoom",
+                                               "--projection",
+                                               "--fov",
+                                               "--classifier",
+                                               "--colour",
+                                               "--step",
+                                               "--shading",
+                                               "--attenuation",
+                                               "--preview",
+                                               "--session",
+                                               "--attenuation-constant",
+                                               "--l-inf",
+                                               "--l-sup",
+                                               "--l",
+                                               "--exp-constant",
+                                               "--opacity-scale",
+                                               "--iso",
+                                               "--iso-opacity",
+                                               "--iso-width",
+                                               "--gradient-threshold"};
+    return carried.count(option) > 0;
+}
+
+int runRenderOnline(const RenderOptions& o, const CLI::App& command) {
+    for (const CLI::Option* option : command.get_options()) {
+        if (option->count() > 0 && !option->get_lnames().empty() &&
+            !carriedByTheApi("--" + option->get_lnames().front())) {
+            return reportError("render",
+                               Error(ErrorCode::InvalidArgument,
+                                     fmt::format("--{} is not available with --session (render the "
+                                                 "exported volume offline for it)",
+                                                 option->get_lnames().front())));
+        }
+    }
+    if (!o.input.empty()) {
+        return reportError("render", Error(ErrorCode::InvalidArgument,
+                                           "give either a VOLUME file or --session, not both"));
+    }
+    v1::RenderParameters p;
+    p.set_width(o.params.width);
+    p.set_height(o.params.height);
+    p.set_azimuth_deg(o.params.camera.azimuthDeg);
+    p.set_elevation_deg(o.params.camera.elevationDeg);
+    p.set_roll_deg(o.params.camera.rollDeg);
+    p.set_zoom(o.params.camera.zoom);
+    p.set_projection(o.projection);
+    p.set_field_of_view_deg(o.params.camera.fieldOfViewDeg);
+    p.set_classifier(o.classifier);
+    p.set_colour(o.colourSource);
+    p.set_step_voxels(o.params.stepVoxels);
+    p.set_shading(o.shading == "on");
+    p.set_attenuation(o.attenuation == "on");
+    p.set_preview(o.params.preview);
+    // Classifier and attenuation parameters travel only when given (unset = daemon default).
+    using Setter = void (v1::RenderParameters::*)(double);
+    const auto& density = o.params.classifier.density;
+    const auto& levoy = o.params.classifier.levoy;
+    const std::tuple<const char*, double, Setter> optional[] = {
+        {"--attenuation-constant", o.params.attenuation.constant,
+         &v1::RenderParameters::set_attenuation_constant},
+        {"--l-inf", density.lInf, &v1::RenderParameters::set_density_l_inf},
+        {"--l-sup", density.lSup, &v1::RenderParameters::set_density_l_sup},
+        {"--l", density.l, &v1::RenderParameters::set_density_l},
+        {"--exp-constant", density.expConstant, &v1::RenderParameters::set_density_exp_constant},
+        {"--opacity-scale", density.opacityScale, &v1::RenderParameters::set_opacity_scale},
+        {"--iso", levoy.surfaces.front().value, &v1::RenderParameters::set_iso_value},
+        {"--iso-opacity", levoy.surfaces.front().opacity, &v1::RenderParameters::set_iso_opacity},
+        {"--iso-width", levoy.surfaces.front().width, &v1::RenderParameters::set_iso_width},
+        {"--gradient-threshold", levoy.gradientThreshold,
+         &v1::RenderParameters::set_gradient_threshold},
+    };
+    for (const auto& [name, value, set] : optional) {
+        if (command.get_option(name)->count() > 0) {
+            (p.*set)(value);
+        }
+    }
+    for (const auto& [value, what] :
+         {std::pair{o.shading, "shading"}, std::pair{o.attenuation, "attenuation"}}) {
+        if (auto ok = parseOnOff(value, what); !ok) {
+            return reportError("render", ok.error());
+        }
+    }
+    return renderThroughDaemon(o.session, p, o.output);
+}
+
 int runRender(RenderOptions o) {
     constexpr std::string_view kName = "render";
+    if (o.input.empty()) {
+        return reportError(kName, Error(ErrorCode::InvalidArgument,
+                                        "give a VOLUME file, or --session for microvold's live "
+                                        "volume"));
+    }
     auto volume = pipeline::readOmeTiff(o.input);
     if (!volume) {
         return reportError(kName, volume.error());
@@ -296,7 +399,9 @@ Command addRenderCommand(CLI::App& app) {
     auto o = std::make_shared<RenderOptions>();
     auto& p = o->params;
     CLI::App* sub = app.add_subcommand("render", "Ray-cast a volume into an RGBA PNG");
-    sub->add_option("VOLUME", o->input, "OME-TIFF volume")->required();
+    sub->add_option("VOLUME", o->input, "OME-TIFF volume (or --session)");
+    sub->add_option("--session", o->session,
+                    "Render this session's live volume on microvold instead of a file");
     sub->add_option("-o,--output", o->output, "Output image (.png)")->required();
     sub->add_option("--width", p.width)->capture_default_str();
     sub->add_option("--height", p.height)->capture_default_str();
@@ -337,7 +442,8 @@ Command addRenderCommand(CLI::App& app) {
     sub->add_option("--repeat", o->repeat,
                     "Render R times (orbiting 1° each) and print the median time as JSON")
         ->capture_default_str();
-    return Command{sub, [o] { return runRender(*o); }};
+    return Command{sub,
+                   [o, sub] { return o->session > 0 ? runRenderOnline(*o, *sub) : runRender(*o); }};
 }
 
 }  // namespace microvol::cli

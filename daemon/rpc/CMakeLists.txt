@@ -2,10 +2,13 @@
 # client calls).
 add_library(microvol_rpc STATIC
     microvol_service.cpp
+    render_parameters.cpp
     status.cpp
+    volume_rpcs.cpp
+    watch_events.cpp
 )
 target_link_libraries(microvol_rpc
     PUBLIC microvol_proto microvol_store microvol_session
-    PRIVATE microvol_drivers
+    PRIVATE microvol_drivers microvol_pipeline opencv_imgcodecs
 )
 microvol_set_warnings(microvol_rpc)

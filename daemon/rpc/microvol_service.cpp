@@ -1,28 +1,21 @@
 #include "daemon/rpc/microvol_service.h"
 
+#include <fmt/format.h>
+
 #include "daemon/rpc/status.h"
 #include "drivers/registry.h"
-
-#include <fmt/format.h>
 
 namespace microvol::daemon {
 
 namespace {
 
+constexpr std::chrono::milliseconds kCaptureTimeout{5000};
+constexpr std::size_t kMaxNotesBytes = 4096;
+
 grpc::ServerUnaryReactor* finish(grpc::CallbackServerContext* context, const grpc::Status& status) {
     auto* reactor = context->DefaultReactor();
     reactor->Finish(status);
     return reactor;
-}
-
-void toProto(const SessionRecord& s, v1::Session* out) {
-    out->set_id(s.id);
-    out->set_specimen(s.specimen);
-    out->set_stain(s.stain);
-    out->set_magnification(s.magnification);
-    out->set_pixel_size_um(s.pixelSizeUm);
-    out->set_default_thickness_um(s.defaultThicknessUm);
-    out->set_camera_uri(s.cameraUri);
 }
 
 void toProto(const SliceRecord& r, v1::Slice* out) {
@@ -43,12 +36,32 @@ void toProto(const SliceRecord& r, v1::Slice* out) {
     out->set_file(r.file.string());
 }
 
-constexpr std::chrono::milliseconds kCaptureTimeout{5000};
+grpc::Status busy(const WorkPool& pool) {
+    return grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
+                        fmt::format("the daemon's {} backlog is full; retry later", pool.name()));
+}
 
 }  // namespace
 
-MicrovolService::MicrovolService(SliceStore& store, std::string dataDir)
-    : store_(store), dataDir_(std::move(dataDir)) {}
+MicrovolService::MicrovolService(ServiceParts parts) : parts_(std::move(parts)) {}
+
+void MicrovolService::describe(const SessionRecord& s, v1::Session* out) const {
+    out->set_id(s.id);
+    out->set_specimen(s.specimen);
+    out->set_stain(s.stain);
+    out->set_magnification(s.magnification);
+    out->set_pixel_size_um(s.pixelSizeUm);
+    out->set_default_thickness_um(s.defaultThicknessUm);
+    out->set_camera_uri(s.cameraUri);
+    if (const SessionProcessor* processor = parts_.sessions.find(s.id)) {
+        const auto counters = processor->counters();
+        const auto snapshot = processor->snapshot();
+        out->set_volume_version(snapshot ? snapshot->version : 0);
+        out->set_slices_queued(counters.queued);
+        out->set_slices_processed(counters.processed);
+        out->set_slices_failed(counters.failed);
+    }
+}
 
 grpc::ServerUnaryReactor* MicrovolService::GetServerInfo(grpc::CallbackServerContext* context,
                                                          const v1::GetServerInfoRequest*,
@@ -61,7 +74,7 @@ grpc::ServerUnaryReactor* MicrovolService::GetServerInfo(grpc::CallbackServerCon
     for (const char* classifier : {"density", "levoy", "drebin"}) {
         response->add_classifiers(classifier);
     }
-    response->set_data_dir(dataDir_);
+    response->set_data_dir(parts_.dataDir);
     return finish(context, grpc::Status::OK);
 }
 
@@ -75,23 +88,23 @@ grpc::ServerUnaryReactor* MicrovolService::CreateSession(grpc::CallbackServerCon
     record.pixelSizeUm = request->pixel_size_um();
     record.defaultThicknessUm = request->default_thickness_um();
     record.cameraUri = request->camera_uri();
-    auto created = store_.createSession(record);
+    auto created = parts_.store.createSession(record);
     if (!created) {
         return finish(context, toGrpcStatus(created.error()));
     }
-    toProto(*created, response);
+    describe(*created, response);
     return finish(context, grpc::Status::OK);
 }
 
 grpc::ServerUnaryReactor* MicrovolService::ListSessions(grpc::CallbackServerContext* context,
                                                         const v1::ListSessionsRequest*,
                                                         v1::ListSessionsResponse* response) {
-    auto sessions = store_.sessions();
+    auto sessions = parts_.store.sessions();
     if (!sessions) {
         return finish(context, toGrpcStatus(sessions.error()));
     }
     for (const auto& s : *sessions) {
-        toProto(s, response->add_sessions());
+        describe(s, response->add_sessions());
     }
     return finish(context, grpc::Status::OK);
 }
@@ -99,22 +112,54 @@ grpc::ServerUnaryReactor* MicrovolService::ListSessions(grpc::CallbackServerCont
 grpc::ServerUnaryReactor* MicrovolService::GetSession(grpc::CallbackServerContext* context,
                                                       const v1::GetSessionRequest* request,
                                                       v1::Session* response) {
-    auto s = store_.session(request->id());
+    auto s = parts_.store.session(request->id());
     if (!s) {
         return finish(context, toGrpcStatus(s.error()));
     }
-    toProto(*s, response);
+    describe(*s, response);
     return finish(context, grpc::Status::OK);
 }
 
-}  // namespace microvol::daemon
-
-namespace microvol::daemon {
+Result<SliceRecord> MicrovolService::capture(const SessionRecord& session, double thicknessUm,
+                                             const std::string& notes) {
+    auto existing = parts_.store.slices(session.id);
+    if (!existing) {
+        return tl::unexpected(existing.error());
+    }
+    SliceMetadata m;
+    m.index = static_cast<int>(existing->size());
+    m.thicknessUm = thicknessUm == 0 ? session.defaultThicknessUm : thicknessUm;
+    m.pixelSizeUm = session.pixelSizeUm;
+    m.cameraId = session.cameraUri;
+    // Validate before touching the camera: a rejected request must not consume a frame.
+    if (auto ok = validate(m); !ok) {
+        return tl::unexpected(ok.error());
+    }
+    auto frame = cameras_.grab(session.id, session.cameraUri, kCaptureTimeout);
+    if (!frame) {
+        return tl::unexpected(frame.error().withContext(fmt::format("slice {}", m.index)));
+    }
+    m.captureTime = std::chrono::system_clock::now();
+    m.bitDepth = frame->significantBits();
+    m.sequence = frame->sequence;
+    parts_.events.publish(makeEvent(EventKind::Captured, session.id, m.index));
+    auto record = parts_.store.commitSlice(session.id, m, *frame, notes);
+    if (!record) {
+        return record;
+    }
+    parts_.events.publish(makeEvent(EventKind::Committed, session.id, m.index));
+    if (!parts_.sessions.processor(session).enqueue(*record)) {
+        parts_.events.publish(makeEvent(EventKind::Error, session.id, m.index,
+                                        "processing queue full: the slice is stored and will be "
+                                        "processed when the daemon restarts"));
+    }
+    return record;
+}
 
 grpc::ServerUnaryReactor* MicrovolService::CaptureSlice(grpc::CallbackServerContext* context,
                                                         const v1::CaptureSliceRequest* request,
                                                         v1::Slice* response) {
-    auto session = store_.session(request->session_id());
+    auto session = parts_.store.session(request->session_id());
     if (!session) {
         return finish(context, toGrpcStatus(session.error()));
     }
@@ -123,43 +168,36 @@ grpc::ServerUnaryReactor* MicrovolService::CaptureSlice(grpc::CallbackServerCont
                       grpc::Status(grpc::StatusCode::FAILED_PRECONDITION,
                                    fmt::format("session {}: has no camera URI", session->id)));
     }
-    auto existing = store_.slices(session->id);
-    if (!existing) {
-        return finish(context, toGrpcStatus(existing.error()));
+    if (request->notes().size() > kMaxNotesBytes) {
+        return finish(context, grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
+                                            fmt::format("slice notes: at most {} bytes, got {}",
+                                                        kMaxNotesBytes, request->notes().size())));
     }
-    SliceMetadata m;
-    m.index = static_cast<int>(existing->size());
-    m.thicknessUm =
-        request->thickness_um() == 0 ? session->defaultThicknessUm : request->thickness_um();
-    m.pixelSizeUm = session->pixelSizeUm;
-    m.cameraId = session->cameraUri;
-    // Validate before touching the camera: a rejected request must not consume a frame.
-    if (auto ok = validate(m); !ok) {
-        return finish(context, toGrpcStatus(ok.error()));
+    auto* reactor = context->DefaultReactor();
+    const bool queued =
+        parts_.captures.submit([this, reactor, response, session = *session,
+                                thickness = request->thickness_um(), notes = request->notes()] {
+            auto record = capture(session, thickness, notes);
+            if (!record) {
+                reactor->Finish(toGrpcStatus(record.error()));
+                return;
+            }
+            toProto(*record, response);
+            reactor->Finish(grpc::Status::OK);
+        });
+    if (!queued) {
+        reactor->Finish(busy(parts_.captures));
     }
-    auto frame = cameras_.grab(session->id, session->cameraUri, kCaptureTimeout);
-    if (!frame) {
-        return finish(context,
-                      toGrpcStatus(frame.error().withContext(fmt::format("slice {}", m.index))));
-    }
-    m.captureTime = std::chrono::system_clock::now();
-    m.bitDepth = frame->significantBits();
-    m.sequence = frame->sequence;
-    auto record = store_.commitSlice(session->id, m, *frame);
-    if (!record) {
-        return finish(context, toGrpcStatus(record.error()));
-    }
-    toProto(*record, response);
-    return finish(context, grpc::Status::OK);
+    return reactor;
 }
 
 grpc::ServerUnaryReactor* MicrovolService::ListSlices(grpc::CallbackServerContext* context,
                                                       const v1::ListSlicesRequest* request,
                                                       v1::ListSlicesResponse* response) {
-    if (auto session = store_.session(request->session_id()); !session) {
+    if (auto session = parts_.store.session(request->session_id()); !session) {
         return finish(context, toGrpcStatus(session.error()));
     }
-    auto slices = store_.slices(request->session_id());
+    auto slices = parts_.store.slices(request->session_id());
     if (!slices) {
         return finish(context, toGrpcStatus(slices.error()));
     }

@@ -1,21 +1,34 @@
 #pragma once
 
 // The gRPC adapter: translates requests into calls on the daemon's components and their results
-// back; the only code that sees gRPC types. Callback API: handlers run on gRPC's threads and must
-// not block for long (the store's calls are short transactions).
+// back; the only code that sees gRPC types. Callback API: handlers run on gRPC's threads and
+// never block there — camera grabs, renders and exports run on the daemon's work pools, whose
+// bounded backlogs turn overload into RESOURCE_EXHAUSTED instead of unbounded memory.
 
 #include <string>
 
+#include "daemon/session/event_bus.h"
+#include "daemon/session/live_sessions.h"
 #include "daemon/session/session_cameras.h"
+#include "daemon/session/work_pool.h"
 #include "daemon/store/slice_store.h"
 #include "microvol/v1/microvol.grpc.pb.h"
 
 namespace microvol::daemon {
 
+// What the service borrows for its lifetime.
+struct ServiceParts {
+    SliceStore& store;
+    LiveSessions& sessions;
+    EventBus& events;
+    WorkPool& captures;  // camera grabs (they wait for the camera)
+    WorkPool& renders;   // renders and exports
+    std::string dataDir;
+};
+
 class MicrovolService final : public microvol::v1::Microvol::CallbackService {
   public:
-    // Borrows the store for the service's lifetime.
-    MicrovolService(SliceStore& store, std::string dataDir);
+    explicit MicrovolService(ServiceParts parts);
 
     grpc::ServerUnaryReactor* GetServerInfo(grpc::CallbackServerContext* context,
                                             const v1::GetServerInfoRequest* request,
@@ -35,10 +48,22 @@ class MicrovolService final : public microvol::v1::Microvol::CallbackService {
     grpc::ServerUnaryReactor* ListSlices(grpc::CallbackServerContext* context,
                                          const v1::ListSlicesRequest* request,
                                          v1::ListSlicesResponse* response) override;
+    grpc::ServerUnaryReactor* Render(grpc::CallbackServerContext* context,
+                                     const v1::RenderRequest* request,
+                                     v1::RenderResponse* response) override;
+    grpc::ServerWriteReactor<v1::ExportChunk>* Export(grpc::CallbackServerContext* context,
+                                                      const v1::ExportRequest* request) override;
+    grpc::ServerWriteReactor<v1::Event>* WatchEvents(
+        grpc::CallbackServerContext* context, const v1::WatchEventsRequest* request) override;
 
   private:
-    SliceStore& store_;
-    std::string dataDir_;
+    // The session as the API shows it, with its live processing state.
+    void describe(const SessionRecord& session, v1::Session* out) const;
+    // Grabs and commits one slice (on the capture pool).
+    Result<SliceRecord> capture(const SessionRecord& session, double thicknessUm,
+                                const std::string& notes);
+
+    ServiceParts parts_;
     SessionCameras cameras_;
 };
 

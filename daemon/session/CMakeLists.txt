@@ -1,3 +1,12 @@
-add_library(microvol_session STATIC session_cameras.cpp)
-target_link_libraries(microvol_session PUBLIC microvol_drivers microvol_core)
+# microvol_session: what the daemon runs per session — cameras, the processing queue and live
+# volume, the event bus — and the work pool its RPC handlers hand blocking work to.
+add_library(microvol_session STATIC
+    event_bus.cpp
+    live_sessions.cpp
+    session_cameras.cpp
+    session_processor.cpp
+    work_pool.cpp
+)
+target_link_libraries(microvol_session
+    PUBLIC microvol_drivers microvol_core microvol_pipeline microvol_store)
 microvol_set_warnings(microvol_session)

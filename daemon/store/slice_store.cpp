@@ -44,6 +44,17 @@ constexpr const char* kMigrations[] = {
         UNIQUE (session_id, slice_index)
     );
     )sql",
+    // 2: registration results with their provenance, one row per registered slice.
+    R"sql(
+    CREATE TABLE transforms (
+        slice_id INTEGER PRIMARY KEY REFERENCES slices (id),
+        to_previous TEXT NOT NULL,
+        provenance TEXT NOT NULL,
+        score REAL NOT NULL,
+        needs_review INTEGER NOT NULL,
+        updated_ns INTEGER NOT NULL
+    );
+    )sql",
 };
 static_assert(std::size(kMigrations) == SliceStore::kSchemaVersion);
 
@@ -227,7 +238,7 @@ Result<std::vector<SessionRecord>> SliceStore::sessions() const {
 }
 
 Result<SliceRecord> SliceStore::commitSlice(std::int64_t sessionId, const SliceMetadata& m,
-                                            const Frame& frame) {
+                                            const Frame& frame, const std::string& notes) {
     if (auto ok = validate(m); !ok) {
         return tl::unexpected(ok.error());
     }
@@ -261,7 +272,7 @@ Result<SliceRecord> SliceStore::commitSlice(std::int64_t sessionId, const SliceM
                      "INSERT INTO slices (session_id, slice_index, thickness_um, pixel_size_um, "
                      "capture_time_ns, "
                      "camera_id, exposure_us, gain_db, bit_depth, sequence, file, status, notes) "
-                     "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, 'captured', '');");
+                     "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, 'captured', ?);");
     insert.bind(1, sessionId).bind(2, static_cast<std::int64_t>(m.index)).bind(3, m.thicknessUm);
     insert.bind(4, m.pixelSizeUm)
         .bind(5, static_cast<std::int64_t>(std::chrono::duration_cast<std::chrono::nanoseconds>(
@@ -271,7 +282,7 @@ Result<SliceRecord> SliceStore::commitSlice(std::int64_t sessionId, const SliceM
         .bind(7, m.exposureUs)
         .bind(8, m.gainDb)
         .bind(9, static_cast<std::int64_t>(m.bitDepth));
-    insert.bind(10, static_cast<std::int64_t>(m.sequence)).bind(11, file.string());
+    insert.bind(10, static_cast<std::int64_t>(m.sequence)).bind(11, file.string()).bind(12, notes);
     if (insert.step() != SQLITE_DONE) {
         const std::string message = sqlite3_errmsg(db_);
         fs::remove(file, ec);
@@ -282,6 +293,7 @@ Result<SliceRecord> SliceStore::commitSlice(std::int64_t sessionId, const SliceM
     record.session = sessionId;
     record.metadata = m;
     record.file = file;
+    record.notes = notes;
     return record;
 }
 
@@ -314,6 +326,36 @@ Result<std::vector<SliceRecord>> SliceStore::slices(std::int64_t sessionId) cons
         out.push_back(std::move(r));
     }
     return out;
+}
+
+Status SliceStore::recordProcessed(std::int64_t sliceId, const std::string& status,
+                                   const std::optional<ProcessingResult>& result) {
+    std::lock_guard lock(mutex_);
+    if (auto ok = exec(db_, "BEGIN IMMEDIATE;", "begin"); !ok) {
+        return ok;
+    }
+    Statement update(db_, "UPDATE slices SET status = ? WHERE id = ?;");
+    update.bind(1, status).bind(2, sliceId);
+    bool stored = update.step() == SQLITE_DONE && sqlite3_changes(db_) == 1;
+    if (stored && result) {
+        Statement upsert(db_,
+                         "INSERT OR REPLACE INTO transforms (slice_id, to_previous, provenance, "
+                         "score, needs_review, updated_ns) VALUES (?, ?, ?, ?, ?, ?);");
+        upsert.bind(1, sliceId).bind(2, result->toPreviousJson).bind(3, result->provenance);
+        upsert.bind(4, result->score).bind(5, std::int64_t{result->needsReview ? 1 : 0});
+        upsert.bind(
+            6, static_cast<std::int64_t>(std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                             std::chrono::system_clock::now().time_since_epoch())
+                                             .count()));
+        stored = upsert.step() == SQLITE_DONE;
+    }
+    if (!stored) {
+        const std::string message = sqlite3_errmsg(db_);
+        exec(db_, "ROLLBACK;", "rollback");
+        return fail(ErrorCode::NotFound, "slice id {}: cannot record processing: {}", sliceId,
+                    message);
+    }
+    return exec(db_, "COMMIT;", "commit");
 }
 
 Result<Frame> SliceStore::readSlicePixels(const SliceRecord& slice) const {

@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -32,6 +33,14 @@ struct SessionRecord {
     std::string cameraUri;
 };
 
+// What processing found for one slice: its registration to the slice before it.
+struct ProcessingResult {
+    std::string toPreviousJson;  // pipeline::toJson of the transform
+    std::string provenance;      // "automatic" or "manual"
+    double score = 0;
+    bool needsReview = false;
+};
+
 struct SliceRecord {
     std::int64_t id = 0;
     std::int64_t session = 0;
@@ -48,7 +57,7 @@ class SliceStore {
     static Result<std::unique_ptr<SliceStore>> open(const std::filesystem::path& dataDir);
     ~SliceStore();
 
-    static constexpr int kSchemaVersion = 1;
+    static constexpr int kSchemaVersion = 2;
     int schemaVersion() const;
 
     Result<SessionRecord> createSession(const SessionRecord& session);
@@ -58,8 +67,12 @@ class SliceStore {
     // Validates the metadata, stores the pixels and commits the row. Errors name the slice:
     // "slice 12: thickness must be > 0 µm, got -3"; AlreadyExists when the index is taken.
     Result<SliceRecord> commitSlice(std::int64_t session, const SliceMetadata& metadata,
-                                    const Frame& frame);
+                                    const Frame& frame, const std::string& notes = "");
     Result<std::vector<SliceRecord>> slices(std::int64_t session) const;
+    // Sets a slice's status ("processed", "failed: <reason>") and, with a result, stores its
+    // transform, in one transaction.
+    Status recordProcessed(std::int64_t sliceId, const std::string& status,
+                           const std::optional<ProcessingResult>& result);
     // The stored pixels of a slice as captured.
     Result<Frame> readSlicePixels(const SliceRecord& slice) const;
 

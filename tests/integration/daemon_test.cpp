@@ -14,60 +14,15 @@
 #include <nlohmann/json.hpp>
 
 #include "microvol/v1/microvol.grpc.pb.h"
+#include "tests/support/daemon_process.h"
 #include "tests/support/scratch.h"
 
 namespace microvol {
 namespace {
 
 namespace fs = std::filesystem;
-
-class Daemon {
-  public:
-    explicit Daemon(const fs::path& dataDir) : socket_((dataDir / "microvold.sock").string()) {
-        pid_ = ::fork();
-        if (pid_ == 0) {
-            ::execl(MICROVOLD, MICROVOLD, "--data-dir", dataDir.c_str(), "--log-level", "warn",
-                    static_cast<char*>(nullptr));
-            ::_exit(127);
-        }
-        channel_ = grpc::CreateChannel("unix:" + socket_, grpc::InsecureChannelCredentials());
-        // Ready when the channel connects (bounded wait, no fixed sleep).
-        ready_ =
-            channel_->WaitForConnected(std::chrono::system_clock::now() + std::chrono::seconds(20));
-        stub_ = v1::Microvol::NewStub(channel_);
-    }
-    ~Daemon() {
-        if (pid_ > 0) {
-            ::kill(pid_, SIGKILL);
-            ::waitpid(pid_, nullptr, 0);
-        }
-    }
-    bool ready() const { return ready_; }
-    const std::string& socket() const { return socket_; }
-    v1::Microvol::Stub& stub() { return *stub_; }
-
-    // SIGTERM, then the exit status.
-    int stop() {
-        ::kill(pid_, SIGTERM);
-        int status = 0;
-        ::waitpid(pid_, &status, 0);
-        pid_ = 0;
-        return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    }
-
-  private:
-    std::string socket_;
-    pid_t pid_ = 0;
-    std::shared_ptr<grpc::Channel> channel_;
-    std::unique_ptr<v1::Microvol::Stub> stub_;
-    bool ready_ = false;
-};
-
-std::unique_ptr<grpc::ClientContext> context() {
-    auto c = std::make_unique<grpc::ClientContext>();
-    c->set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
-    return c;
-}
+using testing::context;
+using testing::Daemon;
 
 class DaemonTest : public ::testing::Test {
   protected:

@@ -1,0 +1,132 @@
+// The daemon end to end, through the real microvold on a Unix socket:
+//   BM_Ingest: the 35 sample sections captured through a replay camera and processed into the
+//     live volume (capture, store, 2D chain, registration, new volume version per slice), as
+//     slices/s from the first capture until the volume holds all of them;
+//   BM_RenderLatency: one 512x512 Drebin render of that volume per iteration, from 1, 4 and 16
+//     client threads at once (real time per render as each client sees it, queueing included).
+
+#include <benchmark/benchmark.h>
+
+#include <filesystem>
+#include <memory>
+
+#include "tests/support/daemon_process.h"
+
+namespace microvol {
+namespace {
+
+constexpr int kSlices = 35;
+
+// One daemon for the whole run, with a session whose volume holds the sample series.
+struct LiveDaemon {
+    LiveDaemon()
+        : dir(std::filesystem::temp_directory_path() /
+              ("microvol-bench-daemon-" + std::to_string(::getpid()))) {
+        std::filesystem::remove_all(dir);
+        std::filesystem::create_directories(dir);
+        daemon = std::make_unique<testing::Daemon>(dir);
+    }
+    ~LiveDaemon() {
+        daemon.reset();
+        std::filesystem::remove_all(dir);
+    }
+
+    std::filesystem::path dir;
+    std::unique_ptr<testing::Daemon> daemon;
+    std::int64_t session = 0;
+
+    std::int64_t newSession() {
+        v1::CreateSessionRequest request;
+        request.set_specimen("bench");
+        request.set_pixel_size_um(4);
+        request.set_default_thickness_um(50);
+        request.set_camera_uri("replay:" + std::string(MICROVOL_SAMPLE_SERIES));
+        v1::Session created;
+        (void)daemon->stub().CreateSession(testing::context().get(), request, &created);
+        return created.id();
+    }
+    // Captures the series into `id` and waits (polling its state) until all is processed.
+    bool ingest(std::int64_t id) {
+        for (int k = 0; k < kSlices; ++k) {
+            v1::CaptureSliceRequest request;
+            request.set_session_id(id);
+            v1::Slice slice;
+            if (!daemon->stub().CaptureSlice(testing::context().get(), request, &slice).ok()) {
+                return false;
+            }
+        }
+        grpc::ClientContext context;
+        v1::WatchEventsRequest watch;
+        watch.set_session_id(id);
+        auto reader = daemon->stub().WatchEvents(&context, watch);
+        v1::Event event;
+        reader->Read(&event);  // "watching": from here nothing is missed
+        v1::GetSessionRequest get;
+        get.set_id(id);
+        v1::Session state;
+        bool done = daemon->stub().GetSession(testing::context().get(), get, &state).ok() &&
+                    state.volume_version() == kSlices;
+        while (!done && reader->Read(&event)) {
+            done = event.kind() == "volume" && event.volume_version() == kSlices;
+        }
+        context.TryCancel();
+        (void)reader->Finish();
+        return done;
+    }
+};
+
+LiveDaemon& live() {
+    static LiveDaemon instance;
+    return instance;
+}
+
+void BM_Ingest(benchmark::State& state) {
+    auto& d = live();
+    for (auto _ : state) {
+        const std::int64_t id = d.newSession();
+        if (!d.ingest(id)) {
+            state.SkipWithError("ingest failed");
+            return;
+        }
+        d.session = id;
+    }
+    state.counters["slices/s"] = benchmark::Counter(double(kSlices) * double(state.iterations()),
+                                                    benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_Ingest)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
+
+void BM_RenderLatency(benchmark::State& state) {
+    auto& d = live();
+    if (d.session == 0) {
+        state.SkipWithError("no volume: BM_Ingest must run first");
+        return;
+    }
+    v1::RenderRequest request;
+    request.set_session_id(d.session);
+    request.mutable_parameters()->set_width(512);
+    request.mutable_parameters()->set_height(512);
+    request.mutable_parameters()->set_classifier("drebin");
+    request.mutable_parameters()->set_azimuth_deg(30);
+    request.mutable_parameters()->set_elevation_deg(30);
+    for (auto _ : state) {
+        v1::RenderResponse response;
+        const auto status = d.daemon->stub().Render(
+            testing::context(std::chrono::seconds(120)).get(), request, &response);
+        if (!status.ok()) {
+            state.SkipWithError(status.error_message().c_str());
+            return;
+        }
+    }
+}
+BENCHMARK(BM_RenderLatency)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->MinTime(3.0)
+    ->Threads(1)
+    ->Threads(4)
+    ->Threads(16);
+
+}  // namespace
+}  // namespace microvol
+
+BENCHMARK_MAIN();

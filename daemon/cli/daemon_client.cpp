@@ -1,0 +1,43 @@
+#include "daemon/cli/daemon_client.h"
+
+#include <fmt/core.h>
+
+#include "daemon/cli/commands.h"
+#include "daemon/cli/report.h"
+
+namespace microvol::cli {
+
+namespace {
+constexpr std::string_view kDefaultSocket = "/run/microvol/microvold.sock";
+}  // namespace
+
+std::string& socketOption() {
+    static std::string socket(kDefaultSocket);
+    return socket;
+}
+
+void addSocketOption(CLI::App& app) {
+    app.add_option("--socket", socketOption(), "microvold's Unix socket")->capture_default_str();
+}
+
+std::unique_ptr<v1::Microvol::Stub> connect() {
+    return v1::Microvol::NewStub(
+        grpc::CreateChannel("unix:" + socketOption(), grpc::InsecureChannelCredentials()));
+}
+
+int reportStatus(std::string_view command, const grpc::Status& status) {
+    const std::string message = status.error_code() == grpc::StatusCode::UNAVAILABLE
+                                    ? fmt::format("cannot reach microvold at unix:{} ({})",
+                                                  socketOption(), status.error_message())
+                                    : status.error_message();
+    fmt::print(stderr, "microvol {}: {}\n", command, message);
+    return kExitFailure;
+}
+
+std::unique_ptr<grpc::ClientContext> contextWithDeadline(std::chrono::seconds timeout) {
+    auto context = std::make_unique<grpc::ClientContext>();
+    context->set_deadline(std::chrono::system_clock::now() + timeout);
+    return context;
+}
+
+}  // namespace microvol::cli

@@ -1,0 +1,26 @@
+#pragma once
+
+// What every online subcommand shares: the --socket choice, a stub for microvold, deadlines, and
+// the one-line error report for a failed call.
+
+#include <chrono>
+#include <memory>
+#include <string>
+#include <string_view>
+
+#include <grpcpp/grpcpp.h>
+
+#include "microvol/v1/microvol.grpc.pb.h"
+
+namespace microvol::cli {
+
+// The socket chosen by --socket (default /run/microvol/microvold.sock).
+std::string& socketOption();
+std::unique_ptr<v1::Microvol::Stub> connect();
+// "microvol <command>: <status message>" on stderr; returns the failure exit status.
+int reportStatus(std::string_view command, const grpc::Status& status);
+// A context whose call must finish within `timeout`.
+std::unique_ptr<grpc::ClientContext> contextWithDeadline(
+    std::chrono::seconds timeout = std::chrono::seconds(10));
+
+}  // namespace microvol::cli

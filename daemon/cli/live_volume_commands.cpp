@@ -1,0 +1,236 @@
+// The online commands about a session's live volume: `watch` (events as JSON lines, optionally
+// until the volume reaches a version), `export` (the volume as OME-TIFF), and the daemon side of
+// `render --session`.
+
+#include <unistd.h>
+
+#include <fstream>
+#include <memory>
+#include <string>
+
+#include <fmt/core.h>
+#include <nlohmann/json.hpp>
+
+#include "daemon/cli/commands.h"
+#include "daemon/cli/daemon_client.h"
+#include "daemon/cli/live_volume.h"
+#include "daemon/cli/report.h"
+#include "pipeline/io/atomic_file.h"
+
+namespace microvol::cli {
+
+namespace {
+
+nlohmann::json eventJson(const v1::Event& e) {
+    nlohmann::json j{{"serial", e.serial()}, {"kind", e.kind()}, {"session", e.session_id()}};
+    if (e.slice_index() >= 0) {
+        j["slice"] = e.slice_index();
+    }
+    if (e.kind() == "volume") {
+        j["volume_version"] = e.volume_version();
+    }
+    if (e.kind() == "registered") {
+        j["score"] = e.score();
+    }
+    if (e.kind() == "dropped") {
+        j["count"] = e.count();
+    }
+    if (!e.message().empty()) {
+        j["message"] = e.message();
+    }
+    if (e.events_lost() > 0) {
+        j["events_lost"] = e.events_lost();
+    }
+    return j;
+}
+
+struct WatchOptions {
+    std::int64_t session = 0;
+    std::uint64_t untilVolume = 0;
+    int timeoutS = 0;
+    bool quiet = false;
+};
+
+int runWatch(const WatchOptions& o) {
+    constexpr std::string_view kName = "watch";
+    auto stub = connect();
+    grpc::ClientContext context;
+    if (o.timeoutS > 0) {
+        context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(o.timeoutS));
+    }
+    v1::WatchEventsRequest request;
+    request.set_session_id(o.session);
+    auto reader = stub->WatchEvents(&context, request);
+    v1::Event event;
+    // The server's first event says the subscription stands: from here on nothing is missed, so
+    // the current state can be checked without a race.
+    if (!reader->Read(&event)) {
+        return reportStatus(kName, reader->Finish());
+    }
+    const auto reached = [&](std::uint64_t version) {
+        return o.untilVolume > 0 && version >= o.untilVolume;
+    };
+    if (o.untilVolume > 0) {
+        v1::GetSessionRequest get;
+        get.set_id(o.session);
+        v1::Session session;
+        auto getContext = contextWithDeadline();
+        if (const auto status = stub->GetSession(getContext.get(), get, &session); !status.ok()) {
+            context.TryCancel();
+            return reportStatus(kName, status);
+        }
+        if (reached(session.volume_version())) {
+            context.TryCancel();
+            fmt::print("{}\n", nlohmann::json{{"session", o.session},
+                                              {"volume_version", session.volume_version()}}
+                                   .dump());
+            return kExitOk;
+        }
+    }
+    while (reader->Read(&event)) {
+        if (!o.quiet) {
+            fmt::print("{}\n", eventJson(event).dump());
+            std::fflush(stdout);
+        }
+        if (event.kind() == "volume" && reached(event.volume_version())) {
+            context.TryCancel();
+            if (o.quiet) {
+                fmt::print("{}\n", nlohmann::json{{"session", o.session},
+                                                  {"volume_version", event.volume_version()}}
+                                       .dump());
+            }
+            return kExitOk;
+        }
+    }
+    const grpc::Status status = reader->Finish();
+    if (status.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED) {
+        fmt::print(stderr, "microvol watch: volume version {} not reached within {} s\n",
+                   o.untilVolume, o.timeoutS);
+        return kExitFailure;
+    }
+    return status.ok() ? kExitOk : reportStatus(kName, status);
+}
+
+struct ExportOptions {
+    std::int64_t session = 0;
+    std::string output;
+};
+
+int runExport(const ExportOptions& o) {
+    constexpr std::string_view kName = "export";
+    auto temp = pipeline::tempPathFor(o.output);
+    if (!temp) {
+        return reportError(kName, temp.error());
+    }
+    auto context = contextWithDeadline(std::chrono::seconds(600));
+    v1::ExportRequest request;
+    request.set_session_id(o.session);
+    auto reader = connect()->Export(context.get(), request);
+    std::ofstream out(*temp, std::ios::binary);
+    v1::ExportChunk chunk;
+    std::uint64_t received = 0;
+    std::uint64_t total = 0;
+    std::uint64_t version = 0;
+    const bool showProgress = ::isatty(STDERR_FILENO) != 0;
+    while (reader->Read(&chunk)) {
+        out.write(chunk.data().data(), static_cast<std::streamsize>(chunk.data().size()));
+        received += chunk.data().size();
+        total = chunk.total_bytes();
+        version = chunk.volume_version();
+        if (showProgress) {
+            fmt::print(stderr, "\rmicrovol export: {:.1f} of {:.1f} MiB",
+                       double(received) / 1048576.0, double(total) / 1048576.0);
+        }
+    }
+    if (showProgress) {
+        fmt::print(stderr, "\n");
+    }
+    out.close();
+    const grpc::Status status = reader->Finish();
+    std::error_code ec;
+    if (!status.ok() || !out || received != total) {
+        std::filesystem::remove(*temp, ec);
+        if (status.ok()) {
+            return reportError(kName,
+                               Error(ErrorCode::DataLoss, fmt::format("{}: received {} of {} bytes",
+                                                                      o.output, received, total)));
+        }
+        return reportStatus(kName, status);
+    }
+    if (auto ok = pipeline::commitFile(*temp, o.output); !ok) {
+        std::filesystem::remove(*temp, ec);
+        return reportError(kName, ok.error());
+    }
+    fmt::print(
+        "{}\n",
+        nlohmann::json{{"volume", o.output}, {"volume_version", version}, {"bytes", received}}
+            .dump());
+    return kExitOk;
+}
+
+}  // namespace
+
+int renderThroughDaemon(std::int64_t session, const v1::RenderParameters& parameters,
+                        const std::string& output) {
+    constexpr std::string_view kName = "render";
+    v1::RenderRequest request;
+    request.set_session_id(session);
+    *request.mutable_parameters() = parameters;
+    v1::RenderResponse response;
+    auto context = contextWithDeadline(std::chrono::seconds(120));
+    const auto status = connect()->Render(context.get(), request, &response);
+    if (!status.ok()) {
+        return reportStatus(kName, status);
+    }
+    auto temp = pipeline::tempPathFor(output);
+    if (!temp) {
+        return reportError(kName, temp.error());
+    }
+    std::ofstream(*temp, std::ios::binary)
+        .write(response.png().data(), static_cast<std::streamsize>(response.png().size()));
+    if (auto ok = pipeline::commitFile(*temp, output); !ok) {
+        return reportError(kName, ok.error());
+    }
+    fmt::print("{}\n", nlohmann::json{{"image", output},
+                                      {"volume_version", response.volume_version()},
+                                      {"render_ms", response.render_ms()},
+                                      {"samples", response.samples()},
+                                      {"width", response.width()},
+                                      {"height", response.height()}}
+                           .dump());
+    return kExitOk;
+}
+
+Command addWatchCommand(CLI::App& app) {
+    auto o = std::make_shared<WatchOptions>();
+    CLI::App* sub = app.add_subcommand("watch", "Print microvold's events as JSON lines");
+    sub->add_option("--session", o->session, "Only this session's events (0 = all)")
+        ->capture_default_str();
+    sub->add_option("--until-volume", o->untilVolume,
+                    "Exit once the session's volume has this many slices (needs --session)");
+    sub->add_option("--timeout", o->timeoutS, "Give up after this many seconds (0 = never)")
+        ->capture_default_str();
+    sub->add_flag("--quiet", o->quiet, "Print only the final state (with --until-volume)");
+    return Command{sub, [o] {
+                       if (o->untilVolume > 0 && o->session == 0) {
+                           fmt::print(stderr, "microvol watch: --until-volume needs --session\n");
+                           return kExitFailure;
+                       }
+                       if (o->timeoutS < 0) {
+                           fmt::print(stderr, "microvol watch: timeout must be >= 0, got {}\n",
+                                      o->timeoutS);
+                           return kExitFailure;
+                       }
+                       return runWatch(*o);
+                   }};
+}
+
+Command addExportCommand(CLI::App& app) {
+    auto o = std::make_shared<ExportOptions>();
+    CLI::App* sub = app.add_subcommand("export", "Save a session's live volume as OME-TIFF");
+    sub->add_option("--session", o->session, "Session id")->required();
+    sub->add_option("-o,--output", o->output, "Volume file (.ome.tif)")->required();
+    return Command{sub, [o] { return runExport(*o); }};
+}
+
+}  // namespace microvol::cli

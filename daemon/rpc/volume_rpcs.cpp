@@ -1,0 +1,182 @@
+// Render and Export: what reads a session's live volume. Both take the newest snapshot when
+// they start and keep it (a shared_ptr) while the next version is built.
+
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include <fmt/format.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "daemon/rpc/microvol_service.h"
+#include "daemon/rpc/render_parameters.h"
+#include "daemon/rpc/status.h"
+#include "pipeline/export/ome_tiff.h"
+
+namespace microvol::daemon {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr std::size_t kExportChunkBytes = 1 << 20;
+
+// The session's newest volume, or why there is none.
+Result<std::shared_ptr<const VolumeSnapshot>> newestVolume(SliceStore& store,
+                                                           const LiveSessions& sessions,
+                                                           std::int64_t sessionId) {
+    if (auto session = store.session(sessionId); !session) {
+        return tl::unexpected(session.error());
+    }
+    const SessionProcessor* processor = sessions.find(sessionId);
+    auto snapshot = processor != nullptr ? processor->snapshot() : nullptr;
+    if (!snapshot) {
+        return fail(ErrorCode::FailedPrecondition,
+                    "session {}: no volume yet (no slice has been processed)", sessionId);
+    }
+    return snapshot;
+}
+
+// Streams a finished export file, chunk by chunk, and removes it when the call ends.
+class ExportWriter final : public grpc::ServerWriteReactor<v1::ExportChunk> {
+  public:
+    ExportWriter() = default;
+
+    // On a work-pool thread: either a file to stream or an error to finish with.
+    void start(Result<std::pair<fs::path, std::uint64_t>> exported) {
+        if (!exported) {
+            Finish(toGrpcStatus(exported.error()));
+            return;
+        }
+        file_ = exported->first;
+        version_ = exported->second;
+        in_.open(file_, std::ios::binary);
+        std::error_code ec;
+        total_ = fs::file_size(file_, ec);
+        if (!in_ || ec) {
+            Finish(grpc::Status(grpc::StatusCode::INTERNAL, "export: cannot read the file back"));
+            return;
+        }
+        next();
+    }
+
+    void OnWriteDone(bool ok) override {
+        if (!ok) {
+            Finish(grpc::Status(grpc::StatusCode::CANCELLED, "export: the client went away"));
+            return;
+        }
+        next();
+    }
+
+    void OnDone() override {
+        std::error_code ec;
+        if (!file_.empty()) {
+            in_.close();
+            fs::remove(file_, ec);
+        }
+        delete this;
+    }
+
+  private:
+    void next() {
+        std::string buffer(kExportChunkBytes, '\0');
+        in_.read(buffer.data(), static_cast<std::streamsize>(buffer.size()));
+        const auto got = static_cast<std::size_t>(in_.gcount());
+        if (got == 0) {
+            Finish(grpc::Status::OK);
+            return;
+        }
+        buffer.resize(got);
+        chunk_.set_data(std::move(buffer));
+        chunk_.set_volume_version(version_);
+        chunk_.set_total_bytes(total_);
+        StartWrite(&chunk_);
+    }
+
+    fs::path file_;
+    std::ifstream in_;
+    std::uint64_t version_ = 0;
+    std::uint64_t total_ = 0;
+    v1::ExportChunk chunk_;
+};
+
+}  // namespace
+
+grpc::ServerUnaryReactor* MicrovolService::Render(grpc::CallbackServerContext* context,
+                                                  const v1::RenderRequest* request,
+                                                  v1::RenderResponse* response) {
+    auto* reactor = context->DefaultReactor();
+    auto params = renderParamsFrom(request->parameters());
+    if (!params) {
+        reactor->Finish(toGrpcStatus(params.error()));
+        return reactor;
+    }
+    auto snapshot = newestVolume(parts_.store, parts_.sessions, request->session_id());
+    if (!snapshot) {
+        reactor->Finish(toGrpcStatus(snapshot.error()));
+        return reactor;
+    }
+    const bool queued =
+        parts_.renders.submit([reactor, response, params = *params, snapshot = *snapshot] {
+            pipeline::RenderStats stats;
+            auto image = snapshot->renderer->render(params, &stats);
+            if (!image) {
+                reactor->Finish(toGrpcStatus(image.error().withContext("render")));
+                return;
+            }
+            cv::Mat bgra;
+            cv::cvtColor(*image, bgra, cv::COLOR_RGBA2BGRA);  // OpenCV's channel order
+            std::vector<std::uint8_t> png;
+            if (!cv::imencode(".png", bgra, png)) {
+                reactor->Finish(grpc::Status(grpc::StatusCode::INTERNAL, "render: PNG encoding"));
+                return;
+            }
+            response->set_png(png.data(), png.size());
+            response->set_render_ms(stats.milliseconds);
+            response->set_samples(stats.samples);
+            response->set_volume_version(snapshot->version);
+            response->set_width(image->cols);
+            response->set_height(image->rows);
+            reactor->Finish(grpc::Status::OK);
+        });
+    if (!queued) {
+        reactor->Finish(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
+                                     "render: the daemon's render backlog is full; retry later"));
+    }
+    return reactor;
+}
+
+grpc::ServerWriteReactor<v1::ExportChunk>* MicrovolService::Export(
+    grpc::CallbackServerContext*, const v1::ExportRequest* request) {
+    auto* writer = new ExportWriter();
+    auto snapshot = newestVolume(parts_.store, parts_.sessions, request->session_id());
+    if (!snapshot) {
+        writer->start(tl::unexpected(snapshot.error()));
+        return writer;
+    }
+    const fs::path dir = fs::path(parts_.dataDir) / "exports";
+    const bool queued =
+        parts_.renders.submit([writer, dir, snapshot = *snapshot, session = request->session_id()] {
+            std::error_code ec;
+            fs::create_directories(dir, ec);
+            // Unique per call: concurrent exports of one session do not share a file.
+            static std::atomic<std::uint64_t> counter{0};
+            const fs::path file = dir / fmt::format("session-{}-v{}-{}-{}.ome.tif", session,
+                                                    snapshot->version, ::getpid(), ++counter);
+            if (auto ok = pipeline::writeOmeTiff(file, *snapshot->volume); !ok) {
+                fs::remove(file, ec);
+                writer->start(tl::unexpected(ok.error().withContext("export")));
+                return;
+            }
+            writer->start(std::make_pair(file, snapshot->version));
+        });
+    if (!queued) {
+        writer->start(fail(ErrorCode::ResourceExhausted,
+                           "export: the daemon's render backlog is full; retry later"));
+    }
+    return writer;
+}
+
+}  // namespace microvol::daemon

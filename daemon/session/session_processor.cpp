@@ -1,0 +1,158 @@
+#include "daemon/session/session_processor.h"
+
+#include <fmt/format.h>
+
+#include "pipeline/core/logging.h"
+#include "pipeline/io/image.h"
+#include "pipeline/register/warp.h"
+#include "pipeline/volume/slice_stack.h"
+
+namespace microvol::daemon {
+
+SessionProcessor::SessionProcessor(SliceStore& store, EventBus& events, SessionRecord session,
+                                   std::size_t queueCapacity)
+    : store_(store), events_(events), session_(std::move(session)), queue_(queueCapacity) {
+    // The volume's slices must stay comparable: no per-slice contrast stretch, no segmentation
+    // (the session's parameters will choose them once the API carries them).
+    chain_.contrast.method = pipeline::ContrastMethod::None;
+    chain_.segment.reset();
+    worker_ = std::thread([this] { run(); });
+}
+
+SessionProcessor::~SessionProcessor() {
+    stopping_ = true;
+    queue_.close();
+    worker_.join();
+}
+
+bool SessionProcessor::enqueue(const SliceRecord& slice) {
+    const bool queued = queue_.push(slice);
+    std::lock_guard lock(mutex_);
+    ++(queued ? counters_.queued : counters_.rejected);
+    return queued;
+}
+
+std::shared_ptr<const VolumeSnapshot> SessionProcessor::snapshot() const {
+    std::lock_guard lock(mutex_);
+    return snapshot_;
+}
+
+ProcessingCounters SessionProcessor::counters() const {
+    std::lock_guard lock(mutex_);
+    return counters_;
+}
+
+void SessionProcessor::run() {
+    while (auto slice = queue_.pop()) {
+        if (stopping_) {
+            break;  // the rest stays "captured" and is processed at the next start
+        }
+        process(*slice);
+    }
+}
+
+void SessionProcessor::fail(const SliceRecord& slice, const Error& error) {
+    log::get("processing")
+        ->warn("session {} slice {}: {}", session_.id, slice.metadata.index, error.message());
+    (void)store_.recordProcessed(slice.id, "failed: " + error.message(), std::nullopt);
+    {
+        std::lock_guard lock(mutex_);
+        ++counters_.failed;
+    }
+    events_.publish(
+        makeEvent(EventKind::Error, session_.id, slice.metadata.index, error.message()));
+}
+
+void SessionProcessor::process(const SliceRecord& slice) {
+    const int index = slice.metadata.index;
+    auto frame = store_.readSlicePixels(slice);
+    if (!frame) {
+        return fail(slice, frame.error());
+    }
+    auto processed = pipeline::processSlice(pipeline::viewOf(*frame), chain_, index);
+    if (!processed) {
+        return fail(slice, processed.error());
+    }
+    const cv::Mat image = processed->image;
+    if (!warped_.empty() &&
+        (image.type() != warped_.front().type() || image.size() != warped_.front().size())) {
+        return fail(slice,
+                    Error(ErrorCode::InvalidArgument,
+                          fmt::format("slice {}: {}x{} {} does not match the first "
+                                      "slice's {}x{} {}",
+                                      index, image.cols, image.rows,
+                                      pixelFormatName(pipeline::pixelFormatOf(image)),
+                                      warped_.front().cols, warped_.front().rows,
+                                      pixelFormatName(pipeline::pixelFormatOf(warped_.front())))));
+    }
+    events_.publish(makeEvent(EventKind::Processed, session_.id, index));
+
+    ProcessingResult result;
+    pipeline::Transform2D toFirst;  // identity for the first slice
+    if (!previous_.empty()) {
+        auto toPrevious = pipeline::registerSlices(previous_, image, registration_);
+        if (!toPrevious) {
+            return fail(slice, toPrevious.error().withContext(fmt::format("slice {}", index)));
+        }
+        toFirst = previousToFirst.compose(*toPrevious);
+        result.toPreviousJson = pipeline::toJson(*toPrevious);
+        result.provenance = "automatic";
+        result.score = toPrevious->score;
+        result.needsReview = toPrevious->needsReview;
+        auto registered = makeEvent(EventKind::Registered, session_.id, index,
+                                    toPrevious->needsReview ? "needs review" : "");
+        registered.score = toPrevious->score;
+        events_.publish(std::move(registered));
+    } else {
+        result.toPreviousJson = pipeline::toJson(toFirst);
+        result.provenance = "automatic";
+        result.score = 1.0;
+    }
+    auto warped = pipeline::warpToReference(
+        image, toFirst, warped_.empty() ? image.size() : warped_.front().size());
+    if (!warped) {
+        return fail(slice, warped.error());
+    }
+    if (auto ok = store_.recordProcessed(slice.id, "processed", result); !ok) {
+        return fail(slice, ok.error());
+    }
+    previous_ = image;
+    previousToFirst = toFirst;
+    warped_.push_back(*warped);
+    thicknesses_.push_back(slice.metadata.thicknessUm);
+    publishVolume();
+}
+
+void SessionProcessor::publishVolume() {
+    // Already in the first slice's frame: stacked with identity transforms.
+    std::vector<pipeline::StackSlice> stack;
+    stack.reserve(warped_.size());
+    for (std::size_t k = 0; k < warped_.size(); ++k) {
+        stack.push_back({warped_[k], {}, thicknesses_[k], {}});
+    }
+    pipeline::StackParams params;
+    params.canvas = warped_.front().size();
+    params.pixelSizeUm = session_.pixelSizeUm;
+    params.interpolation = pipeline::Interpolation::Nearest;  // identity: no resampling at all
+    auto volume = pipeline::assembleVolume(stack, params);
+    if (!volume) {
+        log::get("processing")
+            ->error("session {}: volume: {}", session_.id, volume.error().message());
+        return;
+    }
+    auto next = std::make_shared<VolumeSnapshot>();
+    next->version = warped_.size();
+    next->volume = std::make_shared<const pipeline::Volume>(std::move(*volume));
+    next->renderer = std::make_shared<const pipeline::VolumeRenderer>(*next->volume);
+    {
+        std::lock_guard lock(mutex_);
+        snapshot_ = next;
+        ++counters_.processed;
+    }
+    auto versioned =
+        makeEvent(EventKind::VolumeVersion, session_.id, static_cast<int>(warped_.size()) - 1);
+    versioned.volumeVersion = next->version;
+    events_.publish(std::move(versioned));
+}
+
+}  // namespace microvol::daemon

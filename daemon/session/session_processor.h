@@ -1,0 +1,91 @@
+#pragma once
+
+// The live volume of one session (issue: processing queue). Committed slices are queued in index
+// order; one worker per session runs the 2D chain on each, registers it to the slice before it
+// (affine, automatic), warps it into the first slice's frame and publishes a new volume version.
+// The volume grows while sectioning continues. Each version is an immutable snapshot: renders and
+// exports hold a shared_ptr to the one they started with while the next is built.
+//
+// The first slice is the live reference (a middle slice would move as the stack grows), so a new
+// slice never changes the transforms of the ones before it: each is warped once. A slice that
+// cannot be processed (unreadable, another size or format than the first) is marked failed in
+// the store and left out; registration continues from the last good slice. Slices the store
+// holds as captured are queued again at start-up: processing resumes after a crash.
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "daemon/session/event_bus.h"
+#include "daemon/store/slice_store.h"
+#include "pipeline/core/bounded_queue.h"
+#include "pipeline/register/register.h"
+#include "pipeline/render/renderer.h"
+#include "pipeline/stages/slice_chain.h"
+#include "pipeline/volume/volume.h"
+
+namespace microvol::daemon {
+
+struct VolumeSnapshot {
+    std::uint64_t version = 0;  // slices in the volume; increases by one per processed slice
+    std::shared_ptr<const pipeline::Volume> volume;
+    std::shared_ptr<const pipeline::VolumeRenderer> renderer;  // prepared once per version
+};
+
+struct ProcessingCounters {
+    std::uint64_t queued = 0;     // accepted into the queue
+    std::uint64_t processed = 0;  // in the volume
+    std::uint64_t failed = 0;     // left out (see the slice's status)
+    std::uint64_t rejected = 0;   // not queued: the queue was full (processed at next start)
+};
+
+class SessionProcessor {
+  public:
+    // `store` and `events` must outlive the processor.
+    SessionProcessor(SliceStore& store, EventBus& events, SessionRecord session,
+                     std::size_t queueCapacity);
+    // Finishes the slice in hand, abandons the rest of the queue (they stay "captured" in the
+    // store and are processed at the next start), joins the worker.
+    ~SessionProcessor();
+    SessionProcessor(const SessionProcessor&) = delete;
+    SessionProcessor& operator=(const SessionProcessor&) = delete;
+
+    // Queues a committed slice (in index order). False when the queue is full.
+    bool enqueue(const SliceRecord& slice);
+    // The newest volume, or null before the first slice is processed.
+    std::shared_ptr<const VolumeSnapshot> snapshot() const;
+    ProcessingCounters counters() const;
+
+  private:
+    void run();
+    void process(const SliceRecord& slice);
+    void fail(const SliceRecord& slice, const Error& error);
+    void publishVolume();
+
+    SliceStore& store_;
+    EventBus& events_;
+    const SessionRecord session_;
+    pipeline::SliceChainParams chain_;
+    pipeline::RegistrationParams registration_;
+
+    BoundedQueue<SliceRecord> queue_;
+    std::atomic<bool> stopping_{false};
+
+    // The worker's own state.
+    cv::Mat previous_;                      // last processed slice, for the next registration
+    pipeline::Transform2D previousToFirst;  // its transform into the first slice
+    std::vector<cv::Mat> warped_;           // processed slices in the first slice's frame
+    std::vector<double> thicknesses_;
+
+    mutable std::mutex mutex_;  // guards snapshot_ and counters_
+    std::shared_ptr<const VolumeSnapshot> snapshot_;
+    ProcessingCounters counters_;
+    std::thread worker_;
+};
+
+}  // namespace microvol::daemon

@@ -1,0 +1,368 @@
+// The daemon's live volume end to end, through the real microvold: replay capture of real
+// sections with their thicknesses -> processed -> registered -> volume versions -> rendered ->
+// exported, with the events in order; bad requests; concurrent renders during capture; and a
+// SIGKILL in the middle of capturing and processing.
+
+#include <algorithm>
+#include <condition_variable>
+#include <fstream>
+#include <mutex>
+#include <thread>
+
+#include <gtest/gtest.h>
+
+#include "pipeline/export/ome_tiff.h"
+#include "pipeline/io/image_file.h"
+#include "tests/support/daemon_process.h"
+#include "tests/support/scratch.h"
+
+namespace microvol {
+namespace {
+
+namespace fs = std::filesystem;
+using std::chrono::seconds;
+using testing::context;
+using testing::Daemon;
+
+constexpr double kPixelSizeUm = 4.0;
+
+// Events of one session, read on their own thread; waits use a condition variable.
+class EventLog {
+  public:
+    EventLog(v1::Microvol::Stub& stub, std::int64_t session) {
+        v1::WatchEventsRequest request;
+        request.set_session_id(session);
+        reader_ = stub.WatchEvents(&context_, request);
+        thread_ = std::thread([this] {
+            v1::Event event;
+            while (reader_->Read(&event)) {
+                std::lock_guard lock(mutex_);
+                events_.push_back(event);
+                changed_.notify_all();
+            }
+        });
+        // The subscription stands once "watching" arrived: nothing after it is missed.
+        waitFor([](const std::vector<v1::Event>& e) { return !e.empty(); });
+    }
+    ~EventLog() {
+        context_.TryCancel();
+        thread_.join();
+        (void)reader_->Finish();
+    }
+    // Waits (up to 60 s) until `done(events)`; returns whether it became true.
+    bool waitFor(const std::function<bool(const std::vector<v1::Event>&)>& done) {
+        std::unique_lock lock(mutex_);
+        return changed_.wait_for(lock, seconds(60), [&] { return done(events_); });
+    }
+    bool waitForVolume(std::uint64_t version) {
+        return waitFor([version](const std::vector<v1::Event>& events) {
+            return std::any_of(events.begin(), events.end(), [&](const v1::Event& e) {
+                return e.kind() == "volume" && e.volume_version() >= version;
+            });
+        });
+    }
+    std::vector<v1::Event> events() {
+        std::lock_guard lock(mutex_);
+        return events_;
+    }
+
+  private:
+    grpc::ClientContext context_;
+    std::unique_ptr<grpc::ClientReader<v1::Event>> reader_;
+    std::mutex mutex_;
+    std::condition_variable changed_;
+    std::vector<v1::Event> events_;
+    std::thread thread_;
+};
+
+class LiveVolumeTest : public ::testing::Test {
+  protected:
+    std::int64_t createSession(Daemon& daemon) {
+        v1::CreateSessionRequest request;
+        request.set_specimen("mouse brain");
+        request.set_pixel_size_um(kPixelSizeUm);
+        request.set_default_thickness_um(50);
+        request.set_camera_uri("replay:" + std::string(MICROVOL_SAMPLE_SERIES));
+        v1::Session session;
+        EXPECT_TRUE(daemon.stub().CreateSession(context().get(), request, &session).ok());
+        return session.id();
+    }
+    static grpc::Status capture(Daemon& daemon, std::int64_t session, double thickness,
+                                v1::Slice* slice = nullptr) {
+        v1::CaptureSliceRequest request;
+        request.set_session_id(session);
+        request.set_thickness_um(thickness);
+        v1::Slice ignored;
+        return daemon.stub().CaptureSlice(context().get(), request, slice ? slice : &ignored);
+    }
+    static grpc::Status render(Daemon& daemon, std::int64_t session, int width, int height,
+                               v1::RenderResponse* response) {
+        v1::RenderRequest request;
+        request.set_session_id(session);
+        request.mutable_parameters()->set_width(width);
+        request.mutable_parameters()->set_height(height);
+        request.mutable_parameters()->set_classifier("drebin");
+        request.mutable_parameters()->set_azimuth_deg(30);
+        request.mutable_parameters()->set_elevation_deg(30);
+        return daemon.stub().Render(context(seconds(60)).get(), request, response);
+    }
+
+    testing::ScratchDir dir_{"microvol-live"};
+};
+
+// Purpose: the whole path. Six real sections with their own thicknesses become a six-slice
+// volume; each slice's events come in the order captured < committed < processed < registered <
+// volume; the render is a PNG of the asked size with tissue in it; the export re-reads with the
+// grid size and the physical sizes (pixel size, per-slice thickness). Example failure: a volume
+// version published before its slice was registered, or an export that loses the z spacing.
+TEST_F(LiveVolumeTest, CaptureProcessRegisterRenderExport) {
+    Daemon daemon(dir_.path());
+    ASSERT_TRUE(daemon.ready());
+    const std::int64_t session = createSession(daemon);
+    EventLog log(daemon.stub(), session);
+    const std::vector<double> thicknesses{50, 50, 40, 60, 50, 45};
+    for (const double t : thicknesses) {
+        ASSERT_TRUE(capture(daemon, session, t).ok());
+    }
+    ASSERT_TRUE(log.waitForVolume(thicknesses.size())) << "the volume never reached 6 slices";
+
+    const auto events = log.events();
+    EXPECT_EQ(events.front().kind(), "watching");
+    for (std::size_t k = 1; k < events.size(); ++k) {
+        EXPECT_GT(events[k].serial(), events[k - 1].serial());
+    }
+    for (int slice = 0; slice < static_cast<int>(thicknesses.size()); ++slice) {
+        std::vector<std::string> kinds;
+        for (const auto& e : events) {
+            if (e.slice_index() == slice) {
+                kinds.push_back(e.kind());
+            }
+        }
+        std::vector<std::string> expected{"captured", "committed", "processed"};
+        if (slice > 0) {
+            expected.push_back("registered");
+        }
+        expected.push_back("volume");
+        EXPECT_EQ(kinds, expected) << "slice " << slice;
+    }
+
+    v1::RenderResponse rendered;
+    ASSERT_TRUE(render(daemon, session, 320, 240, &rendered).ok());
+    EXPECT_EQ(rendered.volume_version(), thicknesses.size());
+    EXPECT_GT(rendered.samples(), 0u);
+    std::ofstream(dir_ / "view.png", std::ios::binary) << rendered.png();
+    auto image = pipeline::readImage(dir_ / "view.png");
+    ASSERT_TRUE(image) << image.error().message();
+    EXPECT_EQ(image->cols, 320);
+    EXPECT_EQ(image->rows, 240);
+
+    grpc::ClientContext exportContext;
+    v1::ExportRequest exportRequest;
+    exportRequest.set_session_id(session);
+    auto reader = daemon.stub().Export(&exportContext, exportRequest);
+    std::ofstream out(dir_ / "volume.ome.tif", std::ios::binary);
+    v1::ExportChunk chunk;
+    std::uint64_t bytes = 0;
+    while (reader->Read(&chunk)) {
+        out << chunk.data();
+        bytes += chunk.data().size();
+        EXPECT_EQ(chunk.volume_version(), thicknesses.size());
+    }
+    ASSERT_TRUE(reader->Finish().ok());
+    out.close();
+    EXPECT_EQ(bytes, chunk.total_bytes());
+    auto volume = pipeline::readOmeTiff(dir_ / "volume.ome.tif");
+    ASSERT_TRUE(volume) << volume.error().message();
+    EXPECT_EQ(volume->depth(), static_cast<int>(thicknesses.size()));
+    EXPECT_EQ(volume->width(), 512);
+    EXPECT_EQ(volume->height(), 335);
+    EXPECT_DOUBLE_EQ(volume->spacingXUm(), kPixelSizeUm);
+    EXPECT_EQ(volume->thicknessesUm(), thicknesses);
+
+    // The CLI's view of the same session.
+    const std::string cli = std::string(MICROVOL_CLI) + " --socket " + daemon.socket();
+    const auto waited = testing::runCommand(cli + " watch --session " + std::to_string(session) +
+                                            " --until-volume 6 --timeout 30 --quiet");
+    ASSERT_EQ(waited.exitCode, 0) << waited.output;
+    const auto exported = testing::runCommand(cli + " export --session " + std::to_string(session) +
+                                              " -o " + (dir_ / "cli.ome.tif"));
+    ASSERT_EQ(exported.exitCode, 0) << exported.output;
+    EXPECT_EQ(pipeline::readOmeTiff(dir_ / "cli.ome.tif")->depth(), 6);
+    const auto view =
+        testing::runCommand(cli + " render --session " + std::to_string(session) + " -o " +
+                            (dir_ / "cli.png") + " --width 64 --height 48 --classifier drebin");
+    ASSERT_EQ(view.exitCode, 0) << view.output;
+    EXPECT_EQ(pipeline::readImage(dir_ / "cli.png")->cols, 64);
+    const auto levoy = testing::runCommand(cli + " render --session " + std::to_string(session) +
+                                           " -o " + (dir_ / "iso.png") +
+                                           " --width 32 --height 32 --classifier levoy --iso 150");
+    EXPECT_EQ(levoy.exitCode, 0) << levoy.output;
+    const auto offlineOnly =
+        testing::runCommand(cli + " render --session " + std::to_string(session) + " -o " +
+                            (dir_ / "x.png") + " --threads 2");
+    EXPECT_NE(offlineOnly.exitCode, 0);
+    EXPECT_NE(offlineOnly.output.find("--threads is not available with --session"),
+              std::string::npos)
+        << offlineOnly.output;
+}
+
+// Purpose: every bad request gets its status code and a message naming the object, and the
+// daemon keeps serving. Example failure: an oversized render that allocates 16 GB.
+TEST_F(LiveVolumeTest, BadRequestsGetTheirStatusAndTheDaemonKeepsServing) {
+    Daemon daemon(dir_.path());
+    ASSERT_TRUE(daemon.ready());
+    const std::int64_t session = createSession(daemon);
+    v1::RenderResponse response;
+    const auto early = render(daemon, session, 64, 64, &response);
+    EXPECT_EQ(early.error_code(), grpc::StatusCode::FAILED_PRECONDITION) << early.error_message();
+    EXPECT_NE(early.error_message().find("no volume yet"), std::string::npos);
+    const auto missing = render(daemon, 999, 64, 64, &response);
+    EXPECT_EQ(missing.error_code(), grpc::StatusCode::NOT_FOUND);
+    EXPECT_EQ(missing.error_message(), "session 999: not found");
+    const auto nan = capture(daemon, session, std::nan(""));
+    EXPECT_EQ(nan.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(nan.error_message().find("slice 0: thickness"), std::string::npos)
+        << nan.error_message();
+    EXPECT_EQ(capture(daemon, session, -1).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    {
+        EventLog log(daemon.stub(), session);
+        ASSERT_TRUE(capture(daemon, session, 50).ok());
+        ASSERT_TRUE(log.waitForVolume(1));
+    }
+    const auto huge = render(daemon, session, 100000, 100000, &response);
+    EXPECT_EQ(huge.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+    EXPECT_NE(huge.error_message().find("exceeds the daemon's limit"), std::string::npos);
+    v1::RenderRequest unknown;
+    unknown.set_session_id(session);
+    unknown.mutable_parameters()->set_classifier("mip");
+    const auto badName = daemon.stub().Render(context().get(), unknown, &response);
+    EXPECT_EQ(badName.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(badName.error_message().find("mip"), std::string::npos) << badName.error_message();
+    v1::ServerInfo info;
+    EXPECT_TRUE(daemon.stub().GetServerInfo(context().get(), {}, &info).ok());
+    EXPECT_TRUE(render(daemon, session, 64, 64, &response).ok());
+}
+
+// Purpose: eight clients render at once, over and over, while capture goes on: every render
+// succeeds (or is refused as RESOURCE_EXHAUSTED, never a crash or a hang), each client sees
+// volume versions that never go backwards, and the daemon's memory stays bounded.
+TEST_F(LiveVolumeTest, ConcurrentRendersWhileCapturing) {
+    Daemon daemon(dir_.path());
+    ASSERT_TRUE(daemon.ready());
+    const std::int64_t session = createSession(daemon);
+    {
+        EventLog log(daemon.stub(), session);
+        ASSERT_TRUE(capture(daemon, session, 50).ok());
+        ASSERT_TRUE(log.waitForVolume(1));
+    }
+    std::atomic<int> ok{0};
+    std::atomic<int> refused{0};
+    std::atomic<int> failed{0};
+    std::atomic<bool> backwards{false};
+    std::vector<std::thread> clients;
+    for (int c = 0; c < 8; ++c) {
+        clients.emplace_back([&] {
+            std::uint64_t last = 0;
+            for (int i = 0; i < 4; ++i) {
+                v1::RenderResponse response;
+                const auto status = render(daemon, session, 256, 256, &response);
+                if (status.ok()) {
+                    ++ok;
+                    backwards = backwards || response.volume_version() < last;
+                    last = response.volume_version();
+                } else if (status.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED) {
+                    ++refused;
+                } else {
+                    ++failed;
+                }
+            }
+        });
+    }
+    for (int k = 0; k < 8; ++k) {
+        EXPECT_TRUE(capture(daemon, session, 50).ok());
+    }
+    for (auto& client : clients) {
+        client.join();
+    }
+    EXPECT_EQ(failed, 0);
+    EXPECT_EQ(ok + refused, 32);
+    EXPECT_GT(ok, 0);
+    EXPECT_FALSE(backwards);
+    // Resident memory: nine 512x335 RGB slices and their volume are ~10 MB; renders and
+    // buffers must not pile up beyond a few hundred MB.
+    std::ifstream status("/proc/" + std::to_string(daemon.pid()) + "/status");
+    long rssKb = 0;
+    for (std::string line; std::getline(status, line);) {
+        if (line.rfind("VmRSS:", 0) == 0) {
+            rssKb = std::stol(line.substr(6));
+        }
+    }
+    EXPECT_GT(rssKb, 0);
+    EXPECT_LT(rssKb, 600 * 1024) << "microvold holds " << rssKb / 1024 << " MB";
+}
+
+// Purpose: SIGKILL while slices are being captured and processed. After the restart every slice
+// acknowledged as committed is there and readable, no temporary file is visible, and processing
+// resumes until the volume holds every stored slice.
+TEST_F(LiveVolumeTest, KillDuringCaptureAndProcessingLosesNothingAndResumes) {
+    std::vector<v1::Slice> acknowledged;
+    std::int64_t session = 0;
+    {
+        Daemon daemon(dir_.path());
+        ASSERT_TRUE(daemon.ready());
+        session = createSession(daemon);
+        std::atomic<bool> stop{false};
+        std::mutex mutex;
+        std::condition_variable enough;
+        std::thread capturer([&] {
+            while (!stop) {
+                v1::Slice slice;
+                if (!capture(daemon, session, 50, &slice).ok()) {
+                    break;  // the daemon is gone
+                }
+                std::lock_guard lock(mutex);
+                acknowledged.push_back(slice);
+                enough.notify_all();
+            }
+        });
+        {
+            std::unique_lock lock(mutex);
+            ASSERT_TRUE(
+                enough.wait_for(lock, seconds(60), [&] { return acknowledged.size() >= 8; }));
+        }
+        daemon.kill();  // mid-capture, with processing behind
+        stop = true;
+        capturer.join();
+    }
+    Daemon again(dir_.path());
+    ASSERT_TRUE(again.ready());
+    v1::ListSlicesRequest list;
+    list.set_session_id(session);
+    v1::ListSlicesResponse stored;
+    ASSERT_TRUE(again.stub().ListSlices(context().get(), list, &stored).ok());
+    ASSERT_GE(stored.slices_size(), static_cast<int>(acknowledged.size()));
+    for (const auto& ack : acknowledged) {
+        const auto found = std::find_if(stored.slices().begin(), stored.slices().end(),
+                                        [&](const v1::Slice& s) { return s.id() == ack.id(); });
+        ASSERT_NE(found, stored.slices().end()) << "slice " << ack.index() << " was lost";
+        auto pixels = pipeline::readImage(found->file());
+        ASSERT_TRUE(pixels) << pixels.error().message();
+        EXPECT_EQ(pixels->cols, 512);
+    }
+    for (const auto& entry : fs::recursive_directory_iterator(dir_.path())) {
+        EXPECT_EQ(entry.path().string().find(".tmp"), std::string::npos) << entry.path();
+    }
+    EventLog log(again.stub(), session);
+    v1::GetSessionRequest get;
+    get.set_id(session);
+    // Checked now and again at every event: processing may have finished before the watch.
+    EXPECT_TRUE(log.waitFor([&](const std::vector<v1::Event>&) {
+        v1::Session state;
+        return again.stub().GetSession(context().get(), get, &state).ok() &&
+               state.volume_version() == static_cast<std::uint64_t>(stored.slices_size());
+    })) << "processing did not resume to "
+        << stored.slices_size() << " slices";
+}
+
+}  // namespace
+}  // namespace microvol
