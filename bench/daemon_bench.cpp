@@ -3,7 +3,8 @@
 //     live volume (capture, store, 2D chain, registration, new volume version per slice), as
 //     slices/s from the first capture until the volume holds all of them;
 //   BM_RenderLatency: one 512x512 Drebin render of that volume per iteration, from 1, 4 and 16
-//     client threads at once (real time per render as each client sees it, queueing included).
+//     client threads at once: the mean time per render as each client sees it, queueing behind
+//     the others included (the daemon renders two at a time, each over all cores).
 
 #include <benchmark/benchmark.h>
 
@@ -108,7 +109,12 @@ void BM_RenderLatency(benchmark::State& state) {
     request.mutable_parameters()->set_classifier("drebin");
     request.mutable_parameters()->set_azimuth_deg(30);
     request.mutable_parameters()->set_elevation_deg(30);
+    double totalSeconds = 0;
+    std::int64_t renders = 0;
     for (auto _ : state) {
+        // Each client times its own calls: the latency it sees, queueing behind the others
+        // included (Google Benchmark's real time would divide the wall time by all iterations).
+        const auto start = std::chrono::steady_clock::now();
         v1::RenderResponse response;
         const auto status = d.daemon->stub().Render(
             testing::context(std::chrono::seconds(120)).get(), request, &response);
@@ -116,11 +122,20 @@ void BM_RenderLatency(benchmark::State& state) {
             state.SkipWithError(status.error_message().c_str());
             return;
         }
+        const double seconds =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        state.SetIterationTime(seconds);
+        totalSeconds += seconds;
+        ++renders;
     }
+    // Google Benchmark divides multi-threaded times by the thread count; this counter is the
+    // plain mean latency one client saw, averaged over the clients.
+    state.counters["latency_ms"] = benchmark::Counter(
+        renders > 0 ? 1e3 * totalSeconds / double(renders) : 0.0, benchmark::Counter::kAvgThreads);
 }
 BENCHMARK(BM_RenderLatency)
     ->Unit(benchmark::kMillisecond)
-    ->UseRealTime()
+    ->UseManualTime()
     ->MinTime(3.0)
     ->Threads(1)
     ->Threads(4)

@@ -9,7 +9,7 @@ results=${RESULTS:-bench/results}
 mkdir -p "$results"
 
 cmake --build "$build_dir" -j "$(nproc)" --target microvol_bench_stages microvol_bench_registration \
-  microvol_bench_render microvol-synth microvol-synth-volume >/dev/null
+  microvol_bench_render microvol_bench_daemon microvol-synth microvol-synth-volume >/dev/null
 
 # Identical inputs for both sides: the synthetic sections the C++ benchmark generates (seed 1).
 synth_dir="$results/inputs"
@@ -119,4 +119,23 @@ for name, b in ours.items():
     else:
         line += " | |"
     print(line)
+PY
+
+# The daemon end to end: ingest through a replay camera, render latency under 1/4/16 clients.
+"$build_dir/bench/microvol_bench_daemon" --benchmark_out="$results/daemon.json" \
+  --benchmark_out_format=json >/dev/null 2>&1
+/usr/bin/python3 - "$results/daemon.json" <<'PY'
+import json, sys
+runs = json.load(open(sys.argv[1]))["benchmarks"]
+print()
+print("| microvold | clients | result |")
+print("|---|---:|---:|")
+for b in runs:
+    if b["name"].startswith("BM_Ingest"):
+        print(f"| ingest: 35 sections 512x335 RGB, capture -> stored -> processed -> registered -> volume | 1 | {b['slices/s']:.1f} slices/s |")
+for b in runs:
+    if b["name"].startswith("BM_RenderLatency"):
+        threads = b["threads"]
+        latency = b["latency_ms"]
+        print(f"| render 512x512 Drebin, mean latency per client | {threads} | {latency:.0f} ms ({threads * 1000 / latency:.1f} renders/s) |")
 PY
