@@ -66,9 +66,9 @@ struct LiveDaemon {
         get.set_id(id);
         v1::Session state;
         bool done = daemon->stub().GetSession(testing::context().get(), get, &state).ok() &&
-                    state.volume_version() == kSlices;
+                    state.volume_slices() == kSlices;
         while (!done && reader->Read(&event)) {
-            done = event.kind() == "volume" && event.volume_version() == kSlices;
+            done = event.kind() == "volume" && event.count() == kSlices;
         }
         context.TryCancel();
         (void)reader->Finish();

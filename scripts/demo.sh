@@ -65,7 +65,7 @@ session=$(online session create --specimen "mouse brain (DeepSlice GLTa)" --stai
   | sed -n 's/.*"id":\([0-9]*\).*/\1/p')
 echo "demo: microvold session $session: capturing ${#slices[@]} sections through the daemon"
 online capture --session "$session" --thickness 50 --count "${#slices[@]}" > "$out_dir/volume/captured.jsonl"
-online watch --session "$session" --until-volume "${#slices[@]}" --timeout 300 --quiet
+online watch --session "$session" --until-slices "${#slices[@]}" --timeout 300 --quiet
 echo "demo: rendering the live volume and exporting it"
 online render --session "$session" -o "$out_dir/renders/drebin-az30-el30.png" --width 512 \
   --height 512 --classifier drebin --azimuth 30 --elevation 30

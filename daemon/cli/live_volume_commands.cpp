@@ -1,5 +1,5 @@
 // The online commands about a session's live volume: `watch` (events as JSON lines, optionally
-// until the volume reaches a version), `export` (the volume as OME-TIFF), and the daemon side of
+// until the volume holds N slices), `export` (the volume as OME-TIFF), and the daemon side of
 // `render --session`.
 
 #include <unistd.h>
@@ -28,6 +28,7 @@ nlohmann::json eventJson(const v1::Event& e) {
     }
     if (e.kind() == "volume") {
         j["volume_version"] = e.volume_version();
+        j["slices"] = e.count();
     }
     if (e.kind() == "registered") {
         j["score"] = e.score();
@@ -46,7 +47,7 @@ nlohmann::json eventJson(const v1::Event& e) {
 
 struct WatchOptions {
     std::int64_t session = 0;
-    std::uint64_t untilVolume = 0;
+    std::uint64_t untilSlices = 0;
     int timeoutS = 0;
     bool quiet = false;
 };
@@ -67,10 +68,10 @@ int runWatch(const WatchOptions& o) {
     if (!reader->Read(&event)) {
         return reportStatus(kName, reader->Finish());
     }
-    const auto reached = [&](std::uint64_t version) {
-        return o.untilVolume > 0 && version >= o.untilVolume;
+    const auto reached = [&](std::uint64_t slices) {
+        return o.untilSlices > 0 && slices >= o.untilSlices;
     };
-    if (o.untilVolume > 0) {
+    if (o.untilSlices > 0) {
         v1::GetSessionRequest get;
         get.set_id(o.session);
         v1::Session session;
@@ -79,10 +80,11 @@ int runWatch(const WatchOptions& o) {
             context.TryCancel();
             return reportStatus(kName, status);
         }
-        if (reached(session.volume_version())) {
+        if (reached(session.volume_slices())) {
             context.TryCancel();
             fmt::print("{}\n", nlohmann::json{{"session", o.session},
-                                              {"volume_version", session.volume_version()}}
+                                              {"volume_version", session.volume_version()},
+                                              {"slices", session.volume_slices()}}
                                    .dump());
             return kExitOk;
         }
@@ -92,11 +94,12 @@ int runWatch(const WatchOptions& o) {
             fmt::print("{}\n", eventJson(event).dump());
             std::fflush(stdout);
         }
-        if (event.kind() == "volume" && reached(event.volume_version())) {
+        if (event.kind() == "volume" && reached(event.count())) {
             context.TryCancel();
             if (o.quiet) {
                 fmt::print("{}\n", nlohmann::json{{"session", o.session},
-                                                  {"volume_version", event.volume_version()}}
+                                                  {"volume_version", event.volume_version()},
+                                                  {"slices", event.count()}}
                                        .dump());
             }
             return kExitOk;
@@ -104,8 +107,8 @@ int runWatch(const WatchOptions& o) {
     }
     const grpc::Status status = reader->Finish();
     if (status.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED) {
-        fmt::print(stderr, "microvol watch: volume version {} not reached within {} s\n",
-                   o.untilVolume, o.timeoutS);
+        fmt::print(stderr, "microvol watch: the volume did not reach {} slices within {} s\n",
+                   o.untilSlices, o.timeoutS);
         return kExitFailure;
     }
     return status.ok() ? kExitOk : reportStatus(kName, status);
@@ -206,14 +209,14 @@ Command addWatchCommand(CLI::App& app) {
     CLI::App* sub = app.add_subcommand("watch", "Print microvold's events as JSON lines");
     sub->add_option("--session", o->session, "Only this session's events (0 = all)")
         ->capture_default_str();
-    sub->add_option("--until-volume", o->untilVolume,
-                    "Exit once the session's volume has this many slices (needs --session)");
+    sub->add_option("--until-slices", o->untilSlices,
+                    "Exit once the session's volume holds this many slices (needs --session)");
     sub->add_option("--timeout", o->timeoutS, "Give up after this many seconds (0 = never)")
         ->capture_default_str();
-    sub->add_flag("--quiet", o->quiet, "Print only the final state (with --until-volume)");
+    sub->add_flag("--quiet", o->quiet, "Print only the final state (with --until-slices)");
     return Command{sub, [o] {
-                       if (o->untilVolume > 0 && o->session == 0) {
-                           fmt::print(stderr, "microvol watch: --until-volume needs --session\n");
+                       if (o->untilSlices > 0 && o->session == 0) {
+                           fmt::print(stderr, "microvol watch: --until-slices needs --session\n");
                            return kExitFailure;
                        }
                        if (o->timeoutS < 0) {

@@ -1,8 +1,10 @@
 # microvol_rpc: the gRPC adapter (the only code that includes gRPC headers besides the CLI's
 # client calls).
 add_library(microvol_rpc STATIC
+    convert.cpp
     microvol_service.cpp
     render_parameters.cpp
+    slice_rpcs.cpp
     status.cpp
     volume_rpcs.cpp
     watch_events.cpp

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include "daemon/rpc/convert.h"
 #include "daemon/rpc/status.h"
 #include "drivers/registry.h"
 
@@ -10,31 +11,6 @@ namespace microvol::daemon {
 namespace {
 
 constexpr std::chrono::milliseconds kCaptureTimeout{5000};
-constexpr std::size_t kMaxNotesBytes = 4096;
-
-grpc::ServerUnaryReactor* finish(grpc::CallbackServerContext* context, const grpc::Status& status) {
-    auto* reactor = context->DefaultReactor();
-    reactor->Finish(status);
-    return reactor;
-}
-
-void toProto(const SliceRecord& r, v1::Slice* out) {
-    out->set_id(r.id);
-    out->set_session_id(r.session);
-    out->set_index(r.metadata.index);
-    out->set_thickness_um(r.metadata.thicknessUm);
-    out->set_pixel_size_um(r.metadata.pixelSizeUm);
-    out->set_capture_time_ns(std::chrono::duration_cast<std::chrono::nanoseconds>(
-                                 r.metadata.captureTime.time_since_epoch())
-                                 .count());
-    out->set_camera(r.metadata.cameraId);
-    out->set_exposure_us(r.metadata.exposureUs);
-    out->set_gain_db(r.metadata.gainDb);
-    out->set_bit_depth(r.metadata.bitDepth);
-    out->set_sequence(r.metadata.sequence);
-    out->set_status(r.status);
-    out->set_file(r.file.string());
-}
 
 grpc::Status busy(const WorkPool& pool) {
     return grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
@@ -57,6 +33,7 @@ void MicrovolService::describe(const SessionRecord& s, v1::Session* out) const {
         const auto counters = processor->counters();
         const auto snapshot = processor->snapshot();
         out->set_volume_version(snapshot ? snapshot->version : 0);
+        out->set_volume_slices(snapshot ? snapshot->slices : 0);
         out->set_slices_queued(counters.queued);
         out->set_slices_processed(counters.processed);
         out->set_slices_failed(counters.failed);
@@ -75,7 +52,7 @@ grpc::ServerUnaryReactor* MicrovolService::GetServerInfo(grpc::CallbackServerCon
         response->add_classifiers(classifier);
     }
     response->set_data_dir(parts_.dataDir);
-    return finish(context, grpc::Status::OK);
+    return finishWith(context, grpc::Status::OK);
 }
 
 grpc::ServerUnaryReactor* MicrovolService::CreateSession(grpc::CallbackServerContext* context,
@@ -90,10 +67,10 @@ grpc::ServerUnaryReactor* MicrovolService::CreateSession(grpc::CallbackServerCon
     record.cameraUri = request->camera_uri();
     auto created = parts_.store.createSession(record);
     if (!created) {
-        return finish(context, toGrpcStatus(created.error()));
+        return finishWith(context, toGrpcStatus(created.error()));
     }
     describe(*created, response);
-    return finish(context, grpc::Status::OK);
+    return finishWith(context, grpc::Status::OK);
 }
 
 grpc::ServerUnaryReactor* MicrovolService::ListSessions(grpc::CallbackServerContext* context,
@@ -101,12 +78,12 @@ grpc::ServerUnaryReactor* MicrovolService::ListSessions(grpc::CallbackServerCont
                                                         v1::ListSessionsResponse* response) {
     auto sessions = parts_.store.sessions();
     if (!sessions) {
-        return finish(context, toGrpcStatus(sessions.error()));
+        return finishWith(context, toGrpcStatus(sessions.error()));
     }
     for (const auto& s : *sessions) {
         describe(s, response->add_sessions());
     }
-    return finish(context, grpc::Status::OK);
+    return finishWith(context, grpc::Status::OK);
 }
 
 grpc::ServerUnaryReactor* MicrovolService::GetSession(grpc::CallbackServerContext* context,
@@ -114,10 +91,10 @@ grpc::ServerUnaryReactor* MicrovolService::GetSession(grpc::CallbackServerContex
                                                       v1::Session* response) {
     auto s = parts_.store.session(request->id());
     if (!s) {
-        return finish(context, toGrpcStatus(s.error()));
+        return finishWith(context, toGrpcStatus(s.error()));
     }
     describe(*s, response);
-    return finish(context, grpc::Status::OK);
+    return finishWith(context, grpc::Status::OK);
 }
 
 Result<SliceRecord> MicrovolService::capture(const SessionRecord& session, double thicknessUm,
@@ -143,17 +120,7 @@ Result<SliceRecord> MicrovolService::capture(const SessionRecord& session, doubl
     m.bitDepth = frame->significantBits();
     m.sequence = frame->sequence;
     parts_.events.publish(makeEvent(EventKind::Captured, session.id, m.index));
-    auto record = parts_.store.commitSlice(session.id, m, *frame, notes);
-    if (!record) {
-        return record;
-    }
-    parts_.events.publish(makeEvent(EventKind::Committed, session.id, m.index));
-    if (!parts_.sessions.processor(session).enqueue(*record)) {
-        parts_.events.publish(makeEvent(EventKind::Error, session.id, m.index,
-                                        "processing queue full: the slice is stored and will be "
-                                        "processed when the daemon restarts"));
-    }
-    return record;
+    return parts_.sessions.commit(session, m, *frame, notes);
 }
 
 grpc::ServerUnaryReactor* MicrovolService::CaptureSlice(grpc::CallbackServerContext* context,
@@ -161,17 +128,18 @@ grpc::ServerUnaryReactor* MicrovolService::CaptureSlice(grpc::CallbackServerCont
                                                         v1::Slice* response) {
     auto session = parts_.store.session(request->session_id());
     if (!session) {
-        return finish(context, toGrpcStatus(session.error()));
+        return finishWith(context, toGrpcStatus(session.error()));
     }
     if (session->cameraUri.empty()) {
-        return finish(context,
-                      grpc::Status(grpc::StatusCode::FAILED_PRECONDITION,
-                                   fmt::format("session {}: has no camera URI", session->id)));
+        return finishWith(context,
+                          grpc::Status(grpc::StatusCode::FAILED_PRECONDITION,
+                                       fmt::format("session {}: has no camera URI", session->id)));
     }
     if (request->notes().size() > kMaxNotesBytes) {
-        return finish(context, grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
-                                            fmt::format("slice notes: at most {} bytes, got {}",
-                                                        kMaxNotesBytes, request->notes().size())));
+        return finishWith(context,
+                          grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
+                                       fmt::format("slice notes: at most {} bytes, got {}",
+                                                   kMaxNotesBytes, request->notes().size())));
     }
     auto* reactor = context->DefaultReactor();
     const bool queued =
@@ -195,16 +163,16 @@ grpc::ServerUnaryReactor* MicrovolService::ListSlices(grpc::CallbackServerContex
                                                       const v1::ListSlicesRequest* request,
                                                       v1::ListSlicesResponse* response) {
     if (auto session = parts_.store.session(request->session_id()); !session) {
-        return finish(context, toGrpcStatus(session.error()));
+        return finishWith(context, toGrpcStatus(session.error()));
     }
     auto slices = parts_.store.slices(request->session_id());
     if (!slices) {
-        return finish(context, toGrpcStatus(slices.error()));
+        return finishWith(context, toGrpcStatus(slices.error()));
     }
     for (const auto& r : *slices) {
         toProto(r, response->add_slices());
     }
-    return finish(context, grpc::Status::OK);
+    return finishWith(context, grpc::Status::OK);
 }
 
 }  // namespace microvol::daemon

@@ -5,6 +5,7 @@
 // never block there — camera grabs, renders and exports run on the daemon's work pools, whose
 // bounded backlogs turn overload into RESOURCE_EXHAUSTED instead of unbounded memory.
 
+#include <functional>
 #include <string>
 
 #include "daemon/session/event_bus.h"
@@ -56,7 +57,39 @@ class MicrovolService final : public microvol::v1::Microvol::CallbackService {
     grpc::ServerWriteReactor<v1::Event>* WatchEvents(
         grpc::CallbackServerContext* context, const v1::WatchEventsRequest* request) override;
 
+    grpc::ServerUnaryReactor* GetSlice(grpc::CallbackServerContext* context,
+                                       const v1::GetSliceRequest* request,
+                                       v1::SliceImage* response) override;
+    grpc::ServerUnaryReactor* UpdateSlice(grpc::CallbackServerContext* context,
+                                          const v1::UpdateSliceRequest* request,
+                                          v1::Slice* response) override;
+    grpc::ServerUnaryReactor* ReorderSlices(grpc::CallbackServerContext* context,
+                                            const v1::ReorderSlicesRequest* request,
+                                            v1::ListSlicesResponse* response) override;
+    grpc::ServerUnaryReactor* ImportSlice(grpc::CallbackServerContext* context,
+                                          const v1::ImportSliceRequest* request,
+                                          v1::Slice* response) override;
+    grpc::ServerUnaryReactor* PreviewSegmentation(grpc::CallbackServerContext* context,
+                                                  const v1::PreviewSegmentationRequest* request,
+                                                  v1::SegmentationPreview* response) override;
+    grpc::ServerUnaryReactor* MapZones(grpc::CallbackServerContext* context,
+                                       const v1::MapZonesRequest* request,
+                                       v1::ZonedSlice* response) override;
+    grpc::ServerUnaryReactor* GetRegistration(grpc::CallbackServerContext* context,
+                                              const v1::GetRegistrationRequest* request,
+                                              v1::Registration* response) override;
+    grpc::ServerUnaryReactor* SetTransform(grpc::CallbackServerContext* context,
+                                           const v1::SetTransformRequest* request,
+                                           v1::Registration* response) override;
+    grpc::ServerUnaryReactor* BlinkSlices(grpc::CallbackServerContext* context,
+                                          const v1::BlinkSlicesRequest* request,
+                                          v1::BlinkImage* response) override;
+
   private:
+    // Runs `work` on the render pool and finishes the call with its result (the request and
+    // response stay valid until then); RESOURCE_EXHAUSTED when the backlog is full.
+    grpc::ServerUnaryReactor* onPool(grpc::CallbackServerContext* context,
+                                     std::function<Status()> work);
     // The session as the API shows it, with its live processing state.
     void describe(const SessionRecord& session, v1::Session* out) const;
     // Grabs and commits one slice (on the capture pool).

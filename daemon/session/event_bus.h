@@ -26,7 +26,7 @@ struct DaemonEvent {
     int sliceIndex = -1;              // -1 when the event is not about one slice
     std::uint64_t volumeVersion = 0;  // VolumeVersion: the new version
     double score = 0;                 // Registered: the alignment score
-    std::uint64_t count = 0;          // Dropped: frames lost
+    std::uint64_t count = 0;          // Dropped: frames lost; VolumeVersion: slices in it
     std::string message;
     std::chrono::system_clock::time_point time{};  // set by publish()
 };

@@ -10,16 +10,54 @@ Status LiveSessions::resume() {
     if (!sessions) {
         return tl::unexpected(sessions.error());
     }
+    std::lock_guard lock(ingestMutex_);
     for (const auto& session : *sessions) {
-        auto slices = store_.slices(session.id);
-        if (!slices) {
-            return tl::unexpected(slices.error());
-        }
-        for (const auto& slice : *slices) {
-            processor(session).enqueue(slice);
+        if (auto ok = queueStored(session); !ok) {
+            return ok;
         }
     }
     return {};
+}
+
+Status LiveSessions::queueStored(const SessionRecord& session) {
+    auto slices = store_.slices(session.id);
+    if (!slices) {
+        return tl::unexpected(slices.error());
+    }
+    for (const auto& slice : *slices) {
+        if (!slice.excluded && !processor(session).enqueue(slice)) {
+            return fail(ErrorCode::ResourceExhausted,
+                        "session {}: the processing queue is full; slice {} onwards will be "
+                        "processed at the next start",
+                        session.id, slice.metadata.index);
+        }
+    }
+    return {};
+}
+
+Result<SliceRecord> LiveSessions::commit(const SessionRecord& session,
+                                         const SliceMetadata& metadata, const Frame& frame,
+                                         const std::string& notes) {
+    std::lock_guard lock(ingestMutex_);
+    auto record = store_.commitSlice(session.id, metadata, frame, notes);
+    if (record) {
+        events_.publish(makeEvent(EventKind::Committed, session.id, metadata.index));
+        if (!processor(session).enqueue(*record)) {
+            events_.publish(makeEvent(EventKind::Error, session.id, metadata.index,
+                                      "processing queue full: the slice is stored and will be "
+                                      "processed when the daemon restarts"));
+        }
+    }
+    return record;
+}
+
+Status LiveSessions::rebuild(const SessionRecord& session) {
+    std::lock_guard lock(ingestMutex_);
+    if (!processor(session).enqueueRestart()) {
+        return fail(ErrorCode::ResourceExhausted,
+                    "session {}: the processing queue is full; retry the change later", session.id);
+    }
+    return queueStored(session);
 }
 
 SessionProcessor& LiveSessions::processor(const SessionRecord& session) {

@@ -20,6 +20,12 @@ class LiveSessions {
 
     // Queues every stored slice again. Errors: the store's.
     Status resume();
+    // Stores a captured or imported slice and queues it for processing, as one step with
+    // respect to rebuild() (a slice is never queued twice, nor missed). Errors: the store's.
+    Result<SliceRecord> commit(const SessionRecord& session, const SliceMetadata& metadata,
+                               const Frame& frame, const std::string& notes);
+    // Builds the session's volume again from its stored slices (after an edit that changes it).
+    Status rebuild(const SessionRecord& session);
     // The session's processor (created when needed).
     SessionProcessor& processor(const SessionRecord& session);
     // Null when the session has no processor yet (nothing captured since start).
@@ -29,8 +35,12 @@ class LiveSessions {
     SliceStore& store_;
     EventBus& events_;
     const std::size_t queueCapacity_;
-    mutable std::mutex mutex_;
+    // Queues the session's slices that are not excluded.
+    Status queueStored(const SessionRecord& session);
+
+    mutable std::mutex mutex_;  // guards processors_
     std::map<std::int64_t, std::unique_ptr<SessionProcessor>> processors_;
+    std::mutex ingestMutex_;  // serialises commit() against rebuild()
 };
 
 }  // namespace microvol::daemon

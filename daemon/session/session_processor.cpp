@@ -9,13 +9,22 @@
 
 namespace microvol::daemon {
 
+pipeline::SliceChainParams liveChainParams() {
+    // The volume's slices must stay comparable: no per-slice contrast stretch; segmentation is
+    // a separate, previewed step.
+    pipeline::SliceChainParams params;
+    params.contrast.method = pipeline::ContrastMethod::None;
+    params.segment.reset();
+    return params;
+}
+
 SessionProcessor::SessionProcessor(SliceStore& store, EventBus& events, SessionRecord session,
                                    std::size_t queueCapacity)
-    : store_(store), events_(events), session_(std::move(session)), queue_(queueCapacity) {
-    // The volume's slices must stay comparable: no per-slice contrast stretch, no segmentation
-    // (the session's parameters will choose them once the API carries them).
-    chain_.contrast.method = pipeline::ContrastMethod::None;
-    chain_.segment.reset();
+    : store_(store),
+      events_(events),
+      session_(std::move(session)),
+      chain_(liveChainParams()),
+      queue_(queueCapacity) {
     worker_ = std::thread([this] { run(); });
 }
 
@@ -25,8 +34,12 @@ SessionProcessor::~SessionProcessor() {
     worker_.join();
 }
 
+bool SessionProcessor::enqueueRestart() {
+    return queue_.push(WorkItem{true, {}});
+}
+
 bool SessionProcessor::enqueue(const SliceRecord& slice) {
-    const bool queued = queue_.push(slice);
+    const bool queued = queue_.push(WorkItem{false, slice});
     std::lock_guard lock(mutex_);
     ++(queued ? counters_.queued : counters_.rejected);
     return queued;
@@ -43,11 +56,21 @@ ProcessingCounters SessionProcessor::counters() const {
 }
 
 void SessionProcessor::run() {
-    while (auto slice = queue_.pop()) {
+    while (auto item = queue_.pop()) {
         if (stopping_) {
             break;  // the rest stays "captured" and is processed at the next start
         }
-        process(*slice);
+        if (item->restart) {
+            previous_.release();
+            previousToFirst = pipeline::Transform2D{};
+            warped_.clear();
+            thicknesses_.clear();
+            std::lock_guard lock(mutex_);
+            counters_.processed = 0;  // "queued" stays cumulative: the re-queued slices count
+            counters_.failed = 0;
+            continue;
+        }
+        process(item->slice);
     }
 }
 
@@ -89,14 +112,21 @@ void SessionProcessor::process(const SliceRecord& slice) {
 
     ProcessingResult result;
     pipeline::Transform2D toFirst;  // identity for the first slice
+    auto stored = store_.transform(slice.id);
+    if (!stored) {
+        return fail(slice, stored.error());
+    }
+    const bool manual = *stored && (*stored)->provenance == "manual";
     if (!previous_.empty()) {
-        auto toPrevious = pipeline::registerSlices(previous_, image, registration_);
+        // An expert's transform stands; otherwise register automatically.
+        auto toPrevious = manual ? pipeline::transformFromJson((*stored)->toPreviousJson)
+                                 : pipeline::registerSlices(previous_, image, registration_);
         if (!toPrevious) {
             return fail(slice, toPrevious.error().withContext(fmt::format("slice {}", index)));
         }
         toFirst = previousToFirst.compose(*toPrevious);
         result.toPreviousJson = pipeline::toJson(*toPrevious);
-        result.provenance = "automatic";
+        result.provenance = manual ? "manual" : "automatic";
         result.score = toPrevious->score;
         result.needsReview = toPrevious->needsReview;
         auto registered = makeEvent(EventKind::Registered, session_.id, index,
@@ -141,7 +171,8 @@ void SessionProcessor::publishVolume() {
         return;
     }
     auto next = std::make_shared<VolumeSnapshot>();
-    next->version = warped_.size();
+    next->version = nextVersion_++;
+    next->slices = warped_.size();
     next->volume = std::make_shared<const pipeline::Volume>(std::move(*volume));
     next->renderer = std::make_shared<const pipeline::VolumeRenderer>(*next->volume);
     {
@@ -152,6 +183,7 @@ void SessionProcessor::publishVolume() {
     auto versioned =
         makeEvent(EventKind::VolumeVersion, session_.id, static_cast<int>(warped_.size()) - 1);
     versioned.volumeVersion = next->version;
+    versioned.count = next->slices;
     events_.publish(std::move(versioned));
 }
 

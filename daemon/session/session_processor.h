@@ -32,7 +32,8 @@
 namespace microvol::daemon {
 
 struct VolumeSnapshot {
-    std::uint64_t version = 0;  // slices in the volume; increases by one per processed slice
+    std::uint64_t version = 0;  // increases with every snapshot published, rebuilds included
+    std::uint64_t slices = 0;   // slices in this volume
     std::shared_ptr<const pipeline::Volume> volume;
     std::shared_ptr<const pipeline::VolumeRenderer> renderer;  // prepared once per version
 };
@@ -43,6 +44,10 @@ struct ProcessingCounters {
     std::uint64_t failed = 0;     // left out (see the slice's status)
     std::uint64_t rejected = 0;   // not queued: the queue was full (processed at next start)
 };
+
+// The 2D chain every live volume uses (also what GetSlice's processed image and the previews
+// start from): 3x3 median, no per-slice contrast stretch, no segmentation.
+pipeline::SliceChainParams liveChainParams();
 
 class SessionProcessor {
   public:
@@ -57,6 +62,10 @@ class SessionProcessor {
 
     // Queues a committed slice (in index order). False when the queue is full.
     bool enqueue(const SliceRecord& slice);
+    // Queues a restart: slices queued after it build the volume again from its first slice (after
+    // an edit, an exclusion, a new order or a manual transform). The current snapshot stays
+    // readable until the rebuilt one replaces it.
+    bool enqueueRestart();
     // The newest volume, or null before the first slice is processed.
     std::shared_ptr<const VolumeSnapshot> snapshot() const;
     ProcessingCounters counters() const;
@@ -73,7 +82,11 @@ class SessionProcessor {
     pipeline::SliceChainParams chain_;
     pipeline::RegistrationParams registration_;
 
-    BoundedQueue<SliceRecord> queue_;
+    struct WorkItem {
+        bool restart = false;
+        SliceRecord slice;
+    };
+    BoundedQueue<WorkItem> queue_;
     std::atomic<bool> stopping_{false};
 
     // The worker's own state.
@@ -81,6 +94,7 @@ class SessionProcessor {
     pipeline::Transform2D previousToFirst;  // its transform into the first slice
     std::vector<cv::Mat> warped_;           // processed slices in the first slice's frame
     std::vector<double> thicknesses_;
+    std::uint64_t nextVersion_ = 1;
 
     mutable std::mutex mutex_;  // guards snapshot_ and counters_
     std::shared_ptr<const VolumeSnapshot> snapshot_;

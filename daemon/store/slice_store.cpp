@@ -2,6 +2,8 @@
 
 #include <sqlite3.h>
 
+#include <algorithm>
+
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
@@ -54,6 +56,10 @@ constexpr const char* kMigrations[] = {
         needs_review INTEGER NOT NULL,
         updated_ns INTEGER NOT NULL
     );
+    )sql",
+    // 3: slices an expert left out of the volume.
+    R"sql(
+    ALTER TABLE slices ADD COLUMN excluded INTEGER NOT NULL DEFAULT 0;
     )sql",
 };
 static_assert(std::size(kMigrations) == SliceStore::kSchemaVersion);
@@ -301,8 +307,8 @@ Result<std::vector<SliceRecord>> SliceStore::slices(std::int64_t sessionId) cons
     std::lock_guard lock(mutex_);
     Statement s(db_,
                 "SELECT id, slice_index, thickness_um, pixel_size_um, capture_time_ns, camera_id, "
-                "exposure_us, gain_db, bit_depth, sequence, file, status, notes FROM slices "
-                "WHERE session_id = ? ORDER BY slice_index;");
+                "exposure_us, gain_db, bit_depth, sequence, file, status, notes, excluded "
+                "FROM slices WHERE session_id = ? ORDER BY slice_index;");
     s.bind(1, sessionId);
     std::vector<SliceRecord> out;
     while (s.step() == SQLITE_ROW) {
@@ -323,9 +329,128 @@ Result<std::vector<SliceRecord>> SliceStore::slices(std::int64_t sessionId) cons
         r.file = s.text(10);
         r.status = s.text(11);
         r.notes = s.text(12);
+        r.excluded = s.integer(13) != 0;
         out.push_back(std::move(r));
     }
     return out;
+}
+
+Result<SliceRecord> SliceStore::slice(std::int64_t sessionId, int index) const {
+    auto all = slices(sessionId);
+    if (!all) {
+        return tl::unexpected(all.error());
+    }
+    for (auto& r : *all) {
+        if (r.metadata.index == index) {
+            return r;
+        }
+    }
+    if (auto s = session(sessionId); !s) {
+        return tl::unexpected(s.error());
+    }
+    return fail(ErrorCode::NotFound, "slice {}: session {} has no slice {} ({} slices)", index,
+                sessionId, index, all->size());
+}
+
+Result<SliceRecord> SliceStore::updateSlice(std::int64_t sessionId, int index,
+                                            const SliceUpdate& update) {
+    auto current = slice(sessionId, index);
+    if (!current) {
+        return current;
+    }
+    if (update.thicknessUm &&
+        (!(*update.thicknessUm > 0) || *update.thicknessUm > kMaxThicknessUm)) {
+        return fail(ErrorCode::InvalidArgument,
+                    "slice {}: thickness must be > 0 µm (and <= {}), got {}", index,
+                    kMaxThicknessUm, *update.thicknessUm);
+    }
+    if (update.notes && update.notes->size() > kMaxNotesBytes) {
+        return fail(ErrorCode::ResourceExhausted, "slice {}: notes: at most {} bytes, got {}",
+                    index, kMaxNotesBytes, update.notes->size());
+    }
+    SliceRecord r = *current;
+    r.metadata.thicknessUm = update.thicknessUm.value_or(r.metadata.thicknessUm);
+    r.notes = update.notes.value_or(r.notes);
+    r.excluded = update.excluded.value_or(r.excluded);
+    std::lock_guard lock(mutex_);
+    Statement u(db_, "UPDATE slices SET thickness_um = ?, notes = ?, excluded = ? WHERE id = ?;");
+    u.bind(1, r.metadata.thicknessUm).bind(2, r.notes);
+    u.bind(3, std::int64_t{r.excluded ? 1 : 0}).bind(4, r.id);
+    if (u.step() != SQLITE_DONE) {
+        return fail(ErrorCode::Io, "slice {}: cannot update: {}", index, sqlite3_errmsg(db_));
+    }
+    return r;
+}
+
+Status SliceStore::reorderSlices(std::int64_t sessionId, const std::vector<std::int64_t>& order) {
+    auto all = slices(sessionId);
+    if (!all) {
+        return tl::unexpected(all.error());
+    }
+    std::vector<std::int64_t> ids;
+    for (const auto& r : *all) {
+        ids.push_back(r.id);
+    }
+    std::vector<std::int64_t> given = order;
+    std::sort(ids.begin(), ids.end());
+    std::sort(given.begin(), given.end());
+    if (ids != given) {
+        return fail(ErrorCode::InvalidArgument,
+                    "session {}: a new order must list each of its {} slice ids exactly once, "
+                    "got {} ids",
+                    sessionId, ids.size(), order.size());
+    }
+    std::lock_guard lock(mutex_);
+    if (auto ok = exec(db_, "BEGIN IMMEDIATE;", "begin"); !ok) {
+        return ok;
+    }
+    // Through indices no slice has, so that UNIQUE (session, index) holds at every step.
+    constexpr std::int64_t kAside = 1 << 30;
+    Statement aside(db_, "UPDATE slices SET slice_index = slice_index + ? WHERE session_id = ?;");
+    aside.bind(1, kAside).bind(2, sessionId);
+    bool ok = aside.step() == SQLITE_DONE;
+    for (std::size_t k = 0; ok && k < order.size(); ++k) {
+        Statement place(db_, "UPDATE slices SET slice_index = ? WHERE id = ?;");
+        place.bind(1, static_cast<std::int64_t>(k)).bind(2, order[k]);
+        ok = place.step() == SQLITE_DONE;
+    }
+    if (!ok) {
+        const std::string message = sqlite3_errmsg(db_);
+        exec(db_, "ROLLBACK;", "rollback");
+        return fail(ErrorCode::Io, "session {}: cannot reorder: {}", sessionId, message);
+    }
+    return exec(db_, "COMMIT;", "commit");
+}
+
+Result<std::optional<ProcessingResult>> SliceStore::transform(std::int64_t sliceId) const {
+    std::lock_guard lock(mutex_);
+    Statement s(db_,
+                "SELECT to_previous, provenance, score, needs_review FROM transforms "
+                "WHERE slice_id = ?;");
+    s.bind(1, sliceId);
+    if (s.step() != SQLITE_ROW) {
+        return std::optional<ProcessingResult>{};
+    }
+    return std::optional<ProcessingResult>(
+        ProcessingResult{s.text(0), s.text(1), s.real(2), s.integer(3) != 0});
+}
+
+Status SliceStore::storeTransform(std::int64_t sliceId, const ProcessingResult& result) {
+    std::lock_guard lock(mutex_);
+    Statement upsert(db_,
+                     "INSERT OR REPLACE INTO transforms (slice_id, to_previous, provenance, "
+                     "score, needs_review, updated_ns) VALUES (?, ?, ?, ?, ?, ?);");
+    upsert.bind(1, sliceId).bind(2, result.toPreviousJson).bind(3, result.provenance);
+    upsert.bind(4, result.score).bind(5, std::int64_t{result.needsReview ? 1 : 0});
+    upsert.bind(6,
+                static_cast<std::int64_t>(std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                              std::chrono::system_clock::now().time_since_epoch())
+                                              .count()));
+    if (upsert.step() != SQLITE_DONE) {
+        return fail(ErrorCode::Io, "slice id {}: cannot store its transform: {}", sliceId,
+                    sqlite3_errmsg(db_));
+    }
+    return {};
 }
 
 Status SliceStore::recordProcessed(std::int64_t sliceId, const std::string& status,

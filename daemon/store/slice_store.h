@@ -48,7 +48,17 @@ struct SliceRecord {
     std::filesystem::path file;  // absolute path of the raw TIFF
     std::string status = "captured";
     std::string notes;
+    bool excluded = false;  // left out of the volume by an expert
 };
+
+// What an expert may change about a stored slice; unset fields stay as they are.
+struct SliceUpdate {
+    std::optional<double> thicknessUm;
+    std::optional<std::string> notes;
+    std::optional<bool> excluded;
+};
+
+inline constexpr std::size_t kMaxNotesBytes = 4096;
 
 class SliceStore {
   public:
@@ -57,7 +67,7 @@ class SliceStore {
     static Result<std::unique_ptr<SliceStore>> open(const std::filesystem::path& dataDir);
     ~SliceStore();
 
-    static constexpr int kSchemaVersion = 2;
+    static constexpr int kSchemaVersion = 3;
     int schemaVersion() const;
 
     Result<SessionRecord> createSession(const SessionRecord& session);
@@ -69,6 +79,18 @@ class SliceStore {
     Result<SliceRecord> commitSlice(std::int64_t session, const SliceMetadata& metadata,
                                     const Frame& frame, const std::string& notes = "");
     Result<std::vector<SliceRecord>> slices(std::int64_t session) const;
+    // One slice by its index. Errors: NotFound naming the session and the index.
+    Result<SliceRecord> slice(std::int64_t session, int index) const;
+    // Errors: NotFound, InvalidArgument ("slice 3: thickness must be > 0 µm ..."),
+    // ResourceExhausted (notes beyond kMaxNotesBytes).
+    Result<SliceRecord> updateSlice(std::int64_t session, int index, const SliceUpdate& update);
+    // Gives the slices, listed by id, the indices 0..n-1 in that order (one transaction).
+    // `order` must list every slice of the session exactly once.
+    Status reorderSlices(std::int64_t session, const std::vector<std::int64_t>& order);
+    // The stored registration of a slice to the one before it, if any.
+    Result<std::optional<ProcessingResult>> transform(std::int64_t sliceId) const;
+    // Stores (replaces) a slice's transform, e.g. an expert's manual one.
+    Status storeTransform(std::int64_t sliceId, const ProcessingResult& result);
     // Sets a slice's status ("processed", "failed: <reason>") and, with a result, stores its
     // transform, in one transaction.
     Status recordProcessed(std::int64_t sliceId, const std::string& status,

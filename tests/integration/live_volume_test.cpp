@@ -54,10 +54,11 @@ class EventLog {
         std::unique_lock lock(mutex_);
         return changed_.wait_for(lock, seconds(60), [&] { return done(events_); });
     }
-    bool waitForVolume(std::uint64_t version) {
-        return waitFor([version](const std::vector<v1::Event>& events) {
+    // Until a volume holding `slices` slices was published.
+    bool waitForSlices(std::uint64_t slices) {
+        return waitFor([slices](const std::vector<v1::Event>& events) {
             return std::any_of(events.begin(), events.end(), [&](const v1::Event& e) {
-                return e.kind() == "volume" && e.volume_version() >= version;
+                return e.kind() == "volume" && e.count() >= slices;
             });
         });
     }
@@ -124,7 +125,7 @@ TEST_F(LiveVolumeTest, CaptureProcessRegisterRenderExport) {
     for (const double t : thicknesses) {
         ASSERT_TRUE(capture(daemon, session, t).ok());
     }
-    ASSERT_TRUE(log.waitForVolume(thicknesses.size())) << "the volume never reached 6 slices";
+    ASSERT_TRUE(log.waitForSlices(thicknesses.size())) << "the volume never reached 6 slices";
 
     const auto events = log.events();
     EXPECT_EQ(events.front().kind(), "watching");
@@ -182,7 +183,7 @@ TEST_F(LiveVolumeTest, CaptureProcessRegisterRenderExport) {
     // The CLI's view of the same session.
     const std::string cli = std::string(MICROVOL_CLI) + " --socket " + daemon.socket();
     const auto waited = testing::runCommand(cli + " watch --session " + std::to_string(session) +
-                                            " --until-volume 6 --timeout 30 --quiet");
+                                            " --until-slices 6 --timeout 30 --quiet");
     ASSERT_EQ(waited.exitCode, 0) << waited.output;
     const auto exported = testing::runCommand(cli + " export --session " + std::to_string(session) +
                                               " -o " + (dir_ / "cli.ome.tif"));
@@ -227,7 +228,7 @@ TEST_F(LiveVolumeTest, BadRequestsGetTheirStatusAndTheDaemonKeepsServing) {
     {
         EventLog log(daemon.stub(), session);
         ASSERT_TRUE(capture(daemon, session, 50).ok());
-        ASSERT_TRUE(log.waitForVolume(1));
+        ASSERT_TRUE(log.waitForSlices(1));
     }
     const auto huge = render(daemon, session, 100000, 100000, &response);
     EXPECT_EQ(huge.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
@@ -253,7 +254,7 @@ TEST_F(LiveVolumeTest, ConcurrentRendersWhileCapturing) {
     {
         EventLog log(daemon.stub(), session);
         ASSERT_TRUE(capture(daemon, session, 50).ok());
-        ASSERT_TRUE(log.waitForVolume(1));
+        ASSERT_TRUE(log.waitForSlices(1));
     }
     std::atomic<int> ok{0};
     std::atomic<int> refused{0};
@@ -359,7 +360,7 @@ TEST_F(LiveVolumeTest, KillDuringCaptureAndProcessingLosesNothingAndResumes) {
     EXPECT_TRUE(log.waitFor([&](const std::vector<v1::Event>&) {
         v1::Session state;
         return again.stub().GetSession(context().get(), get, &state).ok() &&
-               state.volume_version() == static_cast<std::uint64_t>(stored.slices_size());
+               state.volume_slices() == static_cast<std::uint64_t>(stored.slices_size());
     })) << "processing did not resume to "
         << stored.slices_size() << " slices";
 }

@@ -1,0 +1,479 @@
+// The RPCs about individual slices: reading one (raw or processed), an expert's edits (thickness,
+// notes, exclusion, order, manual transforms), importing files, and the interactive views
+// (segmentation preview, zones, blink comparator). Pixel work runs on the render pool.
+
+#include <fmt/format.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <fstream>
+#include <sstream>
+
+#include "daemon/rpc/convert.h"
+#include "daemon/rpc/microvol_service.h"
+#include "daemon/rpc/status.h"
+#include "pipeline/io/image.h"
+#include "pipeline/register/register.h"
+#include "pipeline/register/warp.h"
+#include "pipeline/stages/merge.h"
+#include "pipeline/stages/slice_chain.h"
+#include "pipeline/stages/zones.h"
+#include "pipeline/stages/zones_geojson.h"
+
+namespace microvol::daemon {
+
+namespace {
+
+// Largest file ImportSlice accepts (gRPC's own message limit is 64 MiB).
+constexpr std::size_t kMaxImportBytes = 60u << 20;
+
+// PNG bytes of a pipeline image (RGB order; OpenCV's codec wants BGR).
+Result<std::string> encodePng(const cv::Mat& image) {
+    cv::Mat ordered = image;
+    if (image.channels() == 3) {
+        cv::cvtColor(image, ordered, cv::COLOR_RGB2BGR);
+    } else if (image.channels() == 4) {
+        cv::cvtColor(image, ordered, cv::COLOR_RGBA2BGRA);
+    }
+    std::vector<std::uint8_t> bytes;
+    if (!cv::imencode(".png", ordered, bytes)) {
+        return fail(ErrorCode::Internal, "PNG encoding failed");
+    }
+    return std::string(bytes.begin(), bytes.end());
+}
+
+// A pipeline image from file bytes; RGBA drops its alpha. Errors: InvalidArgument.
+Result<cv::Mat> decodeImage(const std::string& bytes, std::string_view name) {
+    const cv::Mat raw(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data()));
+    cv::Mat decoded = bytes.empty() ? cv::Mat() : cv::imdecode(raw, cv::IMREAD_UNCHANGED);
+    if (decoded.empty()) {
+        return fail(ErrorCode::InvalidArgument,
+                    "import '{}': not a readable TIFF, PNG or JPEG image ({} bytes)", name,
+                    bytes.size());
+    }
+    cv::Mat image = decoded;
+    if (decoded.channels() == 3) {
+        cv::cvtColor(decoded, image, cv::COLOR_BGR2RGB);
+    } else if (decoded.channels() == 4) {
+        cv::cvtColor(decoded, image, cv::COLOR_BGRA2RGB);
+    }
+    if (auto ok = pipeline::checkImage(image, fmt::format("import '{}'", name)); !ok) {
+        return tl::unexpected(ok.error());
+    }
+    return image;
+}
+
+// The slice's processed image (the live volume's 2D chain).
+Result<cv::Mat> processedImage(const SliceStore& store, const SliceRecord& slice) {
+    auto frame = store.readSlicePixels(slice);
+    if (!frame) {
+        return tl::unexpected(frame.error());
+    }
+    auto processed =
+        pipeline::processSlice(pipeline::viewOf(*frame), liveChainParams(), slice.metadata.index);
+    if (!processed) {
+        return tl::unexpected(processed.error());
+    }
+    return processed->image;
+}
+
+void toProto(int index, const ProcessingResult& r, v1::Registration* out) {
+    out->set_index(index);
+    out->set_transform_json(r.toPreviousJson);
+    out->set_provenance(r.provenance);
+    out->set_score(r.score);
+    out->set_needs_review(r.needsReview);
+}
+
+}  // namespace
+
+grpc::ServerUnaryReactor* MicrovolService::onPool(grpc::CallbackServerContext* context,
+                                                  std::function<Status()> work) {
+    auto* reactor = context->DefaultReactor();
+    const bool queued = parts_.renders.submit([reactor, work = std::move(work)] {
+        const auto done = work();
+        reactor->Finish(done ? grpc::Status::OK : toGrpcStatus(done.error()));
+    });
+    if (!queued) {
+        reactor->Finish(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
+                                     "the daemon's work backlog is full; retry later"));
+    }
+    return reactor;
+}
+
+grpc::ServerUnaryReactor* MicrovolService::GetSlice(grpc::CallbackServerContext* context,
+                                                    const v1::GetSliceRequest* request,
+                                                    v1::SliceImage* response) {
+    return onPool(context, [this, request, response]() -> Status {
+        auto slice = parts_.store.slice(request->session_id(), request->index());
+        if (!slice) {
+            return tl::unexpected(slice.error());
+        }
+        toProto(*slice, response->mutable_slice());
+        if (request->image() == v1::GetSliceRequest::RAW) {
+            std::ifstream in(slice->file, std::ios::binary);
+            std::ostringstream bytes;
+            bytes << in.rdbuf();
+            if (!in) {
+                return fail(ErrorCode::DataLoss, "slice {}: its file {} cannot be read",
+                            request->index(), slice->file.string());
+            }
+            response->set_image(bytes.str());
+            response->set_format("tiff");
+        } else if (request->image() == v1::GetSliceRequest::PROCESSED) {
+            auto image = processedImage(parts_.store, *slice);
+            auto png = image ? encodePng(*image) : tl::unexpected(image.error());
+            if (!png) {
+                return tl::unexpected(png.error());
+            }
+            response->set_image(std::move(*png));
+            response->set_format("png");
+        }
+        return {};
+    });
+}
+
+grpc::ServerUnaryReactor* MicrovolService::UpdateSlice(grpc::CallbackServerContext* context,
+                                                       const v1::UpdateSliceRequest* request,
+                                                       v1::Slice* response) {
+    auto session = parts_.store.session(request->session_id());
+    if (!session) {
+        return finishWith(context, toGrpcStatus(session.error()));
+    }
+    SliceUpdate update;
+    if (request->has_thickness_um()) {
+        update.thicknessUm = request->thickness_um();
+    }
+    if (request->has_notes()) {
+        update.notes = request->notes();
+    }
+    if (request->has_excluded()) {
+        update.excluded = request->excluded();
+    }
+    auto updated = parts_.store.updateSlice(session->id, request->index(), update);
+    if (!updated) {
+        return finishWith(context, toGrpcStatus(updated.error()));
+    }
+    // Notes alone leave the volume as it is.
+    if (update.thicknessUm || update.excluded) {
+        if (auto ok = parts_.sessions.rebuild(*session); !ok) {
+            return finishWith(context, toGrpcStatus(ok.error()));
+        }
+    }
+    toProto(*updated, response);
+    return finishWith(context, grpc::Status::OK);
+}
+
+grpc::ServerUnaryReactor* MicrovolService::ReorderSlices(grpc::CallbackServerContext* context,
+                                                         const v1::ReorderSlicesRequest* request,
+                                                         v1::ListSlicesResponse* response) {
+    auto session = parts_.store.session(request->session_id());
+    if (!session) {
+        return finishWith(context, toGrpcStatus(session.error()));
+    }
+    const std::vector<std::int64_t> order(request->slice_ids().begin(), request->slice_ids().end());
+    if (auto ok = parts_.store.reorderSlices(session->id, order); !ok) {
+        return finishWith(context, toGrpcStatus(ok.error()));
+    }
+    if (auto ok = parts_.sessions.rebuild(*session); !ok) {
+        return finishWith(context, toGrpcStatus(ok.error()));
+    }
+    auto slices = parts_.store.slices(session->id);
+    if (!slices) {
+        return finishWith(context, toGrpcStatus(slices.error()));
+    }
+    for (const auto& r : *slices) {
+        toProto(r, response->add_slices());
+    }
+    return finishWith(context, grpc::Status::OK);
+}
+
+grpc::ServerUnaryReactor* MicrovolService::ImportSlice(grpc::CallbackServerContext* context,
+                                                       const v1::ImportSliceRequest* request,
+                                                       v1::Slice* response) {
+    if (request->image().size() > kMaxImportBytes) {
+        return finishWith(
+            context, grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
+                                  fmt::format("import '{}': {} bytes; at most {}", request->name(),
+                                              request->image().size(), kMaxImportBytes)));
+    }
+    return onPool(context, [this, request, response]() -> Status {
+        auto session = parts_.store.session(request->session_id());
+        if (!session) {
+            return tl::unexpected(session.error());
+        }
+        auto image = decodeImage(request->image(), request->name());
+        if (!image) {
+            return tl::unexpected(image.error());
+        }
+        auto frame = pipeline::toFrame(*image);
+        if (!frame) {
+            return tl::unexpected(frame.error());
+        }
+        auto existing = parts_.store.slices(session->id);
+        if (!existing) {
+            return tl::unexpected(existing.error());
+        }
+        SliceMetadata m;
+        m.index = static_cast<int>(existing->size());
+        m.thicknessUm =
+            request->thickness_um() == 0 ? session->defaultThicknessUm : request->thickness_um();
+        m.pixelSizeUm = session->pixelSizeUm;
+        m.cameraId = "import:" + request->name();
+        m.captureTime = std::chrono::system_clock::now();
+        m.bitDepth = frame->significantBits();
+        if (auto ok = validate(m); !ok) {
+            return tl::unexpected(ok.error());
+        }
+        auto record = parts_.sessions.commit(*session, m, *frame, request->notes());
+        if (!record) {
+            return tl::unexpected(record.error());
+        }
+        toProto(*record, response);
+        return {};
+    });
+}
+
+grpc::ServerUnaryReactor* MicrovolService::PreviewSegmentation(
+    grpc::CallbackServerContext* context, const v1::PreviewSegmentationRequest* request,
+    v1::SegmentationPreview* response) {
+    return onPool(context, [this, request, response]() -> Status {
+        auto slice = parts_.store.slice(request->session_id(), request->index());
+        if (!slice) {
+            return tl::unexpected(slice.error());
+        }
+        auto frame = parts_.store.readSlicePixels(*slice);
+        if (!frame) {
+            return tl::unexpected(frame.error());
+        }
+        const cv::Mat raw = pipeline::viewOf(*frame);
+        const auto& p = request->parameters();
+        pipeline::SliceChainParams chain = liveChainParams();
+        pipeline::SegmentParams segment;
+        if (!p.channel().empty()) {
+            auto channel = pipeline::parseGrayChannel(p.channel());
+            if (!channel) {
+                return tl::unexpected(channel.error());
+            }
+            segment.channel = *channel;
+        }
+        segment.invert = p.invert();
+        segment.diskDiameter = p.disk_diameter() == 0 ? 3 : p.disk_diameter();
+        segment.minSize = p.min_size();
+        bool suggested = !p.has_threshold();
+        if (suggested) {
+            // Otsu's suggestion on the slice as the threshold sees it (after the median).
+            auto enhanced = pipeline::processSlice(raw, chain, request->index());
+            auto threshold = enhanced ? pipeline::suggestThreshold(enhanced->image, segment.channel)
+                                      : tl::unexpected(enhanced.error());
+            if (!threshold) {
+                return tl::unexpected(threshold.error());
+            }
+            segment.threshold = *threshold;
+        } else {
+            segment.threshold = p.threshold();
+        }
+        chain.segment = segment;
+        auto processed = pipeline::processSlice(raw, chain, request->index());
+        if (!processed) {
+            return tl::unexpected(processed.error());
+        }
+        auto preview = pipeline::segmentationPreview(raw, processed->mask, {});
+        auto png = preview ? encodePng(*preview) : tl::unexpected(preview.error());
+        if (!png) {
+            return tl::unexpected(png.error());
+        }
+        cv::Mat labels;
+        const int objects = cv::connectedComponents(processed->mask, labels, 8, CV_32S) - 1;
+        response->set_png(std::move(*png));
+        response->set_threshold(segment.threshold);
+        response->set_threshold_suggested(suggested);
+        response->set_objects(objects);
+        response->set_object_pixels(cv::countNonZero(processed->mask));
+        return {};
+    });
+}
+
+grpc::ServerUnaryReactor* MicrovolService::MapZones(grpc::CallbackServerContext* context,
+                                                    const v1::MapZonesRequest* request,
+                                                    v1::ZonedSlice* response) {
+    return onPool(context, [this, request, response]() -> Status {
+        auto slice = parts_.store.slice(request->session_id(), request->index());
+        if (!slice) {
+            return tl::unexpected(slice.error());
+        }
+        auto frame = parts_.store.readSlicePixels(*slice);
+        if (!frame) {
+            return tl::unexpected(frame.error());
+        }
+        const cv::Mat image = pipeline::viewOf(*frame);
+        auto table = request->table_json().empty()
+                         ? pipeline::zonePreset("table1", image.depth() == CV_16U ? 16 : 8)
+                         : pipeline::parseZoneTable(request->table_json());
+        if (!table) {
+            return tl::unexpected(table.error().withContext("zones: table"));
+        }
+        cv::Mat labels;
+        if (request->has_geojson()) {
+            auto raster = pipeline::rasterizeGeoJson(request->geojson(), *table, image.size());
+            if (!raster) {
+                return tl::unexpected(raster.error().withContext("zones"));
+            }
+            labels = raster->labels;
+        } else if (request->has_labels_png()) {
+            const std::string& bytes = request->labels_png();
+            const cv::Mat raw(1, static_cast<int>(bytes.size()), CV_8UC1,
+                              const_cast<char*>(bytes.data()));
+            labels = bytes.empty() ? cv::Mat() : cv::imdecode(raw, cv::IMREAD_UNCHANGED);
+            if (labels.empty()) {
+                return fail(ErrorCode::InvalidArgument, "zones: the label image does not decode");
+            }
+        } else {
+            return fail(ErrorCode::InvalidArgument, "zones: give a label image or GeoJSON");
+        }
+        auto zoned = pipeline::mapZones(image, labels, *table);
+        if (!zoned) {
+            return tl::unexpected(zoned.error().withContext("zones"));
+        }
+        auto zonedPng = encodePng(*zoned);
+        auto labelsPng = encodePng(labels);
+        if (!zonedPng || !labelsPng) {
+            return fail(ErrorCode::Internal, "zones: PNG encoding failed");
+        }
+        response->set_zoned_png(std::move(*zonedPng));
+        response->set_labels_png(std::move(*labelsPng));
+        return {};
+    });
+}
+
+grpc::ServerUnaryReactor* MicrovolService::GetRegistration(
+    grpc::CallbackServerContext* context, const v1::GetRegistrationRequest* request,
+    v1::Registration* response) {
+    auto slice = parts_.store.slice(request->session_id(), request->index());
+    if (!slice) {
+        return finishWith(context, toGrpcStatus(slice.error()));
+    }
+    auto stored = parts_.store.transform(slice->id);
+    if (!stored) {
+        return finishWith(context, toGrpcStatus(stored.error()));
+    }
+    if (!*stored) {
+        return finishWith(
+            context, grpc::Status(grpc::StatusCode::FAILED_PRECONDITION,
+                                  fmt::format("slice {}: not registered yet", request->index())));
+    }
+    toProto(request->index(), **stored, response);
+    return finishWith(context, grpc::Status::OK);
+}
+
+grpc::ServerUnaryReactor* MicrovolService::SetTransform(grpc::CallbackServerContext* context,
+                                                        const v1::SetTransformRequest* request,
+                                                        v1::Registration* response) {
+    return onPool(context, [this, request, response]() -> Status {
+        auto session = parts_.store.session(request->session_id());
+        if (!session) {
+            return tl::unexpected(session.error());
+        }
+        if (request->index() < 1) {
+            return fail(ErrorCode::InvalidArgument,
+                        "slice {}: only slices after the first have a transform to their "
+                        "neighbour",
+                        request->index());
+        }
+        auto slice = parts_.store.slice(session->id, request->index());
+        auto previous = parts_.store.slice(session->id, request->index() - 1);
+        if (!slice || !previous) {
+            return tl::unexpected(!slice ? slice.error() : previous.error());
+        }
+        Result<pipeline::Transform2D> transform = pipeline::Transform2D{};
+        if (request->has_transform_json()) {
+            transform = pipeline::transformFromJson(request->transform_json());
+        } else if (request->has_nudge()) {
+            auto stored = parts_.store.transform(slice->id);
+            if (!stored) {
+                return tl::unexpected(stored.error());
+            }
+            auto current = *stored ? pipeline::transformFromJson((*stored)->toPreviousJson)
+                                   : Result<pipeline::Transform2D>(pipeline::Transform2D{});
+            if (!current) {
+                return tl::unexpected(current.error());
+            }
+            const auto& n = request->nudge();
+            transform = pipeline::nudge(
+                *current, {n.scale_x(), n.scale_y(), n.rotation_deg(), n.skew(), n.tx(), n.ty()});
+        } else {
+            return fail(ErrorCode::InvalidArgument,
+                        "slice {}: give a transform (matrix JSON) or a nudge", request->index());
+        }
+        if (!transform) {
+            return tl::unexpected(
+                transform.error().withContext(fmt::format("slice {}", request->index())));
+        }
+        transform->provenance = pipeline::Provenance::Manual;
+        auto reference = processedImage(parts_.store, *previous);
+        auto moving = processedImage(parts_.store, *slice);
+        if (!reference || !moving) {
+            return tl::unexpected(!reference ? reference.error() : moving.error());
+        }
+        auto score = pipeline::alignmentScore(*reference, *moving, *transform);
+        if (!score) {
+            return tl::unexpected(score.error());
+        }
+        transform->score = *score;
+        const ProcessingResult result{pipeline::toJson(*transform), "manual", *score, false};
+        if (auto ok = parts_.store.storeTransform(slice->id, result); !ok) {
+            return ok;
+        }
+        if (auto ok = parts_.sessions.rebuild(*session); !ok) {
+            return ok;
+        }
+        toProto(request->index(), result, response);
+        return {};
+    });
+}
+
+grpc::ServerUnaryReactor* MicrovolService::BlinkSlices(grpc::CallbackServerContext* context,
+                                                       const v1::BlinkSlicesRequest* request,
+                                                       v1::BlinkImage* response) {
+    return onPool(context, [this, request, response]() -> Status {
+        if (request->index() < 1) {
+            return fail(ErrorCode::InvalidArgument,
+                        "slice {}: the blink comparator shows a slice over the one before it",
+                        request->index());
+        }
+        auto slice = parts_.store.slice(request->session_id(), request->index());
+        auto previous = parts_.store.slice(request->session_id(), request->index() - 1);
+        if (!slice || !previous) {
+            return tl::unexpected(!slice ? slice.error() : previous.error());
+        }
+        auto mode = pipeline::parseBlinkMode(request->mode().empty() ? "blend" : request->mode());
+        if (!mode) {
+            return tl::unexpected(mode.error());
+        }
+        auto stored = parts_.store.transform(slice->id);
+        if (!stored) {
+            return tl::unexpected(stored.error());
+        }
+        auto transform = *stored ? pipeline::transformFromJson((*stored)->toPreviousJson)
+                                 : Result<pipeline::Transform2D>(pipeline::Transform2D{});
+        auto reference = processedImage(parts_.store, *previous);
+        auto moving = processedImage(parts_.store, *slice);
+        if (!transform || !reference || !moving) {
+            return tl::unexpected(!transform ? transform.error()
+                                             : (!reference ? reference.error() : moving.error()));
+        }
+        pipeline::BlinkParams params;
+        if (request->opacity() != 0) {
+            params.opacity = request->opacity();
+        }
+        auto blink = pipeline::blinkImage(*reference, *moving, *transform, *mode, params);
+        auto png = blink ? encodePng(*blink) : tl::unexpected(blink.error());
+        if (!png) {
+            return tl::unexpected(png.error());
+        }
+        response->set_png(std::move(*png));
+        return {};
+    });
+}
+
+}  // namespace microvol::daemon
