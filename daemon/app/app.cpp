@@ -16,6 +16,7 @@
 #include "daemon/rpc/microvol_service.h"
 #include "daemon/session/event_bus.h"
 #include "daemon/session/live_sessions.h"
+#include "daemon/session/session_capture.h"
 #include "daemon/session/work_pool.h"
 #include "daemon/store/slice_store.h"
 #include "pipeline/core/logging.h"
@@ -116,10 +117,13 @@ int runDaemon(int argc, char** argv) {
         fmt::print(stderr, "microvold: resuming stored slices: {}\n", ok.error().message());
         return 1;
     }
+    SessionCapture capture(**store, sessions, events);
+    // The pools outlive the server (declared before it): Shutdown waits for the calls whose
+    // work they hold, and they outlive nothing they use.
     WorkPool captures("capture", kCaptureThreads, kCaptureBacklog);
     WorkPool renders("render", kRenderThreads, kRenderBacklog);
     MicrovolService service(
-        {**store, sessions, events, captures, renders, fs::absolute(dataDir).string()});
+        {**store, sessions, events, captures, renders, capture, fs::absolute(dataDir).string()});
     std::error_code ec;
     fs::remove(socketPath, ec);  // a stale socket of a previous run
     grpc::ServerBuilder builder;

@@ -11,6 +11,7 @@ add_executable(microvol
     register_command.cpp
     report.cpp
     segment_command.cpp
+    slice_commands.cpp
     volume_commands.cpp
     zones_command.cpp
 )

@@ -1,5 +1,9 @@
 #include "daemon/cli/daemon_client.h"
 
+#include <unistd.h>
+
+#include <cstdlib>
+
 #include <fmt/core.h>
 
 #include "daemon/cli/commands.h"
@@ -11,6 +15,17 @@ namespace {
 constexpr std::string_view kDefaultSocket = "/run/microvol/microvold.sock";
 }  // namespace
 
+// Who this client is, for the daemon's one-capturing-client-per-session rule.
+std::string& clientOption() {
+    static std::string client = [] {
+        const char* user = std::getenv("USER");
+        char host[256] = {};
+        ::gethostname(host, sizeof host - 1);
+        return fmt::format("{}@{}", user != nullptr ? user : "user", host);
+    }();
+    return client;
+}
+
 std::string& socketOption() {
     static std::string socket(kDefaultSocket);
     return socket;
@@ -18,6 +33,9 @@ std::string& socketOption() {
 
 void addSocketOption(CLI::App& app) {
     app.add_option("--socket", socketOption(), "microvold's Unix socket")->capture_default_str();
+    app.add_option("--client", clientOption(),
+                   "This client's name (one client captures into a session at a time)")
+        ->capture_default_str();
 }
 
 std::unique_ptr<v1::Microvol::Stub> connect() {
@@ -37,6 +55,7 @@ int reportStatus(std::string_view command, const grpc::Status& status) {
 std::unique_ptr<grpc::ClientContext> contextWithDeadline(std::chrono::seconds timeout) {
     auto context = std::make_unique<grpc::ClientContext>();
     context->set_deadline(std::chrono::system_clock::now() + timeout);
+    context->AddMetadata("microvol-client", clientOption());
     return context;
 }
 

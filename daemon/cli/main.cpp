@@ -25,7 +25,8 @@ int main(int argc, char** argv) {
         microvol::cli::addSessionCommand(app),   microvol::cli::addCaptureCommand(app),
         microvol::cli::addSlicesCommand(app),    microvol::cli::addZonesCommand(app),
         microvol::cli::addServeGigeCommand(app), microvol::cli::addWatchCommand(app),
-        microvol::cli::addExportCommand(app),
+        microvol::cli::addExportCommand(app),    microvol::cli::addSliceCommand(app),
+        microvol::cli::addPreviewCommand(app),   microvol::cli::addImportCommand(app),
     };
     try {
         app.parse(argc, argv);

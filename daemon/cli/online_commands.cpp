@@ -128,38 +128,81 @@ Command addCaptureCommand(CLI::App& app) {
         std::int64_t session = 0;
         double thickness = 0;
         int count = 1;
+        bool continuous = false;
+        bool stop = false;
     };
     auto o = std::make_shared<Options>();
     CLI::App* sub =
         app.add_subcommand("capture", "Capture slices from the session's camera (stored first)");
     sub->add_option("--session", o->session, "Session id")->required();
     sub->add_option("--thickness", o->thickness,
-                    "Section thickness, µm (0 = the session's default)")
-        ->required();
-    sub->add_option("--count", o->count, "Slices to capture, one after the other")
+                    "Section thickness, µm (0 = the session's default)");
+    sub->add_option("--count", o->count,
+                    "Slices to capture, one after the other (with --continuous: 0 = until "
+                    "--stop)")
         ->capture_default_str();
-    return Command{sub, [o] {
-                       if (o->count < 1 || o->count > 100000) {
-                           fmt::print(stderr,
-                                      "microvol capture: count must be within 1..100000, got {}\n",
-                                      o->count);
-                           return kExitFailure;
-                       }
-                       auto stub = connect();
-                       for (int i = 0; i < o->count; ++i) {
-                           v1::CaptureSliceRequest request;
-                           request.set_session_id(o->session);
-                           request.set_thickness_um(o->thickness);
-                           v1::Slice slice;
-                           auto context = contextWithDeadline();
-                           const auto status = stub->CaptureSlice(context.get(), request, &slice);
-                           if (!status.ok()) {
-                               return reportStatus("capture", status);
-                           }
-                           fmt::print("{}\n", sliceJson(slice).dump());
-                       }
-                       return kExitOk;
-                   }};
+    sub->add_flag("--continuous", o->continuous,
+                  "Start continuous capture on the daemon: every frame becomes a slice");
+    sub->add_flag("--stop", o->stop, "Stop the session's continuous capture and summarise it");
+    return Command{
+        sub, [o, sub] {
+            auto stub = connect();
+            if (o->stop) {
+                v1::StopCaptureRequest request;
+                request.set_session_id(o->session);
+                v1::CaptureSummary summary;
+                auto context = contextWithDeadline();
+                const auto status = stub->StopCapture(context.get(), request, &summary);
+                if (!status.ok()) {
+                    return reportStatus("capture", status);
+                }
+                fmt::print("{}\n", nlohmann::json{{"captured", summary.captured()},
+                                                  {"dropped", summary.dropped()},
+                                                  {"stopped_because", summary.stopped_because()}}
+                                       .dump());
+                return kExitOk;
+            }
+            if (sub->get_option("--thickness")->count() == 0) {
+                fmt::print(stderr, "microvol capture: --thickness is required\n");
+                return kExitFailure;
+            }
+            if (o->continuous) {
+                if (o->count < 0) {
+                    fmt::print(stderr, "microvol capture: count must be >= 0\n");
+                    return kExitFailure;
+                }
+                v1::StartCaptureRequest request;
+                request.set_session_id(o->session);
+                request.set_thickness_um(o->thickness);
+                request.set_count(static_cast<std::uint64_t>(o->count));
+                v1::Session session;
+                auto context = contextWithDeadline();
+                const auto status = stub->StartCapture(context.get(), request, &session);
+                if (!status.ok()) {
+                    return reportStatus("capture", status);
+                }
+                fmt::print("{}\n", sessionJson(session).dump());
+                return kExitOk;
+            }
+            if (o->count < 1 || o->count > 100000) {
+                fmt::print(stderr, "microvol capture: count must be within 1..100000, got {}\n",
+                           o->count);
+                return kExitFailure;
+            }
+            for (int i = 0; i < o->count; ++i) {
+                v1::CaptureSliceRequest request;
+                request.set_session_id(o->session);
+                request.set_thickness_um(o->thickness);
+                v1::Slice slice;
+                auto context = contextWithDeadline();
+                const auto status = stub->CaptureSlice(context.get(), request, &slice);
+                if (!status.ok()) {
+                    return reportStatus("capture", status);
+                }
+                fmt::print("{}\n", sliceJson(slice).dump());
+            }
+            return kExitOk;
+        }};
 }
 
 Command addSlicesCommand(CLI::App& app) {

@@ -12,6 +12,13 @@ namespace {
 
 constexpr std::chrono::milliseconds kCaptureTimeout{5000};
 
+// Who is calling, as the client names itself (CLI: --client, default user@host).
+std::string clientOf(const grpc::CallbackServerContext& context) {
+    const auto& metadata = context.client_metadata();
+    const auto it = metadata.find("microvol-client");
+    return it == metadata.end() ? "anonymous" : std::string(it->second.data(), it->second.size());
+}
+
 grpc::Status busy(const WorkPool& pool) {
     return grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
                         fmt::format("the daemon's {} backlog is full; retry later", pool.name()));
@@ -97,43 +104,12 @@ grpc::ServerUnaryReactor* MicrovolService::GetSession(grpc::CallbackServerContex
     return finishWith(context, grpc::Status::OK);
 }
 
-Result<SliceRecord> MicrovolService::capture(const SessionRecord& session, double thicknessUm,
-                                             const std::string& notes) {
-    auto existing = parts_.store.slices(session.id);
-    if (!existing) {
-        return tl::unexpected(existing.error());
-    }
-    SliceMetadata m;
-    m.index = static_cast<int>(existing->size());
-    m.thicknessUm = thicknessUm == 0 ? session.defaultThicknessUm : thicknessUm;
-    m.pixelSizeUm = session.pixelSizeUm;
-    m.cameraId = session.cameraUri;
-    // Validate before touching the camera: a rejected request must not consume a frame.
-    if (auto ok = validate(m); !ok) {
-        return tl::unexpected(ok.error());
-    }
-    auto frame = cameras_.grab(session.id, session.cameraUri, kCaptureTimeout);
-    if (!frame) {
-        return tl::unexpected(frame.error().withContext(fmt::format("slice {}", m.index)));
-    }
-    m.captureTime = std::chrono::system_clock::now();
-    m.bitDepth = frame->significantBits();
-    m.sequence = frame->sequence;
-    parts_.events.publish(makeEvent(EventKind::Captured, session.id, m.index));
-    return parts_.sessions.commit(session, m, *frame, notes);
-}
-
 grpc::ServerUnaryReactor* MicrovolService::CaptureSlice(grpc::CallbackServerContext* context,
                                                         const v1::CaptureSliceRequest* request,
                                                         v1::Slice* response) {
     auto session = parts_.store.session(request->session_id());
     if (!session) {
         return finishWith(context, toGrpcStatus(session.error()));
-    }
-    if (session->cameraUri.empty()) {
-        return finishWith(context,
-                          grpc::Status(grpc::StatusCode::FAILED_PRECONDITION,
-                                       fmt::format("session {}: has no camera URI", session->id)));
     }
     if (request->notes().size() > kMaxNotesBytes) {
         return finishWith(context,
@@ -142,15 +118,54 @@ grpc::ServerUnaryReactor* MicrovolService::CaptureSlice(grpc::CallbackServerCont
                                                    kMaxNotesBytes, request->notes().size())));
     }
     auto* reactor = context->DefaultReactor();
-    const bool queued =
-        parts_.captures.submit([this, reactor, response, session = *session,
-                                thickness = request->thickness_um(), notes = request->notes()] {
-            auto record = capture(session, thickness, notes);
+    const bool queued = parts_.captures.submit(
+        [this, reactor, response, session = *session, thickness = request->thickness_um(),
+         notes = request->notes(), client = clientOf(*context)] {
+            auto record = parts_.capture.captureOne(session, thickness, notes, client);
             if (!record) {
                 reactor->Finish(toGrpcStatus(record.error()));
                 return;
             }
             toProto(*record, response);
+            reactor->Finish(grpc::Status::OK);
+        });
+    if (!queued) {
+        reactor->Finish(busy(parts_.captures));
+    }
+    return reactor;
+}
+
+grpc::ServerUnaryReactor* MicrovolService::StartCapture(grpc::CallbackServerContext* context,
+                                                        const v1::StartCaptureRequest* request,
+                                                        v1::Session* response) {
+    auto session = parts_.store.session(request->session_id());
+    if (!session) {
+        return finishWith(context, toGrpcStatus(session.error()));
+    }
+    if (auto ok = parts_.capture.startContinuous(*session, request->thickness_um(),
+                                                 request->count(), clientOf(*context));
+        !ok) {
+        return finishWith(context, toGrpcStatus(ok.error()));
+    }
+    describe(*session, response);
+    return finishWith(context, grpc::Status::OK);
+}
+
+grpc::ServerUnaryReactor* MicrovolService::StopCapture(grpc::CallbackServerContext* context,
+                                                       const v1::StopCaptureRequest* request,
+                                                       v1::CaptureSummary* response) {
+    // Waits for the slice in hand (at most one grab): on the capture pool.
+    auto* reactor = context->DefaultReactor();
+    const bool queued = parts_.captures.submit(
+        [this, reactor, response, id = request->session_id(), client = clientOf(*context)] {
+            auto summary = parts_.capture.stopContinuous(id, client);
+            if (!summary) {
+                reactor->Finish(toGrpcStatus(summary.error()));
+                return;
+            }
+            response->set_captured(summary->captured);
+            response->set_dropped(summary->dropped);
+            response->set_stopped_because(summary->stoppedBecause);
             reactor->Finish(grpc::Status::OK);
         });
     if (!queued) {

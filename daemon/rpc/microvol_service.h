@@ -10,7 +10,7 @@
 
 #include "daemon/session/event_bus.h"
 #include "daemon/session/live_sessions.h"
-#include "daemon/session/session_cameras.h"
+#include "daemon/session/session_capture.h"
 #include "daemon/session/work_pool.h"
 #include "daemon/store/slice_store.h"
 #include "microvol/v1/microvol.grpc.pb.h"
@@ -24,6 +24,7 @@ struct ServiceParts {
     EventBus& events;
     WorkPool& captures;  // camera grabs (they wait for the camera)
     WorkPool& renders;   // renders and exports
+    SessionCapture& capture;
     std::string dataDir;
 };
 
@@ -46,6 +47,12 @@ class MicrovolService final : public microvol::v1::Microvol::CallbackService {
     grpc::ServerUnaryReactor* CaptureSlice(grpc::CallbackServerContext* context,
                                            const v1::CaptureSliceRequest* request,
                                            v1::Slice* response) override;
+    grpc::ServerUnaryReactor* StartCapture(grpc::CallbackServerContext* context,
+                                           const v1::StartCaptureRequest* request,
+                                           v1::Session* response) override;
+    grpc::ServerUnaryReactor* StopCapture(grpc::CallbackServerContext* context,
+                                          const v1::StopCaptureRequest* request,
+                                          v1::CaptureSummary* response) override;
     grpc::ServerUnaryReactor* ListSlices(grpc::CallbackServerContext* context,
                                          const v1::ListSlicesRequest* request,
                                          v1::ListSlicesResponse* response) override;
@@ -92,12 +99,7 @@ class MicrovolService final : public microvol::v1::Microvol::CallbackService {
                                      std::function<Status()> work);
     // The session as the API shows it, with its live processing state.
     void describe(const SessionRecord& session, v1::Session* out) const;
-    // Grabs and commits one slice (on the capture pool).
-    Result<SliceRecord> capture(const SessionRecord& session, double thicknessUm,
-                                const std::string& notes);
-
     ServiceParts parts_;
-    SessionCameras cameras_;
 };
 
 }  // namespace microvol::daemon

@@ -3,6 +3,7 @@
 add_library(microvol_session STATIC
     event_bus.cpp
     live_sessions.cpp
+    session_capture.cpp
     session_cameras.cpp
     session_processor.cpp
     work_pool.cpp

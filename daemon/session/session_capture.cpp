@@ -1,0 +1,188 @@
+#include "daemon/session/session_capture.h"
+
+#include <fmt/format.h>
+
+namespace microvol::daemon {
+
+namespace {
+constexpr std::chrono::milliseconds kGrabTimeout{5000};
+// Continuous capture polls its stop flag at least this often while the camera is silent.
+constexpr std::chrono::milliseconds kContinuousPoll{250};
+}  // namespace
+
+SessionCapture::SessionCapture(SliceStore& store, LiveSessions& sessions, EventBus& events)
+    : store_(store), sessions_(sessions), events_(events) {}
+
+SessionCapture::~SessionCapture() {
+    std::map<std::int64_t, std::unique_ptr<Continuous>> running;
+    {
+        std::lock_guard lock(mutex_);
+        running.swap(continuous_);
+    }
+    for (auto& [id, state] : running) {
+        state->stop = true;
+        state->thread.join();
+    }
+}
+
+Status SessionCapture::admit(std::int64_t session, const std::string& client, bool continuous) {
+    const auto now = std::chrono::steady_clock::now();
+    std::lock_guard lock(mutex_);
+    auto& lease = leases_[session];
+    const bool held =
+        !lease.client.empty() && (lease.continuous || now - lease.lastUse < kLeaseIdle);
+    if (held && lease.client != client) {
+        return fail(ErrorCode::FailedPrecondition,
+                    "session {} is being captured by '{}' ({}); one client captures into a "
+                    "session at a time",
+                    session, lease.client,
+                    lease.continuous
+                        ? "continuous capture: stop it first"
+                        : fmt::format("free {} s after its last capture", kLeaseIdle.count()));
+    }
+    if (held && lease.continuous) {
+        return fail(ErrorCode::FailedPrecondition,
+                    "session {}: continuous capture is running; stop it first", session);
+    }
+    lease = {client, now, continuous};
+    return {};
+}
+
+Result<SliceRecord> SessionCapture::grabAndCommit(const SessionRecord& session, double thicknessUm,
+                                                  const std::string& notes,
+                                                  std::chrono::milliseconds timeout) {
+    auto existing = store_.slices(session.id);
+    if (!existing) {
+        return tl::unexpected(existing.error());
+    }
+    SliceMetadata m;
+    m.index = static_cast<int>(existing->size());
+    m.thicknessUm = thicknessUm == 0 ? session.defaultThicknessUm : thicknessUm;
+    m.pixelSizeUm = session.pixelSizeUm;
+    m.cameraId = session.cameraUri;
+    // Validate before touching the camera: a rejected request must not consume a frame.
+    if (auto ok = validate(m); !ok) {
+        return tl::unexpected(ok.error());
+    }
+    auto frame = cameras_.grab(session.id, session.cameraUri, timeout);
+    if (!frame) {
+        return tl::unexpected(frame.error().withContext(fmt::format("slice {}", m.index)));
+    }
+    m.captureTime = std::chrono::system_clock::now();
+    m.bitDepth = frame->significantBits();
+    m.sequence = frame->sequence;
+    std::uint64_t dropped = 0;
+    {
+        std::lock_guard lock(mutex_);
+        const auto last = lastSequence_.find(session.id);
+        if (last != lastSequence_.end() && frame->sequence > last->second + 1) {
+            dropped = frame->sequence - last->second - 1;
+        }
+        lastSequence_[session.id] = frame->sequence;
+    }
+    if (dropped > 0) {
+        auto event = makeEvent(EventKind::Dropped, session.id, m.index,
+                               fmt::format("the camera lost {} frame(s) before this one", dropped));
+        event.count = dropped;
+        events_.publish(std::move(event));
+    }
+    events_.publish(makeEvent(EventKind::Captured, session.id, m.index));
+    return sessions_.commit(session, m, *frame, notes);
+}
+
+Result<SliceRecord> SessionCapture::captureOne(const SessionRecord& session, double thicknessUm,
+                                               const std::string& notes,
+                                               const std::string& client) {
+    if (session.cameraUri.empty()) {
+        return fail(ErrorCode::FailedPrecondition, "session {}: has no camera URI", session.id);
+    }
+    if (auto ok = admit(session.id, client, false); !ok) {
+        return tl::unexpected(ok.error());
+    }
+    return grabAndCommit(session, thicknessUm, notes, kGrabTimeout);
+}
+
+Status SessionCapture::startContinuous(const SessionRecord& session, double thicknessUm,
+                                       std::uint64_t count, const std::string& client) {
+    if (session.cameraUri.empty()) {
+        return fail(ErrorCode::FailedPrecondition, "session {}: has no camera URI", session.id);
+    }
+    const double thickness = thicknessUm == 0 ? session.defaultThicknessUm : thicknessUm;
+    if (!(thickness > 0) || thickness > kMaxThicknessUm) {
+        return fail(ErrorCode::InvalidArgument, "session {}: thickness must be > 0 µm, got {}",
+                    session.id, thicknessUm);
+    }
+    if (auto ok = admit(session.id, client, true); !ok) {
+        return ok;
+    }
+    std::lock_guard lock(mutex_);
+    auto& slot = continuous_[session.id];
+    if (slot && slot->thread.joinable()) {
+        slot->stop = true;  // a finished run of the same client: collect it
+        slot->thread.join();
+    }
+    slot = std::make_unique<Continuous>();
+    Continuous& state = *slot;
+    state.thread = std::thread([this, session, thickness, count, &state] {
+        runContinuous(session, thickness, count, state);
+    });
+    return {};
+}
+
+void SessionCapture::runContinuous(SessionRecord session, double thicknessUm, std::uint64_t count,
+                                   Continuous& state) {
+    while (!state.stop && (count == 0 || state.summary.captured < count)) {
+        auto record = grabAndCommit(session, thicknessUm, "", kContinuousPoll);
+        if (record) {
+            ++state.summary.captured;
+            continue;
+        }
+        if (record.error().code() == ErrorCode::Timeout) {
+            continue;  // the camera is silent (the grab waited kContinuousPoll): check stop
+        }
+        if (record.error().code() == ErrorCode::DataLoss) {
+            ++state.summary.dropped;  // a corrupt frame: reported, capture goes on
+            events_.publish(makeEvent(EventKind::Error, session.id, -1, record.error().message()));
+            continue;
+        }
+        state.summary.stoppedBecause = record.error().message();
+        events_.publish(makeEvent(EventKind::Error, session.id, -1,
+                                  "continuous capture stopped: " + record.error().message()));
+        break;
+    }
+    if (state.summary.stoppedBecause.empty()) {
+        state.summary.stoppedBecause = state.stop ? "stopped" : "count reached";
+    }
+    {
+        std::lock_guard lock(mutex_);
+        auto& lease = leases_[session.id];
+        lease.continuous = false;
+        lease.lastUse = std::chrono::steady_clock::now();
+    }
+    state.finished = true;
+}
+
+Result<ContinuousSummary> SessionCapture::stopContinuous(std::int64_t session,
+                                                         const std::string& client) {
+    std::unique_ptr<Continuous> state;
+    {
+        std::lock_guard lock(mutex_);
+        const auto it = continuous_.find(session);
+        if (it == continuous_.end()) {
+            return fail(ErrorCode::NotFound, "session {}: no continuous capture to stop", session);
+        }
+        const auto& lease = leases_[session];
+        if (!lease.client.empty() && lease.client != client && lease.continuous) {
+            return fail(ErrorCode::FailedPrecondition,
+                        "session {}: the continuous capture belongs to '{}'", session,
+                        lease.client);
+        }
+        state = std::move(it->second);
+        continuous_.erase(it);
+    }
+    state->stop = true;
+    state->thread.join();
+    return state->summary;
+}
+
+}  // namespace microvol::daemon

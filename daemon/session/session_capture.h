@@ -1,0 +1,86 @@
+#pragma once
+
+// Capture into sessions: one slice on request (the microtome workflow) or continuously from the
+// session's camera until stopped or a count is reached, with the rule that one client captures
+// into a session at a time.
+//
+// The capture lease: a client (named by the caller, e.g. "alice@station-2") that captures holds
+// the session for kLeaseIdle after its last capture, and for as long as its continuous capture
+// runs; another client's capture meanwhile is FailedPrecondition naming the holder. Frames the
+// camera numbered but never delivered become "dropped" events with their count.
+
+#include <atomic>
+#include <chrono>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+
+#include "daemon/session/event_bus.h"
+#include "daemon/session/live_sessions.h"
+#include "daemon/session/session_cameras.h"
+#include "daemon/store/slice_store.h"
+
+namespace microvol::daemon {
+
+inline constexpr std::chrono::seconds kLeaseIdle{30};
+
+struct ContinuousSummary {
+    std::uint64_t captured = 0;
+    std::uint64_t dropped = 0;
+    std::string stoppedBecause;  // "stopped", "count reached", or the error that ended it
+};
+
+class SessionCapture {
+  public:
+    SessionCapture(SliceStore& store, LiveSessions& sessions, EventBus& events);
+    // Stops every continuous capture.
+    ~SessionCapture();
+    SessionCapture(const SessionCapture&) = delete;
+    SessionCapture& operator=(const SessionCapture&) = delete;
+
+    // Grabs, stores and queues one slice. thicknessUm 0 = the session's default. Errors:
+    // FailedPrecondition (no camera URI; another client holds the session; continuous capture
+    // runs), InvalidArgument (thickness), the camera's and the store's.
+    Result<SliceRecord> captureOne(const SessionRecord& session, double thicknessUm,
+                                   const std::string& notes, const std::string& client);
+    // Captures every frame the camera delivers until stopContinuous, `count` slices (0 = no
+    // limit) or a camera error. Errors as captureOne's, before anything starts.
+    Status startContinuous(const SessionRecord& session, double thicknessUm, std::uint64_t count,
+                           const std::string& client);
+    // Stops it (waiting for the slice in hand) and says what it did. NotFound when none ran.
+    Result<ContinuousSummary> stopContinuous(std::int64_t session, const std::string& client);
+
+  private:
+    struct Lease {
+        std::string client;
+        std::chrono::steady_clock::time_point lastUse{};
+        bool continuous = false;
+    };
+    struct Continuous {
+        std::atomic<bool> stop{false};
+        std::atomic<bool> finished{false};
+        ContinuousSummary summary;  // written by its thread until finished
+        std::thread thread;
+    };
+
+    // Takes or renews the lease; `continuous` marks it held until released.
+    Status admit(std::int64_t session, const std::string& client, bool continuous);
+    Result<SliceRecord> grabAndCommit(const SessionRecord& session, double thicknessUm,
+                                      const std::string& notes, std::chrono::milliseconds timeout);
+    void runContinuous(SessionRecord session, double thicknessUm, std::uint64_t count,
+                       Continuous& state);
+
+    SliceStore& store_;
+    LiveSessions& sessions_;
+    EventBus& events_;
+    SessionCameras cameras_;
+
+    std::mutex mutex_;  // guards leases_, lastSequence_, continuous_
+    std::map<std::int64_t, Lease> leases_;
+    std::map<std::int64_t, std::uint64_t> lastSequence_;
+    std::map<std::int64_t, std::unique_ptr<Continuous>> continuous_;
+};
+
+}  // namespace microvol::daemon

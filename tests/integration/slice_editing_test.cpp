@@ -1,0 +1,321 @@
+// An expert's work on a live session through the real microvold: reading slices back, correcting
+// thickness, excluding and reordering (each rebuilds the volume), importing files, the
+// segmentation preview, zones, registration and the blink comparator; continuous capture with
+// dropped frames; and the one-capturing-client-per-session rule.
+
+#include <fstream>
+#include <sstream>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "pipeline/export/ome_tiff.h"
+#include "pipeline/io/file_list.h"
+#include "pipeline/io/image_file.h"
+#include "tests/support/daemon_process.h"
+#include "tests/support/scratch.h"
+
+namespace microvol {
+namespace {
+
+namespace fs = std::filesystem;
+using testing::context;
+using testing::Daemon;
+
+std::string fileBytes(const fs::path& path) {
+    std::ifstream in(path, std::ios::binary);
+    std::ostringstream bytes;
+    bytes << in.rdbuf();
+    return bytes.str();
+}
+
+cv::Mat decode(const std::string& bytes) {
+    return cv::imdecode(
+        cv::Mat(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data())),
+        cv::IMREAD_UNCHANGED);
+}
+
+// A context that names its client (the capture rule tells clients apart by it).
+std::unique_ptr<grpc::ClientContext> as(const std::string& client) {
+    auto c = context(std::chrono::seconds(60));
+    c->AddMetadata("microvol-client", client);
+    return c;
+}
+
+class SliceEditingTest : public ::testing::Test {
+  protected:
+    void SetUp() override { ASSERT_TRUE(daemon_.ready()); }
+
+    std::int64_t createSession(const std::string& uriQuery = "") {
+        v1::CreateSessionRequest request;
+        request.set_specimen("mouse brain");
+        request.set_pixel_size_um(4);
+        request.set_default_thickness_um(50);
+        request.set_camera_uri("replay:" + std::string(MICROVOL_SAMPLE_SERIES) + uriQuery);
+        v1::Session session;
+        EXPECT_TRUE(daemon_.stub().CreateSession(context().get(), request, &session).ok());
+        return session.id();
+    }
+    void capture(std::int64_t session, int count) {
+        for (int k = 0; k < count; ++k) {
+            v1::CaptureSliceRequest request;
+            request.set_session_id(session);
+            v1::Slice slice;
+            ASSERT_TRUE(daemon_.stub().CaptureSlice(as("tester").get(), request, &slice).ok());
+        }
+    }
+    // Waits, checking at every event of the session, until its state satisfies `done`.
+    bool waitUntil(std::int64_t session, const std::function<bool(const v1::Session&)>& done) {
+        grpc::ClientContext watchContext;
+        v1::WatchEventsRequest watch;
+        watch.set_session_id(session);
+        auto reader = daemon_.stub().WatchEvents(&watchContext, watch);
+        v1::Event event;
+        bool reached = false;
+        const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+        while (!reached && std::chrono::steady_clock::now() < deadline && reader->Read(&event)) {
+            v1::GetSessionRequest get;
+            get.set_id(session);
+            v1::Session state;
+            reached = daemon_.stub().GetSession(context().get(), get, &state).ok() && done(state);
+            events_.push_back(event);
+        }
+        watchContext.TryCancel();
+        (void)reader->Finish();
+        return reached;
+    }
+    pipeline::Volume exportVolume(std::int64_t session) {
+        grpc::ClientContext c;
+        v1::ExportRequest request;
+        request.set_session_id(session);
+        auto reader = daemon_.stub().Export(&c, request);
+        std::ofstream out(dir_ / "v.ome.tif", std::ios::binary);
+        v1::ExportChunk chunk;
+        while (reader->Read(&chunk)) {
+            out << chunk.data();
+        }
+        EXPECT_TRUE(reader->Finish().ok());
+        out.close();
+        return *pipeline::readOmeTiff(dir_ / "v.ome.tif");
+    }
+
+    testing::ScratchDir dir_{"microvol-edit"};
+    Daemon daemon_{dir_.path()};
+    std::vector<v1::Event> events_;
+};
+
+// Purpose: slices read back as stored; thickness, exclusion and order corrections rebuild the
+// volume with them; bad edits are refused naming the slice. Example failure: an excluded slice
+// still in the export, or a reorder that breaks the unique index.
+TEST_F(SliceEditingTest, ReadCorrectExcludeReorder) {
+    const std::int64_t session = createSession();
+    capture(session, 4);
+    ASSERT_TRUE(waitUntil(session, [](const v1::Session& s) { return s.volume_slices() == 4; }));
+
+    v1::GetSliceRequest get;
+    get.set_session_id(session);
+    get.set_index(0);
+    get.set_image(v1::GetSliceRequest::RAW);
+    v1::SliceImage raw;
+    ASSERT_TRUE(daemon_.stub().GetSlice(context().get(), get, &raw).ok());
+    EXPECT_EQ(raw.format(), "tiff");
+    const auto first = pipeline::expandSliceInputs({fs::path(MICROVOL_SAMPLE_SERIES)})->front();
+    const cv::Mat source = decode(fileBytes(first));
+    EXPECT_EQ(cv::norm(decode(raw.image()), source, cv::NORM_INF), 0.0);  // the pixels as captured
+    get.set_image(v1::GetSliceRequest::PROCESSED);
+    v1::SliceImage processed;
+    ASSERT_TRUE(daemon_.stub().GetSlice(context().get(), get, &processed).ok());
+    EXPECT_EQ(decode(processed.image()).size(), source.size());
+
+    v1::UpdateSliceRequest update;
+    update.set_session_id(session);
+    update.set_index(1);
+    update.set_thickness_um(-1);
+    v1::Slice slice;
+    const auto bad = daemon_.stub().UpdateSlice(context().get(), update, &slice);
+    EXPECT_EQ(bad.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(bad.error_message().find("slice 1: thickness must be > 0"), std::string::npos);
+    update.set_thickness_um(20);
+    update.set_notes("fold at the top edge");
+    ASSERT_TRUE(daemon_.stub().UpdateSlice(context().get(), update, &slice).ok());
+    EXPECT_EQ(slice.notes(), "fold at the top edge");
+    v1::UpdateSliceRequest exclude;
+    exclude.set_session_id(session);
+    exclude.set_index(2);
+    exclude.set_excluded(true);
+    ASSERT_TRUE(daemon_.stub().UpdateSlice(context().get(), exclude, &slice).ok());
+    ASSERT_TRUE(waitUntil(session, [](const v1::Session& s) { return s.volume_slices() == 3; }));
+    EXPECT_EQ(exportVolume(session).thicknessesUm(), (std::vector<double>{50, 20, 50}));
+
+    v1::ListSlicesRequest list;
+    list.set_session_id(session);
+    v1::ListSlicesResponse before;
+    ASSERT_TRUE(daemon_.stub().ListSlices(context().get(), list, &before).ok());
+    v1::ReorderSlicesRequest reorder;
+    reorder.set_session_id(session);
+    reorder.add_slice_ids(before.slices(0).id());
+    const auto partial = daemon_.stub().ReorderSlices(context().get(), reorder, &before);
+    EXPECT_EQ(partial.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    reorder.clear_slice_ids();
+    for (int k = before.slices_size() - 1; k >= 0; --k) {
+        reorder.add_slice_ids(before.slices(k).id());
+    }
+    v1::ListSlicesResponse after;
+    ASSERT_TRUE(daemon_.stub().ReorderSlices(context().get(), reorder, &after).ok());
+    ASSERT_EQ(after.slices_size(), 4);
+    EXPECT_EQ(after.slices(0).id(), before.slices(3).id());
+    EXPECT_EQ(after.slices(0).index(), 0);
+    EXPECT_TRUE(after.slices(1).excluded());  // was index 2
+    ASSERT_TRUE(waitUntil(session, [](const v1::Session& s) { return s.volume_version() >= 3; }));
+    ASSERT_TRUE(waitUntil(session, [](const v1::Session& s) { return s.volume_slices() == 3; }));
+    EXPECT_EQ(exportVolume(session).thicknessesUm(), (std::vector<double>{50, 20, 50}));
+
+    get.set_index(9);
+    get.set_image(v1::GetSliceRequest::NONE);
+    const auto missing = daemon_.stub().GetSlice(context().get(), get, &raw);
+    EXPECT_EQ(missing.error_code(), grpc::StatusCode::NOT_FOUND);
+    EXPECT_NE(missing.error_message().find("has no slice 9"), std::string::npos);
+}
+
+// Purpose: an imported file becomes a slice like a captured one, a corrupt one is refused with
+// nothing stored; the preview, zones, registration and blink views answer, and malformed input
+// to them is INVALID_ARGUMENT. A manual transform replaces the automatic one.
+TEST_F(SliceEditingTest, ImportPreviewZonesRegistrationBlink) {
+    const std::int64_t session = createSession();
+    const auto files = *pipeline::expandSliceInputs({fs::path(MICROVOL_SAMPLE_SERIES)});
+    v1::ImportSliceRequest import;
+    import.set_session_id(session);
+    import.set_name(files[0].filename().string());
+    import.set_image(fileBytes(files[0]));
+    v1::Slice slice;
+    ASSERT_TRUE(daemon_.stub().ImportSlice(context().get(), import, &slice).ok());
+    EXPECT_EQ(slice.index(), 0);
+    const std::string whole = fileBytes(files[1]);
+    import.set_name("truncated.png");
+    import.set_image(whole.substr(0, whole.size() / 2));
+    const auto corrupt = daemon_.stub().ImportSlice(context().get(), import, &slice);
+    EXPECT_EQ(corrupt.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(corrupt.error_message().find("import 'truncated.png'"), std::string::npos)
+        << corrupt.error_message();
+    import.set_name(files[1].filename().string());
+    import.set_image(whole);
+    ASSERT_TRUE(daemon_.stub().ImportSlice(context().get(), import, &slice).ok());
+    EXPECT_EQ(slice.index(), 1);  // the corrupt one took no index
+    ASSERT_TRUE(waitUntil(session, [](const v1::Session& s) { return s.volume_slices() == 2; }));
+
+    v1::PreviewSegmentationRequest preview;
+    preview.set_session_id(session);
+    preview.set_index(0);
+    v1::SegmentationPreview shown;
+    ASSERT_TRUE(daemon_.stub().PreviewSegmentation(context().get(), preview, &shown).ok());
+    EXPECT_TRUE(shown.threshold_suggested());
+    preview.mutable_parameters()->set_threshold(60);
+    preview.mutable_parameters()->set_min_size(20);
+    ASSERT_TRUE(daemon_.stub().PreviewSegmentation(context().get(), preview, &shown).ok());
+    EXPECT_EQ(shown.threshold(), 60);
+    EXPECT_GT(shown.objects(), 0);
+    EXPECT_EQ(decode(shown.png()).cols, 512);
+
+    v1::MapZonesRequest zones;
+    zones.set_session_id(session);
+    zones.set_index(0);
+    zones.set_geojson("{\"type\": \"FeatureCollection\", \"features\": [");
+    v1::ZonedSlice zoned;
+    const auto malformed = daemon_.stub().MapZones(context().get(), zones, &zoned);
+    EXPECT_EQ(malformed.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    zones.set_geojson(
+        fileBytes(fs::path(MICROVOL_SOURCE_DIR) / "config/examples/zones-ihc.geojson"));
+    zones.set_table_json(
+        fileBytes(fs::path(MICROVOL_SOURCE_DIR) / "config/examples/zones-tissues.json"));
+    const auto mapped = daemon_.stub().MapZones(context().get(), zones, &zoned);
+    ASSERT_TRUE(mapped.ok()) << mapped.error_message();
+    EXPECT_EQ(decode(zoned.zoned_png()).cols, 512);
+
+    v1::GetRegistrationRequest getRegistration;
+    getRegistration.set_session_id(session);
+    getRegistration.set_index(1);
+    v1::Registration registration;
+    ASSERT_TRUE(
+        daemon_.stub().GetRegistration(context().get(), getRegistration, &registration).ok());
+    EXPECT_EQ(registration.provenance(), "automatic");
+    v1::SetTransformRequest set;
+    set.set_session_id(session);
+    set.set_index(0);
+    set.set_transform_json(R"({"matrix": [[1, 0, 3], [0, 1, -2]]})");
+    EXPECT_EQ(daemon_.stub().SetTransform(context().get(), set, &registration).error_code(),
+              grpc::StatusCode::INVALID_ARGUMENT);
+    set.set_index(1);
+    ASSERT_TRUE(daemon_.stub().SetTransform(context().get(), set, &registration).ok());
+    EXPECT_EQ(registration.provenance(), "manual");
+    ASSERT_TRUE(
+        daemon_.stub().GetRegistration(context().get(), getRegistration, &registration).ok());
+    EXPECT_EQ(registration.provenance(), "manual");
+    const auto stored = nlohmann::json::parse(registration.transform_json());
+    EXPECT_DOUBLE_EQ(stored["tx"].get<double>(), 3.0);
+    EXPECT_DOUBLE_EQ(stored["ty"].get<double>(), -2.0);
+
+    v1::BlinkSlicesRequest blink;
+    blink.set_session_id(session);
+    blink.set_index(1);
+    blink.set_mode("checkerboard");
+    v1::BlinkImage image;
+    ASSERT_TRUE(daemon_.stub().BlinkSlices(context().get(), blink, &image).ok());
+    EXPECT_EQ(decode(image.png()).rows, 335);
+}
+
+// Purpose: continuous capture turns every frame into a slice, reports the frame the camera lost
+// as a "dropped" event, and holds the session: another client's capture is refused naming the
+// holder, the holder stops it with a summary. Example failure: two clients interleaving slices.
+TEST_F(SliceEditingTest, ContinuousCaptureDroppedFramesAndOneClientPerSession) {
+    const std::int64_t session = createSession("?fault=drop@2");
+    grpc::ClientContext watchContext;
+    v1::WatchEventsRequest watch;
+    watch.set_session_id(session);
+    auto events = daemon_.stub().WatchEvents(&watchContext, watch);
+    v1::Event event;
+    ASSERT_TRUE(events->Read(&event));  // "watching": nothing after this is missed
+    v1::StartCaptureRequest start;
+    start.set_session_id(session);
+    start.set_thickness_um(50);
+    start.set_count(5);
+    v1::Session state;
+    ASSERT_TRUE(daemon_.stub().StartCapture(as("station-a").get(), start, &state).ok());
+    v1::CaptureSliceRequest other;
+    other.set_session_id(session);
+    v1::Slice slice;
+    const auto refused = daemon_.stub().CaptureSlice(as("station-b").get(), other, &slice);
+    EXPECT_EQ(refused.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+    EXPECT_NE(refused.error_message().find("'station-a'"), std::string::npos)
+        << refused.error_message();
+    std::uint64_t dropped = 0;
+    bool complete = false;
+    while (!complete && events->Read(&event)) {
+        dropped += event.kind() == "dropped" ? event.count() : 0;
+        complete = event.kind() == "volume" && event.count() == 5;
+    }
+    watchContext.TryCancel();
+    (void)events->Finish();
+    ASSERT_TRUE(complete);
+    EXPECT_EQ(dropped, 1u);  // the frame the replay camera lost
+    v1::StopCaptureRequest stop;
+    stop.set_session_id(session);
+    v1::CaptureSummary summary;
+    ASSERT_TRUE(daemon_.stub().StopCapture(as("station-a").get(), stop, &summary).ok());
+    EXPECT_EQ(summary.captured(), 5u);
+    EXPECT_EQ(summary.stopped_because(), "count reached");
+    v1::ListSlicesRequest list;
+    list.set_session_id(session);
+    v1::ListSlicesResponse slices;
+    ASSERT_TRUE(daemon_.stub().ListSlices(context().get(), list, &slices).ok());
+    ASSERT_EQ(slices.slices_size(), 5);
+    EXPECT_EQ(slices.slices(2).sequence(), 3u);  // frame 2 never arrived
+    // After the run the holder may capture on; the other client still may not (the lease lasts
+    // a while after the holder's last capture).
+    EXPECT_TRUE(daemon_.stub().CaptureSlice(as("station-a").get(), other, &slice).ok());
+    const auto stillHeld = daemon_.stub().CaptureSlice(as("station-b").get(), other, &slice);
+    EXPECT_EQ(stillHeld.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+}
+
+}  // namespace
+}  // namespace microvol
