@@ -12,6 +12,7 @@
 #include <fmt/core.h>
 
 #include "daemon/cli/commands.h"
+#include "daemon/cli/daemon_client.h"
 #include "daemon/cli/report.h"
 #include "drivers/registry.h"
 #ifdef MICROVOL_HAVE_ARAVIS
@@ -37,6 +38,23 @@ int runCameras() {
             fmt::print("{}  {} {} ({}x{})\n", camera.uri, camera.model, camera.serial,
                        camera.maxWidth, camera.maxHeight);
         }
+    }
+    return kExitOk;
+}
+
+int runCamerasOnDaemon() {
+    v1::ListCamerasResponse response;
+    auto context = contextWithDeadline(std::chrono::seconds(60));
+    const auto status = connect()->ListCameras(context.get(), {}, &response);
+    if (!status.ok()) {
+        return reportStatus("cameras", status);
+    }
+    for (const auto& camera : response.cameras()) {
+        fmt::print("{}  {} {} ({}x{})\n", camera.uri(), camera.model(), camera.serial(),
+                   camera.max_width(), camera.max_height());
+    }
+    if (response.cameras().empty()) {
+        fmt::print("microvold sees no cameras\n");
     }
     return kExitOk;
 }
@@ -159,8 +177,10 @@ Command addServeGigeCommand(CLI::App& app) {
 }
 
 Command addCamerasCommand(CLI::App& app) {
+    auto onDaemon = std::make_shared<bool>(false);
     CLI::App* sub = app.add_subcommand("cameras", "List the cameras every built-in driver sees");
-    return Command{sub, [] { return runCameras(); }};
+    sub->add_flag("--daemon", *onDaemon, "Ask microvold (over --socket) what it sees instead");
+    return Command{sub, [onDaemon] { return *onDaemon ? runCamerasOnDaemon() : runCameras(); }};
 }
 
 Command addSnapCommand(CLI::App& app) {

@@ -59,4 +59,19 @@ std::unique_ptr<grpc::ClientContext> contextWithDeadline(std::chrono::seconds ti
     return context;
 }
 
+nlohmann::json sliceJson(const v1::Slice& s) {
+    return {{"id", s.id()},
+            {"session", s.session_id()},
+            {"index", s.index()},
+            {"thickness_um", s.thickness_um()},
+            {"pixel_size_um", s.pixel_size_um()},
+            {"camera", s.camera()},
+            {"bit_depth", s.bit_depth()},
+            {"sequence", s.sequence()},
+            {"status", s.status()},
+            {"excluded", s.excluded()},
+            {"notes", s.notes()},
+            {"file", s.file()}};
+}
+
 }  // namespace microvol::cli

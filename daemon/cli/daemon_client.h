@@ -9,6 +9,7 @@
 #include <string_view>
 
 #include <grpcpp/grpcpp.h>
+#include <nlohmann/json.hpp>
 
 #include "microvol/v1/microvol.grpc.pb.h"
 
@@ -22,5 +23,8 @@ int reportStatus(std::string_view command, const grpc::Status& status);
 // A context whose call must finish within `timeout`.
 std::unique_ptr<grpc::ClientContext> contextWithDeadline(
     std::chrono::seconds timeout = std::chrono::seconds(10));
+
+// A slice as the online commands print it (one JSON object per line).
+nlohmann::json sliceJson(const v1::Slice& slice);
 
 }  // namespace microvol::cli

@@ -1,6 +1,7 @@
 // The online subcommands: talk to microvold over its socket (--socket, before the subcommand).
 
 #include <memory>
+#include <optional>
 #include <string>
 
 #include <fmt/core.h>
@@ -25,20 +26,12 @@ nlohmann::json sessionJson(const v1::Session& s) {
             {"volume_version", s.volume_version()},
             {"slices_queued", s.slices_queued()},
             {"slices_processed", s.slices_processed()},
-            {"slices_failed", s.slices_failed()}};
-}
-
-nlohmann::json sliceJson(const v1::Slice& s) {
-    return {{"id", s.id()},
-            {"session", s.session_id()},
-            {"index", s.index()},
-            {"thickness_um", s.thickness_um()},
-            {"pixel_size_um", s.pixel_size_um()},
-            {"camera", s.camera()},
-            {"bit_depth", s.bit_depth()},
-            {"sequence", s.sequence()},
-            {"status", s.status()},
-            {"file", s.file()}};
+            {"slices_failed", s.slices_failed()},
+            {"volume_slices", s.volume_slices()},
+            {"processing",
+             {{"median", s.processing().median()},
+              {"contrast", s.processing().contrast()},
+              {"registration", s.processing().registration()}}}};
 }
 
 }  // namespace
@@ -80,6 +73,30 @@ Command addSessionCommand(CLI::App& app) {
     create->add_option("--pixel-size", *pixelSize, "µm in the specimen plane")->required();
     create->add_option("--thickness", *thickness, "default section thickness, µm")->required();
     create->add_option("--camera", *camera, "camera URI");
+    auto processing = std::make_shared<v1::ProcessingParameters>();
+    auto median = std::make_shared<std::optional<int>>();
+    auto contrast = std::make_shared<std::string>();
+    auto registration = std::make_shared<std::string>();
+    const auto addProcessingOptions = [&](CLI::App* command) {
+        command->add_option("--median", *median, "median window side (0 = off; default 3)");
+        command->add_option("--contrast", *contrast, "none (default)|stretch|equalize|clahe");
+        command->add_option("--registration", *registration,
+                            "affine (default)|similarity|rigid|translation|none");
+    };
+    addProcessingOptions(create);
+    CLI::App* set = sub->add_subcommand(
+        "set", "Change a session's processing parameters (rebuilds its volume)");
+    set->add_option("ID", *id)->required();
+    addProcessingOptions(set);
+    const auto processingGiven = [=] {
+        v1::ProcessingParameters p;
+        if (*median) {
+            p.set_median(**median);
+        }
+        p.set_contrast(*contrast);
+        p.set_registration(*registration);
+        return p;
+    };
     CLI::App* list = sub->add_subcommand("list", "List sessions");
     CLI::App* show = sub->add_subcommand("show", "Show one session");
     show->add_option("ID", *id)->required();
@@ -93,11 +110,22 @@ Command addSessionCommand(CLI::App& app) {
                            request->set_pixel_size_um(*pixelSize);
                            request->set_default_thickness_um(*thickness);
                            request->set_camera_uri(*camera);
+                           *request->mutable_processing() = processingGiven();
                            v1::Session session;
                            const auto status =
                                stub->CreateSession(context.get(), *request, &session);
                            if (!status.ok()) {
                                return reportStatus("session create", status);
+                           }
+                           fmt::print("{}\n", sessionJson(session).dump());
+                       } else if (set->parsed()) {
+                           v1::SetProcessingRequest change;
+                           change.set_session_id(*id);
+                           *change.mutable_processing() = processingGiven();
+                           v1::Session session;
+                           const auto status = stub->SetProcessing(context.get(), change, &session);
+                           if (!status.ok()) {
+                               return reportStatus("session set", status);
                            }
                            fmt::print("{}\n", sessionJson(session).dump());
                        } else if (list->parsed()) {

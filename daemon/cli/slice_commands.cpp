@@ -43,14 +43,6 @@ Status writeBytes(const std::string& path, const std::string& bytes) {
     return pipeline::commitFile(*temp, path);
 }
 
-nlohmann::json sliceJson(const v1::Slice& s) {
-    return {{"id", s.id()},         {"session", s.session_id()},
-            {"index", s.index()},   {"thickness_um", s.thickness_um()},
-            {"status", s.status()}, {"excluded", s.excluded()},
-            {"notes", s.notes()},   {"bit_depth", s.bit_depth()},
-            {"camera", s.camera()}, {"file", s.file()}};
-}
-
 nlohmann::json registrationJson(const v1::Registration& r) {
     return {{"index", r.index()},
             {"provenance", r.provenance()},

@@ -19,6 +19,14 @@ std::string clientOf(const grpc::CallbackServerContext& context) {
     return it == metadata.end() ? "anonymous" : std::string(it->second.data(), it->second.size());
 }
 
+ProcessingParameters processingFrom(const v1::ProcessingParameters& p) {
+    ProcessingParameters out;
+    out.medianSize = p.has_median() ? p.median() : out.medianSize;
+    out.contrast = p.contrast().empty() ? out.contrast : p.contrast();
+    out.registration = p.registration().empty() ? out.registration : p.registration();
+    return out;
+}
+
 grpc::Status busy(const WorkPool& pool) {
     return grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
                         fmt::format("the daemon's {} backlog is full; retry later", pool.name()));
@@ -36,6 +44,9 @@ void MicrovolService::describe(const SessionRecord& s, v1::Session* out) const {
     out->set_pixel_size_um(s.pixelSizeUm);
     out->set_default_thickness_um(s.defaultThicknessUm);
     out->set_camera_uri(s.cameraUri);
+    out->mutable_processing()->set_median(s.processing.medianSize);
+    out->mutable_processing()->set_contrast(s.processing.contrast);
+    out->mutable_processing()->set_registration(s.processing.registration);
     if (const SessionProcessor* processor = parts_.sessions.find(s.id)) {
         const auto counters = processor->counters();
         const auto snapshot = processor->snapshot();
@@ -72,6 +83,7 @@ grpc::ServerUnaryReactor* MicrovolService::CreateSession(grpc::CallbackServerCon
     record.pixelSizeUm = request->pixel_size_um();
     record.defaultThicknessUm = request->default_thickness_um();
     record.cameraUri = request->camera_uri();
+    record.processing = processingFrom(request->processing());
     auto created = parts_.store.createSession(record);
     if (!created) {
         return finishWith(context, toGrpcStatus(created.error()));
@@ -102,6 +114,48 @@ grpc::ServerUnaryReactor* MicrovolService::GetSession(grpc::CallbackServerContex
     }
     describe(*s, response);
     return finishWith(context, grpc::Status::OK);
+}
+
+grpc::ServerUnaryReactor* MicrovolService::SetProcessing(grpc::CallbackServerContext* context,
+                                                         const v1::SetProcessingRequest* request,
+                                                         v1::Session* response) {
+    auto updated =
+        parts_.store.setProcessing(request->session_id(), processingFrom(request->processing()));
+    if (!updated) {
+        return finishWith(context, toGrpcStatus(updated.error()));
+    }
+    if (auto ok = parts_.sessions.rebuild(*updated); !ok) {
+        return finishWith(context, toGrpcStatus(ok.error()));
+    }
+    describe(*updated, response);
+    return finishWith(context, grpc::Status::OK);
+}
+
+grpc::ServerUnaryReactor* MicrovolService::ListCameras(grpc::CallbackServerContext* context,
+                                                       const v1::ListCamerasRequest*,
+                                                       v1::ListCamerasResponse* response) {
+    // Enumeration probes devices (GigE discovery waits for answers): on the capture pool.
+    auto* reactor = context->DefaultReactor();
+    const bool queued = parts_.captures.submit([reactor, response] {
+        for (const auto& driver : drivers::builtInDrivers()) {
+            for (const auto& info : driver->enumerate()) {
+                auto* camera = response->add_cameras();
+                camera->set_uri(info.uri);
+                camera->set_model(info.model);
+                camera->set_serial(info.serial);
+                camera->set_max_width(info.maxWidth);
+                camera->set_max_height(info.maxHeight);
+                for (const auto format : info.formats) {
+                    camera->add_formats(std::string(pixelFormatName(format)));
+                }
+            }
+        }
+        reactor->Finish(grpc::Status::OK);
+    });
+    if (!queued) {
+        reactor->Finish(busy(parts_.captures));
+    }
+    return reactor;
 }
 
 grpc::ServerUnaryReactor* MicrovolService::CaptureSlice(grpc::CallbackServerContext* context,

@@ -44,6 +44,12 @@ class MicrovolService final : public microvol::v1::Microvol::CallbackService {
     grpc::ServerUnaryReactor* GetSession(grpc::CallbackServerContext* context,
                                          const v1::GetSessionRequest* request,
                                          v1::Session* response) override;
+    grpc::ServerUnaryReactor* SetProcessing(grpc::CallbackServerContext* context,
+                                            const v1::SetProcessingRequest* request,
+                                            v1::Session* response) override;
+    grpc::ServerUnaryReactor* ListCameras(grpc::CallbackServerContext* context,
+                                          const v1::ListCamerasRequest* request,
+                                          v1::ListCamerasResponse* response) override;
     grpc::ServerUnaryReactor* CaptureSlice(grpc::CallbackServerContext* context,
                                            const v1::CaptureSliceRequest* request,
                                            v1::Slice* response) override;

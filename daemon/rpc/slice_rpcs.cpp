@@ -66,11 +66,12 @@ Result<cv::Mat> decodeImage(const std::string& bytes, std::string_view name) {
 // The slice's processed image (the live volume's 2D chain).
 Result<cv::Mat> processedImage(const SliceStore& store, const SliceRecord& slice) {
     auto frame = store.readSlicePixels(slice);
-    if (!frame) {
-        return tl::unexpected(frame.error());
+    auto session = store.session(slice.session);
+    if (!frame || !session) {
+        return tl::unexpected(!frame ? frame.error() : session.error());
     }
-    auto processed =
-        pipeline::processSlice(pipeline::viewOf(*frame), liveChainParams(), slice.metadata.index);
+    auto processed = pipeline::processSlice(
+        pipeline::viewOf(*frame), liveChainParams(session->processing), slice.metadata.index);
     if (!processed) {
         return tl::unexpected(processed.error());
     }
@@ -248,7 +249,11 @@ grpc::ServerUnaryReactor* MicrovolService::PreviewSegmentation(
         }
         const cv::Mat raw = pipeline::viewOf(*frame);
         const auto& p = request->parameters();
-        pipeline::SliceChainParams chain = liveChainParams();
+        auto session = parts_.store.session(request->session_id());
+        if (!session) {
+            return tl::unexpected(session.error());
+        }
+        pipeline::SliceChainParams chain = liveChainParams(session->processing);
         pipeline::SegmentParams segment;
         if (!p.channel().empty()) {
             auto channel = pipeline::parseGrayChannel(p.channel());

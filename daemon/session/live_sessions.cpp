@@ -53,7 +53,7 @@ Result<SliceRecord> LiveSessions::commit(const SessionRecord& session,
 
 Status LiveSessions::rebuild(const SessionRecord& session) {
     std::lock_guard lock(ingestMutex_);
-    if (!processor(session).enqueueRestart()) {
+    if (!processor(session).enqueueRestart(session)) {
         return fail(ErrorCode::ResourceExhausted,
                     "session {}: the processing queue is full; retry the change later", session.id);
     }

@@ -1,5 +1,7 @@
 #include "daemon/session/session_processor.h"
 
+#include <map>
+
 #include <fmt/format.h>
 
 #include "pipeline/core/logging.h"
@@ -9,22 +11,33 @@
 
 namespace microvol::daemon {
 
-pipeline::SliceChainParams liveChainParams() {
-    // The volume's slices must stay comparable: no per-slice contrast stretch; segmentation is
-    // a separate, previewed step.
+pipeline::SliceChainParams liveChainParams(const ProcessingParameters& parameters) {
     pipeline::SliceChainParams params;
-    params.contrast.method = pipeline::ContrastMethod::None;
+    params.median.size = parameters.medianSize;
+    static const std::map<std::string, pipeline::ContrastMethod> methods{
+        {"none", pipeline::ContrastMethod::None},
+        {"stretch", pipeline::ContrastMethod::Stretch},
+        {"equalize", pipeline::ContrastMethod::Equalize},
+        {"clahe", pipeline::ContrastMethod::Clahe}};
+    const auto method = methods.find(parameters.contrast);
+    params.contrast.method =
+        method != methods.end() ? method->second : pipeline::ContrastMethod::None;
     params.segment.reset();
     return params;
 }
 
+void SessionProcessor::applyParameters() {
+    chain_ = liveChainParams(session_.processing);
+    register_ = session_.processing.registration != "none";
+    if (auto model = pipeline::parseTransformModel(session_.processing.registration)) {
+        registration_.model = *model;
+    }
+}
+
 SessionProcessor::SessionProcessor(SliceStore& store, EventBus& events, SessionRecord session,
                                    std::size_t queueCapacity)
-    : store_(store),
-      events_(events),
-      session_(std::move(session)),
-      chain_(liveChainParams()),
-      queue_(queueCapacity) {
+    : store_(store), events_(events), session_(std::move(session)), queue_(queueCapacity) {
+    applyParameters();
     worker_ = std::thread([this] { run(); });
 }
 
@@ -34,12 +47,12 @@ SessionProcessor::~SessionProcessor() {
     worker_.join();
 }
 
-bool SessionProcessor::enqueueRestart() {
-    return queue_.push(WorkItem{true, {}});
+bool SessionProcessor::enqueueRestart(const SessionRecord& session) {
+    return queue_.push(WorkItem{session, {}});
 }
 
 bool SessionProcessor::enqueue(const SliceRecord& slice) {
-    const bool queued = queue_.push(WorkItem{false, slice});
+    const bool queued = queue_.push(WorkItem{std::nullopt, slice});
     std::lock_guard lock(mutex_);
     ++(queued ? counters_.queued : counters_.rejected);
     return queued;
@@ -61,6 +74,8 @@ void SessionProcessor::run() {
             break;  // the rest stays "captured" and is processed at the next start
         }
         if (item->restart) {
+            session_ = *item->restart;
+            applyParameters();
             previous_.release();
             previousToFirst = pipeline::Transform2D{};
             warped_.clear();
@@ -117,7 +132,7 @@ void SessionProcessor::process(const SliceRecord& slice) {
         return fail(slice, stored.error());
     }
     const bool manual = *stored && (*stored)->provenance == "manual";
-    if (!previous_.empty()) {
+    if (!previous_.empty() && (register_ || manual)) {
         // An expert's transform stands; otherwise register automatically.
         auto toPrevious = manual ? pipeline::transformFromJson((*stored)->toPreviousJson)
                                  : pipeline::registerSlices(previous_, image, registration_);

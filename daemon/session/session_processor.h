@@ -16,6 +16,7 @@
 #include <cstdint>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <thread>
 #include <vector>
 
@@ -45,9 +46,10 @@ struct ProcessingCounters {
     std::uint64_t rejected = 0;   // not queued: the queue was full (processed at next start)
 };
 
-// The 2D chain every live volume uses (also what GetSlice's processed image and the previews
-// start from): 3x3 median, no per-slice contrast stretch, no segmentation.
-pipeline::SliceChainParams liveChainParams();
+// The 2D chain a session's live volume uses (also what GetSlice's processed image and the
+// previews start from): its median and contrast; never segmentation (a previewed, separate
+// step). The default, no per-slice contrast stretch, keeps the slices comparable.
+pipeline::SliceChainParams liveChainParams(const ProcessingParameters& parameters);
 
 class SessionProcessor {
   public:
@@ -62,10 +64,11 @@ class SessionProcessor {
 
     // Queues a committed slice (in index order). False when the queue is full.
     bool enqueue(const SliceRecord& slice);
-    // Queues a restart: slices queued after it build the volume again from its first slice (after
-    // an edit, an exclusion, a new order or a manual transform). The current snapshot stays
-    // readable until the rebuilt one replaces it.
-    bool enqueueRestart();
+    // Queues a restart: slices queued after it build the volume again from its first slice, with
+    // `session`'s (possibly new) processing parameters (after an edit, an exclusion, a new order,
+    // a manual transform, new parameters). The current snapshot stays readable until the rebuilt
+    // one replaces it.
+    bool enqueueRestart(const SessionRecord& session);
     // The newest volume, or null before the first slice is processed.
     std::shared_ptr<const VolumeSnapshot> snapshot() const;
     ProcessingCounters counters() const;
@@ -78,14 +81,16 @@ class SessionProcessor {
 
     SliceStore& store_;
     EventBus& events_;
-    const SessionRecord session_;
+    SessionRecord session_;  // the worker's; replaced by a restart
     pipeline::SliceChainParams chain_;
     pipeline::RegistrationParams registration_;
+    bool register_ = true;  // false: registration "none" (slices stacked as captured)
 
     struct WorkItem {
-        bool restart = false;
+        std::optional<SessionRecord> restart;  // set: a restart with these parameters
         SliceRecord slice;
     };
+    void applyParameters();
     BoundedQueue<WorkItem> queue_;
     std::atomic<bool> stopping_{false};
 

@@ -3,8 +3,10 @@
 #include <sqlite3.h>
 
 #include <algorithm>
+#include <tuple>
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <nlohmann/json.hpp>
 
 #include "pipeline/io/image.h"
@@ -60,6 +62,10 @@ constexpr const char* kMigrations[] = {
     // 3: slices an expert left out of the volume.
     R"sql(
     ALTER TABLE slices ADD COLUMN excluded INTEGER NOT NULL DEFAULT 0;
+    )sql",
+    // 4: the session's processing parameters, as JSON.
+    R"sql(
+    ALTER TABLE sessions ADD COLUMN processing TEXT NOT NULL DEFAULT '{}';
     )sql",
 };
 static_assert(std::size(kMigrations) == SliceStore::kSchemaVersion);
@@ -122,8 +128,28 @@ std::string metadataJson(const SliceMetadata& m) {
         .dump();
 }
 
+std::string processingJson(const ProcessingParameters& p) {
+    return nlohmann::json{
+        {"median", p.medianSize}, {"contrast", p.contrast}, {"registration", p.registration}}
+        .dump();
+}
+
+ProcessingParameters processingFrom(const std::string& text) {
+    ProcessingParameters p;
+    const auto j = nlohmann::json::parse(text, nullptr, false);
+    if (j.is_object()) {
+        p.medianSize = j.value("median", p.medianSize);
+        p.contrast = j.value("contrast", p.contrast);
+        p.registration = j.value("registration", p.registration);
+    }
+    return p;
+}
+
 SessionRecord sessionFrom(const Statement& s) {
-    return {s.integer(0), s.text(1), s.text(2), s.real(3), s.real(4), s.real(5), s.text(6)};
+    SessionRecord r{s.integer(0), s.text(1), s.text(2), s.real(3),
+                    s.real(4),    s.real(5), s.text(6), {}};
+    r.processing = processingFrom(s.text(7));
+    return r;
 }
 
 }  // namespace
@@ -200,6 +226,9 @@ Result<SessionRecord> SliceStore::createSession(const SessionRecord& r) {
         return fail(ErrorCode::InvalidArgument, "session: default thickness must be > 0 µm, got {}",
                     r.defaultThicknessUm);
     }
+    if (auto ok = validate(r.processing); !ok) {
+        return tl::unexpected(ok.error());
+    }
     if (!(r.magnification >= 0)) {
         return fail(ErrorCode::InvalidArgument, "session: magnification must be >= 0, got {}",
                     r.magnification);
@@ -207,10 +236,9 @@ Result<SessionRecord> SliceStore::createSession(const SessionRecord& r) {
     std::lock_guard lock(mutex_);
     Statement s(db_,
                 "INSERT INTO sessions (specimen, stain, magnification, pixel_size_um, "
-                "default_thickness_um, "
-                "camera_uri) VALUES (?, ?, ?, ?, ?, ?);");
+                "default_thickness_um, camera_uri, processing) VALUES (?, ?, ?, ?, ?, ?, ?);");
     s.bind(1, r.specimen).bind(2, r.stain).bind(3, r.magnification).bind(4, r.pixelSizeUm);
-    s.bind(5, r.defaultThicknessUm).bind(6, r.cameraUri);
+    s.bind(5, r.defaultThicknessUm).bind(6, r.cameraUri).bind(7, processingJson(r.processing));
     if (s.step() != SQLITE_DONE) {
         return fail(ErrorCode::Io, "session: cannot store: {}", sqlite3_errmsg(db_));
     }
@@ -219,11 +247,52 @@ Result<SessionRecord> SliceStore::createSession(const SessionRecord& r) {
     return out;
 }
 
+Status validate(const ProcessingParameters& p) {
+    if (p.medianSize < 0 || p.medianSize > 255 || (p.medianSize > 1 && p.medianSize % 2 == 0)) {
+        return fail(ErrorCode::InvalidArgument,
+                    "session parameters: median must be 0, 1 or odd (3..255), got {}",
+                    p.medianSize);
+    }
+    for (const auto& [value, valid, name] :
+         {std::tuple{p.contrast, std::vector<std::string>{"none", "stretch", "equalize", "clahe"},
+                     "contrast"},
+          std::tuple{
+              p.registration,
+              std::vector<std::string>{"none", "translation", "rigid", "similarity", "affine"},
+              "registration"}}) {
+        if (std::find(valid.begin(), valid.end(), value) == valid.end()) {
+            return fail(ErrorCode::InvalidArgument,
+                        "session parameters: {} '{}' is unknown (valid: {})", name, value,
+                        fmt::join(valid, ", "));
+        }
+    }
+    return {};
+}
+
+Result<SessionRecord> SliceStore::setProcessing(std::int64_t id,
+                                                const ProcessingParameters& parameters) {
+    if (auto ok = validate(parameters); !ok) {
+        return tl::unexpected(ok.error());
+    }
+    {
+        std::lock_guard lock(mutex_);
+        Statement u(db_, "UPDATE sessions SET processing = ? WHERE id = ?;");
+        u.bind(1, processingJson(parameters)).bind(2, id);
+        if (u.step() != SQLITE_DONE) {
+            return fail(ErrorCode::Io, "session {}: cannot update: {}", id, sqlite3_errmsg(db_));
+        }
+        if (sqlite3_changes(db_) == 0) {
+            return fail(ErrorCode::NotFound, "session {}: not found", id);
+        }
+    }
+    return session(id);
+}
+
 Result<SessionRecord> SliceStore::session(std::int64_t id) const {
     std::lock_guard lock(mutex_);
     Statement s(db_,
                 "SELECT id, specimen, stain, magnification, pixel_size_um, default_thickness_um, "
-                "camera_uri FROM sessions WHERE id = ?;");
+                "camera_uri, processing FROM sessions WHERE id = ?;");
     s.bind(1, id);
     if (s.step() != SQLITE_ROW) {
         return fail(ErrorCode::NotFound, "session {}: not found", id);
@@ -235,7 +304,7 @@ Result<std::vector<SessionRecord>> SliceStore::sessions() const {
     std::lock_guard lock(mutex_);
     Statement s(db_,
                 "SELECT id, specimen, stain, magnification, pixel_size_um, default_thickness_um, "
-                "camera_uri FROM sessions ORDER BY id;");
+                "camera_uri, processing FROM sessions ORDER BY id;");
     std::vector<SessionRecord> out;
     while (s.step() == SQLITE_ROW) {
         out.push_back(sessionFrom(s));

@@ -23,6 +23,16 @@ struct sqlite3;
 
 namespace microvol::daemon {
 
+// How a session's slices are processed into its live volume.
+struct ProcessingParameters {
+    int medianSize = 3;                   // 0/1 = off, else odd
+    std::string contrast = "none";        // none | stretch | equalize | clahe
+    std::string registration = "affine";  // none | translation | rigid | similarity | affine
+};
+
+// Errors name the parameter: "session parameters: median must be 0, 1 or odd (3..255), got 4".
+Status validate(const ProcessingParameters& parameters);
+
 struct SessionRecord {
     std::int64_t id = 0;
     std::string specimen;
@@ -31,6 +41,7 @@ struct SessionRecord {
     double pixelSizeUm = 0;         // > 0
     double defaultThicknessUm = 0;  // > 0
     std::string cameraUri;
+    ProcessingParameters processing;
 };
 
 // What processing found for one slice: its registration to the slice before it.
@@ -67,11 +78,13 @@ class SliceStore {
     static Result<std::unique_ptr<SliceStore>> open(const std::filesystem::path& dataDir);
     ~SliceStore();
 
-    static constexpr int kSchemaVersion = 3;
+    static constexpr int kSchemaVersion = 4;
     int schemaVersion() const;
 
     Result<SessionRecord> createSession(const SessionRecord& session);
     Result<SessionRecord> session(std::int64_t id) const;
+    // Errors: NotFound, InvalidArgument (validate()).
+    Result<SessionRecord> setProcessing(std::int64_t id, const ProcessingParameters& parameters);
     Result<std::vector<SessionRecord>> sessions() const;
 
     // Validates the metadata, stores the pixels and commits the row. Errors name the slice:

@@ -317,5 +317,45 @@ TEST_F(SliceEditingTest, ContinuousCaptureDroppedFramesAndOneClientPerSession) {
     EXPECT_EQ(stillHeld.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
 }
 
+// Purpose: processing parameters are stored with the session, a change rebuilds the volume with
+// them, and an unknown value is refused naming the parameter. Example failure: new parameters
+// stored but the volume left as it was.
+TEST_F(SliceEditingTest, ProcessingParametersRebuildTheVolume) {
+    v1::CreateSessionRequest create;
+    create.set_specimen("x");
+    create.set_pixel_size_um(4);
+    create.set_default_thickness_um(50);
+    create.set_camera_uri("replay:" + std::string(MICROVOL_SAMPLE_SERIES));
+    create.mutable_processing()->set_contrast("sharpen");
+    v1::Session session;
+    const auto bad = daemon_.stub().CreateSession(context().get(), create, &session);
+    EXPECT_EQ(bad.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(bad.error_message().find("contrast 'sharpen' is unknown"), std::string::npos)
+        << bad.error_message();
+    create.mutable_processing()->set_contrast("none");
+    ASSERT_TRUE(daemon_.stub().CreateSession(context().get(), create, &session).ok());
+    EXPECT_EQ(session.processing().registration(), "affine");
+    capture(session.id(), 3);
+    ASSERT_TRUE(
+        waitUntil(session.id(), [](const v1::Session& s) { return s.volume_slices() == 3; }));
+    v1::SetProcessingRequest change;
+    change.set_session_id(session.id());
+    change.mutable_processing()->set_registration("none");
+    change.mutable_processing()->set_median(5);
+    v1::Session changed;
+    ASSERT_TRUE(daemon_.stub().SetProcessing(context().get(), change, &changed).ok());
+    EXPECT_EQ(changed.processing().registration(), "none");
+    EXPECT_EQ(changed.processing().median(), 5);
+    // Rebuilt: three more versions, the volume again of three slices.
+    ASSERT_TRUE(waitUntil(session.id(), [](const v1::Session& s) {
+        return s.volume_version() >= 6 && s.volume_slices() == 3;
+    }));
+    change.mutable_processing()->set_median(4);
+    EXPECT_EQ(daemon_.stub().SetProcessing(context().get(), change, &changed).error_code(),
+              grpc::StatusCode::INVALID_ARGUMENT);
+    v1::ListCamerasResponse cameras;
+    EXPECT_TRUE(daemon_.stub().ListCameras(context().get(), {}, &cameras).ok());
+}
+
 }  // namespace
 }  // namespace microvol
