@@ -202,7 +202,9 @@ Command addCaptureCommand(CLI::App& app) {
                 v1::StartCaptureRequest request;
                 request.set_session_id(o->session);
                 request.set_thickness_um(o->thickness);
-                request.set_count(static_cast<std::uint64_t>(o->count));
+                // Without --count, continuous capture runs until --stop.
+                const bool counted = sub->get_option("--count")->count() > 0;
+                request.set_count(counted ? static_cast<std::uint64_t>(o->count) : 0);
                 v1::Session session;
                 auto context = contextWithDeadline();
                 const auto status = stub->StartCapture(context.get(), request, &session);
