@@ -80,6 +80,7 @@ Command addSliceCommand(CLI::App& app) {
         std::string table;
         std::string output;
         std::string labelsOut;
+        bool store = false;
         std::string matrix;
         double nudgeRotate = 0;
         double nudgeTx = 0;
@@ -110,6 +111,7 @@ Command addSliceCommand(CLI::App& app) {
     zones->add_option("--table", o->table, "Zone table JSON (default: the paper's Table 1)");
     zones->add_option("-o,--output", o->output, "Zoned slice (.png)")->required();
     zones->add_option("--labels-out", o->labelsOut, "Also save the label image");
+    zones->add_flag("--store", o->store, "Keep the outlines with the slice in the catalog");
     CLI::App* registration =
         sub->add_subcommand("registration", "Print a slice's transform to its neighbour");
     addTarget(registration, o->target);
@@ -202,22 +204,26 @@ Command addSliceCommand(CLI::App& app) {
                 return kExitOk;
             }
             if (zones->parsed()) {
-                if (o->geojson.empty() == o->labels.empty()) {
-                    return reportError("slice zones", Error(ErrorCode::InvalidArgument,
-                                                            "give exactly one of --geojson and "
-                                                            "--labels"));
+                if (!o->geojson.empty() && !o->labels.empty()) {
+                    return reportError("slice zones",
+                                       Error(ErrorCode::InvalidArgument,
+                                             "give at most one of --geojson and --labels (none: "
+                                             "the outlines stored with the slice)"));
                 }
                 v1::MapZonesRequest request;
                 request.set_session_id(o->target.session);
                 request.set_index(o->target.index);
-                auto regions = readBytes(o->geojson.empty() ? o->labels : o->geojson);
-                if (!regions) {
-                    return reportError("slice zones", regions.error());
-                }
-                if (o->geojson.empty()) {
-                    request.set_labels_png(*regions);
-                } else {
-                    request.set_geojson(*regions);
+                request.set_store(o->store);
+                if (!o->geojson.empty() || !o->labels.empty()) {
+                    auto regions = readBytes(o->geojson.empty() ? o->labels : o->geojson);
+                    if (!regions) {
+                        return reportError("slice zones", regions.error());
+                    }
+                    if (o->geojson.empty()) {
+                        request.set_labels_png(*regions);
+                    } else {
+                        request.set_geojson(*regions);
+                    }
                 }
                 if (!o->table.empty()) {
                     auto table = readBytes(o->table);

@@ -312,29 +312,45 @@ grpc::ServerUnaryReactor* MicrovolService::MapZones(grpc::CallbackServerContext*
             return tl::unexpected(frame.error());
         }
         const cv::Mat image = pipeline::viewOf(*frame);
-        auto table = request->table_json().empty()
+        // What to map: the request's outlines, or the ones stored with the slice.
+        ZoneRecord given;
+        if (request->has_geojson()) {
+            given = {"geojson", request->geojson(), request->table_json()};
+        } else if (request->has_labels_png()) {
+            given = {"labels", request->labels_png(), request->table_json()};
+        } else {
+            auto stored = parts_.store.zones(slice->id);
+            if (!stored) {
+                return tl::unexpected(stored.error());
+            }
+            if (!*stored) {
+                return fail(ErrorCode::InvalidArgument,
+                            "zones: slice {} has no stored outlines; give a label image or "
+                            "GeoJSON",
+                            request->index());
+            }
+            given = **stored;
+        }
+        auto table = given.tableJson.empty()
                          ? pipeline::zonePreset("table1", image.depth() == CV_16U ? 16 : 8)
-                         : pipeline::parseZoneTable(request->table_json());
+                         : pipeline::parseZoneTable(given.tableJson);
         if (!table) {
             return tl::unexpected(table.error().withContext("zones: table"));
         }
         cv::Mat labels;
-        if (request->has_geojson()) {
-            auto raster = pipeline::rasterizeGeoJson(request->geojson(), *table, image.size());
+        if (given.kind == "geojson") {
+            auto raster = pipeline::rasterizeGeoJson(given.regions, *table, image.size());
             if (!raster) {
                 return tl::unexpected(raster.error().withContext("zones"));
             }
             labels = raster->labels;
-        } else if (request->has_labels_png()) {
-            const std::string& bytes = request->labels_png();
-            const cv::Mat raw(1, static_cast<int>(bytes.size()), CV_8UC1,
-                              const_cast<char*>(bytes.data()));
-            labels = bytes.empty() ? cv::Mat() : cv::imdecode(raw, cv::IMREAD_UNCHANGED);
+        } else {
+            const cv::Mat raw(1, static_cast<int>(given.regions.size()), CV_8UC1,
+                              const_cast<char*>(given.regions.data()));
+            labels = given.regions.empty() ? cv::Mat() : cv::imdecode(raw, cv::IMREAD_UNCHANGED);
             if (labels.empty()) {
                 return fail(ErrorCode::InvalidArgument, "zones: the label image does not decode");
             }
-        } else {
-            return fail(ErrorCode::InvalidArgument, "zones: give a label image or GeoJSON");
         }
         auto zoned = pipeline::mapZones(image, labels, *table);
         if (!zoned) {
@@ -344,6 +360,12 @@ grpc::ServerUnaryReactor* MicrovolService::MapZones(grpc::CallbackServerContext*
         auto labelsPng = encodePng(labels);
         if (!zonedPng || !labelsPng) {
             return fail(ErrorCode::Internal, "zones: PNG encoding failed");
+        }
+        // Stored only once they mapped: the catalog never keeps outlines that do not work.
+        if (request->store()) {
+            if (auto ok = parts_.store.storeZones(slice->id, given); !ok) {
+                return ok;
+            }
         }
         response->set_zoned_png(std::move(*zonedPng));
         response->set_labels_png(std::move(*labelsPng));

@@ -67,6 +67,16 @@ constexpr const char* kMigrations[] = {
     R"sql(
     ALTER TABLE sessions ADD COLUMN processing TEXT NOT NULL DEFAULT '{}';
     )sql",
+    // 5: an expert's tissue-zone outlines per slice (GeoJSON text or a label PNG) and the table.
+    R"sql(
+    CREATE TABLE zones (
+        slice_id INTEGER PRIMARY KEY REFERENCES slices (id),
+        kind TEXT NOT NULL CHECK (kind IN ('geojson', 'labels')),
+        regions BLOB NOT NULL,
+        table_json TEXT NOT NULL,
+        updated_ns INTEGER NOT NULL
+    );
+    )sql",
 };
 static_assert(std::size(kMigrations) == SliceStore::kSchemaVersion);
 
@@ -90,9 +100,20 @@ class Statement {
         sqlite3_bind_text(stmt_, i, v.c_str(), static_cast<int>(v.size()), SQLITE_TRANSIENT);
         return *this;
     }
+    Statement& bindBlob(int i, const std::string& v) {
+        sqlite3_bind_blob(stmt_, i, v.data(), static_cast<int>(v.size()), SQLITE_TRANSIENT);
+        return *this;
+    }
     int step() { return sqlite3_step(stmt_); }
     std::int64_t integer(int column) const { return sqlite3_column_int64(stmt_, column); }
     double real(int column) const { return sqlite3_column_double(stmt_, column); }
+    std::string blob(int column) const {
+        const auto* data = static_cast<const char*>(sqlite3_column_blob(stmt_, column));
+        return data != nullptr
+                   ? std::string(data,
+                                 static_cast<std::size_t>(sqlite3_column_bytes(stmt_, column)))
+                   : std::string();
+    }
     std::string text(int column) const {
         const auto* t = sqlite3_column_text(stmt_, column);
         return t != nullptr ? reinterpret_cast<const char*>(t) : "";
@@ -489,6 +510,34 @@ Status SliceStore::reorderSlices(std::int64_t sessionId, const std::vector<std::
         return fail(ErrorCode::Io, "session {}: cannot reorder: {}", sessionId, message);
     }
     return exec(db_, "COMMIT;", "commit");
+}
+
+Status SliceStore::storeZones(std::int64_t sliceId, const ZoneRecord& zones) {
+    std::lock_guard lock(mutex_);
+    Statement upsert(db_,
+                     "INSERT OR REPLACE INTO zones (slice_id, kind, regions, table_json, "
+                     "updated_ns) VALUES (?, ?, ?, ?, ?);");
+    upsert.bind(1, sliceId).bind(2, zones.kind).bindBlob(3, zones.regions);
+    upsert.bind(4, zones.tableJson);
+    upsert.bind(5,
+                static_cast<std::int64_t>(std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                              std::chrono::system_clock::now().time_since_epoch())
+                                              .count()));
+    if (upsert.step() != SQLITE_DONE) {
+        return fail(ErrorCode::Io, "slice id {}: cannot store its zones: {}", sliceId,
+                    sqlite3_errmsg(db_));
+    }
+    return {};
+}
+
+Result<std::optional<ZoneRecord>> SliceStore::zones(std::int64_t sliceId) const {
+    std::lock_guard lock(mutex_);
+    Statement s(db_, "SELECT kind, regions, table_json FROM zones WHERE slice_id = ?;");
+    s.bind(1, sliceId);
+    if (s.step() != SQLITE_ROW) {
+        return std::optional<ZoneRecord>{};
+    }
+    return std::optional<ZoneRecord>(ZoneRecord{s.text(0), s.blob(1), s.text(2)});
 }
 
 Result<std::optional<ProcessingResult>> SliceStore::transform(std::int64_t sliceId) const {

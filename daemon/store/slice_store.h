@@ -52,6 +52,13 @@ struct ProcessingResult {
     bool needsReview = false;
 };
 
+// An expert's zone outlines for one slice, as given: QuPath GeoJSON text or a label PNG.
+struct ZoneRecord {
+    std::string kind;       // "geojson" or "labels"
+    std::string regions;    // the GeoJSON text or the PNG bytes
+    std::string tableJson;  // the zone table; empty = the paper's Table 1
+};
+
 struct SliceRecord {
     std::int64_t id = 0;
     std::int64_t session = 0;
@@ -78,7 +85,7 @@ class SliceStore {
     static Result<std::unique_ptr<SliceStore>> open(const std::filesystem::path& dataDir);
     ~SliceStore();
 
-    static constexpr int kSchemaVersion = 4;
+    static constexpr int kSchemaVersion = 5;
     int schemaVersion() const;
 
     Result<SessionRecord> createSession(const SessionRecord& session);
@@ -102,6 +109,9 @@ class SliceStore {
     Status reorderSlices(std::int64_t session, const std::vector<std::int64_t>& order);
     // The stored registration of a slice to the one before it, if any.
     Result<std::optional<ProcessingResult>> transform(std::int64_t sliceId) const;
+    // Stores (replaces) a slice's zone outlines; the stored ones, if any.
+    Status storeZones(std::int64_t sliceId, const ZoneRecord& zones);
+    Result<std::optional<ZoneRecord>> zones(std::int64_t sliceId) const;
     // Stores (replaces) a slice's transform, e.g. an expert's manual one.
     Status storeTransform(std::int64_t sliceId, const ProcessingResult& result);
     // Sets a slice's status ("processed", "failed: <reason>") and, with a result, stores its

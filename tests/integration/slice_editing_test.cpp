@@ -228,9 +228,20 @@ TEST_F(SliceEditingTest, ImportPreviewZonesRegistrationBlink) {
         fileBytes(fs::path(MICROVOL_SOURCE_DIR) / "config/examples/zones-ihc.geojson"));
     zones.set_table_json(
         fileBytes(fs::path(MICROVOL_SOURCE_DIR) / "config/examples/zones-tissues.json"));
+    zones.set_store(true);
     const auto mapped = daemon_.stub().MapZones(context().get(), zones, &zoned);
     ASSERT_TRUE(mapped.ok()) << mapped.error_message();
     EXPECT_EQ(decode(zoned.zoned_png()).cols, 512);
+    // Mapped again from the catalog: the same zoned slice.
+    v1::MapZonesRequest again;
+    again.set_session_id(session);
+    again.set_index(0);
+    v1::ZonedSlice fromStore;
+    ASSERT_TRUE(daemon_.stub().MapZones(context().get(), again, &fromStore).ok());
+    EXPECT_EQ(fromStore.zoned_png(), zoned.zoned_png());
+    again.set_index(1);
+    EXPECT_EQ(daemon_.stub().MapZones(context().get(), again, &fromStore).error_code(),
+              grpc::StatusCode::INVALID_ARGUMENT);  // slice 1 has none stored
 
     v1::GetRegistrationRequest getRegistration;
     getRegistration.set_session_id(session);
