@@ -63,6 +63,24 @@ Result<cv::Mat> decodeImage(const std::string& bytes, std::string_view name) {
     return image;
 }
 
+// A slice's catalog record and its stored pixels.
+struct StoredSlice {
+    SliceRecord record;
+    Frame frame;
+};
+
+Result<StoredSlice> loadSlice(const SliceStore& store, std::int64_t session, int index) {
+    auto record = store.slice(session, index);
+    if (!record) {
+        return tl::unexpected(record.error());
+    }
+    auto frame = store.readSlicePixels(*record);
+    if (!frame) {
+        return tl::unexpected(frame.error());
+    }
+    return StoredSlice{std::move(*record), std::move(*frame)};
+}
+
 // The slice's processed image (the live volume's 2D chain).
 Result<cv::Mat> processedImage(const SliceStore& store, const SliceRecord& slice) {
     auto frame = store.readSlicePixels(slice);
@@ -239,15 +257,11 @@ grpc::ServerUnaryReactor* MicrovolService::PreviewSegmentation(
     grpc::CallbackServerContext* context, const v1::PreviewSegmentationRequest* request,
     v1::SegmentationPreview* response) {
     return onPool(context, [this, request, response]() -> Status {
-        auto slice = parts_.store.slice(request->session_id(), request->index());
+        auto slice = loadSlice(parts_.store, request->session_id(), request->index());
         if (!slice) {
             return tl::unexpected(slice.error());
         }
-        auto frame = parts_.store.readSlicePixels(*slice);
-        if (!frame) {
-            return tl::unexpected(frame.error());
-        }
-        const cv::Mat raw = pipeline::viewOf(*frame);
+        const cv::Mat raw = pipeline::viewOf(slice->frame);
         const auto& p = request->parameters();
         auto session = parts_.store.session(request->session_id());
         if (!session) {
@@ -303,15 +317,11 @@ grpc::ServerUnaryReactor* MicrovolService::MapZones(grpc::CallbackServerContext*
                                                     const v1::MapZonesRequest* request,
                                                     v1::ZonedSlice* response) {
     return onPool(context, [this, request, response]() -> Status {
-        auto slice = parts_.store.slice(request->session_id(), request->index());
+        auto slice = loadSlice(parts_.store, request->session_id(), request->index());
         if (!slice) {
             return tl::unexpected(slice.error());
         }
-        auto frame = parts_.store.readSlicePixels(*slice);
-        if (!frame) {
-            return tl::unexpected(frame.error());
-        }
-        const cv::Mat image = pipeline::viewOf(*frame);
+        const cv::Mat image = pipeline::viewOf(slice->frame);
         // What to map: the request's outlines, or the ones stored with the slice.
         ZoneRecord given;
         if (request->has_geojson()) {
@@ -319,7 +329,7 @@ grpc::ServerUnaryReactor* MicrovolService::MapZones(grpc::CallbackServerContext*
         } else if (request->has_labels_png()) {
             given = {"labels", request->labels_png(), request->table_json()};
         } else {
-            auto stored = parts_.store.zones(slice->id);
+            auto stored = parts_.store.zones(slice->record.id);
             if (!stored) {
                 return tl::unexpected(stored.error());
             }
@@ -363,7 +373,7 @@ grpc::ServerUnaryReactor* MicrovolService::MapZones(grpc::CallbackServerContext*
         }
         // Stored only once they mapped: the catalog never keeps outlines that do not work.
         if (request->store()) {
-            if (auto ok = parts_.store.storeZones(slice->id, given); !ok) {
+            if (auto ok = parts_.store.storeZones(slice->record.id, given); !ok) {
                 return ok;
             }
         }
