@@ -13,3 +13,14 @@ socket: ""
 
 # Log verbosity: trace, debug, info, warn, error or off.
 log_level: info
+
+# Bounds on work in flight; beyond them requests get RESOURCE_EXHAUSTED instead of memory.
+# Renders at once (each one is itself parallel over all cores): 1..64.
+render_threads: 2
+# Renders, exports and slice views (preview, zones, blink, processed images) waiting: 1..10000.
+render_backlog: 32
+# Capture requests waiting for their camera: 1..10000.
+capture_backlog: 16
+# Committed slices waiting for processing, per session (beyond: stored, processed at the next
+# start): 1..1000000.
+processing_queue: 4096

@@ -28,13 +28,8 @@ namespace {
 namespace fs = std::filesystem;
 
 constexpr std::size_t kMaxUnixPath = 107;  // sockaddr_un.sun_path less the terminator
-// Bounds on work in flight. Slices beyond the processing queue stay stored and are processed
-// at the next start; captures and renders beyond their backlog get RESOURCE_EXHAUSTED.
-constexpr std::size_t kProcessingQueue = 4096;
+// Capture threads: one grab per camera at a time anyway; two let two sessions capture at once.
 constexpr int kCaptureThreads = 2;
-constexpr std::size_t kCaptureBacklog = 16;
-constexpr int kRenderThreads = 2;  // each render is itself parallel over tiles
-constexpr std::size_t kRenderBacklog = 32;
 
 }  // namespace
 
@@ -89,10 +84,14 @@ int runDaemon(int argc, char** argv) {
         return 2;
     }
     if (checkOnly) {
-        fmt::print(
-            "{}\n",
-            nlohmann::json{{"data_dir", dataDir}, {"socket", socketPath}, {"log_level", logLevel}}
-                .dump());
+        fmt::print("{}\n", nlohmann::json{{"data_dir", dataDir},
+                                          {"socket", socketPath},
+                                          {"log_level", logLevel},
+                                          {"render_threads", config.renderThreads},
+                                          {"render_backlog", config.renderBacklog},
+                                          {"capture_backlog", config.captureBacklog},
+                                          {"processing_queue", config.processingQueue}}
+                               .dump());
         return 0;
     }
 
@@ -112,7 +111,7 @@ int runDaemon(int argc, char** argv) {
     // the server; teardown runs in reverse (members of this scope), so nothing outlives what it
     // borrows.
     EventBus events;
-    LiveSessions sessions(**store, events, kProcessingQueue);
+    LiveSessions sessions(**store, events, static_cast<std::size_t>(config.processingQueue));
     if (auto ok = sessions.resume(); !ok) {
         fmt::print(stderr, "microvold: resuming stored slices: {}\n", ok.error().message());
         return 1;
@@ -120,8 +119,9 @@ int runDaemon(int argc, char** argv) {
     SessionCapture capture(**store, sessions, events);
     // The pools outlive the server (declared before it): Shutdown waits for the calls whose
     // work they hold, and they outlive nothing they use.
-    WorkPool captures("capture", kCaptureThreads, kCaptureBacklog);
-    WorkPool renders("render", kRenderThreads, kRenderBacklog);
+    WorkPool captures("capture", kCaptureThreads, static_cast<std::size_t>(config.captureBacklog));
+    WorkPool renders("render", config.renderThreads,
+                     static_cast<std::size_t>(config.renderBacklog));
     MicrovolService service(
         {**store, sessions, events, captures, renders, capture, fs::absolute(dataDir).string()});
     std::error_code ec;

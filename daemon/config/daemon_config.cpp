@@ -1,5 +1,6 @@
 #include "daemon/config/daemon_config.h"
 
+#include <algorithm>
 #include <fstream>
 #include <sstream>
 
@@ -9,7 +10,34 @@ namespace microvol::daemon {
 
 namespace {
 
-constexpr const char* kKnownKeys = "data_dir, socket, log_level";
+constexpr const char* kKnownKeys =
+    "data_dir, socket, log_level, render_threads, render_backlog, capture_backlog, "
+    "processing_queue";
+
+struct IntegerKey {
+    const char* key;
+    int DaemonConfig::*field;
+    int minimum;
+    int maximum;
+};
+constexpr IntegerKey kIntegerKeys[] = {
+    {"render_threads", &DaemonConfig::renderThreads, 1, 64},
+    {"render_backlog", &DaemonConfig::renderBacklog, 1, 10000},
+    {"capture_backlog", &DaemonConfig::captureBacklog, 1, 10000},
+    {"processing_queue", &DaemonConfig::processingQueue, 1, 1000000},
+};
+
+Result<int> integerValue(const YAML::Node& node, const IntegerKey& key, const std::string& source) {
+    int value = 0;
+    if (!node.IsScalar() || !YAML::convert<int>::decode(node, value)) {
+        return fail(ErrorCode::InvalidArgument, "{}: '{}' must be an integer", source, key.key);
+    }
+    if (value < key.minimum || value > key.maximum) {
+        return fail(ErrorCode::InvalidArgument, "{}: '{}' must be within {}..{}, got {}", source,
+                    key.key, key.minimum, key.maximum, value);
+    }
+    return value;
+}
 
 Result<std::string> stringValue(const YAML::Node& node, const std::string& key,
                                 const std::string& source) {
@@ -37,6 +65,16 @@ Result<DaemonConfig> parseConfig(const std::string& yaml, const std::string& sou
     }
     for (const auto& entry : root) {
         const std::string key = entry.first.as<std::string>();
+        const auto integer = std::find_if(std::begin(kIntegerKeys), std::end(kIntegerKeys),
+                                          [&](const IntegerKey& k) { return key == k.key; });
+        if (integer != std::end(kIntegerKeys)) {
+            auto value = integerValue(entry.second, *integer, source);
+            if (!value) {
+                return tl::unexpected(value.error());
+            }
+            config.*(integer->field) = *value;
+            continue;
+        }
         std::string* target = nullptr;
         if (key == "data_dir") {
             target = &config.dataDir;

@@ -14,6 +14,12 @@ struct DaemonConfig {
     std::string dataDir;
     std::string socket;  // empty: <dataDir>/microvold.sock
     std::string logLevel = "info";
+    // Bounds on work in flight (overload is answered RESOURCE_EXHAUSTED, never queued without
+    // limit).
+    int renderThreads = 2;       // renders at once (each is itself parallel over tiles)
+    int renderBacklog = 32;      // renders, exports and slice views waiting
+    int captureBacklog = 16;     // capture requests waiting for their camera
+    int processingQueue = 4096;  // committed slices waiting per session
 };
 
 Result<DaemonConfig> loadConfig(const std::filesystem::path& file);

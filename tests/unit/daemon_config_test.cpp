@@ -11,13 +11,30 @@ TEST(DaemonConfig, TheShippedFileIsValidAndDocumentsEveryKey) {
     EXPECT_EQ(config->dataDir, "/var/lib/microvol");
     EXPECT_EQ(config->socket, "");
     EXPECT_EQ(config->logLevel, "info");
+    const DaemonConfig defaults;  // the file states the defaults
+    EXPECT_EQ(config->renderThreads, defaults.renderThreads);
+    EXPECT_EQ(config->renderBacklog, defaults.renderBacklog);
+    EXPECT_EQ(config->captureBacklog, defaults.captureBacklog);
+    EXPECT_EQ(config->processingQueue, defaults.processingQueue);
 }
 
 TEST(DaemonConfig, StrictAboutKeysTypesAndSyntax) {
     auto unknown = parseConfig("data_dir: /x\nsokcet: /y\n", "test.yaml");
     ASSERT_FALSE(unknown);
     EXPECT_EQ(unknown.error().message(),
-              "test.yaml: unknown key 'sokcet' (known: data_dir, socket, log_level)");
+              "test.yaml: unknown key 'sokcet' (known: data_dir, socket, log_level, "
+              "render_threads, render_backlog, capture_backlog, processing_queue)");
+    auto bound = parseConfig("render_backlog: 0\n", "test.yaml");
+    ASSERT_FALSE(bound);
+    EXPECT_EQ(bound.error().message(),
+              "test.yaml: 'render_backlog' must be within 1..10000, got 0");
+    auto notANumber = parseConfig("render_threads: two\n", "test.yaml");
+    ASSERT_FALSE(notANumber);
+    EXPECT_EQ(notANumber.error().message(), "test.yaml: 'render_threads' must be an integer");
+    auto set = parseConfig("render_threads: 4\nprocessing_queue: 100\n", "test.yaml");
+    ASSERT_TRUE(set) << set.error().message();
+    EXPECT_EQ(set->renderThreads, 4);
+    EXPECT_EQ(set->processingQueue, 100);
     auto type = parseConfig("data_dir: [1, 2]\n", "test.yaml");
     ASSERT_FALSE(type);
     EXPECT_EQ(type.error().message(), "test.yaml: 'data_dir' must be a string");
