@@ -1,5 +1,11 @@
 #include "daemon/rpc/convert.h"
 
+#include <fmt/format.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "daemon/rpc/status.h"
+
 namespace microvol::daemon {
 
 void toProto(const SliceRecord& r, v1::Slice* out) {
@@ -27,6 +33,35 @@ grpc::ServerUnaryReactor* finishWith(grpc::CallbackServerContext* context,
     auto* reactor = context->DefaultReactor();
     reactor->Finish(status);
     return reactor;
+}
+
+grpc::ServerUnaryReactor* runOnPool(grpc::CallbackServerContext* context, WorkPool& pool,
+                                    std::function<Status()> work) {
+    auto* reactor = context->DefaultReactor();
+    const bool queued = pool.submit([reactor, work = std::move(work)] {
+        const auto done = work();
+        reactor->Finish(done ? grpc::Status::OK : toGrpcStatus(done.error()));
+    });
+    if (!queued) {
+        reactor->Finish(
+            grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
+                         fmt::format("the daemon's {} backlog is full; retry later", pool.name())));
+    }
+    return reactor;
+}
+
+Result<std::string> encodePng(const cv::Mat& image) {
+    cv::Mat ordered = image;  // OpenCV's codec wants BGR
+    if (image.channels() == 3) {
+        cv::cvtColor(image, ordered, cv::COLOR_RGB2BGR);
+    } else if (image.channels() == 4) {
+        cv::cvtColor(image, ordered, cv::COLOR_RGBA2BGRA);
+    }
+    std::vector<std::uint8_t> bytes;
+    if (!cv::imencode(".png", ordered, bytes)) {
+        return fail(ErrorCode::Internal, "PNG encoding failed");
+    }
+    return std::string(bytes.begin(), bytes.end());
 }
 
 }  // namespace microvol::daemon

@@ -27,11 +27,6 @@ ProcessingParameters processingFrom(const v1::ProcessingParameters& p) {
     return out;
 }
 
-grpc::Status busy(const WorkPool& pool) {
-    return grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
-                        fmt::format("the daemon's {} backlog is full; retry later", pool.name()));
-}
-
 }  // namespace
 
 MicrovolService::MicrovolService(ServiceParts parts) : parts_(std::move(parts)) {}
@@ -135,8 +130,7 @@ grpc::ServerUnaryReactor* MicrovolService::ListCameras(grpc::CallbackServerConte
                                                        const v1::ListCamerasRequest*,
                                                        v1::ListCamerasResponse* response) {
     // Enumeration probes devices (GigE discovery waits for answers): on the capture pool.
-    auto* reactor = context->DefaultReactor();
-    const bool queued = parts_.captures.submit([reactor, response] {
+    return runOnPool(context, parts_.captures, [response]() -> Status {
         for (const auto& driver : drivers::builtInDrivers()) {
             for (const auto& info : driver->enumerate()) {
                 auto* camera = response->add_cameras();
@@ -150,12 +144,8 @@ grpc::ServerUnaryReactor* MicrovolService::ListCameras(grpc::CallbackServerConte
                 }
             }
         }
-        reactor->Finish(grpc::Status::OK);
+        return {};
     });
-    if (!queued) {
-        reactor->Finish(busy(parts_.captures));
-    }
-    return reactor;
 }
 
 grpc::ServerUnaryReactor* MicrovolService::CaptureSlice(grpc::CallbackServerContext* context,
@@ -171,22 +161,16 @@ grpc::ServerUnaryReactor* MicrovolService::CaptureSlice(grpc::CallbackServerCont
                                        fmt::format("slice notes: at most {} bytes, got {}",
                                                    kMaxNotesBytes, request->notes().size())));
     }
-    auto* reactor = context->DefaultReactor();
-    const bool queued = parts_.captures.submit(
-        [this, reactor, response, session = *session, thickness = request->thickness_um(),
-         notes = request->notes(), client = clientOf(*context)] {
-            auto record = parts_.capture.captureOne(session, thickness, notes, client);
-            if (!record) {
-                reactor->Finish(toGrpcStatus(record.error()));
-                return;
-            }
-            toProto(*record, response);
-            reactor->Finish(grpc::Status::OK);
-        });
-    if (!queued) {
-        reactor->Finish(busy(parts_.captures));
-    }
-    return reactor;
+    return runOnPool(context, parts_.captures,
+                     [this, response, session = *session, thickness = request->thickness_um(),
+                      notes = request->notes(), client = clientOf(*context)]() -> Status {
+                         auto record = parts_.capture.captureOne(session, thickness, notes, client);
+                         if (!record) {
+                             return tl::unexpected(record.error());
+                         }
+                         toProto(*record, response);
+                         return {};
+                     });
 }
 
 grpc::ServerUnaryReactor* MicrovolService::StartCapture(grpc::CallbackServerContext* context,
@@ -209,23 +193,18 @@ grpc::ServerUnaryReactor* MicrovolService::StopCapture(grpc::CallbackServerConte
                                                        const v1::StopCaptureRequest* request,
                                                        v1::CaptureSummary* response) {
     // Waits for the slice in hand (at most one grab): on the capture pool.
-    auto* reactor = context->DefaultReactor();
-    const bool queued = parts_.captures.submit(
-        [this, reactor, response, id = request->session_id(), client = clientOf(*context)] {
+    return runOnPool(
+        context, parts_.captures,
+        [this, response, id = request->session_id(), client = clientOf(*context)]() -> Status {
             auto summary = parts_.capture.stopContinuous(id, client);
             if (!summary) {
-                reactor->Finish(toGrpcStatus(summary.error()));
-                return;
+                return tl::unexpected(summary.error());
             }
             response->set_captured(summary->captured);
             response->set_dropped(summary->dropped);
             response->set_stopped_because(summary->stoppedBecause);
-            reactor->Finish(grpc::Status::OK);
+            return {};
         });
-    if (!queued) {
-        reactor->Finish(busy(parts_.captures));
-    }
-    return reactor;
 }
 
 grpc::ServerUnaryReactor* MicrovolService::ListSlices(grpc::CallbackServerContext* context,

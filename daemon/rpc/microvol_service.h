@@ -5,7 +5,6 @@
 // never block there — camera grabs, renders and exports run on the daemon's work pools, whose
 // bounded backlogs turn overload into RESOURCE_EXHAUSTED instead of unbounded memory.
 
-#include <functional>
 #include <string>
 
 #include "daemon/session/event_bus.h"
@@ -99,10 +98,6 @@ class MicrovolService final : public microvol::v1::Microvol::CallbackService {
                                           v1::BlinkImage* response) override;
 
   private:
-    // Runs `work` on the render pool and finishes the call with its result (the request and
-    // response stay valid until then); RESOURCE_EXHAUSTED when the backlog is full.
-    grpc::ServerUnaryReactor* onPool(grpc::CallbackServerContext* context,
-                                     std::function<Status()> work);
     // The session as the API shows it, with its live processing state.
     void describe(const SessionRecord& session, v1::Session* out) const;
     ServiceParts parts_;

@@ -27,21 +27,6 @@ namespace {
 // Largest file ImportSlice accepts (gRPC's own message limit is 64 MiB).
 constexpr std::size_t kMaxImportBytes = 60u << 20;
 
-// PNG bytes of a pipeline image (RGB order; OpenCV's codec wants BGR).
-Result<std::string> encodePng(const cv::Mat& image) {
-    cv::Mat ordered = image;
-    if (image.channels() == 3) {
-        cv::cvtColor(image, ordered, cv::COLOR_RGB2BGR);
-    } else if (image.channels() == 4) {
-        cv::cvtColor(image, ordered, cv::COLOR_RGBA2BGRA);
-    }
-    std::vector<std::uint8_t> bytes;
-    if (!cv::imencode(".png", ordered, bytes)) {
-        return fail(ErrorCode::Internal, "PNG encoding failed");
-    }
-    return std::string(bytes.begin(), bytes.end());
-}
-
 // A pipeline image from file bytes; RGBA drops its alpha. Errors: InvalidArgument.
 Result<cv::Mat> decodeImage(const std::string& bytes, std::string_view name) {
     const cv::Mat raw(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data()));
@@ -106,24 +91,10 @@ void toProto(int index, const ProcessingResult& r, v1::Registration* out) {
 
 }  // namespace
 
-grpc::ServerUnaryReactor* MicrovolService::onPool(grpc::CallbackServerContext* context,
-                                                  std::function<Status()> work) {
-    auto* reactor = context->DefaultReactor();
-    const bool queued = parts_.renders.submit([reactor, work = std::move(work)] {
-        const auto done = work();
-        reactor->Finish(done ? grpc::Status::OK : toGrpcStatus(done.error()));
-    });
-    if (!queued) {
-        reactor->Finish(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
-                                     "the daemon's work backlog is full; retry later"));
-    }
-    return reactor;
-}
-
 grpc::ServerUnaryReactor* MicrovolService::GetSlice(grpc::CallbackServerContext* context,
                                                     const v1::GetSliceRequest* request,
                                                     v1::SliceImage* response) {
-    return onPool(context, [this, request, response]() -> Status {
+    return runOnPool(context, parts_.renders, [this, request, response]() -> Status {
         auto slice = parts_.store.slice(request->session_id(), request->index());
         if (!slice) {
             return tl::unexpected(slice.error());
@@ -216,7 +187,7 @@ grpc::ServerUnaryReactor* MicrovolService::ImportSlice(grpc::CallbackServerConte
                                   fmt::format("import '{}': {} bytes; at most {}", request->name(),
                                               request->image().size(), kMaxImportBytes)));
     }
-    return onPool(context, [this, request, response]() -> Status {
+    return runOnPool(context, parts_.renders, [this, request, response]() -> Status {
         auto session = parts_.store.session(request->session_id());
         if (!session) {
             return tl::unexpected(session.error());
@@ -256,7 +227,7 @@ grpc::ServerUnaryReactor* MicrovolService::ImportSlice(grpc::CallbackServerConte
 grpc::ServerUnaryReactor* MicrovolService::PreviewSegmentation(
     grpc::CallbackServerContext* context, const v1::PreviewSegmentationRequest* request,
     v1::SegmentationPreview* response) {
-    return onPool(context, [this, request, response]() -> Status {
+    return runOnPool(context, parts_.renders, [this, request, response]() -> Status {
         auto slice = loadSlice(parts_.store, request->session_id(), request->index());
         if (!slice) {
             return tl::unexpected(slice.error());
@@ -316,7 +287,7 @@ grpc::ServerUnaryReactor* MicrovolService::PreviewSegmentation(
 grpc::ServerUnaryReactor* MicrovolService::MapZones(grpc::CallbackServerContext* context,
                                                     const v1::MapZonesRequest* request,
                                                     v1::ZonedSlice* response) {
-    return onPool(context, [this, request, response]() -> Status {
+    return runOnPool(context, parts_.renders, [this, request, response]() -> Status {
         auto slice = loadSlice(parts_.store, request->session_id(), request->index());
         if (!slice) {
             return tl::unexpected(slice.error());
@@ -406,7 +377,7 @@ grpc::ServerUnaryReactor* MicrovolService::GetRegistration(
 grpc::ServerUnaryReactor* MicrovolService::SetTransform(grpc::CallbackServerContext* context,
                                                         const v1::SetTransformRequest* request,
                                                         v1::Registration* response) {
-    return onPool(context, [this, request, response]() -> Status {
+    return runOnPool(context, parts_.renders, [this, request, response]() -> Status {
         auto session = parts_.store.session(request->session_id());
         if (!session) {
             return tl::unexpected(session.error());
@@ -472,7 +443,7 @@ grpc::ServerUnaryReactor* MicrovolService::SetTransform(grpc::CallbackServerCont
 grpc::ServerUnaryReactor* MicrovolService::BlinkSlices(grpc::CallbackServerContext* context,
                                                        const v1::BlinkSlicesRequest* request,
                                                        v1::BlinkImage* response) {
-    return onPool(context, [this, request, response]() -> Status {
+    return runOnPool(context, parts_.renders, [this, request, response]() -> Status {
         if (request->index() < 1) {
             return fail(ErrorCode::InvalidArgument,
                         "slice {}: the blink comparator shows a slice over the one before it",

@@ -7,9 +7,7 @@
 #include <fstream>
 
 #include <fmt/format.h>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
-
+#include "daemon/rpc/convert.h"
 #include "daemon/rpc/microvol_service.h"
 #include "daemon/rpc/render_parameters.h"
 #include "daemon/rpc/status.h"
@@ -107,45 +105,33 @@ class ExportWriter final : public grpc::ServerWriteReactor<v1::ExportChunk> {
 grpc::ServerUnaryReactor* MicrovolService::Render(grpc::CallbackServerContext* context,
                                                   const v1::RenderRequest* request,
                                                   v1::RenderResponse* response) {
-    auto* reactor = context->DefaultReactor();
     auto params = renderParamsFrom(request->parameters());
     if (!params) {
-        reactor->Finish(toGrpcStatus(params.error()));
-        return reactor;
+        return finishWith(context, toGrpcStatus(params.error()));
     }
     auto snapshot = newestVolume(parts_.store, parts_.sessions, request->session_id());
     if (!snapshot) {
-        reactor->Finish(toGrpcStatus(snapshot.error()));
-        return reactor;
+        return finishWith(context, toGrpcStatus(snapshot.error()));
     }
-    const bool queued =
-        parts_.renders.submit([reactor, response, params = *params, snapshot = *snapshot] {
-            pipeline::RenderStats stats;
-            auto image = snapshot->renderer->render(params, &stats);
-            if (!image) {
-                reactor->Finish(toGrpcStatus(image.error().withContext("render")));
-                return;
-            }
-            cv::Mat bgra;
-            cv::cvtColor(*image, bgra, cv::COLOR_RGBA2BGRA);  // OpenCV's channel order
-            std::vector<std::uint8_t> png;
-            if (!cv::imencode(".png", bgra, png)) {
-                reactor->Finish(grpc::Status(grpc::StatusCode::INTERNAL, "render: PNG encoding"));
-                return;
-            }
-            response->set_png(png.data(), png.size());
-            response->set_render_ms(stats.milliseconds);
-            response->set_samples(stats.samples);
-            response->set_volume_version(snapshot->version);
-            response->set_width(image->cols);
-            response->set_height(image->rows);
-            reactor->Finish(grpc::Status::OK);
-        });
-    if (!queued) {
-        reactor->Finish(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
-                                     "render: the daemon's render backlog is full; retry later"));
-    }
-    return reactor;
+    return runOnPool(context, parts_.renders,
+                     [response, params = *params, snapshot = *snapshot]() -> Status {
+                         pipeline::RenderStats stats;
+                         auto image = snapshot->renderer->render(params, &stats);
+                         if (!image) {
+                             return tl::unexpected(image.error().withContext("render"));
+                         }
+                         auto png = encodePng(*image);
+                         if (!png) {
+                             return tl::unexpected(png.error().withContext("render"));
+                         }
+                         response->set_png(std::move(*png));
+                         response->set_render_ms(stats.milliseconds);
+                         response->set_samples(stats.samples);
+                         response->set_volume_version(snapshot->version);
+                         response->set_width(image->cols);
+                         response->set_height(image->rows);
+                         return {};
+                     });
 }
 
 grpc::ServerWriteReactor<v1::ExportChunk>* MicrovolService::Export(

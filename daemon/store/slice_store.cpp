@@ -448,12 +448,6 @@ Result<SliceRecord> SliceStore::updateSlice(std::int64_t sessionId, int index,
     if (!current) {
         return current;
     }
-    if (update.thicknessUm &&
-        (!(*update.thicknessUm > 0) || *update.thicknessUm > kMaxThicknessUm)) {
-        return fail(ErrorCode::InvalidArgument,
-                    "slice {}: thickness must be > 0 µm (and <= {}), got {}", index,
-                    kMaxThicknessUm, *update.thicknessUm);
-    }
     if (update.notes && update.notes->size() > kMaxNotesBytes) {
         return fail(ErrorCode::ResourceExhausted, "slice {}: notes: at most {} bytes, got {}",
                     index, kMaxNotesBytes, update.notes->size());
@@ -462,6 +456,9 @@ Result<SliceRecord> SliceStore::updateSlice(std::int64_t sessionId, int index,
     r.metadata.thicknessUm = update.thicknessUm.value_or(r.metadata.thicknessUm);
     r.notes = update.notes.value_or(r.notes);
     r.excluded = update.excluded.value_or(r.excluded);
+    if (auto ok = validate(r.metadata); !ok) {  // the same rules as at capture
+        return tl::unexpected(ok.error());
+    }
     std::lock_guard lock(mutex_);
     Statement u(db_, "UPDATE slices SET thickness_um = ?, notes = ?, excluded = ? WHERE id = ?;");
     u.bind(1, r.metadata.thicknessUm).bind(2, r.notes);
