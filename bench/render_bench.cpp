@@ -26,6 +26,9 @@ RenderParams benchParams() {
     p.stepVoxels = 1.0;
     p.shading.enabled = true;
     p.threads = 2;
+    // VTK's fixed-point mapper ends a ray once its remaining opacity drops below 0xff in its
+    // 15-bit fixed point (VTKKWRCHelper_CompositeColorAndCheckEarlyTermination): the same cutoff.
+    p.terminationTransmittance = 255.0 / 32768.0;
     return p;
 }
 

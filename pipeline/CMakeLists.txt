@@ -40,3 +40,9 @@ target_link_libraries(microvol_pipeline
         TBB::tbb
 )
 microvol_set_warnings(microvol_pipeline)
+
+# The ray caster's per-lane square roots vectorise only when they need not set errno (their
+# arguments are never negative); its 8-lane vectors never cross an ABI boundary (all inline,
+# internal), so GCC's note that their calling convention differs with AVX does not apply.
+set_source_files_properties(render/renderer.cpp PROPERTIES COMPILE_OPTIONS
+    "-fno-math-errno;-Wno-psabi")

@@ -104,6 +104,8 @@ class ClassTable {
         return {p.r + w * (q.r - p.r), p.g + w * (q.g - p.g), p.b + w * (q.b - p.b),
                 p.a + w * (q.a - p.a)};
     }
+    // Entry i, for callers that interpolate several levels at once as lookup() does.
+    const Rgba& entry(int i) const { return table_[static_cast<std::size_t>(i)]; }
     // Largest opacity over the gray-level range [lo, hi] (for empty-space skipping).
     float maxOpacity(float lo, float hi) const;
 

@@ -12,10 +12,25 @@
 #include <opencv2/imgproc.hpp>
 
 #include "pipeline/core/enum_names.h"
+#include "pipeline/render/phong.h"
+#include "pipeline/render/sample_batch.h"
+#include "pipeline/render/sampler.h"
 
 namespace microvol::pipeline {
 
 namespace {
+
+using render_detail::BatchProbe;
+using render_detail::FloatN;
+using render_detail::IntN;
+using render_detail::kLanes;
+using render_detail::laneWise;
+using render_detail::makeSampler;
+using render_detail::Phong;
+using render_detail::SampleBatch;
+using render_detail::Sampler;
+using render_detail::splat;
+using render_detail::Vec3f;
 
 constexpr EnumNames kColourSourceNames{std::array<std::pair<ColourSource, std::string_view>, 3>{{
     {ColourSource::Classifier, "classifier"},
@@ -41,135 +56,6 @@ constexpr std::array<std::array<float, 3>, 8> kLabelPalette{{
     {0.30f, 0.85f, 0.85f},
     {0.60f, 0.60f, 0.60f},
 }};
-
-struct Vec3f {
-    float x;
-    float y;
-    float z;
-};
-
-// Voxel access with clamp-to-edge, sample values on the 0-255 scale.
-template <typename T>
-struct Sampler {
-    const T* data;
-    int nx;
-    int ny;
-    int nz;
-    std::size_t strideY;
-    std::size_t strideZ;
-    float scale;  // 1 for 8-bit, 1/257 for 16-bit
-    // Gradient scaling per axis: 1 / (2 · spacing_axis / smallest spacing).
-    float gradientScale[3];
-
-    // The grid cell around (x, y, z), clamped to the grid: its lower corner and the fractions.
-    struct Cell {
-        int x0;
-        int y0;
-        int z0;
-        float fx;
-        float fy;
-        float fz;
-    };
-    Cell cellAt(float x, float y, float z) const {
-        x = std::clamp(x, 0.0f, static_cast<float>(nx - 1));
-        y = std::clamp(y, 0.0f, static_cast<float>(ny - 1));
-        z = std::clamp(z, 0.0f, static_cast<float>(nz - 1));
-        const int x0 = static_cast<int>(x);  // >= 0 after clamping: truncation is floor
-        const int y0 = static_cast<int>(y);
-        const int z0 = static_cast<int>(z);
-        return {x0,
-                y0,
-                z0,
-                x - static_cast<float>(x0),
-                y - static_cast<float>(y0),
-                z - static_cast<float>(z0)};
-    }
-
-    float trilinear(float x, float y, float z) const {
-        const auto [x0, y0, z0, fx, fy, fz] = cellAt(x, y, z);
-        const int x1 = std::min(x0 + 1, nx - 1);
-        const int y1 = std::min(y0 + 1, ny - 1);
-        const int z1 = std::min(z0 + 1, nz - 1);
-        const std::size_t r00 =
-            static_cast<std::size_t>(y0) * strideY + static_cast<std::size_t>(z0) * strideZ;
-        const std::size_t r10 =
-            static_cast<std::size_t>(y1) * strideY + static_cast<std::size_t>(z0) * strideZ;
-        const std::size_t r01 =
-            static_cast<std::size_t>(y0) * strideY + static_cast<std::size_t>(z1) * strideZ;
-        const std::size_t r11 =
-            static_cast<std::size_t>(y1) * strideY + static_cast<std::size_t>(z1) * strideZ;
-        const auto lerp = [](float a, float b, float w) { return a + w * (b - a); };
-        const float c00 = lerp(static_cast<float>(data[r00 + static_cast<std::size_t>(x0)]),
-                               static_cast<float>(data[r00 + static_cast<std::size_t>(x1)]), fx);
-        const float c10 = lerp(static_cast<float>(data[r10 + static_cast<std::size_t>(x0)]),
-                               static_cast<float>(data[r10 + static_cast<std::size_t>(x1)]), fx);
-        const float c01 = lerp(static_cast<float>(data[r01 + static_cast<std::size_t>(x0)]),
-                               static_cast<float>(data[r01 + static_cast<std::size_t>(x1)]), fx);
-        const float c11 = lerp(static_cast<float>(data[r11 + static_cast<std::size_t>(x0)]),
-                               static_cast<float>(data[r11 + static_cast<std::size_t>(x1)]), fx);
-        return lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz) * scale;
-    }
-
-    // Index of the voxel nearest to (x, y, z), clamped to the grid.
-    std::size_t nearest(float x, float y, float z) const {
-        const auto clampRound = [](float v, int n) {
-            return static_cast<std::size_t>(std::clamp(static_cast<int>(std::lround(v)), 0, n - 1));
-        };
-        return clampRound(x, nx) + clampRound(y, ny) * strideY + clampRound(z, nz) * strideZ;
-    }
-
-    // Central differences of the trilinear field, f(p + e_a) − f(p − e_a) per axis, from the
-    // 2×2×2 cell around p and its 24 face neighbours (32 loads instead of six full trilinear
-    // samples); identical to the six samples wherever p ± e_a stays inside the grid.
-    Vec3f gradient(float x, float y, float z) const {
-        const auto [x0, y0, z0, fx, fy, fz] = cellAt(x, y, z);
-        const int xs[4] = {std::max(x0 - 1, 0), x0, std::min(x0 + 1, nx - 1),
-                           std::min(x0 + 2, nx - 1)};
-        const int ys[4] = {std::max(y0 - 1, 0), y0, std::min(y0 + 1, ny - 1),
-                           std::min(y0 + 2, ny - 1)};
-        const int zs[4] = {std::max(z0 - 1, 0), z0, std::min(z0 + 1, nz - 1),
-                           std::min(z0 + 2, nz - 1)};
-        const auto at = [&](int i, int j, int k) {
-            return static_cast<float>(
-                data[static_cast<std::size_t>(xs[i]) + static_cast<std::size_t>(ys[j]) * strideY +
-                     static_cast<std::size_t>(zs[k]) * strideZ]);
-        };
-        const auto lerp = [](float a, float b, float w) { return a + w * (b - a); };
-        // Difference along x in each of the four (y, z) rows of the cell, then blended in y, z.
-        const auto dx = [&](int j, int k) {
-            return lerp(at(2, j, k), at(3, j, k), fx) - lerp(at(0, j, k), at(1, j, k), fx);
-        };
-        const auto dy = [&](int i, int k) {
-            return lerp(at(i, 2, k), at(i, 3, k), fy) - lerp(at(i, 0, k), at(i, 1, k), fy);
-        };
-        const auto dz = [&](int i, int j) {
-            return lerp(at(i, j, 2), at(i, j, 3), fz) - lerp(at(i, j, 0), at(i, j, 1), fz);
-        };
-        const float gx = lerp(lerp(dx(1, 1), dx(2, 1), fy), lerp(dx(1, 2), dx(2, 2), fy), fz);
-        const float gy = lerp(lerp(dy(1, 1), dy(2, 1), fx), lerp(dy(1, 2), dy(2, 2), fx), fz);
-        const float gz = lerp(lerp(dz(1, 1), dz(2, 1), fx), lerp(dz(1, 2), dz(2, 2), fx), fy);
-        return {gx * scale * gradientScale[0], gy * scale * gradientScale[1],
-                gz * scale * gradientScale[2]};
-    }
-};
-
-template <typename T>
-Sampler<T> makeSampler(const Volume& v) {
-    Sampler<T> s{reinterpret_cast<const T*>(v.data()),
-                 v.width(),
-                 v.height(),
-                 v.depth(),
-                 static_cast<std::size_t>(v.width()),
-                 static_cast<std::size_t>(v.width()) * static_cast<std::size_t>(v.height()),
-                 v.bits() == 16 ? 1.0f / 257.0f : 1.0f,
-                 {}};
-    const double smallest = std::min({v.spacingXUm(), v.spacingYUm(), v.meanThicknessUm()});
-    const double spacing[3] = {v.spacingXUm(), v.spacingYUm(), v.meanThicknessUm()};
-    for (int a = 0; a < 3; ++a) {
-        s.gradientScale[a] = static_cast<float>(1.0 / (2.0 * spacing[a] / smallest));
-    }
-    return s;
-}
 
 }  // namespace
 
@@ -257,7 +143,9 @@ struct Frame {
     double smallestSpacing;
     std::optional<ClassTable> table;  // density, Drebin
     std::vector<std::uint8_t> blockVisible;
-    glm::dvec3 lightWorld;
+    std::optional<Phong> phong;  // with shading
+    bool colourFromSlices = false;
+    bool colourFromLabels = false;
 };
 
 // Opacity the classifier can give anywhere in a block (Levoy: by the gradient bound).
@@ -280,186 +168,295 @@ bool blockCanBeVisible(const ClassifierParams& c, const ClassTable* table, float
     return false;
 }
 
+// Where a ray meets the volume's box [-0.5, n - 0.5]³ (index space): tNear > tFar if it misses.
+void clipToBox(const glm::dvec3& o, const glm::dvec3& d, const glm::dvec3& boxMax, double& tNear,
+               double& tFar) {
+    tNear = -1e300;
+    tFar = 1e300;
+    for (int a = 0; a < 3; ++a) {
+        if (std::abs(d[a]) < 1e-15) {
+            if (o[a] < -0.5 || o[a] > boxMax[a]) {
+                tNear = 1;
+                tFar = 0;
+            }
+            continue;
+        }
+        double t0 = (-0.5 - o[a]) / d[a];
+        double t1 = (boxMax[a] - o[a]) / d[a];
+        if (t0 > t1) {
+            std::swap(t0, t1);
+        }
+        tNear = std::max(tNear, t0);
+        tFar = std::min(tFar, t1);
+    }
+}
+
+// Colour of a sample from the sections or the label palette, where the frame asks for it.
+void colourFromVolume(const Frame& f, const Volume& volume, std::size_t voxel, Rgba& c) {
+    if (f.colourFromSlices) {
+        const std::uint8_t* rgb = volume.colourData() + 3 * voxel;
+        c.r = rgb[0] / 255.0f;
+        c.g = rgb[1] / 255.0f;
+        c.b = rgb[2] / 255.0f;
+    } else if (f.colourFromLabels) {
+        const std::uint8_t label = volume.labelData()[voxel];
+        if (label != 0) {
+            const auto& colour = kLabelPalette[label % kLabelPalette.size()];
+            c.r = colour[0];
+            c.g = colour[1];
+            c.b = colour[2];
+        }
+    }
+}
+
+// Whether any of the first `count` lanes is set.
+bool laneAny(const IntN& mask, int count) {
+    for (int l = 0; l < count; ++l) {
+        if (mask[l] != 0) {
+            return true;
+        }
+    }
+    return false;
+}
+
+// How many of a window's samples, from its first, lie in blocks that can be visible, and the
+// block of the first that does not.
+struct VisiblePrefix {
+    int count;
+    std::array<int, 3> invisibleBlock;
+};
+
+// `window` (<= kLanes) consecutive lattice samples in `probe`'s lanes (the rest repeat the last).
 template <typename T>
-std::uint64_t renderTile(const Frame& f, const PreparedVolume& prepared, const Sampler<T>& s,
-                         cv::Rect tile, cv::Mat& out) {
+VisiblePrefix visiblePrefix(const Frame& f, const PreparedVolume& prepared, const Sampler<T>& s,
+                            const SampleBatch& probe, int window) {
+    // Each sample's cell as in Sampler::cellAt, then its block.
+    const auto blockOf = [&](int axis, int n) {
+        FloatN v = probe.positions(axis);
+        v = v < 0.0f ? splat(0.0f) : v;
+        v = v > static_cast<float>(n - 1) ? splat(static_cast<float>(n - 1)) : v;
+        return __builtin_convertvector(v, IntN) >> kBlockShift;
+    };
+    const IntN bx = blockOf(0, s.nx);
+    const IntN by = blockOf(1, s.ny);
+    const IntN bz = blockOf(2, s.nz);
+    const auto& blocks = prepared.blocks();
+    const IntN index = bx + blocks[0] * (by + blocks[1] * bz);
+    for (int l = 0; l < window; ++l) {
+        if (f.blockVisible[static_cast<std::size_t>(index[l])] == 0) {
+            return {l, {bx[l], by[l], bz[l]}};
+        }
+    }
+    return {window, {}};
+}
+
+// One ray's colour so far, composited front to back (eq. 8).
+struct RayColour {
+    float r = 0;
+    float g = 0;
+    float b = 0;
+    float transmittance = 1;
+};
+
+// Classifies, lights and composites one batch of samples in ray order; false once the ray is
+// opaque enough to stop.
+template <typename T>
+bool compositeBatch(const Frame& f, const Volume& volume, const Sampler<T>& s,
+                    const SampleBatch& batch, const glm::vec3& viewer, RayColour& ray) {
+    const RenderParams& p = *f.params;
+    const bool levoy = p.classifier.kind == ClassifierKind::Levoy;
+    const BatchProbe<T> probe(s, batch);
+    const FloatN& value = probe.value();
+    FloatN gx{};
+    FloatN gy{};
+    FloatN gz{};
+    if (levoy) {
+        probe.gradient(gx, gy, gz);
+    }
+    FloatN r;
+    FloatN g;
+    FloatN b;
+    FloatN a;
+    if (levoy) {
+        std::array<Rgba, render_detail::kLanes> c;
+        for (int l = 0; l < batch.count; ++l) {
+            const double magnitude = std::sqrt(gx[l] * gx[l] + gy[l] * gy[l] + gz[l] * gz[l]);
+            c[l] = classifyLevoy(p.classifier.levoy, value[l], magnitude);
+            c[l].a = static_cast<float>(correctOpacity(c[l].a, f.stepVoxels));
+        }
+        r = laneWise<FloatN>([&](int l) { return c[l].r; });
+        g = laneWise<FloatN>([&](int l) { return c[l].g; });
+        b = laneWise<FloatN>([&](int l) { return c[l].b; });
+        a = laneWise<FloatN>([&](int l) { return c[l].a; });
+        if (!laneAny(a > 0.0f, batch.count)) {
+            return true;
+        }
+    } else {
+        // ClassTable::lookup for every lane.
+        const FloatN x = (value < 0.0f ? splat(0.0f) : (value > 255.0f ? splat(255.0f) : value)) *
+                         static_cast<float>(ClassTable::kLevelSteps);
+        IntN i = __builtin_convertvector(x, IntN);
+        i = i > ClassTable::kEntries - 2 ? IntN{} + (ClassTable::kEntries - 2) : i;
+        const FloatN w = x - __builtin_convertvector(i, FloatN);
+        const ClassTable& table = *f.table;
+        const auto channel = [&](float Rgba::*member) {
+            const FloatN lo = laneWise<FloatN>([&](int l) { return table.entry(i[l]).*member; });
+            const FloatN hi =
+                laneWise<FloatN>([&](int l) { return table.entry(i[l] + 1).*member; });
+            return lo + w * (hi - lo);
+        };
+        a = channel(&Rgba::a);
+        if (!laneAny(a > 0.0f, batch.count)) {
+            return true;
+        }
+        r = channel(&Rgba::r);
+        g = channel(&Rgba::g);
+        b = channel(&Rgba::b);
+    }
+    if (f.colourFromSlices || f.colourFromLabels) {
+        std::array<Rgba, render_detail::kLanes> c;
+        for (int l = 0; l < kLanes; ++l) {
+            c[l] = {r[l], g[l], b[l], a[l]};
+            if (l < batch.count && c[l].a > 0.0f) {
+                colourFromVolume(
+                    f, volume,
+                    s.nearest(batch.position(0, l), batch.position(1, l), batch.position(2, l)),
+                    c[l]);
+            }
+        }
+        r = laneWise<FloatN>([&](int l) { return c[l].r; });
+        g = laneWise<FloatN>([&](int l) { return c[l].g; });
+        b = laneWise<FloatN>([&](int l) { return c[l].b; });
+    }
+    if (p.shading.enabled) {
+        const float intensity = static_cast<float>(p.shading.lightIntensity);
+        FloatN incident = splat(intensity);
+        if (p.attenuation.enabled) {
+            incident = laneWise<FloatN>([&](int l) {
+                const double t = static_cast<double>(batch.k[static_cast<std::size_t>(l)]) *
+                                 static_cast<double>(f.stepUm);
+                const double distance = f.camera.observerDistance(t) / f.smallestSpacing;
+                return intensity *
+                       static_cast<float>(std::exp(-distance * distance / p.attenuation.constant));
+            });
+        }
+        if (!levoy) {
+            probe.gradient(gx, gy, gz);
+        }
+        f.phong->apply(r, g, b, gx, gy, gz, viewer, incident);
+    }
+    const float termination = static_cast<float>(p.terminationTransmittance);
+    for (int l = 0; l < batch.count; ++l) {
+        if (a[l] <= 0.0f) {
+            continue;
+        }
+        const float w = ray.transmittance * a[l];
+        ray.r += w * r[l];
+        ray.g += w * g[l];
+        ray.b += w * b[l];
+        ray.transmittance *= 1.0f - a[l];
+        if (ray.transmittance < termination) {
+            return false;
+        }
+    }
+    return true;
+}
+
+// Compiled twice on x86-64: for AVX2/FMA machines (x86-64-v3, where the 8-lane vectors are one
+// register each) and for the baseline, chosen at load time; `flatten` pulls every helper into
+// each version.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define MICROVOL_RENDER_TARGETS __attribute__((target_clones("arch=x86-64-v3", "default"), flatten))
+#else
+#define MICROVOL_RENDER_TARGETS
+#endif
+
+template <typename T>
+MICROVOL_RENDER_TARGETS std::uint64_t renderTile(const Frame& f, const PreparedVolume& prepared,
+                                                 const Sampler<T>& s, cv::Rect tile, cv::Mat& out) {
     const RenderParams& p = *f.params;
     const Volume& volume = prepared.volume();
-    const auto& blocks = prepared.blocks();
-    const glm::dvec3 boxMin(-0.5);
     const glm::dvec3 boxMax(volume.width() - 0.5, volume.height() - 0.5, volume.depth() - 0.5);
-    const bool levoy = p.classifier.kind == ClassifierKind::Levoy;
-    const bool shade = p.shading.enabled;
-    const float ka = static_cast<float>(p.shading.ambient);
-    const float kd = static_cast<float>(p.shading.diffuse);
-    const float ks = static_cast<float>(p.shading.specular);
-    const float exponent = static_cast<float>(p.shading.exponent);
-    const float specularCutoff = p.shading.exponent > 0
-                                     ? static_cast<float>(std::pow(1e-4, 1.0 / p.shading.exponent))
-                                     : 0.0f;
-    const float shadeThreshold = static_cast<float>(p.shading.gradientThreshold);
-    const float termination = static_cast<float>(p.terminationTransmittance);
-    const glm::vec3 light(f.lightWorld);
-    const bool colourFromSlices = p.colourSource == ColourSource::Slices && volume.hasColour();
-    const bool colourFromLabels = p.colourSource == ColourSource::Labels && volume.hasLabels();
+    const bool skipping = !f.blockVisible.empty();
     std::uint64_t samples = 0;
 
     for (int py = tile.y; py < tile.y + tile.height; ++py) {
         auto* row = out.ptr<cv::Vec4b>(py);
         for (int px = tile.x; px < tile.x + tile.width; ++px) {
             const Ray ray = f.camera.ray(px + 0.5, py + 0.5);
-            // Index space: voxel centres at integers; the box spans [-0.5, n - 0.5].
+            // Index space: voxel centres at integers.
             const glm::dvec3 o = ray.origin / f.spacing - 0.5;
             const glm::dvec3 d = ray.direction / f.spacing;
-            double tNear = -1e300;
-            double tFar = 1e300;
-            for (int a = 0; a < 3; ++a) {
-                if (std::abs(d[a]) < 1e-15) {
-                    if (o[a] < boxMin[a] || o[a] > boxMax[a]) {
-                        tNear = 1;
-                        tFar = 0;
-                    }
-                    continue;
-                }
-                double t0 = (boxMin[a] - o[a]) / d[a];
-                double t1 = (boxMax[a] - o[a]) / d[a];
-                if (t0 > t1) {
-                    std::swap(t0, t1);
-                }
-                tNear = std::max(tNear, t0);
-                tFar = std::min(tFar, t1);
-            }
-            float cr = 0;
-            float cg = 0;
-            float cb = 0;
-            float transmittance = 1;
+            double tNear = 0;
+            double tFar = 0;
+            clipToBox(o, d, boxMax, tNear, tFar);
+            RayColour colour;
             if (tNear <= tFar && tFar > 0) {
-                // Samples on the lattice t = k · step, the same with or without skipping.
+                // Samples on the lattice t = k · step, the same with or without skipping; each
+                // position computed from k alone, so skipping cannot shift later samples.
                 const double dt = f.stepUm;
                 const long kBegin = static_cast<long>(std::ceil(std::max(tNear, 0.0) / dt));
                 const long kEnd = static_cast<long>(std::floor(tFar / dt));
                 const glm::vec3 viewer(-ray.direction);
-                for (long k = kBegin; k <= kEnd; ++k) {
-                    const double t = static_cast<double>(k) * dt;
-                    const float x = static_cast<float>(o.x + t * d.x);
-                    const float y = static_cast<float>(o.y + t * d.y);
-                    const float z = static_cast<float>(o.z + t * d.z);
-                    const int bx =
-                        std::clamp(static_cast<int>(std::floor(x)), 0, volume.width() - 1) >>
-                        kBlockShift;
-                    const int by =
-                        std::clamp(static_cast<int>(std::floor(y)), 0, volume.height() - 1) >>
-                        kBlockShift;
-                    const int bz =
-                        std::clamp(static_cast<int>(std::floor(z)), 0, volume.depth() - 1) >>
-                        kBlockShift;
-                    const std::size_t block = static_cast<std::size_t>(bx) +
-                                              static_cast<std::size_t>(blocks[0]) *
-                                                  (static_cast<std::size_t>(by) +
-                                                   static_cast<std::size_t>(blocks[1]) * bz);
-                    if (!f.blockVisible.empty() && f.blockVisible[block] == 0) {
-                        // Jump to the last lattice sample still inside this block.
+                const glm::vec3 of(o);
+                const glm::vec3 step(d * dt);
+                SampleBatch batch{{of.x, of.y, of.z}, {step.x, step.y, step.z}};
+                bool going = true;
+                long k = kBegin;
+                while (k <= kEnd && going) {
+                    // The next window of lattice samples: its visible prefix goes to the batch;
+                    // a sample in an invisible block jumps past that block.
+                    const int window = static_cast<int>(std::min<long>(kLanes, kEnd - k + 1));
+                    SampleBatch probe = batch;
+                    probe.count = 0;
+                    for (int i = 0; i < kLanes; ++i) {
+                        probe.add(k + std::min(i, window - 1));
+                    }
+                    const VisiblePrefix prefix = skipping
+                                                     ? visiblePrefix(f, prepared, s, probe, window)
+                                                     : VisiblePrefix{window, {}};
+                    for (int i = 0; i < prefix.count && going; ++i) {
+                        batch.add(k + i);
+                        if (batch.full()) {
+                            samples += static_cast<std::uint64_t>(batch.count);
+                            going = compositeBatch(f, volume, s, batch, viewer, colour);
+                            batch.count = 0;
+                        }
+                    }
+                    k += prefix.count;
+                    if (prefix.count < window) {
+                        // Past the last lattice sample still inside the invisible block.
                         double exit = tFar;
-                        const int cell[3] = {bx, by, bz};
                         for (int a = 0; a < 3; ++a) {
+                            const int cell = prefix.invisibleBlock[static_cast<std::size_t>(a)];
                             if (d[a] > 1e-15) {
-                                exit = std::min(exit, ((cell[a] + 1) * kBlockSize - o[a]) / d[a]);
+                                exit = std::min(exit, ((cell + 1) * kBlockSize - o[a]) / d[a]);
                             } else if (d[a] < -1e-15) {
-                                exit = std::min(exit, (cell[a] * kBlockSize - o[a]) / d[a]);
+                                exit = std::min(exit, (cell * kBlockSize - o[a]) / d[a]);
                             }
                         }
-                        const long last = static_cast<long>(std::floor(exit / dt)) - 1;
-                        k = std::max(k, last);
-                        continue;
+                        k = std::max(k, static_cast<long>(std::floor(exit / dt)) - 1) + 1;
                     }
-                    ++samples;
-                    const float value = s.trilinear(x, y, z);
-                    Rgba c;
-                    Vec3f g{0, 0, 0};
-                    bool haveGradient = false;
-                    if (levoy) {
-                        g = s.gradient(x, y, z);
-                        haveGradient = true;
-                        const double magnitude = std::sqrt(g.x * g.x + g.y * g.y + g.z * g.z);
-                        c = classifyLevoy(p.classifier.levoy, value, magnitude);
-                        c.a = static_cast<float>(correctOpacity(c.a, f.stepVoxels));
-                    } else {
-                        c = f.table->lookup(value);
-                    }
-                    if (c.a <= 0.0f) {
-                        continue;
-                    }
-                    if (colourFromSlices) {
-                        const std::size_t i = s.nearest(x, y, z);
-                        const std::uint8_t* rgb = volume.colourData() + 3 * i;
-                        c.r = rgb[0] / 255.0f;
-                        c.g = rgb[1] / 255.0f;
-                        c.b = rgb[2] / 255.0f;
-                    } else if (colourFromLabels) {
-                        const std::size_t i = s.nearest(x, y, z);
-                        const std::uint8_t label = volume.labelData()[i];
-                        if (label != 0) {
-                            const auto& colour = kLabelPalette[label % kLabelPalette.size()];
-                            c.r = colour[0];
-                            c.g = colour[1];
-                            c.b = colour[2];
-                        }
-                    }
-                    if (shade) {
-                        float incident = static_cast<float>(p.shading.lightIntensity);
-                        if (p.attenuation.enabled) {
-                            const double distance =
-                                f.camera.observerDistance(t) / f.smallestSpacing;
-                            incident *= static_cast<float>(
-                                std::exp(-distance * distance / p.attenuation.constant));
-                        }
-                        if (!haveGradient) {
-                            g = s.gradient(x, y, z);
-                        }
-                        const float magnitude = std::sqrt(g.x * g.x + g.y * g.y + g.z * g.z);
-                        float lit = ka + kd * incident;
-                        float highlight = 0.0f;
-                        if (magnitude >= shadeThreshold && magnitude > 0.0f) {
-                            glm::vec3 n(-g.x / magnitude, -g.y / magnitude, -g.z / magnitude);
-                            if (glm::dot(n, viewer) < 0.0f) {
-                                n = -n;  // two-sided: boundaries shade the same from both sides
-                            }
-                            const float nl = glm::dot(n, light);
-                            lit = ka + kd * incident * std::max(0.0f, nl);
-                            const glm::vec3 reflected = 2.0f * nl * n - light;
-                            const float rv = glm::dot(reflected, viewer);
-                            // Below the cutoff (R·V)^n < 1e-4: not worth a pow.
-                            highlight =
-                                rv > specularCutoff ? ks * incident * std::pow(rv, exponent) : 0.0f;
-                        }
-                        c.r = c.r * lit + highlight;
-                        c.g = c.g * lit + highlight;
-                        c.b = c.b * lit + highlight;
-                    }
-                    const float w = transmittance * c.a;
-                    cr += w * c.r;
-                    cg += w * c.g;
-                    cb += w * c.b;
-                    transmittance *= 1.0f - c.a;
-                    if (transmittance < termination) {
-                        break;
-                    }
+                }
+                if (going && batch.count > 0) {
+                    samples += static_cast<std::uint64_t>(batch.count);
+                    batch.pad();
+                    compositeBatch(f, volume, s, batch, viewer, colour);
                 }
             }
             const auto& bg = p.background;
-            const float bgWeight = transmittance * static_cast<float>(bg[3]);
+            const float bgWeight = colour.transmittance * static_cast<float>(bg[3]);
             const auto toByte = [](float v) {
                 return static_cast<std::uint8_t>(std::lround(std::clamp(v, 0.0f, 1.0f) * 255.0f));
             };
-            row[px] = cv::Vec4b(toByte(cr + bgWeight * static_cast<float>(bg[0])),
-                                toByte(cg + bgWeight * static_cast<float>(bg[1])),
-                                toByte(cb + bgWeight * static_cast<float>(bg[2])),
-                                toByte(1.0f - transmittance + bgWeight));
+            row[px] = cv::Vec4b(toByte(colour.r + bgWeight * static_cast<float>(bg[0])),
+                                toByte(colour.g + bgWeight * static_cast<float>(bg[1])),
+                                toByte(colour.b + bgWeight * static_cast<float>(bg[2])),
+                                toByte(1.0f - colour.transmittance + bgWeight));
         }
     }
     return samples;
 }
-
 }  // namespace
 
 std::string_view colourSourceName(ColourSource source) {
@@ -544,18 +541,22 @@ Result<cv::Mat> VolumeRenderer::render(const RenderParams& requested, RenderStat
     const Volume& v = prepared_->volume();
     const glm::dvec3 spacing(v.spacingXUm(), v.spacingYUm(), v.meanThicknessUm());
     const glm::dvec3 extent = spacing * glm::dvec3(v.width(), v.height(), v.depth());
-    Frame f{&p,      Camera(p.camera, extent, p.width, p.height), p.stepVoxels, 0.0f,
-            spacing, std::min({spacing.x, spacing.y, spacing.z}), std::nullopt, {},
-            {}};
+    Frame f{&p,          Camera(p.camera, extent, p.width, p.height), p.stepVoxels, 0.0f,
+            spacing,     std::min({spacing.x, spacing.y, spacing.z}), std::nullopt, {},
+            std::nullopt};
     f.stepUm = static_cast<float>(p.stepVoxels * f.smallestSpacing);
     if (p.classifier.kind != ClassifierKind::Levoy) {
         f.table.emplace(p.classifier, p.stepVoxels);
     }
     const glm::dvec3 lightCamera = glm::normalize(glm::dvec3(
         p.shading.lightDirection[0], p.shading.lightDirection[1], p.shading.lightDirection[2]));
-    f.lightWorld =
-        glm::normalize(lightCamera.x * f.camera.right() + lightCamera.y * f.camera.down() +
-                       lightCamera.z * f.camera.forward());
+    if (p.shading.enabled) {
+        f.phong.emplace(p.shading, glm::vec3(glm::normalize(lightCamera.x * f.camera.right() +
+                                                            lightCamera.y * f.camera.down() +
+                                                            lightCamera.z * f.camera.forward())));
+    }
+    f.colourFromSlices = p.colourSource == ColourSource::Slices && v.hasColour();
+    f.colourFromLabels = p.colourSource == ColourSource::Labels && v.hasLabels();
     if (p.emptySpaceSkipping) {
         const auto& b = prepared_->blocks();
         f.blockVisible.resize(static_cast<std::size_t>(b[0]) * b[1] * b[2]);
@@ -604,15 +605,19 @@ Result<cv::Mat> VolumeRenderer::render(const RenderParams& requested, RenderStat
 }
 
 std::array<double, 3> volumeGradient(const Volume& volume, double x, double y, double z) {
-    Vec3f g{};
+    SampleBatch batch{{static_cast<float>(x), static_cast<float>(y), static_cast<float>(z)},
+                      {0.0f, 0.0f, 0.0f}};
+    batch.add(0);
+    batch.pad();
+    FloatN gx{};
+    FloatN gy{};
+    FloatN gz{};
     if (volume.bits() == 16) {
-        g = makeSampler<std::uint16_t>(volume).gradient(
-            static_cast<float>(x), static_cast<float>(y), static_cast<float>(z));
+        BatchProbe<std::uint16_t>(makeSampler<std::uint16_t>(volume), batch).gradient(gx, gy, gz);
     } else {
-        g = makeSampler<std::uint8_t>(volume).gradient(static_cast<float>(x), static_cast<float>(y),
-                                                       static_cast<float>(z));
+        BatchProbe<std::uint8_t>(makeSampler<std::uint8_t>(volume), batch).gradient(gx, gy, gz);
     }
-    return {g.x, g.y, g.z};
+    return {gx[0], gy[0], gz[0]};
 }
 
 }  // namespace microvol::pipeline

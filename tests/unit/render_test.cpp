@@ -192,6 +192,61 @@ TEST(Render, GradientOfALinearRampIsExact) {
     EXPECT_NEAR(g[2], 2.5, 1e-4);
 }
 
+TEST(Render, GradientIsTheCentralDifferenceOfTrilinearSamples) {
+    // Random 8- and 16-bit voxels; positions anywhere p ± 1 stays inside the grid, so both the
+    // vectorised interior path and the clamped border path (cells next to the last voxel) are
+    // hit. Reference: (f(p + e) − f(p − e)) / (2 · spacing ratio) with f a plain trilinear
+    // interpolation written here.
+    for (int bits : {8, 16}) {
+        auto v = Volume::create(11, 9, std::vector<double>(8, 3.0), bits, 1.5, 1.5);
+        ASSERT_TRUE(v);
+        cv::RNG rng(11);
+        for (int z = 0; z < v->depth(); ++z) {
+            rng.fill(v->slice(z), cv::RNG::UNIFORM, 0, bits == 8 ? 256 : 65536);
+        }
+        const auto voxel = [&](int x, int y, int z) {
+            return bits == 8 ? v->slice(z).at<std::uint8_t>(y, x)
+                             : v->slice(z).at<std::uint16_t>(y, x) / 257.0;
+        };
+        const auto trilinear = [&](double x, double y, double z) {
+            const int x0 = static_cast<int>(std::floor(x));
+            const int y0 = static_cast<int>(std::floor(y));
+            const int z0 = static_cast<int>(std::floor(z));
+            double sum = 0;
+            for (int c = 0; c < 8; ++c) {
+                const int dx = c & 1;
+                const int dy = (c >> 1) & 1;
+                const int dz = c >> 2;
+                const double w = (dx != 0 ? x - x0 : 1 - (x - x0)) *
+                                 (dy != 0 ? y - y0 : 1 - (y - y0)) *
+                                 (dz != 0 ? z - z0 : 1 - (z - z0));
+                if (w > 0) {
+                    sum += w * voxel(x0 + dx, y0 + dy, z0 + dz);
+                }
+            }
+            return sum;
+        };
+        const double ratio[3] = {1.0, 1.0, 2.0};  // spacing / smallest spacing (1.5, 1.5, 3)
+        for (int i = 0; i < 300; ++i) {
+            const double p[3] = {rng.uniform(1.0, v->width() - 2.0),
+                                 rng.uniform(1.0, v->height() - 2.0),
+                                 rng.uniform(1.0, v->depth() - 2.0)};
+            const auto g = volumeGradient(*v, p[0], p[1], p[2]);
+            for (int a = 0; a < 3; ++a) {
+                double plus[3] = {p[0], p[1], p[2]};
+                double minus[3] = {p[0], p[1], p[2]};
+                plus[a] += 1;
+                minus[a] -= 1;
+                const double expected = (trilinear(plus[0], plus[1], plus[2]) -
+                                         trilinear(minus[0], minus[1], minus[2])) /
+                                        (2 * ratio[a]);
+                EXPECT_NEAR(g[a], expected, 2e-3 * (1 + std::abs(expected)))
+                    << bits << "-bit, axis " << a << " at " << p[0] << ", " << p[1] << ", " << p[2];
+            }
+        }
+    }
+}
+
 Volume texturedVolume() {
     auto v = Volume::create(40, 36, std::vector<double>(20, 2.0), 8, 1.0, 1.0);
     cv::RNG rng(7);

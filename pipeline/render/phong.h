@@ -1,0 +1,98 @@
+#pragma once
+
+// Phong illumination (eq. 5-6) resolved once per frame: the light in world coordinates and
+// (R·V)^n from a table. Internal to pipeline/render.
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include <glm/geometric.hpp>
+#include <glm/vec3.hpp>
+
+#include "pipeline/render/classifier.h"
+#include "pipeline/render/renderer.h"
+#include "pipeline/render/sample_batch.h"
+
+namespace microvol::pipeline::render_detail {
+
+class Phong {
+  public:
+    // `light`: unit vector toward the light, world coordinates.
+    Phong(const ShadingParams& p, const glm::vec3& light)
+        : ka_(static_cast<float>(p.ambient)),
+          kd_(static_cast<float>(p.diffuse)),
+          ks_(static_cast<float>(p.specular)),
+          threshold_(static_cast<float>(p.gradientThreshold)),
+          light_(light) {
+        // (R·V)^n < 1e-4 below the cutoff: no highlight there. Above it the power comes from a
+        // table interpolated linearly; its spacing h makes the error at most n² h² / 8, and
+        // h = (1 − cutoff) / (64 n) keeps that below 3e-5 (1/100 of a gray level) for any n.
+        const double n = p.exponent;
+        cutoff_ = n > 0 ? static_cast<float>(std::pow(1e-4, 1.0 / n)) : 0.0f;
+        const int intervals = std::max(16, static_cast<int>(std::ceil(64.0 * n * (1.0 - cutoff_))));
+        perUnit_ = static_cast<float>(intervals) / (1.0f - cutoff_);
+        power_.resize(static_cast<std::size_t>(intervals) + 2);
+        for (std::size_t i = 0; i < power_.size(); ++i) {
+            const double rv = std::min(1.0, cutoff_ + static_cast<double>(i) / perUnit_);
+            power_[i] = static_cast<float>(std::pow(rv, n));
+        }
+    }
+
+    // Lights the colours (r, g, b) of a batch of samples with gradients (gx, gy, gz) (gray
+    // levels per voxel); `viewer` is the unit vector toward the viewer, `incident` the light
+    // reaching each sample (Ii, attenuated). Below the gradient threshold a sample is lit as if
+    // facing the light, without highlight.
+    MICROVOL_LANES_INLINE void apply(FloatN& r, FloatN& g, FloatN& b, const FloatN& gx,
+                                     const FloatN& gy, const FloatN& gz, const glm::vec3& viewer,
+                                     const FloatN& incident) const {
+        const FloatN squared = gx * gx + gy * gy + gz * gz;
+        const IntN useNormal = (squared >= threshold_ * threshold_) & (squared > 0.0f);
+        const FloatN safe = useNormal != 0 ? squared : splat(1.0f);
+        const FloatN inverse =
+            useNormal != 0
+                ? splat(1.0f) / laneWise<FloatN>([&](int l) { return std::sqrt(safe[l]); })
+                : splat(0.0f);
+        FloatN nx = -gx * inverse;
+        FloatN ny = -gy * inverse;
+        FloatN nz = -gz * inverse;
+        // Two-sided: boundaries shade the same from both sides.
+        const FloatN sign =
+            nx * viewer.x + ny * viewer.y + nz * viewer.z < 0.0f ? splat(-1.0f) : splat(1.0f);
+        nx *= sign;
+        ny *= sign;
+        nz *= sign;
+        const FloatN nl = nx * light_.x + ny * light_.y + nz * light_.z;
+        const FloatN facing = useNormal != 0 ? (nl > 0.0f ? nl : splat(0.0f)) : splat(1.0f);
+        const FloatN lit = ka_ + kd_ * incident * facing;
+        const FloatN rv = (2.0f * nl * nx - light_.x) * viewer.x +
+                          (2.0f * nl * ny - light_.y) * viewer.y +
+                          (2.0f * nl * nz - light_.z) * viewer.z;
+        const FloatN highlight = laneWise<FloatN>([&](int l) {
+            return useNormal[l] != 0 && rv[l] > cutoff_ ? ks_ * incident[l] * power(rv[l]) : 0.0f;
+        });
+        r = r * lit + highlight;
+        g = g * lit + highlight;
+        b = b * lit + highlight;
+    }
+
+  private:
+    // rv^n for rv in (cutoff, 1].
+    float power(float rv) const {
+        const float x = std::min(rv - cutoff_, 1.0f - cutoff_) * perUnit_;
+        const std::size_t i = std::min(static_cast<std::size_t>(x), power_.size() - 2);
+        const float w = x - static_cast<float>(i);
+        return power_[i] + w * (power_[i + 1] - power_[i]);
+    }
+
+    float ka_;
+    float kd_;
+    float ks_;
+    float threshold_;
+    glm::vec3 light_;
+    float cutoff_ = 0;
+    float perUnit_ = 1;
+    std::vector<float> power_;
+};
+
+}  // namespace microvol::pipeline::render_detail

@@ -1,0 +1,227 @@
+#pragma once
+
+// Samples of one ray evaluated kLanes at a time: trilinear values, then (on demand) the
+// central-difference gradients, in SIMD lanes. Internal to pipeline/render.
+//
+// Lanes are independent: a sample's value and gradient depend only on its own position, never on
+// which other samples share its batch, so batching cannot change an image (with or without
+// empty-space skipping, for any thread count). Samples whose 4×4×4 neighbourhood leaves the grid
+// take the clamped scalar path of Sampler.
+
+#include <array>
+#include <bit>
+#include <cstddef>
+#include <cstdint>
+#include <cstring>
+
+#include "pipeline/render/sampler.h"
+
+namespace microvol::pipeline::render_detail {
+
+// The lane vectors are 32 bytes: a helper left out of line passes them through memory, so the
+// small ones are always inlined.
+#define MICROVOL_LANES_INLINE [[gnu::always_inline]] inline
+
+constexpr int kLanes = 8;
+// GCC/Clang vector extensions: portable (AVX on a v3 build, pairs of SSE2 or NEON registers
+// otherwise) without intrinsics.
+using FloatN = float __attribute__((vector_size(4 * kLanes)));
+using IntN = std::int32_t __attribute__((vector_size(4 * kLanes)));
+using UintN = std::uint32_t __attribute__((vector_size(4 * kLanes)));
+
+MICROVOL_LANES_INLINE FloatN lerpN(const FloatN& a, const FloatN& b, const FloatN& w) {
+    return a + w * (b - a);
+}
+MICROVOL_LANES_INLINE FloatN splat(float v) {
+    return FloatN{} + v;
+}
+// A vector from a per-lane function, built in registers: writing lanes one by one through
+// memory and reading the vector back stalls store forwarding.
+template <typename Vector, typename LaneFunction>
+MICROVOL_LANES_INLINE Vector laneWise(LaneFunction&& f) {
+    static_assert(kLanes == 8);
+    return Vector{f(0), f(1), f(2), f(3), f(4), f(5), f(6), f(7)};
+}
+
+// Up to kLanes samples of one ray in ray order: index-space position origin + k · step for
+// lattice indices k.
+struct SampleBatch {
+    float origin[3];
+    float step[3];
+    int count = 0;
+    std::array<long, kLanes> k{};
+
+    bool full() const { return count == kLanes; }
+    void add(long lattice) { k[static_cast<std::size_t>(count++)] = lattice; }
+    // Unused lanes repeat the last sample, so every lane holds a valid position.
+    void pad() {
+        for (auto i = static_cast<std::size_t>(count); i < kLanes; ++i) {
+            k[i] = k[static_cast<std::size_t>(count - 1)];
+        }
+    }
+    // Coordinate a (0 = x, 1 = y, 2 = z) of one sample; positions() gives every lane's with the
+    // same arithmetic.
+    float position(int a, int lane) const {
+        return origin[a] + static_cast<float>(k[static_cast<std::size_t>(lane)]) * step[a];
+    }
+    MICROVOL_LANES_INLINE FloatN positions(int a) const {
+        const FloatN kf = laneWise<FloatN>(
+            [&](int l) { return static_cast<float>(k[static_cast<std::size_t>(l)]); });
+        return origin[a] + kf * step[a];
+    }
+};
+
+template <typename T>
+class BatchProbe {
+  public:
+    // `batch` must be padded. Computes every lane's value.
+    MICROVOL_LANES_INLINE BatchProbe(const Sampler<T>& s, const SampleBatch& batch) : s_(s) {
+        const FloatN x = clampN(batch.positions(0), static_cast<float>(s.nx - 1));
+        const FloatN y = clampN(batch.positions(1), static_cast<float>(s.ny - 1));
+        const FloatN z = clampN(batch.positions(2), static_cast<float>(s.nz - 1));
+        const IntN x0 = __builtin_convertvector(x, IntN);  // >= 0: truncation is floor
+        const IntN y0 = __builtin_convertvector(y, IntN);
+        const IntN z0 = __builtin_convertvector(z, IntN);
+        fx_ = x - __builtin_convertvector(x0, FloatN);
+        fy_ = y - __builtin_convertvector(y0, FloatN);
+        fz_ = z - __builtin_convertvector(z0, FloatN);
+        const IntN interior =
+            (x0 >= 1) & (x0 + 2 < s.nx) & (y0 >= 1) & (y0 + 2 < s.ny) & (z0 >= 1) & (z0 + 2 < s.nz);
+        int firstInterior = -1;
+        for (int l = 0; l < kLanes; ++l) {
+            interior_[l] = interior[l] != 0;
+            if (interior_[l]) {
+                firstInterior = firstInterior < 0 ? l : firstInterior;
+                ++interiorCount_;
+            } else {
+                border_[l] = {x0[l], y0[l], z0[l], fx_[l], fy_[l], fz_[l], false};
+            }
+        }
+        // Each lane's row (y0, z0) from x0 − 1; border lanes read an interior lane's instead
+        // (valid memory, results replaced by the scalar path).
+        if (s.offsets32) {
+            base32_ = (x0 - 1) + y0 * static_cast<std::int32_t>(s.strideY) +
+                      z0 * static_cast<std::int32_t>(s.strideZ);
+            if (firstInterior >= 0) {
+                base32_ = interior != 0 ? base32_ : IntN{} + base32_[firstInterior];
+            }
+        } else {
+            for (int l = 0; l < kLanes; ++l) {
+                const int m = interior_[l] ? l : std::max(firstInterior, 0);
+                base_[l] = static_cast<std::ptrdiff_t>(s.at(x0[m] - 1, y0[m], z0[m]) - s.data);
+            }
+        }
+        if (interiorCount_ > 0) {
+            const std::ptrdiff_t sy = static_cast<std::ptrdiff_t>(s.strideY);
+            const std::ptrdiff_t sz = static_cast<std::ptrdiff_t>(s.strideZ);
+            centre_ = {rows(0), rows(sy), rows(sz), rows(sy + sz)};
+            for (int r = 0; r < 4; ++r) {
+                centreLerp_[r] = lerpX(centre_[r]);
+            }
+            value_ = lerpN(lerpN(centreLerp_[0], centreLerp_[1], fy_),
+                           lerpN(centreLerp_[2], centreLerp_[3], fy_), fz_) *
+                     s.scale;
+        }
+        if (interiorCount_ < kLanes) {
+            value_ = laneWise<FloatN>(
+                [&](int l) { return interior_[l] ? value_[l] : s.trilinear(border_[l]); });
+        }
+    }
+
+    const FloatN& value() const { return value_; }
+
+    // Every lane's gradient, gray levels per voxel of the smallest spacing.
+    MICROVOL_LANES_INLINE void gradient(FloatN& gx, FloatN& gy, FloatN& gz) const {
+        if (interiorCount_ > 0) {
+            const std::ptrdiff_t sy = static_cast<std::ptrdiff_t>(s_.strideY);
+            const std::ptrdiff_t sz = static_cast<std::ptrdiff_t>(s_.strideZ);
+            const auto& l = centreLerp_;
+            // x: differences along each centre row.
+            FloatN dx[4];
+            for (int r = 0; r < 4; ++r) {
+                const auto& c = centre_[r].c;
+                dx[r] = lerpN(c[2], c[3], fx_) - lerpN(c[0], c[1], fx_);
+            }
+            gx = lerpN(lerpN(dx[0], dx[1], fy_), lerpN(dx[2], dx[3], fy_), fz_);
+            // y: rows (y0−1, z0), (y0+2, z0), (y0−1, z0+1), (y0+2, z0+1).
+            const FloatN m0 = lerpX(rows(-sy));
+            const FloatN m1 = lerpX(rows(2 * sy));
+            const FloatN m2 = lerpX(rows(sz - sy));
+            const FloatN m3 = lerpX(rows(sz + 2 * sy));
+            gy = lerpN(lerpN(l[1], m1, fy_) - lerpN(m0, l[0], fy_),
+                       lerpN(l[3], m3, fy_) - lerpN(m2, l[2], fy_), fz_);
+            // z: rows (y0, z0−1), (y0+1, z0−1), (y0, z0+2), (y0+1, z0+2).
+            const FloatN n0 = lerpX(rows(-sz));
+            const FloatN n1 = lerpX(rows(sy - sz));
+            const FloatN n2 = lerpX(rows(2 * sz));
+            const FloatN n3 = lerpX(rows(sy + 2 * sz));
+            gz = lerpN(lerpN(l[2], n2, fz_) - lerpN(n0, l[0], fz_),
+                       lerpN(l[3], n3, fz_) - lerpN(n1, l[1], fz_), fy_);
+            const float k = s_.scale;
+            gx *= k * s_.gradientScale[0];
+            gy *= k * s_.gradientScale[1];
+            gz *= k * s_.gradientScale[2];
+        }
+        if (interiorCount_ < kLanes) {
+            std::array<Vec3f, kLanes> g;
+            for (int l = 0; l < kLanes; ++l) {
+                g[l] = interior_[l] ? Vec3f{gx[l], gy[l], gz[l]} : s_.gradient(border_[l]);
+            }
+            gx = laneWise<FloatN>([&](int l) { return g[l].x; });
+            gy = laneWise<FloatN>([&](int l) { return g[l].y; });
+            gz = laneWise<FloatN>([&](int l) { return g[l].z; });
+        }
+    }
+
+  private:
+    // Voxels x0−1 .. x0+2 of one row per lane: column i holds voxel x0−1+i.
+    struct Row {
+        FloatN c[4];
+    };
+
+    MICROVOL_LANES_INLINE static FloatN clampN(const FloatN& v, float hi) {
+        const FloatN lo = v < 0.0f ? splat(0.0f) : v;
+        return lo > hi ? splat(hi) : lo;
+    }
+
+    // The row at `offset` voxels from each lane's base.
+    MICROVOL_LANES_INLINE Row rows(std::ptrdiff_t offset) const {
+        Row out;
+        if constexpr (sizeof(T) == 1) {
+            static_assert(std::endian::native == std::endian::little, "byte i is bits 8i..8i+7");
+            // Scalar loads into lanes: faster than vpgatherdd on the AMD Zen cores measured.
+            const UintN packed = laneWise<UintN>([&](int l) {
+                std::uint32_t v;
+                std::memcpy(&v, s_.data + base(l) + offset, sizeof v);
+                return v;
+            });
+            for (int i = 0; i < 4; ++i) {
+                out.c[i] = __builtin_convertvector((packed >> (8u * i)) & 0xffu, FloatN);
+            }
+        } else {
+            for (int i = 0; i < 4; ++i) {
+                out.c[i] = laneWise<FloatN>(
+                    [&](int l) { return static_cast<float>(s_.data[base(l) + offset + i]); });
+            }
+        }
+        return out;
+    }
+    std::ptrdiff_t base(int l) const { return s_.offsets32 ? base32_[l] : base_[l]; }
+    MICROVOL_LANES_INLINE FloatN lerpX(const Row& r) const { return lerpN(r.c[1], r.c[2], fx_); }
+
+    const Sampler<T>& s_;
+    FloatN fx_;
+    FloatN fy_;
+    FloatN fz_;
+    // Filled before use; no initialisers: zeroing a kilobyte per batch costs more than a sample.
+    std::array<bool, kLanes> interior_;
+    std::array<typename Sampler<T>::Cell, kLanes> border_;  // cells of the border lanes
+    IntN base32_;                                           // with Sampler::offsets32
+    std::array<std::ptrdiff_t, kLanes> base_;               // otherwise
+    int interiorCount_ = 0;
+    std::array<Row, 4> centre_;  // rows (y0, z0), (y0+1, z0), (y0, z0+1), (y0+1, z0+1)
+    std::array<FloatN, 4> centreLerp_;
+    FloatN value_;
+};
+
+}  // namespace microvol::pipeline::render_detail

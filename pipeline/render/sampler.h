@@ -1,0 +1,152 @@
+#pragma once
+
+// Voxel access for the ray caster: trilinear samples and central-difference gradients of a
+// volume's density, in gray levels on the 0-255 scale, at index positions (voxel centres at
+// integers). Internal to pipeline/render.
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+
+#include "pipeline/volume/volume.h"
+
+namespace microvol::pipeline::render_detail {
+
+struct Vec3f {
+    float x;
+    float y;
+    float z;
+};
+
+inline float lerp(float a, float b, float w) {
+    return a + w * (b - a);
+}
+
+template <typename T>
+struct Sampler {
+    const T* data;
+    int nx;
+    int ny;
+    int nz;
+    std::size_t strideY;
+    std::size_t strideZ;
+    float scale;     // 1 for 8-bit, 1/257 for 16-bit
+    bool offsets32;  // every voxel offset fits in 32 bits (fewer than 2³¹ voxels)
+    // Gradient scaling per axis: 1 / (2 · spacing_axis / smallest spacing).
+    float gradientScale[3];
+
+    // The grid cell around a position, clamped to the grid: its lower corner, the fractions,
+    // and whether the whole 4×4×4 neighbourhood a gradient reads lies inside the grid.
+    struct Cell {
+        int x0;
+        int y0;
+        int z0;
+        float fx;
+        float fy;
+        float fz;
+        bool interior;
+    };
+    Cell cellAt(float x, float y, float z) const {
+        x = std::clamp(x, 0.0f, static_cast<float>(nx - 1));
+        y = std::clamp(y, 0.0f, static_cast<float>(ny - 1));
+        z = std::clamp(z, 0.0f, static_cast<float>(nz - 1));
+        const int x0 = static_cast<int>(x);  // >= 0 after clamping: truncation is floor
+        const int y0 = static_cast<int>(y);
+        const int z0 = static_cast<int>(z);
+        const bool interior =
+            x0 >= 1 && x0 + 2 < nx && y0 >= 1 && y0 + 2 < ny && z0 >= 1 && z0 + 2 < nz;
+        return {x0,
+                y0,
+                z0,
+                x - static_cast<float>(x0),
+                y - static_cast<float>(y0),
+                z - static_cast<float>(z0),
+                interior};
+    }
+
+    const T* at(int x, int y, int z) const {
+        return data + static_cast<std::size_t>(x) + static_cast<std::size_t>(y) * strideY +
+               static_cast<std::size_t>(z) * strideZ;
+    }
+
+    // Index of the voxel nearest to (x, y, z), clamped to the grid.
+    std::size_t nearest(float x, float y, float z) const {
+        const auto clampRound = [](float v, int n) {
+            return static_cast<std::size_t>(std::clamp(static_cast<int>(std::lround(v)), 0, n - 1));
+        };
+        return clampRound(x, nx) + clampRound(y, ny) * strideY + clampRound(z, nz) * strideZ;
+    }
+
+    // Trilinear sample, clamp-to-edge.
+    float trilinear(const Cell& c) const {
+        const int x1 = std::min(c.x0 + 1, nx - 1);
+        const int y1 = std::min(c.y0 + 1, ny - 1);
+        const int z1 = std::min(c.z0 + 1, nz - 1);
+        const auto row = [&](int y, int z) {
+            return lerp(static_cast<float>(*at(c.x0, y, z)), static_cast<float>(*at(x1, y, z)),
+                        c.fx);
+        };
+        return lerp(lerp(row(c.y0, c.z0), row(y1, c.z0), c.fy),
+                    lerp(row(c.y0, z1), row(y1, z1), c.fy), c.fz) *
+               scale;
+    }
+
+    // Central differences of the trilinear field, f(p + e_a) − f(p − e_a) per axis (the
+    // per-voxel central differences of eq. 3, trilinearly interpolated), from the 2×2×2 cell
+    // around p and its 24 face neighbours, clamp-to-edge; identical to six full trilinear
+    // samples wherever p ± e_a stays inside the grid.
+    Vec3f gradient(const Cell& c) const {
+        const int xs[4] = {std::max(c.x0 - 1, 0), c.x0, std::min(c.x0 + 1, nx - 1),
+                           std::min(c.x0 + 2, nx - 1)};
+        const int ys[4] = {std::max(c.y0 - 1, 0), c.y0, std::min(c.y0 + 1, ny - 1),
+                           std::min(c.y0 + 2, ny - 1)};
+        const int zs[4] = {std::max(c.z0 - 1, 0), c.z0, std::min(c.z0 + 1, nz - 1),
+                           std::min(c.z0 + 2, nz - 1)};
+        const auto v = [&](int i, int j, int k) {
+            return static_cast<float>(*at(xs[i], ys[j], zs[k]));
+        };
+        // Difference along x in each of the four (y, z) rows of the cell, then blended in y, z.
+        const auto dx = [&](int j, int k) {
+            return lerp(v(2, j, k), v(3, j, k), c.fx) - lerp(v(0, j, k), v(1, j, k), c.fx);
+        };
+        const auto dy = [&](int i, int k) {
+            return lerp(v(i, 2, k), v(i, 3, k), c.fy) - lerp(v(i, 0, k), v(i, 1, k), c.fy);
+        };
+        const auto dz = [&](int i, int j) {
+            return lerp(v(i, j, 2), v(i, j, 3), c.fz) - lerp(v(i, j, 0), v(i, j, 1), c.fz);
+        };
+        const float gx = lerp(lerp(dx(1, 1), dx(2, 1), c.fy), lerp(dx(1, 2), dx(2, 2), c.fy), c.fz);
+        const float gy = lerp(lerp(dy(1, 1), dy(2, 1), c.fx), lerp(dy(1, 2), dy(2, 2), c.fx), c.fz);
+        const float gz = lerp(lerp(dz(1, 1), dz(2, 1), c.fx), lerp(dz(1, 2), dz(2, 2), c.fx), c.fy);
+        return scaled(gx, gy, gz);
+    }
+
+    Vec3f scaled(float gx, float gy, float gz) const {
+        return {gx * scale * gradientScale[0], gy * scale * gradientScale[1],
+                gz * scale * gradientScale[2]};
+    }
+};
+
+template <typename T>
+Sampler<T> makeSampler(const Volume& v) {
+    Sampler<T> s{reinterpret_cast<const T*>(v.data()),
+                 v.width(),
+                 v.height(),
+                 v.depth(),
+                 static_cast<std::size_t>(v.width()),
+                 static_cast<std::size_t>(v.width()) * static_cast<std::size_t>(v.height()),
+                 v.bits() == 16 ? 1.0f / 257.0f : 1.0f,
+                 static_cast<std::uint64_t>(v.width()) * static_cast<std::uint64_t>(v.height()) *
+                         static_cast<std::uint64_t>(v.depth()) <
+                     (std::uint64_t{1} << 31),
+                 {}};
+    const double smallest = std::min({v.spacingXUm(), v.spacingYUm(), v.meanThicknessUm()});
+    const double spacing[3] = {v.spacingXUm(), v.spacingYUm(), v.meanThicknessUm()};
+    for (int a = 0; a < 3; ++a) {
+        s.gradientScale[a] = static_cast<float>(1.0 / (2.0 * spacing[a] / smallest));
+    }
+    return s;
+}
+
+}  // namespace microvol::pipeline::render_detail
