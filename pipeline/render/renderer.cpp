@@ -40,6 +40,8 @@ constexpr EnumNames kColourSourceNames{std::array<std::pair<ColourSource, std::s
 
 constexpr int kBlockShift = 3;  // 8³-voxel blocks for empty-space skipping
 constexpr int kBlockSize = 1 << kBlockShift;
+// Macro blocks of 4³ blocks: a ray crosses empty glass in one jump per 32 voxels, not per 8.
+constexpr int kMacroShift = 2;
 // A sample at floor(p) reads voxels up to 2 away (trilinear + central differences): blocks'
 // ranges include that apron so a skipped block can hold no visible sample.
 constexpr int kApron = 2;
@@ -141,11 +143,13 @@ struct Frame {
     float stepUm;
     glm::dvec3 spacing;
     double smallestSpacing;
-    std::optional<ClassTable> table;  // density, Drebin
-    std::vector<std::uint8_t> blockVisible;
-    std::optional<Phong> phong;  // with shading
+    std::optional<ClassTable> table;         // density, Drebin
+    std::vector<std::uint8_t> blockVisible;  // per block: 1 if the classifier can show it
+    std::optional<Phong> phong;              // with shading
     bool colourFromSlices = false;
     bool colourFromLabels = false;
+    std::vector<std::uint8_t> macroVisible{};  // per macro block: 1 if any of its blocks is
+    std::array<int, 3> macroBlocks{};
 };
 
 // Opacity the classifier can give anywhere in a block (Levoy: by the gradient bound).
@@ -220,10 +224,11 @@ bool laneAny(const IntN& mask, int count) {
 }
 
 // How many of a window's samples, from its first, lie in blocks that can be visible, and the
-// block of the first that does not.
+// invisible (macro) block of the first that does not: its coordinates in units of `size` voxels.
 struct VisiblePrefix {
     int count;
     std::array<int, 3> invisibleBlock;
+    int size;
 };
 
 // `window` (<= kLanes) consecutive lattice samples in `probe`'s lanes (the rest repeat the last).
@@ -242,12 +247,19 @@ VisiblePrefix visiblePrefix(const Frame& f, const PreparedVolume& prepared, cons
     const IntN bz = blockOf(2, s.nz);
     const auto& blocks = prepared.blocks();
     const IntN index = bx + blocks[0] * (by + blocks[1] * bz);
+    const IntN mx = bx >> kMacroShift;
+    const IntN my = by >> kMacroShift;
+    const IntN mz = bz >> kMacroShift;
+    const IntN macro = mx + f.macroBlocks[0] * (my + f.macroBlocks[1] * mz);
     for (int l = 0; l < window; ++l) {
+        if (f.macroVisible[static_cast<std::size_t>(macro[l])] == 0) {
+            return {l, {mx[l], my[l], mz[l]}, kBlockSize << kMacroShift};
+        }
         if (f.blockVisible[static_cast<std::size_t>(index[l])] == 0) {
-            return {l, {bx[l], by[l], bz[l]}};
+            return {l, {bx[l], by[l], bz[l]}, kBlockSize};
         }
     }
-    return {window, {}};
+    return {window, {}, 0};
 }
 
 // One ray's colour so far, composited front to back (eq. 8).
@@ -407,32 +419,33 @@ MICROVOL_RENDER_TARGETS std::uint64_t renderTile(const Frame& f, const PreparedV
                     // The next window of lattice samples: its visible prefix goes to the batch;
                     // a sample in an invisible block jumps past that block.
                     const int window = static_cast<int>(std::min<long>(kLanes, kEnd - k + 1));
-                    SampleBatch probe = batch;
-                    probe.count = 0;
-                    for (int i = 0; i < kLanes; ++i) {
-                        probe.add(k + std::min(i, window - 1));
-                    }
+                    SampleBatch probe{{of.x, of.y, of.z}, {step.x, step.y, step.z}};
+                    probe.append(k, window);
+                    probe.pad();
                     const VisiblePrefix prefix = skipping
                                                      ? visiblePrefix(f, prepared, s, probe, window)
-                                                     : VisiblePrefix{window, {}};
-                    for (int i = 0; i < prefix.count && going; ++i) {
-                        batch.add(k + i);
+                                                     : VisiblePrefix{window, {}, 0};
+                    for (int done = 0; done < prefix.count && going;) {
+                        const int n = std::min(prefix.count - done, kLanes - batch.count);
+                        batch.append(k + done, n);
+                        done += n;
                         if (batch.full()) {
                             samples += static_cast<std::uint64_t>(batch.count);
                             going = compositeBatch(f, volume, s, batch, viewer, colour);
-                            batch.count = 0;
+                            batch.clear();
                         }
                     }
                     k += prefix.count;
                     if (prefix.count < window) {
                         // Past the last lattice sample still inside the invisible block.
                         double exit = tFar;
+                        const int size = prefix.size;
                         for (int a = 0; a < 3; ++a) {
                             const int cell = prefix.invisibleBlock[static_cast<std::size_t>(a)];
                             if (d[a] > 1e-15) {
-                                exit = std::min(exit, ((cell + 1) * kBlockSize - o[a]) / d[a]);
+                                exit = std::min(exit, ((cell + 1) * size - o[a]) / d[a]);
                             } else if (d[a] < -1e-15) {
-                                exit = std::min(exit, (cell * kBlockSize - o[a]) / d[a]);
+                                exit = std::min(exit, (cell * size - o[a]) / d[a]);
                             }
                         }
                         k = std::max(k, static_cast<long>(std::floor(exit / dt)) - 1) + 1;
@@ -565,6 +578,28 @@ Result<cv::Mat> VolumeRenderer::render(const RenderParams& requested, RenderStat
                                                   prepared_->blockMin(i), prepared_->blockMax(i))
                                     ? 1
                                     : 0;
+        }
+        for (int a = 0; a < 3; ++a) {
+            f.macroBlocks[static_cast<std::size_t>(a)] =
+                (b[static_cast<std::size_t>(a)] + (1 << kMacroShift) - 1) >> kMacroShift;
+        }
+        f.macroVisible.assign(
+            static_cast<std::size_t>(f.macroBlocks[0]) * f.macroBlocks[1] * f.macroBlocks[2], 0);
+        for (int z = 0; z < b[2]; ++z) {
+            for (int y = 0; y < b[1]; ++y) {
+                for (int x = 0; x < b[0]; ++x) {
+                    const std::size_t block =
+                        static_cast<std::size_t>(x) +
+                        static_cast<std::size_t>(b[0]) *
+                            (static_cast<std::size_t>(y) + static_cast<std::size_t>(b[1]) * z);
+                    const std::size_t macro =
+                        static_cast<std::size_t>(x >> kMacroShift) +
+                        static_cast<std::size_t>(f.macroBlocks[0]) *
+                            (static_cast<std::size_t>(y >> kMacroShift) +
+                             static_cast<std::size_t>(f.macroBlocks[1]) * (z >> kMacroShift));
+                    f.macroVisible[macro] |= f.blockVisible[block];
+                }
+            }
         }
     }
 

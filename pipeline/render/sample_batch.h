@@ -50,9 +50,26 @@ struct SampleBatch {
     float step[3];
     int count = 0;
     std::array<long, kLanes> k{};
+    bool consecutive = true;  // k[l] = k[0] + l: lanes need no per-lane conversion
 
     bool full() const { return count == kLanes; }
-    void add(long lattice) { k[static_cast<std::size_t>(count++)] = lattice; }
+    void clear() {
+        count = 0;
+        consecutive = true;
+    }
+    void add(long lattice) {
+        consecutive =
+            consecutive && (count == 0 || lattice == k[static_cast<std::size_t>(count - 1)] + 1);
+        k[static_cast<std::size_t>(count++)] = lattice;
+    }
+    // Appends lattice samples first, first + 1, ... (n of them; room must remain).
+    void append(long first, int n) {
+        consecutive =
+            consecutive && (count == 0 || first == k[static_cast<std::size_t>(count - 1)] + 1);
+        for (int i = 0; i < n; ++i) {
+            k[static_cast<std::size_t>(count++)] = first + i;
+        }
+    }
     // Unused lanes repeat the last sample, so every lane holds a valid position.
     void pad() {
         for (auto i = static_cast<std::size_t>(count); i < kLanes; ++i) {
@@ -64,10 +81,16 @@ struct SampleBatch {
     float position(int a, int lane) const {
         return origin[a] + static_cast<float>(k[static_cast<std::size_t>(lane)]) * step[a];
     }
-    MICROVOL_LANES_INLINE FloatN positions(int a) const {
-        const FloatN kf = laneWise<FloatN>(
+    MICROVOL_LANES_INLINE FloatN positions(int a) const { return origin[a] + lattice() * step[a]; }
+    // Every lane's k as a float (exact: lattice indices stay far below 2^24).
+    MICROVOL_LANES_INLINE FloatN lattice() const {
+        if (consecutive) {
+            const FloatN lane{0, 1, 2, 3, 4, 5, 6, 7};
+            const float last = static_cast<float>(count - 1);
+            return static_cast<float>(k[0]) + (lane < last ? lane : splat(last));
+        }
+        return laneWise<FloatN>(
             [&](int l) { return static_cast<float>(k[static_cast<std::size_t>(l)]); });
-        return origin[a] + kf * step[a];
     }
 };
 
