@@ -3,6 +3,8 @@ add_subdirectory(core)
 # microvol_pipeline: image I/O, the 2D slice stages, registration, volumes and their files, and
 # the renderer. Depends on microvol_core, OpenCV, OpenImageIO, TBB, GLM; never on gRPC.
 add_library(microvol_pipeline STATIC
+    export/export_format.cpp
+    export/mesh.cpp
     export/ome_tiff.cpp
     io/atomic_file.cpp
     io/file_list.cpp

@@ -11,6 +11,8 @@ packages=(
   libexpected-dev libspdlog-dev libfmt-dev nlohmann-json3-dev libcli11-dev
   libopencv-dev libopenimageio-dev openimageio-tools libtbb-dev libglm-dev libpugixml-dev
   libsqlite3-dev libyaml-cpp-dev
+  # exports: Blosc (zstd) for OME-Zarr chunks
+  libblosc-dev
   # the gRPC API
   libgrpc++-dev libprotobuf-dev protobuf-compiler protobuf-compiler-grpc
   # camera drivers (libusb: Aravis' pkg-config file needs it; aravis-tools: the fake GigE camera)
@@ -22,8 +24,10 @@ packages=(
   qemu-system-x86 busybox-static cpio xz-utils
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev
-  # peer comparison in bench/peers and independent checks in tests (tifffile: OME-TIFF interop)
-  python3 python3-numpy python3-opencv python3-tifffile
+  # peer comparison in bench/peers and independent checks in tests (tifffile: OME-TIFF interop;
+  # zarr and numcodecs: OME-Zarr; meshio: PLY/STL meshes)
+  python3 python3-numpy python3-opencv python3-tifffile python3-zarr python3-numcodecs
+  python3-meshio
 )
 
 missing=()

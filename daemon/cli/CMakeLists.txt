@@ -4,6 +4,7 @@ add_executable(microvol
     camera_commands.cpp
     chain_options.cpp
     daemon_client.cpp
+    export_command.cpp
     live_volume_commands.cpp
     main.cpp
     online_commands.cpp

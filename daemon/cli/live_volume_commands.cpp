@@ -1,6 +1,6 @@
 // The online commands about a session's live volume: `watch` (events as JSON lines, optionally
-// until the volume holds N slices), `export` (the volume as OME-TIFF), and the daemon side of
-// `render --session`.
+// until the volume holds N slices) and the daemon side of `render --session` (`export` has its
+// own file: it works offline too).
 
 #include <unistd.h>
 
@@ -114,63 +114,6 @@ int runWatch(const WatchOptions& o) {
     return status.ok() ? kExitOk : reportStatus(kName, status);
 }
 
-struct ExportOptions {
-    std::int64_t session = 0;
-    std::string output;
-};
-
-int runExport(const ExportOptions& o) {
-    constexpr std::string_view kName = "export";
-    auto temp = pipeline::tempPathFor(o.output);
-    if (!temp) {
-        return reportError(kName, temp.error());
-    }
-    auto context = contextWithDeadline(std::chrono::seconds(600));
-    v1::ExportRequest request;
-    request.set_session_id(o.session);
-    auto reader = connect()->Export(context.get(), request);
-    std::ofstream out(*temp, std::ios::binary);
-    v1::ExportChunk chunk;
-    std::uint64_t received = 0;
-    std::uint64_t total = 0;
-    std::uint64_t version = 0;
-    const bool showProgress = ::isatty(STDERR_FILENO) != 0;
-    while (reader->Read(&chunk)) {
-        out.write(chunk.data().data(), static_cast<std::streamsize>(chunk.data().size()));
-        received += chunk.data().size();
-        total = chunk.total_bytes();
-        version = chunk.volume_version();
-        if (showProgress) {
-            fmt::print(stderr, "\rmicrovol export: {:.1f} of {:.1f} MiB",
-                       double(received) / 1048576.0, double(total) / 1048576.0);
-        }
-    }
-    if (showProgress) {
-        fmt::print(stderr, "\n");
-    }
-    out.close();
-    const grpc::Status status = reader->Finish();
-    std::error_code ec;
-    if (!status.ok() || !out || received != total) {
-        std::filesystem::remove(*temp, ec);
-        if (status.ok()) {
-            return reportError(kName,
-                               Error(ErrorCode::DataLoss, fmt::format("{}: received {} of {} bytes",
-                                                                      o.output, received, total)));
-        }
-        return reportStatus(kName, status);
-    }
-    if (auto ok = pipeline::commitFile(*temp, o.output); !ok) {
-        std::filesystem::remove(*temp, ec);
-        return reportError(kName, ok.error());
-    }
-    fmt::print(
-        "{}\n",
-        nlohmann::json{{"volume", o.output}, {"volume_version", version}, {"bytes", received}}
-            .dump());
-    return kExitOk;
-}
-
 }  // namespace
 
 int renderThroughDaemon(std::int64_t session, const v1::RenderParameters& parameters,
@@ -226,14 +169,6 @@ Command addWatchCommand(CLI::App& app) {
                        }
                        return runWatch(*o);
                    }};
-}
-
-Command addExportCommand(CLI::App& app) {
-    auto o = std::make_shared<ExportOptions>();
-    CLI::App* sub = app.add_subcommand("export", "Save a session's live volume as OME-TIFF");
-    sub->add_option("--session", o->session, "Session id")->required();
-    sub->add_option("-o,--output", o->output, "Volume file (.ome.tif)")->required();
-    return Command{sub, [o] { return runExport(*o); }};
 }
 
 }  // namespace microvol::cli

@@ -3,6 +3,7 @@
 add_library(microvol_rpc STATIC
     convert.cpp
     microvol_service.cpp
+    export_parameters.cpp
     render_parameters.cpp
     slice_rpcs.cpp
     status.cpp

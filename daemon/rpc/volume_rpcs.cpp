@@ -8,9 +8,11 @@
 
 #include <fmt/format.h>
 #include "daemon/rpc/convert.h"
+#include "daemon/rpc/export_parameters.h"
 #include "daemon/rpc/microvol_service.h"
 #include "daemon/rpc/render_parameters.h"
 #include "daemon/rpc/status.h"
+#include "pipeline/export/mesh.h"
 #include "pipeline/export/ome_tiff.h"
 
 namespace microvol::daemon {
@@ -137,21 +139,38 @@ grpc::ServerUnaryReactor* MicrovolService::Render(grpc::CallbackServerContext* c
 grpc::ServerWriteReactor<v1::ExportChunk>* MicrovolService::Export(
     grpc::CallbackServerContext*, const v1::ExportRequest* request) {
     auto* writer = new ExportWriter();
+    auto job = exportJobFrom(*request);
+    if (!job) {
+        writer->start(tl::unexpected(job.error()));
+        return writer;
+    }
     auto snapshot = newestVolume(parts_.store, parts_.sessions, request->session_id());
     if (!snapshot) {
         writer->start(tl::unexpected(snapshot.error()));
         return writer;
     }
     const fs::path dir = fs::path(parts_.dataDir) / "exports";
-    const bool queued =
-        parts_.renders.submit([writer, dir, snapshot = *snapshot, session = request->session_id()] {
+    const bool queued = parts_.renders.submit(
+        [writer, dir, job = *job, snapshot = *snapshot, session = request->session_id()] {
             std::error_code ec;
             fs::create_directories(dir, ec);
             // Unique per call: concurrent exports of one session do not share a file.
             static std::atomic<std::uint64_t> counter{0};
-            const fs::path file = dir / fmt::format("session-{}-v{}-{}-{}.ome.tif", session,
-                                                    snapshot->version, ::getpid(), ++counter);
-            if (auto ok = pipeline::writeOmeTiff(file, *snapshot->volume); !ok) {
+            const auto mesh = pipeline::meshFormatOf(job.format);
+            const fs::path file =
+                dir / fmt::format("session-{}-v{}-{}-{}.{}", session, snapshot->version, ::getpid(),
+                                  ++counter, mesh ? pipeline::meshFormatName(*mesh) : "ome.tif");
+            const auto write = [&]() -> Status {
+                if (!mesh) {
+                    return pipeline::writeOmeTiff(file, *snapshot->volume);
+                }
+                auto surface = pipeline::extractSurface(*snapshot->volume, job.mesh);
+                if (!surface) {
+                    return tl::unexpected(surface.error());
+                }
+                return pipeline::writeMesh(file, *surface, *mesh);
+            };
+            if (auto ok = write(); !ok) {
                 fs::remove(file, ec);
                 writer->start(tl::unexpected(ok.error().withContext("export")));
                 return;

@@ -5,9 +5,11 @@
 
 #include <algorithm>
 #include <condition_variable>
+#include <cstring>
 #include <fstream>
 #include <mutex>
 #include <thread>
+#include <tuple>
 
 #include <gtest/gtest.h>
 
@@ -189,6 +191,35 @@ TEST_F(LiveVolumeTest, CaptureProcessRegisterRenderExport) {
                                               " -o " + (dir_ / "cli.ome.tif"));
     ASSERT_EQ(exported.exitCode, 0) << exported.output;
     EXPECT_EQ(pipeline::readOmeTiff(dir_ / "cli.ome.tif")->depth(), 6);
+    // A surface mesh of the tissue (darker than the glass), in µm within the volume's extent.
+    const auto meshed = testing::runCommand(cli + " export --session " + std::to_string(session) +
+                                            " -o " + (dir_ / "tissue.stl") + " --iso 200");
+    ASSERT_EQ(meshed.exitCode, 0) << meshed.output;
+    std::ifstream stl(dir_ / "tissue.stl", std::ios::binary);
+    std::vector<char> stlBytes((std::istreambuf_iterator<char>(stl)), {});
+    ASSERT_GT(stlBytes.size(), 84u);
+    std::uint32_t triangles = 0;
+    std::memcpy(&triangles, stlBytes.data() + 80, sizeof triangles);
+    EXPECT_GT(triangles, 100u);
+    ASSERT_EQ(stlBytes.size(), 84u + 50u * triangles);
+    float lo[3] = {1e9f, 1e9f, 1e9f};
+    float hi[3] = {-1e9f, -1e9f, -1e9f};
+    for (std::uint32_t t = 0; t < triangles; ++t) {
+        for (int corner = 0; corner < 3; ++corner) {
+            float v[3];
+            std::memcpy(v, stlBytes.data() + 84 + 50 * t + 12 + 12 * corner, sizeof v);
+            for (int a = 0; a < 3; ++a) {
+                lo[a] = std::min(lo[a], v[a]);
+                hi[a] = std::max(hi[a], v[a]);
+            }
+        }
+    }
+    const double extent[3] = {512 * kPixelSizeUm, 335 * kPixelSizeUm, 295.0};
+    for (int a = 0; a < 3; ++a) {
+        EXPECT_GE(lo[a], -kPixelSizeUm / 2) << "axis " << a;
+        EXPECT_LE(hi[a], extent[a]) << "axis " << a;
+        EXPECT_GT(hi[a] - lo[a], extent[a] / 4) << "axis " << a;  // the tissue spans the volume
+    }
     const auto view =
         testing::runCommand(cli + " render --session " + std::to_string(session) + " -o " +
                             (dir_ / "cli.png") + " --width 64 --height 48 --classifier drebin");
@@ -239,6 +270,25 @@ TEST_F(LiveVolumeTest, BadRequestsGetTheirStatusAndTheDaemonKeepsServing) {
     const auto badName = daemon.stub().Render(context().get(), unknown, &response);
     EXPECT_EQ(badName.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
     EXPECT_NE(badName.error_message().find("mip"), std::string::npos) << badName.error_message();
+    for (const auto& [format, source, expected] :
+         std::vector<std::tuple<std::string, std::string, std::string>>{
+             {"obj", "density",
+              "export: format 'obj' is unknown (valid: ome-tiff, ome-zarr, ply, stl)"},
+             {"ply", "sparkles", "mesh: source 'sparkles' is unknown"},
+             {"ply", "labels", "the volume has no labels"}}) {
+        v1::ExportRequest bad;
+        bad.set_session_id(session);
+        bad.set_format(format);
+        bad.mutable_mesh()->set_source(source);
+        grpc::ClientContext c;
+        auto reader = daemon.stub().Export(&c, bad);
+        v1::ExportChunk chunk;
+        EXPECT_FALSE(reader->Read(&chunk));
+        const grpc::Status status = reader->Finish();
+        EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << format;
+        EXPECT_NE(status.error_message().find(expected), std::string::npos)
+            << status.error_message();
+    }
     v1::ServerInfo info;
     EXPECT_TRUE(daemon.stub().GetServerInfo(context().get(), {}, &info).ok());
     EXPECT_TRUE(render(daemon, session, 64, 64, &response).ok());

@@ -1,0 +1,207 @@
+// `microvol export`: a volume file (offline) or a session's live volume (through microvold) as
+// OME-TIFF, OME-Zarr, or a PLY/STL surface mesh in µm.
+
+#include <unistd.h>
+
+#include <fstream>
+#include <memory>
+#include <string>
+
+#include <fmt/core.h>
+#include <nlohmann/json.hpp>
+
+#include "daemon/cli/commands.h"
+#include "daemon/cli/daemon_client.h"
+#include "daemon/cli/report.h"
+#include "pipeline/export/export_format.h"
+#include "pipeline/export/mesh.h"
+#include "pipeline/export/ome_tiff.h"
+#include "pipeline/io/atomic_file.h"
+
+namespace microvol::cli {
+
+namespace {
+
+constexpr std::string_view kName = "export";
+
+struct ExportOptions {
+    std::string volume;        // offline: the volume file
+    std::int64_t session = 0;  // online: the session
+    std::string output;
+    std::string format;  // empty: from the output's name
+    std::string source = "density";
+    double level = 128;
+    std::string inside = "below";
+    int label = 0;
+};
+
+Result<pipeline::ExportFormat> formatFor(const ExportOptions& o) {
+    if (!o.format.empty()) {
+        return pipeline::parseExportFormat(o.format);
+    }
+    const auto endsWith = [&](std::string_view suffix) {
+        return o.output.size() >= suffix.size() &&
+               o.output.compare(o.output.size() - suffix.size(), suffix.size(), suffix) == 0;
+    };
+    if (endsWith(".ply")) {
+        return pipeline::ExportFormat::Ply;
+    }
+    if (endsWith(".stl")) {
+        return pipeline::ExportFormat::Stl;
+    }
+    if (endsWith(".zarr") || endsWith(".zarr/")) {
+        return pipeline::ExportFormat::OmeZarr;
+    }
+    if (endsWith(".tif") || endsWith(".tiff")) {
+        return pipeline::ExportFormat::OmeTiff;
+    }
+    return fail(ErrorCode::InvalidArgument,
+                "cannot tell the format from '{}'; give --format ome-tiff|ome-zarr|ply|stl",
+                o.output);
+}
+
+Result<pipeline::MeshParams> meshParamsFor(const ExportOptions& o) {
+    pipeline::MeshParams p;
+    auto source = pipeline::parseMeshSource(o.source);
+    if (!source) {
+        return tl::unexpected(source.error());
+    }
+    auto inside = pipeline::parseMeshInside(o.inside);
+    if (!inside) {
+        return tl::unexpected(inside.error());
+    }
+    p.source = *source;
+    p.inside = *inside;
+    p.level = o.level;
+    p.label = o.label;
+    if (auto ok = pipeline::validate(p); !ok) {
+        return tl::unexpected(ok.error());
+    }
+    return p;
+}
+
+int exportOffline(const ExportOptions& o, pipeline::ExportFormat format,
+                  const pipeline::MeshParams& mesh) {
+    auto volume = pipeline::readOmeTiff(o.volume);
+    if (!volume) {
+        return reportError(kName, volume.error().withContext(o.volume));
+    }
+    nlohmann::json result{{"output", o.output}, {"format", pipeline::exportFormatName(format)}};
+    if (const auto meshFormat = pipeline::meshFormatOf(format)) {
+        auto surface = pipeline::extractSurface(*volume, mesh);
+        if (!surface) {
+            return reportError(kName, surface.error());
+        }
+        if (auto ok = pipeline::writeMesh(o.output, *surface, *meshFormat); !ok) {
+            return reportError(kName, ok.error());
+        }
+        result["vertices"] = surface->vertices.size();
+        result["triangles"] = surface->triangles.size();
+    } else if (format == pipeline::ExportFormat::OmeTiff) {
+        if (auto ok = pipeline::writeOmeTiff(o.output, *volume); !ok) {
+            return reportError(kName, ok.error());
+        }
+    } else {
+        return reportError(
+            kName, Error(ErrorCode::InvalidArgument, "ome-zarr export is not available yet"));
+    }
+    fmt::print("{}\n", result.dump());
+    return kExitOk;
+}
+
+// Streams the daemon's export into a temporary file beside `o.output`, then moves it into place.
+int exportOnline(const ExportOptions& o, pipeline::ExportFormat format,
+                 const pipeline::MeshParams& mesh) {
+    auto temp = pipeline::tempPathFor(o.output);
+    if (!temp) {
+        return reportError(kName, temp.error());
+    }
+    auto context = contextWithDeadline(std::chrono::seconds(600));
+    v1::ExportRequest request;
+    request.set_session_id(o.session);
+    request.set_format(std::string(pipeline::exportFormatName(format)));
+    request.mutable_mesh()->set_source(std::string(pipeline::meshSourceName(mesh.source)));
+    request.mutable_mesh()->set_level(mesh.level);
+    request.mutable_mesh()->set_inside(std::string(pipeline::meshInsideName(mesh.inside)));
+    request.mutable_mesh()->set_label(mesh.label);
+    auto reader = connect()->Export(context.get(), request);
+    std::ofstream out(*temp, std::ios::binary);
+    v1::ExportChunk chunk;
+    std::uint64_t received = 0;
+    std::uint64_t total = 0;
+    std::uint64_t version = 0;
+    const bool showProgress = ::isatty(STDERR_FILENO) != 0;
+    while (reader->Read(&chunk)) {
+        out.write(chunk.data().data(), static_cast<std::streamsize>(chunk.data().size()));
+        received += chunk.data().size();
+        total = chunk.total_bytes();
+        version = chunk.volume_version();
+        if (showProgress) {
+            fmt::print(stderr, "\rmicrovol export: {:.1f} of {:.1f} MiB",
+                       double(received) / 1048576.0, double(total) / 1048576.0);
+        }
+    }
+    if (showProgress) {
+        fmt::print(stderr, "\n");
+    }
+    out.close();
+    const grpc::Status status = reader->Finish();
+    std::error_code ec;
+    if (!status.ok() || !out || received != total) {
+        std::filesystem::remove(*temp, ec);
+        if (status.ok()) {
+            return reportError(kName,
+                               Error(ErrorCode::DataLoss, fmt::format("{}: received {} of {} bytes",
+                                                                      o.output, received, total)));
+        }
+        return reportStatus(kName, status);
+    }
+    if (auto ok = pipeline::commitFile(*temp, o.output); !ok) {
+        std::filesystem::remove(*temp, ec);
+        return reportError(kName, ok.error());
+    }
+    fmt::print("{}\n", nlohmann::json{{"output", o.output},
+                                      {"format", pipeline::exportFormatName(format)},
+                                      {"volume_version", version},
+                                      {"bytes", received}}
+                           .dump());
+    return kExitOk;
+}
+
+int runExport(const ExportOptions& o) {
+    if (o.volume.empty() == (o.session == 0)) {
+        return reportError(kName, Error(ErrorCode::InvalidArgument,
+                                        "give either a volume file or --session, not both"));
+    }
+    auto format = formatFor(o);
+    if (!format) {
+        return reportError(kName, format.error());
+    }
+    auto mesh = meshParamsFor(o);
+    if (!mesh) {
+        return reportError(kName, mesh.error());
+    }
+    return o.volume.empty() ? exportOnline(o, *format, *mesh) : exportOffline(o, *format, *mesh);
+}
+
+}  // namespace
+
+Command addExportCommand(CLI::App& app) {
+    auto o = std::make_shared<ExportOptions>();
+    CLI::App* sub = app.add_subcommand(
+        "export", "Save a volume file or a session's live volume as OME-TIFF or a surface mesh");
+    sub->add_option("volume", o->volume, "Volume file (.ome.tif) to convert offline");
+    sub->add_option("--session", o->session, "Session whose live volume microvold exports");
+    sub->add_option("-o,--output", o->output, "Output file (.ome.tif, .ply, .stl)")->required();
+    sub->add_option("--format", o->format, "ome-tiff|ply|stl (default: from the output's name)");
+    sub->add_option("--source", o->source, "Mesh: density (an iso-surface) or labels")
+        ->capture_default_str();
+    sub->add_option("--iso", o->level, "Mesh: iso level, gray 0-255")->capture_default_str();
+    sub->add_option("--inside", o->inside, "Mesh: which side of the level is inside, below|above")
+        ->capture_default_str();
+    sub->add_option("--label", o->label, "Mesh from labels: only this label (0 = any)")
+        ->capture_default_str();
+    return Command{sub, [o] { return runExport(*o); }};
+}
+
+}  // namespace microvol::cli

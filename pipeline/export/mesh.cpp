@@ -1,0 +1,390 @@
+#include "pipeline/export/mesh.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <string>
+#include <unordered_map>
+
+#include "pipeline/core/enum_names.h"
+#include "pipeline/io/atomic_file.h"
+
+namespace microvol::pipeline {
+
+namespace {
+
+constexpr EnumNames kSourceNames{std::array<std::pair<MeshSource, std::string_view>, 2>{{
+    {MeshSource::Density, "density"},
+    {MeshSource::Labels, "labels"},
+}}};
+constexpr EnumNames kInsideNames{std::array<std::pair<MeshInside, std::string_view>, 2>{{
+    {MeshInside::Below, "below"},
+    {MeshInside::Above, "above"},
+}}};
+constexpr EnumNames kFormatNames{std::array<std::pair<MeshFormat, std::string_view>, 2>{{
+    {MeshFormat::Ply, "ply"},
+    {MeshFormat::Stl, "stl"},
+}}};
+
+// The six tetrahedra of a cube around its diagonal from corner 0 to corner 7 (corner bits: 1 = +x,
+// 2 = +y, 4 = +z): one per order in which the path 0 → 7 takes the three axes.
+constexpr std::array<std::array<int, 4>, 6> kTetrahedra{{
+    {0, 1, 3, 7},
+    {0, 1, 5, 7},
+    {0, 2, 3, 7},
+    {0, 2, 6, 7},
+    {0, 4, 5, 7},
+    {0, 4, 6, 7},
+}};
+
+// A signed field over the grid padded by one layer of outside points: inside where > 0.
+class Field {
+  public:
+    Field(const Volume& v, const MeshParams& p) : v_(v), p_(p) { zPositions_ = v.zPositionsUm(); }
+
+    int nx() const { return v_.width(); }
+    int ny() const { return v_.height(); }
+    int nz() const { return v_.depth(); }
+    bool inGrid(int x, int y, int z) const {
+        return x >= 0 && y >= 0 && z >= 0 && x < nx() && y < ny() && z < nz();
+    }
+
+    // Outside the grid: -1 (outside).
+    float at(int x, int y, int z) const {
+        if (!inGrid(x, y, z)) {
+            return -1.0f;
+        }
+        const std::size_t i = static_cast<std::size_t>(x) +
+                              static_cast<std::size_t>(nx()) * (static_cast<std::size_t>(y) +
+                                                                static_cast<std::size_t>(ny()) * z);
+        if (p_.source == MeshSource::Labels) {
+            const std::uint8_t label = v_.labelData()[i];
+            const bool inside = p_.label > 0 ? label == p_.label : label != 0;
+            return inside ? 1.0f : -1.0f;
+        }
+        const double value = v_.bits() == 16
+                                 ? reinterpret_cast<const std::uint16_t*>(v_.data())[i] / 257.0
+                                 : static_cast<double>(v_.data()[i]);
+        const double f = p_.inside == MeshInside::Below ? p_.level - value : value - p_.level;
+        // A sample exactly at the level counts as outside; keep it off zero so edges interpolate.
+        return static_cast<float>(f > 0 ? f : std::min(f, -1e-6));
+    }
+
+    // µm position of index-space point (x, y, z); z between slice centres (or half a slice
+    // beyond the first and last).
+    std::array<float, 3> physical(double x, double y, double z) const {
+        const auto zAt = [&](int k) {
+            if (k < 0) {
+                return zPositions_.front() - v_.thicknessesUm().front();
+            }
+            if (k >= nz()) {
+                return zPositions_.back() + v_.thicknessesUm().back();
+            }
+            return zPositions_[static_cast<std::size_t>(k)];
+        };
+        const int z0 = static_cast<int>(std::floor(z));
+        const double w = z - z0;
+        const double zUm = w == 0 ? zAt(z0) : zAt(z0) + w * (zAt(z0 + 1) - zAt(z0));
+        return {static_cast<float>(x * v_.spacingXUm()), static_cast<float>(y * v_.spacingYUm()),
+                static_cast<float>(zUm)};
+    }
+
+  private:
+    const Volume& v_;
+    const MeshParams& p_;
+    std::vector<double> zPositions_;
+};
+
+class SurfaceBuilder {
+  public:
+    explicit SurfaceBuilder(const Field& field) : field_(field) {}
+
+    // Adds the surface crossing the cube with lower corner (x, y, z).
+    Status addCube(int x, int y, int z) {
+        std::array<float, 8> f;
+        int insideCount = 0;
+        for (int c = 0; c < 8; ++c) {
+            f[c] = field_.at(x + (c & 1), y + ((c >> 1) & 1), z + (c >> 2));
+            insideCount += f[c] > 0 ? 1 : 0;
+        }
+        if (insideCount == 0 || insideCount == 8) {
+            return {};
+        }
+        for (const auto& tet : kTetrahedra) {
+            if (auto ok = addTetrahedron(x, y, z, tet, f); !ok) {
+                return ok;
+            }
+        }
+        return {};
+    }
+
+    Mesh take() { return std::move(mesh_); }
+
+  private:
+    struct Corner {
+        int x;
+        int y;
+        int z;
+        float f;
+    };
+
+    Status addTetrahedron(int x, int y, int z, const std::array<int, 4>& tet,
+                          const std::array<float, 8>& f) {
+        std::array<Corner, 4> v;
+        std::array<int, 4> inside{};
+        std::array<int, 4> outside{};
+        int ni = 0;
+        int no = 0;
+        for (int i = 0; i < 4; ++i) {
+            const int c = tet[static_cast<std::size_t>(i)];
+            v[static_cast<std::size_t>(i)] = {x + (c & 1), y + ((c >> 1) & 1), z + (c >> 2),
+                                              f[static_cast<std::size_t>(c)]};
+            if (v[static_cast<std::size_t>(i)].f > 0) {
+                inside[static_cast<std::size_t>(ni++)] = i;
+            } else {
+                outside[static_cast<std::size_t>(no++)] = i;
+            }
+        }
+        if (ni == 0 || ni == 4) {
+            return {};
+        }
+        // Outward: from the inside corners toward the outside ones, in µm (the sign of a
+        // projection onto a normal is not kept by anisotropic scaling).
+        std::array<double, 3> out{};
+        for (int i = 0; i < 4; ++i) {
+            const auto& c = v[static_cast<std::size_t>(i)];
+            const double sign = c.f > 0 ? -1.0 / ni : 1.0 / no;
+            const auto p = field_.physical(c.x, c.y, c.z);
+            for (int a = 0; a < 3; ++a) {
+                out[static_cast<std::size_t>(a)] += sign * p[static_cast<std::size_t>(a)];
+            }
+        }
+        // The vertices on the edges (from, to) of the tetrahedron, in that order.
+        const auto vertices = [&](std::initializer_list<std::pair<int, int>> edges,
+                                  std::array<std::uint32_t, 4>& found) -> Status {
+            std::size_t k = 0;
+            for (const auto& [from, to] : edges) {
+                auto vertex =
+                    vertexOn(v[static_cast<std::size_t>(from)], v[static_cast<std::size_t>(to)]);
+                if (!vertex) {
+                    return tl::unexpected(vertex.error());
+                }
+                found[k++] = *vertex;
+            }
+            return {};
+        };
+        std::array<std::uint32_t, 4> t{};
+        if (ni == 1 || ni == 3) {
+            // One corner apart from the other three: one triangle across its three edges.
+            const int apex = ni == 1 ? inside[0] : outside[0];
+            const int o[3] = {(apex + 1) % 4, (apex + 2) % 4, (apex + 3) % 4};
+            if (auto ok = vertices({{apex, o[0]}, {apex, o[1]}, {apex, o[2]}}, t); !ok) {
+                return ok;
+            }
+            addTriangle(t[0], t[1], t[2], out);
+            return {};
+        }
+        // Two and two: a quad through the four edges between the pairs, as two triangles.
+        if (auto ok = vertices({{inside[0], outside[0]},
+                                {inside[0], outside[1]},
+                                {inside[1], outside[1]},
+                                {inside[1], outside[0]}},
+                               t);
+            !ok) {
+            return ok;
+        }
+        addTriangle(t[0], t[1], t[2], out);
+        addTriangle(t[0], t[2], t[3], out);
+        return {};
+    }
+
+    // The vertex where the surface crosses the edge from inside corner `a` to outside corner `b`
+    // (or the reverse), shared by every triangle that uses this edge.
+    Result<std::uint32_t> vertexOn(Corner a, Corner b) {
+        if (a.x > b.x || a.y > b.y || a.z > b.z) {
+            std::swap(a, b);  // edges run from their lower to their upper corner
+        }
+        const std::uint64_t px = static_cast<std::uint64_t>(field_.nx()) + 2;
+        const std::uint64_t py = static_cast<std::uint64_t>(field_.ny()) + 2;
+        const std::uint64_t lower =
+            static_cast<std::uint64_t>(a.x + 1) +
+            px * (static_cast<std::uint64_t>(a.y + 1) + py * static_cast<std::uint64_t>(a.z + 1));
+        const std::uint64_t direction =
+            static_cast<std::uint64_t>((b.x - a.x) | ((b.y - a.y) << 1) | ((b.z - a.z) << 2));
+        const std::uint64_t key = lower * 8 + direction;
+        if (const auto it = vertices_.find(key); it != vertices_.end()) {
+            return it->second;
+        }
+        if (mesh_.vertices.size() >= 0xffffffffu) {
+            return fail(ErrorCode::ResourceExhausted, "mesh: more than 2^32 vertices");
+        }
+        // Where the field crosses zero; an edge to a point outside the grid is cut halfway (the
+        // volume's face), and the fraction stays off the corners so no triangle collapses.
+        double t = 0.5;
+        if (field_.inGrid(a.x, a.y, a.z) && field_.inGrid(b.x, b.y, b.z)) {
+            t = std::clamp(static_cast<double>(a.f) / (static_cast<double>(a.f) - b.f), 1e-3,
+                           1.0 - 1e-3);
+        }
+        const auto index = static_cast<std::uint32_t>(mesh_.vertices.size());
+        mesh_.vertices.push_back(
+            field_.physical(a.x + t * (b.x - a.x), a.y + t * (b.y - a.y), a.z + t * (b.z - a.z)));
+        vertices_.emplace(key, index);
+        return index;
+    }
+
+    // Appends triangle (i, j, k), turned so its normal has a positive component along `out`.
+    void addTriangle(std::uint32_t i, std::uint32_t j, std::uint32_t k,
+                     const std::array<double, 3>& out) {
+        const auto& p = mesh_.vertices[i];
+        const auto& q = mesh_.vertices[j];
+        const auto& r = mesh_.vertices[k];
+        const double u[3] = {q[0] - p[0], q[1] - p[1], q[2] - p[2]};
+        const double w[3] = {r[0] - p[0], r[1] - p[1], r[2] - p[2]};
+        const double n[3] = {u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2],
+                             u[0] * w[1] - u[1] * w[0]};
+        const double along = n[0] * out[0] + n[1] * out[1] + n[2] * out[2];
+        mesh_.triangles.push_back(along >= 0 ? std::array<std::uint32_t, 3>{i, j, k}
+                                             : std::array<std::uint32_t, 3>{i, k, j});
+    }
+
+    const Field& field_;
+    Mesh mesh_;
+    std::unordered_map<std::uint64_t, std::uint32_t> vertices_;
+};
+
+void appendBytes(std::vector<std::uint8_t>& out, const void* data, std::size_t size) {
+    const auto* bytes = static_cast<const std::uint8_t*>(data);
+    out.insert(out.end(), bytes, bytes + size);
+}
+
+std::vector<std::uint8_t> encodePly(const Mesh& mesh) {
+    const std::string header =
+        "ply\nformat binary_little_endian 1.0\n"
+        "comment microvol surface; coordinates in micrometre\n"
+        "element vertex " +
+        std::to_string(mesh.vertices.size()) +
+        "\nproperty float x\nproperty float y\nproperty float z\n"
+        "element face " +
+        std::to_string(mesh.triangles.size()) +
+        "\nproperty list uchar uint vertex_indices\nend_header\n";
+    std::vector<std::uint8_t> out;
+    out.reserve(header.size() + mesh.vertices.size() * 12 + mesh.triangles.size() * 13);
+    appendBytes(out, header.data(), header.size());
+    for (const auto& v : mesh.vertices) {
+        appendBytes(out, v.data(), sizeof(float) * 3);
+    }
+    for (const auto& t : mesh.triangles) {
+        out.push_back(3);
+        appendBytes(out, t.data(), sizeof(std::uint32_t) * 3);
+    }
+    return out;
+}
+
+std::vector<std::uint8_t> encodeStl(const Mesh& mesh) {
+    std::vector<std::uint8_t> out;
+    out.reserve(84 + mesh.triangles.size() * 50);
+    std::array<char, 80> header{};
+    const std::string_view title = "microvol surface; coordinates in micrometre";
+    std::memcpy(header.data(), title.data(), title.size());
+    appendBytes(out, header.data(), header.size());
+    const auto count = static_cast<std::uint32_t>(mesh.triangles.size());
+    appendBytes(out, &count, sizeof count);
+    for (const auto& t : mesh.triangles) {
+        const auto& p = mesh.vertices[t[0]];
+        const auto& q = mesh.vertices[t[1]];
+        const auto& r = mesh.vertices[t[2]];
+        const float u[3] = {q[0] - p[0], q[1] - p[1], q[2] - p[2]};
+        const float w[3] = {r[0] - p[0], r[1] - p[1], r[2] - p[2]};
+        float n[3] = {u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2],
+                      u[0] * w[1] - u[1] * w[0]};
+        const float length = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+        for (float& c : n) {
+            c = length > 0 ? c / length : 0.0f;
+        }
+        appendBytes(out, n, sizeof n);
+        for (const auto* v : {&p, &q, &r}) {
+            appendBytes(out, v->data(), sizeof(float) * 3);
+        }
+        const std::uint16_t attributes = 0;
+        appendBytes(out, &attributes, sizeof attributes);
+    }
+    return out;
+}
+
+}  // namespace
+
+std::string_view meshSourceName(MeshSource source) {
+    return kSourceNames.name(source);
+}
+Result<MeshSource> parseMeshSource(std::string_view name) {
+    return kSourceNames.parse(name, "mesh: source");
+}
+std::string_view meshInsideName(MeshInside inside) {
+    return kInsideNames.name(inside);
+}
+Result<MeshInside> parseMeshInside(std::string_view name) {
+    return kInsideNames.parse(name, "mesh: inside");
+}
+std::string_view meshFormatName(MeshFormat format) {
+    return kFormatNames.name(format);
+}
+
+Status validate(const MeshParams& p) {
+    if (!(p.level >= 0 && p.level <= 255)) {
+        return fail(ErrorCode::InvalidArgument, "mesh: iso level must be within [0, 255], got {}",
+                    p.level);
+    }
+    if (p.label < 0 || p.label > 255) {
+        return fail(ErrorCode::InvalidArgument, "mesh: label must be within 0..255, got {}",
+                    p.label);
+    }
+    return {};
+}
+
+Result<Mesh> extractSurface(const Volume& volume, const MeshParams& params) {
+    if (auto ok = validate(params); !ok) {
+        return tl::unexpected(ok.error());
+    }
+    if (params.source == MeshSource::Labels && !volume.hasLabels()) {
+        return fail(ErrorCode::InvalidArgument,
+                    "mesh: the volume has no labels (segment the slices, or mesh the density)");
+    }
+    const Field field(volume, params);
+    SurfaceBuilder builder(field);
+    // Cubes with their lower corner from -1 (the outside layer) to n - 1.
+    for (int z = -1; z < volume.depth(); ++z) {
+        for (int y = -1; y < volume.height(); ++y) {
+            for (int x = -1; x < volume.width(); ++x) {
+                if (auto ok = builder.addCube(x, y, z); !ok) {
+                    return tl::unexpected(ok.error());
+                }
+            }
+        }
+    }
+    return builder.take();
+}
+
+std::vector<std::uint8_t> encodeMesh(const Mesh& mesh, MeshFormat format) {
+    return format == MeshFormat::Ply ? encodePly(mesh) : encodeStl(mesh);
+}
+
+Status writeMesh(const std::filesystem::path& path, const Mesh& mesh, MeshFormat format) {
+    auto temp = tempPathFor(path);
+    if (!temp) {
+        return tl::unexpected(temp.error());
+    }
+    const std::vector<std::uint8_t> bytes = encodeMesh(mesh, format);
+    {
+        std::ofstream file(*temp, std::ios::binary | std::ios::trunc);
+        file.write(reinterpret_cast<const char*>(bytes.data()),
+                   static_cast<std::streamsize>(bytes.size()));
+        if (!file) {
+            std::filesystem::remove(*temp);
+            return fail(ErrorCode::Io, "mesh: cannot write {}", path.string());
+        }
+    }
+    return commitFile(*temp, path);
+}
+
+}  // namespace microvol::pipeline

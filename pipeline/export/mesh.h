@@ -1,0 +1,66 @@
+#pragma once
+
+// Surface meshes of a volume for 3D printing and mesh viewers (METHOD.md: surface rendering by
+// marching cubes is the paper's named alternative). The surface is extracted by marching
+// tetrahedra: every grid cube is cut into the six tetrahedra around its main diagonal, the same
+// way in every cube, so neighbouring cubes agree on their shared faces; this needs no case table,
+// has no ambiguous cases, and gives a closed, consistently oriented surface (every edge shared by
+// exactly two triangles) with vertices shared between triangles. Outside the grid counts as
+// outside the surface, so a surface cut by the volume's boundary is closed there, half a voxel
+// beyond the last sample. Coordinates are physical, µm: x, y from the pixel spacing, z from the
+// slice centres (per-slice thickness).
+
+#include <array>
+#include <cstdint>
+#include <filesystem>
+#include <string_view>
+#include <vector>
+
+#include "pipeline/core/error.h"
+#include "pipeline/volume/volume.h"
+
+namespace microvol::pipeline {
+
+struct Mesh {
+    std::vector<std::array<float, 3>> vertices;  // µm
+    // Counter-clockwise seen from outside (normals point out of the surface).
+    std::vector<std::array<std::uint32_t, 3>> triangles;
+};
+
+enum class MeshSource {
+    Density,  // the iso-surface of the density at `level`
+    Labels,   // the boundary of labelled voxels (label != 0, or == `label` when it is > 0)
+};
+std::string_view meshSourceName(MeshSource source);
+Result<MeshSource> parseMeshSource(std::string_view name);
+
+// Which side of the iso level is inside the surface: stained tissue is darker than the glass.
+enum class MeshInside { Below, Above };
+std::string_view meshInsideName(MeshInside inside);
+Result<MeshInside> parseMeshInside(std::string_view name);
+
+struct MeshParams {
+    MeshSource source = MeshSource::Density;
+    // Density: gray level on the 0-255 scale (16-bit volumes are scaled), and which side of it
+    // is inside.
+    double level = 128.0;
+    MeshInside inside = MeshInside::Below;
+    int label = 0;  // Labels: 0 = any label, else only this one (1..255)
+};
+
+Status validate(const MeshParams& params);
+
+// Errors: InvalidArgument (bad parameters; Labels on a volume without labels), ResourceExhausted
+// (more than 2^32 vertices).
+Result<Mesh> extractSurface(const Volume& volume, const MeshParams& params);
+
+enum class MeshFormat { Ply, Stl };
+std::string_view meshFormatName(MeshFormat format);  // "ply", "stl" (also the file extension)
+
+// Binary little-endian PLY (float x y z; uchar-counted uint vertex indices) or binary STL (a
+// facet normal per triangle). Written in memory, so the daemon can stream it.
+std::vector<std::uint8_t> encodeMesh(const Mesh& mesh, MeshFormat format);
+// Atomic like writeImage: the file appears complete or not at all.
+Status writeMesh(const std::filesystem::path& path, const Mesh& mesh, MeshFormat format);
+
+}  // namespace microvol::pipeline
