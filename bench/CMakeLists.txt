@@ -33,3 +33,10 @@ target_compile_definitions(microvol_bench_daemon PRIVATE
     MICROVOL_SAMPLE_SERIES="${PROJECT_SOURCE_DIR}/tests/data/deepslice-glta/sections-50pc")
 add_dependencies(microvol_bench_daemon microvold)
 microvol_set_warnings(microvol_bench_daemon)
+
+add_executable(microvol_bench_export export_bench.cpp)
+target_link_libraries(microvol_bench_export PRIVATE
+    microvol_test_support
+    benchmark::benchmark
+)
+microvol_set_warnings(microvol_bench_export)

@@ -9,7 +9,8 @@ results=${RESULTS:-bench/results}
 mkdir -p "$results"
 
 cmake --build "$build_dir" -j "$(nproc)" --target microvol_bench_stages microvol_bench_registration \
-  microvol_bench_render microvol_bench_daemon microvol-synth microvol-synth-volume >/dev/null
+  microvol_bench_render microvol_bench_daemon microvol_bench_export microvol-synth \
+  microvol-synth-volume >/dev/null
 
 # Identical inputs for both sides: the synthetic sections the C++ benchmark generates (seed 1).
 synth_dir="$results/inputs"
@@ -138,4 +139,38 @@ for b in runs:
         threads = b["threads"]
         latency = b["latency_ms"]
         print(f"| render 512x512 Drebin, mean latency per client | {threads} | {latency:.0f} ms ({threads * 1000 / latency:.1f} renders/s) |")
+PY
+
+# Exports: OME-Zarr throughput and live append cost (microvol), python3-zarr writing the same
+# volume (one level, no fsync), and the surface mesh.
+"$build_dir/bench/microvol_bench_export" --benchmark_out="$results/export.json" \
+  --benchmark_out_format=json >/dev/null 2>&1
+zarr_rows=""
+if /usr/bin/python3 -c 'import zarr, numcodecs, tifffile' 2>/dev/null; then
+  for shape in 1280x1024 640x480; do
+    w=${shape%x*}; h=${shape#*x}
+    volume="$results/inputs/volume-$shape.ome.tif"
+    [ -f "$volume" ] || "$build_dir/tests/microvol-synth-volume" -o "$volume" --width "$w" \
+      --height "$h" --depth 44 --pixel-size 0.5 --thickness 5 --nuclei $((w * h / 3000))
+    /usr/bin/python3 bench/peers/zarr_peer.py "$volume" "$results/peer.zarr" > "$results/zarr-$shape.json"
+    zarr_rows="$zarr_rows $shape=$results/zarr-$shape.json"
+  done
+fi
+/usr/bin/python3 - "$results/export.json" $zarr_rows <<'PY'
+import json, sys
+runs = {b["name"]: b for b in json.load(open(sys.argv[1]))["benchmarks"]}
+peers = dict(arg.split("=", 1) for arg in sys.argv[2:])
+print()
+print("| OME-Zarr, 8-bit x44 | microvol MB/s (pyramid, durable) | python3-zarr MB/s (one level, no fsync) | append one slice, all levels |")
+print("|---|---:|---:|---:|")
+for shape in ["1280x1024", "640x480"]:
+    w, h = shape.split("x")
+    whole = runs[f"BM_OmeZarrExport/{w}/{h}/real_time"]
+    append = runs[f"BM_OmeZarrAppendSlice/{w}/{h}/iterations:44/real_time"]
+    peer = json.load(open(peers[shape]))["mb_per_s"] if shape in peers else None
+    print(f"| {shape} | {whole['bytes_per_second'] / 1e6:.0f} | {'' if peer is None else f'{peer:.0f}'} | {append['real_time']:.1f} ms |")
+mesh = runs.get("BM_SurfaceMesh/640/480")
+if mesh:
+    print()
+    print(f"Surface mesh of the 640x480x44 volume at gray 200: {mesh['real_time']:.0f} ms, {mesh['Mtriangles']:.2f} M triangles.")
 PY

@@ -5,6 +5,7 @@ add_subdirectory(core)
 add_library(microvol_pipeline STATIC
     export/export_format.cpp
     export/mesh.cpp
+    export/ome_zarr.cpp
     export/ome_tiff.cpp
     io/atomic_file.cpp
     io/file_list.cpp
@@ -28,6 +29,10 @@ add_library(microvol_pipeline STATIC
     volume/slice_stack.cpp
     volume/volume.cpp
 )
+# Blosc (OME-Zarr chunks) ships only a pkg-config file in Debian.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(BLOSC REQUIRED IMPORTED_TARGET blosc)
+
 target_link_libraries(microvol_pipeline
     PUBLIC
         microvol_core
@@ -36,6 +41,7 @@ target_link_libraries(microvol_pipeline
         opencv_video
         glm::glm
     PRIVATE
+        PkgConfig::BLOSC
         OpenImageIO::OpenImageIO
         nlohmann_json::nlohmann_json
         pugixml::pugixml

@@ -54,7 +54,9 @@ int reportStatus(std::string_view command, const grpc::Status& status) {
 
 std::unique_ptr<grpc::ClientContext> contextWithDeadline(std::chrono::seconds timeout) {
     auto context = std::make_unique<grpc::ClientContext>();
-    context->set_deadline(std::chrono::system_clock::now() + timeout);
+    if (timeout.count() > 0) {
+        context->set_deadline(std::chrono::system_clock::now() + timeout);
+    }
     context->AddMetadata("microvol-client", clientOption());
     return context;
 }

@@ -20,7 +20,8 @@ std::string& socketOption();
 std::unique_ptr<v1::Microvol::Stub> connect();
 // "microvol <command>: <status message>" on stderr; returns the failure exit status.
 int reportStatus(std::string_view command, const grpc::Status& status);
-// A context whose call must finish within `timeout`.
+// A context whose call must finish within `timeout` (zero: no deadline, for streams that end
+// when the user says so).
 std::unique_ptr<grpc::ClientContext> contextWithDeadline(
     std::chrono::seconds timeout = std::chrono::seconds(10));
 

@@ -1,5 +1,6 @@
 // `microvol export`: a volume file (offline) or a session's live volume (through microvold) as
-// OME-TIFF, OME-Zarr, or a PLY/STL surface mesh in µm.
+// OME-TIFF, OME-Zarr (optionally live: growing while capture goes on), or a PLY/STL surface
+// mesh in µm.
 
 #include <unistd.h>
 
@@ -16,6 +17,7 @@
 #include "pipeline/export/export_format.h"
 #include "pipeline/export/mesh.h"
 #include "pipeline/export/ome_tiff.h"
+#include "pipeline/export/ome_zarr.h"
 #include "pipeline/io/atomic_file.h"
 
 namespace microvol::cli {
@@ -33,6 +35,9 @@ struct ExportOptions {
     double level = 128;
     std::string inside = "below";
     int label = 0;
+    int chunk = 256;  // OME-Zarr
+    bool live = false;
+    std::uint64_t untilSlices = 0;
 };
 
 Result<pipeline::ExportFormat> formatFor(const ExportOptions& o) {
@@ -102,10 +107,58 @@ int exportOffline(const ExportOptions& o, pipeline::ExportFormat format,
             return reportError(kName, ok.error());
         }
     } else {
-        return reportError(
-            kName, Error(ErrorCode::InvalidArgument, "ome-zarr export is not available yet"));
+        pipeline::OmeZarrOptions options;
+        options.chunk = o.chunk;
+        if (auto ok = pipeline::writeOmeZarr(o.output, *volume, options); !ok) {
+            return reportError(kName, ok.error());
+        }
+        result["slices"] = volume->depth();
     }
     fmt::print("{}\n", result.dump());
+    return kExitOk;
+}
+
+// The daemon writes the store on its host (the socket is local, so that is this host), live
+// until --until-slices or Ctrl-C.
+int exportZarrOnline(const ExportOptions& o) {
+    v1::ExportZarrRequest request;
+    request.set_session_id(o.session);
+    request.set_path(std::filesystem::absolute(o.output).lexically_normal().string());
+    request.set_live(o.live);
+    request.set_until_slices(o.untilSlices);
+    request.set_chunk(o.chunk);
+    // Live exports have no deadline: they end with --until-slices or when the user stops them.
+    auto context = contextWithDeadline(std::chrono::seconds(o.live ? 0 : 600));
+    auto reader = connect()->ExportZarr(context.get(), request);
+    v1::ExportZarrProgress progress;
+    v1::ExportZarrProgress last;
+    const bool showProgress = ::isatty(STDERR_FILENO) != 0;
+    while (reader->Read(&progress)) {
+        last = progress;
+        if (showProgress) {
+            fmt::print(stderr, "\rmicrovol export: {} slices in {} (volume version {})",
+                       progress.slices(), o.output, progress.volume_version());
+        } else if (o.live) {
+            fmt::print("{}\n", nlohmann::json{{"slices", progress.slices()},
+                                              {"volume_version", progress.volume_version()},
+                                              {"rewritten", progress.rewritten()},
+                                              {"append_ms", progress.append_ms()}}
+                                   .dump());
+            std::fflush(stdout);
+        }
+    }
+    if (showProgress) {
+        fmt::print(stderr, "\n");
+    }
+    const grpc::Status status = reader->Finish();
+    if (!status.ok()) {
+        return reportStatus(kName, status);
+    }
+    fmt::print("{}\n", nlohmann::json{{"output", o.output},
+                                      {"format", "ome-zarr"},
+                                      {"slices", last.slices()},
+                                      {"volume_version", last.volume_version()}}
+                           .dump());
     return kExitOk;
 }
 
@@ -181,7 +234,15 @@ int runExport(const ExportOptions& o) {
     if (!mesh) {
         return reportError(kName, mesh.error());
     }
-    return o.volume.empty() ? exportOnline(o, *format, *mesh) : exportOffline(o, *format, *mesh);
+    if (o.live && (!o.volume.empty() || *format != pipeline::ExportFormat::OmeZarr)) {
+        return reportError(kName, Error(ErrorCode::InvalidArgument,
+                                        "--live needs --session and the ome-zarr format"));
+    }
+    if (!o.volume.empty()) {
+        return exportOffline(o, *format, *mesh);
+    }
+    return *format == pipeline::ExportFormat::OmeZarr ? exportZarrOnline(o)
+                                                      : exportOnline(o, *format, *mesh);
 }
 
 }  // namespace
@@ -192,8 +253,15 @@ Command addExportCommand(CLI::App& app) {
         "export", "Save a volume file or a session's live volume as OME-TIFF or a surface mesh");
     sub->add_option("volume", o->volume, "Volume file (.ome.tif) to convert offline");
     sub->add_option("--session", o->session, "Session whose live volume microvold exports");
-    sub->add_option("-o,--output", o->output, "Output file (.ome.tif, .ply, .stl)")->required();
-    sub->add_option("--format", o->format, "ome-tiff|ply|stl (default: from the output's name)");
+    sub->add_option("-o,--output", o->output, "Output (.ome.tif, .ome.zarr, .ply, .stl)")
+        ->required();
+    sub->add_option("--format", o->format,
+                    "ome-tiff|ome-zarr|ply|stl (default: from the output's name)");
+    sub->add_option("--chunk", o->chunk, "OME-Zarr: chunk side in x and y")->capture_default_str();
+    sub->add_flag("--live", o->live,
+                  "OME-Zarr from a session: keep appending slices as they join the volume");
+    sub->add_option("--until-slices", o->untilSlices,
+                    "With --live: finish once the store holds this many slices");
     sub->add_option("--source", o->source, "Mesh: density (an iso-surface) or labels")
         ->capture_default_str();
     sub->add_option("--iso", o->level, "Mesh: iso level, gray 0-255")->capture_default_str();

@@ -3,12 +3,14 @@
 add_library(microvol_rpc STATIC
     convert.cpp
     microvol_service.cpp
+    newest_volume.cpp
     export_parameters.cpp
     render_parameters.cpp
     slice_rpcs.cpp
     status.cpp
     volume_rpcs.cpp
     watch_events.cpp
+    zarr_export.cpp
 )
 target_link_libraries(microvol_rpc
     PUBLIC microvol_proto microvol_store microvol_session

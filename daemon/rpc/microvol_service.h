@@ -66,6 +66,8 @@ class MicrovolService final : public microvol::v1::Microvol::CallbackService {
                                      v1::RenderResponse* response) override;
     grpc::ServerWriteReactor<v1::ExportChunk>* Export(grpc::CallbackServerContext* context,
                                                       const v1::ExportRequest* request) override;
+    grpc::ServerWriteReactor<v1::ExportZarrProgress>* ExportZarr(
+        grpc::CallbackServerContext* context, const v1::ExportZarrRequest* request) override;
     grpc::ServerWriteReactor<v1::Event>* WatchEvents(
         grpc::CallbackServerContext* context, const v1::WatchEventsRequest* request) override;
 

@@ -10,6 +10,7 @@
 #include "daemon/rpc/convert.h"
 #include "daemon/rpc/export_parameters.h"
 #include "daemon/rpc/microvol_service.h"
+#include "daemon/rpc/newest_volume.h"
 #include "daemon/rpc/render_parameters.h"
 #include "daemon/rpc/status.h"
 #include "pipeline/export/mesh.h"
@@ -22,22 +23,6 @@ namespace {
 namespace fs = std::filesystem;
 
 constexpr std::size_t kExportChunkBytes = 1 << 20;
-
-// The session's newest volume, or why there is none.
-Result<std::shared_ptr<const VolumeSnapshot>> newestVolume(SliceStore& store,
-                                                           const LiveSessions& sessions,
-                                                           std::int64_t sessionId) {
-    if (auto session = store.session(sessionId); !session) {
-        return tl::unexpected(session.error());
-    }
-    const SessionProcessor* processor = sessions.find(sessionId);
-    auto snapshot = processor != nullptr ? processor->snapshot() : nullptr;
-    if (!snapshot) {
-        return fail(ErrorCode::FailedPrecondition,
-                    "session {}: no volume yet (no slice has been processed)", sessionId);
-    }
-    return snapshot;
-}
 
 // Streams a finished export file, chunk by chunk, and removes it when the call ends.
 class ExportWriter final : public grpc::ServerWriteReactor<v1::ExportChunk> {

@@ -80,6 +80,7 @@ void SessionProcessor::run() {
             previousToFirst = pipeline::Transform2D{};
             warped_.clear();
             thicknesses_.clear();
+            ++build_;
             std::lock_guard lock(mutex_);
             counters_.processed = 0;  // "queued" stays cumulative: the re-queued slices count
             counters_.failed = 0;
@@ -188,6 +189,7 @@ void SessionProcessor::publishVolume() {
     auto next = std::make_shared<VolumeSnapshot>();
     next->version = nextVersion_++;
     next->slices = warped_.size();
+    next->build = build_;
     next->volume = std::make_shared<const pipeline::Volume>(std::move(*volume));
     next->renderer = std::make_shared<const pipeline::VolumeRenderer>(*next->volume);
     {

@@ -35,6 +35,9 @@ namespace microvol::daemon {
 struct VolumeSnapshot {
     std::uint64_t version = 0;  // increases with every snapshot published, rebuilds included
     std::uint64_t slices = 0;   // slices in this volume
+    // Which build of the stack: it grows by appended slices within one build; a rebuild (an
+    // edit the volume depends on) starts a new one from the first slice.
+    std::uint64_t build = 0;
     std::shared_ptr<const pipeline::Volume> volume;
     std::shared_ptr<const pipeline::VolumeRenderer> renderer;  // prepared once per version
 };
@@ -100,6 +103,7 @@ class SessionProcessor {
     std::vector<cv::Mat> warped_;           // processed slices in the first slice's frame
     std::vector<double> thicknesses_;
     std::uint64_t nextVersion_ = 1;
+    std::uint64_t build_ = 0;
 
     mutable std::mutex mutex_;  // guards snapshot_ and counters_
     std::shared_ptr<const VolumeSnapshot> snapshot_;

@@ -12,20 +12,25 @@ namespace microvol::pipeline {
 
 namespace {
 
-Status syncPath(const std::filesystem::path& path) {
+// Opens `path` read-only and applies `call` (fsync or syncfs) to it.
+Status syncWith(const std::filesystem::path& path, int (*call)(int), std::string_view name) {
     const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
     if (fd < 0) {
-        return fail(ErrorCode::Io, "{}: cannot open for fsync: {}", path.string(),
+        return fail(ErrorCode::Io, "{}: cannot open for {}: {}", path.string(), name,
                     std::generic_category().message(errno));
     }
-    const int rc = ::fsync(fd);
+    const int rc = call(fd);
     const int savedErrno = errno;
     ::close(fd);
     if (rc != 0) {
-        return fail(ErrorCode::Io, "{}: fsync failed: {}", path.string(),
+        return fail(ErrorCode::Io, "{}: {} failed: {}", path.string(), name,
                     std::generic_category().message(savedErrno));
     }
     return {};
+}
+
+Status syncPath(const std::filesystem::path& path) {
+    return syncWith(path, ::fsync, "fsync");
 }
 
 std::filesystem::path directoryOf(const std::filesystem::path& path) {
@@ -57,21 +62,52 @@ Status commitFile(const std::filesystem::path& temp, const std::filesystem::path
     return syncPath(directoryOf(path));
 }
 
-Status writeTextFile(const std::filesystem::path& path, std::string_view text) {
+namespace {
+
+// The bytes in the temporary file beside `path`; its name, or why not.
+Result<std::filesystem::path> writeTemporary(const std::filesystem::path& path,
+                                             std::string_view bytes) {
     auto temp = tempPathFor(path);
     if (!temp) {
         return tl::unexpected(temp.error());
     }
-    {
-        std::ofstream out(*temp, std::ios::binary | std::ios::trunc);
-        out.write(text.data(), static_cast<std::streamsize>(text.size()));
-        if (!out.flush()) {
-            std::error_code ignored;
-            std::filesystem::remove(*temp, ignored);
-            return fail(ErrorCode::Io, "{}: cannot write", path.string());
-        }
+    std::ofstream out(*temp, std::ios::binary | std::ios::trunc);
+    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+    if (!out.flush()) {
+        std::error_code ignored;
+        std::filesystem::remove(*temp, ignored);
+        return fail(ErrorCode::Io, "{}: cannot write", path.string());
+    }
+    return *temp;
+}
+
+}  // namespace
+
+Status writeTextFile(const std::filesystem::path& path, std::string_view text) {
+    auto temp = writeTemporary(path, text);
+    if (!temp) {
+        return tl::unexpected(temp.error());
     }
     return commitFile(*temp, path);
+}
+
+Status writeFileUnsynced(const std::filesystem::path& path, std::string_view bytes) {
+    auto temp = writeTemporary(path, bytes);
+    if (!temp) {
+        return tl::unexpected(temp.error());
+    }
+    std::error_code ec;
+    std::filesystem::rename(*temp, path, ec);
+    if (ec) {
+        const std::string reason = ec.message();
+        std::filesystem::remove(*temp, ec);
+        return fail(ErrorCode::Io, "{}: cannot move into place: {}", path.string(), reason);
+    }
+    return {};
+}
+
+Status syncFileSystem(const std::filesystem::path& path) {
+    return syncWith(path, ::syncfs, "syncfs");
 }
 
 }  // namespace microvol::pipeline

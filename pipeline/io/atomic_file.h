@@ -18,7 +18,13 @@ Result<std::filesystem::path> tempPathFor(const std::filesystem::path& path);
 // temporary file is removed.
 Status commitFile(const std::filesystem::path& temp, const std::filesystem::path& path);
 
-// Writes a whole text file atomically (temporary file, fsync, rename).
+// Writes a whole file, text or bytes, atomically (temporary file, fsync, rename).
 Status writeTextFile(const std::filesystem::path& path, std::string_view text);
+
+// Like writeTextFile without the fsyncs: readers see the whole file or none, but it may not be
+// on disk yet. For many small files that syncFileSystem then makes durable at once.
+Status writeFileUnsynced(const std::filesystem::path& path, std::string_view bytes);
+// syncfs(2) on the file system holding `path`: everything written there reaches the disk.
+Status syncFileSystem(const std::filesystem::path& path);
 
 }  // namespace microvol::pipeline

@@ -238,6 +238,135 @@ TEST_F(LiveVolumeTest, CaptureProcessRegisterRenderExport) {
         << offlineOnly.output;
 }
 
+// Purpose: a live OME-Zarr export grows while replay capture runs, and an independent reader
+// (python3-zarr) can read the store completely at every step; the finished store equals the
+// OME-TIFF export. Example failure: a shape written before its chunks.
+TEST_F(LiveVolumeTest, LiveOmeZarrExportGrowsWhileCapturing) {
+    if (testing::runCommand("/usr/bin/python3 -c 'import zarr, numcodecs, tifffile'").exitCode !=
+        0) {
+        GTEST_SKIP() << "python3-zarr, python3-numcodecs or python3-tifffile is not installed "
+                        "(scripts/setup.sh installs them)";
+    }
+    Daemon daemon(dir_.path());
+    ASSERT_TRUE(daemon.ready());
+    const std::int64_t session = createSession(daemon);
+    const fs::path store = fs::absolute(dir_.path()) / "live.ome.zarr";
+    const fs::path script = dir_.path() / "read.py";
+    std::ofstream(script) << "import sys, numpy, zarr\n"
+                             "g = zarr.open_group(sys.argv[1], mode='r')\n"
+                             "n = int(sys.argv[2])\n"
+                             "for d in g.attrs['multiscales'][0]['datasets']:\n"
+                             "    a = g[d['path']]\n"
+                             "    assert a.shape[0] >= n, (d['path'], a.shape, n)\n"
+                             "    assert a[:].shape == a.shape\n"
+                             "print('read', g['0'].shape[0])\n";
+    constexpr std::uint64_t kSlices = 4;
+    std::vector<std::uint64_t> seen;
+    std::vector<std::string> failures;
+    grpc::ClientContext exportContext;
+    v1::ExportZarrRequest request;
+    request.set_session_id(session);
+    request.set_path(store.string());
+    request.set_live(true);
+    request.set_until_slices(kSlices);
+    request.set_chunk(128);
+    auto reader = daemon.stub().ExportZarr(&exportContext, request);
+    std::thread follower([&] {
+        v1::ExportZarrProgress progress;
+        while (reader->Read(&progress)) {
+            seen.push_back(progress.slices());
+            const auto read =
+                testing::runCommand("/usr/bin/python3 " + script.string() + " " + store.string() +
+                                    " " + std::to_string(progress.slices()));
+            if (read.exitCode != 0) {
+                failures.push_back(read.output);
+            }
+        }
+    });
+    const std::vector<double> thicknesses{50, 40, 60, 50};
+    for (const double t : thicknesses) {
+        ASSERT_TRUE(capture(daemon, session, t).ok());
+    }
+    follower.join();
+    const grpc::Status status = reader->Finish();
+    ASSERT_TRUE(status.ok()) << status.error_message();
+    EXPECT_TRUE(failures.empty()) << failures.front();
+    ASSERT_FALSE(seen.empty());
+    EXPECT_TRUE(std::is_sorted(seen.begin(), seen.end()));
+    EXPECT_EQ(seen.back(), kSlices);
+
+    // The finished store holds what the OME-TIFF export holds.
+    grpc::ClientContext tiffContext;
+    v1::ExportRequest tiffRequest;
+    tiffRequest.set_session_id(session);
+    auto tiffReader = daemon.stub().Export(&tiffContext, tiffRequest);
+    std::ofstream out(dir_ / "live.ome.tif", std::ios::binary);
+    v1::ExportChunk chunk;
+    while (tiffReader->Read(&chunk)) {
+        out << chunk.data();
+    }
+    ASSERT_TRUE(tiffReader->Finish().ok());
+    out.close();
+    const auto same = testing::runCommand(
+        "/usr/bin/python3 -c \"import numpy, tifffile, zarr; g = zarr.open_group('" +
+        store.string() + "', mode='r'); t = tifffile.imread('" + (dir_ / "live.ome.tif") +
+        "'); assert numpy.array_equal(g['0'][:], t), 'differs'; "
+        "assert g.attrs['microvol']['thicknesses_um'] == [50, 40, 60, 50]; print('same')\"");
+    EXPECT_EQ(same.exitCode, 0) << same.output;
+
+    // An edit rebuilds the volume: a live store is rewritten (swapped in whole) with it.
+    {
+        const fs::path rebuilt = fs::absolute(dir_.path()) / "rebuilt.ome.zarr";
+        grpc::ClientContext c;
+        v1::ExportZarrRequest live;
+        live.set_session_id(session);
+        live.set_path(rebuilt.string());
+        live.set_live(true);
+        auto stream = daemon.stub().ExportZarr(&c, live);
+        v1::ExportZarrProgress progress;
+        ASSERT_TRUE(stream->Read(&progress));
+        EXPECT_EQ(progress.slices(), kSlices);
+        v1::UpdateSliceRequest update;
+        update.set_session_id(session);
+        update.set_index(2);
+        update.set_thickness_um(20);
+        v1::Slice slice;
+        ASSERT_TRUE(daemon.stub().UpdateSlice(context().get(), update, &slice).ok());
+        bool rewritten = false;
+        while (stream->Read(&progress)) {
+            rewritten = rewritten || progress.rewritten();
+            if (rewritten && progress.slices() == kSlices) {
+                break;
+            }
+        }
+        EXPECT_TRUE(rewritten);
+        c.TryCancel();
+        EXPECT_EQ(stream->Finish().error_code(), grpc::StatusCode::CANCELLED);
+        const auto edited = testing::runCommand(
+            "/usr/bin/python3 -c \"import zarr; g = zarr.open_group('" + rebuilt.string() +
+            "', mode='r'); print(g.attrs['microvol']['thicknesses_um'], g['0'].shape)\"");
+        EXPECT_NE(edited.output.find("[50.0, 40.0, 20.0, 50.0] (4, 335, 512)"), std::string::npos)
+            << edited.output;
+    }
+
+    // Refusals: an existing path, a relative path, an unknown session.
+    for (const auto& [path, id, code] :
+         std::vector<std::tuple<std::string, std::int64_t, grpc::StatusCode>>{
+             {store.string(), session, grpc::StatusCode::ALREADY_EXISTS},
+             {"relative.ome.zarr", session, grpc::StatusCode::INVALID_ARGUMENT},
+             {(fs::absolute(dir_.path()) / "x.ome.zarr").string(), 999,
+              grpc::StatusCode::NOT_FOUND}}) {
+        grpc::ClientContext c;
+        v1::ExportZarrRequest bad;
+        bad.set_session_id(id);
+        bad.set_path(path);
+        auto refused = daemon.stub().ExportZarr(&c, bad);
+        v1::ExportZarrProgress ignored;
+        EXPECT_FALSE(refused->Read(&ignored));
+        EXPECT_EQ(refused->Finish().error_code(), code) << path;
+    }
+}
+
 // Purpose: every bad request gets its status code and a message naming the object, and the
 // daemon keeps serving. Example failure: an oversized render that allocates 16 GB.
 TEST_F(LiveVolumeTest, BadRequestsGetTheirStatusAndTheDaemonKeepsServing) {

@@ -212,10 +212,30 @@ TEST_F(CliTest, BuildThenRenderASampleSeries) {
     ASSERT_TRUE(image);
     EXPECT_EQ(image->size(), cv::Size(96, 64));
 
+    // Offline exports of the built volume: OME-Zarr (its metadata holds the thicknesses) and a
+    // surface mesh of the tissue.
+    const auto zarr =
+        runCli("export " + path("v.ome.tif") + " -o " + path("v.ome.zarr") + " --chunk 128");
+    ASSERT_EQ(zarr.exitCode, 0) << zarr.output;
+    EXPECT_EQ(nlohmann::json::parse(zarr.output)["slices"], 4);
+    std::ifstream attributes(path("v.ome.zarr") + "/.zattrs");
+    EXPECT_EQ(nlohmann::json::parse(attributes)["microvol"]["thicknesses_um"],
+              nlohmann::json({50.0, 50.0, 40.0, 60.0}));
+    const auto mesh = runCli("export " + path("v.ome.tif") + " -o " + path("v.ply") + " --iso 200");
+    ASSERT_EQ(mesh.exitCode, 0) << mesh.output;
+    EXPECT_GT(nlohmann::json::parse(mesh.output)["triangles"].get<std::uint64_t>(), 100u);
+
     const struct {
         std::string args;
         std::string message;
     } bad[] = {
+        {"export " + path("v.ome.tif") + " -o " + path("x.obj"), "cannot tell the format from"},
+        {"export " + path("v.ome.tif") + " -o " + path("x.ply") + " --iso 300",
+         "mesh: iso level must be within [0, 255], got 300"},
+        {"export " + path("v.ome.tif") + " -o " + path("x.ply") + " --source labels",
+         "the volume has no labels"},
+        {"export " + path("v.ome.tif") + " -o " + path("x.ome.zarr") + " --live",
+         "--live needs --session"},
         {"build" + inputs + " --thickness -5 --pixel-size 4 -o " + path("x.ome.tif"),
          "slice 0: thickness must be > 0 µm"},
         {"build" + inputs + " --thickness 5,5 --pixel-size 4 -o " + path("x.ome.tif"),
@@ -235,6 +255,8 @@ TEST_F(CliTest, BuildThenRenderASampleSeries) {
     }
     EXPECT_FALSE(fs::exists(path("x.ome.tif")));
     EXPECT_FALSE(fs::exists(path("x.png")));
+    EXPECT_FALSE(fs::exists(path("x.ply")));
+    EXPECT_FALSE(fs::exists(path("x.ome.zarr")));
 }
 
 TEST_F(CliTest, CamerasAndSnapFromTheReplayDriver) {

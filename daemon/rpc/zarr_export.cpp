@@ -1,0 +1,286 @@
+// ExportZarr: a session's volume as an OME-Zarr store on the daemon's host, and, live, kept up
+// to date as slices join the volume. One thread per export follows the session's volume events:
+// within one build of the stack (session_processor.h) new slices are appended to the store; after
+// a rebuild the store is rewritten beside itself and swapped in. Progress messages are coalesced
+// (a slow reader gets the latest state, not a backlog).
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <filesystem>
+#include <mutex>
+#include <optional>
+#include <thread>
+
+#include <fmt/format.h>
+
+#include "daemon/rpc/microvol_service.h"
+#include "daemon/rpc/newest_volume.h"
+#include "daemon/rpc/status.h"
+#include "pipeline/export/ome_zarr.h"
+
+namespace microvol::daemon {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr int kMaxZarrExports = 4;
+std::atomic<int> zarrExports{0};
+
+// The store and what of the session's volume it holds.
+class ZarrFollower {
+  public:
+    ZarrFollower(fs::path path, pipeline::OmeZarrOptions options)
+        : path_(std::move(path)), options_(options) {}
+
+    // Brings the store up to `snapshot`; returns whether it had to be rewritten.
+    Result<bool> update(const VolumeSnapshot& snapshot) {
+        const pipeline::Volume& v = *snapshot.volume;
+        const bool rebuilt = !writer_ || snapshot.build != build_ ||
+                             snapshot.slices < static_cast<std::uint64_t>(writer_->depth());
+        if (rebuilt) {
+            // The first store is created in place; later ones are written beside and swapped in,
+            // so a reader never sees a half-written store.
+            const bool swap = writer_.has_value();
+            const fs::path target =
+                swap ? path_.parent_path() / ("." + path_.filename().string() + ".rebuild") : path_;
+            std::error_code ec;
+            fs::remove_all(target, ec);
+            auto created = pipeline::OmeZarrWriter::create(target, v.width(), v.height(), v.bits(),
+                                                           v.spacingXUm(), v.spacingYUm(),
+                                                           path_.filename().string(), options_);
+            if (!created) {
+                return tl::unexpected(created.error());
+            }
+            if (auto ok = appendFrom(*created, v, 0); !ok) {
+                return tl::unexpected(ok.error());
+            }
+            if (swap) {
+                fs::remove_all(path_, ec);
+                fs::rename(target, path_, ec);
+                if (ec) {
+                    return fail(ErrorCode::Io, "export: cannot swap in the rebuilt store {}: {}",
+                                path_.string(), ec.message());
+                }
+                created->relocate(path_);
+            }
+            writer_.emplace(std::move(*created));
+            build_ = snapshot.build;
+            return swap;
+        }
+        if (auto ok = appendFrom(*writer_, v, writer_->depth()); !ok) {
+            return tl::unexpected(ok.error());
+        }
+        return false;
+    }
+
+    std::uint64_t slices() const {
+        return writer_ ? static_cast<std::uint64_t>(writer_->depth()) : 0;
+    }
+
+  private:
+    static Status appendFrom(pipeline::OmeZarrWriter& writer, const pipeline::Volume& v,
+                             int first) {
+        for (int z = first; z < v.depth(); ++z) {
+            if (auto ok = writer.append(v.slice(z), v.thicknessesUm()[static_cast<std::size_t>(z)]);
+                !ok) {
+                return ok;
+            }
+        }
+        return {};
+    }
+
+    fs::path path_;
+    pipeline::OmeZarrOptions options_;
+    std::optional<pipeline::OmeZarrWriter> writer_;
+    std::uint64_t build_ = 0;
+};
+
+class ZarrExportWriter final : public grpc::ServerWriteReactor<v1::ExportZarrProgress> {
+  public:
+    ZarrExportWriter(const ServiceParts& parts, v1::ExportZarrRequest request,
+                     pipeline::OmeZarrOptions options)
+        : parts_(parts), request_(std::move(request)), follower_(request_.path(), options) {
+        subscription_ = parts_.events.subscribe([this](const DaemonEvent& e) {
+            if (e.session == request_.session_id() && e.kind == EventKind::VolumeVersion) {
+                std::lock_guard lock(wakeMutex_);
+                ++volumeEvents_;
+                wake_.notify_one();
+            }
+        });
+        thread_ = std::thread([this] { follow(); });
+    }
+
+    void OnWriteDone(bool ok) override {
+        std::lock_guard lock(mutex_);
+        writing_ = false;
+        if (!ok) {
+            stop();
+            return;
+        }
+        writeNextLocked();
+    }
+
+    void OnCancel() override { stop(); }
+
+    void OnDone() override {
+        stop();
+        thread_.join();
+        --zarrExports;
+        delete this;
+    }
+
+  private:
+    void stop() {
+        std::lock_guard lock(wakeMutex_);
+        stopping_ = true;
+        wake_.notify_one();
+    }
+
+    // On the export's thread: update the store at every new volume version until done.
+    void follow() {
+        std::uint64_t seenEvents = 0;
+        std::uint64_t exportedVersion = 0;
+        grpc::Status status = grpc::Status::OK;
+        while (true) {
+            auto snapshot = newestVolume(parts_.store, parts_.sessions, request_.session_id());
+            if (!snapshot && snapshot.error().code() != ErrorCode::FailedPrecondition) {
+                status = toGrpcStatus(snapshot.error());
+                break;
+            }
+            if (snapshot && (*snapshot)->version != exportedVersion) {
+                const auto start = std::chrono::steady_clock::now();
+                auto rewritten = follower_.update(**snapshot);
+                if (!rewritten) {
+                    status = toGrpcStatus(rewritten.error().withContext("export"));
+                    break;
+                }
+                exportedVersion = (*snapshot)->version;
+                v1::ExportZarrProgress progress;
+                progress.set_slices(follower_.slices());
+                progress.set_volume_version(exportedVersion);
+                progress.set_rewritten(*rewritten);
+                progress.set_append_ms(std::chrono::duration<double, std::milli>(
+                                           std::chrono::steady_clock::now() - start)
+                                           .count());
+                post(progress);
+                const std::uint64_t until = request_.until_slices();
+                if (!request_.live() || (until > 0 && follower_.slices() >= until)) {
+                    break;
+                }
+            } else if (!snapshot && !request_.live()) {
+                status = toGrpcStatus(snapshot.error());
+                break;
+            }
+            std::unique_lock lock(wakeMutex_);
+            wake_.wait(lock, [&] { return stopping_ || volumeEvents_ != seenEvents; });
+            if (stopping_) {
+                status = grpc::Status(grpc::StatusCode::CANCELLED, "export: cancelled");
+                break;
+            }
+            seenEvents = volumeEvents_;
+        }
+        parts_.events.unsubscribe(subscription_);
+        std::lock_guard lock(mutex_);
+        finishing_ = status;
+        writeNextLocked();
+    }
+
+    // Replaces any progress not yet sent: the newest state is what a reader needs.
+    void post(const v1::ExportZarrProgress& progress) {
+        std::lock_guard lock(mutex_);
+        pending_ = progress;
+        writeNextLocked();
+    }
+
+    void writeNextLocked() {
+        if (writing_ || finished_) {
+            return;
+        }
+        if (pending_) {
+            current_ = *pending_;
+            pending_.reset();
+            writing_ = true;
+            StartWrite(&current_);
+            return;
+        }
+        if (finishing_) {
+            finished_ = true;
+            Finish(*finishing_);
+        }
+    }
+
+    const ServiceParts& parts_;
+    const v1::ExportZarrRequest request_;
+    ZarrFollower follower_;
+    std::uint64_t subscription_ = 0;
+    std::thread thread_;
+
+    std::mutex wakeMutex_;
+    std::condition_variable wake_;
+    std::uint64_t volumeEvents_ = 0;
+    bool stopping_ = false;
+
+    // Recursive: a gRPC reaction that ran inline inside StartWrite would lock it again.
+    std::recursive_mutex mutex_;
+    std::optional<v1::ExportZarrProgress> pending_;
+    v1::ExportZarrProgress current_;
+    std::optional<grpc::Status> finishing_;
+    bool writing_ = false;
+    bool finished_ = false;
+};
+
+// A writer that only reports why the export cannot start.
+class RefusedExport final : public grpc::ServerWriteReactor<v1::ExportZarrProgress> {
+  public:
+    explicit RefusedExport(const Error& error) { Finish(toGrpcStatus(error)); }
+    void OnDone() override { delete this; }
+};
+
+Status validateRequest(const v1::ExportZarrRequest& r) {
+    const fs::path path(r.path());
+    if (r.path().empty() || !path.is_absolute()) {
+        return fail(ErrorCode::InvalidArgument,
+                    "export: the OME-Zarr path must be absolute (on the daemon's host), got '{}'",
+                    r.path());
+    }
+    std::error_code ec;
+    if (fs::exists(path, ec)) {
+        return fail(ErrorCode::AlreadyExists, "export: {} exists already", r.path());
+    }
+    if (!fs::is_directory(path.parent_path(), ec)) {
+        return fail(ErrorCode::InvalidArgument, "export: directory {} does not exist",
+                    path.parent_path().string());
+    }
+    return {};
+}
+
+}  // namespace
+
+grpc::ServerWriteReactor<v1::ExportZarrProgress>* MicrovolService::ExportZarr(
+    grpc::CallbackServerContext*, const v1::ExportZarrRequest* request) {
+    if (auto session = parts_.store.session(request->session_id()); !session) {
+        return new RefusedExport(session.error());
+    }
+    if (auto ok = validateRequest(*request); !ok) {
+        return new RefusedExport(ok.error());
+    }
+    pipeline::OmeZarrOptions options;
+    if (request->chunk() != 0) {
+        options.chunk = request->chunk();
+    }
+    if (auto ok = pipeline::validate(options); !ok) {
+        return new RefusedExport(ok.error());
+    }
+    if (++zarrExports > kMaxZarrExports) {
+        --zarrExports;
+        return new RefusedExport(
+            Error(ErrorCode::ResourceExhausted,
+                  fmt::format("export: {} OME-Zarr exports are running already; retry later",
+                              kMaxZarrExports)));
+    }
+    return new ZarrExportWriter(parts_, *request, options);
+}
+
+}  // namespace microvol::daemon

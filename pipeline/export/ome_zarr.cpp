@@ -1,0 +1,271 @@
+#include "pipeline/export/ome_zarr.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include <blosc.h>
+#include <fmt/format.h>
+#include <tbb/parallel_for.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "pipeline/io/atomic_file.h"
+
+namespace microvol::pipeline {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+json compressorJson(const OmeZarrOptions& o) {
+    // Byte shuffle groups the bytes of 16-bit samples; blocksize 0 lets blosc choose.
+    return {{"id", "blosc"},
+            {"cname", "zstd"},
+            {"clevel", o.compressionLevel},
+            {"shuffle", 1},
+            {"blocksize", 0}};
+}
+
+// Blosc frame of `size` bytes of `typesize`-byte samples.
+Result<std::string> compress(const void* data, std::size_t size, int typesize,
+                             const OmeZarrOptions& o) {
+    std::string out(size + BLOSC_MAX_OVERHEAD, '\0');
+    const int n =
+        blosc_compress_ctx(o.compressionLevel, BLOSC_SHUFFLE, static_cast<std::size_t>(typesize),
+                           size, data, out.data(), out.size(), "zstd", 0, 1);
+    if (n <= 0) {
+        return fail(ErrorCode::Internal, "ome-zarr: blosc could not compress a chunk ({})", n);
+    }
+    out.resize(static_cast<std::size_t>(n));
+    return out;
+}
+
+}  // namespace
+
+Status validate(const OmeZarrOptions& o) {
+    if (o.chunk < 16 || o.chunk > 4096) {
+        return fail(ErrorCode::InvalidArgument,
+                    "ome-zarr: chunk side must be within 16..4096, got {}", o.chunk);
+    }
+    if (o.compressionLevel < 1 || o.compressionLevel > 9) {
+        return fail(ErrorCode::InvalidArgument,
+                    "ome-zarr: compression level must be within 1..9, got {}", o.compressionLevel);
+    }
+    return {};
+}
+
+Result<OmeZarrWriter> OmeZarrWriter::create(const fs::path& path, int width, int height, int bits,
+                                            double spacingXUm, double spacingYUm,
+                                            const std::string& name, OmeZarrOptions options) {
+    if (auto ok = validate(options); !ok) {
+        return tl::unexpected(ok.error());
+    }
+    if (width < 1 || height < 1 || (bits != 8 && bits != 16) || !(spacingXUm > 0) ||
+        !(spacingYUm > 0)) {
+        return fail(ErrorCode::InvalidArgument,
+                    "ome-zarr: need a size >= 1x1, 8 or 16 bits and spacings > 0, got {}x{}, {} "
+                    "bits, {} x {} µm",
+                    width, height, bits, spacingXUm, spacingYUm);
+    }
+    std::error_code ec;
+    if (fs::exists(path, ec)) {
+        return fail(ErrorCode::AlreadyExists, "ome-zarr: {} exists already", path.string());
+    }
+    if (!fs::create_directories(path, ec) || ec) {
+        return fail(ErrorCode::Io, "ome-zarr: cannot create {}: {}", path.string(), ec.message());
+    }
+    OmeZarrWriter w;
+    w.path_ = path;
+    w.name_ = name;
+    w.bits_ = bits;
+    w.spacingX_ = spacingXUm;
+    w.spacingY_ = spacingYUm;
+    w.options_ = options;
+    // Halve x and y until the level fits in one chunk.
+    cv::Size size(width, height);
+    w.levelSizes_.push_back(size);
+    while (std::max(size.width, size.height) > options.chunk) {
+        size = cv::Size(std::max(1, size.width / 2), std::max(1, size.height / 2));
+        w.levelSizes_.push_back(size);
+    }
+    if (auto ok = writeTextFile(path / ".zgroup", json{{"zarr_format", 2}}.dump()); !ok) {
+        return tl::unexpected(ok.error());
+    }
+    for (int level = 0; level < w.levels(); ++level) {
+        fs::create_directories(path / std::to_string(level), ec);
+        if (auto ok = w.writeArrayMetadata(level); !ok) {
+            return tl::unexpected(ok.error());
+        }
+    }
+    if (auto ok = w.writeGroupMetadata(); !ok) {
+        return tl::unexpected(ok.error());
+    }
+    return w;
+}
+
+Status OmeZarrWriter::writeArrayMetadata(int level) const {
+    const cv::Size size = levelSizes_[static_cast<std::size_t>(level)];
+    const json array{
+        {"zarr_format", 2},
+        {"shape", {depth(), size.height, size.width}},
+        {"chunks",
+         {1, std::min(options_.chunk, size.height), std::min(options_.chunk, size.width)}},
+        {"dtype", bits_ == 16 ? "<u2" : "|u1"},
+        {"compressor", compressorJson(options_)},
+        {"fill_value", 0},
+        {"order", "C"},
+        {"filters", nullptr},
+        {"dimension_separator", "/"},
+    };
+    return writeTextFile(path_ / std::to_string(level) / ".zarray", array.dump(2));
+}
+
+Status OmeZarrWriter::writeGroupMetadata() const {
+    const double meanThickness =
+        thicknesses_.empty() ? 1.0
+                             : std::accumulate(thicknesses_.begin(), thicknesses_.end(), 0.0) /
+                                   static_cast<double>(thicknesses_.size());
+    json datasets = json::array();
+    for (int level = 0; level < levels(); ++level) {
+        const double factor = static_cast<double>(1 << level);
+        // A level-k pixel averages 2^k × 2^k level-0 pixels: its centre sits (2^k − 1) / 2
+        // level-0 pixels further along.
+        datasets.push_back(
+            {{"path", std::to_string(level)},
+             {"coordinateTransformations",
+              {{{"type", "scale"},
+                {"scale", {meanThickness, spacingY_ * factor, spacingX_ * factor}}},
+               {{"type", "translation"},
+                {"translation",
+                 {0.0, spacingY_ * (factor - 1) / 2, spacingX_ * (factor - 1) / 2}}}}}});
+    }
+    const json axes = json::array({
+        {{"name", "z"}, {"type", "space"}, {"unit", "micrometer"}},
+        {{"name", "y"}, {"type", "space"}, {"unit", "micrometer"}},
+        {{"name", "x"}, {"type", "space"}, {"unit", "micrometer"}},
+    });
+    const json attributes{
+        {"multiscales", json::array({{{"version", "0.4"},
+                                      {"name", name_},
+                                      {"axes", axes},
+                                      {"datasets", datasets},
+                                      {"type", "area"}}})},
+        {"microvol", {{"thicknesses_um", thicknesses_}, {"slices", depth()}}},
+    };
+    return writeTextFile(path_ / ".zattrs", attributes.dump(2));
+}
+
+Status OmeZarrWriter::writeChunks(int level, const cv::Mat& image) const {
+    const int c = options_.chunk;
+    const int chunkH = std::min(c, image.rows);
+    const int chunkW = std::min(c, image.cols);
+    const int rows = (image.rows + chunkH - 1) / chunkH;
+    const int cols = (image.cols + chunkW - 1) / chunkW;
+    const int typesize = bits_ == 16 ? 2 : 1;
+    const fs::path dir = path_ / std::to_string(level) / std::to_string(depth());
+    std::error_code ec;
+    for (int cy = 0; cy < rows; ++cy) {
+        fs::create_directories(dir / std::to_string(cy), ec);
+    }
+    // Chunks are independent: compressed and written in parallel (zstd and fsync dominate).
+    std::vector<Status> results(static_cast<std::size_t>(rows * cols));
+    tbb::parallel_for(0, rows * cols, [&](int i) {
+        const int cy = i / cols;
+        const int cx = i % cols;
+        // Edge chunks are stored whole, the part outside the image at the fill value.
+        const cv::Rect inside = cv::Rect(cx * chunkW, cy * chunkH, chunkW, chunkH) &
+                                cv::Rect(0, 0, image.cols, image.rows);
+        cv::Mat chunk(chunkH, chunkW, image.type(), cv::Scalar(0));
+        image(inside).copyTo(chunk(cv::Rect(0, 0, inside.width, inside.height)));
+        auto bytes = compress(chunk.data, chunk.total() * chunk.elemSize(), typesize, options_);
+        results[static_cast<std::size_t>(i)] =
+            bytes ? writeFileUnsynced(dir / std::to_string(cy) / std::to_string(cx), *bytes)
+                  : Status(tl::unexpected(bytes.error()));
+    });
+    for (const auto& r : results) {
+        if (!r) {
+            return r;
+        }
+    }
+    return {};
+}
+
+Status OmeZarrWriter::append(const cv::Mat& slice, double thicknessUm) {
+    const int type = bits_ == 16 ? CV_16UC1 : CV_8UC1;
+    if (slice.type() != type || slice.size() != levelSizes_.front()) {
+        return fail(ErrorCode::InvalidArgument,
+                    "ome-zarr: slice {} must be {}x{} {}-bit gray, got {}x{} type {}", depth(),
+                    levelSizes_.front().width, levelSizes_.front().height, bits_, slice.cols,
+                    slice.rows, slice.type());
+    }
+    if (!(thicknessUm > 0) || !std::isfinite(thicknessUm)) {
+        return fail(ErrorCode::InvalidArgument,
+                    "ome-zarr: slice {}: thickness must be > 0 µm, got {}", depth(), thicknessUm);
+    }
+    // Every level's chunks first, then the shapes that make them visible.
+    cv::Mat image = slice;
+    for (int level = 0; level < levels(); ++level) {
+        if (level > 0) {
+            // An exact 2×2 mean: an odd last row or column is left out, so the level's scale
+            // is exactly twice the one before.
+            const cv::Size size = levelSizes_[static_cast<std::size_t>(level)];
+            const cv::Rect even(0, 0, std::min(2 * size.width, image.cols),
+                                std::min(2 * size.height, image.rows));
+            cv::Mat half;
+            cv::resize(image(even), half, size, 0, 0, cv::INTER_AREA);
+            image = half;
+        }
+        if (auto ok = writeChunks(level, image); !ok) {
+            return ok;
+        }
+    }
+    // The chunks reach the disk before any metadata that makes them visible (one syncfs for
+    // all of them: an fsync per chunk cost more than compressing it).
+    if (auto ok = syncFileSystem(path_); !ok) {
+        return ok;
+    }
+    thicknesses_.push_back(thicknessUm);
+    for (int level = 0; level < levels(); ++level) {
+        if (auto ok = writeArrayMetadata(level); !ok) {
+            return ok;
+        }
+    }
+    return writeGroupMetadata();
+}
+
+Status writeOmeZarr(const fs::path& path, const Volume& volume, OmeZarrOptions options) {
+    const fs::path parent = path.has_parent_path() ? path.parent_path() : fs::path(".");
+    const fs::path temp = parent / fmt::format(".{}.tmp{}", path.filename().string(), ::getpid());
+    std::error_code ec;
+    fs::remove_all(temp, ec);
+    auto writer = OmeZarrWriter::create(temp, volume.width(), volume.height(), volume.bits(),
+                                        volume.spacingXUm(), volume.spacingYUm(),
+                                        path.filename().string(), options);
+    if (!writer) {
+        return tl::unexpected(writer.error());
+    }
+    for (int z = 0; z < volume.depth(); ++z) {
+        if (auto ok = writer->append(volume.slice(z),
+                                     volume.thicknessesUm()[static_cast<std::size_t>(z)]);
+            !ok) {
+            fs::remove_all(temp, ec);
+            return ok;
+        }
+    }
+    // A directory cannot be renamed over another: the old store goes first.
+    fs::remove_all(path, ec);
+    fs::rename(temp, path, ec);
+    if (ec) {
+        const std::string reason = ec.message();
+        fs::remove_all(temp, ec);
+        return fail(ErrorCode::Io, "ome-zarr: cannot move {} into place: {}", path.string(),
+                    reason);
+    }
+    return {};
+}
+
+}  // namespace microvol::pipeline
