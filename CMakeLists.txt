@@ -33,6 +33,7 @@ add_subdirectory(proto)
 add_subdirectory(pipeline)
 add_subdirectory(drivers)
 add_subdirectory(daemon)
+add_subdirectory(clients/python)
 
 if(MICROVOL_BUILD_TESTS)
     enable_testing()

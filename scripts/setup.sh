@@ -13,8 +13,8 @@ packages=(
   libsqlite3-dev libyaml-cpp-dev
   # exports: Blosc (zstd) for OME-Zarr chunks
   libblosc-dev
-  # the gRPC API
-  libgrpc++-dev libprotobuf-dev protobuf-compiler protobuf-compiler-grpc
+  # the gRPC API (python3-grpcio: the Python client in clients/python)
+  libgrpc++-dev libprotobuf-dev protobuf-compiler protobuf-compiler-grpc python3-grpcio
   # camera drivers (libusb: Aravis' pkg-config file needs it; aravis-tools: the fake GigE camera)
   libaravis-dev libusb-1.0-0-dev aravis-tools
   # V4L2 (libv4lconvert, static archives for the in-VM test; libjpeg for its MJPEG path) and

@@ -181,6 +181,7 @@ gtest_discover_tests(microvol_cli_tests TEST_FILTER "*Gige*" PROPERTIES LABELS c
 add_executable(microvol_integration_tests
     integration/daemon_test.cpp
     integration/live_volume_test.cpp
+    integration/python_client_test.cpp
     integration/slice_editing_test.cpp
 )
 target_link_libraries(microvol_integration_tests PRIVATE
@@ -194,8 +195,9 @@ target_compile_definitions(microvol_integration_tests PRIVATE
     MICROVOLD="$<TARGET_FILE:microvold>"
     MICROVOL_CLI="$<TARGET_FILE:microvol>"
     MICROVOL_SAMPLE_SERIES="${CMAKE_CURRENT_SOURCE_DIR}/data/deepslice-glta/sections-50pc"
-    MICROVOL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+    MICROVOL_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    MICROVOL_PYTHON_PATH="${PROJECT_BINARY_DIR}/clients/python")
 target_include_directories(microvol_integration_tests PRIVATE "${PROJECT_SOURCE_DIR}")
-add_dependencies(microvol_integration_tests microvold microvol)
+add_dependencies(microvol_integration_tests microvold microvol microvol_python_client)
 microvol_set_warnings(microvol_integration_tests)
 gtest_discover_tests(microvol_integration_tests PROPERTIES LABELS integration)

@@ -1,0 +1,72 @@
+#!/usr/bin/env python3
+"""Exercises clients/python against a running microvold (started by
+tests/integration/python_client_test.cpp): info, sessions, watch, render (and a refused render),
+export as OME-TIFF and PLY, and an OME-Zarr export, each checked with an independent reader.
+
+usage: client_check.py SOCKET SESSION SLICES OUT_DIR
+"""
+import os
+import struct
+import sys
+
+import grpc
+import meshio
+import tifffile
+import zarr
+
+from microvol_client import Client
+
+
+def png_size(data):
+    assert data[:8] == b"\x89PNG\r\n\x1a\n", "not a PNG"
+    width, height = struct.unpack(">II", data[16:24])
+    return width, height
+
+
+def main():
+    socket, session, slices, out = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+    with Client(socket, client="client-check") as c:
+        info = c.info()
+        assert info["api_version"] == "v1", info
+        assert "drebin" in info["classifiers"], info
+        assert any(int(s["id"]) == session for s in c.sessions())
+
+        # Subscribe first ("watching" means it stands), then read the state: no event is missed.
+        events = c.watch(session)
+        assert next(events)["kind"] == "watching"
+        state = next(s for s in c.sessions() if int(s["id"]) == session)
+        done = int(state.get("volume_slices", 0))
+        while done < slices:
+            e = next(events)
+            if e["kind"] == "volume":
+                done = int(e["count"])
+        events.close()
+
+        png = c.render(session, width=200, height=120, classifier="drebin", azimuth_deg=30)
+        assert png_size(png) == (200, 120), png_size(png)
+        try:
+            c.render(session, classifier="mip")
+            raise AssertionError("a render with classifier 'mip' was accepted")
+        except grpc.RpcError as e:
+            assert e.code() == grpc.StatusCode.INVALID_ARGUMENT, e.code()
+            assert "mip" in e.details(), e.details()
+
+        tiff = os.path.join(out, "py.ome.tif")
+        result = c.export(session, tiff)
+        assert result["bytes"] == os.path.getsize(tiff), result
+        assert tifffile.imread(tiff).shape[0] == slices
+
+        ply = os.path.join(out, "py.ply")
+        c.export(session, ply, format="ply", level=200)
+        mesh = meshio.read(ply)
+        assert len(mesh.cells_dict["triangle"]) > 100
+
+        store = os.path.abspath(os.path.join(out, "py.ome.zarr"))
+        progress = list(c.export_zarr(session, store))
+        assert int(progress[-1]["slices"]) == slices, progress
+        assert zarr.open_group(store, mode="r")["0"].shape[0] == slices
+    print("ok")
+
+
+if __name__ == "__main__":
+    main()
