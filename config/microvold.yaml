@@ -24,3 +24,14 @@ capture_backlog: 16
 # Committed slices waiting for processing, per session (beyond: stored, processed at the next
 # start): 1..1000000.
 processing_queue: 4096
+
+# Remote access (off while tcp_listen is empty): the same API on a TCP address, only with TLS
+# and bearer tokens; plaintext TCP is refused at startup. See the README, "Remote access".
+# HOST:PORT to listen on, e.g. 0.0.0.0:7443.
+tcp_listen: ""
+# PEM certificate chain and private key of this daemon (needed with tcp_listen).
+tls_cert: ""
+tls_key: ""
+# YAML file of hashed tokens with their roles (viewer or operator); `microvol token` makes
+# entries. Needed with tcp_listen.
+token_file: ""

@@ -22,8 +22,8 @@ packages=(
   libv4l-dev libjpeg62-turbo-dev libcamera-dev libcamera-ipa
   # the V4L2 kernel test: Debian's kernel (fetched with apt-get download), busybox, qemu
   qemu-system-x86 busybox-static cpio xz-utils
-  # tests and benchmarks
-  libgtest-dev libgmock-dev libbenchmark-dev
+  # tests and benchmarks (openssl: certificates for the remote access test)
+  libgtest-dev libgmock-dev libbenchmark-dev openssl
   # peer comparison in bench/peers and independent checks in tests (tifffile: OME-TIFF interop;
   # zarr and numcodecs: OME-Zarr; meshio: PLY/STL meshes)
   python3 python3-numpy python3-opencv python3-tifffile python3-zarr python3-numcodecs

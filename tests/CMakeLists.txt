@@ -182,6 +182,7 @@ add_executable(microvol_integration_tests
     integration/daemon_test.cpp
     integration/live_volume_test.cpp
     integration/python_client_test.cpp
+    integration/remote_access_test.cpp
     integration/slice_editing_test.cpp
 )
 target_link_libraries(microvol_integration_tests PRIVATE

@@ -14,6 +14,7 @@
 
 #include "daemon/config/daemon_config.h"
 #include "daemon/rpc/microvol_service.h"
+#include "daemon/rpc/remote_access.h"
 #include "daemon/session/event_bus.h"
 #include "daemon/session/live_sessions.h"
 #include "daemon/session/session_capture.h"
@@ -90,7 +91,8 @@ int runDaemon(int argc, char** argv) {
                                           {"render_threads", config.renderThreads},
                                           {"render_backlog", config.renderBacklog},
                                           {"capture_backlog", config.captureBacklog},
-                                          {"processing_queue", config.processingQueue}}
+                                          {"processing_queue", config.processingQueue},
+                                          {"tcp_listen", config.tcpListen}}
                                .dump());
         return 0;
     }
@@ -128,6 +130,20 @@ int runDaemon(int argc, char** argv) {
     fs::remove(socketPath, ec);  // a stale socket of a previous run
     grpc::ServerBuilder builder;
     builder.AddListeningPort("unix:" + socketPath, grpc::InsecureServerCredentials());
+    int tcpPort = 0;
+    if (!config.tcpListen.empty()) {
+        auto tokens = loadTokenFile(config.tokenFile);
+        if (!tokens) {
+            fmt::print(stderr, "microvold: {}\n", tokens.error().message());
+            return 2;
+        }
+        auto credentials = remoteCredentials(config.tlsCert, config.tlsKey, std::move(*tokens));
+        if (!credentials) {
+            fmt::print(stderr, "microvold: {}\n", credentials.error().message());
+            return 2;
+        }
+        builder.AddListeningPort(config.tcpListen, *credentials, &tcpPort);
+    }
     builder.RegisterService(&service);
     builder.SetMaxReceiveMessageSize(64 << 20);
     std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
@@ -137,6 +153,13 @@ int runDaemon(int argc, char** argv) {
     }
     ::chmod(socketPath.c_str(), 0660);  // the socket's permissions are its access control
     logger->info("listening on unix:{} (data in {})", socketPath, dataDir);
+    if (!config.tcpListen.empty()) {
+        if (tcpPort == 0) {
+            fmt::print(stderr, "microvold: cannot listen on {}\n", config.tcpListen);
+            return 1;
+        }
+        logger->info("listening on {} with TLS and tokens (port {})", config.tcpListen, tcpPort);
+    }
 
     int signal = 0;
     sigwait(&stopSignals, &signal);

@@ -13,6 +13,7 @@ add_executable(microvol
     report.cpp
     segment_command.cpp
     slice_commands.cpp
+    token_command.cpp
     volume_commands.cpp
     zones_command.cpp
 )
@@ -20,6 +21,7 @@ target_link_libraries(microvol PRIVATE
     microvol_pipeline
     microvol_drivers
     microvol_proto
+    microvol_config
     CLI11::CLI11
     nlohmann_json::nlohmann_json
     TBB::tbb

@@ -35,6 +35,7 @@ Command addSessionCommand(CLI::App& app);
 Command addSliceCommand(CLI::App& app);
 Command addSlicesCommand(CLI::App& app);
 Command addSnapCommand(CLI::App& app);
+Command addTokenCommand(CLI::App& app);
 Command addWatchCommand(CLI::App& app);
 Command addZonesCommand(CLI::App& app);
 

@@ -55,10 +55,8 @@ struct WatchOptions {
 int runWatch(const WatchOptions& o) {
     constexpr std::string_view kName = "watch";
     auto stub = connect();
-    grpc::ClientContext context;
-    if (o.timeoutS > 0) {
-        context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(o.timeoutS));
-    }
+    auto contextPointer = contextWithDeadline(std::chrono::seconds(o.timeoutS));  // 0: none
+    grpc::ClientContext& context = *contextPointer;
     v1::WatchEventsRequest request;
     request.set_session_id(o.session);
     auto reader = stub->WatchEvents(&context, request);

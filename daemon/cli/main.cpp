@@ -5,7 +5,10 @@
 
 #include <CLI/CLI.hpp>
 
+#include <fmt/core.h>
+
 #include "daemon/cli/commands.h"
+#include "daemon/cli/daemon_client.h"
 #include "daemon/cli/report.h"
 
 int main(int argc, char** argv) {
@@ -27,11 +30,16 @@ int main(int argc, char** argv) {
         microvol::cli::addServeGigeCommand(app), microvol::cli::addWatchCommand(app),
         microvol::cli::addExportCommand(app),    microvol::cli::addSliceCommand(app),
         microvol::cli::addPreviewCommand(app),   microvol::cli::addImportCommand(app),
+        microvol::cli::addTokenCommand(app),
     };
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
         return app.exit(e);
+    }
+    if (auto ok = microvol::cli::checkRemoteOptions(); !ok) {
+        fmt::print(stderr, "microvol: {}\n", ok.error().message());
+        return microvol::cli::kExitFailure;
     }
     for (const auto& command : commands) {
         if (command.subcommand->parsed()) {

@@ -12,7 +12,7 @@ namespace {
 
 constexpr const char* kKnownKeys =
     "data_dir, socket, log_level, render_threads, render_backlog, capture_backlog, "
-    "processing_queue";
+    "processing_queue, tcp_listen, tls_cert, tls_key, token_file";
 
 struct IntegerKey {
     const char* key;
@@ -82,6 +82,14 @@ Result<DaemonConfig> parseConfig(const std::string& yaml, const std::string& sou
             target = &config.socket;
         } else if (key == "log_level") {
             target = &config.logLevel;
+        } else if (key == "tcp_listen") {
+            target = &config.tcpListen;
+        } else if (key == "tls_cert") {
+            target = &config.tlsCert;
+        } else if (key == "tls_key") {
+            target = &config.tlsKey;
+        } else if (key == "token_file") {
+            target = &config.tokenFile;
         } else {
             return fail(ErrorCode::InvalidArgument, "{}: unknown key '{}' (known: {})", source, key,
                         kKnownKeys);
@@ -91,6 +99,19 @@ Result<DaemonConfig> parseConfig(const std::string& yaml, const std::string& sou
             return tl::unexpected(value.error());
         }
         *target = *value;
+    }
+    if (!config.tcpListen.empty()) {
+        if (config.tlsCert.empty() || config.tlsKey.empty()) {
+            return fail(ErrorCode::InvalidArgument,
+                        "{}: tcp_listen needs tls_cert and tls_key: microvold refuses plaintext "
+                        "TCP (reach the Unix socket over SSH instead)",
+                        source);
+        }
+        if (config.tokenFile.empty()) {
+            return fail(ErrorCode::InvalidArgument,
+                        "{}: tcp_listen needs token_file: remote clients must present a token",
+                        source);
+        }
     }
     return config;
 }

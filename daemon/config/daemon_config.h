@@ -20,6 +20,12 @@ struct DaemonConfig {
     int renderBacklog = 32;      // renders, exports and slice views waiting
     int captureBacklog = 16;     // capture requests waiting for their camera
     int processingQueue = 4096;  // committed slices waiting per session
+    // Remote access (off when tcpListen is empty): the same API on a TCP address, only with TLS
+    // and bearer tokens (daemon/rpc/remote_access.h). Plaintext TCP is refused.
+    std::string tcpListen;  // "HOST:PORT"
+    std::string tlsCert;    // PEM certificate chain of the daemon
+    std::string tlsKey;     // PEM private key
+    std::string tokenFile;  // YAML list of hashed tokens with roles
 };
 
 Result<DaemonConfig> loadConfig(const std::filesystem::path& file);

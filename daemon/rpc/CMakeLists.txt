@@ -1,10 +1,12 @@
 # microvol_rpc: the gRPC adapter (the only code that includes gRPC headers besides the CLI's
 # client calls).
+find_package(OpenSSL REQUIRED)  # constant-time comparison of token hashes
 add_library(microvol_rpc STATIC
     convert.cpp
     microvol_service.cpp
     newest_volume.cpp
     export_parameters.cpp
+    remote_access.cpp
     render_parameters.cpp
     slice_rpcs.cpp
     status.cpp
@@ -14,6 +16,6 @@ add_library(microvol_rpc STATIC
 )
 target_link_libraries(microvol_rpc
     PUBLIC microvol_proto microvol_store microvol_session
-    PRIVATE microvol_drivers microvol_pipeline opencv_imgcodecs
+    PRIVATE microvol_drivers microvol_pipeline opencv_imgcodecs yaml-cpp OpenSSL::Crypto microvol_config
 )
 microvol_set_warnings(microvol_rpc)

@@ -21,12 +21,18 @@ namespace microvol::testing {
 
 class Daemon {
   public:
-    explicit Daemon(const std::filesystem::path& dataDir)
+    // `config`: a microvold.yaml to start with (its data_dir is overridden by `dataDir`).
+    explicit Daemon(const std::filesystem::path& dataDir, const std::filesystem::path& config = {})
         : socket_((dataDir / "microvold.sock").string()) {
         pid_ = ::fork();
         if (pid_ == 0) {
-            ::execl(MICROVOLD, MICROVOLD, "--data-dir", dataDir.c_str(), "--log-level", "warn",
-                    static_cast<char*>(nullptr));
+            if (config.empty()) {
+                ::execl(MICROVOLD, MICROVOLD, "--data-dir", dataDir.c_str(), "--log-level", "warn",
+                        static_cast<char*>(nullptr));
+            } else {
+                ::execl(MICROVOLD, MICROVOLD, "--config", config.c_str(), "--data-dir",
+                        dataDir.c_str(), "--log-level", "warn", static_cast<char*>(nullptr));
+            }
             ::_exit(127);
         }
         channel_ = grpc::CreateChannel("unix:" + socket_, grpc::InsecureChannelCredentials());

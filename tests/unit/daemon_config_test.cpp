@@ -16,6 +16,24 @@ TEST(DaemonConfig, TheShippedFileIsValidAndDocumentsEveryKey) {
     EXPECT_EQ(config->renderBacklog, defaults.renderBacklog);
     EXPECT_EQ(config->captureBacklog, defaults.captureBacklog);
     EXPECT_EQ(config->processingQueue, defaults.processingQueue);
+    EXPECT_EQ(config->tcpListen, "");  // remote access is off by default
+}
+
+TEST(DaemonConfig, TcpNeedsTlsAndTokens) {
+    auto plain = parseConfig("tcp_listen: 0.0.0.0:7443\ntoken_file: /t.yaml\n", "test.yaml");
+    ASSERT_FALSE(plain);
+    EXPECT_NE(plain.error().message().find("refuses plaintext TCP"), std::string::npos)
+        << plain.error().message();
+    auto tokenless =
+        parseConfig("tcp_listen: 0.0.0.0:7443\ntls_cert: /c.pem\ntls_key: /k.pem\n", "test.yaml");
+    ASSERT_FALSE(tokenless);
+    EXPECT_NE(tokenless.error().message().find("tcp_listen needs token_file"), std::string::npos);
+    auto remote = parseConfig(
+        "tcp_listen: 0.0.0.0:7443\ntls_cert: /c.pem\ntls_key: /k.pem\ntoken_file: /t.yaml\n",
+        "test.yaml");
+    ASSERT_TRUE(remote) << remote.error().message();
+    EXPECT_EQ(remote->tcpListen, "0.0.0.0:7443");
+    EXPECT_EQ(remote->tokenFile, "/t.yaml");
 }
 
 TEST(DaemonConfig, StrictAboutKeysTypesAndSyntax) {
@@ -23,7 +41,8 @@ TEST(DaemonConfig, StrictAboutKeysTypesAndSyntax) {
     ASSERT_FALSE(unknown);
     EXPECT_EQ(unknown.error().message(),
               "test.yaml: unknown key 'sokcet' (known: data_dir, socket, log_level, "
-              "render_threads, render_backlog, capture_backlog, processing_queue)");
+              "render_threads, render_backlog, capture_backlog, processing_queue, tcp_listen, "
+              "tls_cert, tls_key, token_file)");
     auto bound = parseConfig("render_backlog: 0\n", "test.yaml");
     ASSERT_FALSE(bound);
     EXPECT_EQ(bound.error().message(),

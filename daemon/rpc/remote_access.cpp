@@ -1,0 +1,168 @@
+#include "daemon/rpc/remote_access.h"
+
+#include "daemon/config/token_hash.h"
+
+#include <openssl/crypto.h>
+
+#include <array>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include <fmt/format.h>
+#include <grpcpp/security/auth_metadata_processor.h>
+#include <yaml-cpp/yaml.h>
+
+namespace microvol::daemon {
+
+namespace {
+
+// What a viewer may call: reading, rendering, and exports streamed to the caller.
+const std::set<std::string, std::less<>> kViewerMethods{
+    "GetServerInfo",       "ListSessions", "GetSession",      "ListCameras",
+    "ListSlices",          "GetSlice",     "GetRegistration", "BlinkSlices",
+    "PreviewSegmentation", "Render",       "Export",          "WatchEvents",
+};
+
+Result<std::string> readFile(const std::filesystem::path& file, std::string_view what) {
+    std::ifstream in(file, std::ios::binary);
+    if (!in) {
+        return fail(ErrorCode::NotFound, "{}: cannot read the {}", file.string(), what);
+    }
+    std::ostringstream text;
+    text << in.rdbuf();
+    return text.str();
+}
+
+class TokenCheck final : public grpc::AuthMetadataProcessor {
+  public:
+    explicit TokenCheck(std::vector<TokenEntry> tokens) : tokens_(std::move(tokens)) {}
+
+    bool IsBlocking() const override { return false; }  // a hash and a table lookup
+
+    grpc::Status Process(const InputMetadata& metadata, grpc::AuthContext* context,
+                         OutputMetadata* consumed, OutputMetadata*) override {
+        const auto header = metadata.find("authorization");
+        constexpr std::string_view kBearer = "Bearer ";
+        if (header == metadata.end() ||
+            std::string_view(header->second.data(), header->second.size()).substr(0, 7) !=
+                kBearer) {
+            return {grpc::StatusCode::UNAUTHENTICATED,
+                    "microvold: a bearer token is required (metadata 'authorization: Bearer "
+                    "<token>')"};
+        }
+        const std::string token(header->second.data() + kBearer.size(),
+                                header->second.size() - kBearer.size());
+        const std::string hash = sha256Hex(token);
+        const TokenEntry* match = nullptr;
+        for (const auto& entry : tokens_) {
+            // Constant time: the comparison does not tell how much of a guess was right.
+            if (entry.sha256.size() == hash.size() &&
+                CRYPTO_memcmp(entry.sha256.data(), hash.data(), hash.size()) == 0) {
+                match = &entry;
+            }
+        }
+        if (match == nullptr) {
+            return {grpc::StatusCode::UNAUTHENTICATED, "microvold: unknown token"};
+        }
+        const auto path = metadata.find(":path");
+        const std::string method = path == metadata.end()
+                                       ? std::string()
+                                       : std::string(path->second.data(), path->second.size());
+        if (requiredRole(method) == Role::Operator && match->role != Role::Operator) {
+            return {grpc::StatusCode::PERMISSION_DENIED,
+                    fmt::format("microvold: token '{}' ({}) may not call {}: it needs the "
+                                "operator role",
+                                match->name, roleName(match->role),
+                                method.substr(method.rfind('/') + 1))};
+        }
+        context->AddProperty("microvol-token", match->name);
+        context->AddProperty("microvol-role", std::string(roleName(match->role)));
+        context->SetPeerIdentityPropertyName("microvol-token");
+        consumed->insert(std::make_pair(std::string("authorization"),
+                                        std::string(header->second.data(), header->second.size())));
+        return grpc::Status::OK;
+    }
+
+  private:
+    const std::vector<TokenEntry> tokens_;
+};
+
+}  // namespace
+
+std::string_view roleName(Role role) {
+    return role == Role::Operator ? "operator" : "viewer";
+}
+
+Role requiredRole(std::string_view method) {
+    const std::string_view name = method.substr(method.rfind('/') + 1);
+    return kViewerMethods.count(name) != 0 ? Role::Viewer : Role::Operator;
+}
+
+Result<std::vector<TokenEntry>> loadTokenFile(const std::filesystem::path& file) {
+    auto text = readFile(file, "token file");
+    if (!text) {
+        return tl::unexpected(text.error());
+    }
+    YAML::Node root;
+    try {
+        root = YAML::Load(*text);
+    } catch (const YAML::Exception& e) {
+        return fail(ErrorCode::InvalidArgument, "{}: malformed YAML: {}", file.string(), e.what());
+    }
+    if (!root.IsMap() || !root["tokens"] || !root["tokens"].IsSequence()) {
+        return fail(ErrorCode::InvalidArgument, "{}: expected 'tokens:' with a list of entries",
+                    file.string());
+    }
+    std::vector<TokenEntry> tokens;
+    std::size_t index = 0;
+    for (const auto& node : root["tokens"]) {
+        const auto where = fmt::format("{}: token {}", file.string(), index++);
+        if (!node.IsMap() || !node["name"] || !node["role"] || !node["sha256"]) {
+            return fail(ErrorCode::InvalidArgument, "{}: needs name, role and sha256", where);
+        }
+        TokenEntry entry;
+        entry.name = node["name"].as<std::string>();
+        const auto role = node["role"].as<std::string>();
+        if (role != "viewer" && role != "operator") {
+            return fail(ErrorCode::InvalidArgument,
+                        "{} ('{}'): role must be viewer or operator, got '{}'", where, entry.name,
+                        role);
+        }
+        entry.role = role == "operator" ? Role::Operator : Role::Viewer;
+        entry.sha256 = node["sha256"].as<std::string>();
+        const bool hex = entry.sha256.size() == 64 &&
+                         entry.sha256.find_first_not_of("0123456789abcdef") == std::string::npos;
+        if (!hex) {
+            return fail(ErrorCode::InvalidArgument,
+                        "{} ('{}'): sha256 must be 64 lower-case hex digits (the hash, never the "
+                        "token itself)",
+                        where, entry.name);
+        }
+        tokens.push_back(std::move(entry));
+    }
+    if (tokens.empty()) {
+        return fail(ErrorCode::InvalidArgument, "{}: holds no tokens", file.string());
+    }
+    return tokens;
+}
+
+Result<std::shared_ptr<grpc::ServerCredentials>> remoteCredentials(
+    const std::filesystem::path& certificate, const std::filesystem::path& key,
+    std::vector<TokenEntry> tokens) {
+    auto chain = readFile(certificate, "TLS certificate");
+    if (!chain) {
+        return tl::unexpected(chain.error());
+    }
+    auto privateKey = readFile(key, "TLS key");
+    if (!privateKey) {
+        return tl::unexpected(privateKey.error());
+    }
+    grpc::SslServerCredentialsOptions options;
+    options.pem_key_cert_pairs.push_back({*privateKey, *chain});
+    auto credentials = grpc::SslServerCredentials(options);
+    credentials->SetAuthMetadataProcessor(std::make_shared<TokenCheck>(std::move(tokens)));
+    return credentials;
+}
+
+}  // namespace microvol::daemon

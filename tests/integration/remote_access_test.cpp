@@ -1,0 +1,210 @@
+// Remote access through the real microvold: a TLS listener on 127.0.0.1 with a certificate made
+// here by the openssl tool, tokens hashed by sha256sum (not by microvol's code), and the real
+// gRPC client and CLI. The happy path for each role, every refusal, plaintext TCP refused at
+// startup, and the Unix socket unaffected.
+
+#include <netinet/in.h>
+#include <sys/socket.h>
+
+#include <fstream>
+
+#include <gtest/gtest.h>
+
+#include "tests/support/daemon_process.h"
+#include "tests/support/scratch.h"
+
+namespace microvol {
+namespace {
+
+namespace fs = std::filesystem;
+using testing::Daemon;
+
+constexpr const char* kOperatorToken = "operator-token-7f3a9c";
+constexpr const char* kViewerToken = "viewer-token-51b2e8";
+
+// A TCP port nobody listens on now (the kernel picks it).
+int freePort() {
+    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in address{};
+    address.sin_family = AF_INET;
+    address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    ::bind(fd, reinterpret_cast<sockaddr*>(&address), sizeof address);
+    socklen_t length = sizeof address;
+    ::getsockname(fd, reinterpret_cast<sockaddr*>(&address), &length);
+    ::close(fd);
+    return ntohs(address.sin_port);
+}
+
+std::string readFile(const fs::path& file) {
+    std::ifstream in(file);
+    return {std::istreambuf_iterator<char>(in), {}};
+}
+
+class RemoteAccessTest : public ::testing::Test {
+  protected:
+    void SetUp() override {
+        if (testing::runCommand("openssl version").exitCode != 0) {
+            GTEST_SKIP() << "the openssl tool is not installed (scripts/setup.sh installs it)";
+        }
+        const std::string d = dir_.path().string();
+        // A CA and a server certificate for localhost / 127.0.0.1 signed by it.
+        const auto made = testing::runCommand(
+            "cd " + d +
+            " && openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes "
+            "-keyout ca.key -out ca.pem -days 2 -subj /CN=microvol-test-ca"
+            " && openssl req -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes "
+            "-keyout server.key -out server.csr -subj /CN=localhost"
+            " && printf 'subjectAltName=DNS:localhost,IP:127.0.0.1' > san.cnf"
+            " && openssl x509 -req -in server.csr -CA ca.pem -CAkey ca.key -CAcreateserial "
+            "-out server.pem -days 2 -extfile san.cnf");
+        ASSERT_EQ(made.exitCode, 0) << made.output;
+        const auto hash = [](const std::string& token) {
+            auto r = testing::runCommand("printf %s '" + token + "' | sha256sum | cut -d' ' -f1");
+            return r.output.substr(0, 64);
+        };
+        std::ofstream(dir_.path() / "tokens.yaml")
+            << "tokens:\n"
+            << "  - name: microscope-pc\n    role: operator\n    sha256: " << hash(kOperatorToken)
+            << "\n  - name: render-node\n    role: viewer\n    sha256: " << hash(kViewerToken)
+            << "\n";
+        std::ofstream(dir_.path() / "viewer.token") << kViewerToken << "\n";
+        port_ = freePort();
+        std::ofstream(dir_.path() / "microvold.yaml") << "tcp_listen: 127.0.0.1:" << port_ << "\n"
+                                                      << "tls_cert: " << d << "/server.pem\n"
+                                                      << "tls_key: " << d << "/server.key\n"
+                                                      << "token_file: " << d << "/tokens.yaml\n";
+    }
+
+    // A TLS client of the daemon's TCP listener, trusting the test CA.
+    std::unique_ptr<v1::Microvol::Stub> remoteStub() {
+        grpc::SslCredentialsOptions tls;
+        tls.pem_root_certs = readFile(dir_.path() / "ca.pem");
+        auto channel =
+            grpc::CreateChannel("localhost:" + std::to_string(port_), grpc::SslCredentials(tls));
+        return v1::Microvol::NewStub(channel);
+    }
+    static std::unique_ptr<grpc::ClientContext> withToken(const std::string& token) {
+        auto c = testing::context();
+        if (!token.empty()) {
+            c->AddMetadata("authorization", "Bearer " + token);
+        }
+        return c;
+    }
+
+    testing::ScratchDir dir_{"microvol-remote"};
+    int port_ = 0;
+};
+
+TEST_F(RemoteAccessTest, TokensAndRolesOverTls) {
+    Daemon daemon(dir_.path(), dir_.path() / "microvold.yaml");
+    ASSERT_TRUE(daemon.ready());
+    auto remote = remoteStub();
+
+    // Operator: may create a session and capture into it.
+    v1::CreateSessionRequest create;
+    create.set_specimen("remote");
+    create.set_pixel_size_um(4);
+    create.set_default_thickness_um(50);
+    create.set_camera_uri("replay:" + std::string(MICROVOL_SAMPLE_SERIES));
+    v1::Session session;
+    const auto created = remote->CreateSession(withToken(kOperatorToken).get(), create, &session);
+    ASSERT_TRUE(created.ok()) << created.error_message();
+    v1::CaptureSliceRequest capture;
+    capture.set_session_id(session.id());
+    v1::Slice slice;
+    const auto captured = remote->CaptureSlice(withToken(kOperatorToken).get(), capture, &slice);
+    EXPECT_TRUE(captured.ok()) << captured.error_message();
+
+    // Viewer: may list and read, may not capture or change sessions.
+    v1::ListSessionsResponse sessions;
+    const auto listed = remote->ListSessions(withToken(kViewerToken).get(), {}, &sessions);
+    ASSERT_TRUE(listed.ok()) << listed.error_message();
+    EXPECT_EQ(sessions.sessions_size(), 1);
+    const auto refused = remote->CaptureSlice(withToken(kViewerToken).get(), capture, &slice);
+    EXPECT_EQ(refused.error_code(), grpc::StatusCode::PERMISSION_DENIED);
+    EXPECT_NE(refused.error_message().find(
+                  "token 'render-node' (viewer) may not call CaptureSlice: it needs the operator"),
+              std::string::npos)
+        << refused.error_message();
+    const auto noSession = remote->CreateSession(withToken(kViewerToken).get(), create, &session);
+    EXPECT_EQ(noSession.error_code(), grpc::StatusCode::PERMISSION_DENIED);
+
+    // No token, an unknown token: UNAUTHENTICATED.
+    v1::ServerInfo info;
+    const auto missing = remote->GetServerInfo(withToken("").get(), {}, &info);
+    EXPECT_EQ(missing.error_code(), grpc::StatusCode::UNAUTHENTICATED);
+    EXPECT_NE(missing.error_message().find("a bearer token is required"), std::string::npos)
+        << missing.error_message();
+    const auto wrong = remote->GetServerInfo(withToken("guessed-token").get(), {}, &info);
+    EXPECT_EQ(wrong.error_code(), grpc::StatusCode::UNAUTHENTICATED);
+    EXPECT_EQ(wrong.error_message(), "microvold: unknown token");
+
+    // The Unix socket is unaffected: no token needed.
+    EXPECT_TRUE(daemon.stub().GetServerInfo(testing::context().get(), {}, &info).ok());
+
+    // The CLI over TLS with the viewer's token file: it can list, not capture.
+    const std::string cli = std::string(MICROVOL_CLI) +
+                            " --address localhost:" + std::to_string(port_) + " --token-file " +
+                            (dir_.path() / "viewer.token").string() + " --ca " +
+                            (dir_.path() / "ca.pem").string();
+    const auto cliList = testing::runCommand(cli + " session list");
+    EXPECT_EQ(cliList.exitCode, 0) << cliList.output;
+    EXPECT_NE(cliList.output.find("\"specimen\":\"remote\""), std::string::npos) << cliList.output;
+    const auto cliCapture = testing::runCommand(cli + " capture --session " +
+                                                std::to_string(session.id()) + " --thickness 50");
+    EXPECT_NE(cliCapture.exitCode, 0);
+    EXPECT_NE(cliCapture.output.find("needs the operator role"), std::string::npos)
+        << cliCapture.output;
+    // The Python client over TLS with a token.
+    if (testing::runCommand("/usr/bin/python3 -c 'import grpc'").exitCode == 0) {
+        const auto py = testing::runCommand(
+            "PYTHONPATH=" MICROVOL_PYTHON_PATH
+            " /usr/bin/python3 -c \"import grpc; "
+            "from microvol_client import Client; "
+            "c = Client('localhost:" +
+            std::to_string(port_) + "', token='" + kViewerToken + "', ca='" +
+            (dir_.path() / "ca.pem").string() +
+            "'); print(c.info()['api_version'], len(c.sessions())); "
+            "bad = Client('localhost:" +
+            std::to_string(port_) + "', token='nope', ca='" + (dir_.path() / "ca.pem").string() +
+            "')\ntry:\n    bad.info()\nexcept grpc.RpcError as e:\n    print(e.code().name)\"");
+        EXPECT_EQ(py.exitCode, 0) << py.output;
+        EXPECT_NE(py.output.find("v1 1"), std::string::npos) << py.output;
+        EXPECT_NE(py.output.find("UNAUTHENTICATED"), std::string::npos) << py.output;
+    }
+    const auto noToken = testing::runCommand(
+        std::string(MICROVOL_CLI) + " --address localhost:" + std::to_string(port_) + " info");
+    EXPECT_NE(noToken.exitCode, 0);
+    EXPECT_NE(noToken.output.find("--address needs --token-file"), std::string::npos)
+        << noToken.output;
+}
+
+TEST_F(RemoteAccessTest, PlaintextTcpIsRefusedAtStartup) {
+    std::ofstream(dir_.path() / "plain.yaml")
+        << "tcp_listen: 127.0.0.1:" << port_ << "\n"
+        << "token_file: " << (dir_.path() / "tokens.yaml") << "\n";
+    const auto run = testing::runCommand(std::string(MICROVOLD) + " --config " +
+                                         (dir_.path() / "plain.yaml").string() + " --data-dir " +
+                                         dir_.path().string() + " --check-config");
+    EXPECT_NE(run.exitCode, 0);
+    EXPECT_NE(run.output.find("tcp_listen needs tls_cert and tls_key: microvold refuses plaintext "
+                              "TCP"),
+              std::string::npos)
+        << run.output;
+    std::ofstream(dir_.path() / "bad-tokens.yaml")
+        << "tokens:\n  - name: x\n    role: admin\n    sha256: " << std::string(64, 'a') << "\n";
+    std::ofstream(dir_.path() / "bad.yaml")
+        << "tcp_listen: 127.0.0.1:" << port_ << "\ntls_cert: " << (dir_.path() / "server.pem")
+        << "\ntls_key: " << (dir_.path() / "server.key")
+        << "\ntoken_file: " << (dir_.path() / "bad-tokens.yaml") << "\n";
+    const auto badRole = testing::runCommand(std::string(MICROVOLD) + " --config " +
+                                             (dir_.path() / "bad.yaml").string() + " --data-dir " +
+                                             dir_.path().string());
+    EXPECT_NE(badRole.exitCode, 0);
+    EXPECT_NE(badRole.output.find("role must be viewer or operator, got 'admin'"),
+              std::string::npos)
+        << badRole.output;
+}
+
+}  // namespace
+}  // namespace microvol
