@@ -80,6 +80,9 @@ online render --session "$session" -o "$out_dir/renders/density-az30-el30.png" -
   --height 512 --classifier density --l-inf 60 --l-sup 230 --l 150 --exp-constant 300 \
   --opacity-scale 0.3 --azimuth 30 --elevation 30
 online export --session "$session" -o "$out_dir/volume/series.ome.tif"
+rm -rf "$out_dir/volume/series.ome.zarr"  # an OME-Zarr store is never overwritten in place
+online export --session "$session" -o "$out_dir/volume/series.ome.zarr"
+online export --session "$session" -o "$out_dir/volume/tissue.stl" --iso 200
 online slices --session "$session" > "$out_dir/volume/slices.jsonl"
 kill "$daemon_pid"
 wait "$daemon_pid" || true
@@ -99,6 +102,8 @@ demo: done. Results:
   $out_dir/ihc/{merged,mask,preview}.png  nuclei of the IHC section (hematoxylin channel)
   $out_dir/ihc/zoned.png               tissue zones mapped to their gray ranges
   $out_dir/volume/series.ome.tif       the live volume microvold built, exported (4x4x50 µm)
+  $out_dir/volume/series.ome.zarr      the same as an OME-Zarr pyramid (napari, Fiji/MoBIE)
+  $out_dir/volume/tissue.stl           the tissue's surface mesh in µm (gray level 200)
   $out_dir/volume/slices.jsonl         every captured slice as the daemon stored it
   $out_dir/daemon-data/                microvold's store: catalog.sqlite and the raw slices
   $out_dir/renders/*.png               views rendered by microvold (Drebin, Levoy, density)

@@ -109,7 +109,17 @@ int exportOffline(const ExportOptions& o, pipeline::ExportFormat format,
     } else {
         pipeline::OmeZarrOptions options;
         options.chunk = o.chunk;
-        if (auto ok = pipeline::writeOmeZarr(o.output, *volume, options); !ok) {
+        const bool showProgress = ::isatty(STDERR_FILENO) != 0;
+        const auto progress = [&](int written, int total) {
+            if (showProgress) {
+                fmt::print(stderr, "\rmicrovol export: {} of {} slices", written, total);
+            }
+        };
+        const auto ok = pipeline::writeOmeZarr(o.output, *volume, options, progress);
+        if (showProgress) {
+            fmt::print(stderr, "\n");
+        }
+        if (!ok) {
             return reportError(kName, ok.error());
         }
         result["slices"] = volume->depth();

@@ -237,7 +237,8 @@ Status OmeZarrWriter::append(const cv::Mat& slice, double thicknessUm) {
     return writeGroupMetadata();
 }
 
-Status writeOmeZarr(const fs::path& path, const Volume& volume, OmeZarrOptions options) {
+Status writeOmeZarr(const fs::path& path, const Volume& volume, OmeZarrOptions options,
+                    const std::function<void(int written, int total)>& progress) {
     const fs::path parent = path.has_parent_path() ? path.parent_path() : fs::path(".");
     const fs::path temp = parent / fmt::format(".{}.tmp{}", path.filename().string(), ::getpid());
     std::error_code ec;
@@ -254,6 +255,9 @@ Status writeOmeZarr(const fs::path& path, const Volume& volume, OmeZarrOptions o
             !ok) {
             fs::remove_all(temp, ec);
             return ok;
+        }
+        if (progress) {
+            progress(z + 1, volume.depth());
         }
     }
     // A directory cannot be renamed over another: the old store goes first.

@@ -17,6 +17,7 @@
 // is kept under .zattrs "microvol".
 
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -70,8 +71,9 @@ class OmeZarrWriter {
 };
 
 // The whole volume as a new store at `path` (written beside it and renamed into place; an
-// existing store at `path` is replaced).
+// existing store at `path` is replaced). `progress`, if given, is told each slice written.
 Status writeOmeZarr(const std::filesystem::path& path, const Volume& volume,
-                    OmeZarrOptions options = {});
+                    OmeZarrOptions options = {},
+                    const std::function<void(int written, int total)>& progress = {});
 
 }  // namespace microvol::pipeline
