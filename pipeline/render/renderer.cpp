@@ -374,18 +374,9 @@ bool compositeBatch(const Frame& f, const Volume& volume, const Sampler<T>& s,
     return true;
 }
 
-// Compiled twice on x86-64: for AVX2/FMA machines (x86-64-v3, where the 8-lane vectors are one
-// register each) and for the baseline, chosen at load time; `flatten` pulls every helper into
-// each version.
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-#define MICROVOL_RENDER_TARGETS __attribute__((target_clones("arch=x86-64-v3", "default"), flatten))
-#else
-#define MICROVOL_RENDER_TARGETS
-#endif
-
 template <typename T>
-MICROVOL_RENDER_TARGETS std::uint64_t renderTile(const Frame& f, const PreparedVolume& prepared,
-                                                 const Sampler<T>& s, cv::Rect tile, cv::Mat& out) {
+std::uint64_t renderTile(const Frame& f, const PreparedVolume& prepared, const Sampler<T>& s,
+                         cv::Rect tile, cv::Mat& out) {
     const RenderParams& p = *f.params;
     const Volume& volume = prepared.volume();
     const glm::dvec3 boxMax(volume.width() - 0.5, volume.height() - 0.5, volume.depth() - 0.5);
@@ -469,6 +460,44 @@ MICROVOL_RENDER_TARGETS std::uint64_t renderTile(const Frame& f, const PreparedV
         }
     }
     return samples;
+}
+
+// The tile loop built twice: for the baseline ISA and, on x86-64, for AVX2/FMA (x86-64-v3,
+// where the 8-lane vectors are one register each); `flatten` pulls every helper into each build.
+// render() picks one per call, so tests can compare them on any machine that has AVX2.
+template <typename T>
+[[gnu::flatten]] std::uint64_t renderTileBaseline(const Frame& f, const PreparedVolume& prepared,
+                                                  const Sampler<T>& s, cv::Rect tile,
+                                                  cv::Mat& out) {
+    return renderTile(f, prepared, s, tile, out);
+}
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+template <typename T>
+[[gnu::flatten, gnu::target("arch=x86-64-v3")]] std::uint64_t renderTileAvx2(
+    const Frame& f, const PreparedVolume& prepared, const Sampler<T>& s, cv::Rect tile,
+    cv::Mat& out) {
+    return renderTile(f, prepared, s, tile, out);
+}
+bool cpuHasAvx2() {
+    static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+    return has;
+}
+#else
+template <typename T>
+std::uint64_t renderTileAvx2(const Frame& f, const PreparedVolume& prepared, const Sampler<T>& s,
+                             cv::Rect tile, cv::Mat& out) {
+    return renderTile(f, prepared, s, tile, out);
+}
+bool cpuHasAvx2() {
+    return false;
+}
+#endif
+
+template <typename T>
+std::uint64_t renderTileOn(bool avx2, const Frame& f, const PreparedVolume& prepared,
+                           const Sampler<T>& s, cv::Rect tile, cv::Mat& out) {
+    return avx2 ? renderTileAvx2(f, prepared, s, tile, out)
+                : renderTileBaseline(f, prepared, s, tile, out);
 }
 }  // namespace
 
@@ -607,6 +636,7 @@ Result<cv::Mat> VolumeRenderer::render(const RenderParams& requested, RenderStat
     const int tilesX = (p.width + kTile - 1) / kTile;
     const int tilesY = (p.height + kTile - 1) / kTile;
     std::vector<std::uint64_t> tileSamples(static_cast<std::size_t>(tilesX * tilesY), 0);
+    const bool avx2 = p.wideVectors && cpuHasAvx2();
     const auto renderTiles = [&] {
         tbb::parallel_for(0, tilesX * tilesY, [&](int i) {
             const cv::Rect tile =
@@ -614,8 +644,8 @@ Result<cv::Mat> VolumeRenderer::render(const RenderParams& requested, RenderStat
                 cv::Rect(0, 0, p.width, p.height);
             tileSamples[static_cast<std::size_t>(i)] =
                 v.bits() == 16
-                    ? renderTile(f, *prepared_, makeSampler<std::uint16_t>(v), tile, image)
-                    : renderTile(f, *prepared_, makeSampler<std::uint8_t>(v), tile, image);
+                    ? renderTileOn(avx2, f, *prepared_, makeSampler<std::uint16_t>(v), tile, image)
+                    : renderTileOn(avx2, f, *prepared_, makeSampler<std::uint8_t>(v), tile, image);
         });
     };
     if (p.threads == 0) {

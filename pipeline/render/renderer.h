@@ -67,7 +67,10 @@ struct RenderParams {
     std::array<double, 4> background{0.0, 0.0, 0.0, 1.0};  // RGBA in [0, 1]
     // Preview: half the resolution and twice the step, scaled up to the requested size.
     bool preview = false;
-    bool emptySpaceSkipping = true;                 // off only to check that it changes nothing
+    bool emptySpaceSkipping = true;  // off only to check that it changes nothing
+    // The AVX2/FMA build of the ray loop where the CPU has one; off only to check the baseline
+    // build (both give the same image up to floating-point contraction).
+    bool wideVectors = true;
     double terminationTransmittance = 1.0 / 512.0;  // stop a ray once less light gets through
     int threads = 0;                                // 0 = all cores
 };

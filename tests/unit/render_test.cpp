@@ -296,6 +296,39 @@ TEST(Render, IdenticalBytesForAnyThreadCountAndWithOrWithoutSkipping) {
     }
 }
 
+TEST(Render, BaselineAndAvx2BuildsGiveTheSameImage) {
+    // The ray loop is built for the baseline ISA and for AVX2/FMA; on a CPU with AVX2 this
+    // compares the two (elsewhere both calls take the baseline). Fused multiply-adds round
+    // differently, so equal within one gray level.
+    const Volume v = texturedVolume();
+    const VolumeRenderer renderer(v);
+    for (ClassifierKind kind :
+         {ClassifierKind::Density, ClassifierKind::Levoy, ClassifierKind::Drebin}) {
+        RenderParams p;
+        p.width = 70;
+        p.height = 50;
+        p.camera.azimuthDeg = 35;
+        p.camera.elevationDeg = 20;
+        p.classifier.kind = kind;
+        p.classifier.levoy.surfaces.front().value = 100;
+        p.attenuation.enabled = true;
+        p.attenuation.constant = 500;
+        auto wide = renderer.render(p);
+        p.wideVectors = false;
+        auto baseline = renderer.render(p);
+        ASSERT_TRUE(wide);
+        ASSERT_TRUE(baseline);
+        cv::Mat diff;
+        cv::absdiff(*wide, *baseline, diff);
+        double worst = 0;
+        cv::minMaxLoc(diff.reshape(1), nullptr, &worst);
+        EXPECT_LE(worst, 1.0) << classifierName(kind);
+        cv::Mat alpha;
+        cv::extractChannel(*baseline, alpha, 3);
+        EXPECT_GT(cv::countNonZero(alpha), 100) << "nothing rendered";
+    }
+}
+
 TEST(Render, PreviewHasTheRequestedSizeAndTakesFewerSamples) {
     const Volume v = texturedVolume();
     const VolumeRenderer renderer(v);
