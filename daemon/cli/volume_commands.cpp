@@ -38,6 +38,7 @@ struct BuildOptions {
     bool segment = false;
     std::string output;
     std::string transformsOut;
+    std::string labelsOut;
 };
 
 Result<std::vector<double>> parseThicknesses(const std::string& text, std::size_t count) {
@@ -102,6 +103,11 @@ int runBuild(const BuildOptions& o) {
         return reportError(kName,
                            Error(ErrorCode::InvalidArgument,
                                  fmt::format("pixel size must be > 0 µm, got {}", o.pixelSize)));
+    }
+    if (!o.labelsOut.empty() && !o.segment) {
+        return reportError(kName, Error(ErrorCode::InvalidArgument,
+                                        "--labels-out needs --segment (the labels are the "
+                                        "segmented nuclei)"));
     }
     auto reference = parseReference(o.reference);
     if (!reference) {
@@ -172,6 +178,15 @@ int runBuild(const BuildOptions& o) {
     }
     if (auto ok = pipeline::writeOmeTiff(o.output, *volume); !ok) {
         return reportError(kName, ok.error());
+    }
+    if (!o.labelsOut.empty()) {
+        auto labels = pipeline::labelsAsVolume(*volume);
+        if (!labels) {
+            return reportError(kName, labels.error());
+        }
+        if (auto ok = pipeline::writeOmeTiff(o.labelsOut, *labels); !ok) {
+            return reportError(kName, ok.error());
+        }
     }
     if (!o.transformsOut.empty()) {
         if (auto ok = pipeline::writeTextFile(o.transformsOut, report.dump(2)); !ok) {
@@ -392,6 +407,9 @@ Command addBuildCommand(CLI::App& app) {
     sub->add_flag("--segment", o->segment, "Segment nuclei and merge them into the slices");
     sub->add_option("-o,--output", o->output, "Volume file (.ome.tif)")->required();
     sub->add_option("--transforms-out", o->transformsOut, "Write every slice's transforms as JSON");
+    sub->add_option("--labels-out", o->labelsOut,
+                    "With --segment: write the nuclei labels as an 8-bit OME-TIFF beside the "
+                    "volume (for `export --source labels --labels`)");
     return Command{sub, [o] { return runBuild(*o); }};
 }
 

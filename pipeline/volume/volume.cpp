@@ -160,4 +160,36 @@ Volume resampledToUniformZ(const Volume& v) {
     return out;
 }
 
+Result<Volume> labelsAsVolume(const Volume& volume) {
+    if (!volume.hasLabels()) {
+        return fail(ErrorCode::InvalidArgument,
+                    "volume: no labels to save (build it with segmentation)");
+    }
+    auto out = Volume::create(volume.width(), volume.height(), volume.thicknessesUm(), 8,
+                              volume.spacingXUm(), volume.spacingYUm());
+    if (!out) {
+        return tl::unexpected(out.error());
+    }
+    for (int z = 0; z < volume.depth(); ++z) {
+        volume.labelSlice(z).copyTo(out->slice(z));
+    }
+    return out;
+}
+
+Status attachLabels(Volume& volume, const Volume& labels) {
+    if (labels.width() != volume.width() || labels.height() != volume.height() ||
+        labels.depth() != volume.depth() || labels.bits() != 8) {
+        return fail(ErrorCode::InvalidArgument,
+                    "labels: {}x{}x{} {}-bit does not match the volume's {}x{}x{} grid (8-bit "
+                    "labels needed)",
+                    labels.width(), labels.height(), labels.depth(), labels.bits(), volume.width(),
+                    volume.height(), volume.depth());
+    }
+    volume.enableLabels();
+    for (int z = 0; z < volume.depth(); ++z) {
+        labels.slice(z).copyTo(volume.labelSlice(z));
+    }
+    return {};
+}
+
 }  // namespace microvol::pipeline

@@ -78,6 +78,13 @@ class Volume {
     std::vector<std::uint8_t> labels_;
 };
 
+// The label volume as an 8-bit volume of its own, to save it beside the density (OME-TIFF holds
+// one channel). Errors: InvalidArgument when `volume` has no labels.
+Result<Volume> labelsAsVolume(const Volume& volume);
+// Makes `labels` (an 8-bit volume of the same grid) the label volume of `volume`. Errors:
+// InvalidArgument naming the mismatch.
+Status attachLabels(Volume& volume, const Volume& labels);
+
 // A copy with uniform z spacing (the mean thickness), each new slice linearly interpolated
 // between the two original slices around its z; the volume itself when already uniform.
 Volume resampledToUniformZ(const Volume& volume);

@@ -224,6 +224,16 @@ TEST_F(CliTest, BuildThenRenderASampleSeries) {
     const auto mesh = runCli("export " + path("v.ome.tif") + " -o " + path("v.ply") + " --iso 200");
     ASSERT_EQ(mesh.exitCode, 0) << mesh.output;
     EXPECT_GT(nlohmann::json::parse(mesh.output)["triangles"].get<std::uint64_t>(), 100u);
+    // Nuclei: segmented while building, saved as a label volume, meshed from it.
+    const auto segmented = runCli("build" + inputs +
+                                  " --thickness 50,50,40,60 --pixel-size 4 "
+                                  "--segment -o " +
+                                  path("s.ome.tif") + " --labels-out " + path("labels.ome.tif"));
+    ASSERT_EQ(segmented.exitCode, 0) << segmented.output;
+    const auto nuclei = runCli("export " + path("s.ome.tif") + " --labels " +
+                               path("labels.ome.tif") + " --source labels -o " + path("n.stl"));
+    ASSERT_EQ(nuclei.exitCode, 0) << nuclei.output;
+    EXPECT_GT(nlohmann::json::parse(nuclei.output)["triangles"].get<std::uint64_t>(), 100u);
 
     const struct {
         std::string args;
@@ -234,6 +244,9 @@ TEST_F(CliTest, BuildThenRenderASampleSeries) {
          "mesh: iso level must be within [0, 255], got 300"},
         {"export " + path("v.ome.tif") + " -o " + path("x.ply") + " --source labels",
          "the volume has no labels"},
+        {"build" + inputs + " --thickness 50 --pixel-size 4 -o " + path("x.ome.tif") +
+             " --labels-out " + path("x-labels.ome.tif"),
+         "--labels-out needs --segment"},
         {"export " + path("v.ome.tif") + " -o " + path("x.ome.zarr") + " --live",
          "--live needs --session"},
         {"build" + inputs + " --thickness -5 --pixel-size 4 -o " + path("x.ome.tif"),

@@ -36,6 +36,27 @@ Volume ramp(int bits, std::vector<double> thicknesses) {
     return *v;
 }
 
+TEST(Volume, LabelsTravelAsTheirOwnVolume) {
+    auto v = Volume::create(6, 5, {2.0, 3.0}, 16, 0.5, 0.5);
+    ASSERT_TRUE(v);
+    EXPECT_FALSE(labelsAsVolume(*v));
+    v->enableLabels();
+    v->labelSlice(1).at<std::uint8_t>(2, 3) = 7;
+    auto labels = labelsAsVolume(*v);
+    ASSERT_TRUE(labels) << labels.error().message();
+    EXPECT_EQ(labels->bits(), 8);
+    EXPECT_EQ(labels->thicknessesUm(), v->thicknessesUm());
+    auto other = Volume::create(6, 5, {2.0, 3.0}, 16, 0.5, 0.5);
+    ASSERT_TRUE(attachLabels(*other, *labels));
+    EXPECT_EQ(other->labelSlice(1).at<std::uint8_t>(2, 3), 7);
+    auto small = Volume::create(6, 4, {2.0, 3.0}, 8, 0.5, 0.5);
+    const auto mismatch = attachLabels(*other, *small);
+    ASSERT_FALSE(mismatch);
+    EXPECT_NE(mismatch.error().message().find("6x4x2 8-bit does not match the volume's 6x5x2"),
+              std::string::npos)
+        << mismatch.error().message();
+}
+
 class VolumeFiles : public ::testing::Test {
   protected:
     // Runs python3 with a script; returns its exit status and output.
