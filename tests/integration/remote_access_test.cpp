@@ -47,7 +47,8 @@ class RemoteAccessTest : public ::testing::Test {
             GTEST_SKIP() << "the openssl tool is not installed (scripts/setup.sh installs it)";
         }
         const std::string d = dir_.path().string();
-        // A CA and a server certificate for localhost / 127.0.0.1 signed by it.
+        // A CA and a server certificate for 127.0.0.1 (and localhost) signed by it; clients use
+        // the address, as a minimal system may not resolve "localhost" through DNS.
         const auto made = testing::runCommand(
             "cd " + d +
             " && openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes "
@@ -80,7 +81,7 @@ class RemoteAccessTest : public ::testing::Test {
         grpc::SslCredentialsOptions tls;
         tls.pem_root_certs = readFile(dir_.path() / "ca.pem");
         auto channel =
-            grpc::CreateChannel("localhost:" + std::to_string(port_), grpc::SslCredentials(tls));
+            grpc::CreateChannel("127.0.0.1:" + std::to_string(port_), grpc::SslCredentials(tls));
         return v1::Microvol::NewStub(channel);
     }
     static std::unique_ptr<grpc::ClientContext> withToken(const std::string& token) {
@@ -144,7 +145,7 @@ TEST_F(RemoteAccessTest, TokensAndRolesOverTls) {
 
     // The CLI over TLS with the viewer's token file: it can list, not capture.
     const std::string cli = std::string(MICROVOL_CLI) +
-                            " --address localhost:" + std::to_string(port_) + " --token-file " +
+                            " --address 127.0.0.1:" + std::to_string(port_) + " --token-file " +
                             (dir_.path() / "viewer.token").string() + " --ca " +
                             (dir_.path() / "ca.pem").string();
     const auto cliList = testing::runCommand(cli + " session list");
@@ -161,11 +162,11 @@ TEST_F(RemoteAccessTest, TokensAndRolesOverTls) {
             "PYTHONPATH=" MICROVOL_PYTHON_PATH
             " /usr/bin/python3 -c \"import grpc; "
             "from microvol_client import Client; "
-            "c = Client('localhost:" +
+            "c = Client('127.0.0.1:" +
             std::to_string(port_) + "', token='" + kViewerToken + "', ca='" +
             (dir_.path() / "ca.pem").string() +
             "'); print(c.info()['api_version'], len(c.sessions())); "
-            "bad = Client('localhost:" +
+            "bad = Client('127.0.0.1:" +
             std::to_string(port_) + "', token='nope', ca='" + (dir_.path() / "ca.pem").string() +
             "')\ntry:\n    bad.info()\nexcept grpc.RpcError as e:\n    print(e.code().name)\"");
         EXPECT_EQ(py.exitCode, 0) << py.output;
@@ -173,7 +174,7 @@ TEST_F(RemoteAccessTest, TokensAndRolesOverTls) {
         EXPECT_NE(py.output.find("UNAUTHENTICATED"), std::string::npos) << py.output;
     }
     const auto noToken = testing::runCommand(
-        std::string(MICROVOL_CLI) + " --address localhost:" + std::to_string(port_) + " info");
+        std::string(MICROVOL_CLI) + " --address 127.0.0.1:" + std::to_string(port_) + " info");
     EXPECT_NE(noToken.exitCode, 0);
     EXPECT_NE(noToken.output.find("--address needs --token-file"), std::string::npos)
         << noToken.output;
