@@ -10,7 +10,6 @@
 #include <glm/geometric.hpp>
 #include <glm/vec3.hpp>
 
-#include "pipeline/render/classifier.h"
 #include "pipeline/render/renderer.h"
 #include "pipeline/render/sample_batch.h"
 

@@ -262,20 +262,26 @@ Volume texturedVolume() {
     return *v;
 }
 
+// A view of texturedVolume() with every stage on (shading, attenuation), for `kind`.
+RenderParams texturedView(ClassifierKind kind) {
+    RenderParams p;
+    p.width = 70;
+    p.height = 50;
+    p.camera.azimuthDeg = 35;
+    p.camera.elevationDeg = 20;
+    p.classifier.kind = kind;
+    p.classifier.levoy.surfaces.front().value = 100;
+    p.attenuation.enabled = true;
+    p.attenuation.constant = 500;
+    return p;
+}
+
 TEST(Render, IdenticalBytesForAnyThreadCountAndWithOrWithoutSkipping) {
     const Volume v = texturedVolume();
     const VolumeRenderer renderer(v);
     for (ClassifierKind kind :
          {ClassifierKind::Density, ClassifierKind::Levoy, ClassifierKind::Drebin}) {
-        RenderParams p;
-        p.width = 70;
-        p.height = 50;
-        p.camera.azimuthDeg = 35;
-        p.camera.elevationDeg = 20;
-        p.classifier.kind = kind;
-        p.classifier.levoy.surfaces.front().value = 100;
-        p.attenuation.enabled = true;
-        p.attenuation.constant = 500;
+        RenderParams p = texturedView(kind);
         p.threads = 1;
         auto one = renderer.render(p);
         ASSERT_TRUE(one);
@@ -304,15 +310,7 @@ TEST(Render, BaselineAndAvx2BuildsGiveTheSameImage) {
     const VolumeRenderer renderer(v);
     for (ClassifierKind kind :
          {ClassifierKind::Density, ClassifierKind::Levoy, ClassifierKind::Drebin}) {
-        RenderParams p;
-        p.width = 70;
-        p.height = 50;
-        p.camera.azimuthDeg = 35;
-        p.camera.elevationDeg = 20;
-        p.classifier.kind = kind;
-        p.classifier.levoy.surfaces.front().value = 100;
-        p.attenuation.enabled = true;
-        p.attenuation.constant = 500;
+        RenderParams p = texturedView(kind);
         auto wide = renderer.render(p);
         p.wideVectors = false;
         auto baseline = renderer.render(p);
