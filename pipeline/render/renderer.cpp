@@ -235,7 +235,7 @@ struct VisiblePrefix {
 template <typename T>
 VisiblePrefix visiblePrefix(const Frame& f, const PreparedVolume& prepared, const Sampler<T>& s,
                             const SampleBatch& probe, int window) {
-    // Each sample's cell as in Sampler::cellAt, then its block.
+    // Each sample's cell as BatchProbe finds it (clamped, truncated), then its block.
     const auto blockOf = [&](int axis, int n) {
         FloatN v = probe.positions(axis);
         v = v < 0.0f ? splat(0.0f) : v;

@@ -117,7 +117,7 @@ class BatchProbe {
                 firstInterior = firstInterior < 0 ? l : firstInterior;
                 ++interiorCount_;
             } else {
-                border_[l] = {x0[l], y0[l], z0[l], fx_[l], fy_[l], fz_[l], false};
+                border_[l] = {x0[l], y0[l], z0[l], fx_[l], fy_[l], fz_[l]};
             }
         }
         // Each lane's row (y0, z0) from x0 − 1; border lanes read an interior lane's instead

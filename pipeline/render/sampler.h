@@ -36,8 +36,8 @@ struct Sampler {
     // Gradient scaling per axis: 1 / (2 · spacing_axis / smallest spacing).
     float gradientScale[3];
 
-    // The grid cell around a position, clamped to the grid: its lower corner, the fractions,
-    // and whether the whole 4×4×4 neighbourhood a gradient reads lies inside the grid.
+    // A grid cell (clamped to the grid): its lower corner and the fractions of the position.
+    // BatchProbe (sample_batch.h) computes them for a batch of samples at once.
     struct Cell {
         int x0;
         int y0;
@@ -45,25 +45,7 @@ struct Sampler {
         float fx;
         float fy;
         float fz;
-        bool interior;
     };
-    Cell cellAt(float x, float y, float z) const {
-        x = std::clamp(x, 0.0f, static_cast<float>(nx - 1));
-        y = std::clamp(y, 0.0f, static_cast<float>(ny - 1));
-        z = std::clamp(z, 0.0f, static_cast<float>(nz - 1));
-        const int x0 = static_cast<int>(x);  // >= 0 after clamping: truncation is floor
-        const int y0 = static_cast<int>(y);
-        const int z0 = static_cast<int>(z);
-        const bool interior =
-            x0 >= 1 && x0 + 2 < nx && y0 >= 1 && y0 + 2 < ny && z0 >= 1 && z0 + 2 < nz;
-        return {x0,
-                y0,
-                z0,
-                x - static_cast<float>(x0),
-                y - static_cast<float>(y0),
-                z - static_cast<float>(z0),
-                interior};
-    }
 
     const T* at(int x, int y, int z) const {
         return data + static_cast<std::size_t>(x) + static_cast<std::size_t>(y) * strideY +
