@@ -14,6 +14,7 @@ add_library(microvol_pipeline STATIC
     register/register.cpp
     render/camera.cpp
     render/classifier.cpp
+    render/empty_space.cpp
     render/renderer.cpp
     register/transform.cpp
     register/warp.cpp

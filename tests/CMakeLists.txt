@@ -71,6 +71,7 @@ gtest_discover_tests(microvol_registration_tests PROPERTIES LABELS unit)
 
 # Volumes, OME-TIFF files and the renderer (analytic checks, then golden images).
 add_executable(microvol_volume_tests
+    unit/empty_space_test.cpp
     unit/mesh_test.cpp
     unit/ome_zarr_test.cpp
     unit/render_test.cpp

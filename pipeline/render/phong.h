@@ -1,7 +1,7 @@
 #pragma once
 
 // Phong illumination (eq. 5-6) resolved once per frame: the light in world coordinates and
-// (R·V)^n from a table. Internal to pipeline/render.
+// how (R·V)^n is computed. Internal to pipeline/render.
 
 #include <algorithm>
 #include <cmath>
@@ -24,17 +24,23 @@ class Phong {
           ks_(static_cast<float>(p.specular)),
           threshold_(static_cast<float>(p.gradientThreshold)),
           light_(light) {
-        // (R·V)^n < 1e-4 below the cutoff: no highlight there. Above it the power comes from a
-        // table interpolated linearly; its spacing h makes the error at most n² h² / 8, and
+        // (R·V)^n < 1e-4 below the cutoff: no highlight there. An integer exponent (the usual
+        // case) is applied by repeated multiplication; any other comes from a table over
+        // (cutoff, 1] interpolated linearly, whose spacing h makes the error at most n² h² / 8:
         // h = (1 − cutoff) / (64 n) keeps that below 3e-5 (1/100 of a gray level) for any n.
         const double n = p.exponent;
         cutoff_ = n > 0 ? static_cast<float>(std::pow(1e-4, 1.0 / n)) : 0.0f;
-        const int intervals = std::max(16, static_cast<int>(std::ceil(64.0 * n * (1.0 - cutoff_))));
-        perUnit_ = static_cast<float>(intervals) / (1.0f - cutoff_);
-        power_.resize(static_cast<std::size_t>(intervals) + 2);
-        for (std::size_t i = 0; i < power_.size(); ++i) {
-            const double rv = std::min(1.0, cutoff_ + static_cast<double>(i) / perUnit_);
-            power_[i] = static_cast<float>(std::pow(rv, n));
+        if (n == std::floor(n)) {
+            integerExponent_ = static_cast<unsigned>(n);
+        } else {
+            const int intervals =
+                std::max(16, static_cast<int>(std::ceil(64.0 * n * (1.0 - cutoff_))));
+            perUnit_ = static_cast<float>(intervals) / (1.0f - cutoff_);
+            power_.resize(static_cast<std::size_t>(intervals) + 2);
+            for (std::size_t i = 0; i < power_.size(); ++i) {
+                const double rv = std::min(1.0, cutoff_ + static_cast<double>(i) / perUnit_);
+                power_[i] = static_cast<float>(std::pow(rv, n));
+            }
         }
     }
 
@@ -67,21 +73,41 @@ class Phong {
         const FloatN rv = (2.0f * nl * nx - light_.x) * viewer.x +
                           (2.0f * nl * ny - light_.y) * viewer.y +
                           (2.0f * nl * nz - light_.z) * viewer.z;
-        const FloatN highlight = laneWise<FloatN>([&](int l) {
-            return useNormal[l] != 0 && rv[l] > cutoff_ ? ks_ * incident[l] * power(rv[l]) : 0.0f;
-        });
+        const IntN shines = (useNormal != 0) & (rv > cutoff_);
+        const FloatN highlight = shines != 0 ? ks_ * incident * power(rv) : splat(0.0f);
         r = r * lit + highlight;
         g = g * lit + highlight;
         b = b * lit + highlight;
     }
 
   private:
-    // rv^n for rv in (cutoff, 1].
-    float power(float rv) const {
-        const float x = std::min(rv - cutoff_, 1.0f - cutoff_) * perUnit_;
-        const std::size_t i = std::min(static_cast<std::size_t>(x), power_.size() - 2);
-        const float w = x - static_cast<float>(i);
-        return power_[i] + w * (power_[i + 1] - power_[i]);
+    // rv^n for lanes with rv in (cutoff, 1] (others get a value to be masked off).
+    MICROVOL_LANES_INLINE FloatN power(const FloatN& rv) const {
+        if (power_.empty()) {
+            FloatN result = splat(1.0f);
+            FloatN square = rv;
+            for (unsigned e = integerExponent_; e != 0; e >>= 1) {
+                if ((e & 1u) != 0) {
+                    result *= square;
+                }
+                square *= square;
+            }
+            return result;
+        }
+        const FloatN offset = rv - cutoff_;
+        const FloatN x =
+            (offset < 0.0f ? splat(0.0f)
+                           : (offset > 1.0f - cutoff_ ? splat(1.0f - cutoff_) : offset)) *
+            perUnit_;
+        IntN i = __builtin_convertvector(x, IntN);
+        const int lastInterval = static_cast<int>(power_.size()) - 2;
+        i = i > lastInterval ? IntN{} + lastInterval : i;
+        const FloatN w = x - __builtin_convertvector(i, FloatN);
+        const FloatN below =
+            laneWise<FloatN>([&](int l) { return power_[static_cast<std::size_t>(i[l])]; });
+        const FloatN above =
+            laneWise<FloatN>([&](int l) { return power_[static_cast<std::size_t>(i[l]) + 1]; });
+        return below + w * (above - below);
     }
 
     float ka_;
@@ -91,7 +117,8 @@ class Phong {
     glm::vec3 light_;
     float cutoff_ = 0;
     float perUnit_ = 1;
-    std::vector<float> power_;
+    unsigned integerExponent_ = 0;
+    std::vector<float> power_;  // fractional exponents
 };
 
 }  // namespace microvol::pipeline::render_detail

@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
+#include <memory>
+#include <mutex>
 #include <numeric>
 #include <optional>
 
@@ -12,6 +15,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "pipeline/core/enum_names.h"
+#include "pipeline/render/empty_space.h"
 #include "pipeline/render/phong.h"
 #include "pipeline/render/sample_batch.h"
 #include "pipeline/render/sampler.h"
@@ -21,14 +25,21 @@ namespace microvol::pipeline {
 namespace {
 
 using render_detail::BatchProbe;
+using render_detail::BlockGrid;
+using render_detail::BlockRanges;
+using render_detail::BlockWalk;
+using render_detail::Float4;
 using render_detail::FloatN;
+using render_detail::Footprint;
 using render_detail::IntN;
 using render_detail::kLanes;
 using render_detail::laneWise;
 using render_detail::makeSampler;
 using render_detail::Phong;
+using render_detail::RangeVisibility;
 using render_detail::SampleBatch;
 using render_detail::Sampler;
+using render_detail::SkipField;
 using render_detail::splat;
 using render_detail::Vec3f;
 
@@ -38,13 +49,6 @@ constexpr EnumNames kColourSourceNames{std::array<std::pair<ColourSource, std::s
     {ColourSource::Labels, "labels"},
 }}};
 
-constexpr int kBlockShift = 3;  // 8³-voxel blocks for empty-space skipping
-constexpr int kBlockSize = 1 << kBlockShift;
-// Macro blocks of 4³ blocks: a ray crosses empty glass in one jump per 32 voxels, not per 8.
-constexpr int kMacroShift = 2;
-// A sample at floor(p) reads voxels up to 2 away (trilinear + central differences): blocks'
-// ranges include that apron so a skipped block can hold no visible sample.
-constexpr int kApron = 2;
 constexpr int kTile = 16;
 
 // Palette for ColourSource::Labels (label k uses entry k % size).
@@ -61,76 +65,40 @@ constexpr std::array<std::array<float, 3>, 8> kLabelPalette{{
 
 }  // namespace
 
-// What every render of one volume shares.
+// What every render of one volume shares: the uniform-z voxels, their block ranges and the skip
+// field of the classifier used last (an orbit of renders reuses it).
 class PreparedVolume {
   public:
     // Keeps a reference to `source`, which must outlive this object.
-    explicit PreparedVolume(const Volume& source) : source_(&source) {
-        if (!source.uniformZ()) {
-            resampled_.emplace(resampledToUniformZ(source));
-        }
-        const Volume& v = volume();
-        blocks_[0] = (v.width() + kBlockSize - 1) >> kBlockShift;
-        blocks_[1] = (v.height() + kBlockSize - 1) >> kBlockShift;
-        blocks_[2] = (v.depth() + kBlockSize - 1) >> kBlockShift;
-        const std::size_t count = static_cast<std::size_t>(blocks_[0]) * blocks_[1] * blocks_[2];
-        blockMin_.assign(count, 255.0f);
-        blockMax_.assign(count, 0.0f);
-        if (v.bits() == 16) {
-            computeBlockRanges(makeSampler<std::uint16_t>(v));
-        } else {
-            computeBlockRanges(makeSampler<std::uint8_t>(v));
-        }
-    }
+    explicit PreparedVolume(const Volume& source)
+        : source_(&source),
+          resampled_(source.uniformZ() ? std::nullopt
+                                       : std::optional<Volume>(resampledToUniformZ(source))),
+          ranges_(volume()) {}
 
     const Volume& volume() const { return resampled_ ? *resampled_ : *source_; }
-    const std::array<int, 3>& blocks() const { return blocks_; }
-    float blockMin(std::size_t i) const { return blockMin_[i]; }
-    float blockMax(std::size_t i) const { return blockMax_[i]; }
+    const BlockGrid& grid() const { return ranges_.grid(); }
 
-  private:
-    template <typename T>
-    void computeBlockRanges(const Sampler<T>& s) {
-        // Each voxel widens the range of every block whose apron covers it.
-        for (int z = 0; z < s.nz; ++z) {
-            for (int y = 0; y < s.ny; ++y) {
-                const T* row = s.data + static_cast<std::size_t>(y) * s.strideY +
-                               static_cast<std::size_t>(z) * s.strideZ;
-                const int bz0 = std::max(0, (z - kApron) >> kBlockShift);
-                const int bz1 = std::min(blocks_[2] - 1, (z + kApron) >> kBlockShift);
-                const int by0 = std::max(0, (y - kApron) >> kBlockShift);
-                const int by1 = std::min(blocks_[1] - 1, (y + kApron) >> kBlockShift);
-                for (int bx = 0; bx < blocks_[0]; ++bx) {
-                    const int x0 = std::max(0, bx * kBlockSize - kApron);
-                    const int x1 = std::min(s.nx - 1, bx * kBlockSize + kBlockSize - 1 + kApron);
-                    T lo = row[x0];
-                    T hi = row[x0];
-                    for (int x = x0 + 1; x <= x1; ++x) {
-                        lo = std::min(lo, row[x]);
-                        hi = std::max(hi, row[x]);
-                    }
-                    const float flo = static_cast<float>(lo) * s.scale;
-                    const float fhi = static_cast<float>(hi) * s.scale;
-                    for (int bz = bz0; bz <= bz1; ++bz) {
-                        for (int by = by0; by <= by1; ++by) {
-                            const std::size_t i = static_cast<std::size_t>(bx) +
-                                                  static_cast<std::size_t>(blocks_[0]) *
-                                                      (static_cast<std::size_t>(by) +
-                                                       static_cast<std::size_t>(blocks_[1]) * bz);
-                            blockMin_[i] = std::min(blockMin_[i], flo);
-                            blockMax_[i] = std::max(blockMax_[i], fhi);
-                        }
-                    }
-                }
-            }
+    // The skip field for ranges that `visible` marks; computed once per classifier setting.
+    std::shared_ptr<const SkipField> skipField(Footprint footprint,
+                                               const RangeVisibility& visible) const {
+        const std::lock_guard lock(skipMutex_);
+        if (!skip_ || skipFootprint_ != footprint || skipVisibility_ != visible) {
+            skip_ = std::make_shared<const SkipField>(ranges_, footprint, visible);
+            skipFootprint_ = footprint;
+            skipVisibility_ = visible;
         }
+        return skip_;
     }
 
+  private:
     const Volume* source_ = nullptr;
     std::optional<Volume> resampled_;
-    std::array<int, 3> blocks_{};
-    std::vector<float> blockMin_;
-    std::vector<float> blockMax_;
+    BlockRanges ranges_;
+    mutable std::mutex skipMutex_;
+    mutable std::shared_ptr<const SkipField> skip_;
+    mutable Footprint skipFootprint_ = Footprint::Value;
+    mutable RangeVisibility skipVisibility_;
 };
 
 namespace {
@@ -143,17 +111,16 @@ struct Frame {
     float stepUm;
     glm::dvec3 spacing;
     double smallestSpacing;
-    std::optional<ClassTable> table;         // density, Drebin
-    std::vector<std::uint8_t> blockVisible;  // per block: 1 if the classifier can show it
-    std::optional<Phong> phong;              // with shading
+    std::optional<ClassTable> table;  // density, Drebin
+    std::optional<Phong> phong;       // with shading
     bool colourFromSlices = false;
     bool colourFromLabels = false;
-    std::vector<std::uint8_t> macroVisible{};  // per macro block: 1 if any of its blocks is
-    std::array<int, 3> macroBlocks{};
+    std::shared_ptr<const SkipField> skip{};  // with empty-space skipping
 };
 
-// Opacity the classifier can give anywhere in a block (Levoy: by the gradient bound).
-bool blockCanBeVisible(const ClassifierParams& c, const ClassTable* table, float lo, float hi) {
+// Whether the classifier can give a sample whose voxels lie in [lo, hi] any opacity (Levoy: by
+// the gradient bound). Monotone: a wider range is never less visible.
+bool rangeCanBeVisible(const ClassifierParams& c, const ClassTable* table, float lo, float hi) {
     if (table != nullptr) {
         return table->maxOpacity(lo, hi) > 0.0f;
     }
@@ -170,6 +137,20 @@ bool blockCanBeVisible(const ClassifierParams& c, const ClassTable* table, float
         }
     }
     return false;
+}
+
+// Every gray range's visibility (empty_space.h), from the monotone test above.
+RangeVisibility rangeVisibility(const ClassifierParams& c, const ClassTable* table) {
+    RangeVisibility visible(256 * 256, 0);
+    for (int lo = 0; lo < 256; ++lo) {
+        for (int hi = lo; hi < 256; ++hi) {
+            if (rangeCanBeVisible(c, table, static_cast<float>(lo), static_cast<float>(hi))) {
+                std::fill(visible.begin() + lo * 256 + hi, visible.begin() + lo * 256 + 256, 1);
+                break;
+            }
+        }
+    }
+    return visible;
 }
 
 // Where a ray meets the volume's box [-0.5, n - 0.5]³ (index space): tNear > tFar if it misses.
@@ -223,45 +204,6 @@ bool laneAny(const IntN& mask, int count) {
     return false;
 }
 
-// How many of a window's samples, from its first, lie in blocks that can be visible, and the
-// invisible (macro) block of the first that does not: its coordinates in units of `size` voxels.
-struct VisiblePrefix {
-    int count;
-    std::array<int, 3> invisibleBlock;
-    int size;
-};
-
-// `window` (<= kLanes) consecutive lattice samples in `probe`'s lanes (the rest repeat the last).
-template <typename T>
-VisiblePrefix visiblePrefix(const Frame& f, const PreparedVolume& prepared, const Sampler<T>& s,
-                            const SampleBatch& probe, int window) {
-    // Each sample's cell as BatchProbe finds it (clamped, truncated), then its block.
-    const auto blockOf = [&](int axis, int n) {
-        FloatN v = probe.positions(axis);
-        v = v < 0.0f ? splat(0.0f) : v;
-        v = v > static_cast<float>(n - 1) ? splat(static_cast<float>(n - 1)) : v;
-        return __builtin_convertvector(v, IntN) >> kBlockShift;
-    };
-    const IntN bx = blockOf(0, s.nx);
-    const IntN by = blockOf(1, s.ny);
-    const IntN bz = blockOf(2, s.nz);
-    const auto& blocks = prepared.blocks();
-    const IntN index = bx + blocks[0] * (by + blocks[1] * bz);
-    const IntN mx = bx >> kMacroShift;
-    const IntN my = by >> kMacroShift;
-    const IntN mz = bz >> kMacroShift;
-    const IntN macro = mx + f.macroBlocks[0] * (my + f.macroBlocks[1] * mz);
-    for (int l = 0; l < window; ++l) {
-        if (f.macroVisible[static_cast<std::size_t>(macro[l])] == 0) {
-            return {l, {mx[l], my[l], mz[l]}, kBlockSize << kMacroShift};
-        }
-        if (f.blockVisible[static_cast<std::size_t>(index[l])] == 0) {
-            return {l, {bx[l], by[l], bz[l]}, kBlockSize};
-        }
-    }
-    return {window, {}, 0};
-}
-
 // One ray's colour so far, composited front to back (eq. 8).
 struct RayColour {
     float r = 0;
@@ -311,19 +253,25 @@ bool compositeBatch(const Frame& f, const Volume& volume, const Sampler<T>& s,
         i = i > ClassTable::kEntries - 2 ? IntN{} + (ClassTable::kEntries - 2) : i;
         const FloatN w = x - __builtin_convertvector(i, FloatN);
         const ClassTable& table = *f.table;
-        const auto channel = [&](float Rgba::*member) {
-            const FloatN lo = laneWise<FloatN>([&](int l) { return table.entry(i[l]).*member; });
-            const FloatN hi =
-                laneWise<FloatN>([&](int l) { return table.entry(i[l] + 1).*member; });
-            return lo + w * (hi - lo);
-        };
-        a = channel(&Rgba::a);
-        if (!laneAny(a > 0.0f, batch.count)) {
+        static_assert(sizeof(Rgba) == sizeof(Float4));
+        Float4 below[kLanes];
+        Float4 above[kLanes];
+        for (int l = 0; l < kLanes; ++l) {
+            std::memcpy(&below[l], &table.entry(i[l]), sizeof(Float4));
+            std::memcpy(&above[l], &table.entry(i[l] + 1), sizeof(Float4));
+        }
+        FloatN lo[4];
+        FloatN hi[4];
+        render_detail::transposeQuads(below, lo);
+        render_detail::transposeQuads(above, hi);
+        a = render_detail::lerpN(lo[3], hi[3], w);
+        // Padding lanes repeat the last sample, so they change nothing here.
+        if (!render_detail::anyLane(a > 0.0f)) {
             return true;
         }
-        r = channel(&Rgba::r);
-        g = channel(&Rgba::g);
-        b = channel(&Rgba::b);
+        r = render_detail::lerpN(lo[0], hi[0], w);
+        g = render_detail::lerpN(lo[1], hi[1], w);
+        b = render_detail::lerpN(lo[2], hi[2], w);
     }
     if (f.colourFromSlices || f.colourFromLabels) {
         std::array<Rgba, render_detail::kLanes> c;
@@ -359,9 +307,8 @@ bool compositeBatch(const Frame& f, const Volume& volume, const Sampler<T>& s,
     }
     const float termination = static_cast<float>(p.terminationTransmittance);
     for (int l = 0; l < batch.count; ++l) {
-        if (a[l] <= 0.0f) {
-            continue;
-        }
+        // No test for a transparent sample: a = 0 adds exactly nothing and keeps the
+        // transmittance, so the branch would only cost mispredictions at tissue borders.
         const float w = ray.transmittance * a[l];
         ray.r += w * r[l];
         ray.g += w * g[l];
@@ -380,7 +327,7 @@ std::uint64_t renderTile(const Frame& f, const PreparedVolume& prepared, const S
     const RenderParams& p = *f.params;
     const Volume& volume = prepared.volume();
     const glm::dvec3 boxMax(volume.width() - 0.5, volume.height() - 0.5, volume.depth() - 0.5);
-    const bool skipping = !f.blockVisible.empty();
+    const std::array<int, 3> size{volume.width(), volume.height(), volume.depth()};
     std::uint64_t samples = 0;
 
     for (int py = tile.y; py < tile.y + tile.height; ++py) {
@@ -404,42 +351,36 @@ std::uint64_t renderTile(const Frame& f, const PreparedVolume& prepared, const S
                 const glm::vec3 of(o);
                 const glm::vec3 step(d * dt);
                 SampleBatch batch{{of.x, of.y, of.z}, {step.x, step.y, step.z}};
+                const glm::dvec3 stepExact = d * dt;
+                const BlockWalk walk(prepared.grid(), size, batch.origin, batch.step,
+                                     {o.x, o.y, o.z}, {stepExact.x, stepExact.y, stepExact.z});
                 bool going = true;
                 long k = kBegin;
                 while (k <= kEnd && going) {
-                    // The next window of lattice samples: its visible prefix goes to the batch;
-                    // a sample in an invisible block jumps past that block.
-                    const int window = static_cast<int>(std::min<long>(kLanes, kEnd - k + 1));
-                    SampleBatch probe{{of.x, of.y, of.z}, {step.x, step.y, step.z}};
-                    probe.append(k, window);
-                    probe.pad();
-                    const VisiblePrefix prefix = skipping
-                                                     ? visiblePrefix(f, prepared, s, probe, window)
-                                                     : VisiblePrefix{window, {}, 0};
-                    for (int done = 0; done < prefix.count && going;) {
-                        const int n = std::min(prefix.count - done, kLanes - batch.count);
-                        batch.append(k + done, n);
-                        done += n;
+                    // A run of samples to evaluate: to the end of the ray or, with skipping,
+                    // through the cube of visible blocks around the next sample; a cube of
+                    // transparent blocks is jumped instead.
+                    long last = kEnd;
+                    if (f.skip) {
+                        const auto b = walk.blockOf(k);
+                        const std::size_t block = prepared.grid().index(b[0], b[1], b[2]);
+                        const long inside = walk.lastInside(b, f.skip->distance(block) - 1, kEnd);
+                        if (!f.skip->visible(block)) {
+                            k = std::max(k, inside) + 1;
+                            continue;
+                        }
+                        last = std::max(k, inside);
+                    }
+                    while (k <= last && going) {
+                        const int n =
+                            static_cast<int>(std::min<long>(last - k + 1, kLanes - batch.count));
+                        batch.append(k, n);
+                        k += n;
                         if (batch.full()) {
                             samples += static_cast<std::uint64_t>(batch.count);
                             going = compositeBatch(f, volume, s, batch, viewer, colour);
                             batch.clear();
                         }
-                    }
-                    k += prefix.count;
-                    if (prefix.count < window) {
-                        // Past the last lattice sample still inside the invisible block.
-                        double exit = tFar;
-                        const int size = prefix.size;
-                        for (int a = 0; a < 3; ++a) {
-                            const int cell = prefix.invisibleBlock[static_cast<std::size_t>(a)];
-                            if (d[a] > 1e-15) {
-                                exit = std::min(exit, ((cell + 1) * size - o[a]) / d[a]);
-                            } else if (d[a] < -1e-15) {
-                                exit = std::min(exit, (cell * size - o[a]) / d[a]);
-                            }
-                        }
-                        k = std::max(k, static_cast<long>(std::floor(exit / dt)) - 1) + 1;
                     }
                 }
                 if (going && batch.count > 0) {
@@ -583,9 +524,8 @@ Result<cv::Mat> VolumeRenderer::render(const RenderParams& requested, RenderStat
     const Volume& v = prepared_->volume();
     const glm::dvec3 spacing(v.spacingXUm(), v.spacingYUm(), v.meanThicknessUm());
     const glm::dvec3 extent = spacing * glm::dvec3(v.width(), v.height(), v.depth());
-    Frame f{&p,          Camera(p.camera, extent, p.width, p.height), p.stepVoxels, 0.0f,
-            spacing,     std::min({spacing.x, spacing.y, spacing.z}), std::nullopt, {},
-            std::nullopt};
+    Frame f{&p,      Camera(p.camera, extent, p.width, p.height), p.stepVoxels, 0.0f,
+            spacing, std::min({spacing.x, spacing.y, spacing.z}), std::nullopt, std::nullopt};
     f.stepUm = static_cast<float>(p.stepVoxels * f.smallestSpacing);
     if (p.classifier.kind != ClassifierKind::Levoy) {
         f.table.emplace(p.classifier, p.stepVoxels);
@@ -600,36 +540,10 @@ Result<cv::Mat> VolumeRenderer::render(const RenderParams& requested, RenderStat
     f.colourFromSlices = p.colourSource == ColourSource::Slices && v.hasColour();
     f.colourFromLabels = p.colourSource == ColourSource::Labels && v.hasLabels();
     if (p.emptySpaceSkipping) {
-        const auto& b = prepared_->blocks();
-        f.blockVisible.resize(static_cast<std::size_t>(b[0]) * b[1] * b[2]);
-        for (std::size_t i = 0; i < f.blockVisible.size(); ++i) {
-            f.blockVisible[i] = blockCanBeVisible(p.classifier, f.table ? &*f.table : nullptr,
-                                                  prepared_->blockMin(i), prepared_->blockMax(i))
-                                    ? 1
-                                    : 0;
-        }
-        for (int a = 0; a < 3; ++a) {
-            f.macroBlocks[static_cast<std::size_t>(a)] =
-                (b[static_cast<std::size_t>(a)] + (1 << kMacroShift) - 1) >> kMacroShift;
-        }
-        f.macroVisible.assign(
-            static_cast<std::size_t>(f.macroBlocks[0]) * f.macroBlocks[1] * f.macroBlocks[2], 0);
-        for (int z = 0; z < b[2]; ++z) {
-            for (int y = 0; y < b[1]; ++y) {
-                for (int x = 0; x < b[0]; ++x) {
-                    const std::size_t block =
-                        static_cast<std::size_t>(x) +
-                        static_cast<std::size_t>(b[0]) *
-                            (static_cast<std::size_t>(y) + static_cast<std::size_t>(b[1]) * z);
-                    const std::size_t macro =
-                        static_cast<std::size_t>(x >> kMacroShift) +
-                        static_cast<std::size_t>(f.macroBlocks[0]) *
-                            (static_cast<std::size_t>(y >> kMacroShift) +
-                             static_cast<std::size_t>(f.macroBlocks[1]) * (z >> kMacroShift));
-                    f.macroVisible[macro] |= f.blockVisible[block];
-                }
-            }
-        }
+        // Levoy's opacity depends on the gradient too, so its blocks cover the gradient's voxels.
+        const bool levoy = p.classifier.kind == ClassifierKind::Levoy;
+        f.skip = prepared_->skipField(levoy ? Footprint::Gradient : Footprint::Value,
+                                      rangeVisibility(p.classifier, f.table ? &*f.table : nullptr));
     }
 
     cv::Mat image(p.height, p.width, CV_8UC4);

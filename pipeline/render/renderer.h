@@ -85,9 +85,11 @@ struct RenderStats {
 class PreparedVolume;
 
 // Renders one volume many times: construction prepares what every render shares (a uniform-z
-// copy when slice thicknesses differ, block min/max for empty-space skipping); render() may be
-// called from several threads at once. Memory beyond the volume: the block grid (1/256 of the
-// voxel bytes), plus one copy of the voxels only for non-uniform thickness.
+// copy when slice thicknesses differ, per-block gray ranges for empty-space skipping; see
+// empty_space.h), and the first render with a classifier setting computes its skip field, kept
+// for the renders after it; render() may be called from several threads at once. Memory beyond
+// the volume: 6 bytes per block of 8×8×(1 to 8) voxels (at most 1/10 of the voxel bytes), plus
+// one copy of the voxels only for non-uniform thickness.
 class VolumeRenderer {
   public:
     explicit VolumeRenderer(const Volume& volume);

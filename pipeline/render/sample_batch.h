@@ -29,6 +29,38 @@ using FloatN = float __attribute__((vector_size(4 * kLanes)));
 using IntN = std::int32_t __attribute__((vector_size(4 * kLanes)));
 using UintN = std::uint32_t __attribute__((vector_size(4 * kLanes)));
 
+// Whether every lane of a mask (lanes 0 or all ones) is set, and whether any is.
+MICROVOL_LANES_INLINE bool allLanes(const IntN& mask) {
+    IntN v = mask & __builtin_shufflevector(mask, mask, 4, 5, 6, 7, 0, 1, 2, 3);
+    v &= __builtin_shufflevector(v, v, 2, 3, 0, 1, 2, 3, 0, 1);
+    v &= __builtin_shufflevector(v, v, 1, 0, 1, 0, 1, 0, 1, 0);
+    return v[0] != 0;
+}
+MICROVOL_LANES_INLINE bool anyLane(const IntN& mask) {
+    return !allLanes(~mask);
+}
+
+// Four floats (an RGBA entry, say), loaded whole.
+using Float4 = float __attribute__((vector_size(16)));
+
+// Eight 4-vectors as four 8-lane vectors: lane l of c[j] is component j of q[l].
+MICROVOL_LANES_INLINE void transposeQuads(const Float4 (&q)[kLanes], FloatN (&c)[4]) {
+    static_assert(kLanes == 8);
+    // Pairs (q[l], q[l + 4]) in the two halves, then the 4×4 transpose within each half.
+    const FloatN m0 = __builtin_shufflevector(q[0], q[4], 0, 1, 2, 3, 4, 5, 6, 7);
+    const FloatN m1 = __builtin_shufflevector(q[1], q[5], 0, 1, 2, 3, 4, 5, 6, 7);
+    const FloatN m2 = __builtin_shufflevector(q[2], q[6], 0, 1, 2, 3, 4, 5, 6, 7);
+    const FloatN m3 = __builtin_shufflevector(q[3], q[7], 0, 1, 2, 3, 4, 5, 6, 7);
+    const FloatN t0 = __builtin_shufflevector(m0, m1, 0, 8, 1, 9, 4, 12, 5, 13);
+    const FloatN t1 = __builtin_shufflevector(m0, m1, 2, 10, 3, 11, 6, 14, 7, 15);
+    const FloatN t2 = __builtin_shufflevector(m2, m3, 0, 8, 1, 9, 4, 12, 5, 13);
+    const FloatN t3 = __builtin_shufflevector(m2, m3, 2, 10, 3, 11, 6, 14, 7, 15);
+    c[0] = __builtin_shufflevector(t0, t2, 0, 1, 8, 9, 4, 5, 12, 13);
+    c[1] = __builtin_shufflevector(t0, t2, 2, 3, 10, 11, 6, 7, 14, 15);
+    c[2] = __builtin_shufflevector(t1, t3, 0, 1, 8, 9, 4, 5, 12, 13);
+    c[3] = __builtin_shufflevector(t1, t3, 2, 3, 10, 11, 6, 7, 14, 15);
+}
+
 MICROVOL_LANES_INLINE FloatN lerpN(const FloatN& a, const FloatN& b, const FloatN& w) {
     return a + w * (b - a);
 }
@@ -110,14 +142,19 @@ class BatchProbe {
         fz_ = z - __builtin_convertvector(z0, FloatN);
         const IntN interior =
             (x0 >= 1) & (x0 + 2 < s.nx) & (y0 >= 1) & (y0 + 2 < s.ny) & (z0 >= 1) & (z0 + 2 < s.nz);
-        int firstInterior = -1;
-        for (int l = 0; l < kLanes; ++l) {
-            interior_[l] = interior[l] != 0;
-            if (interior_[l]) {
-                firstInterior = firstInterior < 0 ? l : firstInterior;
-                ++interiorCount_;
-            } else {
-                border_[l] = {x0[l], y0[l], z0[l], fx_[l], fy_[l], fz_[l]};
+        int firstInterior = 0;
+        interiorCount_ = kLanes;
+        if (!allLanes(interior)) {
+            firstInterior = -1;
+            interiorCount_ = 0;
+            for (int l = 0; l < kLanes; ++l) {
+                interior_[l] = interior[l] != 0;
+                if (interior_[l]) {
+                    firstInterior = firstInterior < 0 ? l : firstInterior;
+                    ++interiorCount_;
+                } else {
+                    border_[l] = {x0[l], y0[l], z0[l], fx_[l], fy_[l], fz_[l]};
+                }
             }
         }
         // Each lane's row (y0, z0) from x0 − 1; border lanes read an interior lane's instead
@@ -125,12 +162,13 @@ class BatchProbe {
         if (s.offsets32) {
             base32_ = (x0 - 1) + y0 * static_cast<std::int32_t>(s.strideY) +
                       z0 * static_cast<std::int32_t>(s.strideZ);
-            if (firstInterior >= 0) {
+            if (interiorCount_ < kLanes && firstInterior >= 0) {
                 base32_ = interior != 0 ? base32_ : IntN{} + base32_[firstInterior];
             }
         } else {
             for (int l = 0; l < kLanes; ++l) {
-                const int m = interior_[l] ? l : std::max(firstInterior, 0);
+                const int m =
+                    interiorCount_ == kLanes || interior_[l] ? l : std::max(firstInterior, 0);
                 base_[l] = static_cast<std::ptrdiff_t>(s.at(x0[m] - 1, y0[m], z0[m]) - s.data);
             }
         }
@@ -218,8 +256,18 @@ class BatchProbe {
                 std::memcpy(&v, s_.data + base(l) + offset, sizeof v);
                 return v;
             });
+            // Byte i of each lane moved to the lane's low byte, the rest zero (indices >= 32
+            // pick from `zero`): one byte shuffle per column instead of a shift and a mask.
+            using Bytes = std::uint8_t __attribute__((vector_size(4 * kLanes)));
+            const Bytes bytes = reinterpret_cast<const Bytes&>(packed);
+            const Bytes zero{};
             for (int i = 0; i < 4; ++i) {
-                out.c[i] = __builtin_convertvector((packed >> (8u * i)) & 0xffu, FloatN);
+                Bytes mask;
+                for (int j = 0; j < 4 * kLanes; ++j) {
+                    mask[j] = static_cast<std::uint8_t>(j % 4 == 0 ? j + i : 32);
+                }
+                const Bytes column = __builtin_shuffle(bytes, zero, mask);
+                out.c[i] = __builtin_convertvector(reinterpret_cast<const IntN&>(column), FloatN);
             }
         } else {
             for (int i = 0; i < 4; ++i) {
@@ -241,7 +289,7 @@ class BatchProbe {
     std::array<typename Sampler<T>::Cell, kLanes> border_;  // cells of the border lanes
     IntN base32_;                                           // with Sampler::offsets32
     std::array<std::ptrdiff_t, kLanes> base_;               // otherwise
-    int interiorCount_ = 0;
+    int interiorCount_;
     std::array<Row, 4> centre_;  // rows (y0, z0), (y0+1, z0), (y0, z0+1), (y0+1, z0+1)
     std::array<FloatN, 4> centreLerp_;
     FloatN value_;
