@@ -175,7 +175,10 @@ class BatchProbe {
         if (interiorCount_ > 0) {
             const std::ptrdiff_t sy = static_cast<std::ptrdiff_t>(s.strideY);
             const std::ptrdiff_t sz = static_cast<std::ptrdiff_t>(s.strideZ);
-            centre_ = {rows(0), rows(sy), rows(sz), rows(sy + sz)};
+            loadRow(0, centre_[0]);
+            loadRow(sy, centre_[1]);
+            loadRow(sz, centre_[2]);
+            loadRow(sy + sz, centre_[3]);
             for (int r = 0; r < 4; ++r) {
                 centreLerp_[r] = lerpX(centre_[r]);
             }
@@ -205,17 +208,17 @@ class BatchProbe {
             }
             gx = lerpN(lerpN(dx[0], dx[1], fy_), lerpN(dx[2], dx[3], fy_), fz_);
             // y: rows (y0−1, z0), (y0+2, z0), (y0−1, z0+1), (y0+2, z0+1).
-            const FloatN m0 = lerpX(rows(-sy));
-            const FloatN m1 = lerpX(rows(2 * sy));
-            const FloatN m2 = lerpX(rows(sz - sy));
-            const FloatN m3 = lerpX(rows(sz + 2 * sy));
+            const FloatN m0 = lerpRow(-sy);
+            const FloatN m1 = lerpRow(2 * sy);
+            const FloatN m2 = lerpRow(sz - sy);
+            const FloatN m3 = lerpRow(sz + 2 * sy);
             gy = lerpN(lerpN(l[1], m1, fy_) - lerpN(m0, l[0], fy_),
                        lerpN(l[3], m3, fy_) - lerpN(m2, l[2], fy_), fz_);
             // z: rows (y0, z0−1), (y0+1, z0−1), (y0, z0+2), (y0+1, z0+2).
-            const FloatN n0 = lerpX(rows(-sz));
-            const FloatN n1 = lerpX(rows(sy - sz));
-            const FloatN n2 = lerpX(rows(2 * sz));
-            const FloatN n3 = lerpX(rows(sy + 2 * sz));
+            const FloatN n0 = lerpRow(-sz);
+            const FloatN n1 = lerpRow(sy - sz);
+            const FloatN n2 = lerpRow(2 * sz);
+            const FloatN n3 = lerpRow(sy + 2 * sz);
             gz = lerpN(lerpN(l[2], n2, fz_) - lerpN(n0, l[0], fz_),
                        lerpN(l[3], n3, fz_) - lerpN(n1, l[1], fz_), fy_);
             const float k = s_.scale;
@@ -245,9 +248,11 @@ class BatchProbe {
         return lo > hi ? splat(hi) : lo;
     }
 
-    // The row at `offset` voxels from each lane's base.
-    MICROVOL_LANES_INLINE Row rows(std::ptrdiff_t offset) const {
-        Row out;
+    // Columns First .. First + Count − 1 of the row at `offset` voxels from each lane's base,
+    // written to out[0 .. Count − 1]. Written in place: returning rows as aggregates made GCC
+    // copy them through integer registers.
+    template <int First, int Count>
+    MICROVOL_LANES_INLINE void columns(std::ptrdiff_t offset, FloatN* out) const {
         if constexpr (sizeof(T) == 1) {
             static_assert(std::endian::native == std::endian::little, "byte i is bits 8i..8i+7");
             // Scalar loads into lanes: faster than vpgatherdd on the AMD Zen cores measured.
@@ -261,21 +266,31 @@ class BatchProbe {
             using Bytes = std::uint8_t __attribute__((vector_size(4 * kLanes)));
             const Bytes bytes = reinterpret_cast<const Bytes&>(packed);
             const Bytes zero{};
-            for (int i = 0; i < 4; ++i) {
+            for (int i = 0; i < Count; ++i) {
                 Bytes mask;
                 for (int j = 0; j < 4 * kLanes; ++j) {
-                    mask[j] = static_cast<std::uint8_t>(j % 4 == 0 ? j + i : 32);
+                    mask[j] = static_cast<std::uint8_t>(j % 4 == 0 ? j + First + i : 32);
                 }
                 const Bytes column = __builtin_shuffle(bytes, zero, mask);
-                out.c[i] = __builtin_convertvector(reinterpret_cast<const IntN&>(column), FloatN);
+                out[i] = __builtin_convertvector(reinterpret_cast<const IntN&>(column), FloatN);
             }
         } else {
-            for (int i = 0; i < 4; ++i) {
-                out.c[i] = laneWise<FloatN>(
-                    [&](int l) { return static_cast<float>(s_.data[base(l) + offset + i]); });
+            for (int i = 0; i < Count; ++i) {
+                out[i] = laneWise<FloatN>([&](int l) {
+                    return static_cast<float>(s_.data[base(l) + offset + First + i]);
+                });
             }
         }
-        return out;
+    }
+    // The whole row at `offset` (x0 − 1 .. x0 + 2).
+    MICROVOL_LANES_INLINE void loadRow(std::ptrdiff_t offset, Row& out) const {
+        columns<0, 4>(offset, out.c);
+    }
+    // The row at `offset` interpolated at each lane's x.
+    MICROVOL_LANES_INLINE FloatN lerpRow(std::ptrdiff_t offset) const {
+        FloatN c[2];
+        columns<1, 2>(offset, c);
+        return lerpN(c[0], c[1], fx_);
     }
     std::ptrdiff_t base(int l) const { return s_.offsets32 ? base32_[l] : base_[l]; }
     MICROVOL_LANES_INLINE FloatN lerpX(const Row& r) const { return lerpN(r.c[1], r.c[2], fx_); }
