@@ -29,15 +29,23 @@ using FloatN = float __attribute__((vector_size(4 * kLanes)));
 using IntN = std::int32_t __attribute__((vector_size(4 * kLanes)));
 using UintN = std::uint32_t __attribute__((vector_size(4 * kLanes)));
 
-// Whether every lane of a mask (lanes 0 or all ones) is set, and whether any is.
+// Whether every lane of a mask (lanes 0 or all ones) is set, and whether any is: the halves
+// combined, then pairs within a half (cheap in-lane shuffles, not cross-lane permutes).
+using Int4 = std::int32_t __attribute__((vector_size(16)));
 MICROVOL_LANES_INLINE bool allLanes(const IntN& mask) {
-    IntN v = mask & __builtin_shufflevector(mask, mask, 4, 5, 6, 7, 0, 1, 2, 3);
-    v &= __builtin_shufflevector(v, v, 2, 3, 0, 1, 2, 3, 0, 1);
-    v &= __builtin_shufflevector(v, v, 1, 0, 1, 0, 1, 0, 1, 0);
+    static_assert(kLanes == 8);
+    Int4 v = __builtin_shufflevector(mask, mask, 0, 1, 2, 3) &
+             __builtin_shufflevector(mask, mask, 4, 5, 6, 7);
+    v &= __builtin_shufflevector(v, v, 2, 3, 0, 1);
+    v &= __builtin_shufflevector(v, v, 1, 0, 3, 2);
     return v[0] != 0;
 }
 MICROVOL_LANES_INLINE bool anyLane(const IntN& mask) {
-    return !allLanes(~mask);
+    Int4 v = __builtin_shufflevector(mask, mask, 0, 1, 2, 3) |
+             __builtin_shufflevector(mask, mask, 4, 5, 6, 7);
+    v |= __builtin_shufflevector(v, v, 2, 3, 0, 1);
+    v |= __builtin_shufflevector(v, v, 1, 0, 3, 2);
+    return v[0] != 0;
 }
 
 // Four floats (an RGBA entry, say), loaded whole.
