@@ -86,39 +86,52 @@ for name, b in ours.items():
         print(f"| {w}x{h} | {b['real_time']:.1f} ms |")
 PY
 
-# Rendering: microvol and VTK's fixed-point ray caster on the same synthetic volumes.
-"$build_dir/bench/microvol_bench_render" --benchmark_out="$results/render.json" \
-  --benchmark_out_format=json >/dev/null 2>&1
-vtk_rows=""
+# Rendering: microvol and VTK's fixed-point ray caster on the same synthetic volumes. The machine
+# is noisy, so three pairs (microvol, then VTK on both shapes) run one after the other; the table
+# gives the medians, the median of the pairs' ratios and the ratio of the fastest times.
+pairs=3
+have_vtk=0
 if /usr/bin/python3 -c 'import vtk' 2>/dev/null && command -v xvfb-run >/dev/null; then
+  have_vtk=1
   for shape in 1280x1024 640x480; do
     w=${shape%x*}; h=${shape#*x}
     "$build_dir/tests/microvol-synth-volume" -o "$results/inputs/volume-$shape.ome.tif" --width "$w" \
       --height "$h" --depth 44 --pixel-size 0.5 --thickness 5 --nuclei $((w * h / 3000))
-    xvfb-run -a /usr/bin/python3 bench/peers/vtk_render_peer.py "$results/inputs/volume-$shape.ome.tif" \
-      --size 512 --threads 2 --step 1 --exp-constant 200 --opacity-scale 0.5 --repeat 5 \
-      > "$results/vtk-$shape.json"
-    vtk_rows="$vtk_rows $shape=$results/vtk-$shape.json"
   done
 else
   echo "(python3-vtk9 or xvfb missing: apt-get install python3-vtk9 xvfb for the render peer)" >&2
 fi
-/usr/bin/python3 - "$results/render.json" $vtk_rows <<'PY'
-import json, sys
-ours = {b["name"]: b for b in json.load(open(sys.argv[1]))["benchmarks"]}
-peers = dict(arg.split("=", 1) for arg in sys.argv[2:])
+for pair in $(seq 1 $pairs); do
+  "$build_dir/bench/microvol_bench_render" --benchmark_out="$results/render-$pair.json" \
+    --benchmark_out_format=json >/dev/null 2>&1
+  if [ $have_vtk = 1 ]; then
+    for shape in 1280x1024 640x480; do
+      xvfb-run -a /usr/bin/python3 bench/peers/vtk_render_peer.py "$results/inputs/volume-$shape.ome.tif" \
+        --size 512 --threads 2 --step 1 --exp-constant 200 --opacity-scale 0.5 --repeat 5 \
+        > "$results/vtk-$shape-$pair.json"
+    done
+  fi
+done
+/usr/bin/python3 - "$results" $pairs $have_vtk <<'PY'
+import json, statistics, sys
+results, pairs, have_vtk = sys.argv[1], int(sys.argv[2]), sys.argv[3] == "1"
+ours = [{b["name"]: b["real_time"] for b in json.load(open(f"{results}/render-{i}.json"))["benchmarks"]}
+        for i in range(1, pairs + 1)]
 print()
-print("| render 512x512, shading on, step 1 voxel, 2 threads | microvol ms | VTK fixed-point ms | VTK time / microvol time |")
-print("|---|---:|---:|---:|")
-for name, b in ours.items():
+print(f"| render 512x512, shading on, step 1 voxel, 2 threads ({pairs} pairs) | microvol ms | VTK fixed-point ms | VTK / microvol, median of pairs | fastest / fastest |")
+print("|---|---:|---:|---:|---:|")
+for name in ours[0]:
     _, w, h, _ = name.split("/")
     shape = f"{w}x{h}"
-    line = f"| {shape}x44 8-bit | {b['real_time']:.0f} |"
-    if shape in peers:
-        vtk_ms = json.load(open(peers[shape]))["median_ms"]
-        line += f" {vtk_ms:.0f} | {vtk_ms / b['real_time']:.2f}x |"
+    mine = [run[name] for run in ours]
+    line = f"| {shape}x44 8-bit | {statistics.median(mine):.0f} |"
+    if have_vtk:
+        vtk = [json.load(open(f"{results}/vtk-{shape}-{i}.json"))["median_ms"] for i in range(1, pairs + 1)]
+        ratios = [v / m for v, m in zip(vtk, mine)]
+        line += (f" {statistics.median(vtk):.0f} | {statistics.median(ratios):.2f}x"
+                 f" ({min(ratios):.2f}-{max(ratios):.2f}) | {min(vtk) / min(mine):.2f}x |")
     else:
-        line += " | |"
+        line += " | | |"
     print(line)
 PY
 
