@@ -55,7 +55,6 @@ class BlockRanges {
     // Gray range of block i on the 0-255 scale: floor of its minimum, ceiling of its maximum.
     std::uint8_t lo(Footprint f, std::size_t i) const { return ranges(f).lo[i]; }
     std::uint8_t hi(Footprint f, std::size_t i) const { return ranges(f).hi[i]; }
-    std::size_t bytes() const { return 4 * grid_.size(); }
 
   private:
     struct Ranges {

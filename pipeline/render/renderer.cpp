@@ -194,16 +194,6 @@ void colourFromVolume(const Frame& f, const Volume& volume, std::size_t voxel, R
     }
 }
 
-// Whether any of the first `count` lanes is set.
-bool laneAny(const IntN& mask, int count) {
-    for (int l = 0; l < count; ++l) {
-        if (mask[l] != 0) {
-            return true;
-        }
-    }
-    return false;
-}
-
 // One ray's colour so far, composited front to back (eq. 8).
 struct RayColour {
     float r = 0;
@@ -232,8 +222,9 @@ bool compositeBatch(const Frame& f, const Volume& volume, const Sampler<T>& s,
     FloatN b;
     FloatN a;
     if (levoy) {
+        // Every lane (padding lanes repeat the last sample), so no lane is left undefined.
         std::array<Rgba, render_detail::kLanes> c;
-        for (int l = 0; l < batch.count; ++l) {
+        for (int l = 0; l < kLanes; ++l) {
             const double magnitude = std::sqrt(gx[l] * gx[l] + gy[l] * gy[l] + gz[l] * gz[l]);
             c[l] = classifyLevoy(p.classifier.levoy, value[l], magnitude);
             c[l].a = static_cast<float>(correctOpacity(c[l].a, f.stepVoxels));
@@ -242,7 +233,7 @@ bool compositeBatch(const Frame& f, const Volume& volume, const Sampler<T>& s,
         g = laneWise<FloatN>([&](int l) { return c[l].g; });
         b = laneWise<FloatN>([&](int l) { return c[l].b; });
         a = laneWise<FloatN>([&](int l) { return c[l].a; });
-        if (!laneAny(a > 0.0f, batch.count)) {
+        if (!render_detail::anyLane(a > 0.0f)) {
             return true;
         }
     } else {
