@@ -74,10 +74,14 @@ add_executable(microvol_volume_tests
     unit/empty_space_test.cpp
     unit/mesh_test.cpp
     unit/ome_zarr_test.cpp
+    unit/phong_test.cpp
     unit/render_test.cpp
     unit/volume_test.cpp
 )
 target_link_libraries(microvol_volume_tests PRIVATE microvol_test_support GTest::gtest_main)
+# The Phong test drives the renderer's 8-lane vectors directly (inline, never across an ABI
+# boundary), as pipeline/render/renderer.cpp does.
+set_source_files_properties(unit/phong_test.cpp PROPERTIES COMPILE_OPTIONS "-Wno-psabi")
 microvol_set_warnings(microvol_volume_tests)
 gtest_discover_tests(microvol_volume_tests PROPERTIES LABELS unit)
 
