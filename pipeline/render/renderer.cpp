@@ -194,12 +194,17 @@ void colourFromVolume(const Frame& f, const Volume& volume, std::size_t voxel, R
     }
 }
 
-// One ray's colour so far, composited front to back (eq. 8).
+// One ray's colour so far, composited front to back (eq. 8). The colour is kept per lane (the
+// sum of each lane's contributions over the batches so far) and summed once the ray ends.
 struct RayColour {
-    float r = 0;
-    float g = 0;
-    float b = 0;
+    FloatN r{};
+    FloatN g{};
+    FloatN b{};
     float transmittance = 1;
+
+    float red() const { return render_detail::laneSum(r); }
+    float green() const { return render_detail::laneSum(g); }
+    float blue() const { return render_detail::laneSum(b); }
 };
 
 // Classifies, lights and composites one batch of samples in ray order; false once the ray is
@@ -296,20 +301,24 @@ bool compositeBatch(const Frame& f, const Volume& volume, const Sampler<T>& s,
         }
         f.phong->apply(r, g, b, gx, gy, gz, viewer, incident);
     }
+    // Eq. 8 for the lanes in order, vectorised: the transmittance in front of lane l is the
+    // ray's times the product of (1 − a) over the lanes before it. The ray stops after the first
+    // sample that takes it below the termination transmittance, so a lane counts only while the
+    // transmittance in front of it is still above (it never rises along the ray). A transparent
+    // sample adds exactly nothing and keeps the transmittance: no branch at tissue borders.
     const float termination = static_cast<float>(p.terminationTransmittance);
-    for (int l = 0; l < batch.count; ++l) {
-        // No test for a transparent sample: a = 0 adds exactly nothing and keeps the
-        // transmittance, so the branch would only cost mispredictions at tissue borders.
-        const float w = ray.transmittance * a[l];
-        ray.r += w * r[l];
-        ray.g += w * g[l];
-        ray.b += w * b[l];
-        ray.transmittance *= 1.0f - a[l];
-        if (ray.transmittance < termination) {
-            return false;
-        }
-    }
-    return true;
+    const FloatN through = splat(1.0f) - a;
+    const FloatN before = ray.transmittance * render_detail::exclusiveProduct(through);
+    const FloatN lane{0, 1, 2, 3, 4, 5, 6, 7};
+    const IntN counts = (before >= termination) & (lane < static_cast<float>(batch.count));
+    const FloatN w = counts != 0 ? before * a : splat(0.0f);
+    ray.r += w * r;
+    ray.g += w * g;
+    ray.b += w * b;
+    // The transmittance behind the last lane counted: the smallest of those lanes'.
+    ray.transmittance =
+        render_detail::laneMin(counts != 0 ? before * through : splat(ray.transmittance));
+    return ray.transmittance >= termination;
 }
 
 template <typename T>
@@ -385,9 +394,9 @@ std::uint64_t renderTile(const Frame& f, const PreparedVolume& prepared, const S
             const auto toByte = [](float v) {
                 return static_cast<std::uint8_t>(std::lround(std::clamp(v, 0.0f, 1.0f) * 255.0f));
             };
-            row[px] = cv::Vec4b(toByte(colour.r + bgWeight * static_cast<float>(bg[0])),
-                                toByte(colour.g + bgWeight * static_cast<float>(bg[1])),
-                                toByte(colour.b + bgWeight * static_cast<float>(bg[2])),
+            row[px] = cv::Vec4b(toByte(colour.red() + bgWeight * static_cast<float>(bg[0])),
+                                toByte(colour.green() + bgWeight * static_cast<float>(bg[1])),
+                                toByte(colour.blue() + bgWeight * static_cast<float>(bg[2])),
                                 toByte(1.0f - colour.transmittance + bgWeight));
         }
     }

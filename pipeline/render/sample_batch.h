@@ -83,6 +83,36 @@ MICROVOL_LANES_INLINE Vector laneWise(LaneFunction&& f) {
     return Vector{f(0), f(1), f(2), f(3), f(4), f(5), f(6), f(7)};
 }
 
+// Lane l of the result is the product of v's lanes 0 .. l − 1 (lane 0: 1), by a log-step scan.
+MICROVOL_LANES_INLINE FloatN exclusiveProduct(const FloatN& v) {
+    static_assert(kLanes == 8);
+    const FloatN one = splat(1.0f);
+    // Shifted up by 1, 2 and 4 lanes with ones shifted in: inclusive products, then shifted once.
+    FloatN p = v * __builtin_shufflevector(one, v, 0, 8, 9, 10, 11, 12, 13, 14);
+    p *= __builtin_shufflevector(one, p, 0, 1, 8, 9, 10, 11, 12, 13);
+    p *= __builtin_shufflevector(one, p, 0, 1, 2, 3, 8, 9, 10, 11);
+    return __builtin_shufflevector(one, p, 0, 8, 9, 10, 11, 12, 13, 14);
+}
+
+// The sum and the minimum of a vector's lanes (halves combined first, as allLanes does).
+MICROVOL_LANES_INLINE float laneSum(const FloatN& v) {
+    Float4 h =
+        __builtin_shufflevector(v, v, 0, 1, 2, 3) + __builtin_shufflevector(v, v, 4, 5, 6, 7);
+    h += __builtin_shufflevector(h, h, 2, 3, 0, 1);
+    h += __builtin_shufflevector(h, h, 1, 0, 3, 2);
+    return h[0];
+}
+MICROVOL_LANES_INLINE float laneMin(const FloatN& v) {
+    const Float4 lo = __builtin_shufflevector(v, v, 0, 1, 2, 3);
+    const Float4 hi = __builtin_shufflevector(v, v, 4, 5, 6, 7);
+    Float4 h = lo < hi ? lo : hi;
+    Float4 s = __builtin_shufflevector(h, h, 2, 3, 0, 1);
+    h = h < s ? h : s;
+    s = __builtin_shufflevector(h, h, 1, 0, 3, 2);
+    h = h < s ? h : s;
+    return h[0];
+}
+
 // Up to kLanes samples of one ray in ray order: index-space position origin + k · step for
 // lattice indices k.
 struct SampleBatch {

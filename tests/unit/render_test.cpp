@@ -62,6 +62,30 @@ TEST(Render, UniformSlabCompositesToOneMinusTransmittanceToTheN) {
     }
 }
 
+TEST(Render, RayStopsAfterTheSampleThatTakesItBelowTheTerminationTransmittance) {
+    // Thresholds between (1 − α)^(m − 1) and (1 − α)^m stop the ray after exactly m samples,
+    // wherever m falls in a batch of lanes: its alpha is 1 − (1 − α)^m, one more sample would
+    // add about 6 gray levels.
+    const Volume v = uniformVolume(20, 20, 50);
+    RenderParams p = plain(1);
+    p.classifier.density.expConstant = 200;
+    p.classifier.density.opacityScale = 0.1;
+    const double alpha = classifyDensity(p.classifier.density, 50).a;
+    ASSERT_GT(alpha, 0.02);
+    for (int m = 1; m <= 17; ++m) {
+        p.terminationTransmittance = std::pow(1.0 - alpha, m - 0.5);
+        RenderStats stats;
+        auto image = VolumeRenderer(v).render(p, &stats);
+        ASSERT_TRUE(image) << image.error().message();
+        EXPECT_NEAR(alphaOf(*image, 0, 0), 1.0 - std::pow(1.0 - alpha, m), 0.5 / 255 + 1e-6)
+            << "stop after " << m;
+        // Samples are taken a batch (at most 16) at a time: the batch holding sample m is the
+        // last one.
+        EXPECT_GE(stats.samples, static_cast<std::uint64_t>(m));
+        EXPECT_LT(stats.samples, static_cast<std::uint64_t>(m) + 16) << "stop after " << m;
+    }
+}
+
 TEST(Render, EmptyVolumeGivesTheBackgroundAndSkipsEverything) {
     const Volume v = uniformVolume(24, 24, 255);  // glass everywhere: transparent
     RenderParams p = plain(32);
