@@ -51,28 +51,24 @@ class Phong {
     MICROVOL_LANES_INLINE void apply(FloatN& r, FloatN& g, FloatN& b, const FloatN& gx,
                                      const FloatN& gy, const FloatN& gz, const glm::vec3& viewer,
                                      const FloatN& incident) const {
+        // With n = ±g / |g| (the sign making n face the viewer) only dot products of the gradient
+        // are needed: n·L = ±(g·L) / |g| and R·V = 2 (n·L)(n·V) − L·V = 2 (g·L)(g·V) / |g|² − L·V,
+        // where the signs cancel. No normal vector is formed: fewer operations and a shorter
+        // chain from the gradient to the colour.
         const FloatN squared = gx * gx + gy * gy + gz * gz;
+        const FloatN gl = gx * light_.x + gy * light_.y + gz * light_.z;
+        const FloatN gv = gx * viewer.x + gy * viewer.y + gz * viewer.z;
         const IntN useNormal = (squared >= threshold_ * threshold_) & (squared > 0.0f);
         const FloatN safe = useNormal != 0 ? squared : splat(1.0f);
-        const FloatN inverse =
-            useNormal != 0
-                ? splat(1.0f) / laneWise<FloatN>([&](int l) { return std::sqrt(safe[l]); })
-                : splat(0.0f);
-        FloatN nx = -gx * inverse;
-        FloatN ny = -gy * inverse;
-        FloatN nz = -gz * inverse;
-        // Two-sided: boundaries shade the same from both sides.
-        const FloatN sign =
-            nx * viewer.x + ny * viewer.y + nz * viewer.z < 0.0f ? splat(-1.0f) : splat(1.0f);
-        nx *= sign;
-        ny *= sign;
-        nz *= sign;
-        const FloatN nl = nx * light_.x + ny * light_.y + nz * light_.z;
+        const FloatN inverseLength =
+            splat(1.0f) / laneWise<FloatN>([&](int l) { return std::sqrt(safe[l]); });
+        // n = −g / |g| faces the viewer unless g·V > 0, where it is flipped (two-sided).
+        const FloatN glScaled = gl * inverseLength;
+        const FloatN nl = gv > 0.0f ? glScaled : -glScaled;
         const FloatN facing = useNormal != 0 ? (nl > 0.0f ? nl : splat(0.0f)) : splat(1.0f);
         const FloatN lit = ka_ + kd_ * incident * facing;
-        const FloatN rv = (2.0f * nl * nx - light_.x) * viewer.x +
-                          (2.0f * nl * ny - light_.y) * viewer.y +
-                          (2.0f * nl * nz - light_.z) * viewer.z;
+        const FloatN rv =
+            2.0f * (gl * gv) * (inverseLength * inverseLength) - lightDotViewer(viewer);
         const IntN shines = (useNormal != 0) & (rv > cutoff_);
         const FloatN highlight = shines != 0 ? ks_ * incident * power(rv) : splat(0.0f);
         r = r * lit + highlight;
@@ -81,6 +77,10 @@ class Phong {
     }
 
   private:
+    float lightDotViewer(const glm::vec3& viewer) const {
+        return light_.x * viewer.x + light_.y * viewer.y + light_.z * viewer.z;
+    }
+
     // rv^n for lanes with rv in (cutoff, 1] (others get a value to be masked off).
     MICROVOL_LANES_INLINE FloatN power(const FloatN& rv) const {
         if (power_.empty()) {

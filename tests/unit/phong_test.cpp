@@ -57,4 +57,64 @@ TEST(Phong, SpecularPowerMatchesPowForIntegerAndFractionalExponents) {
     }
 }
 
+TEST(Phong, MatchesTheTextbookModelWithAnExplicitTwoSidedNormal) {
+    // apply() works from dot products of the gradient; here the reference forms the normal
+    // n = −g / |g|, flips it to face the viewer, reflects the light about it and evaluates
+    // eq. 5-6 in double. Gradients in every octant, of both orientations, some below the
+    // threshold (lit as facing the light, no highlight).
+    const glm::vec3 light = glm::normalize(glm::vec3(0.3f, -0.4f, 1.0f));
+    const glm::vec3 viewer = glm::normalize(glm::vec3(-0.2f, 0.1f, 1.0f));
+    ShadingParams p;
+    p.gradientThreshold = 0.5;
+    const Phong phong(p, light);
+    const float incident = 0.8f;
+    int lit = 0;
+    int highlighted = 0;
+    for (int batch = 0; batch < 64; ++batch) {
+        FloatN gx;
+        FloatN gy;
+        FloatN gz;
+        for (int l = 0; l < kLanes; ++l) {
+            const int i = batch * kLanes + l;
+            // A deterministic spread of directions and lengths (0.05 .. 40 gray levels/voxel).
+            const double a = 0.37 * i;
+            const double b = 0.23 * i + 0.5;
+            const double length = 0.05 + 40.0 * ((i * 7919) % 101) / 100.0;
+            gx[l] = static_cast<float>(length * std::cos(a) * std::sin(b));
+            gy[l] = static_cast<float>(length * std::sin(a) * std::sin(b));
+            gz[l] = static_cast<float>(length * std::cos(b));
+        }
+        const FloatN base = FloatN{} + 0.5f;
+        FloatN r = base;
+        FloatN g = base;
+        FloatN bl = base;
+        phong.apply(r, g, bl, gx, gy, gz, viewer, FloatN{} + incident);
+        for (int l = 0; l < kLanes; ++l) {
+            const glm::dvec3 grad(gx[l], gy[l], gz[l]);
+            const glm::dvec3 L(light);
+            const glm::dvec3 V(viewer);
+            double expected = 0.5 * (p.ambient + p.diffuse * incident);
+            if (glm::length(grad) >= p.gradientThreshold) {
+                glm::dvec3 n = -grad / glm::length(grad);
+                if (glm::dot(n, V) < 0) {
+                    n = -n;
+                }
+                const double nl = glm::dot(n, L);
+                const double rv = glm::dot(2.0 * nl * n - L, V);
+                expected = 0.5 * (p.ambient + p.diffuse * incident * std::max(nl, 0.0)) +
+                           (rv > 0 ? p.specular * incident * std::pow(rv, p.exponent) : 0.0);
+                ++lit;
+                highlighted += rv > 0.5 ? 1 : 0;
+            }
+            // Highlights below (R·V)^n = 1e-4 are left out by design; float rounding adds little.
+            const double tolerance = p.specular * incident * 1e-4 + 5e-6;
+            EXPECT_NEAR(r[l], expected, tolerance) << "batch " << batch << " lane " << l;
+            EXPECT_EQ(r[l], g[l]);
+            EXPECT_EQ(r[l], bl[l]);
+        }
+    }
+    EXPECT_GT(lit, 400);         // most gradients are above the threshold
+    EXPECT_GT(highlighted, 10);  // and some catch the highlight
+}
+
 }  // namespace
