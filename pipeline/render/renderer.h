@@ -4,8 +4,8 @@
 // `stepVoxels` voxels (of the smallest spacing) by trilinear interpolation, classification,
 // central-difference gradients in physical units, Phong shading, distance attenuation of the
 // incident light, and front-to-back compositing with early ray termination; empty space (blocks
-// of 8³ voxels the classifier makes fully transparent, grouped in 32³ macro blocks) is skipped
-// without changing any sample. A ray's samples are evaluated 8 at a time in SIMD lanes
+// the classifier makes fully transparent, see empty_space.h) is skipped without changing any
+// sample. A ray's samples are evaluated 8 at a time in SIMD lanes
 // (sample_batch.h), each lane on its own. Parallel over 16×16-pixel tiles with TBB; each pixel
 // depends only on its own ray, so the output is bit-identical for any thread count.
 
