@@ -1,5 +1,7 @@
 #include "daemon/session/live_sessions.h"
 
+#include <algorithm>
+
 namespace microvol::daemon {
 
 LiveSessions::LiveSessions(SliceStore& store, EventBus& events, std::size_t queueCapacity)
@@ -12,19 +14,20 @@ Status LiveSessions::resume() {
     }
     std::lock_guard lock(ingestMutex_);
     for (const auto& session : *sessions) {
-        if (auto ok = queueStored(session); !ok) {
+        auto slices = store_.slices(session.id);
+        if (!slices) {
+            return tl::unexpected(slices.error());
+        }
+        if (auto ok = queueSlices(session, *slices); !ok) {
             return ok;
         }
     }
     return {};
 }
 
-Status LiveSessions::queueStored(const SessionRecord& session) {
-    auto slices = store_.slices(session.id);
-    if (!slices) {
-        return tl::unexpected(slices.error());
-    }
-    for (const auto& slice : *slices) {
+Status LiveSessions::queueSlices(const SessionRecord& session,
+                                 const std::vector<SliceRecord>& slices) {
+    for (const auto& slice : slices) {
         if (!slice.excluded && !processor(session).enqueue(slice)) {
             return fail(ErrorCode::ResourceExhausted,
                         "session {}: the processing queue is full; slice {} onwards will be "
@@ -53,11 +56,17 @@ Result<SliceRecord> LiveSessions::commit(const SessionRecord& session,
 
 Status LiveSessions::rebuild(const SessionRecord& session) {
     std::lock_guard lock(ingestMutex_);
-    if (!processor(session).enqueueRestart(session)) {
+    auto slices = store_.slices(session.id);
+    if (!slices) {
+        return tl::unexpected(slices.error());
+    }
+    const auto included = static_cast<std::size_t>(std::count_if(
+        slices->begin(), slices->end(), [](const SliceRecord& s) { return !s.excluded; }));
+    if (!processor(session).enqueueRestart(session, included)) {
         return fail(ErrorCode::ResourceExhausted,
                     "session {}: the processing queue is full; retry the change later", session.id);
     }
-    return queueStored(session);
+    return queueSlices(session, *slices);
 }
 
 SessionProcessor& LiveSessions::processor(const SessionRecord& session) {

@@ -24,7 +24,8 @@ class LiveSessions {
     // respect to rebuild() (a slice is never queued twice, nor missed). Errors: the store's.
     Result<SliceRecord> commit(const SessionRecord& session, const SliceMetadata& metadata,
                                const Frame& frame, const std::string& notes);
-    // Builds the session's volume again from its stored slices (after an edit that changes it).
+    // Builds the session's volume again from its stored slices (after an edit that changes it);
+    // the current volume stays the session's until the rebuilt one holds them all.
     Status rebuild(const SessionRecord& session);
     // The session's processor (created when needed).
     SessionProcessor& processor(const SessionRecord& session);
@@ -35,8 +36,8 @@ class LiveSessions {
     SliceStore& store_;
     EventBus& events_;
     const std::size_t queueCapacity_;
-    // Queues the session's slices that are not excluded.
-    Status queueStored(const SessionRecord& session);
+    // Queues the slices that are not excluded.
+    Status queueSlices(const SessionRecord& session, const std::vector<SliceRecord>& slices);
 
     mutable std::mutex mutex_;  // guards processors_
     std::map<std::int64_t, std::unique_ptr<SessionProcessor>> processors_;

@@ -47,12 +47,12 @@ SessionProcessor::~SessionProcessor() {
     worker_.join();
 }
 
-bool SessionProcessor::enqueueRestart(const SessionRecord& session) {
-    return queue_.push(WorkItem{session, {}});
+bool SessionProcessor::enqueueRestart(const SessionRecord& session, std::size_t slices) {
+    return queue_.push(WorkItem{session, slices, {}});
 }
 
 bool SessionProcessor::enqueue(const SliceRecord& slice) {
-    const bool queued = queue_.push(WorkItem{std::nullopt, slice});
+    const bool queued = queue_.push(WorkItem{std::nullopt, 0, slice});
     std::lock_guard lock(mutex_);
     ++(queued ? counters_.queued : counters_.rejected);
     return queued;
@@ -81,9 +81,13 @@ void SessionProcessor::run() {
             warped_.clear();
             thicknesses_.clear();
             ++build_;
+            rebuildPending_ = item->rebuildSlices;
             std::lock_guard lock(mutex_);
             counters_.processed = 0;  // "queued" stays cumulative: the re-queued slices count
             counters_.failed = 0;
+            if (rebuildPending_ == 0) {
+                snapshot_.reset();  // nothing left to build from
+            }
             continue;
         }
         process(item->slice);
@@ -100,6 +104,30 @@ void SessionProcessor::fail(const SliceRecord& slice, const Error& error) {
     }
     events_.publish(
         makeEvent(EventKind::Error, session_.id, slice.metadata.index, error.message()));
+    sliceDone(false);
+}
+
+void SessionProcessor::sliceDone(bool added) {
+    if (added) {
+        std::lock_guard lock(mutex_);
+        ++counters_.processed;
+    }
+    bool rebuilt = false;
+    if (rebuildPending_ > 0) {
+        if (--rebuildPending_ > 0) {
+            return;  // the rebuild holds fewer slices than it will: the current snapshot stays
+        }
+        rebuilt = true;
+    }
+    if (!added && !rebuilt) {
+        return;  // a failed slice changes nothing
+    }
+    if (!warped_.empty()) {
+        publishVolume();
+        return;
+    }
+    std::lock_guard lock(mutex_);
+    snapshot_.reset();  // every slice of the rebuild failed
 }
 
 void SessionProcessor::process(const SliceRecord& slice) {
@@ -166,7 +194,7 @@ void SessionProcessor::process(const SliceRecord& slice) {
     previousToFirst = toFirst;
     warped_.push_back(*warped);
     thicknesses_.push_back(slice.metadata.thicknessUm);
-    publishVolume();
+    sliceDone(true);
 }
 
 void SessionProcessor::publishVolume() {
@@ -195,7 +223,6 @@ void SessionProcessor::publishVolume() {
     {
         std::lock_guard lock(mutex_);
         snapshot_ = next;
-        ++counters_.processed;
     }
     auto versioned =
         makeEvent(EventKind::VolumeVersion, session_.id, static_cast<int>(warped_.size()) - 1);

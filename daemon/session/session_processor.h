@@ -4,7 +4,9 @@
 // order; one worker per session runs the 2D chain on each, registers it to the slice before it
 // (affine, automatic), warps it into the first slice's frame and publishes a new volume version.
 // The volume grows while sectioning continues. Each version is an immutable snapshot: renders and
-// exports hold a shared_ptr to the one they started with while the next is built.
+// exports hold a shared_ptr to the one they started with while the next is built. A rebuild
+// (after an edit) publishes once, when it has been through every slice queued for it, so no
+// reader sees a partly rebuilt stack in place of the complete one.
 //
 // The first slice is the live reference (a middle slice would move as the stack grows), so a new
 // slice never changes the transforms of the ones before it: each is warped once. A slice that
@@ -69,9 +71,11 @@ class SessionProcessor {
     bool enqueue(const SliceRecord& slice);
     // Queues a restart: slices queued after it build the volume again from its first slice, with
     // `session`'s (possibly new) processing parameters (after an edit, an exclusion, a new order,
-    // a manual transform, new parameters). The current snapshot stays readable until the rebuilt
-    // one replaces it.
-    bool enqueueRestart(const SessionRecord& session);
+    // a manual transform, new parameters). `slices`: how many are queued for the rebuild. The
+    // current snapshot stays the newest until the rebuild has been through all of them (a slice
+    // that fails counts): readers never see a partly rebuilt stack. With no slice to rebuild
+    // from, the volume is empty (null) afterwards.
+    bool enqueueRestart(const SessionRecord& session, std::size_t slices);
     // The newest volume, or null before the first slice is processed.
     std::shared_ptr<const VolumeSnapshot> snapshot() const;
     ProcessingCounters counters() const;
@@ -91,8 +95,12 @@ class SessionProcessor {
 
     struct WorkItem {
         std::optional<SessionRecord> restart;  // set: a restart with these parameters
+        std::size_t rebuildSlices = 0;         // with a restart: the slices queued for it
         SliceRecord slice;
     };
+    // After a slice of the current build was processed (`added`) or failed: publishes the
+    // volume, unless a rebuild is still behind the snapshot it is to replace.
+    void sliceDone(bool added);
     void applyParameters();
     BoundedQueue<WorkItem> queue_;
     std::atomic<bool> stopping_{false};
@@ -104,6 +112,7 @@ class SessionProcessor {
     std::vector<double> thicknesses_;
     std::uint64_t nextVersion_ = 1;
     std::uint64_t build_ = 0;
+    std::size_t rebuildPending_ = 0;  // slices the rebuild in progress has still to go through
 
     mutable std::mutex mutex_;  // guards snapshot_ and counters_
     std::shared_ptr<const VolumeSnapshot> snapshot_;

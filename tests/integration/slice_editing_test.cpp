@@ -161,13 +161,20 @@ TEST_F(SliceEditingTest, ReadCorrectExcludeReorder) {
     for (int k = before.slices_size() - 1; k >= 0; --k) {
         reorder.add_slice_ids(before.slices(k).id());
     }
+    v1::GetSessionRequest getSession;
+    getSession.set_id(session);
+    v1::Session beforeReorder;
+    ASSERT_TRUE(daemon_.stub().GetSession(context().get(), getSession, &beforeReorder).ok());
     v1::ListSlicesResponse after;
     ASSERT_TRUE(daemon_.stub().ReorderSlices(context().get(), reorder, &after).ok());
     ASSERT_EQ(after.slices_size(), 4);
     EXPECT_EQ(after.slices(0).id(), before.slices(3).id());
     EXPECT_EQ(after.slices(0).index(), 0);
     EXPECT_TRUE(after.slices(1).excluded());  // was index 2
-    ASSERT_TRUE(waitUntil(session, [](const v1::Session& s) { return s.volume_version() >= 3; }));
+    // The first version after the reorder is the whole rebuilt stack (a rebuild publishes once).
+    ASSERT_TRUE(waitUntil(session, [&](const v1::Session& s) {
+        return s.volume_version() > beforeReorder.volume_version();
+    }));
     ASSERT_TRUE(waitUntil(session, [](const v1::Session& s) { return s.volume_slices() == 3; }));
     EXPECT_EQ(exportVolume(session).thicknessesUm(), (std::vector<double>{50, 20, 50}));
 
@@ -357,10 +364,21 @@ TEST_F(SliceEditingTest, ProcessingParametersRebuildTheVolume) {
     ASSERT_TRUE(daemon_.stub().SetProcessing(context().get(), change, &changed).ok());
     EXPECT_EQ(changed.processing().registration(), "none");
     EXPECT_EQ(changed.processing().median(), 5);
-    // Rebuilt: three more versions, the volume again of three slices.
+    // Rebuilt: the volume again of three slices, published once, whole (no partly rebuilt
+    // stack in between).
     ASSERT_TRUE(waitUntil(session.id(), [](const v1::Session& s) {
-        return s.volume_version() >= 6 && s.volume_slices() == 3;
+        return s.volume_version() >= 4 && s.volume_slices() == 3;
     }));
+    v1::GetSessionRequest get;
+    get.set_id(session.id());
+    v1::Session rebuilt;
+    ASSERT_TRUE(daemon_.stub().GetSession(context().get(), get, &rebuilt).ok());
+    EXPECT_EQ(rebuilt.volume_version(), 4);
+    for (const auto& event : events_) {
+        if (event.kind() == "volume" && event.volume_version() > 3) {
+            EXPECT_EQ(event.count(), 3) << "version " << event.volume_version();
+        }
+    }
     change.mutable_processing()->set_median(4);
     EXPECT_EQ(daemon_.stub().SetProcessing(context().get(), change, &changed).error_code(),
               grpc::StatusCode::INVALID_ARGUMENT);
