@@ -67,14 +67,17 @@ class SliceEditingTest : public ::testing::Test {
     }
     // Waits, checking at every event of the session, until its state satisfies `done`.
     bool waitUntil(std::int64_t session, const std::function<bool(const v1::Session&)>& done) {
+        // The deadline is the stream's too: a condition never reached fails after 60 s instead
+        // of waiting in Read() for an event that does not come.
+        const auto deadline = std::chrono::system_clock::now() + std::chrono::seconds(60);
         grpc::ClientContext watchContext;
+        watchContext.set_deadline(deadline);
         v1::WatchEventsRequest watch;
         watch.set_session_id(session);
         auto reader = daemon_.stub().WatchEvents(&watchContext, watch);
         v1::Event event;
         bool reached = false;
-        const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
-        while (!reached && std::chrono::steady_clock::now() < deadline && reader->Read(&event)) {
+        while (!reached && reader->Read(&event)) {
             v1::GetSessionRequest get;
             get.set_id(session);
             v1::Session state;
