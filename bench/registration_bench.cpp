@@ -1,7 +1,10 @@
 // Registration timings: one pair of real consecutive sections at the series shapes of the issue
-// (1024x670, the DeepSlice sections' full size, and 1280x1024), and the four ANHIR
-// lung-lesion-3 pairs with their mean target registration error (TRE) as a counter — the same
-// pairs bench/peers/elastix_peer.py registers with elastix.
+// (1024x670, the DeepSlice sections' full size, and 1280x1024), and all 20 ordered ANHIR
+// lung-lesion-3 pairs with their target registration error (TRE) as counters — the same pairs
+// bench/peers/elastix_peer.py registers with elastix.
+
+#include <algorithm>
+#include <cmath>
 
 #include <benchmark/benchmark.h>
 #include <opencv2/imgproc.hpp>
@@ -38,37 +41,46 @@ BENCHMARK(BM_RegisterPair)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 
+// Every ordered ANHIR pair (20: each stain to every other). Counters: mean and worst TRE in px
+// and as % of the reference image's diagonal (ANHIR's relative TRE), before and after.
 void BM_RegisterAnhir(benchmark::State& state) {
-    const auto pairs = testing::anhirConsecutivePairs();
+    const auto pairs = testing::anhirAllPairs();
     std::vector<std::pair<cv::Mat, cv::Mat>> images;
     for (const auto& p : pairs) {
         images.emplace_back(*readImage(p.referenceImage), *readImage(p.movingImage));
     }
-    double before = 0;
-    for (const auto& p : pairs) {
+    const auto meanDistance = [](const testing::AnhirPair& p, const Transform2D& t) {
         double sum = 0;
         for (std::size_t k = 0; k < p.movingPoints.size(); ++k) {
-            sum += cv::norm(p.movingPoints[k] - p.referencePoints[k]);
+            sum += cv::norm(t.apply(p.movingPoints[k]) - p.referencePoints[k]);
         }
-        before +=
-            sum / static_cast<double>(p.movingPoints.size()) / static_cast<double>(pairs.size());
-    }
+        return sum / static_cast<double>(p.movingPoints.size());
+    };
+    double before = 0;
     double tre = 0;
+    double worst = 0;
+    double rtre = 0;
+    double worstR = 0;
     for (auto _ : state) {
-        tre = 0;
+        before = tre = worst = rtre = worstR = 0;
         for (std::size_t i = 0; i < pairs.size(); ++i) {
             const auto t = registerSlices(images[i].first, images[i].second);
-            double sum = 0;
-            for (std::size_t k = 0; k < pairs[i].movingPoints.size(); ++k) {
-                sum += cv::norm(t->apply(pairs[i].movingPoints[k]) - pairs[i].referencePoints[k]);
-            }
-            tre += sum / static_cast<double>(pairs[i].movingPoints.size());
+            const double diagonal = std::hypot(images[i].first.cols, images[i].first.rows);
+            const double e = meanDistance(pairs[i], *t);
+            before += meanDistance(pairs[i], Transform2D());
+            tre += e;
+            rtre += 100.0 * e / diagonal;
+            worst = std::max(worst, e);
+            worstR = std::max(worstR, 100.0 * e / diagonal);
         }
-        tre /= static_cast<double>(pairs.size());
     }
+    const double n = static_cast<double>(pairs.size());
     state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(pairs.size()));
-    state.counters["TRE_px"] = tre;
-    state.counters["TRE_before_px"] = before;
+    state.counters["TRE_px"] = tre / n;
+    state.counters["TRE_worst_px"] = worst;
+    state.counters["rTRE_pct"] = rtre / n;
+    state.counters["rTRE_worst_pct"] = worstR;
+    state.counters["TRE_before_px"] = before / n;
     state.counters["ms_per_pair"] = benchmark::Counter(
         static_cast<double>(state.iterations() * static_cast<std::int64_t>(pairs.size())) / 1000.0,
         benchmark::Counter::kIsRate | benchmark::Counter::kInvert);

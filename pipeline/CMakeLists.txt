@@ -12,6 +12,7 @@ add_library(microvol_pipeline STATIC
     io/image.cpp
     io/image_file.cpp
     register/register.cpp
+    register/stack_alignment.cpp
     render/camera.cpp
     render/classifier.cpp
     render/empty_space.cpp

@@ -34,6 +34,9 @@ struct RegisterOptions {
     std::string init;
     int workingSide = 384;
     double maxRotation = 180;
+    bool noMirror = false;
+    pipeline::PlausibilityBounds bounds;
+    double acceptScore = pipeline::RegistrationParams{}.acceptScore;
     bool manual = false;
     pipeline::TransformNudge nudge;
     std::string flicker;
@@ -71,6 +74,9 @@ int runRegister(const RegisterOptions& o) {
     params.model = *model;
     params.workingSide = o.workingSide;
     params.maxRotationDeg = o.maxRotation;
+    params.considerMirror = !o.noMirror;
+    params.bounds = o.bounds;
+    params.acceptScore = o.acceptScore;
     std::optional<pipeline::Transform2D> initial;
     if (!o.init.empty()) {
         auto t = readTransform(o.init);
@@ -89,6 +95,7 @@ int runRegister(const RegisterOptions& o) {
         }
         corrected.score = *score;
         corrected.needsReview = false;  // an expert's decision
+        corrected.review.clear();
         transform = corrected;
     } else {
         transform =
@@ -143,9 +150,12 @@ int runRegister(const RegisterOptions& o) {
             }
         }
     }
+    if (transform->mirrored()) {
+        fmt::print(stderr, "microvol register: the moving section is mirrored (turned over)\n");
+    }
     if (transform->needsReview) {
-        fmt::print(stderr, "microvol register: score {:.3f} is below {:.2f}: needs review\n",
-                   transform->score, params.acceptScore);
+        fmt::print(stderr, "microvol register: needs review: {} (score {:.3f})\n",
+                   transform->review, transform->score);
     }
     return kExitOk;
 }
@@ -178,6 +188,19 @@ Command addRegisterCommand(CLI::App& app) {
         ->capture_default_str();
     sub->add_option("--max-rotation", options->maxRotation,
                     "Global search range, +- degrees (0 = none)")
+        ->capture_default_str();
+    sub->add_flag("--no-mirror", options->noMirror,
+                  "Do not consider the moving section turned over (mirrored)");
+    sub->add_option("--min-scale", options->bounds.minScale, "Plausible minimum of each scale")
+        ->capture_default_str();
+    sub->add_option("--max-scale", options->bounds.maxScale, "Plausible maximum of each scale")
+        ->capture_default_str();
+    sub->add_option("--max-anisotropy", options->bounds.maxAnisotropy,
+                    "Plausible maximum of max(scale_x, scale_y) / min(scale_x, scale_y)")
+        ->capture_default_str();
+    sub->add_option("--max-skew", options->bounds.maxSkew, "Plausible maximum of |skew|")
+        ->capture_default_str();
+    sub->add_option("--accept-score", options->acceptScore, "Below this score: needs review")
         ->capture_default_str();
     sub->add_flag("--manual", options->manual,
                   "Expert correction: take --init (or the identity), apply the --nudge-* "

@@ -1,7 +1,14 @@
 #include "pipeline/register/register.h"
 
+#include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <numbers>
+#include <numeric>
+#include <optional>
+
+#include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
@@ -19,10 +26,44 @@ struct Level {
     double scale;    // level px per full-resolution px
 };
 
-cv::Mat signalOf(const cv::Mat& image) {
-    cv::Mat gray = grayOf(image);
+// 1 − gray scaled to [0, 1] between its 0.5 % and 99.5 % percentiles, so that a few black marks
+// (printed annotations, dust, folds) or a bright corner do not set the contrast. A flat image
+// gives all zeros.
+cv::Mat signalOf(const cv::Mat& gray) {
     cv::Mat signal;
     gray.convertTo(signal, CV_32F, -1.0 / maxValueOf(gray), 1.0);
+    cv::Mat bytes;
+    signal.convertTo(bytes, CV_8U, 255.0);
+    const int channels[] = {0};
+    const int bins[] = {256};
+    const float range[] = {0, 256};
+    const float* ranges[] = {range};
+    cv::Mat histogram;
+    cv::calcHist(&bytes, 1, channels, cv::Mat(), histogram, 1, bins, ranges);
+    const double total = static_cast<double>(bytes.total());
+    double below = 0;
+    int lo = 0;
+    int hi = 255;
+    bool loFound = false;
+    for (int b = 0; b < 256; ++b) {
+        below += histogram.at<float>(b);
+        if (!loFound && below > 0.005 * total) {
+            lo = b;
+            loFound = true;
+        }
+        if (below >= 0.995 * total) {
+            hi = b;
+            break;
+        }
+    }
+    if (hi <= lo) {
+        return cv::Mat::zeros(signal.size(), CV_32F);
+    }
+    const double low = lo / 255.0;
+    const double high = (hi + 1) / 255.0;
+    signal.convertTo(signal, CV_32F, 1.0 / (high - low), -low / (high - low));
+    cv::threshold(signal, signal, 1.0, 1.0, cv::THRESH_TRUNC);
+    cv::threshold(signal, signal, 0.0, 0.0, cv::THRESH_TOZERO);
     return signal;
 }
 
@@ -62,13 +103,18 @@ cv::Matx23d fromScale(const cv::Matx23d& level, double s) {
 
 // Pyramid of both slices with one common scale per level (coarsest first). Images are reduced
 // before conversion to float, and each level is made from the next finer one, so the cost is
-// dominated by one area-averaging pass over the full-resolution slice.
+// dominated by one area-averaging pass over the full-resolution slice. `mirrorMoving` turns the
+// moving slice over first (y -> rows − 1 − y, see mirrorOf).
 std::vector<std::pair<Level, Level>> pyramid(const cv::Mat& reference, const cv::Mat& moving,
-                                             int workingSide, int levels) {
+                                             int workingSide, int levels,
+                                             bool mirrorMoving = false) {
     const int longest = std::max({reference.cols, reference.rows, moving.cols, moving.rows});
     const double finest = std::min(1.0, static_cast<double>(workingSide) / longest);
-    const auto chain = [&](const cv::Mat& image) {
-        const cv::Mat gray = grayOf(image);
+    const auto chain = [&](const cv::Mat& image, bool mirror) {
+        cv::Mat gray = grayOf(image);
+        if (mirror) {
+            cv::flip(gray, gray, 0);
+        }
         std::vector<Level> out(static_cast<std::size_t>(levels));
         cv::Mat current = gray;
         for (int l = 0; l < levels; ++l) {  // finest first
@@ -85,8 +131,8 @@ std::vector<std::pair<Level, Level>> pyramid(const cv::Mat& reference, const cv:
         }
         return out;
     };
-    const auto refLevels = chain(reference);
-    const auto movLevels = chain(moving);
+    const auto refLevels = chain(reference, false);
+    const auto movLevels = chain(moving, mirrorMoving);
     std::vector<std::pair<Level, Level>> out;
     for (int l = 0; l < levels; ++l) {
         out.emplace_back(refLevels[static_cast<std::size_t>(l)],
@@ -141,54 +187,19 @@ double scoreAt(const Level& ref, const Level& mov, const cv::Matx23d& movingToRe
     return covariance / (stdA[0] * stdB[0]);
 }
 
-// Global search: rotate the moving tissue about its centroid onto the reference centroid, for
-// every angle in the range; keep the best-correlating one. Candidates are compared by the
-// normalised correlation of the smoothed signals over the whole coarse canvas (glass is ~0 in
-// both), one warp per angle. Returns a level-coordinate matrix.
-cv::Matx23d globalSearch(const Level& ref, const Level& mov, const RegistrationParams& p) {
-    const cv::Point2d cr = centroidOf(ref.mask);
-    const cv::Point2d cm = centroidOf(mov.mask);
-    cv::Mat refSmooth;
-    cv::Mat movSmooth;
-    cv::GaussianBlur(ref.signal, refSmooth, cv::Size(5, 5), 0);
-    cv::GaussianBlur(mov.signal, movSmooth, cv::Size(5, 5), 0);
-    cv::Scalar refMean;
-    cv::Scalar refStd;
-    cv::meanStdDev(refSmooth, refMean, refStd);
-    const double n = static_cast<double>(refSmooth.total());
-    const auto correlation = [&](const cv::Matx23d& candidate) {
-        cv::Mat warped;
-        cv::warpAffine(movSmooth, warped, cv::Mat(candidate), refSmooth.size(), cv::INTER_LINEAR,
-                       cv::BORDER_CONSTANT, cv::Scalar(0));
-        cv::Scalar mean;
-        cv::Scalar stddev;
-        cv::meanStdDev(warped, mean, stddev);
-        if (stddev[0] <= 1e-9 || refStd[0] <= 1e-9) {
-            return 0.0;
-        }
-        const double covariance = refSmooth.dot(warped) / n - refMean[0] * mean[0];
-        return covariance / (refStd[0] * stddev[0]);
-    };
-    cv::Matx23d best(1, 0, cr.x - cm.x, 0, 1, cr.y - cm.y);
-    double bestScore = correlation(best);
-    const int steps = static_cast<int>(std::floor(p.maxRotationDeg / p.rotationStepDeg));
-    for (int i = -steps; i <= steps; ++i) {
-        if (i == 0) {
-            continue;
-        }
-        const double theta = i * p.rotationStepDeg * std::numbers::pi / 180.0;
-        const double c = std::cos(theta);
-        const double s = std::sin(theta);
-        // x_ref = R (x_mov − cm) + cr
-        const cv::Matx23d candidate(c, -s, cr.x - (c * cm.x - s * cm.y),  //
-                                    s, c, cr.y - (s * cm.x + c * cm.y));
-        const double score = correlation(candidate);
-        if (score > bestScore) {  // strict: ties keep the angle found first
-            bestScore = score;
-            best = candidate;
-        }
-    }
-    return best;
+// The flip that turns a section of `rows` rows over: (x, y) -> (x, rows − 1 − y), pixel centres
+// at integers (what cv::flip(…, 0) does to the image).
+cv::Matx23d mirrorOf(int rows) {
+    return cv::Matx23d(1, 0, 0, 0, -1, rows - 1.0);
+}
+
+// A level turned over, for the mirrored half of the global search.
+Level mirrored(const Level& level) {
+    Level out;  // fresh buffers: a copy of `level` would share (and flip) its pixels
+    out.scale = level.scale;
+    cv::flip(level.signal, out.signal, 0);
+    cv::flip(level.mask, out.mask, 0);
+    return out;
 }
 
 int eccMotion(TransformModel model) {
@@ -211,7 +222,8 @@ cv::Matx23d projectToSimilarity(const cv::Matx23d& m) {
     return cv::Matx23d(a, -b, m(0, 2), b, a, m(1, 2));
 }
 
-// Projects a matrix onto the degrees of freedom of `model` (keeps translation).
+// Projects a matrix onto the degrees of freedom of `model` (keeps translation). The matrices here
+// are never mirrored: a mirrored hypothesis turns the moving image over instead.
 cv::Matx23d projectToModel(const cv::Matx23d& m, TransformModel model) {
     switch (model) {
         case TransformModel::Translation:
@@ -230,10 +242,10 @@ cv::Matx23d projectToModel(const cv::Matx23d& m, TransformModel model) {
 }
 
 // One ECC refinement at a level. ECC's warp maps template (reference) coordinates to input
-// (moving) coordinates, the inverse of our convention. Returns false when ECC does not converge
-// (the caller keeps the previous estimate).
-bool refineWithEcc(const Level& ref, const Level& mov, cv::Matx23d& movingToRef,
-                   const RegistrationParams& p, int iterations) {
+// (moving) coordinates, the inverse of our convention. Returns ECC's final correlation, or
+// nothing when ECC does not converge (then `movingToRef` is left as it was).
+std::optional<double> refineWithEcc(const Level& ref, const Level& mov, cv::Matx23d& movingToRef,
+                                    TransformModel model, int iterations) {
     // ECC runs over the reference's tissue bounding box (plus a margin of glass): outside it the
     // template is empty glass that carries no information but costs as much per pixel.
     const cv::Rect all(0, 0, ref.signal.cols, ref.signal.rows);
@@ -252,17 +264,200 @@ bool refineWithEcc(const Level& ref, const Level& mov, cv::Matx23d& movingToRef,
     cv::dilate(mov.mask, movingMask, cv::Mat::ones(7, 7, CV_8U));
     const cv::TermCriteria criteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, iterations,
                                     1e-5);
+    double correlation = 0;
     try {
-        cv::findTransformECC(ref.signal(box), mov.signal, warp, eccMotion(p.model), criteria,
-                             movingMask, 5);
+        correlation = cv::findTransformECC(ref.signal(box), mov.signal, warp, eccMotion(model),
+                                           criteria, movingMask, 5);
     } catch (const cv::Exception&) {
-        return false;  // diverged or degenerate at this level
+        return std::nullopt;  // diverged or degenerate at this level
     }
     cv::Matx23d estimate;
     warp.convertTo(cv::Mat(2, 3, CV_64F, estimate.val), CV_64F);
     const cv::Matx33d refToMoving = toHomogeneous(estimate) * boxToRef.inv();
-    movingToRef = projectToModel(fromHomogeneous(refToMoving.inv()), p.model);
-    return true;
+    movingToRef = projectToModel(fromHomogeneous(refToMoving.inv()), model);
+    return correlation;
+}
+
+// One candidate of the global search, in coarse-level coordinates of the (possibly turned over)
+// moving slice.
+struct Hypothesis {
+    bool mirrored = false;
+    double angleDeg = 0;
+    double searchScore = 0;  // smoothed normalised correlation at the coarse level
+    double eccScore = -1;    // ECC correlation after the rigid refinement; -1: diverged
+    cv::Matx23d matrix;
+};
+
+// Upright: not turned over and turned by at most 90°. A sectioned series is normally mounted this
+// way; anything else must be earned by the content (turnMargin).
+bool upright(const Hypothesis& h) {
+    return !h.mirrored && std::abs(h.angleDeg) <= 90.0;
+}
+
+// Every angle of the search for one side of the section: the moving tissue centroid rotated onto
+// the reference centroid and scored. The best-scoring angles (`shifted` of them) also get the
+// residual shift phase correlation finds, kept only when it scores better (phase correlation can
+// lock onto a periodic texture); a shift for every angle would cost 3x as much for the same
+// choices.
+void searchAngles(const Level& ref, const Level& mov, bool isMirrored, const RegistrationParams& p,
+                  std::size_t shifted, std::vector<Hypothesis>& out) {
+    const cv::Point2d cr = centroidOf(ref.mask);
+    const cv::Point2d cm = centroidOf(mov.mask);
+    cv::Mat refSmooth;
+    cv::Mat movSmooth;
+    cv::GaussianBlur(ref.signal, refSmooth, cv::Size(5, 5), 0);
+    cv::GaussianBlur(mov.signal, movSmooth, cv::Size(5, 5), 0);
+    cv::Scalar refMean;
+    cv::Scalar refStd;
+    cv::meanStdDev(refSmooth, refMean, refStd);
+    const double n = static_cast<double>(refSmooth.total());
+    cv::Mat warped;
+    const auto correlation = [&](const cv::Matx23d& candidate) {
+        cv::warpAffine(movSmooth, warped, cv::Mat(candidate), refSmooth.size(), cv::INTER_LINEAR,
+                       cv::BORDER_CONSTANT, cv::Scalar(0));
+        cv::Scalar mean;
+        cv::Scalar stddev;
+        cv::meanStdDev(warped, mean, stddev);
+        if (stddev[0] <= 1e-9 || refStd[0] <= 1e-9) {
+            return 0.0;
+        }
+        const double covariance = refSmooth.dot(warped) / n - refMean[0] * mean[0];
+        return covariance / (refStd[0] * stddev[0]);
+    };
+    std::vector<Hypothesis> side;
+    const int steps = static_cast<int>(std::floor(p.maxRotationDeg / p.rotationStepDeg));
+    for (int i = -steps; i <= steps; ++i) {
+        const double angle = i * p.rotationStepDeg;
+        if (angle <= -180.0 + 1e-9 && p.maxRotationDeg >= 180.0) {
+            continue;  // -180° is +180°
+        }
+        const double theta = angle * std::numbers::pi / 180.0;
+        const double c = std::cos(theta);
+        const double s = std::sin(theta);
+        // x_ref = R (x_mov − cm) + cr
+        Hypothesis h;
+        h.mirrored = isMirrored;
+        h.angleDeg = angle;
+        h.matrix = cv::Matx23d(c, -s, cr.x - (c * cm.x - s * cm.y),  //
+                               s, c, cr.y - (s * cm.x + c * cm.y));
+        h.searchScore = correlation(h.matrix);
+        side.push_back(h);
+    }
+    std::vector<std::size_t> order(side.size());
+    std::iota(order.begin(), order.end(), std::size_t{0});
+    std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+        return side[a].searchScore > side[b].searchScore;
+    });
+    for (std::size_t k = 0; k < std::min(shifted, order.size()); ++k) {
+        Hypothesis& h = side[order[k]];
+        (void)correlation(h.matrix);  // leaves the warped candidate in `warped`
+        const cv::Point2d shift = cv::phaseCorrelate(refSmooth, warped);
+        cv::Matx23d moved = h.matrix;
+        moved(0, 2) -= shift.x;  // phaseCorrelate: how far `warped` lies from the reference
+        moved(1, 2) -= shift.y;
+        if (const double score = correlation(moved); score > h.searchScore) {
+            h.searchScore = score;
+            h.matrix = moved;
+        }
+    }
+    out.insert(out.end(), side.begin(), side.end());
+}
+
+double angularDistanceDeg(double a, double b) {
+    const double d = std::fmod(std::abs(a - b), 360.0);
+    return std::min(d, 360.0 - d);
+}
+
+// The global search: both sides of the section, the best distinct candidates refined rigidly,
+// the winner chosen with the upright preference.
+Hypothesis globalSearch(const Level& ref, const Level& mov, const RegistrationParams& p) {
+    const auto shifted = static_cast<std::size_t>(4 * p.hypotheses);
+    std::vector<Hypothesis> all;
+    searchAngles(ref, mov, false, p, shifted, all);
+    if (p.considerMirror) {
+        searchAngles(ref, mirrored(mov), true, p, shifted, all);
+    }
+    // Stable: equal scores keep the search order, so the choice does not depend on the sort.
+    std::stable_sort(all.begin(), all.end(), [](const Hypothesis& a, const Hypothesis& b) {
+        return a.searchScore > b.searchScore;
+    });
+    const double separation = std::max(15.0, 3.0 * p.rotationStepDeg);
+    std::vector<Hypothesis> chosen;
+    for (const auto& h : all) {
+        if (static_cast<int>(chosen.size()) == p.hypotheses) {
+            break;
+        }
+        const bool distinct = std::all_of(chosen.begin(), chosen.end(), [&](const Hypothesis& c) {
+            return c.mirrored != h.mirrored ||
+                   angularDistanceDeg(c.angleDeg, h.angleDeg) > separation;
+        });
+        if (distinct) {
+            chosen.push_back(h);
+        }
+    }
+    // The upright reading is always among the candidates, so that a turn has something to beat.
+    if (std::none_of(chosen.begin(), chosen.end(), upright)) {
+        if (auto it = std::find_if(all.begin(), all.end(), upright); it != all.end()) {
+            chosen.push_back(*it);
+        }
+    }
+    const Level turned = p.considerMirror ? mirrored(mov) : Level{};
+    for (auto& h : chosen) {
+        h.eccScore = refineWithEcc(ref, h.mirrored ? turned : mov, h.matrix, TransformModel::Rigid,
+                                   std::max(5, p.iterations / 2))
+                         .value_or(-1.0);
+    }
+    const auto worse = [](const Hypothesis& a, const Hypothesis& b) {
+        return a.eccScore < b.eccScore;
+    };
+    const Hypothesis best = *std::max_element(chosen.begin(), chosen.end(), worse);
+    if (upright(best)) {
+        return best;
+    }
+    std::vector<Hypothesis> uprights;
+    std::copy_if(chosen.begin(), chosen.end(), std::back_inserter(uprights), upright);
+    if (uprights.empty()) {
+        return best;
+    }
+    const Hypothesis bestUpright = *std::max_element(uprights.begin(), uprights.end(), worse);
+    return best.eccScore >= bestUpright.eccScore + p.turnMargin ? best : bestUpright;
+}
+
+// The models fitted in turn: each starts from the fit before it and is kept only when it pays.
+std::vector<TransformModel> modelLadder(TransformModel most) {
+    switch (most) {
+        case TransformModel::Translation:
+            return {TransformModel::Translation};
+        case TransformModel::Rigid:
+            return {TransformModel::Rigid};
+        case TransformModel::Similarity:
+            return {TransformModel::Rigid, TransformModel::Similarity};
+        case TransformModel::Affine:
+            break;
+    }
+    return {TransformModel::Rigid, TransformModel::Similarity, TransformModel::Affine};
+}
+
+// ECC over the whole pyramid for one model, from `start` (level coordinates at `startScale`).
+// Coarse levels do the travelling and get the budget; each finer level only polishes (an ECC
+// iteration costs 4x more per level), so it gets a quarter of the previous budget.
+struct PyramidFit {
+    cv::Matx23d finest;  // finest-level coordinates
+    bool converged = true;
+};
+PyramidFit fitPyramid(const std::vector<std::pair<Level, Level>>& levels, cv::Matx23d current,
+                      double startScale, TransformModel model, int iterations) {
+    PyramidFit fit;
+    double previousScale = startScale;
+    for (const auto& [ref, mov] : levels) {
+        current = atScale(fromScale(current, previousScale), ref.scale);
+        previousScale = ref.scale;
+        fit.converged =
+            refineWithEcc(ref, mov, current, model, iterations).has_value() && fit.converged;
+        iterations = std::max(5, iterations / 4);
+    }
+    fit.finest = current;
+    return fit;
 }
 
 Status checkInputs(const cv::Mat& reference, const cv::Mat& moving) {
@@ -272,10 +467,57 @@ Status checkInputs(const cv::Mat& reference, const cv::Mat& moving) {
     if (auto ok = checkImage(moving, "registration: moving"); !ok) {
         return ok;
     }
+    for (const auto& [image, what] : {std::pair{&reference, "reference"}, {&moving, "moving"}}) {
+        if (image->cols < 16 || image->rows < 16) {
+            return fail(ErrorCode::InvalidArgument,
+                        "registration: {} image is {}x{} px, needs at least 16x16", what,
+                        image->cols, image->rows);
+        }
+    }
     return {};
 }
 
 }  // namespace
+
+std::string implausibility(const Transform2D& t, const PlausibilityBounds& b) {
+    const TransformParams p = t.params();
+    const double sx = std::abs(p.scaleX);
+    const double sy = std::abs(p.scaleY);
+    for (const auto& [value, name] : {std::pair{sx, "scale_x"}, {sy, "scale_y"}}) {
+        if (!(value >= b.minScale && value <= b.maxScale)) {
+            return fmt::format("{} {:.3f} is outside {}..{}", name, value, b.minScale, b.maxScale);
+        }
+    }
+    if (const double anisotropy = std::max(sx, sy) / std::min(sx, sy);
+        !(anisotropy <= b.maxAnisotropy)) {
+        return fmt::format("anisotropy {:.3f} exceeds {}", anisotropy, b.maxAnisotropy);
+    }
+    if (!(std::abs(p.skew) <= b.maxSkew)) {
+        return fmt::format("skew {:.3f} exceeds ±{}", p.skew, b.maxSkew);
+    }
+    return {};
+}
+
+Status validate(const PlausibilityBounds& b) {
+    if (!(b.minScale > 0 && b.minScale <= 1)) {
+        return fail(ErrorCode::InvalidArgument,
+                    "registration: minimum scale must be within (0, 1], got {}", b.minScale);
+    }
+    if (!(b.maxScale >= 1 && b.maxScale <= 10)) {
+        return fail(ErrorCode::InvalidArgument,
+                    "registration: maximum scale must be within 1..10, got {}", b.maxScale);
+    }
+    if (!(b.maxAnisotropy >= 1 && b.maxAnisotropy <= 10)) {
+        return fail(ErrorCode::InvalidArgument,
+                    "registration: maximum anisotropy must be within 1..10, got {}",
+                    b.maxAnisotropy);
+    }
+    if (!(b.maxSkew >= 0 && b.maxSkew <= 10)) {
+        return fail(ErrorCode::InvalidArgument,
+                    "registration: maximum skew must be within 0..10, got {}", b.maxSkew);
+    }
+    return {};
+}
 
 Status validate(const RegistrationParams& p) {
     if (p.workingSide < 64 || p.workingSide > 4096) {
@@ -296,6 +538,18 @@ Status validate(const RegistrationParams& p) {
                     "registration: rotation step must be within (0, 90]°, got {}",
                     p.rotationStepDeg);
     }
+    if (p.hypotheses < 1 || p.hypotheses > 16) {
+        return fail(ErrorCode::InvalidArgument,
+                    "registration: search hypotheses must be within 1..16, got {}", p.hypotheses);
+    }
+    if (!(p.turnMargin >= 0 && p.turnMargin <= 1)) {
+        return fail(ErrorCode::InvalidArgument,
+                    "registration: turn margin must be within 0..1, got {}", p.turnMargin);
+    }
+    if (!(p.modelGain >= 0 && p.modelGain <= 1)) {
+        return fail(ErrorCode::InvalidArgument,
+                    "registration: model gain must be within 0..1, got {}", p.modelGain);
+    }
     if (p.iterations < 1 || p.iterations > 1000) {
         return fail(ErrorCode::InvalidArgument,
                     "registration: iterations must be within 1..1000, got {}", p.iterations);
@@ -304,7 +558,7 @@ Status validate(const RegistrationParams& p) {
         return fail(ErrorCode::InvalidArgument,
                     "registration: acceptance score must be within [-1, 1], got {}", p.acceptScore);
     }
-    return {};
+    return validate(p.bounds);
 }
 
 Result<Transform2D> registerSlices(const cv::Mat& reference, const cv::Mat& moving,
@@ -320,30 +574,104 @@ Result<Transform2D> registerSlices(const cv::Mat& reference, const cv::Mat& movi
             return tl::unexpected(inv.error().withContext("registration: initial transform"));
         }
     }
-    const auto levels = pyramid(reference, moving, params.workingSide, params.pyramidLevels);
-    const auto& coarse = levels.front();
-    RegistrationParams search = params;
-    if (params.model == TransformModel::Translation) {
-        search.maxRotationDeg = 0;  // the model cannot hold a rotation
+    const cv::Matx33d flip = toHomogeneous(mirrorOf(moving.rows));  // its own inverse
+    auto levels = pyramid(reference, moving, params.workingSide, params.pyramidLevels);
+    double startScale = levels.front().first.scale;
+    cv::Matx23d start;
+    bool isMirrored = false;
+    if (initial != nullptr) {
+        // A mirrored initial transform: the same turn of the moving image as a mirrored search
+        // result, then the rest of the transform on the turned image.
+        isMirrored = initial->mirrored();
+        const cv::Matx33d full =
+            isMirrored ? initial->homogeneous() * flip : initial->homogeneous();
+        start = atScale(fromHomogeneous(full), startScale);
+    } else {
+        RegistrationParams search = params;
+        if (params.model == TransformModel::Translation) {
+            search.maxRotationDeg = 0;  // the model can hold neither a rotation nor a mirror
+            search.considerMirror = false;
+        }
+        const auto& [ref, mov] = levels.front();
+        const Hypothesis best = globalSearch(ref, mov, search);
+        isMirrored = best.mirrored;
+        start = best.matrix;
     }
-    cv::Matx23d current = initial != nullptr ? atScale(initial->matrix(), coarse.first.scale)
-                                             : globalSearch(coarse.first, coarse.second, search);
-    bool converged = true;
-    double previousScale = coarse.first.scale;
-    // Coarse levels do the travelling and get the full iteration budget; each finer level only
-    // polishes (an ECC iteration costs 4x more per level), so it gets half the previous budget.
-    int iterations = params.iterations;
-    for (const auto& [ref, mov] : levels) {
-        current = atScale(fromScale(current, previousScale), ref.scale);
-        previousScale = ref.scale;
-        converged = refineWithEcc(ref, mov, current, params, iterations) && converged;
-        iterations = std::max(5, iterations / 4);
+    if (isMirrored) {
+        levels = pyramid(reference, moving, params.workingSide, params.pyramidLevels, true);
     }
     const auto& finest = levels.back();
-    Transform2D result(fromScale(current, finest.first.scale), params.model);
+    const auto toFull = [&](const cv::Matx23d& level) {
+        const cv::Matx23d onTurned = fromScale(level, finest.first.scale);
+        return isMirrored ? fromHomogeneous(toHomogeneous(onTurned) * flip) : onTurned;
+    };
+
+    // The requested model first. When it is implausible, the next simpler one is fitted from the
+    // same start (affine -> similarity -> rigid). When it is plausible, its projections onto the
+    // simpler models compete: the simplest whose score is within modelGain of it is kept, so
+    // extra parameters stay only when they pay.
+    const auto ladder = modelLadder(params.model);
+    // A search result is already refined rigidly at the coarse level: half the budget is enough
+    // there (measured on the ANHIR pairs: same TRE to 0.01 px).
+    const int fitIterations =
+        initial != nullptr ? params.iterations : std::max(5, params.iterations / 2);
+    std::optional<PyramidFit> kept;
+    TransformModel keptModel = ladder.front();
+    double keptScore = -2;
+    std::string rejected;  // why a richer model was not kept, when it was implausible
+    for (auto model = ladder.rbegin(); model != ladder.rend(); ++model) {
+        PyramidFit fit = fitPyramid(levels, start, startScale, *model, fitIterations);
+        const double score = scoreAt(finest.first, finest.second, fit.finest);
+        const std::string why = implausibility(Transform2D(toFull(fit.finest)), params.bounds);
+        if (!why.empty() && std::next(model) != ladder.rend()) {
+            rejected = fmt::format("{} fit implausible ({})", transformModelName(*model), why);
+            continue;
+        }
+        kept = fit;
+        keptModel = *model;
+        keptScore = score;
+        for (auto simpler = std::next(model); simpler != ladder.rend(); ++simpler) {
+            const cv::Matx23d projected = projectToModel(fit.finest, *simpler);
+            if (const double s = scoreAt(finest.first, finest.second, projected);
+                s >= score - params.modelGain) {
+                kept->finest = projected;
+                keptModel = *simpler;
+                keptScore = s;
+            }
+        }
+        break;
+    }
+    // A registration that cannot improve an alignment leaves it alone: the identity competes as
+    // the simplest model of all (its score within modelGain / 5 of the fit's keeps it).
+    if (!isMirrored && initial == nullptr) {
+        const cv::Matx23d identity(1, 0, 0, 0, 1, 0);  // the same at every scale
+        if (const double s = scoreAt(finest.first, finest.second, identity);
+            s >= keptScore - params.modelGain / 5) {
+            kept->finest = identity;
+            keptModel = ladder.front();
+            keptScore = s;
+        }
+    }
+
+    Transform2D result(toFull(kept->finest), keptModel);
     result.provenance = Provenance::Automatic;
-    result.score = scoreAt(finest.first, finest.second, current);
-    result.needsReview = !converged || result.score < params.acceptScore;
+    result.score = keptScore;
+    std::vector<std::string> reasons;
+    if (!kept->converged) {
+        reasons.push_back("ECC did not converge");
+    }
+    if (result.score < params.acceptScore) {
+        reasons.push_back(fmt::format("score {:.3f} below {}", result.score, params.acceptScore));
+    }
+    if (auto why = implausibility(result, params.bounds); !why.empty()) {
+        reasons.push_back(
+            fmt::format("{} fit implausible ({})", transformModelName(keptModel), why));
+    }
+    result.needsReview = !reasons.empty();
+    if (result.needsReview && !rejected.empty()) {
+        reasons.push_back(rejected);
+    }
+    result.review = fmt::format("{}", fmt::join(reasons, "; "));
     return result;
 }
 
@@ -363,24 +691,50 @@ Result<double> alignmentScore(const cv::Mat& reference, const cv::Mat& moving,
 
 Result<SeriesRegistration> registerSeries(const std::vector<cv::Mat>& slices,
                                           const RegistrationParams& params,
-                                          const ReferenceChoice& reference) {
+                                          const ReferenceChoice& reference,
+                                          const StackAlignmentParams& stack) {
     if (slices.empty()) {
         return fail(ErrorCode::InvalidArgument, "registration: the series has no slices");
     }
+    if (auto ok = validate(stack); !ok) {
+        return tl::unexpected(ok.error());
+    }
+    auto r = referenceIndex(reference, static_cast<int>(slices.size()));
+    if (!r) {
+        return tl::unexpected(r.error());
+    }
     SeriesRegistration out;
     out.toPrevious.push_back(Transform2D::translation(0, 0));
-    for (std::size_t i = 1; i < slices.size(); ++i) {
-        auto t = registerSlices(slices[i - 1], slices[i], params);
-        if (!t) {
-            return tl::unexpected(t.error().withContext(fmt::format("slice {}", i)));
+    StackAligner aligner(slices.front().size(), stack);
+    for (std::size_t i = 0; i < slices.size(); ++i) {
+        std::vector<StackLink> links;
+        for (std::size_t k = 1; k <= static_cast<std::size_t>(stack.neighbours) && k <= i; ++k) {
+            auto t = registerSlices(slices[i - k], slices[i], params);
+            if (!t) {
+                return tl::unexpected(
+                    t.error().withContext(fmt::format("slice {} -> {}", i, i - k)));
+            }
+            if (k == 1) {
+                out.toPrevious.push_back(*t);
+            }
+            links.push_back({static_cast<int>(i), static_cast<int>(i - k), *t});
         }
-        out.toPrevious.push_back(*t);
+        if (auto added = aligner.add(links); !added) {
+            return tl::unexpected(added.error());
+        }
+        out.links.insert(out.links.end(), links.begin(), links.end());
     }
-    auto composed = composeToReference(out.toPrevious, reference);
-    if (!composed) {
-        return tl::unexpected(composed.error());
+    const auto& toFirst = aligner.toFirst();
+    auto firstToReference = toFirst[static_cast<std::size_t>(*r)].inverse();
+    if (!firstToReference) {
+        return tl::unexpected(firstToReference.error().withContext("stack"));
     }
-    out.toReference = std::move(*composed);
+    for (const auto& t : toFirst) {
+        Transform2D toReference = firstToReference->compose(t);
+        toReference.needsReview = t.needsReview;
+        toReference.review = t.review;
+        out.toReference.push_back(toReference);
+    }
     return out;
 }
 

@@ -1,32 +1,66 @@
 #pragma once
 
 // Automatic registration of a moving section to its reference (METHOD.md stage 4), coarse to fine:
-//  1. both slices become "tissue signal" images (1 − gray: tissue bright, glass dark) at a working
-//     resolution, with tissue masks from Otsu's threshold;
-//  2. without an initial transform, a global search over rotation (tissue centroids aligned)
-//     scored by normalised cross-correlation at a coarse level finds the basin;
+//  1. both slices become "tissue signal" images (1 − gray, clipped to its 0.5..99.5 % percentiles:
+//     tissue bright, glass dark, printed marks and dust do not dominate) at a working resolution,
+//     with tissue masks from Otsu's threshold;
+//  2. without an initial transform, a global search over rotation — upright and, when allowed,
+//     mirrored (a section turned over when it was mounted) — at the coarsest level: each angle
+//     rotates the moving tissue centroid onto the reference centroid, phase correlation adds the
+//     residual shift, the smoothed signals' normalised correlation scores it. The best few
+//     distinct candidates are each refined rigidly by ECC at that level and the one ECC
+//     correlates best wins; a mirrored or more-than-90°-turned candidate must beat the best
+//     upright one by `turnMargin` (content must support a flip; stains alone never do);
 //  3. ECC (OpenCV's enhanced correlation coefficient, invariant to brightness and contrast
-//     differences between stains) refines the model level by level on a pyramid, masked to the
-//     moving slice's tissue;
+//     differences between stains) refines level by level, rigid first, then similarity, then
+//     the requested model, each started from the simpler fit: extra parameters are kept only when
+//     the score improves by `modelGain` and the fit stays within the plausibility bounds;
 //  4. the result is scored (normalised correlation over the tissue of both slices) and flagged
-//     needsReview when the score is below the acceptance threshold.
+//     needsReview, with the reason, when the score is below the acceptance threshold, ECC did not
+//     converge, or even the rigid fit is implausible.
 // Deterministic: no random sampling; the same inputs give the same transform on any thread count.
+// Measured on the ANHIR lung-lesion-3 pairs (all 20 ordered pairs of 5 stains): bench/README.md.
+
+#include <string>
+#include <vector>
 
 #include <opencv2/core.hpp>
 
 #include "pipeline/core/error.h"
+#include "pipeline/register/stack_alignment.h"
 #include "pipeline/register/transform.h"
 
 namespace microvol::pipeline {
 
+// What a pairwise fit may do to a section (cutting and mounting compress and stretch a section
+// by a few per cent, never by a fifth). Scales are the decomposition's (transform.h), mirror sign
+// removed.
+struct PlausibilityBounds {
+    double minScale = 0.8;        // each axis scale >= this (0 < minScale <= 1)
+    double maxScale = 1.25;       // each axis scale <= this (>= 1)
+    double maxAnisotropy = 1.15;  // max(sx, sy) / min(sx, sy) <= this (>= 1)
+    double maxSkew = 0.15;        // |skew| <= this (>= 0)
+};
+
+// Empty when `transform` is within `bounds`; otherwise why not ("scale_y 0.45 is outside
+// 0.8..1.25").
+std::string implausibility(const Transform2D& transform, const PlausibilityBounds& bounds);
+Status validate(const PlausibilityBounds& bounds);
+
 struct RegistrationParams {
-    TransformModel model = TransformModel::Affine;
+    TransformModel model = TransformModel::Affine;  // the most the fit may use
     int workingSide = 384;        // longest side of the finest pyramid level, px (64..4096)
     int pyramidLevels = 3;        // ECC levels, each half the size of the next (1..6)
     double maxRotationDeg = 180;  // global search range, ± degrees (0 = no search)
-    double rotationStepDeg = 3;   // global search step (> 0)
+    double rotationStepDeg = 5;   // global search step (> 0)
+    bool considerMirror = true;   // the global search also tries the section turned over
+    int hypotheses = 4;           // distinct search candidates refined before choosing (1..16)
+    double turnMargin = 0.05;     // ECC correlation a mirrored / > 90° turned fit needs over the
+                                  // best upright one (0..1)
+    double modelGain = 0.005;     // score gain that keeps a model's extra parameters (0..1)
     int iterations = 60;          // ECC iterations per level (1..1000)
     double acceptScore = 0.6;     // below: needsReview
+    PlausibilityBounds bounds;    // beyond: a simpler model, then needsReview
 };
 
 Status validate(const RegistrationParams& params);
@@ -42,18 +76,21 @@ Result<Transform2D> registerSlices(const cv::Mat& reference, const cv::Mat& movi
 Result<double> alignmentScore(const cv::Mat& reference, const cv::Mat& moving,
                               const Transform2D& transform, int workingSide = 384);
 
-// Registers a series: each slice to the one before it (the previous result seeds nothing: every
-// pair gets its own global search), then composes the pairwise transforms to `reference`.
-// Returns one transform per slice into the reference slice's frame; pairwise scores and review
-// flags are carried by the transforms of the moving slices (index 0 of the pairs is the reference
-// itself, always identity).
+// Registers a series: each slice to up to `stack.neighbours` slices before it (every pair gets
+// its own global search), then solves all transforms together (stack_alignment.h) in the first
+// slice's frame — the same solver, in the same order, as the daemon's live volume — and finally
+// expresses them in the frame of `reference` (a change of frame only: the alignment is the same
+// for any choice). Returns one transform per slice; the pairwise results (slice i to i − 1) carry
+// the scores and review flags.
 struct SeriesRegistration {
     std::vector<Transform2D> toPrevious;   // [i] maps slice i into slice i - 1; [0] identity
     std::vector<Transform2D> toReference;  // [i] maps slice i into the reference slice
+    std::vector<StackLink> links;          // every pairwise registration the solve used
 };
 Result<SeriesRegistration> registerSeries(const std::vector<cv::Mat>& slices,
                                           const RegistrationParams& params,
-                                          const ReferenceChoice& reference);
+                                          const ReferenceChoice& reference,
+                                          const StackAlignmentParams& stack = {});
 
 // Expert correction: increments to the decomposed parameters (transform.h), all 0 by default.
 struct TransformNudge {

@@ -102,7 +102,12 @@ Result<Transform2D> Transform2D::inverse() const {
     out.provenance = provenance;
     out.score = score;
     out.needsReview = needsReview;
+    out.review = review;
     return out;
+}
+
+bool Transform2D::mirrored() const {
+    return matrix_(0, 0) * matrix_(1, 1) - matrix_(0, 1) * matrix_(1, 0) < 0;
 }
 
 std::string toJson(const Transform2D& t) {
@@ -118,8 +123,12 @@ std::string toJson(const Transform2D& t) {
     j["skew"] = p.skew;
     j["tx"] = p.tx;
     j["ty"] = p.ty;
+    j["mirrored"] = t.mirrored();
     j["score"] = t.score;
     j["needs_review"] = t.needsReview;
+    if (!t.review.empty()) {
+        j["review"] = t.review;
+    }
     return j.dump();
 }
 
@@ -162,6 +171,19 @@ Result<Transform2D> transformFromJson(std::string_view text) {
         }
         t.model = *model;
     }
+    for (const char* key : {"provenance", "review"}) {
+        if (j.contains(key) && !j[key].is_string()) {
+            return fail(ErrorCode::InvalidArgument, "transform: \"{}\" must be a string", key);
+        }
+    }
+    if (j.contains("score") &&
+        (!j["score"].is_number() || !std::isfinite(j["score"].get<double>()))) {
+        return fail(ErrorCode::InvalidArgument, "transform: \"score\" must be a finite number");
+    }
+    if (j.contains("needs_review") && !j["needs_review"].is_boolean()) {
+        return fail(ErrorCode::InvalidArgument,
+                    "transform: \"needs_review\" must be true or false");
+    }
     const std::string provenance = j.value("provenance", "manual");
     if (provenance != "manual" && provenance != "automatic") {
         return fail(ErrorCode::InvalidArgument,
@@ -170,6 +192,7 @@ Result<Transform2D> transformFromJson(std::string_view text) {
     t.provenance = provenance == "automatic" ? Provenance::Automatic : Provenance::Manual;
     t.score = j.value("score", 0.0);
     t.needsReview = j.value("needs_review", false);
+    t.review = j.value("review", "");
     if (auto inv = t.inverse(); !inv) {
         return tl::unexpected(inv.error());
     }

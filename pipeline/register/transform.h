@@ -66,10 +66,14 @@ class Transform2D {
     // Fails for singular matrices (|det| < 1e-12).
     Result<Transform2D> inverse() const;
 
-    TransformModel model = TransformModel::Affine;
     Provenance provenance = Provenance::Automatic;
+    // True when the section is turned over (det < 0): scale_y < 0 in the decomposition.
+    bool mirrored() const;
+
+    TransformModel model = TransformModel::Affine;
     double score = 0.0;        // alignment quality in [-1, 1] (normalised correlation), 0 = unknown
-    bool needsReview = false;  // the automatic score fell below the acceptance threshold
+    bool needsReview = false;  // the automatic result is doubtful (see review)
+    std::string review;        // why it needs review; empty when it does not
 
   private:
     cv::Matx23d matrix_ = cv::Matx23d(1, 0, 0, 0, 1, 0);
@@ -77,8 +81,9 @@ class Transform2D {
 
 // JSON form: {"model": "affine", "provenance": "automatic", "matrix": [[a, b, tx], [c, d, ty]],
 // "scale_x": ..., "scale_y": ..., "rotation_deg": ..., "skew": ..., "tx": ..., "ty": ...,
-// "score": ..., "needs_review": false}. Parsing reads "matrix" (the decomposed fields are
-// derived and ignored) and validates it.
+// "mirrored": false, "score": ..., "needs_review": false[, "review": "why"]}. Parsing reads
+// "matrix" (the decomposed fields and "mirrored" are derived and ignored) and validates it and
+// the types of the other fields.
 std::string toJson(const Transform2D& transform);
 Result<Transform2D> transformFromJson(std::string_view json);
 

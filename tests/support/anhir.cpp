@@ -1,5 +1,6 @@
 #include "tests/support/anhir.h"
 
+#include <cmath>
 #include <fstream>
 #include <sstream>
 
@@ -25,21 +26,47 @@ std::vector<cv::Point2d> readAnhirLandmarks(const std::filesystem::path& csv) {
     return points;
 }
 
-std::vector<AnhirPair> anhirConsecutivePairs() {
+namespace {
+
+const std::vector<std::string>& anhirStains() {
+    static const std::vector<std::string> stains = {"He", "CD31-3", "proSPC-4", "Cc10-5", "Ki67-7"};
+    return stains;
+}
+
+AnhirPair anhirPair(const std::string& referenceStain, const std::string& movingStain) {
     const auto dir = testDataDir() / "anhir-lung-lesion-3";
-    const std::vector<std::string> stains = {"He", "CD31-3", "proSPC-4", "Cc10-5", "Ki67-7"};
+    AnhirPair p;
+    p.referenceName = "29-041-Izd2-w35-" + referenceStain + "-les3";
+    p.movingName = "29-041-Izd2-w35-" + movingStain + "-les3";
+    p.referenceImage = dir / "scale-5pc" / (p.referenceName + ".jpg");
+    p.movingImage = dir / "scale-5pc" / (p.movingName + ".jpg");
+    p.referencePoints =
+        readAnhirLandmarks(dir / "landmarks-scale-50pc" / "user-PS" / (p.referenceName + ".csv"));
+    p.movingPoints =
+        readAnhirLandmarks(dir / "landmarks-scale-50pc" / "user-PS" / (p.movingName + ".csv"));
+    return p;
+}
+
+}  // namespace
+
+std::vector<AnhirPair> anhirConsecutivePairs() {
+    const auto& stains = anhirStains();
     std::vector<AnhirPair> pairs;
     for (std::size_t i = 1; i < stains.size(); ++i) {
-        AnhirPair p;
-        p.referenceName = "29-041-Izd2-w35-" + stains[i - 1] + "-les3";
-        p.movingName = "29-041-Izd2-w35-" + stains[i] + "-les3";
-        p.referenceImage = dir / "scale-5pc" / (p.referenceName + ".jpg");
-        p.movingImage = dir / "scale-5pc" / (p.movingName + ".jpg");
-        p.referencePoints = readAnhirLandmarks(dir / "landmarks-scale-50pc" / "user-PS" /
-                                               (p.referenceName + ".csv"));
-        p.movingPoints =
-            readAnhirLandmarks(dir / "landmarks-scale-50pc" / "user-PS" / (p.movingName + ".csv"));
-        pairs.push_back(std::move(p));
+        pairs.push_back(anhirPair(stains[i - 1], stains[i]));
+    }
+    return pairs;
+}
+
+std::vector<AnhirPair> anhirAllPairs() {
+    const auto& stains = anhirStains();
+    std::vector<AnhirPair> pairs;
+    for (const auto& reference : stains) {
+        for (const auto& moving : stains) {
+            if (reference != moving) {
+                pairs.push_back(anhirPair(reference, moving));
+            }
+        }
     }
     return pairs;
 }

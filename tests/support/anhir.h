@@ -27,4 +27,8 @@ std::vector<cv::Point2d> readAnhirLandmarks(const std::filesystem::path& csv);
 // moving section registered to the one before it; landmarks of annotator user-PS.
 std::vector<AnhirPair> anhirConsecutivePairs();
 
+// Every ordered pair of the five sections (20): each stain registered to every other, as ANHIR
+// evaluates them.
+std::vector<AnhirPair> anhirAllPairs();
+
 }  // namespace microvol::testing

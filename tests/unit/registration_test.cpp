@@ -210,3 +210,186 @@ TEST(Registration, AnhirLandmarkErrorDropsOnConsecutiveSections) {
 
 }  // namespace
 }  // namespace microvol::pipeline
+
+// --- robustness (issue 14) ---
+
+namespace microvol::pipeline {
+namespace {
+
+// The least-squares affine of the landmarks themselves: what the best affine can reach on a
+// pair, computed independently of the registration (closed form, normal equations).
+double bestAffineError(const microvol::testing::AnhirPair& pair) {
+    const int n = static_cast<int>(pair.movingPoints.size());
+    cv::Mat a(n, 3, CV_64F);
+    cv::Mat b(n, 2, CV_64F);
+    for (int k = 0; k < n; ++k) {
+        a.at<double>(k, 0) = pair.movingPoints[static_cast<std::size_t>(k)].x;
+        a.at<double>(k, 1) = pair.movingPoints[static_cast<std::size_t>(k)].y;
+        a.at<double>(k, 2) = 1;
+        b.at<double>(k, 0) = pair.referencePoints[static_cast<std::size_t>(k)].x;
+        b.at<double>(k, 1) = pair.referencePoints[static_cast<std::size_t>(k)].y;
+    }
+    cv::Mat x;
+    cv::solve(a, b, x, cv::DECOMP_SVD);
+    const cv::Matx23d m(x.at<double>(0, 0), x.at<double>(1, 0), x.at<double>(2, 0),
+                        x.at<double>(0, 1), x.at<double>(1, 1), x.at<double>(2, 1));
+    return meanError(pair.referencePoints, pair.movingPoints, Transform2D(m));
+}
+
+TEST(Registration, EveryAnhirStainPairComesCloseToTheBestAffine) {
+    // All 20 ordered pairs of five stains (H&E, CD31, proSPC, Cc10, Ki67), the cross-stain case
+    // the old correlation-only search lost (pairs at 300+ px).
+    double sum = 0;
+    double worstRelative = 0;
+    const auto pairs = microvol::testing::anhirAllPairs();
+    ASSERT_EQ(pairs.size(), 20u);
+    for (const auto& pair : pairs) {
+        auto ref = readImage(pair.referenceImage);
+        auto mov = readImage(pair.movingImage);
+        ASSERT_TRUE(ref && mov);
+        auto t = registerSlices(*ref, *mov);
+        ASSERT_TRUE(t) << t.error().message();
+        const double error = meanError(pair.referencePoints, pair.movingPoints, *t);
+        const double bound = bestAffineError(pair);
+        std::cout << "[ TRE      ] " << pair.movingName << " -> " << pair.referenceName << ": "
+                  << error << " px (best affine " << bound << " px, score " << t->score
+                  << (t->needsReview ? ", needs review: " + t->review : "") << ")\n";
+        EXPECT_LT(error, 1.5 * bound + 2.0) << pair.movingName << " -> " << pair.referenceName;
+        EXPECT_FALSE(t->mirrored());
+        EXPECT_LT(std::abs(t->params().rotationDeg), 30.0);
+        sum += error;
+        worstRelative = std::max(worstRelative, error / std::hypot(ref->cols, ref->rows));
+    }
+    std::cout << "[ TRE      ] all pairs: mean " << sum / 20.0 << " px, worst "
+              << 100 * worstRelative << " % of the diagonal\n";
+    EXPECT_LT(worstRelative, 0.02);
+}
+
+TEST(Registration, AMirroredSectionIsDetectedAndRecovered) {
+    const cv::Mat reference = section("089");
+    // The section turned over and a little turned and shifted: T maps it back.
+    const cv::Point2d centre((reference.cols - 1) / 2.0, (reference.rows - 1) / 2.0);
+    TransformParams p;
+    p.rotationDeg = 12;
+    p.scaleY = -1;
+    const Transform2D linear = Transform2D::fromParams(p);
+    const cv::Point2d lc = linear.apply(centre);
+    p.tx = centre.x - lc.x + 20;
+    p.ty = centre.y - lc.y - 15;
+    const Transform2D truth = Transform2D::fromParams(p);
+    ASSERT_TRUE(truth.mirrored());
+    auto t = registerSlices(reference, movedCopy(reference, truth));
+    ASSERT_TRUE(t) << t.error().message();
+    EXPECT_TRUE(t->mirrored());
+    EXPECT_LT(cornerRms(*t, truth, reference.size()), 1.0);
+    EXPECT_FALSE(t->needsReview) << t->review;
+    EXPECT_NE(toJson(*t).find("\"mirrored\":true"), std::string::npos);
+    // Told not to consider it, the search cannot return a mirror.
+    RegistrationParams upright;
+    upright.considerMirror = false;
+    auto u = registerSlices(reference, movedCopy(reference, truth), upright);
+    ASSERT_TRUE(u);
+    EXPECT_FALSE(u->mirrored());
+}
+
+TEST(Registration, UprightNeighboursAreNeverTurnedOver) {
+    // Consecutive real sections: none may come back turned by more than 90° or mirrored.
+    const char* numbers[] = {"039", "044", "049", "054", "059", "064", "069", "074", "079"};
+    for (std::size_t i = 1; i < std::size(numbers); ++i) {
+        auto t = registerSlices(section(numbers[i - 1]), section(numbers[i]));
+        ASSERT_TRUE(t);
+        EXPECT_LT(std::abs(t->params().rotationDeg), 90.0) << numbers[i];
+        EXPECT_FALSE(t->mirrored()) << numbers[i];
+    }
+}
+
+TEST(Registration, AnImplausibleStretchIsNotAcceptedAsAffine) {
+    // The moving section squashed to 60 % in y (no real section deforms so): the affine fit is
+    // outside the bounds, so a simpler model is kept and the pair is flagged with the reason.
+    const cv::Mat reference = section("064");
+    const cv::Point2d centre((reference.cols - 1) / 2.0, (reference.rows - 1) / 2.0);
+    TransformParams p;
+    p.scaleY = 1.0 / 0.6;
+    const Transform2D linear = Transform2D::fromParams(p);
+    const cv::Point2d lc = linear.apply(centre);
+    p.tx = centre.x - lc.x;
+    p.ty = centre.y - lc.y;
+    auto t = registerSlices(reference, movedCopy(reference, Transform2D::fromParams(p)));
+    ASSERT_TRUE(t);
+    EXPECT_NE(t->model, TransformModel::Affine);
+    EXPECT_TRUE(implausibility(*t, {}).empty());
+    EXPECT_TRUE(t->needsReview) << "score " << t->score;
+    EXPECT_NE(t->review.find("implausible"), std::string::npos) << t->review;
+}
+
+TEST(Registration, PlausibilityBoundsNameTheRuleBroken) {
+    TransformParams p;
+    p.scaleX = 0.62;
+    p.scaleY = 0.45;
+    p.skew = 0.83;
+    EXPECT_EQ(implausibility(Transform2D::fromParams(p), {}), "scale_x 0.620 is outside 0.8..1.25");
+    p = {};
+    p.scaleY = -1.1;  // mirrored, within bounds
+    p.scaleX = 0.98;
+    EXPECT_EQ(implausibility(Transform2D::fromParams(p), {}), "");
+    p.skew = 0.3;
+    EXPECT_EQ(implausibility(Transform2D::fromParams(p), {}), "skew 0.300 exceeds ±0.15");
+    p = {};
+    p.scaleX = 1.2;
+    p.scaleY = 0.9;
+    EXPECT_EQ(implausibility(Transform2D::fromParams(p), {}), "anisotropy 1.333 exceeds 1.15");
+    RegistrationParams bad;
+    bad.bounds.minScale = 0;
+    EXPECT_FALSE(validate(bad));
+}
+
+TEST(Registration, AnAlignedPairStaysPut) {
+    // Two exposures of the same section (independent camera noise): nothing to improve, so the
+    // transform stays within 0.5 px of the identity at every corner.
+    for (const char* number : {"064", "129"}) {
+        const cv::Mat base = section(number);
+        cv::Mat a = base.clone();
+        cv::Mat b = base.clone();
+        cv::Mat noise(base.size(), base.type());
+        cv::RNG rng(11);
+        rng.fill(noise, cv::RNG::NORMAL, 0, 4);
+        cv::add(a, noise, a);
+        rng.fill(noise, cv::RNG::NORMAL, 0, 4);
+        cv::add(b, noise, b);
+        auto t = registerSlices(a, b);
+        ASSERT_TRUE(t);
+        EXPECT_LT(cornerRms(*t, Transform2D(), base.size()), 0.5) << number;
+    }
+    // A full-field ANHIR section against itself with noise, the case where the tissue covers
+    // the image and there is no glass to anchor the outline.
+    auto full = readImage(microvol::testing::anhirConsecutivePairs().front().referenceImage);
+    ASSERT_TRUE(full);
+    cv::Mat noisy = full->clone();
+    cv::Mat noise(full->size(), full->type());
+    cv::RNG(12).fill(noise, cv::RNG::NORMAL, 0, 4);
+    cv::add(noisy, noise, noisy);
+    auto t = registerSlices(*full, noisy);
+    ASSERT_TRUE(t);
+    EXPECT_LT(cornerRms(*t, Transform2D(), full->size()), 0.5);
+}
+
+TEST(Registration, BadInputGivesAClearErrorOrAFlag) {
+    const cv::Mat image = section("084");
+    auto tiny = registerSlices(image, cv::Mat(8, 8, CV_8UC3, cv::Scalar::all(200)));
+    ASSERT_FALSE(tiny);
+    EXPECT_EQ(tiny.error().message(), "registration: moving image is 8x8 px, needs at least 16x16");
+    // Glass only on both sides: nothing to align, flagged, no crash.
+    const cv::Mat glass(image.size(), image.type(), cv::Scalar::all(240));
+    auto blank = registerSlices(glass, glass);
+    ASSERT_TRUE(blank);
+    EXPECT_TRUE(blank->needsReview);
+    // Two unrelated real images (a lung section against a brain section).
+    auto lung = readImage(microvol::testing::anhirConsecutivePairs().front().referenceImage);
+    ASSERT_TRUE(lung);
+    auto unrelated = registerSlices(image, *lung);
+    ASSERT_TRUE(unrelated);
+    EXPECT_TRUE(unrelated->needsReview) << "score " << unrelated->score;
+}
+
+}  // namespace
+}  // namespace microvol::pipeline
