@@ -85,6 +85,33 @@ void BM_RegisterAnhir(benchmark::State& state) {
         static_cast<double>(state.iterations() * static_cast<std::int64_t>(pairs.size())) / 1000.0,
         benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
+// The stack solve alone for a series of `range(0)` slices, each linked to its two predecessors by
+// transforms with a little noise (what registerSeries feeds it once the pairs are registered).
+void BM_StackSolve(benchmark::State& state) {
+    const int n = static_cast<int>(state.range(0));
+    cv::RNG rng(7);
+    std::vector<std::vector<StackLink>> links(static_cast<std::size_t>(n));
+    for (int i = 1; i < n; ++i) {
+        for (int k = 1; k <= 2 && k <= i; ++k) {
+            TransformParams p;
+            p.rotationDeg = rng.gaussian(0.2);
+            p.tx = rng.gaussian(2.0);
+            p.ty = rng.gaussian(2.0);
+            Transform2D t = Transform2D::fromParams(p);
+            t.score = 0.9;
+            links[static_cast<std::size_t>(i)].push_back({i, i - k, t});
+        }
+    }
+    for (auto _ : state) {
+        StackAligner aligner(cv::Size(1280, 1024), {});
+        for (const auto& l : links) {
+            benchmark::DoNotOptimize(aligner.add(l));
+        }
+    }
+    state.SetItemsProcessed(state.iterations() * n);
+}
+BENCHMARK(BM_StackSolve)->Arg(1000)->Unit(benchmark::kMillisecond)->UseRealTime();
+
 BENCHMARK(BM_RegisterAnhir)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace

@@ -372,10 +372,11 @@ double angularDistanceDeg(double a, double b) {
 // the winner chosen with the upright preference.
 Hypothesis globalSearch(const Level& ref, const Level& mov, const RegistrationParams& p) {
     const auto shifted = static_cast<std::size_t>(4 * p.hypotheses);
+    const Level turned = p.considerMirror ? mirrored(mov) : Level{};
     std::vector<Hypothesis> all;
     searchAngles(ref, mov, false, p, shifted, all);
     if (p.considerMirror) {
-        searchAngles(ref, mirrored(mov), true, p, shifted, all);
+        searchAngles(ref, turned, true, p, shifted, all);
     }
     // Stable: equal scores keep the search order, so the choice does not depend on the sort.
     std::stable_sort(all.begin(), all.end(), [](const Hypothesis& a, const Hypothesis& b) {
@@ -401,7 +402,6 @@ Hypothesis globalSearch(const Level& ref, const Level& mov, const RegistrationPa
             chosen.push_back(*it);
         }
     }
-    const Level turned = p.considerMirror ? mirrored(mov) : Level{};
     for (auto& h : chosen) {
         h.eccScore = refineWithEcc(ref, h.mirrored ? turned : mov, h.matrix, TransformModel::Rigid,
                                    std::max(5, p.iterations / 2))
@@ -423,7 +423,7 @@ Hypothesis globalSearch(const Level& ref, const Level& mov, const RegistrationPa
     return best.eccScore >= bestUpright.eccScore + p.turnMargin ? best : bestUpright;
 }
 
-// The models fitted in turn: each starts from the fit before it and is kept only when it pays.
+// The models a fit may fall back to, simplest first, ending with the requested one.
 std::vector<TransformModel> modelLadder(TransformModel most) {
     switch (most) {
         case TransformModel::Translation:

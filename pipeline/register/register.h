@@ -12,12 +12,14 @@
 //     correlates best wins; a mirrored or more-than-90°-turned candidate must beat the best
 //     upright one by `turnMargin` (content must support a flip; stains alone never do);
 //  3. ECC (OpenCV's enhanced correlation coefficient, invariant to brightness and contrast
-//     differences between stains) refines level by level, rigid first, then similarity, then
-//     the requested model, each started from the simpler fit: extra parameters are kept only when
-//     the score improves by `modelGain` and the fit stays within the plausibility bounds;
+//     differences between stains) refines the requested model level by level; a fit outside the
+//     plausibility bounds is replaced by the next simpler model fitted from the same start
+//     (affine -> similarity -> rigid); a plausible fit's projections onto the simpler models (and
+//     the identity) compete, and the simplest within `modelGain` of its score is kept, so extra
+//     parameters stay only when they pay;
 //  4. the result is scored (normalised correlation over the tissue of both slices) and flagged
 //     needsReview, with the reason, when the score is below the acceptance threshold, ECC did not
-//     converge, or even the rigid fit is implausible.
+//     converge, or the model kept is still implausible.
 // Deterministic: no random sampling; the same inputs give the same transform on any thread count.
 // Measured on the ANHIR lung-lesion-3 pairs (all 20 ordered pairs of 5 stains): bench/README.md.
 
@@ -78,7 +80,7 @@ Result<double> alignmentScore(const cv::Mat& reference, const cv::Mat& moving,
 
 // Registers a series: each slice to up to `stack.neighbours` slices before it (every pair gets
 // its own global search), then solves all transforms together (stack_alignment.h) in the first
-// slice's frame — the same solver, in the same order, as the daemon's live volume — and finally
+// slice's frame, adding the slices in stack order as a growing stack would, and finally
 // expresses them in the frame of `reference` (a change of frame only: the alignment is the same
 // for any choice). Returns one transform per slice; the pairwise results (slice i to i − 1) carry
 // the scores and review flags.

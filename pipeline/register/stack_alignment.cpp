@@ -7,30 +7,17 @@ namespace microvol::pipeline {
 
 namespace {
 
-cv::Point2d applyTo(const cv::Matx23d& m, const cv::Point2d& p) {
-    return {m(0, 0) * p.x + m(0, 1) * p.y + m(0, 2), m(1, 0) * p.x + m(1, 1) * p.y + m(1, 2)};
-}
-
-cv::Matx23d composed(const cv::Matx23d& outer, const cv::Matx23d& inner) {
-    const cv::Matx33d a(outer(0, 0), outer(0, 1), outer(0, 2), outer(1, 0), outer(1, 1),
-                        outer(1, 2), 0, 0, 1);
-    const cv::Matx33d b(inner(0, 0), inner(0, 1), inner(0, 2), inner(1, 0), inner(1, 1),
-                        inner(1, 2), 0, 0, 1);
-    const cv::Matx33d c = a * b;
-    return {c(0, 0), c(0, 1), c(0, 2), c(1, 0), c(1, 1), c(1, 2)};
-}
-
 // The rigid motion (rotation + translation, with the reflection of `m` kept) that best maps the
 // points p to m p in least squares (Procrustes).
-cv::Matx23d nearestRigid(const cv::Matx23d& m, const std::vector<cv::Point2d>& points) {
-    const bool reflect = m(0, 0) * m(1, 1) - m(0, 1) * m(1, 0) < 0;
+Transform2D nearestRigid(const Transform2D& m, const std::vector<cv::Point2d>& points) {
+    const bool reflect = m.mirrored();
     cv::Point2d sourceMean(0, 0);
     cv::Point2d targetMean(0, 0);
     std::vector<cv::Point2d> source;
     std::vector<cv::Point2d> target;
     for (const auto& p : points) {
         source.emplace_back(p.x, reflect ? -p.y : p.y);
-        target.push_back(applyTo(m, p));
+        target.push_back(m.apply(p));
         sourceMean += source.back();
         targetMean += target.back();
     }
@@ -51,19 +38,19 @@ cv::Matx23d nearestRigid(const cv::Matx23d& m, const std::vector<cv::Point2d>& p
     const double f = reflect ? -1.0 : 1.0;
     const cv::Point2d t(targetMean.x - (c * sourceMean.x - s * sourceMean.y),
                         targetMean.y - (s * sourceMean.x + c * sourceMean.y));
-    return {c, -s * f, t.x, s, c * f, t.y};
+    return Transform2D(cv::Matx23d(c, -s * f, t.x, s, c * f, t.y));
 }
 
 // The same transform with its area scale brought to 1 about the slice centre `centre`:
 // A'(p) = A(centre + (p − centre) / sqrt|det|).
-cv::Matx23d areaPreserved(const cv::Matx23d& m, const cv::Point2d& centre) {
+Transform2D areaPreserved(const Transform2D& t, const cv::Point2d& centre) {
+    const auto& m = t.matrix();
     const double det = std::abs(m(0, 0) * m(1, 1) - m(0, 1) * m(1, 0));
     if (!(det > 1e-12)) {
-        return m;
+        return t;
     }
     const double k = 1.0 / std::sqrt(det);
-    const cv::Matx23d shrink(k, 0, centre.x * (1 - k), 0, k, centre.y * (1 - k));
-    return composed(m, shrink);
+    return t.compose(Transform2D(cv::Matx23d(k, 0, centre.x * (1 - k), 0, k, centre.y * (1 - k))));
 }
 
 }  // namespace
@@ -125,7 +112,7 @@ Result<int> StackAligner::add(const std::vector<StackLink>& links) {
                                              }));
     }
     if (n == 0) {
-        raw_.emplace_back(1, 0, 0, 0, 1, 0);
+        raw_.emplace_back();
     } else if (accepted.empty()) {
         raw_.push_back(raw_.back());  // no evidence: where its predecessor lies
     } else {
@@ -133,8 +120,8 @@ Result<int> StackAligner::add(const std::vector<StackLink>& links) {
         const auto& nearest = *std::max_element(
             accepted.begin(), accepted.end(),
             [](const StackLink& a, const StackLink& b) { return a.reference < b.reference; });
-        raw_.push_back(composed(raw_[static_cast<std::size_t>(nearest.reference)],
-                                nearest.transform.matrix()));
+        raw_.push_back(
+            raw_[static_cast<std::size_t>(nearest.reference)].compose(nearest.transform));
     }
     links_.push_back(std::move(accepted));
     unsupported_.push_back(n > 0 && unsupported);
@@ -147,7 +134,8 @@ Result<int> StackAligner::add(const std::vector<StackLink>& links) {
     int changed = n;
     for (int i = std::min(first, n); i <= n; ++i) {
         const auto k = static_cast<std::size_t>(i);
-        Transform2D next(params_.preserveArea && i > 0 ? areaPreserved(raw_[k], centre) : raw_[k]);
+        Transform2D next(
+            (params_.preserveArea && i > 0 ? areaPreserved(raw_[k], centre) : raw_[k]).matrix());
         bool same = i < n;
         for (int e = 0; e < 6 && same; ++e) {
             same = std::abs(next.matrix().val[e] - toFirst_[k].matrix().val[e]) < 1e-9;
@@ -208,21 +196,20 @@ void StackAligner::solveWindow(int first) {
                 const auto& ar = raw_[static_cast<std::size_t>(link.reference)];
                 double residual = 0;
                 for (const auto& p : points_) {
-                    const cv::Point2d d =
-                        applyTo(am, p) - applyTo(ar, applyTo(link.transform.matrix(), p));
+                    const cv::Point2d d = am.apply(p) - ar.apply(link.transform.apply(p));
                     residual += d.dot(d);
                 }
                 residual *= pointWeight;
                 const double w = pointWeight * c2 / (c2 + residual);
                 for (const auto& p : points_) {
-                    const cv::Point2d q = applyTo(link.transform.matrix(), p);
-                    const cv::Point2d known = j >= 0 ? cv::Point2d(0, 0) : applyTo(ar, q);
+                    const cv::Point2d q = link.transform.apply(p);
+                    const cv::Point2d known = j >= 0 ? cv::Point2d(0, 0) : ar.apply(q);
                     addTerm(i, p, j, q, known, w);
                 }
             }
-            const cv::Matx23d rigid = nearestRigid(raw_[static_cast<std::size_t>(m)], points_);
+            const Transform2D rigid = nearestRigid(raw_[static_cast<std::size_t>(m)], points_);
             for (const auto& p : points_) {
-                addTerm(i, p, -1, p, applyTo(rigid, p), pointWeight * params_.rigidity);
+                addTerm(i, p, -1, p, rigid.apply(p), pointWeight * params_.rigidity);
             }
         }
         cv::Mat solution;
@@ -230,11 +217,12 @@ void StackAligner::solveWindow(int first) {
             cv::solve(normal, rhs, solution, cv::DECOMP_SVD);
         }
         for (int i = 0; i < count; ++i) {
-            auto& a = raw_[static_cast<std::size_t>(first + i)];
+            cv::Matx23d a;
             for (int s = 0; s < 3; ++s) {
                 a(0, s) = solution.at<double>(3 * i + s, 0);
                 a(1, s) = solution.at<double>(3 * i + s, 1);
             }
+            raw_[static_cast<std::size_t>(first + i)] = Transform2D(a);
         }
     }
 }

@@ -4,8 +4,9 @@
 // pairwise registrations to more than one earlier neighbour, so that one bad pair or one torn
 // section does not propagate along the chain.
 //
-// The frame is the first slice's (slice 0 is the identity): it is the one rule for the live
-// volume, which cannot use a middle slice while the stack grows, and for the offline build. Slices
+// The frame is the first slice's (slice 0 is the identity), the rule a growing stack can keep (a
+// middle slice moves while it grows); the offline build (registerSeries) uses it, and the
+// daemon's live volume is to use it too (it still composes pairwise results). Slices
 // are added in stack order; each addition re-solves the last `window` slices together (least
 // squares over point correspondences of their links, earlier slices held), so the cost of a new
 // slice is bounded whatever the length of the stack, and a slice's transform stops changing once
@@ -74,7 +75,7 @@ class StackAligner {
     StackAlignmentParams params_;
     std::vector<cv::Point2d> points_;
     std::vector<Transform2D> toFirst_;  // the solved transforms (area-preserved when asked)
-    std::vector<cv::Matx23d> raw_;      // the solved transforms before the area constraint
+    std::vector<Transform2D> raw_;      // the solved transforms before the area constraint
     std::vector<std::vector<StackLink>> links_;  // [m]: the links used for slice m
     std::vector<bool> unsupported_;
 };

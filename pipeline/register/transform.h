@@ -66,11 +66,11 @@ class Transform2D {
     // Fails for singular matrices (|det| < 1e-12).
     Result<Transform2D> inverse() const;
 
-    Provenance provenance = Provenance::Automatic;
     // True when the section is turned over (det < 0): scale_y < 0 in the decomposition.
     bool mirrored() const;
 
     TransformModel model = TransformModel::Affine;
+    Provenance provenance = Provenance::Automatic;
     double score = 0.0;        // alignment quality in [-1, 1] (normalised correlation), 0 = unknown
     bool needsReview = false;  // the automatic result is doubtful (see review)
     std::string review;        // why it needs review; empty when it does not
