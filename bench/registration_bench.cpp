@@ -11,6 +11,7 @@
 
 #include "pipeline/io/image_file.h"
 #include "pipeline/register/register.h"
+#include "pipeline/register/stack_alignment.h"
 #include "tests/support/anhir.h"
 #include "tests/support/test_data.h"
 

@@ -61,6 +61,9 @@ if command -v elastix >/dev/null; then
       > "$results/$name.json"
     elastix_rows="$elastix_rows $results/$name.json"
   done
+  /usr/bin/python3 bench/peers/elastix_peer.py "$anhir" "$results/elastix-work" \
+    bench/peers/elastix-affine.txt 2 bench/peers/elastix-bspline.txt > "$results/elastix-bspline.json"
+  elastix_rows="$elastix_rows $results/elastix-bspline.json"
 else
   echo "(elastix not installed: apt-get install elastix for the registration peer)" >&2
 fi
@@ -69,13 +72,15 @@ import json, os, sys
 ours = {b["name"]: b for b in json.load(open(sys.argv[1]))["benchmarks"]}
 anhir = ours["BM_RegisterAnhir/real_time"]
 print()
-print("| registration (4 ANHIR lung-lesion-3 pairs, 5 % images) | mean TRE px | time per pair |")
-print("|---|---:|---:|")
-print(f"| before registration (identity) | {anhir['TRE_before_px']:.2f} | |")
-print(f"| microvol affine | {anhir['TRE_px']:.2f} | {anhir['ms_per_pair']:.1f} ms |")
+print("| registration (20 ordered ANHIR lung-lesion-3 pairs, 5 % images) | mean TRE px | mean rTRE | worst rTRE | time per pair |")
+print("|---|---:|---:|---:|---:|")
+print(f"| before registration (identity) | {anhir['TRE_before_px']:.2f} | | | |")
+print(f"| microvol affine | {anhir['TRE_px']:.2f} | {anhir['rTRE_pct']:.2f} % | "
+      f"{anhir['rTRE_worst_pct']:.2f} % | {anhir['ms_per_pair']:.1f} ms |")
 for path in sys.argv[2:]:
     peer = json.load(open(path))
-    print(f"| elastix affine, {os.path.basename(path)[:-5]} | {peer['mean_tre_px']:.2f} | "
+    print(f"| elastix, {os.path.basename(path)[:-5]} | {peer['mean_tre_px']:.2f} | "
+          f"{peer['mean_tre_pct']:.2f} % | {peer['worst_tre_pct']:.2f} % | "
           f"{peer['mean_seconds']*1e3:.0f} ms |")
 print()
 print("| microvol registration of one pair | time |")

@@ -12,6 +12,7 @@ add_library(microvol_pipeline STATIC
     io/image.cpp
     io/image_file.cpp
     register/register.cpp
+    register/series_registrar.cpp
     register/stack_alignment.cpp
     render/camera.cpp
     render/classifier.cpp

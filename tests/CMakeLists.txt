@@ -58,6 +58,7 @@ gtest_discover_tests(microvol_segmentation_tests PROPERTIES LABELS unit)
 # Registration: transform model, and automatic registration on real sections and landmarks.
 add_executable(microvol_registration_tests
     unit/registration_test.cpp
+    unit/series_registrar_test.cpp
     unit/stack_alignment_test.cpp
     unit/transform_test.cpp
     unit/warp_test.cpp

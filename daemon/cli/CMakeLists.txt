@@ -10,6 +10,7 @@ add_executable(microvol
     online_commands.cpp
     process_command.cpp
     register_command.cpp
+    registration_options.cpp
     report.cpp
     segment_command.cpp
     slice_commands.cpp

@@ -9,6 +9,7 @@
 
 #include "daemon/cli/commands.h"
 #include "daemon/cli/daemon_client.h"
+#include "daemon/cli/registration_options.h"
 #include "daemon/cli/report.h"
 
 namespace microvol::cli {
@@ -31,7 +32,13 @@ nlohmann::json sessionJson(const v1::Session& s) {
             {"processing",
              {{"median", s.processing().median()},
               {"contrast", s.processing().contrast()},
-              {"registration", s.processing().registration()}}}};
+              {"registration", s.processing().registration()},
+              {"min_scale", s.processing().min_scale()},
+              {"max_scale", s.processing().max_scale()},
+              {"max_anisotropy", s.processing().max_anisotropy()},
+              {"max_skew", s.processing().max_skew()},
+              {"mirror", s.processing().mirror()},
+              {"accept_score", s.processing().accept_score()}}}};
 }
 
 }  // namespace
@@ -77,11 +84,13 @@ Command addSessionCommand(CLI::App& app) {
     auto median = std::make_shared<std::optional<int>>();
     auto contrast = std::make_shared<std::string>();
     auto registration = std::make_shared<std::string>();
+    auto rules = std::make_shared<RegistrationRules>();
     const auto addProcessingOptions = [&](CLI::App* command) {
         command->add_option("--median", *median, "median window side (0 = off; default 3)");
         command->add_option("--contrast", *contrast, "none (default)|stretch|equalize|clahe");
         command->add_option("--registration", *registration,
                             "affine (default)|similarity|rigid|translation|none");
+        addRegistrationRules(*command, *rules);
     };
     addProcessingOptions(create);
     CLI::App* set = sub->add_subcommand(
@@ -95,6 +104,12 @@ Command addSessionCommand(CLI::App& app) {
         }
         p.set_contrast(*contrast);
         p.set_registration(*registration);
+        p.set_min_scale(rules->bounds.minScale);
+        p.set_max_scale(rules->bounds.maxScale);
+        p.set_max_anisotropy(rules->bounds.maxAnisotropy);
+        p.set_max_skew(rules->bounds.maxSkew);
+        p.set_mirror(!rules->noMirror);
+        p.set_accept_score(rules->acceptScore);
         return p;
     };
     CLI::App* list = sub->add_subcommand("list", "List sessions");

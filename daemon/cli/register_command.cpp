@@ -11,6 +11,7 @@
 #include <fmt/core.h>
 
 #include "daemon/cli/commands.h"
+#include "daemon/cli/registration_options.h"
 #include "daemon/cli/report.h"
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/image_file.h"
@@ -34,9 +35,7 @@ struct RegisterOptions {
     std::string init;
     int workingSide = 384;
     double maxRotation = 180;
-    bool noMirror = false;
-    pipeline::PlausibilityBounds bounds;
-    double acceptScore = pipeline::RegistrationParams{}.acceptScore;
+    RegistrationRules rules;
     bool manual = false;
     pipeline::TransformNudge nudge;
     std::string flicker;
@@ -74,9 +73,7 @@ int runRegister(const RegisterOptions& o) {
     params.model = *model;
     params.workingSide = o.workingSide;
     params.maxRotationDeg = o.maxRotation;
-    params.considerMirror = !o.noMirror;
-    params.bounds = o.bounds;
-    params.acceptScore = o.acceptScore;
+    applyRegistrationRules(o.rules, params);
     std::optional<pipeline::Transform2D> initial;
     if (!o.init.empty()) {
         auto t = readTransform(o.init);
@@ -189,19 +186,7 @@ Command addRegisterCommand(CLI::App& app) {
     sub->add_option("--max-rotation", options->maxRotation,
                     "Global search range, +- degrees (0 = none)")
         ->capture_default_str();
-    sub->add_flag("--no-mirror", options->noMirror,
-                  "Do not consider the moving section turned over (mirrored)");
-    sub->add_option("--min-scale", options->bounds.minScale, "Plausible minimum of each scale")
-        ->capture_default_str();
-    sub->add_option("--max-scale", options->bounds.maxScale, "Plausible maximum of each scale")
-        ->capture_default_str();
-    sub->add_option("--max-anisotropy", options->bounds.maxAnisotropy,
-                    "Plausible maximum of max(scale_x, scale_y) / min(scale_x, scale_y)")
-        ->capture_default_str();
-    sub->add_option("--max-skew", options->bounds.maxSkew, "Plausible maximum of |skew|")
-        ->capture_default_str();
-    sub->add_option("--accept-score", options->acceptScore, "Below this score: needs review")
-        ->capture_default_str();
+    addRegistrationRules(*sub, options->rules);
     sub->add_flag("--manual", options->manual,
                   "Expert correction: take --init (or the identity), apply the --nudge-* "
                   "increments, re-score; no automatic registration");

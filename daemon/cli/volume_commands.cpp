@@ -15,12 +15,13 @@
 #include "daemon/cli/chain_options.h"
 #include "daemon/cli/commands.h"
 #include "daemon/cli/live_volume.h"
+#include "daemon/cli/registration_options.h"
 #include "daemon/cli/report.h"
 #include "pipeline/export/ome_tiff.h"
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/file_list.h"
 #include "pipeline/io/image_file.h"
-#include "pipeline/register/register.h"
+#include "pipeline/register/series_registrar.h"
 #include "pipeline/render/renderer.h"
 #include "pipeline/volume/slice_stack.h"
 
@@ -33,6 +34,7 @@ struct BuildOptions {
     std::string thickness;
     double pixelSize = 0;
     std::string registration = "affine";
+    RegistrationRules rules;
     std::string reference = "middle";
     ChainOptions chain;
     bool segment = false;
@@ -146,6 +148,7 @@ int runBuild(const BuildOptions& o) {
             return reportError(kName, model.error());
         }
         params.model = *model;
+        applyRegistrationRules(o.rules, params);
         auto series = pipeline::registerSeries(processed, params, *reference);
         if (!series) {
             return reportError(kName, series.error());
@@ -154,8 +157,13 @@ int runBuild(const BuildOptions& o) {
             stack[k].toReference = series->toReference[k];
             const auto& pair = series->toPrevious[k];
             if (k > 0 && pair.needsReview) {
-                fmt::print(stderr, "microvol build: slice {} -> {}: score {:.3f}, needs review\n",
-                           k, k - 1, pair.score);
+                fmt::print(stderr,
+                           "microvol build: slice {} -> {}: score {:.3f}, needs review: {}\n", k,
+                           k - 1, pair.score, pair.review);
+            }
+            if (series->toReference[k].needsReview) {
+                fmt::print(stderr, "microvol build: slice {}: {}\n", k,
+                           series->toReference[k].review);
             }
             report["slices"].push_back(
                 {{"source", (*files)[k].string()},
@@ -401,6 +409,7 @@ Command addBuildCommand(CLI::App& app) {
         ->required();
     sub->add_option("--register", o->registration, "none|translation|rigid|similarity|affine")
         ->capture_default_str();
+    addRegistrationRules(*sub, o->rules);
     sub->add_option("--reference", o->reference, "Reference slice: first, middle or an index")
         ->capture_default_str();
     addChainOptions(*sub, o->chain);

@@ -24,6 +24,13 @@ ProcessingParameters processingFrom(const v1::ProcessingParameters& p) {
     out.medianSize = p.has_median() ? p.median() : out.medianSize;
     out.contrast = p.contrast().empty() ? out.contrast : p.contrast();
     out.registration = p.registration().empty() ? out.registration : p.registration();
+    out.bounds.minScale = p.has_min_scale() ? p.min_scale() : out.bounds.minScale;
+    out.bounds.maxScale = p.has_max_scale() ? p.max_scale() : out.bounds.maxScale;
+    out.bounds.maxAnisotropy =
+        p.has_max_anisotropy() ? p.max_anisotropy() : out.bounds.maxAnisotropy;
+    out.bounds.maxSkew = p.has_max_skew() ? p.max_skew() : out.bounds.maxSkew;
+    out.considerMirror = p.has_mirror() ? p.mirror() : out.considerMirror;
+    out.acceptScore = p.has_accept_score() ? p.accept_score() : out.acceptScore;
     return out;
 }
 
@@ -42,6 +49,12 @@ void MicrovolService::describe(const SessionRecord& s, v1::Session* out) const {
     out->mutable_processing()->set_median(s.processing.medianSize);
     out->mutable_processing()->set_contrast(s.processing.contrast);
     out->mutable_processing()->set_registration(s.processing.registration);
+    out->mutable_processing()->set_min_scale(s.processing.bounds.minScale);
+    out->mutable_processing()->set_max_scale(s.processing.bounds.maxScale);
+    out->mutable_processing()->set_max_anisotropy(s.processing.bounds.maxAnisotropy);
+    out->mutable_processing()->set_max_skew(s.processing.bounds.maxSkew);
+    out->mutable_processing()->set_mirror(s.processing.considerMirror);
+    out->mutable_processing()->set_accept_score(s.processing.acceptScore);
     if (const SessionProcessor* processor = parts_.sessions.find(s.id)) {
         const auto counters = processor->counters();
         const auto snapshot = processor->snapshot();

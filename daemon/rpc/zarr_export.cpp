@@ -1,7 +1,8 @@
 // ExportZarr: a session's volume as an OME-Zarr store on the daemon's host, and, live, kept up
 // to date as slices join the volume. One thread per export follows the session's volume events:
-// within one build of the stack (session_processor.h) new slices are appended to the store; after
-// a rebuild the store is rewritten beside itself and swapped in. Progress messages are coalesced
+// within one build of the stack (session_processor.h) new slices are appended to the store and
+// the recent slices the stack solve moved are rewritten in place; after a rebuild the store is
+// rewritten beside itself and swapped in. Progress messages are coalesced
 // (a slow reader gets the latest state, not a backlog).
 
 #include <atomic>
@@ -67,11 +68,21 @@ class ZarrFollower {
             }
             writer_.emplace(std::move(*created));
             build_ = snapshot.build;
+            version_ = snapshot.version;
             return swap;
+        }
+        // The slices the stack solve moved since the version held, then the new ones.
+        for (int z = 0; z < writer_->depth(); ++z) {
+            if (snapshot.sliceVersions[static_cast<std::size_t>(z)] > version_) {
+                if (auto ok = writer_->replace(z, v.slice(z)); !ok) {
+                    return tl::unexpected(ok.error());
+                }
+            }
         }
         if (auto ok = appendFrom(*writer_, v, writer_->depth()); !ok) {
             return tl::unexpected(ok.error());
         }
+        version_ = snapshot.version;
         return false;
     }
 
@@ -95,6 +106,7 @@ class ZarrFollower {
     pipeline::OmeZarrOptions options_;
     std::optional<pipeline::OmeZarrWriter> writer_;
     std::uint64_t build_ = 0;
+    std::uint64_t version_ = 0;  // the snapshot the store holds
 };
 
 class ZarrExportWriter final : public grpc::ServerWriteReactor<v1::ExportZarrProgress> {

@@ -1,7 +1,5 @@
 #include "daemon/session/session_processor.h"
 
-#include <map>
-
 #include <fmt/format.h>
 
 #include "pipeline/core/logging.h"
@@ -26,12 +24,31 @@ pipeline::SliceChainParams liveChainParams(const ProcessingParameters& parameter
     return params;
 }
 
+pipeline::SeriesRegistrarParams liveRegistrationParams(const ProcessingParameters& parameters) {
+    pipeline::SeriesRegistrarParams params;
+    params.automatic = parameters.registration != "none";
+    if (auto model = pipeline::parseTransformModel(parameters.registration)) {
+        params.registration.model = *model;
+    }
+    params.registration.bounds = parameters.bounds;
+    params.registration.considerMirror = parameters.considerMirror;
+    params.registration.acceptScore = parameters.acceptScore;
+    return params;
+}
+
 void SessionProcessor::applyParameters() {
     chain_ = liveChainParams(session_.processing);
-    register_ = session_.processing.registration != "none";
-    if (auto model = pipeline::parseTransformModel(session_.processing.registration)) {
-        registration_.model = *model;
+    registration_ = liveRegistrationParams(session_.processing);
+    if (!(session_.processing == linksFor_)) {
+        links_.clear();  // made with another chain or other registration rules
+        linksFor_ = session_.processing;
     }
+    registrar_ = pipeline::SeriesRegistrar(registration_);
+    unwarped_.clear();
+    warped_.clear();
+    sliceIds_.clear();
+    sliceVersions_.clear();
+    thicknesses_.clear();
 }
 
 SessionProcessor::SessionProcessor(SliceStore& store, EventBus& events, SessionRecord session,
@@ -76,10 +93,6 @@ void SessionProcessor::run() {
         if (item->restart) {
             session_ = *item->restart;
             applyParameters();
-            previous_.release();
-            previousToFirst = pipeline::Transform2D{};
-            warped_.clear();
-            thicknesses_.clear();
             ++build_;
             rebuildPending_ = item->rebuildSlices;
             std::lock_guard lock(mutex_);
@@ -154,45 +167,81 @@ void SessionProcessor::process(const SliceRecord& slice) {
     }
     events_.publish(makeEvent(EventKind::Processed, session_.id, index));
 
-    ProcessingResult result;
-    pipeline::Transform2D toFirst;  // identity for the first slice
     auto stored = store_.transform(slice.id);
     if (!stored) {
         return fail(slice, stored.error());
     }
-    const bool manual = *stored && (*stored)->provenance == "manual";
-    if (!previous_.empty() && (register_ || manual)) {
-        // An expert's transform stands; otherwise register automatically.
-        auto toPrevious = manual ? pipeline::transformFromJson((*stored)->toPreviousJson)
-                                 : pipeline::registerSlices(previous_, image, registration_);
-        if (!toPrevious) {
-            return fail(slice, toPrevious.error().withContext(fmt::format("slice {}", index)));
+    std::optional<pipeline::Transform2D> expert;
+    if (*stored && (*stored)->provenance == "manual" && !warped_.empty()) {
+        auto manual = pipeline::transformFromJson((*stored)->toPreviousJson);
+        if (!manual) {
+            return fail(slice, manual.error().withContext(fmt::format("slice {}", index)));
         }
-        toFirst = previousToFirst.compose(*toPrevious);
-        result.toPreviousJson = pipeline::toJson(*toPrevious);
-        result.provenance = manual ? "manual" : "automatic";
-        result.score = toPrevious->score;
-        result.needsReview = toPrevious->needsReview;
-        auto registered = makeEvent(EventKind::Registered, session_.id, index,
-                                    toPrevious->needsReview ? "needs review" : "");
-        registered.score = toPrevious->score;
-        events_.publish(std::move(registered));
-    } else {
-        result.toPreviousJson = pipeline::toJson(toFirst);
-        result.provenance = "automatic";
-        result.score = 1.0;
+        expert = *manual;
     }
-    auto warped = pipeline::warpToReference(
-        image, toFirst, warped_.empty() ? image.size() : warped_.front().size());
-    if (!warped) {
-        return fail(slice, warped.error());
+    const std::size_t n = warped_.size();
+    std::vector<std::optional<pipeline::Transform2D>> known;
+    for (std::size_t k = 1; k <= n && k <= 5; ++k) {
+        const auto it = links_.find({slice.id, sliceIds_[n - k]});
+        known.push_back(it == links_.end() ? std::nullopt : std::optional(it->second));
+    }
+    // Registered on a copy, kept only when the slice is in the volume: a slice that fails later
+    // leaves the stack as it was.
+    pipeline::SeriesRegistrar registrar = registrar_;
+    auto added = registrar.add(image, expert, known);
+    if (!added) {
+        return fail(slice, added.error().withContext(fmt::format("slice {}", index)));
+    }
+    const auto& toFirst = registrar.toFirst();
+    const cv::Size canvas = warped_.empty() ? image.size() : warped_.front().size();
+    // The slices the solve moved (within its window, so among the last unwarped ones), then
+    // the new one.
+    std::vector<cv::Mat> rewarped;
+    const std::size_t firstChanged = static_cast<std::size_t>(added->firstChanged);
+    for (std::size_t i = firstChanged; i <= n; ++i) {
+        const cv::Mat& source = i == n ? image : unwarped_[unwarped_.size() - (n - i)];
+        auto warped = pipeline::warpToReference(source, toFirst[i], canvas);
+        if (!warped) {
+            return fail(slice, warped.error());
+        }
+        rewarped.push_back(std::move(*warped));
+    }
+    ProcessingResult result;
+    result.provenance = expert ? "manual" : "automatic";
+    if (added->links.empty()) {
+        result.toPreviousJson = pipeline::toJson(pipeline::Transform2D{});
+        result.score = 1.0;
+    } else {
+        const pipeline::Transform2D& toPrevious = added->links.front().transform;
+        result.toPreviousJson = pipeline::toJson(toPrevious);
+        result.score = toPrevious.score;
+        result.needsReview = toPrevious.needsReview;
+        auto registered = makeEvent(EventKind::Registered, session_.id, index,
+                                    toPrevious.needsReview ? "needs review" : "");
+        registered.score = toPrevious.score;
+        events_.publish(std::move(registered));
     }
     if (auto ok = store_.recordProcessed(slice.id, "processed", result); !ok) {
         return fail(slice, ok.error());
     }
-    previous_ = image;
-    previousToFirst = toFirst;
-    warped_.push_back(*warped);
+    for (const auto& link : added->links) {
+        if (link.transform.provenance != pipeline::Provenance::Manual) {
+            links_[{slice.id, sliceIds_[static_cast<std::size_t>(link.reference)]}] =
+                link.transform;
+        }
+    }
+    registrar_ = std::move(registrar);
+    for (std::size_t i = firstChanged; i < n; ++i) {
+        warped_[i] = std::move(rewarped[i - firstChanged]);
+        sliceVersions_[i] = nextVersion_;  // the version that will publish them
+    }
+    warped_.push_back(std::move(rewarped.back()));
+    sliceVersions_.push_back(nextVersion_);
+    unwarped_.push_back(image);
+    while (unwarped_.size() > static_cast<std::size_t>(registration_.stack.window)) {
+        unwarped_.pop_front();
+    }
+    sliceIds_.push_back(slice.id);
     thicknesses_.push_back(slice.metadata.thicknessUm);
     sliceDone(true);
 }
@@ -218,6 +267,7 @@ void SessionProcessor::publishVolume() {
     next->version = nextVersion_++;
     next->slices = warped_.size();
     next->build = build_;
+    next->sliceVersions = sliceVersions_;
     next->volume = std::make_shared<const pipeline::Volume>(std::move(*volume));
     next->renderer = std::make_shared<const pipeline::VolumeRenderer>(*next->volume);
     {

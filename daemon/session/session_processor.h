@@ -1,21 +1,29 @@
 #pragma once
 
 // The live volume of one session (issue: processing queue). Committed slices are queued in index
-// order; one worker per session runs the 2D chain on each, registers it to the slice before it
-// (affine, automatic), warps it into the first slice's frame and publishes a new volume version.
-// The volume grows while sectioning continues. Each version is an immutable snapshot: renders and
-// exports hold a shared_ptr to the one they started with while the next is built. A rebuild
-// (after an edit) publishes once, when it has been through every slice queued for it, so no
-// reader sees a partly rebuilt stack in place of the complete one.
+// order; one worker per session runs the 2D chain on each, registers and stacks it with the one
+// register-and-stack implementation (pipeline/register/series_registrar.h: each slice registered
+// to its two predecessors, the last slices solved together in the first slice's frame), warps
+// the slices whose transforms changed and publishes a new volume version. The volume grows while
+// sectioning continues. Each version is an immutable snapshot: renders and exports hold a
+// shared_ptr to the one they started with while the next is built. A rebuild (after an edit)
+// publishes once, when it has been through every slice queued for it, so no reader sees a
+// partly rebuilt stack in place of the complete one.
 //
-// The first slice is the live reference (a middle slice would move as the stack grows), so a new
-// slice never changes the transforms of the ones before it: each is warped once. A slice that
-// cannot be processed (unreadable, another size or format than the first) is marked failed in
-// the store and left out; registration continues from the last good slice. Slices the store
-// holds as captured are queued again at start-up: processing resumes after a crash.
+// The frame is the first slice's (a middle slice would move as the stack grows); a new slice
+// re-solves only the window of the stack solve (the last 8 slices), so its cost is bounded and
+// an older slice is never warped again. An expert's transform (provenance manual, SetTransform)
+// replaces the slice's automatic registrations and holds in the solve. Pairwise registrations are
+// kept (by slice ids, for the processing parameters they were made with), so a rebuild after an
+// edit re-solves and re-warps without registering the unchanged pairs again. A slice that cannot
+// be processed (unreadable, another size or format than the first) is marked failed in the store
+// and left out; registration continues from the last good slice. Slices the store holds as
+// captured are queued again at start-up: processing resumes after a crash.
 
 #include <atomic>
 #include <cstdint>
+#include <deque>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -27,7 +35,7 @@
 #include "daemon/session/event_bus.h"
 #include "daemon/store/slice_store.h"
 #include "pipeline/core/bounded_queue.h"
-#include "pipeline/register/register.h"
+#include "pipeline/register/series_registrar.h"
 #include "pipeline/render/renderer.h"
 #include "pipeline/stages/slice_chain.h"
 #include "pipeline/volume/volume.h"
@@ -40,6 +48,10 @@ struct VolumeSnapshot {
     // Which build of the stack: it grows by appended slices within one build; a rebuild (an
     // edit the volume depends on) starts a new one from the first slice.
     std::uint64_t build = 0;
+    // [z]: the version in which slice z last changed (within this build). The stack solve
+    // re-places the last few slices when one arrives; followers (a live OME-Zarr export)
+    // rewrite the slices changed since the version they hold.
+    std::vector<std::uint64_t> sliceVersions;
     std::shared_ptr<const pipeline::Volume> volume;
     std::shared_ptr<const pipeline::VolumeRenderer> renderer;  // prepared once per version
 };
@@ -55,6 +67,10 @@ struct ProcessingCounters {
 // previews start from): its median and contrast; never segmentation (a previewed, separate
 // step). The default, no per-slice contrast stretch, keeps the slices comparable.
 pipeline::SliceChainParams liveChainParams(const ProcessingParameters& parameters);
+// How the live volume registers and stacks: the session's model ("none": stacked as captured,
+// except slices an expert placed), bounds, mirror rule and acceptance score; the stack solve's
+// defaults.
+pipeline::SeriesRegistrarParams liveRegistrationParams(const ProcessingParameters& parameters);
 
 class SessionProcessor {
   public:
@@ -90,8 +106,7 @@ class SessionProcessor {
     EventBus& events_;
     SessionRecord session_;  // the worker's; replaced by a restart
     pipeline::SliceChainParams chain_;
-    pipeline::RegistrationParams registration_;
-    bool register_ = true;  // false: registration "none" (slices stacked as captured)
+    pipeline::SeriesRegistrarParams registration_;
 
     struct WorkItem {
         std::optional<SessionRecord> restart;  // set: a restart with these parameters
@@ -106,10 +121,16 @@ class SessionProcessor {
     std::atomic<bool> stopping_{false};
 
     // The worker's own state.
-    cv::Mat previous_;                      // last processed slice, for the next registration
-    pipeline::Transform2D previousToFirst;  // its transform into the first slice
-    std::vector<cv::Mat> warped_;           // processed slices in the first slice's frame
+    pipeline::SeriesRegistrar registrar_{pipeline::SeriesRegistrarParams{}};
+    std::deque<cv::Mat> unwarped_;              // the last `window` processed slices, newest last
+    std::vector<cv::Mat> warped_;               // processed slices in the first slice's frame
+    std::vector<std::int64_t> sliceIds_;        // the store's id of each slice of the volume
+    std::vector<std::uint64_t> sliceVersions_;  // VolumeSnapshot::sliceVersions
     std::vector<double> thicknesses_;
+    // Pairwise registrations made so far, by (moving, reference) slice id, valid for the
+    // processing parameters `linksFor_`: a rebuild with the same parameters reuses them.
+    std::map<std::pair<std::int64_t, std::int64_t>, pipeline::Transform2D> links_;
+    ProcessingParameters linksFor_;
     std::uint64_t nextVersion_ = 1;
     std::uint64_t build_ = 0;
     std::size_t rebuildPending_ = 0;  // slices the rebuild in progress has still to go through

@@ -151,7 +151,11 @@ std::string metadataJson(const SliceMetadata& m) {
 
 std::string processingJson(const ProcessingParameters& p) {
     return nlohmann::json{
-        {"median", p.medianSize}, {"contrast", p.contrast}, {"registration", p.registration}}
+        {"median", p.medianSize},         {"contrast", p.contrast},
+        {"registration", p.registration}, {"min_scale", p.bounds.minScale},
+        {"max_scale", p.bounds.maxScale}, {"max_anisotropy", p.bounds.maxAnisotropy},
+        {"max_skew", p.bounds.maxSkew},   {"mirror", p.considerMirror},
+        {"accept_score", p.acceptScore}}
         .dump();
 }
 
@@ -162,6 +166,13 @@ ProcessingParameters processingFrom(const std::string& text) {
         p.medianSize = j.value("median", p.medianSize);
         p.contrast = j.value("contrast", p.contrast);
         p.registration = j.value("registration", p.registration);
+        // Catalogs written before these keys existed get the defaults.
+        p.bounds.minScale = j.value("min_scale", p.bounds.minScale);
+        p.bounds.maxScale = j.value("max_scale", p.bounds.maxScale);
+        p.bounds.maxAnisotropy = j.value("max_anisotropy", p.bounds.maxAnisotropy);
+        p.bounds.maxSkew = j.value("max_skew", p.bounds.maxSkew);
+        p.considerMirror = j.value("mirror", p.considerMirror);
+        p.acceptScore = j.value("accept_score", p.acceptScore);
     }
     return p;
 }
@@ -286,6 +297,12 @@ Status validate(const ProcessingParameters& p) {
                         "session parameters: {} '{}' is unknown (valid: {})", name, value,
                         fmt::join(valid, ", "));
         }
+    }
+    pipeline::RegistrationParams rules;
+    rules.bounds = p.bounds;
+    rules.acceptScore = p.acceptScore;
+    if (auto ok = pipeline::validate(rules); !ok) {
+        return tl::unexpected(ok.error().withContext("session parameters"));
     }
     return {};
 }

@@ -18,6 +18,7 @@
 #include "pipeline/core/error.h"
 #include "pipeline/core/frame.h"
 #include "pipeline/core/slice_metadata.h"
+#include "pipeline/register/register.h"
 
 struct sqlite3;
 
@@ -28,6 +29,13 @@ struct ProcessingParameters {
     int medianSize = 3;                   // 0/1 = off, else odd
     std::string contrast = "none";        // none | stretch | equalize | clahe
     std::string registration = "affine";  // none | translation | rigid | similarity | affine
+    // The registration's rules for each pair (register.h): plausibility bounds, whether a
+    // section may have been turned over, the score below which a pair needs review.
+    pipeline::PlausibilityBounds bounds;
+    bool considerMirror = true;
+    double acceptScore = pipeline::RegistrationParams{}.acceptScore;
+
+    bool operator==(const ProcessingParameters&) const = default;
 };
 
 // Errors name the parameter: "session parameters: median must be 0, 1 or odd (3..255), got 4".

@@ -159,14 +159,14 @@ Status OmeZarrWriter::writeGroupMetadata() const {
     return writeTextFile(path_ / ".zattrs", attributes.dump(2));
 }
 
-Status OmeZarrWriter::writeChunks(int level, const cv::Mat& image) const {
+Status OmeZarrWriter::writeChunks(int level, int z, const cv::Mat& image) const {
     const int c = options_.chunk;
     const int chunkH = std::min(c, image.rows);
     const int chunkW = std::min(c, image.cols);
     const int rows = (image.rows + chunkH - 1) / chunkH;
     const int cols = (image.cols + chunkW - 1) / chunkW;
     const int typesize = bits_ == 16 ? 2 : 1;
-    const fs::path dir = path_ / std::to_string(level) / std::to_string(depth());
+    const fs::path dir = path_ / std::to_string(level) / std::to_string(z);
     std::error_code ec;
     for (int cy = 0; cy < rows; ++cy) {
         fs::create_directories(dir / std::to_string(cy), ec);
@@ -194,19 +194,18 @@ Status OmeZarrWriter::writeChunks(int level, const cv::Mat& image) const {
     return {};
 }
 
-Status OmeZarrWriter::append(const cv::Mat& slice, double thicknessUm) {
+Status OmeZarrWriter::checkSlice(int z, const cv::Mat& slice) const {
     const int type = bits_ == 16 ? CV_16UC1 : CV_8UC1;
     if (slice.type() != type || slice.size() != levelSizes_.front()) {
         return fail(ErrorCode::InvalidArgument,
-                    "ome-zarr: slice {} must be {}x{} {}-bit gray, got {}x{} type {}", depth(),
+                    "ome-zarr: slice {} must be {}x{} {}-bit gray, got {}x{} type {}", z,
                     levelSizes_.front().width, levelSizes_.front().height, bits_, slice.cols,
                     slice.rows, slice.type());
     }
-    if (!(thicknessUm > 0) || !std::isfinite(thicknessUm)) {
-        return fail(ErrorCode::InvalidArgument,
-                    "ome-zarr: slice {}: thickness must be > 0 µm, got {}", depth(), thicknessUm);
-    }
-    // Every level's chunks first, then the shapes that make them visible.
+    return {};
+}
+
+Status OmeZarrWriter::writeSlice(int z, const cv::Mat& slice) const {
     cv::Mat image = slice;
     for (int level = 0; level < levels(); ++level) {
         if (level > 0) {
@@ -219,13 +218,25 @@ Status OmeZarrWriter::append(const cv::Mat& slice, double thicknessUm) {
             cv::resize(image(even), half, size, 0, 0, cv::INTER_AREA);
             image = half;
         }
-        if (auto ok = writeChunks(level, image); !ok) {
+        if (auto ok = writeChunks(level, z, image); !ok) {
             return ok;
         }
     }
-    // The chunks reach the disk before any metadata that makes them visible (one syncfs for
-    // all of them: an fsync per chunk cost more than compressing it).
-    if (auto ok = syncFileSystem(path_); !ok) {
+    // The chunks reach the disk before anything that relies on them (one syncfs for all of
+    // them: an fsync per chunk cost more than compressing it).
+    return syncFileSystem(path_);
+}
+
+Status OmeZarrWriter::append(const cv::Mat& slice, double thicknessUm) {
+    if (auto ok = checkSlice(depth(), slice); !ok) {
+        return ok;
+    }
+    if (!(thicknessUm > 0) || !std::isfinite(thicknessUm)) {
+        return fail(ErrorCode::InvalidArgument,
+                    "ome-zarr: slice {}: thickness must be > 0 µm, got {}", depth(), thicknessUm);
+    }
+    // Every level's chunks first, then the shapes that make them visible.
+    if (auto ok = writeSlice(depth(), slice); !ok) {
         return ok;
     }
     thicknesses_.push_back(thicknessUm);
@@ -235,6 +246,17 @@ Status OmeZarrWriter::append(const cv::Mat& slice, double thicknessUm) {
         }
     }
     return writeGroupMetadata();
+}
+
+Status OmeZarrWriter::replace(int z, const cv::Mat& slice) {
+    if (z < 0 || z >= depth()) {
+        return fail(ErrorCode::OutOfRange, "ome-zarr: slice {} is not in the store (0..{})", z,
+                    depth() - 1);
+    }
+    if (auto ok = checkSlice(z, slice); !ok) {
+        return ok;
+    }
+    return writeSlice(z, slice);
 }
 
 Status writeOmeZarr(const fs::path& path, const Volume& volume, OmeZarrOptions options,

@@ -47,6 +47,11 @@ class OmeZarrWriter {
     // thickness), Io.
     Status append(const cv::Mat& slice, double thicknessUm);
 
+    // Rewrites slice `z` (< depth()) with new pixels, all levels (a live volume whose stack solve
+    // moved a recent slice). Each chunk is replaced whole; a reader meanwhile may see some of
+    // the slice's chunks old and some new, never a broken chunk. Errors as append, OutOfRange.
+    Status replace(int z, const cv::Mat& slice);
+
     // The store was renamed to `path` (a rebuilt store swapped in); later appends go there.
     void relocate(std::filesystem::path path) { path_ = std::move(path); }
 
@@ -58,7 +63,9 @@ class OmeZarrWriter {
     OmeZarrWriter() = default;
     Status writeArrayMetadata(int level) const;
     Status writeGroupMetadata() const;
-    Status writeChunks(int level, const cv::Mat& image) const;
+    Status checkSlice(int z, const cv::Mat& slice) const;
+    Status writeSlice(int z, const cv::Mat& slice) const;  // every level's chunks, synced
+    Status writeChunks(int level, int z, const cv::Mat& image) const;
 
     std::filesystem::path path_;
     std::string name_;

@@ -420,7 +420,33 @@ Hypothesis globalSearch(const Level& ref, const Level& mov, const RegistrationPa
         return best;
     }
     const Hypothesis bestUpright = *std::max_element(uprights.begin(), uprights.end(), worse);
-    return best.eccScore >= bestUpright.eccScore + p.turnMargin ? best : bestUpright;
+    // A flip must also beat every unflipped reading (turned ones included) by the margin: a
+    // mirror is the rarer mounting error, and a symmetric section fits both ways. And a reading
+    // that is not upright must fit well in its own right: a poor fit is no evidence for a turn.
+    Hypothesis candidate = best;
+    if (best.mirrored) {
+        std::vector<Hypothesis> unflipped;
+        std::copy_if(chosen.begin(), chosen.end(), std::back_inserter(unflipped),
+                     [](const Hypothesis& h) { return !h.mirrored; });
+        const Hypothesis bestUnflipped =
+            *std::max_element(unflipped.begin(), unflipped.end(), worse);
+        if (best.eccScore < bestUnflipped.eccScore + p.turnMargin) {
+            candidate = bestUnflipped;
+        }
+    }
+    const bool earned = candidate.eccScore >= bestUpright.eccScore + p.turnMargin &&
+                        candidate.eccScore >= p.acceptScore;
+    return upright(candidate) || earned ? candidate : bestUpright;
+}
+
+// Whether a simpler model (score `simpler`) does as well as a richer one (`richer`): within
+// `gain` of its score and, unless the two are within 0.001 anyway, leaving no more than twice
+// its misfit (1 − score). The misfit rule matters near a perfect fit, where a 1.5 % anisotropic
+// stretch costs a rigid fit only 0.005 in score but 1-2 px at the corners (measured on synthetic
+// stacks of real sections); the 0.001 keeps noise-level gains from buying parameters.
+bool simplerSuffices(double simpler, double richer, double gain) {
+    const bool close = simpler >= richer - 0.001;
+    return simpler >= richer - gain && (close || 1.0 - simpler <= 2.0 * (1.0 - richer));
 }
 
 // The models a fit may fall back to, simplest first, ending with the requested one.
@@ -633,7 +659,7 @@ Result<Transform2D> registerSlices(const cv::Mat& reference, const cv::Mat& movi
         for (auto simpler = std::next(model); simpler != ladder.rend(); ++simpler) {
             const cv::Matx23d projected = projectToModel(fit.finest, *simpler);
             if (const double s = scoreAt(finest.first, finest.second, projected);
-                s >= score - params.modelGain) {
+                simplerSuffices(s, score, params.modelGain)) {
                 kept->finest = projected;
                 keptModel = *simpler;
                 keptScore = s;
@@ -646,7 +672,7 @@ Result<Transform2D> registerSlices(const cv::Mat& reference, const cv::Mat& movi
     if (!isMirrored && initial == nullptr) {
         const cv::Matx23d identity(1, 0, 0, 0, 1, 0);  // the same at every scale
         if (const double s = scoreAt(finest.first, finest.second, identity);
-            s >= keptScore - params.modelGain / 5) {
+            simplerSuffices(s, keptScore, params.modelGain / 5)) {
             kept->finest = identity;
             keptModel = ladder.front();
             keptScore = s;
@@ -687,55 +713,6 @@ Result<double> alignmentScore(const cv::Mat& reference, const cv::Mat& moving,
     const auto levels = pyramid(reference, moving, workingSide, 1);
     const auto& [ref, mov] = levels.back();
     return scoreAt(ref, mov, atScale(transform.matrix(), ref.scale));
-}
-
-Result<SeriesRegistration> registerSeries(const std::vector<cv::Mat>& slices,
-                                          const RegistrationParams& params,
-                                          const ReferenceChoice& reference,
-                                          const StackAlignmentParams& stack) {
-    if (slices.empty()) {
-        return fail(ErrorCode::InvalidArgument, "registration: the series has no slices");
-    }
-    if (auto ok = validate(stack); !ok) {
-        return tl::unexpected(ok.error());
-    }
-    auto r = referenceIndex(reference, static_cast<int>(slices.size()));
-    if (!r) {
-        return tl::unexpected(r.error());
-    }
-    SeriesRegistration out;
-    out.toPrevious.push_back(Transform2D::translation(0, 0));
-    StackAligner aligner(slices.front().size(), stack);
-    for (std::size_t i = 0; i < slices.size(); ++i) {
-        std::vector<StackLink> links;
-        for (std::size_t k = 1; k <= static_cast<std::size_t>(stack.neighbours) && k <= i; ++k) {
-            auto t = registerSlices(slices[i - k], slices[i], params);
-            if (!t) {
-                return tl::unexpected(
-                    t.error().withContext(fmt::format("slice {} -> {}", i, i - k)));
-            }
-            if (k == 1) {
-                out.toPrevious.push_back(*t);
-            }
-            links.push_back({static_cast<int>(i), static_cast<int>(i - k), *t});
-        }
-        if (auto added = aligner.add(links); !added) {
-            return tl::unexpected(added.error());
-        }
-        out.links.insert(out.links.end(), links.begin(), links.end());
-    }
-    const auto& toFirst = aligner.toFirst();
-    auto firstToReference = toFirst[static_cast<std::size_t>(*r)].inverse();
-    if (!firstToReference) {
-        return tl::unexpected(firstToReference.error().withContext("stack"));
-    }
-    for (const auto& t : toFirst) {
-        Transform2D toReference = firstToReference->compose(t);
-        toReference.needsReview = t.needsReview;
-        toReference.review = t.review;
-        out.toReference.push_back(toReference);
-    }
-    return out;
 }
 
 Transform2D nudge(const Transform2D& transform, const TransformNudge& d) {

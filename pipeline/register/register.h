@@ -15,7 +15,8 @@
 //     differences between stains) refines the requested model level by level; a fit outside the
 //     plausibility bounds is replaced by the next simpler model fitted from the same start
 //     (affine -> similarity -> rigid); a plausible fit's projections onto the simpler models (and
-//     the identity) compete, and the simplest within `modelGain` of its score is kept, so extra
+//     the identity) compete, and the simplest within `modelGain` of its score (and with at most
+//     twice its misfit, 1 − score, when that is not within 0.001) is kept, so extra
 //     parameters stay only when they pay;
 //  4. the result is scored (normalised correlation over the tissue of both slices) and flagged
 //     needsReview, with the reason, when the score is below the acceptance threshold, ECC did not
@@ -29,7 +30,6 @@
 #include <opencv2/core.hpp>
 
 #include "pipeline/core/error.h"
-#include "pipeline/register/stack_alignment.h"
 #include "pipeline/register/transform.h"
 
 namespace microvol::pipeline {
@@ -42,6 +42,8 @@ struct PlausibilityBounds {
     double maxScale = 1.25;       // each axis scale <= this (>= 1)
     double maxAnisotropy = 1.15;  // max(sx, sy) / min(sx, sy) <= this (>= 1)
     double maxSkew = 0.15;        // |skew| <= this (>= 0)
+
+    bool operator==(const PlausibilityBounds&) const = default;
 };
 
 // Empty when `transform` is within `bounds`; otherwise why not ("scale_y 0.45 is outside
@@ -77,22 +79,6 @@ Result<Transform2D> registerSlices(const cv::Mat& reference, const cv::Mat& movi
 // The score registerSlices reports, for any transform (an expert's included).
 Result<double> alignmentScore(const cv::Mat& reference, const cv::Mat& moving,
                               const Transform2D& transform, int workingSide = 384);
-
-// Registers a series: each slice to up to `stack.neighbours` slices before it (every pair gets
-// its own global search), then solves all transforms together (stack_alignment.h) in the first
-// slice's frame, adding the slices in stack order as a growing stack would, and finally
-// expresses them in the frame of `reference` (a change of frame only: the alignment is the same
-// for any choice). Returns one transform per slice; the pairwise results (slice i to i − 1) carry
-// the scores and review flags.
-struct SeriesRegistration {
-    std::vector<Transform2D> toPrevious;   // [i] maps slice i into slice i - 1; [0] identity
-    std::vector<Transform2D> toReference;  // [i] maps slice i into the reference slice
-    std::vector<StackLink> links;          // every pairwise registration the solve used
-};
-Result<SeriesRegistration> registerSeries(const std::vector<cv::Mat>& slices,
-                                          const RegistrationParams& params,
-                                          const ReferenceChoice& reference,
-                                          const StackAlignmentParams& stack = {});
 
 // Expert correction: increments to the decomposed parameters (transform.h), all 0 by default.
 struct TransformNudge {

@@ -7,6 +7,21 @@ namespace microvol::pipeline {
 
 namespace {
 
+// Weight of an expert's link relative to an automatic one that fits: the solve moves the
+// neighbours to it, not it to them.
+constexpr double kExpertWeight = 100.0;
+
+// How much an automatic link counts: score^4 (floored at 0.05^4), so a pair that fits worse
+// than its neighbours' pairs counts less — a torn section's links at 0.6 count 1/7 of links at
+// 0.99 and cannot drag the slices registered well to it. The expert's links count kExpertWeight.
+double evidence(const StackLink& link) {
+    if (link.transform.provenance == Provenance::Manual) {
+        return kExpertWeight;
+    }
+    const double s = std::clamp(link.transform.score, 0.05, 1.0);
+    return s * s * s * s;
+}
+
 // The rigid motion (rotation + translation, with the reflection of `m` kept) that best maps the
 // points p to m p in least squares (Procrustes).
 Transform2D nearestRigid(const Transform2D& m, const std::vector<cv::Point2d>& points) {
@@ -95,17 +110,26 @@ Result<int> StackAligner::add(const std::vector<StackLink>& links) {
     const int n = static_cast<int>(toFirst_.size());
     std::vector<StackLink> accepted;
     std::vector<StackLink> flagged;
+    std::vector<StackLink> expert;
     for (const auto& link : links) {
         if (link.moving != n || link.reference < 0 || link.reference >= n) {
             return fail(ErrorCode::InvalidArgument,
                         "stack: link {} -> {} does not join slice {} to an earlier slice",
                         link.moving, link.reference, n);
         }
-        (link.transform.needsReview ? flagged : accepted).push_back(link);
+        if (link.transform.provenance == Provenance::Manual) {
+            expert.push_back(link);
+        } else {
+            (link.transform.needsReview ? flagged : accepted).push_back(link);
+        }
     }
-    // Flagged links stand in only when nothing better is there: the best-scored one.
-    bool unsupported = accepted.empty();
-    if (accepted.empty() && !flagged.empty()) {
+    // An expert's placement replaces the automatic ones. Otherwise flagged links stand in only
+    // when nothing better is there: the best-scored one. A slice given no link at all is
+    // stacked as captured by request (registration off), not for want of evidence.
+    const bool unsupported = expert.empty() && accepted.empty() && !flagged.empty();
+    if (!expert.empty()) {
+        accepted = std::move(expert);
+    } else if (accepted.empty() && !flagged.empty()) {
         accepted.push_back(*std::max_element(flagged.begin(), flagged.end(),
                                              [](const StackLink& a, const StackLink& b) {
                                                  return a.transform.score < b.transform.score;
@@ -136,6 +160,19 @@ Result<int> StackAligner::add(const std::vector<StackLink>& links) {
         const auto k = static_cast<std::size_t>(i);
         Transform2D next(
             (params_.preserveArea && i > 0 ? areaPreserved(raw_[k], centre) : raw_[k]).matrix());
+        next.provenance = Provenance::Automatic;
+        for (const auto& link : links_[k]) {
+            if (link.transform.provenance == Provenance::Manual) {
+                // Exactly where the expert put it over its (final) reference: what the blink
+                // comparator showed, whatever the area constraint did to the reference.
+                next = Transform2D(toFirst_[static_cast<std::size_t>(link.reference)]
+                                       .compose(link.transform)
+                                       .matrix());
+                next.provenance = Provenance::Manual;
+            }
+        }
+        next.needsReview = unsupported_[k];
+        next.review = unsupported_[k] ? "placed without an accepted registration" : "";
         bool same = i < n;
         for (int e = 0; e < 6 && same; ++e) {
             same = std::abs(next.matrix().val[e] - toFirst_[k].matrix().val[e]) < 1e-9;
@@ -143,14 +180,6 @@ Result<int> StackAligner::add(const std::vector<StackLink>& links) {
         if (!same) {
             changed = std::min(changed, i);
         }
-        next.provenance = Provenance::Automatic;
-        for (const auto& link : links_[k]) {
-            if (link.transform.provenance == Provenance::Manual) {
-                next.provenance = Provenance::Manual;
-            }
-        }
-        next.needsReview = unsupported_[k];
-        next.review = unsupported_[k] ? "placed without an accepted registration" : "";
         toFirst_[k] = next;
     }
     return changed;
@@ -200,16 +229,29 @@ void StackAligner::solveWindow(int first) {
                     residual += d.dot(d);
                 }
                 residual *= pointWeight;
-                const double w = pointWeight * c2 / (c2 + residual);
+                // An expert's link holds (it is not down-weighted as an outlier).
+                const double w = link.transform.provenance == Provenance::Manual
+                                     ? pointWeight * kExpertWeight
+                                     : pointWeight * evidence(link) * c2 / (c2 + residual);
                 for (const auto& p : points_) {
                     const cv::Point2d q = link.transform.apply(p);
                     const cv::Point2d known = j >= 0 ? cv::Point2d(0, 0) : ar.apply(q);
                     addTerm(i, p, j, q, known, w);
                 }
             }
+            // The pull toward rigid is relative to the slice's own evidence, so that a series
+            // of low-scoring (cross-stain) pairs is not held more rigid than one of good pairs;
+            // none for a slice an expert placed (its links are the expert's alone).
+            const auto& own = links_[static_cast<std::size_t>(m)];
+            double meanEvidence = own.empty() ? 1.0 : 0.0;
+            for (const auto& link : own) {
+                if (link.transform.provenance != Provenance::Manual) {
+                    meanEvidence += evidence(link) / static_cast<double>(own.size());
+                }
+            }
             const Transform2D rigid = nearestRigid(raw_[static_cast<std::size_t>(m)], points_);
             for (const auto& p : points_) {
-                addTerm(i, p, -1, p, rigid.apply(p), pointWeight * params_.rigidity);
+                addTerm(i, p, -1, p, rigid.apply(p), pointWeight * params_.rigidity * meanEvidence);
             }
         }
         cv::Mat solution;

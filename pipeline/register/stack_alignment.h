@@ -5,12 +5,11 @@
 // section does not propagate along the chain.
 //
 // The frame is the first slice's (slice 0 is the identity), the rule a growing stack can keep (a
-// middle slice moves while it grows); the offline build (registerSeries) uses it, and the
-// daemon's live volume is to use it too (it still composes pairwise results). Slices
-// are added in stack order; each addition re-solves the last `window` slices together (least
-// squares over point correspondences of their links, earlier slices held), so the cost of a new
-// slice is bounded whatever the length of the stack, and a slice's transform stops changing once
-// it has left the window.
+// middle slice moves while it grows). SeriesRegistrar (series_registrar.h) feeds it for both the
+// offline build and the daemon's live volume. Slices are added in stack order; each addition
+// re-solves the last `window` slices together (least squares over point correspondences of their
+// links, earlier slices held), so the cost of a new slice is bounded whatever the length of the
+// stack, and a slice's transform stops changing once it has left the window.
 //
 // The solve, per window:
 //  - each link (slice m registered to slice r < m, transform T) asks A_m p = A_r T p for a 3x3
@@ -18,10 +17,14 @@
 //  - a pull of weight `rigidity` toward each slice's nearest rigid motion (TrakEM2's
 //    regularisation; re-linearised over `iterations` rounds), so that scale and skew errors of
 //    the pairs do not accumulate;
-//  - robust weights (Cauchy, scale `robustPx`) so that a link inconsistent with the others counts
-//    less (a pair registered wrongly but not flagged);
+//  - each link weighted by its evidence, score^4 (a pair that fits worse counts less; the pull
+//    toward rigid is scaled by the slice's mean evidence), and by robust weights (Cauchy, scale
+//    `robustPx`) so that a link inconsistent with the others counts less (a pair registered
+//    wrongly but not flagged);
 //  - links flagged needsReview are left out, unless a slice has no other; a slice with no link
 //    at all is placed where its predecessor is (stacked as captured);
+//  - an expert's link (provenance Manual) replaces the slice's automatic links and is weighted
+//    100x in the solve; the slice is placed exactly by it over its reference's final transform;
 //  - when `preserveArea` is set, each slice's area scale is brought back to 1 about its centre
 //    (Fiji's shrinkage constraint): the stack cannot shrink or grow along its length.
 // Deterministic: no sampling; same inputs, same transforms.

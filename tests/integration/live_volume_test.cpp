@@ -14,6 +14,7 @@
 #include <gtest/gtest.h>
 
 #include "pipeline/export/ome_tiff.h"
+#include "pipeline/io/file_list.h"
 #include "pipeline/io/image_file.h"
 #include "tests/support/daemon_process.h"
 #include "tests/support/scratch.h"
@@ -182,8 +183,30 @@ TEST_F(LiveVolumeTest, CaptureProcessRegisterRenderExport) {
     EXPECT_DOUBLE_EQ(volume->spacingXUm(), kPixelSizeUm);
     EXPECT_EQ(volume->thicknessesUm(), thicknesses);
 
-    // The CLI's view of the same session.
+    // One implementation of register-and-stack: the offline build of the same six files, in
+    // the first slice's frame (the live rule), gives the same volume as the daemon.
     const std::string cli = std::string(MICROVOL_CLI) + " --socket " + daemon.socket();
+    auto files = pipeline::expandSliceInputs({fs::path(MICROVOL_SAMPLE_SERIES)});
+    ASSERT_TRUE(files);
+    std::string inputs;
+    for (std::size_t k = 0; k < thicknesses.size(); ++k) {
+        inputs += " " + (*files)[k].string();
+    }
+    const auto built =
+        testing::runCommand(std::string(MICROVOL_CLI) + " build" + inputs +
+                            " --reference first --thickness 50,50,40,60,50,45 --pixel-size 4 -o " +
+                            (dir_ / "offline.ome.tif"));
+    ASSERT_EQ(built.exitCode, 0) << built.output;
+    auto offline = pipeline::readOmeTiff(dir_ / "offline.ome.tif");
+    ASSERT_TRUE(offline) << offline.error().message();
+    ASSERT_EQ(offline->depth(), volume->depth());
+    for (int z = 0; z < volume->depth(); ++z) {
+        cv::Mat difference;
+        cv::absdiff(volume->slice(z), offline->slice(z), difference);
+        EXPECT_LE(cv::mean(difference)[0], 0.5) << "slice " << z;
+    }
+
+    // The CLI's view of the same session.
     const auto waited = testing::runCommand(cli + " watch --session " + std::to_string(session) +
                                             " --until-slices 6 --timeout 30 --quiet");
     ASSERT_EQ(waited.exitCode, 0) << waited.output;

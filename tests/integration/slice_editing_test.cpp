@@ -385,6 +385,31 @@ TEST_F(SliceEditingTest, ProcessingParametersRebuildTheVolume) {
     change.mutable_processing()->set_median(4);
     EXPECT_EQ(daemon_.stub().SetProcessing(context().get(), change, &changed).error_code(),
               grpc::StatusCode::INVALID_ARGUMENT);
+    // The registration rules: stored with the session, the unset ones at their defaults, a rule
+    // out of range refused with its name; the CLI sets the same fields.
+    EXPECT_DOUBLE_EQ(rebuilt.processing().max_scale(), 1.25);
+    EXPECT_TRUE(rebuilt.processing().mirror());
+    change.mutable_processing()->set_median(3);
+    change.mutable_processing()->set_max_anisotropy(1.05);
+    change.mutable_processing()->set_mirror(false);
+    ASSERT_TRUE(daemon_.stub().SetProcessing(context().get(), change, &changed).ok());
+    EXPECT_DOUBLE_EQ(changed.processing().max_anisotropy(), 1.05);
+    EXPECT_FALSE(changed.processing().mirror());
+    EXPECT_DOUBLE_EQ(changed.processing().min_scale(), 0.8);
+    change.mutable_processing()->set_max_skew(-1);
+    const auto skew = daemon_.stub().SetProcessing(context().get(), change, &changed);
+    EXPECT_EQ(skew.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(skew.error_message().find("maximum skew must be within 0..10, got -1"),
+              std::string::npos)
+        << skew.error_message();
+    const std::string cli = std::string(MICROVOL_CLI) + " --socket " + daemon_.socket();
+    const auto set = testing::runCommand(cli + " session set " + std::to_string(session.id()) +
+                                         " --registration similarity --max-scale 1.1 --no-mirror");
+    ASSERT_EQ(set.exitCode, 0) << set.output;
+    const auto shown = nlohmann::json::parse(set.output);
+    EXPECT_EQ(shown["processing"]["registration"], "similarity");
+    EXPECT_DOUBLE_EQ(shown["processing"]["max_scale"].get<double>(), 1.1);
+    EXPECT_EQ(shown["processing"]["mirror"], false);
     v1::ListCamerasResponse cameras;
     EXPECT_TRUE(daemon_.stub().ListCameras(context().get(), {}, &cameras).ok());
 }

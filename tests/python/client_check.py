@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Exercises clients/python against a running microvold (started by
 tests/integration/python_client_test.cpp): info, sessions, watch, render (and a refused render),
-export as OME-TIFF and PLY, and an OME-Zarr export, each checked with an independent reader.
+export as OME-TIFF and PLY, and an OME-Zarr export, each checked with an independent reader;
+then the session's processing (registration rules) set, and a bad rule refused.
 
 usage: client_check.py SOCKET SESSION SLICES OUT_DIR
 """
@@ -65,6 +66,19 @@ def main():
         progress = list(c.export_zarr(session, store))
         assert int(progress[-1]["slices"]) == slices, progress
         assert zarr.open_group(store, mode="r")["0"].shape[0] == slices
+
+        # The registration rules of the session; a rule out of range is refused, naming it.
+        changed = c.set_processing(session, registration="rigid", max_skew=0.1, mirror=False)
+        assert changed["processing"]["registration"] == "rigid", changed
+        assert changed["processing"]["max_skew"] == 0.1, changed
+        assert changed["processing"]["mirror"] is False, changed
+        assert changed["processing"]["max_scale"] == 1.25, changed  # not given: the default
+        try:
+            c.set_processing(session, min_scale=0)
+            raise AssertionError("a minimum scale of 0 was accepted")
+        except grpc.RpcError as e:
+            assert e.code() == grpc.StatusCode.INVALID_ARGUMENT, e.code()
+            assert "minimum scale" in e.details(), e.details()
     print("ok")
 
 

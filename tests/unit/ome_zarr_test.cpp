@@ -1,7 +1,7 @@
 // OME-Zarr stores checked by an independent reader (Debian's python3-zarr with numcodecs' blosc):
 // shapes, chunks, dtype, the NGFF multiscales metadata, values equal to the OME-TIFF export, the
 // pyramid's area averages, and a store that grows slice by slice and reads consistently at every
-// step.
+// step, with a slice rewritten in place.
 
 #include "pipeline/export/ome_zarr.h"
 
@@ -125,6 +125,30 @@ print('ok', a.shape[0])
 )");
         EXPECT_NE(out.find("ok " + std::to_string(z + 1)), std::string::npos) << out;
     }
+    // A slice the stack solve moved is rewritten in place, every level with it; the others
+    // and the shape stay.
+    cv::Mat moved(v.height(), v.width(), CV_8UC1);
+    cv::RNG(9).fill(moved, cv::RNG::UNIFORM, 0, 256);
+    ASSERT_TRUE(writer->replace(1, moved));
+    raw.seekp(static_cast<std::streamoff>(v.width()) * v.height());
+    raw.write(reinterpret_cast<const char*>(moved.data),
+              static_cast<std::streamsize>(moved.total()));
+    raw.flush();
+    const std::string out = python(R"(
+import numpy, zarr
+g = zarr.open_group(')" + zarr.string() +
+                                   R"(', mode='r')
+expected = numpy.fromfile(')" + expected.string() +
+                                   R"(', dtype=numpy.uint8).reshape(-1, 200, 300)
+assert numpy.array_equal(g['0'][:], expected)
+half = expected[1].reshape(100, 2, 150, 2).mean(axis=(1, 3))
+assert numpy.abs(g['1'][1].astype(float) - half).max() <= 1.0
+print('replaced', g['0'].shape[0])
+)");
+    EXPECT_NE(out.find("replaced 4"), std::string::npos) << out;
+    const auto outside = writer->replace(4, moved);
+    ASSERT_FALSE(outside);
+    EXPECT_EQ(outside.error().message(), "ome-zarr: slice 4 is not in the store (0..3)");
 }
 
 TEST(OmeZarrWriter, BadInputGetsClearErrors) {

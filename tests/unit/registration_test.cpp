@@ -10,16 +10,16 @@
 #include "pipeline/register/warp.h"
 #include "tests/support/anhir.h"
 #include "tests/support/mat_helpers.h"
+#include "tests/support/sample_sections.h"
 #include "tests/support/test_data.h"
 
 namespace microvol::pipeline {
 namespace {
 
 cv::Mat section(const std::string& number) {
-    auto image = readImage(microvol::testing::sampleSeriesDir() /
-                           ("641_2002_2568_NM01_s" + number + ".png"));
-    EXPECT_TRUE(image) << number;
-    return image ? *image : cv::Mat();
+    cv::Mat image = microvol::testing::sampleSection(number);
+    EXPECT_FALSE(image.empty()) << number;
+    return image;
 }
 
 // The moving image a camera would see if the section lay so that `movingToRef` maps it onto the

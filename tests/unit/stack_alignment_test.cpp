@@ -166,6 +166,42 @@ TEST(StackAlignment, FlaggedLinksStandInOnlyWhenNothingElseIsThere) {
               "stack: link 7 -> 0 does not join slice 5 to an earlier slice");
 }
 
+TEST(StackAlignment, AnExpertsLinkHoldsAndTheNeighboursFollowIt) {
+    // Slice 2's automatic links say "5 px right"; the expert says 40 px right of slice 1 and
+    // 1.04 in scale. The slice lies exactly where the expert put it over slice 1 (the area
+    // constraint does not undo the expert's scale), and slice 3, registered to 2 and 1, follows.
+    StackAligner aligner(kSize, {});
+    ASSERT_TRUE(aligner.add({}));
+    Transform2D step = Transform2D::translation(5, 0);
+    step.score = 0.9;
+    ASSERT_TRUE(aligner.add({{1, 0, step}}));
+    TransformParams p;
+    p.scaleX = p.scaleY = 1.04;
+    p.tx = 40;
+    Transform2D expert = Transform2D::fromParams(p);
+    expert.provenance = Provenance::Manual;
+    ASSERT_TRUE(aligner.add({{2, 1, expert}, {2, 0, step.compose(step)}}));
+    const Transform2D placed = aligner.toFirst()[1].compose(expert);
+    EXPECT_LT(cornerError(aligner.toFirst()[2], placed), 1e-6);
+    EXPECT_EQ(aligner.toFirst()[2].provenance, Provenance::Manual);
+    EXPECT_FALSE(aligner.unsupported(2));
+    Transform2D onTwo;  // slice 3 lies on slice 2
+    onTwo.score = 0.9;
+    Transform2D onOne = expert;
+    onOne.provenance = Provenance::Automatic;
+    onOne.score = 0.9;
+    ASSERT_TRUE(aligner.add({{3, 2, onTwo}, {3, 1, onOne}}));
+    // Its links agree with the expert's placement: its centre lands on slice 2's centre (its
+    // own scale is brought back to 1 by the area constraint; only an expert's slice keeps one).
+    const cv::Point2d centre(499.5, 399.5);
+    EXPECT_LT(cv::norm(aligner.toFirst()[3].apply(centre) - aligner.toFirst()[2].apply(centre)),
+              1.0);
+    EXPECT_EQ(aligner.toFirst()[3].provenance, Provenance::Automatic);
+    // A slice given no link at all is stacked as captured, not flagged.
+    ASSERT_TRUE(aligner.add({}));
+    EXPECT_FALSE(aligner.unsupported(4));
+}
+
 TEST(StackAlignment, AnAlignedStackStaysPut) {
     StackAligner aligner(kSize, {});
     for (int i = 0; i < 20; ++i) {

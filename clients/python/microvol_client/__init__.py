@@ -69,6 +69,15 @@ class Client:
                                            timeout=10)
         return [_as_dict(s) for s in response.sessions]
 
+    def set_processing(self, session, **parameters):
+        """Replaces a session's processing parameters and rebuilds its volume; `parameters` are
+        ProcessingParameters fields (median, contrast, registration, min_scale, max_scale,
+        max_anisotropy, max_skew, mirror, accept_score); those not given get their defaults.
+        Returns the session as a dict."""
+        request = v1.SetProcessingRequest(session_id=session,
+                                          processing=v1.ProcessingParameters(**parameters))
+        return _as_dict(self._stub.SetProcessing(request, metadata=self._metadata, timeout=30))
+
     def render(self, session, timeout=120, **parameters):
         """PNG bytes of the session's newest volume; `parameters` are RenderParameters fields
         (width, height, azimuth_deg, elevation_deg, classifier, shading, ...)."""

@@ -1,0 +1,86 @@
+#pragma once
+
+// Register-and-stack, one slice at a time (issue 14): the one implementation the offline build
+// (registerSeries below, `microvol build`) and the daemon's live volume (SessionProcessor) share.
+//
+// Each added slice is registered to up to `stack.neighbours` slices before it (registerSlices,
+// every pair with its own global search) and the stack is re-solved (StackAligner: the last
+// `stack.window` slices together, in the first slice's frame). The cost of a slice is bounded
+// whatever the length of the stack: `neighbours` registrations and one window solve; only the
+// last `neighbours` images are kept.
+//
+// The frame is the first slice's and stays so: a growing stack cannot use its middle slice (it
+// moves while the stack grows), and the area constraint of the solve keeps the first slice's
+// scale for the whole stack. A slice's transform changes only while it is within the window of
+// the newest slice; `add` says from which slice on they changed, so a caller that has warped the
+// earlier ones re-warps only those.
+
+#include <deque>
+#include <optional>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "pipeline/core/error.h"
+#include "pipeline/register/register.h"
+#include "pipeline/register/stack_alignment.h"
+#include "pipeline/register/transform.h"
+
+namespace microvol::pipeline {
+
+struct SeriesRegistrarParams {
+    // false: nothing is registered automatically; slices are stacked as captured except where an
+    // expert placed them (the session's registration "none").
+    bool automatic = true;
+    RegistrationParams registration;
+    StackAlignmentParams stack;
+};
+
+Status validate(const SeriesRegistrarParams& params);
+
+class SeriesRegistrar {
+  public:
+    explicit SeriesRegistrar(SeriesRegistrarParams params);
+
+    // What one slice brought.
+    struct Added {
+        int firstChanged = 0;  // the smallest slice whose transform (toFirst) changed
+        // The registrations made or reused for it, nearest neighbour first: [k - 1] joins it to
+        // slice size() - 1 - k. Cache them to re-solve without registering again (`known`).
+        std::vector<StackLink> links;
+    };
+
+    // Adds the next slice (index size()): `image` is its processed image, of the first slice's
+    // size and type (else an error naming both). `expertToPrevious`: an expert's transform into
+    // the previous slice (provenance Manual); it replaces the automatic registrations. `known`:
+    // registrations computed before for the same images and parameters, [k - 1] to the k-th slice
+    // back (empty entries are registered). On error nothing changes.
+    Result<Added> add(const cv::Mat& image,
+                      const std::optional<Transform2D>& expertToPrevious = std::nullopt,
+                      const std::vector<std::optional<Transform2D>>& known = {});
+
+    std::size_t size() const { return aligner_ ? aligner_->size() : 0; }
+    // [i] maps slice i into slice 0's frame (review flags: StackAligner::unsupported).
+    const std::vector<Transform2D>& toFirst() const;
+
+  private:
+    SeriesRegistrarParams params_;
+    std::optional<StackAligner> aligner_;  // made with the first slice's size
+    std::deque<cv::Mat> recent_;           // the last `neighbours` images, newest last
+    std::vector<Transform2D> none_;        // toFirst() before the first slice
+};
+
+// Registers a whole series with a SeriesRegistrar, then expresses the transforms in the frame of
+// `reference` (a change of frame only: the alignment is the same for any choice). The pairwise
+// results (slice i to i − 1) carry the scores and review flags.
+struct SeriesRegistration {
+    std::vector<Transform2D> toPrevious;   // [i] maps slice i into slice i - 1; [0] identity
+    std::vector<Transform2D> toReference;  // [i] maps slice i into the reference slice
+    std::vector<StackLink> links;          // every pairwise registration the solve used
+};
+Result<SeriesRegistration> registerSeries(const std::vector<cv::Mat>& slices,
+                                          const RegistrationParams& params,
+                                          const ReferenceChoice& reference,
+                                          const StackAlignmentParams& stack = {});
+
+}  // namespace microvol::pipeline
