@@ -44,7 +44,6 @@ void SessionProcessor::applyParameters() {
         linksFor_ = session_.processing;
     }
     registrar_ = pipeline::SeriesRegistrar(registration_);
-    unwarped_.clear();
     warped_.clear();
     sliceIds_.clear();
     sliceVersions_.clear();
@@ -154,16 +153,8 @@ void SessionProcessor::process(const SliceRecord& slice) {
         return fail(slice, processed.error());
     }
     const cv::Mat image = processed->image;
-    if (!warped_.empty() &&
-        (image.type() != warped_.front().type() || image.size() != warped_.front().size())) {
-        return fail(slice,
-                    Error(ErrorCode::InvalidArgument,
-                          fmt::format("slice {}: {}x{} {} does not match the first "
-                                      "slice's {}x{} {}",
-                                      index, image.cols, image.rows,
-                                      pixelFormatName(pipeline::pixelFormatOf(image)),
-                                      warped_.front().cols, warped_.front().rows,
-                                      pixelFormatName(pipeline::pixelFormatOf(warped_.front())))));
+    if (auto ok = registrar_.accepts(image); !ok) {
+        return fail(slice, ok.error().withContext(fmt::format("slice {}", index)));
     }
     events_.publish(makeEvent(EventKind::Processed, session_.id, index));
 
@@ -181,7 +172,8 @@ void SessionProcessor::process(const SliceRecord& slice) {
     }
     const std::size_t n = warped_.size();
     std::vector<std::optional<pipeline::Transform2D>> known;
-    for (std::size_t k = 1; k <= n && k <= 5; ++k) {
+    for (std::size_t k = 1; k <= n && k <= static_cast<std::size_t>(registration_.stack.neighbours);
+         ++k) {
         const auto it = links_.find({slice.id, sliceIds_[n - k]});
         known.push_back(it == links_.end() ? std::nullopt : std::optional(it->second));
     }
@@ -194,12 +186,11 @@ void SessionProcessor::process(const SliceRecord& slice) {
     }
     const auto& toFirst = registrar.toFirst();
     const cv::Size canvas = warped_.empty() ? image.size() : warped_.front().size();
-    // The slices the solve moved (within its window, so among the last unwarped ones), then
-    // the new one.
+    // The slices the solve moved (within its window), then the new one.
     std::vector<cv::Mat> rewarped;
     const std::size_t firstChanged = static_cast<std::size_t>(added->firstChanged);
     for (std::size_t i = firstChanged; i <= n; ++i) {
-        const cv::Mat& source = i == n ? image : unwarped_[unwarped_.size() - (n - i)];
+        const cv::Mat& source = registrar.image(i);
         auto warped = pipeline::warpToReference(source, toFirst[i], canvas);
         if (!warped) {
             return fail(slice, warped.error());
@@ -237,10 +228,6 @@ void SessionProcessor::process(const SliceRecord& slice) {
     }
     warped_.push_back(std::move(rewarped.back()));
     sliceVersions_.push_back(nextVersion_);
-    unwarped_.push_back(image);
-    while (unwarped_.size() > static_cast<std::size_t>(registration_.stack.window)) {
-        unwarped_.pop_front();
-    }
     sliceIds_.push_back(slice.id);
     thicknesses_.push_back(slice.metadata.thicknessUm);
     sliceDone(true);

@@ -22,7 +22,6 @@
 
 #include <atomic>
 #include <cstdint>
-#include <deque>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -122,7 +121,6 @@ class SessionProcessor {
 
     // The worker's own state.
     pipeline::SeriesRegistrar registrar_{pipeline::SeriesRegistrarParams{}};
-    std::deque<cv::Mat> unwarped_;              // the last `window` processed slices, newest last
     std::vector<cv::Mat> warped_;               // processed slices in the first slice's frame
     std::vector<std::int64_t> sliceIds_;        // the store's id of each slice of the volume
     std::vector<std::uint64_t> sliceVersions_;  // VolumeSnapshot::sliceVersions

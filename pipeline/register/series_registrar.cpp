@@ -19,20 +19,30 @@ const std::vector<Transform2D>& SeriesRegistrar::toFirst() const {
     return aligner_ ? aligner_->toFirst() : none_;
 }
 
-Result<SeriesRegistrar::Added> SeriesRegistrar::add(
-    const cv::Mat& image, const std::optional<Transform2D>& expertToPrevious,
-    const std::vector<std::optional<Transform2D>>& known) {
-    const int n = static_cast<int>(size());
+const cv::Mat& SeriesRegistrar::image(std::size_t i) const {
+    return recent_[recent_.size() - (size() - i)];
+}
+
+Status SeriesRegistrar::accepts(const cv::Mat& image) const {
     if (image.empty()) {
-        return fail(ErrorCode::InvalidArgument, "slice {}: the image is empty", n);
+        return fail(ErrorCode::InvalidArgument, "the image is empty");
     }
     if (!recent_.empty() &&
         (image.size() != recent_.front().size() || image.type() != recent_.front().type())) {
         const cv::Mat& first = recent_.front();
-        return fail(ErrorCode::InvalidArgument,
-                    "slice {}: {}x{} {} does not match the stack's {}x{} {}", n, image.cols,
-                    image.rows, pixelFormatName(pixelFormatOf(image)), first.cols, first.rows,
-                    pixelFormatName(pixelFormatOf(first)));
+        return fail(ErrorCode::InvalidArgument, "{}x{} {} does not match the stack's {}x{} {}",
+                    image.cols, image.rows, pixelFormatName(pixelFormatOf(image)), first.cols,
+                    first.rows, pixelFormatName(pixelFormatOf(first)));
+    }
+    return {};
+}
+
+Result<SeriesRegistrar::Added> SeriesRegistrar::add(
+    const cv::Mat& image, const std::optional<Transform2D>& expertToPrevious,
+    const std::vector<std::optional<Transform2D>>& known) {
+    const int n = static_cast<int>(size());
+    if (auto ok = accepts(image); !ok) {
+        return tl::unexpected(ok.error().withContext(fmt::format("slice {}", n)));
     }
     if (expertToPrevious && n == 0) {
         return fail(ErrorCode::InvalidArgument,
@@ -69,7 +79,8 @@ Result<SeriesRegistrar::Added> SeriesRegistrar::add(
     }
     added.firstChanged = *changed;
     recent_.push_back(image);
-    const auto keep = static_cast<std::size_t>(std::max(1, params_.stack.neighbours));
+    const auto keep =
+        static_cast<std::size_t>(std::max(params_.stack.neighbours, params_.stack.window));
     while (recent_.size() > keep) {
         recent_.pop_front();
     }

@@ -7,7 +7,7 @@
 // every pair with its own global search) and the stack is re-solved (StackAligner: the last
 // `stack.window` slices together, in the first slice's frame). The cost of a slice is bounded
 // whatever the length of the stack: `neighbours` registrations and one window solve; only the
-// last `neighbours` images are kept.
+// images of the window are kept (a caller re-warps the moved slices from them).
 //
 // The frame is the first slice's and stays so: a growing stack cannot use its middle slice (it
 // moves while the stack grows), and the area constraint of the solve keeps the first slice's
@@ -50,8 +50,12 @@ class SeriesRegistrar {
         std::vector<StackLink> links;
     };
 
-    // Adds the next slice (index size()): `image` is its processed image, of the first slice's
-    // size and type (else an error naming both). `expertToPrevious`: an expert's transform into
+    // Whether `image` can be the next slice: not empty, and of the first slice's size and type
+    // (else an error naming both; no slice index, the caller names the slice).
+    Status accepts(const cv::Mat& image) const;
+
+    // Adds the next slice (index size()): `image` is its processed image (accepts(), else the
+    // error with "slice N"). `expertToPrevious`: an expert's transform into
     // the previous slice (provenance Manual); it replaces the automatic registrations. `known`:
     // registrations computed before for the same images and parameters, [k - 1] to the k-th slice
     // back (empty entries are registered). On error nothing changes.
@@ -62,11 +66,14 @@ class SeriesRegistrar {
     std::size_t size() const { return aligner_ ? aligner_->size() : 0; }
     // [i] maps slice i into slice 0's frame (review flags: StackAligner::unsupported).
     const std::vector<Transform2D>& toFirst() const;
+    // The image added as slice i, for i within the window (the slices add() may move:
+    // i >= Added::firstChanged).
+    const cv::Mat& image(std::size_t i) const;
 
   private:
     SeriesRegistrarParams params_;
     std::optional<StackAligner> aligner_;  // made with the first slice's size
-    std::deque<cv::Mat> recent_;           // the last `neighbours` images, newest last
+    std::deque<cv::Mat> recent_;           // the last max(neighbours, window) images, newest last
     std::vector<Transform2D> none_;        // toFirst() before the first slice
 };
 

@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "pipeline/export/ome_tiff.h"
 #include "pipeline/io/file_list.h"
@@ -283,6 +284,32 @@ TEST_F(SliceEditingTest, ImportPreviewZonesRegistrationBlink) {
     v1::BlinkImage image;
     ASSERT_TRUE(daemon_.stub().BlinkSlices(context().get(), blink, &image).ok());
     EXPECT_EQ(decode(image.png()).rows, 335);
+
+    // A slice of another size cannot join the stack: it is marked failed with the reason, and
+    // the volume keeps the slices it had.
+    cv::Mat half;
+    cv::resize(decode(fileBytes(files[2])), half, cv::Size(256, 168));
+    std::vector<unsigned char> png;
+    ASSERT_TRUE(cv::imencode(".png", half, png));
+    import.set_name("half.png");
+    import.set_image(std::string(png.begin(), png.end()));
+    ASSERT_TRUE(daemon_.stub().ImportSlice(context().get(), import, &slice).ok());
+    ASSERT_TRUE(waitUntil(session, [](const v1::Session& s) { return s.slices_failed() == 1; }));
+    v1::ListSlicesRequest list;
+    list.set_session_id(session);
+    v1::ListSlicesResponse listed;
+    ASSERT_TRUE(daemon_.stub().ListSlices(context().get(), list, &listed).ok());
+    ASSERT_EQ(listed.slices_size(), 3);
+    EXPECT_NE(listed.slices(2).status().find("slice 2: 256x168"), std::string::npos)
+        << listed.slices(2).status();
+    EXPECT_NE(listed.slices(2).status().find("does not match the stack's 512x335"),
+              std::string::npos)
+        << listed.slices(2).status();
+    v1::GetSessionRequest get;
+    get.set_id(session);
+    v1::Session state;
+    ASSERT_TRUE(daemon_.stub().GetSession(context().get(), get, &state).ok());
+    EXPECT_EQ(state.volume_slices(), 2u);
 }
 
 // Purpose: continuous capture turns every frame into a slice, reports the frame the camera lost
