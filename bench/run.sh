@@ -67,28 +67,39 @@ if command -v elastix >/dev/null; then
 else
   echo "(elastix not installed: apt-get install elastix for the registration peer)" >&2
 fi
-/usr/bin/python3 - "$results/registration.json" $elastix_rows <<'PY'
+/usr/bin/python3 bench/peers/landmark_floor.py "$anhir" > "$results/landmark_floor.json"
+/usr/bin/python3 - "$results/registration.json" "$results/landmark_floor.json" $elastix_rows <<'PY'
 import json, os, sys
 ours = {b["name"]: b for b in json.load(open(sys.argv[1]))["benchmarks"]}
-anhir = ours["BM_RegisterAnhir/real_time"]
+floor = json.load(open(sys.argv[2]))
+affine = ours["BM_RegisterAnhir/0/real_time"]
+elastic = ours["BM_RegisterAnhir/1/real_time"]
 print()
-print("| registration (20 ordered ANHIR lung-lesion-3 pairs, 5 % images) | mean TRE px | mean rTRE | worst rTRE | time per pair |")
-print("|---|---:|---:|---:|---:|")
-print(f"| before registration (identity) | {anhir['TRE_before_px']:.2f} | | | |")
-print(f"| microvol affine | {anhir['TRE_px']:.2f} | {anhir['rTRE_pct']:.2f} % | "
-      f"{anhir['rTRE_worst_pct']:.2f} % | {anhir['ms_per_pair']:.1f} ms |")
-for path in sys.argv[2:]:
+print("| registration (20 ordered ANHIR lung-lesion-3 pairs, 5 % images) | mean TRE px | mean rTRE | worst rTRE | mean median rTRE | time per pair |")
+print("|---|---:|---:|---:|---:|---:|")
+print(f"| before registration (identity) | {affine['TRE_before_px']:.2f} | | | | |")
+for name, b in (("microvol affine", affine), ("microvol elastic", elastic)):
+    print(f"| {name} | {b['TRE_px']:.2f} | {b['rTRE_pct']:.2f} % | {b['rTRE_worst_pct']:.2f} % | "
+          f"{b['rTRE_median_pct']:.2f} % | {b['ms_per_pair']:.1f} ms |")
+for path in sys.argv[3:]:
     peer = json.load(open(path))
     print(f"| elastix, {os.path.basename(path)[:-5]} | {peer['mean_tre_px']:.2f} | "
-          f"{peer['mean_tre_pct']:.2f} % | {peer['worst_tre_pct']:.2f} % | "
+          f"{peer['mean_tre_pct']:.2f} % | {peer['worst_tre_pct']:.2f} % | | "
           f"{peer['mean_seconds']*1e3:.0f} ms |")
+print(f"| landmarks only: best affine (least squares) | {floor['best_affine_tre_px']:.2f} | "
+      f"{floor['best_affine_rtre_pct']:.2f} % | | | |")
+print(f"| landmarks only: leave-one-out thin-plate spline | {floor['loo_tps_tre_px']:.2f} | "
+      f"{floor['loo_tps_rtre_pct']:.2f} % | {floor['loo_tps_worst_rtre_pct']:.2f} % | | |")
 print()
 print("| microvol registration of one pair | time |")
 print("|---|---:|")
 for name, b in ours.items():
     if name.startswith("BM_RegisterPair"):
-        _, w, h, _ = name.split("/")
-        print(f"| {w}x{h} | {b['real_time']:.1f} ms |")
+        _, w, h, elastic_on, _ = name.split("/")
+        model = "affine + elastic" if elastic_on == "1" else "affine"
+        print(f"| {w}x{h}, {model} | {b['real_time']:.1f} ms |")
+    if name.startswith("BM_RefineElastic"):
+        print(f"| 1280x1024, elastic refinement alone | {b['real_time']:.1f} ms |")
 PY
 
 # Rendering: microvol and VTK's fixed-point ray caster on the same synthetic volumes. The machine

@@ -11,6 +11,8 @@ add_library(microvol_pipeline STATIC
     io/file_list.cpp
     io/image.cpp
     io/image_file.cpp
+    register/displacement_field.cpp
+    register/elastic.cpp
     register/register.cpp
     register/series_registrar.cpp
     register/stack_alignment.cpp
@@ -18,6 +20,7 @@ add_library(microvol_pipeline STATIC
     render/classifier.cpp
     render/empty_space.cpp
     render/renderer.cpp
+    register/tissue_signal.cpp
     register/transform.cpp
     register/warp.cpp
     stages/contrast.cpp

@@ -57,6 +57,7 @@ gtest_discover_tests(microvol_segmentation_tests PROPERTIES LABELS unit)
 
 # Registration: transform model, and automatic registration on real sections and landmarks.
 add_executable(microvol_registration_tests
+    unit/elastic_test.cpp
     unit/registration_test.cpp
     unit/series_registrar_test.cpp
     unit/stack_alignment_test.cpp

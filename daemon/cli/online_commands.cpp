@@ -89,7 +89,7 @@ Command addSessionCommand(CLI::App& app) {
         command->add_option("--median", *median, "median window side (0 = off; default 3)");
         command->add_option("--contrast", *contrast, "none (default)|stretch|equalize|clahe");
         command->add_option("--registration", *registration,
-                            "affine (default)|similarity|rigid|translation|none");
+                            "affine (default)|elastic|similarity|rigid|translation|none");
         addRegistrationRules(*command, *rules);
     };
     addProcessingOptions(create);

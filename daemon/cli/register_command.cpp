@@ -66,11 +66,9 @@ int runRegister(const RegisterOptions& o) {
         return reportError(kName, moving.error());
     }
     pipeline::RegistrationParams params;
-    auto model = pipeline::parseTransformModel(o.model);
-    if (!model) {
-        return reportError(kName, model.error());
+    if (auto ok = pipeline::applyModelName(o.model, params); !ok) {
+        return reportError(kName, ok.error());
     }
-    params.model = *model;
     params.workingSide = o.workingSide;
     params.maxRotationDeg = o.maxRotation;
     applyRegistrationRules(o.rules, params);
@@ -165,7 +163,9 @@ Command addRegisterCommand(CLI::App& app) {
         "register", "Register a section to its neighbour (moving -> reference transform)");
     sub->add_option("REF", options->reference, "Reference slice image")->required();
     sub->add_option("MOVING", options->moving, "Moving slice image")->required();
-    sub->add_option("--model", options->model, "translation|rigid|similarity|affine")
+    sub->add_option(
+           "--model", options->model,
+           "translation|rigid|similarity|affine|elastic (affine, then a displacement field)")
         ->capture_default_str();
     sub->add_option("-o,--output", options->output,
                     "Write the transform JSON here (default: stdout)");

@@ -143,11 +143,9 @@ int runBuild(const BuildOptions& o) {
     nlohmann::json report;
     if (o.registration != "none") {
         pipeline::RegistrationParams params;
-        auto model = pipeline::parseTransformModel(o.registration);
-        if (!model) {
-            return reportError(kName, model.error());
+        if (auto ok = pipeline::applyModelName(o.registration, params); !ok) {
+            return reportError(kName, ok.error());
         }
-        params.model = *model;
         applyRegistrationRules(o.rules, params);
         auto series = pipeline::registerSeries(processed, params, *reference);
         if (!series) {
@@ -407,7 +405,8 @@ Command addBuildCommand(CLI::App& app) {
         ->required();
     sub->add_option("--pixel-size", o->pixelSize, "Pixel size in the specimen plane, µm")
         ->required();
-    sub->add_option("--register", o->registration, "none|translation|rigid|similarity|affine")
+    sub->add_option("--register", o->registration,
+                    "none|translation|rigid|similarity|affine|elastic")
         ->capture_default_str();
     addRegistrationRules(*sub, o->rules);
     sub->add_option("--reference", o->reference, "Reference slice: first, middle or an index")

@@ -27,8 +27,9 @@ pipeline::SliceChainParams liveChainParams(const ProcessingParameters& parameter
 pipeline::SeriesRegistrarParams liveRegistrationParams(const ProcessingParameters& parameters) {
     pipeline::SeriesRegistrarParams params;
     params.automatic = parameters.registration != "none";
-    if (auto model = pipeline::parseTransformModel(parameters.registration)) {
-        params.registration.model = *model;
+    if (params.automatic) {
+        // Validated when the session's processing was set (slice_store.cpp).
+        (void)pipeline::applyModelName(parameters.registration, params.registration);
     }
     params.registration.bounds = parameters.bounds;
     params.registration.considerMirror = parameters.considerMirror;
@@ -204,7 +205,16 @@ void SessionProcessor::process(const SliceRecord& slice) {
         result.score = 1.0;
     } else {
         const pipeline::Transform2D& toPrevious = added->links.front().transform;
-        result.toPreviousJson = pipeline::toJson(toPrevious);
+        if (added->elasticToPrevious) {
+            // The volume's relation to the previous slice and its field (what the blink
+            // comparator shows), with the pairwise registration's review.
+            pipeline::Transform2D elastic = *added->elasticToPrevious;
+            elastic.needsReview = toPrevious.needsReview;
+            elastic.review = toPrevious.review;
+            result.toPreviousJson = pipeline::toJson(elastic);
+        } else {
+            result.toPreviousJson = pipeline::toJson(toPrevious);
+        }
         result.score = toPrevious.score;
         result.needsReview = toPrevious.needsReview;
         auto registered = makeEvent(EventKind::Registered, session_.id, index,

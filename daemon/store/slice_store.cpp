@@ -288,10 +288,10 @@ Status validate(const ProcessingParameters& p) {
     for (const auto& [value, valid, name] :
          {std::tuple{p.contrast, std::vector<std::string>{"none", "stretch", "equalize", "clahe"},
                      "contrast"},
-          std::tuple{
-              p.registration,
-              std::vector<std::string>{"none", "translation", "rigid", "similarity", "affine"},
-              "registration"}}) {
+          std::tuple{p.registration,
+                     std::vector<std::string>{"none", "translation", "rigid", "similarity",
+                                              "affine", "elastic"},
+                     "registration"}}) {
         if (std::find(valid.begin(), valid.end(), value) == valid.end()) {
             return fail(ErrorCode::InvalidArgument,
                         "session parameters: {} '{}' is unknown (valid: {})", name, value,

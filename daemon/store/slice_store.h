@@ -26,9 +26,10 @@ namespace microvol::daemon {
 
 // How a session's slices are processed into its live volume.
 struct ProcessingParameters {
-    int medianSize = 3;                   // 0/1 = off, else odd
-    std::string contrast = "none";        // none | stretch | equalize | clahe
-    std::string registration = "affine";  // none | translation | rigid | similarity | affine
+    int medianSize = 3;             // 0/1 = off, else odd
+    std::string contrast = "none";  // none | stretch | equalize | clahe
+    // none | translation | rigid | similarity | affine | elastic (affine + displacement field)
+    std::string registration = "affine";
     // The registration's rules for each pair (register.h): plausibility bounds, whether a
     // section may have been turned over, the score below which a pair needs review.
     pipeline::PlausibilityBounds bounds;

@@ -14,92 +14,14 @@
 #include <opencv2/video/tracking.hpp>
 
 #include "pipeline/io/image.h"
+#include "pipeline/register/elastic.h"
+#include "pipeline/register/tissue_signal.h"
 
 namespace microvol::pipeline {
 
 namespace {
 
-// A slice prepared for registration at one scale of the full-resolution image.
-struct Level {
-    cv::Mat signal;  // CV_32F, 1 − gray in [0, 1]: tissue bright, glass ~0
-    cv::Mat mask;    // CV_8U tissue mask
-    double scale;    // level px per full-resolution px
-};
-
-// 1 − gray scaled to [0, 1] between its 0.5 % and 99.5 % percentiles, so that a few black marks
-// (printed annotations, dust, folds) or a bright corner do not set the contrast. A flat image
-// gives all zeros.
-cv::Mat signalOf(const cv::Mat& gray) {
-    cv::Mat signal;
-    gray.convertTo(signal, CV_32F, -1.0 / maxValueOf(gray), 1.0);
-    cv::Mat bytes;
-    signal.convertTo(bytes, CV_8U, 255.0);
-    const int channels[] = {0};
-    const int bins[] = {256};
-    const float range[] = {0, 256};
-    const float* ranges[] = {range};
-    cv::Mat histogram;
-    cv::calcHist(&bytes, 1, channels, cv::Mat(), histogram, 1, bins, ranges);
-    const double total = static_cast<double>(bytes.total());
-    double below = 0;
-    int lo = 0;
-    int hi = 255;
-    bool loFound = false;
-    for (int b = 0; b < 256; ++b) {
-        below += histogram.at<float>(b);
-        if (!loFound && below > 0.005 * total) {
-            lo = b;
-            loFound = true;
-        }
-        if (below >= 0.995 * total) {
-            hi = b;
-            break;
-        }
-    }
-    if (hi <= lo) {
-        return cv::Mat::zeros(signal.size(), CV_32F);
-    }
-    const double low = lo / 255.0;
-    const double high = (hi + 1) / 255.0;
-    signal.convertTo(signal, CV_32F, 1.0 / (high - low), -low / (high - low));
-    cv::threshold(signal, signal, 1.0, 1.0, cv::THRESH_TRUNC);
-    cv::threshold(signal, signal, 0.0, 0.0, cv::THRESH_TOZERO);
-    return signal;
-}
-
-cv::Mat tissueMaskOf(const cv::Mat& signal) {
-    cv::Mat eight;
-    signal.convertTo(eight, CV_8U, 255.0);
-    cv::GaussianBlur(eight, eight, cv::Size(5, 5), 0);
-    cv::Mat mask;
-    cv::threshold(eight, mask, 0, 255, cv::THRESH_BINARY | cv::THRESH_OTSU);
-    cv::morphologyEx(mask, mask, cv::MORPH_OPEN,
-                     cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(5, 5)));
-    return mask;
-}
-
-// Full-resolution -> level coordinates with pixel centres at integers: x_l = s x + (s − 1) / 2.
-cv::Matx33d scaling(double s) {
-    const double o = 0.5 * (s - 1.0);
-    return cv::Matx33d(s, 0, o, 0, s, o, 0, 0, 1);
-}
-
-cv::Matx33d toHomogeneous(const cv::Matx23d& m) {
-    return cv::Matx33d(m(0, 0), m(0, 1), m(0, 2), m(1, 0), m(1, 1), m(1, 2), 0, 0, 1);
-}
-
-cv::Matx23d fromHomogeneous(const cv::Matx33d& h) {
-    return cv::Matx23d(h(0, 0), h(0, 1), h(0, 2), h(1, 0), h(1, 1), h(1, 2));
-}
-
-// A full-resolution moving->reference matrix expressed in level coordinates of both images.
-cv::Matx23d atScale(const cv::Matx23d& full, double s) {
-    return fromHomogeneous(scaling(s) * toHomogeneous(full) * scaling(s).inv());
-}
-
-cv::Matx23d fromScale(const cv::Matx23d& level, double s) {
-    return fromHomogeneous(scaling(s).inv() * toHomogeneous(level) * scaling(s));
-}
+using namespace detail;  // the tissue signal and its score, shared with elastic.cpp
 
 // Pyramid of both slices with one common scale per level (coarsest first). Images are reduced
 // before conversion to float, and each level is made from the next finer one, so the cost is
@@ -124,10 +46,7 @@ std::vector<std::pair<Level, Level>> pyramid(const cv::Mat& reference, const cv:
             if (current.size() != size) {
                 cv::resize(current, current, size, 0, 0, cv::INTER_AREA);
             }
-            Level& level = out[static_cast<std::size_t>(levels - 1 - l)];
-            level.scale = s;
-            level.signal = signalOf(current);
-            level.mask = tissueMaskOf(level.signal);
+            out[static_cast<std::size_t>(levels - 1 - l)] = levelOf(current, s);
         }
         return out;
     };
@@ -147,44 +66,6 @@ cv::Point2d centroidOf(const cv::Mat& mask) {
         return {mask.cols / 2.0, mask.rows / 2.0};
     }
     return {m.m10 / m.m00, m.m01 / m.m00};
-}
-
-// Normalised cross-correlation of the reference and the warped moving signal, both smoothed
-// (fine texture differs between sections anyway), over the union of both tissue masks widened
-// by a margin of glass, so that outlines count as much as the inner structure.
-double scoreAt(const Level& ref, const Level& mov, const cv::Matx23d& movingToRef) {
-    cv::Mat warped;
-    cv::Mat warpedMask;
-    cv::warpAffine(mov.signal, warped, cv::Mat(movingToRef), ref.signal.size(), cv::INTER_LINEAR,
-                   cv::BORDER_CONSTANT, cv::Scalar(0));
-    cv::warpAffine(mov.mask, warpedMask, cv::Mat(movingToRef), ref.signal.size(), cv::INTER_NEAREST,
-                   cv::BORDER_CONSTANT, cv::Scalar(0));
-    const int margin = std::max(3, std::max(ref.signal.cols, ref.signal.rows) / 40);
-    cv::Mat region;
-    cv::dilate(
-        ref.mask | warpedMask, region,
-        cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * margin + 1, 2 * margin + 1)));
-    if (cv::countNonZero(region) < 16) {
-        return 0.0;
-    }
-    cv::Mat a;
-    cv::Mat b;
-    const double sigma = std::max(1.0, std::max(ref.signal.cols, ref.signal.rows) / 256.0);
-    cv::GaussianBlur(ref.signal, a, cv::Size(), sigma);
-    cv::GaussianBlur(warped, b, cv::Size(), sigma);
-    cv::Scalar meanA;
-    cv::Scalar stdA;
-    cv::Scalar meanB;
-    cv::Scalar stdB;
-    cv::meanStdDev(a, meanA, stdA, region);
-    cv::meanStdDev(b, meanB, stdB, region);
-    if (stdA[0] <= 1e-9 || stdB[0] <= 1e-9) {
-        return 0.0;
-    }
-    a -= meanA[0];
-    b -= meanB[0];
-    const double covariance = cv::mean(a.mul(b), region)[0];
-    return covariance / (stdA[0] * stdB[0]);
 }
 
 // The flip that turns a section of `rows` rows over: (x, y) -> (x, rows − 1 − y), pixel centres
@@ -584,7 +465,28 @@ Status validate(const RegistrationParams& p) {
         return fail(ErrorCode::InvalidArgument,
                     "registration: acceptance score must be within [-1, 1], got {}", p.acceptScore);
     }
+    if (auto ok = validate(p.elasticParams); !ok) {
+        return ok;
+    }
     return validate(p.bounds);
+}
+
+Status applyModelName(std::string_view name, RegistrationParams& params) {
+    if (name == "elastic") {
+        params.model = TransformModel::Affine;
+        params.elastic = true;
+        return {};
+    }
+    auto model = parseTransformModel(name);
+    if (!model) {
+        return fail(ErrorCode::InvalidArgument,
+                    "registration: model '{}' is unknown (valid: translation, rigid, similarity, "
+                    "affine, elastic)",
+                    name);
+    }
+    params.model = *model;
+    params.elastic = false;
+    return {};
 }
 
 Result<Transform2D> registerSlices(const cv::Mat& reference, const cv::Mat& moving,
@@ -596,7 +498,7 @@ Result<Transform2D> registerSlices(const cv::Mat& reference, const cv::Mat& movi
         return tl::unexpected(ok.error());
     }
     if (initial != nullptr) {
-        if (auto inv = initial->inverse(); !inv) {
+        if (auto inv = initial->affine().inverse(); !inv) {
             return tl::unexpected(inv.error().withContext("registration: initial transform"));
         }
     }
@@ -698,6 +600,9 @@ Result<Transform2D> registerSlices(const cv::Mat& reference, const cv::Mat& movi
         reasons.push_back(rejected);
     }
     result.review = fmt::format("{}", fmt::join(reasons, "; "));
+    if (params.elastic) {
+        return refineElastic(reference, moving, result, params.elasticParams);
+    }
     return result;
 }
 
@@ -712,7 +617,7 @@ Result<double> alignmentScore(const cv::Mat& reference, const cv::Mat& moving,
     }
     const auto levels = pyramid(reference, moving, workingSide, 1);
     const auto& [ref, mov] = levels.back();
-    return scoreAt(ref, mov, atScale(transform.matrix(), ref.scale));
+    return scoreAt(ref, mov, transform);
 }
 
 Transform2D nudge(const Transform2D& transform, const TransformNudge& d) {
@@ -725,6 +630,7 @@ Transform2D nudge(const Transform2D& transform, const TransformNudge& d) {
     p.ty += d.ty;
     Transform2D out = Transform2D::fromParams(p, TransformModel::Affine);
     out.provenance = Provenance::Manual;
+    out.elastic = transform.elastic;  // on the reference canvas: it stays where it was
     return out;
 }
 

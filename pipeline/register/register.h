@@ -20,7 +20,9 @@
 //     parameters stay only when they pay;
 //  4. the result is scored (normalised correlation over the tissue of both slices) and flagged
 //     needsReview, with the reason, when the score is below the acceptance threshold, ECC did not
-//     converge, or the model kept is still implausible.
+//     converge, or the model kept is still implausible;
+//  5. with `elastic`, the affine result is refined by a displacement field (elastic.h); the flags
+//     stay those of the affine fit (a field can make a wrong fit look better, never right).
 // Deterministic: no random sampling; the same inputs give the same transform on any thread count.
 // Measured on the ANHIR lung-lesion-3 pairs (all 20 ordered pairs of 5 stains): bench/README.md.
 
@@ -30,6 +32,7 @@
 #include <opencv2/core.hpp>
 
 #include "pipeline/core/error.h"
+#include "pipeline/register/elastic.h"
 #include "pipeline/register/transform.h"
 
 namespace microvol::pipeline {
@@ -65,9 +68,18 @@ struct RegistrationParams {
     int iterations = 60;          // ECC iterations per level (1..1000)
     double acceptScore = 0.6;     // below: needsReview
     PlausibilityBounds bounds;    // beyond: a simpler model, then needsReview
+    // After the affine, an elastic refinement (elastic.h; `--model elastic`): the transform then
+    // carries a displacement field when it pays.
+    bool elastic = false;
+    ElasticParams elasticParams;
 };
 
 Status validate(const RegistrationParams& params);
+
+// Sets `model` and `elastic` from a model name: "translation", "rigid", "similarity", "affine" (the
+// most the fit may use) or "elastic" (affine, then the elastic refinement). Unknown names fail,
+// listing the valid ones.
+Status applyModelName(std::string_view name, RegistrationParams& params);
 
 // Registers `moving` to `reference` (any pipeline image types, sizes may differ). `initial`, when
 // given, replaces the global search (e.g. the expert's rough alignment or the previous slice's

@@ -15,9 +15,30 @@ Status validate(const SeriesRegistrarParams& params) {
 
 SeriesRegistrar::SeriesRegistrar(SeriesRegistrarParams params) : params_(std::move(params)) {}
 
-const std::vector<Transform2D>& SeriesRegistrar::toFirst() const {
-    return aligner_ ? aligner_->toFirst() : none_;
+namespace {
+
+// Whether two affine transforms of a canvas move none of its corners apart by `tolerance` px.
+bool closeOnCanvas(const Transform2D& a, const Transform2D& b, cv::Size canvas, double tolerance) {
+    for (const cv::Point2d corner :
+         {cv::Point2d(0, 0), cv::Point2d(canvas.width - 1, 0), cv::Point2d(0, canvas.height - 1),
+          cv::Point2d(canvas.width - 1, canvas.height - 1)}) {
+        if (cv::norm(a.apply(corner) - b.apply(corner)) >= tolerance) {
+            return false;
+        }
+    }
+    return true;
 }
+
+// `placement` with the provenance, score and review of the solve's transform for the slice.
+Transform2D withFlagsOf(const Transform2D& solved, Transform2D placement) {
+    placement.provenance = solved.provenance;
+    placement.score = solved.score;
+    placement.needsReview = solved.needsReview;
+    placement.review = solved.review;
+    return placement;
+}
+
+}  // namespace
 
 const cv::Mat& SeriesRegistrar::image(std::size_t i) const {
     return recent_[recent_.size() - (size() - i)];
@@ -38,6 +59,17 @@ Status SeriesRegistrar::accepts(const cv::Mat& image) const {
 }
 
 Result<SeriesRegistrar::Added> SeriesRegistrar::add(
+    const cv::Mat& image, const std::optional<Transform2D>& expertToPrevious,
+    const std::vector<std::optional<Transform2D>>& known) {
+    SeriesRegistrar next = *this;  // nothing changes on error, wherever it happens
+    auto added = next.append(image, expertToPrevious, known);
+    if (added) {
+        *this = std::move(next);
+    }
+    return added;
+}
+
+Result<SeriesRegistrar::Added> SeriesRegistrar::append(
     const cv::Mat& image, const std::optional<Transform2D>& expertToPrevious,
     const std::vector<std::optional<Transform2D>>& known) {
     const int n = static_cast<int>(size());
@@ -62,7 +94,9 @@ Result<SeriesRegistrar::Added> SeriesRegistrar::add(
                 continue;
             }
             const cv::Mat& reference = recent_[recent_.size() - static_cast<std::size_t>(k)];
-            auto t = registerSlices(reference, image, params_.registration);
+            RegistrationParams pairwise = params_.registration;
+            pairwise.elastic = false;  // fields are made after the solve, from its relations
+            auto t = registerSlices(reference, image, pairwise);
             if (!t) {
                 return tl::unexpected(
                     t.error().withContext(fmt::format("slice {} -> {}", n, n - k)));
@@ -80,11 +114,57 @@ Result<SeriesRegistrar::Added> SeriesRegistrar::add(
     added.firstChanged = *changed;
     recent_.push_back(image);
     const auto keep =
-        static_cast<std::size_t>(std::max(params_.stack.neighbours, params_.stack.window));
+        static_cast<std::size_t>(std::max(params_.stack.neighbours, params_.stack.window + 1));
     while (recent_.size() > keep) {
         recent_.pop_front();
     }
+    expert_.push_back(expertToPrevious);
+    refined_.emplace_back();
+    if (auto ok = place(static_cast<std::size_t>(added.firstChanged)); !ok) {
+        return tl::unexpected(ok.error().withContext(fmt::format("slice {}", n)));
+    }
+    if (refined_.back() && refined_.back()->elastic) {
+        added.elasticToPrevious = refined_.back();
+    }
     return added;
+}
+
+Status SeriesRegistrar::place(std::size_t first) {
+    const auto& affine = aligner_->toFirst();
+    placed_.resize(affine.size());
+    for (std::size_t i = first; i < affine.size(); ++i) {
+        placed_[i] = affine[i];
+        if (expert_[i]) {
+            if (expert_[i]->elastic) {  // the expert approved the field with the placement
+                placed_[i] = withFlagsOf(affine[i], affine[i - 1].compose(*expert_[i]));
+            }
+            continue;
+        }
+        if (!params_.registration.elastic || i == 0) {
+            continue;
+        }
+        auto previousInverse = affine[i - 1].inverse();
+        if (!previousInverse) {
+            return tl::unexpected(previousInverse.error());
+        }
+        const Transform2D relation = previousInverse->compose(affine[i]);
+        const cv::Mat& moving = image(i);
+        auto& cached = refined_[i];
+        if (!cached || !closeOnCanvas(cached->affine(), relation, moving.size(), 0.25)) {
+            auto refined =
+                refineElastic(image(i - 1), moving, relation, params_.registration.elasticParams);
+            if (!refined) {
+                return tl::unexpected(refined.error());
+            }
+            cached = *refined;
+        }
+        if (cached->elastic) {
+            Transform2D withField = relation;
+            withField.elastic = cached->elastic;
+            placed_[i] = withFlagsOf(affine[i], affine[i - 1].compose(withField));
+        }
+    }
+    return {};
 }
 
 Result<SeriesRegistration> registerSeries(const std::vector<cv::Mat>& slices,
@@ -109,12 +189,19 @@ Result<SeriesRegistration> registerSeries(const std::vector<cv::Mat>& slices,
         if (!added) {
             return tl::unexpected(added.error());
         }
-        out.toPrevious.push_back(added->links.empty() ? Transform2D::translation(0, 0)
-                                                      : added->links.front().transform);
+        Transform2D toPrevious =
+            added->links.empty() ? Transform2D::translation(0, 0) : added->links.front().transform;
+        if (added->elasticToPrevious) {
+            const Transform2D pairwise = toPrevious;
+            toPrevious = *added->elasticToPrevious;
+            toPrevious.needsReview = pairwise.needsReview;
+            toPrevious.review = pairwise.review;
+        }
+        out.toPrevious.push_back(std::move(toPrevious));
         out.links.insert(out.links.end(), added->links.begin(), added->links.end());
     }
     const auto& toFirst = registrar.toFirst();
-    auto firstToReference = toFirst[static_cast<std::size_t>(*r)].inverse();
+    auto firstToReference = toFirst[static_cast<std::size_t>(*r)].affine().inverse();
     if (!firstToReference) {
         return tl::unexpected(firstToReference.error().withContext("stack"));
     }

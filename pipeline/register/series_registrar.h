@@ -14,6 +14,15 @@
 // scale for the whole stack. A slice's transform changes only while it is within the window of
 // the newest slice; `add` says from which slice on they changed, so a caller that has warped the
 // earlier ones re-warps only those.
+//
+// Elastic (registration.elastic): after the solve, each moved slice i is refined onto slice i − 1
+// (refineElastic, starting from the solved affine relation between the two) and placed by
+// slice i − 1's affine transform and that field. A field joins a slice to its neighbour's affine
+// placement, not to the neighbour's own deformed image, so fields never accumulate along the
+// stack (no drift of the volume's shape); the price is that two neighbours' fields are not made
+// consistent with each other. A slice an expert placed is refined by nothing but the expert's
+// own field, if the approved transform has one; a field is reused while the affine relation it
+// refines moves < 0.25 px.
 
 #include <deque>
 #include <optional>
@@ -48,6 +57,9 @@ class SeriesRegistrar {
         // The registrations made or reused for it, nearest neighbour first: [k - 1] joins it to
         // slice size() - 1 - k. Cache them to re-solve without registering again (`known`).
         std::vector<StackLink> links;
+        // Elastic only: the slice's transform into the previous slice as the stack places it (the
+        // solved affine relation and its field), when a field paid.
+        std::optional<Transform2D> elasticToPrevious;
     };
 
     // Whether `image` can be the next slice: not empty, and of the first slice's size and type
@@ -63,25 +75,35 @@ class SeriesRegistrar {
                       const std::optional<Transform2D>& expertToPrevious = std::nullopt,
                       const std::vector<std::optional<Transform2D>>& known = {});
 
-    std::size_t size() const { return aligner_ ? aligner_->size() : 0; }
-    // [i] maps slice i into slice 0's frame (review flags: StackAligner::unsupported).
-    const std::vector<Transform2D>& toFirst() const;
+    std::size_t size() const { return placed_.size(); }
+    // [i] maps slice i into slice 0's frame, with its displacement field when elastic (review
+    // flags: StackAligner::unsupported).
+    const std::vector<Transform2D>& toFirst() const { return placed_; }
     // The image added as slice i, for i within the window (the slices add() may move:
     // i >= Added::firstChanged).
     const cv::Mat& image(std::size_t i) const;
 
   private:
+    Result<Added> append(const cv::Mat& image, const std::optional<Transform2D>& expertToPrevious,
+                         const std::vector<std::optional<Transform2D>>& known);
+    // Re-places slices first..size()-1 from the solve, refining them when elastic.
+    Status place(std::size_t first);
+
     SeriesRegistrarParams params_;
     std::optional<StackAligner> aligner_;  // made with the first slice's size
-    std::deque<cv::Mat> recent_;           // the last max(neighbours, window) images, newest last
-    std::vector<Transform2D> none_;        // toFirst() before the first slice
+    std::deque<cv::Mat> recent_;       // the last max(neighbours, window + 1) images, newest last
+    std::vector<Transform2D> placed_;  // toFirst()
+    std::vector<std::optional<Transform2D>> expert_;   // [i]: the expert's transform of slice i
+    std::vector<std::optional<Transform2D>> refined_;  // [i]: its last elastic refinement
 };
 
 // Registers a whole series with a SeriesRegistrar, then expresses the transforms in the frame of
 // `reference` (a change of frame only: the alignment is the same for any choice). The pairwise
 // results (slice i to i − 1) carry the scores and review flags.
 struct SeriesRegistration {
-    std::vector<Transform2D> toPrevious;   // [i] maps slice i into slice i - 1; [0] identity
+    // [i] maps slice i into slice i - 1 ([0] identity): the pairwise registration, or with
+    // elastic the stack's relation and its field (Added::elasticToPrevious) where one paid.
+    std::vector<Transform2D> toPrevious;
     std::vector<Transform2D> toReference;  // [i] maps slice i into the reference slice
     std::vector<StackLink> links;          // every pairwise registration the solve used
 };

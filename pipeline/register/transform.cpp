@@ -3,9 +3,11 @@
 #include <cmath>
 #include <numbers>
 
+#include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
 #include "pipeline/core/enum_names.h"
+#include "pipeline/core/frame.h"
 
 namespace microvol::pipeline {
 
@@ -84,16 +86,60 @@ cv::Point2d Transform2D::apply(const cv::Point2d& q) const {
     return {m(0, 0) * q.x + m(0, 1) * q.y + m(0, 2), m(1, 0) * q.x + m(1, 1) * q.y + m(1, 2)};
 }
 
+namespace {
+
+// Where warping with `t` samples its moving image for target point p: A⁻¹(p + d(p)).
+cv::Point2d sourceOf(const Transform2D& t, const cv::Matx33d& inverseMatrix, cv::Point2d p) {
+    if (t.elastic) {
+        p += t.elastic->at(p);
+    }
+    return {inverseMatrix(0, 0) * p.x + inverseMatrix(0, 1) * p.y + inverseMatrix(0, 2),
+            inverseMatrix(1, 0) * p.x + inverseMatrix(1, 1) * p.y + inverseMatrix(1, 2)};
+}
+
+}  // namespace
+
 Transform2D Transform2D::compose(const Transform2D& other) const {
     Transform2D out(fromHomogeneous(homogeneous() * other.homogeneous()),
                     std::max(model, other.model));
     out.provenance = provenance == Provenance::Manual || other.provenance == Provenance::Manual
                          ? Provenance::Manual
                          : Provenance::Automatic;
+    if (!elastic && !other.elastic) {
+        return out;
+    }
+    // At every node p of the result's grid: the point of other's source both warps sample, s,
+    // and the displacement that makes the composed matrix C sample there: C(s) − p.
+    const DisplacementField& layout = elastic ? *elastic : *other.elastic;
+    const cv::Matx33d thisInverse = homogeneous().inv();
+    const cv::Matx33d otherInverse = other.homogeneous().inv();
+    cv::Mat grid(DisplacementField::gridSize(layout.canvas(), layout.spacing()), CV_32FC2);
+    for (int r = 0; r < grid.rows; ++r) {
+        for (int c = 0; c < grid.cols; ++c) {
+            const cv::Point2d p(c * layout.spacing(), r * layout.spacing());
+            const cv::Point2d source =
+                sourceOf(other, otherInverse, sourceOf(*this, thisInverse, p));
+            const cv::Point2d d = out.apply(source) - p;
+            grid.at<cv::Vec2f>(r, c) = cv::Vec2f(static_cast<float>(d.x), static_cast<float>(d.y));
+        }
+    }
+    // Finite by construction (finite matrices and fields), and of the layout's size.
+    out.elastic = std::make_shared<const DisplacementField>(
+        *DisplacementField::create(layout.canvas(), layout.spacing(), grid));
+    return out;
+}
+
+Transform2D Transform2D::affine() const {
+    Transform2D out = *this;
+    out.elastic.reset();
     return out;
 }
 
 Result<Transform2D> Transform2D::inverse() const {
+    if (elastic) {
+        return fail(ErrorCode::InvalidArgument,
+                    "transform: an elastic transform has no closed-form inverse");
+    }
     const double det = matrix_(0, 0) * matrix_(1, 1) - matrix_(0, 1) * matrix_(1, 0);
     if (!(std::abs(det) >= 1e-12)) {
         return fail(ErrorCode::InvalidArgument, "transform: matrix is singular (det = {})", det);
@@ -129,8 +175,88 @@ std::string toJson(const Transform2D& t) {
     if (!t.review.empty()) {
         j["review"] = t.review;
     }
+    if (t.elastic) {
+        const cv::Mat& grid = t.elastic->grid();
+        nlohmann::ordered_json dx = nlohmann::ordered_json::array();
+        nlohmann::ordered_json dy = nlohmann::ordered_json::array();
+        // The grid holds values rounded to 0.001 px: printed as such, they read back exactly.
+        const auto printable = [](float v) { return std::round(double(v) * 1000.0) / 1000.0; };
+        for (int r = 0; r < grid.rows; ++r) {
+            nlohmann::ordered_json rowX = nlohmann::ordered_json::array();
+            nlohmann::ordered_json rowY = nlohmann::ordered_json::array();
+            for (int c = 0; c < grid.cols; ++c) {
+                const auto v = grid.at<cv::Vec2f>(r, c);
+                rowX.push_back(printable(v[0]));
+                rowY.push_back(printable(v[1]));
+            }
+            dx.push_back(std::move(rowX));
+            dy.push_back(std::move(rowY));
+        }
+        nlohmann::ordered_json e;
+        e["canvas"] = {t.elastic->canvas().width, t.elastic->canvas().height};
+        e["spacing"] = t.elastic->spacing();
+        e["dx"] = std::move(dx);
+        e["dy"] = std::move(dy);
+        j["elastic"] = std::move(e);
+    }
     return j.dump();
 }
+
+namespace {
+
+Result<DisplacementField> elasticFromJson(const nlohmann::json& e) {
+    const auto bad = [](std::string_view rule) {
+        return fail(ErrorCode::InvalidArgument, "transform: \"elastic\" {}", rule);
+    };
+    if (!e.is_object()) {
+        return bad("must be an object {\"canvas\", \"spacing\", \"dx\", \"dy\"}");
+    }
+    const auto isCount = [](const nlohmann::json& v, std::int64_t most) {
+        return v.is_number_integer() && v.get<std::int64_t>() >= 1 && v.get<std::int64_t>() <= most;
+    };
+    if (!e.contains("canvas") || !e["canvas"].is_array() || e["canvas"].size() != 2 ||
+        !isCount(e["canvas"][0], kMaxImageSide) || !isCount(e["canvas"][1], kMaxImageSide)) {
+        return bad(fmt::format("\"canvas\" must be [width, height], 1..{} px", kMaxImageSide));
+    }
+    if (!e.contains("spacing") || !isCount(e["spacing"], kMaxImageSide)) {
+        return bad(fmt::format("\"spacing\" must be an integer within 1..{} px", kMaxImageSide));
+    }
+    const cv::Size canvas(e["canvas"][0].get<int>(), e["canvas"][1].get<int>());
+    const int spacing = e["spacing"].get<int>();
+    const cv::Size size = DisplacementField::gridSize(canvas, spacing);
+    // The shape first: the grid is allocated only for as many numbers as the JSON holds.
+    for (const char* key : {"dx", "dy"}) {
+        const auto& rows = e.contains(key) ? e[key] : nlohmann::json();
+        bool shaped = rows.is_array() && rows.size() == static_cast<std::size_t>(size.height);
+        for (std::size_t r = 0; shaped && r < rows.size(); ++r) {
+            shaped = rows[r].is_array() && rows[r].size() == static_cast<std::size_t>(size.width);
+        }
+        if (!shaped) {
+            return bad(
+                fmt::format("\"{}\" must be {} rows of {} numbers (px) for a {}x{} canvas "
+                            "at spacing {}",
+                            key, size.height, size.width, canvas.width, canvas.height, spacing));
+        }
+    }
+    cv::Mat grid(size, CV_32FC2);
+    for (int k = 0; k < 2; ++k) {
+        const char* key = k == 0 ? "dx" : "dy";
+        for (int r = 0; r < size.height; ++r) {
+            const auto& row = e[key][static_cast<std::size_t>(r)];
+            for (int c = 0; c < size.width; ++c) {
+                const auto& v = row[static_cast<std::size_t>(c)];
+                if (!v.is_number() || !std::isfinite(v.get<double>())) {
+                    return bad(
+                        fmt::format("\"{}\"[{}][{}] must be a finite number (px)", key, r, c));
+                }
+                grid.at<cv::Vec2f>(r, c)[k] = static_cast<float>(v.get<double>());
+            }
+        }
+    }
+    return DisplacementField::create(canvas, spacing, grid);
+}
+
+}  // namespace
 
 Result<Transform2D> transformFromJson(std::string_view text) {
     nlohmann::json j;
@@ -196,6 +322,13 @@ Result<Transform2D> transformFromJson(std::string_view text) {
     if (auto inv = t.inverse(); !inv) {
         return tl::unexpected(inv.error());
     }
+    if (j.contains("elastic")) {
+        auto field = elasticFromJson(j["elastic"]);
+        if (!field) {
+            return tl::unexpected(field.error());
+        }
+        t.elastic = std::make_shared<const DisplacementField>(std::move(*field));
+    }
     return t;
 }
 
@@ -217,36 +350,6 @@ Result<int> referenceIndex(const ReferenceChoice& reference, int count) {
                     count - 1);
     }
     return r;
-}
-
-Result<std::vector<Transform2D>> composeToReference(const std::vector<Transform2D>& toPrevious,
-                                                    const ReferenceChoice& reference) {
-    const int n = static_cast<int>(toPrevious.size());
-    if (n == 0) {
-        return fail(ErrorCode::InvalidArgument, "stack: no slices to compose");
-    }
-    auto index = referenceIndex(reference, n);
-    if (!index) {
-        return tl::unexpected(index.error());
-    }
-    const int r = *index;
-    std::vector<Transform2D> toReference(static_cast<std::size_t>(n),
-                                         Transform2D::translation(0, 0));
-    // After the reference: slice i -> i-1 -> ... -> r.
-    for (int i = r + 1; i < n; ++i) {
-        const auto k = static_cast<std::size_t>(i);
-        toReference[k] = toReference[k - 1].compose(toPrevious[k]);
-    }
-    // Before the reference: slice i -> i+1 is the inverse of (i+1 -> i).
-    for (int i = r - 1; i >= 0; --i) {
-        const auto k = static_cast<std::size_t>(i);
-        auto toNext = toPrevious[k + 1].inverse();
-        if (!toNext) {
-            return tl::unexpected(toNext.error().withContext(fmt::format("slice {}", i + 1)));
-        }
-        toReference[k] = toReference[k + 1].compose(*toNext);
-    }
-    return toReference;
 }
 
 }  // namespace microvol::pipeline

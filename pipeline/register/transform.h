@@ -12,12 +12,14 @@
 // * [[1, skew], [0, 1]], with R(θ) = [[cos θ, −sin θ], [sin θ, cos θ]] (θ > 0 turns x toward y,
 // i.e. clockwise on screen). scale_x > 0; a mirrored section has scale_y < 0.
 
+#include <memory>
 #include <string>
 #include <string_view>
 
 #include <opencv2/core.hpp>
 
 #include "pipeline/core/error.h"
+#include "pipeline/register/displacement_field.h"
 
 namespace microvol::pipeline {
 
@@ -61,10 +63,17 @@ class Transform2D {
     // Maps a moving-image point into the reference image.
     cv::Point2d apply(const cv::Point2d& moving) const;
 
-    // this ∘ other: first `other`, then this (maps other's source into this one's target).
+    // this ∘ other: first `other`, then this (maps other's source into this one's target). When
+    // either has a displacement field, the result's field is sampled on the grid of this one's
+    // (or other's, when this has none; the frames' canvases are then taken to be the same size)
+    // so that warping with the result equals warping with both in turn, to the grid's
+    // interpolation.
     Transform2D compose(const Transform2D& other) const;
-    // Fails for singular matrices (|det| < 1e-12).
+    // Fails for singular matrices (|det| < 1e-12) and for elastic transforms (a displacement
+    // field has no closed-form inverse; invert affine() where the affine part is what is meant).
     Result<Transform2D> inverse() const;
+    // This transform without its displacement field.
+    Transform2D affine() const;
 
     // True when the section is turned over (det < 0): scale_y < 0 in the decomposition.
     bool mirrored() const;
@@ -74,6 +83,8 @@ class Transform2D {
     double score = 0.0;        // alignment quality in [-1, 1] (normalised correlation), 0 = unknown
     bool needsReview = false;  // the automatic result is doubtful (see review)
     std::string review;        // why it needs review; empty when it does not
+    // The elastic refinement after the matrix (displacement_field.h); null = affine only.
+    std::shared_ptr<const DisplacementField> elastic;
 
   private:
     cv::Matx23d matrix_ = cv::Matx23d(1, 0, 0, 0, 1, 0);
@@ -81,9 +92,10 @@ class Transform2D {
 
 // JSON form: {"model": "affine", "provenance": "automatic", "matrix": [[a, b, tx], [c, d, ty]],
 // "scale_x": ..., "scale_y": ..., "rotation_deg": ..., "skew": ..., "tx": ..., "ty": ...,
-// "mirrored": false, "score": ..., "needs_review": false[, "review": "why"]}. Parsing reads
-// "matrix" (the decomposed fields and "mirrored" are derived and ignored) and validates it and
-// the types of the other fields.
+// "mirrored": false, "score": ..., "needs_review": false[, "review": "why"][, "elastic": {"canvas":
+// [w, h], "spacing": px, "dx": [[...row 0...], ...], "dy": [[...], ...]}]}. Parsing reads
+// "matrix" (the decomposed fields and "mirrored" are derived and ignored) and "elastic", and
+// validates them and the types of the other fields.
 std::string toJson(const Transform2D& transform);
 Result<Transform2D> transformFromJson(std::string_view json);
 
@@ -95,13 +107,5 @@ struct ReferenceChoice {
 
 // The slice index a choice names in a stack of `count` slices; OutOfRange outside 0..count-1.
 Result<int> referenceIndex(const ReferenceChoice& reference, int count);
-
-// Composes pairwise transforms along the stack into transforms to one reference slice.
-// `toPrevious[i]` maps slice i into slice i - 1 (toPrevious[0] is ignored). Returns, for every
-// slice, the transform into the reference slice (identity for the reference itself). Slices before
-// the reference use the inverses of the pairwise transforms. Provenance is Manual if any pairwise
-// link on the way is.
-Result<std::vector<Transform2D>> composeToReference(const std::vector<Transform2D>& toPrevious,
-                                                    const ReferenceChoice& reference);
 
 }  // namespace microvol::pipeline

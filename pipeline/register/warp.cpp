@@ -87,16 +87,44 @@ Result<cv::Mat> warpToReference(const cv::Mat& moving, const Transform2D& transf
         return fail(ErrorCode::InvalidArgument, "warp: canvas must be 1..{} px per side, got {}x{}",
                     kMaxImageSide, canvas.width, canvas.height);
     }
-    if (auto inverse = transform.inverse(); !inverse) {
+    if (auto inverse = transform.affine().inverse(); !inverse) {
         return tl::unexpected(inverse.error().withContext("warp"));
     }
     const double fill = params.fill < 0 ? maxValueOf(moving) : params.fill;
     cv::Mat out;
+    if (transform.elastic) {
+        cv::remap(moving, out, sourceMap(transform, canvas), cv::noArray(),
+                  cvInterpolation(params.interpolation), cv::BORDER_CONSTANT,
+                  cv::Scalar::all(fill));
+        return out;
+    }
     // The matrix maps moving (source) to reference (destination), as warpAffine expects.
     cv::warpAffine(moving, out, cv::Mat(transform.matrix()), canvas,
                    cvInterpolation(params.interpolation), cv::BORDER_CONSTANT,
                    cv::Scalar::all(fill));
     return out;
+}
+
+cv::Mat sourceMap(const Transform2D& transform, cv::Size canvas, double scale) {
+    const double o = 0.5 * (scale - 1.0);
+    const cv::Matx33d inverse = transform.homogeneous().inv();
+    const cv::Mat displacement = transform.elastic ? transform.elastic->dense(canvas, scale)
+                                                   : cv::Mat::zeros(canvas, CV_32FC2);
+    cv::Mat map(canvas, CV_32FC2);
+    for (int y = 0; y < canvas.height; ++y) {
+        const auto* d = displacement.ptr<cv::Vec2f>(y);
+        auto* out = map.ptr<cv::Vec2f>(y);
+        const double py = (y - o) / scale;
+        for (int x = 0; x < canvas.width; ++x) {
+            const double qx = (x - o) / scale + d[x][0];
+            const double qy = py + d[x][1];
+            const double mx = inverse(0, 0) * qx + inverse(0, 1) * qy + inverse(0, 2);
+            const double my = inverse(1, 0) * qx + inverse(1, 1) * qy + inverse(1, 2);
+            out[x] =
+                cv::Vec2f(static_cast<float>(scale * mx + o), static_cast<float>(scale * my + o));
+        }
+    }
+    return map;
 }
 
 Result<cv::Mat> blinkImage(const cv::Mat& reference, const cv::Mat& moving,

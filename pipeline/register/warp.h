@@ -24,10 +24,17 @@ struct WarpParams {
     double fill = -1.0;
 };
 
-// The moving slice resampled onto a canvas of `canvas` size in reference coordinates. Keeps the
-// pixel format (16-bit stays 16-bit).
+// The moving slice resampled onto a canvas of `canvas` size in reference coordinates, its
+// displacement field included. Keeps the pixel format (16-bit stays 16-bit).
 Result<cv::Mat> warpToReference(const cv::Mat& moving, const Transform2D& transform,
                                 cv::Size canvas, const WarpParams& params = {});
+
+// Where a warp with `transform` samples the moving image for every pixel of a canvas of `canvas`
+// px, as a CV_32FC2 map for cv::remap: with pixel centres at x_l = scale * x + (scale − 1) / 2 on
+// both sides (scale 1: full resolution), canvas pixel p_l samples the moving image at
+// scale * A⁻¹(p + d(p)) + (scale − 1) / 2, p its full-resolution position. The affine part must
+// be invertible.
+cv::Mat sourceMap(const Transform2D& transform, cv::Size canvas, double scale = 1.0);
 
 // Blink comparator, on the reference canvas, as RGB8 (16-bit scaled to 8-bit):
 enum class BlinkMode {

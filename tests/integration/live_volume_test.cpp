@@ -12,6 +12,7 @@
 #include <tuple>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "pipeline/export/ome_tiff.h"
 #include "pipeline/io/file_list.h"
@@ -259,6 +260,86 @@ TEST_F(LiveVolumeTest, CaptureProcessRegisterRenderExport) {
     EXPECT_NE(offlineOnly.output.find("--threads is not available with --session"),
               std::string::npos)
         << offlineOnly.output;
+}
+
+// Purpose: elastic registration live. A session set to "elastic" stores each slice's
+// displacement field with its registration (GetRegistration), the blink comparator shows it, and
+// the live volume is the offline `build --register elastic` of the same files. Example failure:
+// a field computed but dropped from the stored transform, the blink or the volume.
+TEST_F(LiveVolumeTest, AnElasticSessionStoresFieldsAndMatchesTheOfflineBuild) {
+    Daemon daemon(dir_.path());
+    ASSERT_TRUE(daemon.ready());
+    const std::int64_t session = createSession(daemon);
+    v1::SetProcessingRequest change;
+    change.set_session_id(session);
+    change.mutable_processing()->set_registration("elastic");
+    v1::Session changed;
+    ASSERT_TRUE(daemon.stub().SetProcessing(context().get(), change, &changed).ok());
+    EXPECT_EQ(changed.processing().registration(), "elastic");
+    EventLog log(daemon.stub(), session);
+    const int count = 4;
+    for (int k = 0; k < count; ++k) {
+        ASSERT_TRUE(capture(daemon, session, 50).ok());
+    }
+    ASSERT_TRUE(log.waitForSlices(count));
+
+    v1::GetRegistrationRequest get;
+    get.set_session_id(session);
+    for (int index = 1; index < count; ++index) {
+        get.set_index(index);
+        v1::Registration registration;
+        ASSERT_TRUE(daemon.stub().GetRegistration(context().get(), get, &registration).ok());
+        const auto stored = nlohmann::json::parse(registration.transform_json());
+        EXPECT_TRUE(stored.contains("elastic")) << "slice " << index;
+        EXPECT_EQ(stored["elastic"]["canvas"], nlohmann::json({512, 335})) << "slice " << index;
+    }
+
+    const std::string cli = std::string(MICROVOL_CLI) + " --socket " + daemon.socket();
+    const auto exported = testing::runCommand(cli + " export --session " + std::to_string(session) +
+                                              " -o " + (dir_ / "live.ome.tif"));
+    ASSERT_EQ(exported.exitCode, 0) << exported.output;
+    auto files = pipeline::expandSliceInputs({fs::path(MICROVOL_SAMPLE_SERIES)});
+    ASSERT_TRUE(files);
+    std::string inputs;
+    for (int k = 0; k < count; ++k) {
+        inputs += " " + (*files)[static_cast<std::size_t>(k)].string();
+    }
+    const auto built = testing::runCommand(std::string(MICROVOL_CLI) + " build" + inputs +
+                                           " --register elastic --reference first --thickness 50"
+                                           " --pixel-size 4 -o " +
+                                           (dir_ / "offline.ome.tif"));
+    ASSERT_EQ(built.exitCode, 0) << built.output;
+    auto live = pipeline::readOmeTiff(dir_ / "live.ome.tif");
+    auto offline = pipeline::readOmeTiff(dir_ / "offline.ome.tif");
+    ASSERT_TRUE(live && offline);
+    ASSERT_EQ(live->depth(), count);
+    ASSERT_EQ(offline->depth(), count);
+    for (int z = 0; z < count; ++z) {
+        cv::Mat difference;
+        cv::absdiff(live->slice(z), offline->slice(z), difference);
+        EXPECT_LE(cv::mean(difference)[0], 0.5) << "slice " << z;
+    }
+
+    // The blink comparator shows the field: the same pair with the affine part alone differs.
+    v1::BlinkSlicesRequest blink;
+    blink.set_session_id(session);
+    blink.set_index(2);
+    blink.set_mode("difference");
+    v1::BlinkImage withField;
+    ASSERT_TRUE(daemon.stub().BlinkSlices(context().get(), blink, &withField).ok());
+    get.set_index(2);
+    v1::Registration registration;
+    ASSERT_TRUE(daemon.stub().GetRegistration(context().get(), get, &registration).ok());
+    auto affineOnly = nlohmann::json::parse(registration.transform_json());
+    affineOnly.erase("elastic");
+    v1::SetTransformRequest set;
+    set.set_session_id(session);
+    set.set_index(2);
+    set.set_transform_json(affineOnly.dump());
+    ASSERT_TRUE(daemon.stub().SetTransform(context().get(), set, &registration).ok());
+    v1::BlinkImage withoutField;
+    ASSERT_TRUE(daemon.stub().BlinkSlices(context().get(), blink, &withoutField).ok());
+    EXPECT_NE(withField.png(), withoutField.png());
 }
 
 // Purpose: a live OME-Zarr export grows while replay capture runs, and an independent reader

@@ -1,7 +1,9 @@
 #include "tests/support/anhir.h"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <numeric>
 #include <sstream>
 
 #include "tests/support/test_data.h"
@@ -69,6 +71,55 @@ std::vector<AnhirPair> anhirAllPairs() {
         }
     }
     return pairs;
+}
+
+std::vector<double> landmarkErrors(const AnhirPair& pair, const pipeline::Transform2D& transform) {
+    std::vector<double> errors;
+    for (std::size_t k = 0; k < pair.movingPoints.size() && k < pair.referencePoints.size(); ++k) {
+        cv::Point2d p = pair.referencePoints[k];
+        if (transform.elastic) {
+            p += transform.elastic->at(p);
+        }
+        errors.push_back(cv::norm(p - transform.apply(pair.movingPoints[k])));
+    }
+    return errors;
+}
+
+pipeline::Transform2D bestAffineOfLandmarks(const AnhirPair& pair) {
+    const int n = static_cast<int>(std::min(pair.movingPoints.size(), pair.referencePoints.size()));
+    cv::Mat a(n, 3, CV_64F);
+    cv::Mat b(n, 2, CV_64F);
+    for (int k = 0; k < n; ++k) {
+        const auto i = static_cast<std::size_t>(k);
+        a.at<double>(k, 0) = pair.movingPoints[i].x;
+        a.at<double>(k, 1) = pair.movingPoints[i].y;
+        a.at<double>(k, 2) = 1;
+        b.at<double>(k, 0) = pair.referencePoints[i].x;
+        b.at<double>(k, 1) = pair.referencePoints[i].y;
+    }
+    cv::Mat x;
+    cv::solve(a, b, x, cv::DECOMP_SVD);
+    return pipeline::Transform2D(cv::Matx23d(x.at<double>(0, 0), x.at<double>(1, 0),
+                                             x.at<double>(2, 0), x.at<double>(0, 1),
+                                             x.at<double>(1, 1), x.at<double>(2, 1)));
+}
+
+double meanOf(const std::vector<double>& values) {
+    return values.empty() ? 0.0
+                          : std::accumulate(values.begin(), values.end(), 0.0) /
+                                static_cast<double>(values.size());
+}
+
+double medianOf(std::vector<double> values) {
+    if (values.empty()) {
+        return 0.0;
+    }
+    const auto middle = values.begin() + static_cast<std::ptrdiff_t>(values.size() / 2);
+    std::nth_element(values.begin(), middle, values.end());
+    if (values.size() % 2 == 1) {
+        return *middle;
+    }
+    return 0.5 * (*middle + *std::max_element(values.begin(), middle));
 }
 
 }  // namespace microvol::testing

@@ -9,6 +9,8 @@
 
 #include <opencv2/core.hpp>
 
+#include "pipeline/register/transform.h"
+
 namespace microvol::testing {
 
 struct AnhirPair {
@@ -30,5 +32,16 @@ std::vector<AnhirPair> anhirConsecutivePairs();
 // Every ordered pair of the five sections (20): each stain registered to every other, as ANHIR
 // evaluates them.
 std::vector<AnhirPair> anhirAllPairs();
+
+// Landmark errors of a transform (moving -> reference, its displacement field included), in
+// reference px: for each landmark pair, the distance between the reference landmark p moved by
+// the field, p + d(p), and the affine image of the moving landmark, A(q) (displacement_field.h:
+// the refined slice shows at p what the affine shows at p + d(p)). Without a field: |p − A(q)|.
+std::vector<double> landmarkErrors(const AnhirPair& pair, const pipeline::Transform2D& transform);
+double meanOf(const std::vector<double>& values);
+// The least-squares affine (moving -> reference) of a pair's landmarks themselves: the best any
+// affine registration can reach on them, computed without the images (normal equations).
+pipeline::Transform2D bestAffineOfLandmarks(const AnhirPair& pair);
+double medianOf(std::vector<double> values);
 
 }  // namespace microvol::testing

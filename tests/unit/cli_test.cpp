@@ -160,9 +160,24 @@ TEST_F(CliTest, RegisterPrintsTheTransformAndWritesWarpedAndOverlay) {
     EXPECT_TRUE(fs::exists(path("f-reference.png")));
     EXPECT_TRUE(fs::exists(path("f-moving.png")));
 
-    const auto bad = runCli("register " + ref + " " + mov + " --model elastic");
+    // Elastic: the affine and a displacement field, which the warp and the overlay apply.
+    const auto elastic = runCli("register " + ref + " " + mov + " --model elastic -o " +
+                                path("e.json") + " --warped " + path("we.png"));
+    ASSERT_EQ(elastic.exitCode, 0) << elastic.output;
+    std::ifstream elasticFile(path("e.json"));
+    const auto e = nlohmann::json::parse(elasticFile);
+    ASSERT_TRUE(e.contains("elastic")) << e.dump().substr(0, 200);
+    EXPECT_EQ(e["elastic"]["canvas"], nlohmann::json({refImage->cols, refImage->rows}));
+    EXPECT_GE(e["score"].get<double>(), j["score"].get<double>() - 0.01);
+    auto warpedElastic = pipeline::readImage(path("we.png"));
+    ASSERT_TRUE(warpedElastic);
+    EXPECT_GT(cv::norm(*warpedElastic, *warped, cv::NORM_L1), 0.0);  // the field moved pixels
+
+    const auto bad = runCli("register " + ref + " " + mov + " --model bspline");
     EXPECT_NE(bad.exitCode, 0);
-    EXPECT_NE(bad.output.find("registration: model 'elastic' is unknown"), std::string::npos)
+    EXPECT_NE(bad.output.find("registration: model 'bspline' is unknown (valid: translation, "
+                              "rigid, similarity, affine, elastic)"),
+              std::string::npos)
         << bad.output;
 }
 
@@ -183,6 +198,20 @@ TEST_F(CliTest, BuildThenRenderASampleSeries) {
     const auto t = nlohmann::json::parse(transforms);
     ASSERT_EQ(t["slices"].size(), 4u);
     EXPECT_EQ(t["slices"][2]["thickness_um"], 40.0);
+    // Elastic: every slice after the first carries its field, pairwise and in the volume frame.
+    const auto elastic = runCli("build" + inputs +
+                                " --thickness 50 --pixel-size 4 --register "
+                                "elastic --reference first -o " +
+                                path("ve.ome.tif") + " --transforms-out " + path("te.json"));
+    ASSERT_EQ(elastic.exitCode, 0) << elastic.output;
+    std::ifstream elasticTransforms(path("te.json"));
+    const auto te = nlohmann::json::parse(elasticTransforms);
+    ASSERT_EQ(te["slices"].size(), 4u);
+    EXPECT_FALSE(te["slices"][0]["to_reference"].contains("elastic"));
+    for (std::size_t k = 1; k < 4; ++k) {
+        EXPECT_TRUE(te["slices"][k]["to_previous"].contains("elastic")) << k;
+        EXPECT_TRUE(te["slices"][k]["to_reference"].contains("elastic")) << k;
+    }
 
     for (const char* classifier :
          {"density --l-inf 60 --l-sup 230 --l 150 --exp-constant 300 --opacity-scale 0.5",

@@ -216,24 +216,9 @@ TEST(Registration, AnhirLandmarkErrorDropsOnConsecutiveSections) {
 namespace microvol::pipeline {
 namespace {
 
-// The least-squares affine of the landmarks themselves: what the best affine can reach on a
-// pair, computed independently of the registration (closed form, normal equations).
 double bestAffineError(const microvol::testing::AnhirPair& pair) {
-    const int n = static_cast<int>(pair.movingPoints.size());
-    cv::Mat a(n, 3, CV_64F);
-    cv::Mat b(n, 2, CV_64F);
-    for (int k = 0; k < n; ++k) {
-        a.at<double>(k, 0) = pair.movingPoints[static_cast<std::size_t>(k)].x;
-        a.at<double>(k, 1) = pair.movingPoints[static_cast<std::size_t>(k)].y;
-        a.at<double>(k, 2) = 1;
-        b.at<double>(k, 0) = pair.referencePoints[static_cast<std::size_t>(k)].x;
-        b.at<double>(k, 1) = pair.referencePoints[static_cast<std::size_t>(k)].y;
-    }
-    cv::Mat x;
-    cv::solve(a, b, x, cv::DECOMP_SVD);
-    const cv::Matx23d m(x.at<double>(0, 0), x.at<double>(1, 0), x.at<double>(2, 0),
-                        x.at<double>(0, 1), x.at<double>(1, 1), x.at<double>(2, 1));
-    return meanError(pair.referencePoints, pair.movingPoints, Transform2D(m));
+    return meanError(pair.referencePoints, pair.movingPoints,
+                     microvol::testing::bestAffineOfLandmarks(pair));
 }
 
 TEST(Registration, EveryAnhirStainPairComesCloseToTheBestAffine) {

@@ -3,12 +3,14 @@
 // shows the section's pixel G_i p), with its own camera noise, so slice i's transform into
 // slice 0 is G_0^-1 G_i. Checks: an aligned stack stays put, small random motions plus one torn
 // section are recovered without drift, reused registrations give the same transforms, an
-// expert's transform replaces the automatic ones, and bad input is an error that changes nothing.
+// expert's transform replaces the automatic ones, bad input is an error that changes nothing, and
+// elastic fields refine each slice onto its neighbour without accumulating along the stack.
 
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
 #include "pipeline/register/series_registrar.h"
+#include "pipeline/register/warp.h"
 #include "tests/support/sample_sections.h"
 
 namespace microvol::pipeline {
@@ -188,6 +190,94 @@ TEST(SeriesRegistrar, BadInputIsAnErrorThatChangesNothing) {
     EXPECT_FALSE(registrar.add(cv::Mat()));
     ASSERT_TRUE(registrar.add(base));
     EXPECT_EQ(registrar.size(), 2u);
+}
+
+// A random smooth deformation of up to `amplitude` px: a 5 x 4 grid of random displacements
+// interpolated bicubically over the image (another generator than elastic_test's patterns).
+cv::Mat randomlyDeformed(const cv::Mat& base, double amplitude, std::uint64_t seed) {
+    cv::Mat coarse(4, 5, CV_32FC2);
+    cv::RNG(seed).fill(coarse, cv::RNG::UNIFORM, -amplitude, amplitude);
+    cv::Mat field;
+    cv::resize(coarse, field, base.size(), 0, 0, cv::INTER_CUBIC);
+    cv::Mat map(base.size(), CV_32FC2);
+    for (int y = 0; y < map.rows; ++y) {
+        for (int x = 0; x < map.cols; ++x) {
+            const auto d = field.at<cv::Vec2f>(y, x);
+            map.at<cv::Vec2f>(y, x) =
+                cv::Vec2f(static_cast<float>(x) + d[0], static_cast<float>(y) + d[1]);
+        }
+    }
+    cv::Mat out;
+    cv::remap(base, out, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+    return out;
+}
+
+// Mean |a − b| of two BGR images where either shows tissue (gray < 200).
+double tissueDifference(const cv::Mat& a, const cv::Mat& b) {
+    cv::Mat ga;
+    cv::Mat gb;
+    cv::cvtColor(a, ga, cv::COLOR_BGR2GRAY);
+    cv::cvtColor(b, gb, cv::COLOR_BGR2GRAY);
+    cv::Mat diff;
+    cv::absdiff(ga, gb, diff);
+    return cv::mean(diff, (ga < 200) | (gb < 200))[0];
+}
+
+TEST(SeriesRegistrar, ElasticFieldsRefineEachSliceOntoItsNeighbourWithoutAccumulating) {
+    const cv::Mat base = microvol::testing::sampleSection("109");
+    ASSERT_FALSE(base.empty());
+    const double amplitude = 4.0;
+    std::vector<cv::Mat> slices;
+    for (int i = 0; i < 7; ++i) {
+        slices.push_back(randomlyDeformed(base, amplitude, 300 + static_cast<unsigned>(i)));
+    }
+    SeriesRegistrarParams affineOnly;
+    SeriesRegistrarParams elastic;
+    elastic.registration.elastic = true;
+    SeriesRegistrar plain(affineOnly);
+    SeriesRegistrar refined(elastic);
+    for (const auto& slice : slices) {
+        ASSERT_TRUE(plain.add(slice));
+        auto added = refined.add(slice);
+        ASSERT_TRUE(added) << added.error().message();
+        EXPECT_EQ(added->elasticToPrevious.has_value(), refined.size() > 1);
+    }
+    EXPECT_FALSE(refined.toFirst()[0].elastic);
+    for (std::size_t i = 1; i < slices.size(); ++i) {
+        const auto& t = refined.toFirst()[i];
+        ASSERT_TRUE(t.elastic) << "slice " << i;
+        // The field joins the slice to its neighbour's affine placement: it is bounded by the
+        // two slices' own deformations (each up to sqrt(2) x amplitude), whatever the stack length.
+        EXPECT_LT(t.elastic->maxMagnitude(), 2 * std::sqrt(2.0) * amplitude + 1.0) << "slice " << i;
+        // ...and it closes most of the gap to the neighbour that the affine leaves.
+        const cv::Mat neighbour =
+            *warpToReference(slices[i - 1], refined.toFirst()[i - 1].affine(), base.size());
+        const double withField =
+            tissueDifference(*warpToReference(slices[i], t, base.size()), neighbour);
+        const double without =
+            tissueDifference(*warpToReference(slices[i], plain.toFirst()[i], base.size()),
+                             *warpToReference(slices[i - 1], plain.toFirst()[i - 1], base.size()));
+        std::cout << "[ ELASTIC  ] slice " << i << ": |field| <= " << t.elastic->maxMagnitude()
+                  << " px, gray difference to the neighbour " << without << " -> " << withField
+                  << "\n";
+        EXPECT_LT(withField, 0.7 * without) << "slice " << i;
+    }
+    // The offline path carries the same fields in its pairwise and stacked transforms.
+    auto series =
+        registerSeries(slices, elastic.registration, ReferenceChoice{ReferenceChoice::Kind::First});
+    ASSERT_TRUE(series) << series.error().message();
+    for (std::size_t i = 1; i < slices.size(); ++i) {
+        ASSERT_TRUE(series->toPrevious[i].elastic) << "slice " << i;
+        ASSERT_TRUE(series->toReference[i].elastic) << "slice " << i;
+        EXPECT_EQ(cv::norm(series->toReference[i].elastic->grid(),
+                           refined.toFirst()[i].elastic->grid(), cv::NORM_INF),
+                  0.0);
+    }
+    // An expert's placement is what was approved: no field on it.
+    auto expert = refined.add(slices[0], Transform2D::translation(1, 1));
+    ASSERT_TRUE(expert);
+    EXPECT_FALSE(expert->elasticToPrevious);
+    EXPECT_FALSE(refined.toFirst().back().elastic);
 }
 
 }  // namespace

@@ -65,27 +65,12 @@ TEST(Transform, ComposeAndInverse) {
     EXPECT_FALSE(Transform2D(cv::Matx23d(1, 2, 0, 2, 4, 0)).inverse());
 }
 
-TEST(Transform, ComposeToReferenceAlongTheStack) {
-    // Slice i sits (i, 2i) px away from slice i-1: toPrevious[i] is a translation by (-1, -2)...
-    std::vector<Transform2D> toPrevious(5, Transform2D::translation(-1, -2));
-    toPrevious[3].provenance = Provenance::Manual;
-    auto first = composeToReference(toPrevious, {ReferenceChoice::Kind::First});
-    ASSERT_TRUE(first);
-    EXPECT_NEAR((*first)[4].matrix()(0, 2), -4, 1e-12);
-    EXPECT_NEAR((*first)[4].matrix()(1, 2), -8, 1e-12);
-    EXPECT_EQ((*first)[2].provenance, Provenance::Automatic);
-    EXPECT_EQ((*first)[4].provenance, Provenance::Manual);
-    // ... so about the middle slice (2), slice 0 is +2, +4 away.
-    auto middle = composeToReference(toPrevious, {ReferenceChoice::Kind::Middle});
-    ASSERT_TRUE(middle);
-    EXPECT_NEAR((*middle)[2].matrix()(0, 2), 0, 1e-12);
-    EXPECT_NEAR((*middle)[0].matrix()(0, 2), 2, 1e-12);
-    EXPECT_NEAR((*middle)[0].matrix()(1, 2), 4, 1e-12);
-    EXPECT_NEAR((*middle)[4].matrix()(1, 2), -4, 1e-12);
-    auto chosen = composeToReference(toPrevious, {ReferenceChoice::Kind::Index, 4});
-    ASSERT_TRUE(chosen);
-    EXPECT_NEAR((*chosen)[0].matrix()(0, 2), 4, 1e-12);
-    auto bad = composeToReference(toPrevious, {ReferenceChoice::Kind::Index, 5});
+TEST(Transform, ReferenceIndexOfAStack) {
+    EXPECT_EQ(*referenceIndex({ReferenceChoice::Kind::First}, 5), 0);
+    EXPECT_EQ(*referenceIndex({ReferenceChoice::Kind::Middle}, 5), 2);
+    EXPECT_EQ(*referenceIndex({ReferenceChoice::Kind::Middle}, 4), 1);
+    EXPECT_EQ(*referenceIndex({ReferenceChoice::Kind::Index, 4}, 5), 4);
+    auto bad = referenceIndex({ReferenceChoice::Kind::Index, 5}, 5);
     ASSERT_FALSE(bad);
     EXPECT_EQ(bad.error().message(), "stack: reference slice 5 is outside 0..4");
 }
