@@ -66,6 +66,26 @@ Result<StoredSlice> loadSlice(const SliceStore& store, std::int64_t session, int
     return StoredSlice{std::move(*record), std::move(*frame)};
 }
 
+// The slice the live volume stacks slice `index` onto, and whose frame its stored transform maps
+// into: the nearest earlier slice in the volume (not excluded, not failed).
+Result<SliceRecord> volumeNeighbour(const SliceStore& store, std::int64_t session, int index) {
+    auto slices = store.slices(session);
+    if (!slices) {
+        return tl::unexpected(slices.error());
+    }
+    const SliceRecord* neighbour = nullptr;
+    for (const auto& s : *slices) {
+        if (s.metadata.index < index && !s.excluded && !s.status.starts_with("failed")) {
+            neighbour = &s;  // listed by index: the last one below wins
+        }
+    }
+    if (neighbour == nullptr) {
+        return fail(ErrorCode::FailedPrecondition,
+                    "slice {}: no earlier slice in the volume to compare it with", index);
+    }
+    return *neighbour;
+}
+
 // The slice's processed image (the live volume's 2D chain).
 Result<cv::Mat> processedImage(const SliceStore& store, const SliceRecord& slice) {
     auto frame = store.readSlicePixels(slice);
@@ -389,7 +409,7 @@ grpc::ServerUnaryReactor* MicrovolService::SetTransform(grpc::CallbackServerCont
                         request->index());
         }
         auto slice = parts_.store.slice(session->id, request->index());
-        auto previous = parts_.store.slice(session->id, request->index() - 1);
+        auto previous = volumeNeighbour(parts_.store, session->id, request->index());
         if (!slice || !previous) {
             return tl::unexpected(!slice ? slice.error() : previous.error());
         }
@@ -446,11 +466,12 @@ grpc::ServerUnaryReactor* MicrovolService::BlinkSlices(grpc::CallbackServerConte
     return runOnPool(context, parts_.renders, [this, request, response]() -> Status {
         if (request->index() < 1) {
             return fail(ErrorCode::InvalidArgument,
-                        "slice {}: the blink comparator shows a slice over the one before it",
+                        "slice {}: the blink comparator shows a slice over the one before it in "
+                        "the volume",
                         request->index());
         }
         auto slice = parts_.store.slice(request->session_id(), request->index());
-        auto previous = parts_.store.slice(request->session_id(), request->index() - 1);
+        auto previous = volumeNeighbour(parts_.store, request->session_id(), request->index());
         if (!slice || !previous) {
             return tl::unexpected(!slice ? slice.error() : previous.error());
         }

@@ -14,6 +14,7 @@
 #include "pipeline/export/ome_tiff.h"
 #include "pipeline/io/file_list.h"
 #include "pipeline/io/image_file.h"
+#include "pipeline/register/warp.h"
 #include "tests/support/daemon_process.h"
 #include "tests/support/scratch.h"
 
@@ -151,6 +152,43 @@ TEST_F(SliceEditingTest, ReadCorrectExcludeReorder) {
     ASSERT_TRUE(daemon_.stub().UpdateSlice(context().get(), exclude, &slice).ok());
     ASSERT_TRUE(waitUntil(session, [](const v1::Session& s) { return s.volume_slices() == 3; }));
     EXPECT_EQ(exportVolume(session).thicknessesUm(), (std::vector<double>{50, 20, 50}));
+    // Slice 3 now sits on slice 1 in the volume: its registration maps into slice 1, and the
+    // blink comparator shows it over slice 1, not over the excluded slice 2.
+    const auto processedOf = [&](int index) {
+        v1::GetSliceRequest request;
+        request.set_session_id(session);
+        request.set_index(index);
+        request.set_image(v1::GetSliceRequest::PROCESSED);
+        v1::SliceImage image;
+        EXPECT_TRUE(daemon_.stub().GetSlice(context().get(), request, &image).ok());
+        cv::Mat rgb = decode(image.image());  // PNG order (BGR) -> the pipeline's RGB
+        if (rgb.channels() == 3) {
+            cv::cvtColor(rgb, rgb, cv::COLOR_BGR2RGB);
+        }
+        return rgb;
+    };
+    v1::GetRegistrationRequest registrationOf3;
+    registrationOf3.set_session_id(session);
+    registrationOf3.set_index(3);
+    v1::Registration registration3;
+    ASSERT_TRUE(
+        daemon_.stub().GetRegistration(context().get(), registrationOf3, &registration3).ok());
+    const auto transform3 = pipeline::transformFromJson(registration3.transform_json());
+    ASSERT_TRUE(transform3);
+    v1::BlinkSlicesRequest blink3;
+    blink3.set_session_id(session);
+    blink3.set_index(3);
+    blink3.set_mode("difference");
+    v1::BlinkImage shown;
+    ASSERT_TRUE(daemon_.stub().BlinkSlices(context().get(), blink3, &shown).ok());
+    const cv::Mat moving3 = processedOf(3);
+    const auto overOne =
+        pipeline::blinkImage(processedOf(1), moving3, *transform3, pipeline::BlinkMode::Difference);
+    const auto overTwo =
+        pipeline::blinkImage(processedOf(2), moving3, *transform3, pipeline::BlinkMode::Difference);
+    ASSERT_TRUE(overOne && overTwo);
+    EXPECT_LE(cv::norm(decode(shown.png()), *overOne, cv::NORM_INF), 1.0);
+    EXPECT_GT(cv::norm(decode(shown.png()), *overTwo, cv::NORM_INF), 1.0);
 
     v1::ListSlicesRequest list;
     list.set_session_id(session);
