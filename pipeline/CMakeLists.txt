@@ -18,7 +18,9 @@ add_library(microvol_pipeline STATIC
     register/stack_alignment.cpp
     render/camera.cpp
     render/classifier.cpp
+    render/classifier_json.cpp
     render/empty_space.cpp
+    render/fitted_classifier.cpp
     render/renderer.cpp
     register/tissue_signal.cpp
     register/transform.cpp

@@ -74,11 +74,12 @@ online render --session "$session" -o "$out_dir/renders/drebin-az120-el20.png" -
 online render --session "$session" -o "$out_dir/renders/drebin-perspective-attenuated.png" \
   --width 512 --height 512 --classifier drebin --azimuth -40 --elevation 25 \
   --projection perspective --attenuation on --attenuation-constant 3000000
+# No classifier parameters: each classifier is fitted to the volume's gray levels (the one used
+# is printed, to reproduce it with --classifier-file).
 online render --session "$session" -o "$out_dir/renders/levoy-az30-el30.png" --width 512 \
-  --height 512 --classifier levoy --iso 150 --azimuth 30 --elevation 30
+  --height 512 --classifier levoy --azimuth 30 --elevation 30
 online render --session "$session" -o "$out_dir/renders/density-az30-el30.png" --width 512 \
-  --height 512 --classifier density --l-inf 60 --l-sup 230 --l 150 --exp-constant 300 \
-  --opacity-scale 0.3 --azimuth 30 --elevation 30
+  --height 512 --classifier density --azimuth 30 --elevation 30
 online export --session "$session" -o "$out_dir/volume/series.ome.tif"
 rm -rf "$out_dir/volume/series.ome.zarr"  # an OME-Zarr store is never overwritten in place
 online export --session "$session" -o "$out_dir/volume/series.ome.zarr"

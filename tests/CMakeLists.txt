@@ -75,6 +75,7 @@ gtest_discover_tests(microvol_registration_tests PROPERTIES LABELS unit)
 # Volumes, OME-TIFF files and the renderer (analytic checks, then golden images).
 add_executable(microvol_volume_tests
     unit/empty_space_test.cpp
+    unit/fitted_classifier_test.cpp
     unit/mesh_test.cpp
     unit/ome_zarr_test.cpp
     unit/phong_test.cpp

@@ -5,6 +5,7 @@ add_executable(microvol
     chain_options.cpp
     daemon_client.cpp
     export_command.cpp
+    input_file.cpp
     live_volume_commands.cpp
     main.cpp
     online_commands.cpp

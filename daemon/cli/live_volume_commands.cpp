@@ -135,13 +135,17 @@ int renderThroughDaemon(std::int64_t session, const v1::RenderParameters& parame
     if (auto ok = pipeline::commitFile(*temp, output); !ok) {
         return reportError(kName, ok.error());
     }
-    fmt::print("{}\n", nlohmann::json{{"image", output},
-                                      {"volume_version", response.volume_version()},
-                                      {"render_ms", response.render_ms()},
-                                      {"samples", response.samples()},
-                                      {"width", response.width()},
-                                      {"height", response.height()}}
-                           .dump());
+    fmt::print("{}\n",
+               nlohmann::json{{"image", output},
+                              {"volume_version", response.volume_version()},
+                              {"render_ms", response.render_ms()},
+                              {"samples", response.samples()},
+                              {"width", response.width()},
+                              {"height", response.height()},
+                              {"classifier",
+                               nlohmann::json::parse(response.classifier_json(), nullptr, false)},
+                              {"classifier_fitted", response.classifier_fitted()}}
+                   .dump());
     return kExitOk;
 }
 

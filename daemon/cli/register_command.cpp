@@ -2,15 +2,14 @@
 // warped slice and a blink-comparator overlay for the expert, and an expert's transform as the
 // starting point (--init).
 
-#include <fstream>
 #include <memory>
 #include <optional>
-#include <sstream>
 #include <string>
 
 #include <fmt/core.h>
 
 #include "daemon/cli/commands.h"
+#include "daemon/cli/input_file.h"
 #include "daemon/cli/registration_options.h"
 #include "daemon/cli/report.h"
 #include "pipeline/io/atomic_file.h"
@@ -42,13 +41,11 @@ struct RegisterOptions {
 };
 
 Result<pipeline::Transform2D> readTransform(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) {
-        return fail(ErrorCode::NotFound, "{}: cannot open", path);
+    auto text = readInputFile(path);
+    if (!text) {
+        return tl::unexpected(text.error());
     }
-    std::ostringstream text;
-    text << in.rdbuf();
-    auto t = pipeline::transformFromJson(text.str());
+    auto t = pipeline::transformFromJson(*text);
     if (!t) {
         return tl::unexpected(t.error().withContext(path));
     }

@@ -6,7 +6,6 @@
 #include <fstream>
 #include <memory>
 #include <optional>
-#include <sstream>
 #include <string>
 #include <vector>
 
@@ -15,22 +14,13 @@
 
 #include "daemon/cli/commands.h"
 #include "daemon/cli/daemon_client.h"
+#include "daemon/cli/input_file.h"
 #include "daemon/cli/report.h"
 #include "pipeline/io/atomic_file.h"
 
 namespace microvol::cli {
 
 namespace {
-
-Result<std::string> readBytes(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) {
-        return fail(ErrorCode::NotFound, "{}: cannot open", path);
-    }
-    std::ostringstream bytes;
-    bytes << in.rdbuf();
-    return bytes.str();
-}
 
 // Writes bytes the daemon sent (atomically: a reader never sees half a file).
 Status writeBytes(const std::string& path, const std::string& bytes) {
@@ -215,7 +205,7 @@ Command addSliceCommand(CLI::App& app) {
                 request.set_index(o->target.index);
                 request.set_store(o->store);
                 if (!o->geojson.empty() || !o->labels.empty()) {
-                    auto regions = readBytes(o->geojson.empty() ? o->labels : o->geojson);
+                    auto regions = readInputFile(o->geojson.empty() ? o->labels : o->geojson);
                     if (!regions) {
                         return reportError("slice zones", regions.error());
                     }
@@ -226,7 +216,7 @@ Command addSliceCommand(CLI::App& app) {
                     }
                 }
                 if (!o->table.empty()) {
-                    auto table = readBytes(o->table);
+                    auto table = readInputFile(o->table);
                     if (!table) {
                         return reportError("slice zones", table.error());
                     }
@@ -364,7 +354,7 @@ Command addImportCommand(CLI::App& app) {
     return Command{sub, [o] {
                        auto stub = connect();
                        for (const auto& file : o->files) {
-                           auto bytes = readBytes(file);
+                           auto bytes = readInputFile(file);
                            if (!bytes) {
                                return reportError("import", bytes.error());
                            }

@@ -2,6 +2,7 @@
 // microvol render: volume -> ray-cast image (PNG), with a timing mode (--repeat).
 
 #include <algorithm>
+#include <array>
 #include <memory>
 #include <set>
 #include <sstream>
@@ -14,6 +15,7 @@
 
 #include "daemon/cli/chain_options.h"
 #include "daemon/cli/commands.h"
+#include "daemon/cli/input_file.h"
 #include "daemon/cli/live_volume.h"
 #include "daemon/cli/registration_options.h"
 #include "daemon/cli/report.h"
@@ -22,6 +24,8 @@
 #include "pipeline/io/file_list.h"
 #include "pipeline/io/image_file.h"
 #include "pipeline/register/series_registrar.h"
+#include "pipeline/render/classifier_json.h"
+#include "pipeline/render/fitted_classifier.h"
 #include "pipeline/render/renderer.h"
 #include "pipeline/volume/slice_stack.h"
 
@@ -219,8 +223,25 @@ struct RenderOptions {
     std::string colourSource = "classifier";
     std::string shading = "on";
     std::string attenuation = "off";
+    std::string classifierFile;  // the classifier as JSON (classifier_json.h)
     int repeat = 1;
 };
+
+// The options that set classifier parameters one by one; when none of them (and no
+// --classifier-file) is given, the classifier is fitted to the volume.
+constexpr std::array kClassifierOptions{
+    "--l-inf", "--l-sup",       "--l",         "--exp-constant",      "--opacity-scale",
+    "--iso",   "--iso-opacity", "--iso-width", "--gradient-threshold"};
+
+bool classifierOptionGiven(const CLI::App& command) {
+    return std::any_of(kClassifierOptions.begin(), kClassifierOptions.end(),
+                       [&](const char* name) { return command.get_option(name)->count() > 0; });
+}
+
+// A classifier file is small: a few surfaces or materials.
+Result<std::string> readClassifierFile(const std::string& path) {
+    return readInputFile(path, 1'000'000);
+}
 
 Result<bool> parseOnOff(const std::string& text, std::string_view what) {
     if (text == "on") {
@@ -260,7 +281,8 @@ bool carriedByTheApi(const std::string& option) {
                                                "--iso",
                                                "--iso-opacity",
                                                "--iso-width",
-                                               "--gradient-threshold"};
+                                               "--gradient-threshold",
+                                               "--classifier-file"};
     return carried.count(option) > 0;
 }
 
@@ -280,6 +302,13 @@ int runRenderOnline(const RenderOptions& o, const CLI::App& command) {
                                            "give either a VOLUME file or --session, not both"));
     }
     v1::RenderParameters p;
+    if (!o.classifierFile.empty()) {
+        auto text = readClassifierFile(o.classifierFile);
+        if (!text) {
+            return reportError("render", text.error());
+        }
+        p.set_classifier_json(*text);
+    }
     p.set_width(o.params.width);
     p.set_height(o.params.height);
     p.set_azimuth_deg(o.params.camera.azimuthDeg);
@@ -288,7 +317,9 @@ int runRenderOnline(const RenderOptions& o, const CLI::App& command) {
     p.set_zoom(o.params.camera.zoom);
     p.set_projection(o.projection);
     p.set_field_of_view_deg(o.params.camera.fieldOfViewDeg);
-    p.set_classifier(o.classifier);
+    if (command.get_option("--classifier")->count() > 0 || o.classifierFile.empty()) {
+        p.set_classifier(o.classifier);
+    }
     p.set_colour(o.colourSource);
     p.set_step_voxels(o.params.stepVoxels);
     p.set_shading(o.shading == "on");
@@ -326,7 +357,7 @@ int runRenderOnline(const RenderOptions& o, const CLI::App& command) {
     return renderThroughDaemon(o.session, p, o.output);
 }
 
-int runRender(RenderOptions o) {
+int runRender(RenderOptions o, const CLI::App& command) {
     constexpr std::string_view kName = "render";
     if (o.input.empty()) {
         return reportError(kName, Error(ErrorCode::InvalidArgument,
@@ -357,6 +388,28 @@ int runRender(RenderOptions o) {
     }
     o.params.camera.projection = *projection;
     o.params.classifier.kind = *classifier;
+    // The classifier: a file, the single options, or fitted to the volume (the same rule as
+    // the Render RPC, render_parameters.h).
+    bool fitted = false;
+    if (!o.classifierFile.empty()) {
+        if (classifierOptionGiven(command) || command.get_option("--classifier")->count() > 0) {
+            return reportError(kName, Error(ErrorCode::InvalidArgument,
+                                            "give --classifier-file or --classifier and its "
+                                            "options, not both"));
+        }
+        auto text = readClassifierFile(o.classifierFile);
+        auto fromFile = text ? pipeline::classifierFromJson(*text)
+                             : Result<pipeline::ClassifierParams>(tl::unexpected(text.error()));
+        if (!fromFile) {
+            return reportError(kName, fromFile.error().withContext(o.classifierFile));
+        }
+        o.params.classifier = *fromFile;
+    } else if (!classifierOptionGiven(command)) {
+        if (auto levels = pipeline::tissueLevels(pipeline::grayHistogram(*volume))) {
+            o.params.classifier = pipeline::fittedClassifier(*classifier, *levels);
+            fitted = true;
+        }
+    }
     o.params.colourSource = *colour;
     o.params.shading.enabled = *shading;
     o.params.attenuation.enabled = *attenuation;
@@ -380,15 +433,19 @@ int runRender(RenderOptions o) {
     if (auto ok = pipeline::writeImage(o.output, image); !ok) {
         return reportError(kName, ok.error());
     }
+    nlohmann::json report{
+        {"image", o.output},
+        {"width", o.params.width},
+        {"height", o.params.height},
+        {"samples", samples},
+        {"classifier", nlohmann::json::parse(pipeline::toJson(o.params.classifier))},
+        {"classifier_fitted", fitted}};
     if (o.repeat > 1) {
         std::sort(times.begin(), times.end());
-        fmt::print("{}\n", nlohmann::json{{"renders", o.repeat},
-                                          {"median_ms", times[times.size() / 2]},
-                                          {"samples", samples},
-                                          {"width", o.params.width},
-                                          {"height", o.params.height}}
-                               .dump());
+        report["renders"] = o.repeat;
+        report["median_ms"] = times[times.size() / 2];
     }
+    fmt::print("{}\n", report.dump());
     return kExitOk;
 }
 
@@ -459,6 +516,9 @@ Command addRenderCommand(CLI::App& app) {
         ->capture_default_str();
     sub->add_option("--gradient-threshold", p.classifier.levoy.gradientThreshold)
         ->capture_default_str();
+    sub->add_option("--classifier-file", o->classifierFile,
+                    "The classifier as JSON (several Levoy surfaces, Drebin materials; the form "
+                    "a render reports); instead of --classifier and its options");
     sub->add_option("--ambient", p.shading.ambient)->capture_default_str();
     sub->add_option("--diffuse", p.shading.diffuse)->capture_default_str();
     sub->add_option("--specular", p.shading.specular)->capture_default_str();
@@ -468,8 +528,8 @@ Command addRenderCommand(CLI::App& app) {
     sub->add_option("--repeat", o->repeat,
                     "Render R times (orbiting 1° each) and print the median time as JSON")
         ->capture_default_str();
-    return Command{sub,
-                   [o, sub] { return o->session > 0 ? runRenderOnline(*o, *sub) : runRender(*o); }};
+    return Command{
+        sub, [o, sub] { return o->session > 0 ? runRenderOnline(*o, *sub) : runRender(*o, *sub); }};
 }
 
 }  // namespace microvol::cli

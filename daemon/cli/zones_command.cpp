@@ -1,14 +1,13 @@
 // microvol zones IN -o OUT: tissue-zone mapping of one slice from a label image or a QuPath
 // GeoJSON export, with a preset or a JSON zone table.
 
-#include <fstream>
 #include <memory>
-#include <sstream>
 #include <string>
 
 #include <fmt/core.h>
 
 #include "daemon/cli/commands.h"
+#include "daemon/cli/input_file.h"
 #include "daemon/cli/report.h"
 #include "pipeline/io/image.h"
 #include "pipeline/io/image_file.h"
@@ -30,19 +29,9 @@ struct ZonesOptions {
     std::string labelsOut;
 };
 
-Result<std::string> readText(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) {
-        return fail(ErrorCode::NotFound, "{}: cannot open", path);
-    }
-    std::ostringstream text;
-    text << in.rdbuf();
-    return text.str();
-}
-
 Result<pipeline::ZoneTable> loadTable(const ZonesOptions& o, const cv::Mat& image) {
     if (!o.table.empty()) {
-        auto text = readText(o.table);
+        auto text = readInputFile(o.table);
         if (!text) {
             return tl::unexpected(text.error());
         }
@@ -61,7 +50,7 @@ Result<cv::Mat> loadLabels(const ZonesOptions& o, const cv::Mat& image,
     if (!o.labels.empty()) {
         return pipeline::readImage(o.labels);
     }
-    auto text = readText(o.geojson);
+    auto text = readInputFile(o.geojson);
     if (!text) {
         return tl::unexpected(text.error());
     }

@@ -14,6 +14,8 @@ void toProto(const SliceRecord& r, v1::Slice* out) {
     out->set_index(r.metadata.index);
     out->set_thickness_um(r.metadata.thicknessUm);
     out->set_pixel_size_um(r.metadata.pixelSizeUm);
+    out->set_thickness_source(r.metadata.thicknessSource);
+    out->set_pixel_size_source(r.metadata.pixelSizeSource);
     out->set_capture_time_ns(std::chrono::duration_cast<std::chrono::nanoseconds>(
                                  r.metadata.captureTime.time_since_epoch())
                                  .count());

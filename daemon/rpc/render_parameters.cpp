@@ -1,8 +1,11 @@
 #include "daemon/rpc/render_parameters.h"
 
+#include "pipeline/render/classifier_json.h"
+
 namespace microvol::daemon {
 
-Result<pipeline::RenderParams> renderParamsFrom(const v1::RenderParameters& r) {
+Result<ResolvedRender> renderParamsFrom(const v1::RenderParameters& r,
+                                        const std::optional<pipeline::TissueLevels>& levels) {
     pipeline::RenderParams p;
     if (r.width() < 0 || r.height() < 0) {
         return fail(ErrorCode::InvalidArgument, "render: image size must be positive, got {}x{}",
@@ -57,6 +60,26 @@ Result<pipeline::RenderParams> renderParamsFrom(const v1::RenderParameters& r) {
         }
     };
     take(r.has_attenuation_constant(), r.attenuation_constant(), p.attenuation.constant);
+    const bool singleFields = r.has_density_l_inf() || r.has_density_l_sup() || r.has_density_l() ||
+                              r.has_density_exp_constant() || r.has_opacity_scale() ||
+                              r.has_iso_value() || r.has_iso_opacity() || r.has_iso_width() ||
+                              r.has_gradient_threshold();
+    bool fitted = false;
+    if (!r.classifier_json().empty()) {
+        if (singleFields || !r.classifier().empty()) {
+            return fail(ErrorCode::InvalidArgument,
+                        "render: give classifier_json or the classifier and its single fields, "
+                        "not both");
+        }
+        auto classifier = pipeline::classifierFromJson(r.classifier_json());
+        if (!classifier) {
+            return tl::unexpected(classifier.error().withContext("render"));
+        }
+        p.classifier = *classifier;
+    } else if (!singleFields && levels) {
+        p.classifier = pipeline::fittedClassifier(p.classifier.kind, *levels);
+        fitted = true;
+    }
     auto& density = p.classifier.density;
     take(r.has_density_l_inf(), r.density_l_inf(), density.lInf);
     take(r.has_density_l_sup(), r.density_l_sup(), density.lSup);
@@ -71,7 +94,7 @@ Result<pipeline::RenderParams> renderParamsFrom(const v1::RenderParameters& r) {
     if (auto ok = pipeline::validate(p); !ok) {
         return tl::unexpected(ok.error().withContext("render"));
     }
-    return p;
+    return ResolvedRender{p, fitted};
 }
 
 }  // namespace microvol::daemon

@@ -228,7 +228,9 @@ grpc::ServerUnaryReactor* MicrovolService::ImportSlice(grpc::CallbackServerConte
         m.index = static_cast<int>(existing->size());
         m.thicknessUm =
             request->thickness_um() == 0 ? session->defaultThicknessUm : request->thickness_um();
+        m.thicknessSource = request->thickness_um() == 0 ? "session" : "request";
         m.pixelSizeUm = session->pixelSizeUm;
+        m.pixelSizeSource = "session";
         m.cameraId = "import:" + request->name();
         m.captureTime = std::chrono::system_clock::now();
         m.bitDepth = frame->significantBits();

@@ -15,6 +15,7 @@
 #include "daemon/rpc/status.h"
 #include "pipeline/export/mesh.h"
 #include "pipeline/export/ome_tiff.h"
+#include "pipeline/render/classifier_json.h"
 
 namespace microvol::daemon {
 
@@ -92,33 +93,36 @@ class ExportWriter final : public grpc::ServerWriteReactor<v1::ExportChunk> {
 grpc::ServerUnaryReactor* MicrovolService::Render(grpc::CallbackServerContext* context,
                                                   const v1::RenderRequest* request,
                                                   v1::RenderResponse* response) {
-    auto params = renderParamsFrom(request->parameters());
-    if (!params) {
-        return finishWith(context, toGrpcStatus(params.error()));
-    }
     auto snapshot = newestVolume(parts_.store, parts_.sessions, request->session_id());
     if (!snapshot) {
         return finishWith(context, toGrpcStatus(snapshot.error()));
     }
-    return runOnPool(context, parts_.renders,
-                     [response, params = *params, snapshot = *snapshot]() -> Status {
-                         pipeline::RenderStats stats;
-                         auto image = snapshot->renderer->render(params, &stats);
-                         if (!image) {
-                             return tl::unexpected(image.error().withContext("render"));
-                         }
-                         auto png = encodePng(*image);
-                         if (!png) {
-                             return tl::unexpected(png.error().withContext("render"));
-                         }
-                         response->set_png(std::move(*png));
-                         response->set_render_ms(stats.milliseconds);
-                         response->set_samples(stats.samples);
-                         response->set_volume_version(snapshot->version);
-                         response->set_width(image->cols);
-                         response->set_height(image->rows);
-                         return {};
-                     });
+    auto resolved = renderParamsFrom(request->parameters(), (*snapshot)->tissue);
+    if (!resolved) {
+        return finishWith(context, toGrpcStatus(resolved.error()));
+    }
+    return runOnPool(
+        context, parts_.renders,
+        [response, resolved = *resolved, snapshot = *snapshot]() -> Status {
+            pipeline::RenderStats stats;
+            auto image = snapshot->renderer->render(resolved.params, &stats);
+            if (!image) {
+                return tl::unexpected(image.error().withContext("render"));
+            }
+            auto png = encodePng(*image);
+            if (!png) {
+                return tl::unexpected(png.error().withContext("render"));
+            }
+            response->set_png(std::move(*png));
+            response->set_render_ms(stats.milliseconds);
+            response->set_samples(stats.samples);
+            response->set_volume_version(snapshot->version);
+            response->set_width(image->cols);
+            response->set_height(image->rows);
+            response->set_classifier_json(pipeline::toJson(resolved.params.classifier));
+            response->set_classifier_fitted(resolved.fittedClassifier);
+            return {};
+        });
 }
 
 grpc::ServerWriteReactor<v1::ExportChunk>* MicrovolService::Export(

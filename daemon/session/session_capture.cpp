@@ -58,7 +58,9 @@ Result<SliceRecord> SessionCapture::grabAndCommit(const SessionRecord& session, 
     SliceMetadata m;
     m.index = static_cast<int>(existing->size());
     m.thicknessUm = thicknessUm == 0 ? session.defaultThicknessUm : thicknessUm;
+    m.thicknessSource = thicknessUm == 0 ? "session" : "request";
     m.pixelSizeUm = session.pixelSizeUm;
+    m.pixelSizeSource = "session";
     m.cameraId = session.cameraUri;
     // Validate before touching the camera: a rejected request must not consume a frame.
     if (auto ok = validate(m); !ok) {
@@ -69,6 +71,19 @@ Result<SliceRecord> SessionCapture::grabAndCommit(const SessionRecord& session, 
         return tl::unexpected(frame.error().withContext(fmt::format("slice {}", m.index)));
     }
     m.captureTime = std::chrono::system_clock::now();
+    // The camera's own metadata where the request gave none: it knows the section better than
+    // the session's default (slice_metadata.h, order of precedence).
+    if (thicknessUm == 0 && frame->thicknessUm > 0) {
+        m.thicknessUm = frame->thicknessUm;
+        m.thicknessSource = "camera";
+    }
+    if (frame->pixelSizeUm > 0) {
+        m.pixelSizeUm = frame->pixelSizeUm;
+        m.pixelSizeSource = "camera";
+    }
+    if (auto ok = validate(m); !ok) {
+        return tl::unexpected(ok.error().withContext(fmt::format("camera {}", session.cameraUri)));
+    }
     m.bitDepth = frame->significantBits();
     m.sequence = frame->sequence;
     std::uint64_t dropped = 0;

@@ -49,6 +49,7 @@ void SessionProcessor::applyParameters() {
     sliceIds_.clear();
     sliceVersions_.clear();
     thicknesses_.clear();
+    pixelSizeUm_ = 0;
 }
 
 SessionProcessor::SessionProcessor(SliceStore& store, EventBus& events, SessionRecord session,
@@ -157,6 +158,13 @@ void SessionProcessor::process(const SliceRecord& slice) {
     if (auto ok = registrar_.accepts(image); !ok) {
         return fail(slice, ok.error().withContext(fmt::format("slice {}", index)));
     }
+    if (!warped_.empty() &&
+        std::abs(slice.metadata.pixelSizeUm - pixelSizeUm_) > 1e-6 * pixelSizeUm_) {
+        return fail(slice, Error(ErrorCode::InvalidArgument,
+                                 fmt::format("slice {}: pixel size {} µm differs from the stack's "
+                                             "{} µm (one volume has one pixel size)",
+                                             index, slice.metadata.pixelSizeUm, pixelSizeUm_)));
+    }
     events_.publish(makeEvent(EventKind::Processed, session_.id, index));
 
     auto stored = store_.transform(slice.id);
@@ -240,6 +248,9 @@ void SessionProcessor::process(const SliceRecord& slice) {
     sliceVersions_.push_back(nextVersion_);
     sliceIds_.push_back(slice.id);
     thicknesses_.push_back(slice.metadata.thicknessUm);
+    if (pixelSizeUm_ == 0) {
+        pixelSizeUm_ = slice.metadata.pixelSizeUm;
+    }
     sliceDone(true);
 }
 
@@ -252,7 +263,7 @@ void SessionProcessor::publishVolume() {
     }
     pipeline::StackParams params;
     params.canvas = warped_.front().size();
-    params.pixelSizeUm = session_.pixelSizeUm;
+    params.pixelSizeUm = pixelSizeUm_;  // the slices' (the camera's, or the session's default)
     params.interpolation = pipeline::Interpolation::Nearest;  // identity: no resampling at all
     auto volume = pipeline::assembleVolume(stack, params);
     if (!volume) {
@@ -267,6 +278,7 @@ void SessionProcessor::publishVolume() {
     next->sliceVersions = sliceVersions_;
     next->volume = std::make_shared<const pipeline::Volume>(std::move(*volume));
     next->renderer = std::make_shared<const pipeline::VolumeRenderer>(*next->volume);
+    next->tissue = pipeline::tissueLevels(pipeline::grayHistogram(*next->volume));
     {
         std::lock_guard lock(mutex_);
         snapshot_ = next;

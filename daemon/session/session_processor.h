@@ -35,6 +35,7 @@
 #include "daemon/store/slice_store.h"
 #include "pipeline/core/bounded_queue.h"
 #include "pipeline/register/series_registrar.h"
+#include "pipeline/render/fitted_classifier.h"
 #include "pipeline/render/renderer.h"
 #include "pipeline/stages/slice_chain.h"
 #include "pipeline/volume/volume.h"
@@ -53,6 +54,9 @@ struct VolumeSnapshot {
     std::vector<std::uint64_t> sliceVersions;
     std::shared_ptr<const pipeline::Volume> volume;
     std::shared_ptr<const pipeline::VolumeRenderer> renderer;  // prepared once per version
+    // The volume's tissue and glass levels, for renders that set no classifier (none: no tissue
+    // distinct from glass).
+    std::optional<pipeline::TissueLevels> tissue;
 };
 
 struct ProcessingCounters {
@@ -125,6 +129,7 @@ class SessionProcessor {
     std::vector<std::int64_t> sliceIds_;        // the store's id of each slice of the volume
     std::vector<std::uint64_t> sliceVersions_;  // VolumeSnapshot::sliceVersions
     std::vector<double> thicknesses_;
+    double pixelSizeUm_ = 0;  // the first slice's: every slice of the volume must share it
     // Pairwise registrations made so far, by (moving, reference) slice id, valid for the
     // processing parameters `linksFor_`: a rebuild with the same parameters reuses them.
     std::map<std::pair<std::int64_t, std::int64_t>, pipeline::Transform2D> links_;

@@ -77,6 +77,11 @@ constexpr const char* kMigrations[] = {
         updated_ns INTEGER NOT NULL
     );
     )sql",
+    // 6: where each slice's thickness and pixel size came from (slice_metadata.h).
+    R"sql(
+    ALTER TABLE slices ADD COLUMN thickness_source TEXT NOT NULL DEFAULT 'unknown';
+    ALTER TABLE slices ADD COLUMN pixel_size_source TEXT NOT NULL DEFAULT 'unknown';
+    )sql",
 };
 static_assert(std::size(kMigrations) == SliceStore::kSchemaVersion);
 
@@ -137,7 +142,9 @@ std::string metadataJson(const SliceMetadata& m) {
     return nlohmann::json{{"microvol_slice", 1},
                           {"index", m.index},
                           {"thickness_um", m.thicknessUm},
+                          {"thickness_source", m.thicknessSource},
                           {"pixel_size_um", m.pixelSizeUm},
+                          {"pixel_size_source", m.pixelSizeSource},
                           {"capture_time_ns", std::chrono::duration_cast<std::chrono::nanoseconds>(
                                                   m.captureTime.time_since_epoch())
                                                   .count()},
@@ -383,9 +390,9 @@ Result<SliceRecord> SliceStore::commitSlice(std::int64_t sessionId, const SliceM
     std::lock_guard lock(mutex_);
     Statement insert(db_,
                      "INSERT INTO slices (session_id, slice_index, thickness_um, pixel_size_um, "
-                     "capture_time_ns, "
-                     "camera_id, exposure_us, gain_db, bit_depth, sequence, file, status, notes) "
-                     "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, 'captured', ?);");
+                     "capture_time_ns, camera_id, exposure_us, gain_db, bit_depth, sequence, "
+                     "file, status, notes, thickness_source, pixel_size_source) "
+                     "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, 'captured', ?, ?, ?);");
     insert.bind(1, sessionId).bind(2, static_cast<std::int64_t>(m.index)).bind(3, m.thicknessUm);
     insert.bind(4, m.pixelSizeUm)
         .bind(5, static_cast<std::int64_t>(std::chrono::duration_cast<std::chrono::nanoseconds>(
@@ -396,6 +403,7 @@ Result<SliceRecord> SliceStore::commitSlice(std::int64_t sessionId, const SliceM
         .bind(8, m.gainDb)
         .bind(9, static_cast<std::int64_t>(m.bitDepth));
     insert.bind(10, static_cast<std::int64_t>(m.sequence)).bind(11, file.string()).bind(12, notes);
+    insert.bind(13, m.thicknessSource).bind(14, m.pixelSizeSource);
     if (insert.step() != SQLITE_DONE) {
         const std::string message = sqlite3_errmsg(db_);
         fs::remove(file, ec);
@@ -414,7 +422,8 @@ Result<std::vector<SliceRecord>> SliceStore::slices(std::int64_t sessionId) cons
     std::lock_guard lock(mutex_);
     Statement s(db_,
                 "SELECT id, slice_index, thickness_um, pixel_size_um, capture_time_ns, camera_id, "
-                "exposure_us, gain_db, bit_depth, sequence, file, status, notes, excluded "
+                "exposure_us, gain_db, bit_depth, sequence, file, status, notes, excluded, "
+                "thickness_source, pixel_size_source "
                 "FROM slices WHERE session_id = ? ORDER BY slice_index;");
     s.bind(1, sessionId);
     std::vector<SliceRecord> out;
@@ -437,6 +446,8 @@ Result<std::vector<SliceRecord>> SliceStore::slices(std::int64_t sessionId) cons
         r.status = s.text(11);
         r.notes = s.text(12);
         r.excluded = s.integer(13) != 0;
+        r.metadata.thicknessSource = s.text(14);
+        r.metadata.pixelSizeSource = s.text(15);
         out.push_back(std::move(r));
     }
     return out;
@@ -470,16 +481,21 @@ Result<SliceRecord> SliceStore::updateSlice(std::int64_t sessionId, int index,
                     index, kMaxNotesBytes, update.notes->size());
     }
     SliceRecord r = *current;
-    r.metadata.thicknessUm = update.thicknessUm.value_or(r.metadata.thicknessUm);
+    if (update.thicknessUm) {
+        r.metadata.thicknessUm = *update.thicknessUm;
+        r.metadata.thicknessSource = "edit";
+    }
     r.notes = update.notes.value_or(r.notes);
     r.excluded = update.excluded.value_or(r.excluded);
     if (auto ok = validate(r.metadata); !ok) {  // the same rules as at capture
         return tl::unexpected(ok.error());
     }
     std::lock_guard lock(mutex_);
-    Statement u(db_, "UPDATE slices SET thickness_um = ?, notes = ?, excluded = ? WHERE id = ?;");
+    Statement u(db_,
+                "UPDATE slices SET thickness_um = ?, notes = ?, excluded = ?, thickness_source = ? "
+                "WHERE id = ?;");
     u.bind(1, r.metadata.thicknessUm).bind(2, r.notes);
-    u.bind(3, std::int64_t{r.excluded ? 1 : 0}).bind(4, r.id);
+    u.bind(3, std::int64_t{r.excluded ? 1 : 0}).bind(4, r.metadata.thicknessSource).bind(5, r.id);
     if (u.step() != SQLITE_DONE) {
         return fail(ErrorCode::Io, "slice {}: cannot update: {}", index, sqlite3_errmsg(db_));
     }

@@ -1,6 +1,7 @@
 #include "drivers/replay/replay_driver.h"
 
 #include <charconv>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -8,6 +9,7 @@
 #include <sstream>
 #include <thread>
 
+#include <fmt/format.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -117,15 +119,47 @@ Result<std::vector<Source>> listSources(const fs::path& path) {
                         (dir / "replay.json").string(), e.what());
         }
     }
-    const auto hint = [&](const std::string& name, const char* key) {
+    // The sidecar's shape first, so that a wrong type is an error naming it, not an exception.
+    const std::string where = (dir / "replay.json").string();
+    if (!sidecar.is_object()) {
+        return fail(ErrorCode::InvalidArgument, "replay: {}: must be a JSON object", where);
+    }
+    for (const char* part : {"default", "files"}) {
+        if (sidecar.contains(part) && !sidecar[part].is_object()) {
+            return fail(ErrorCode::InvalidArgument, "replay: {}: \"{}\" must be an object", where,
+                        part);
+        }
+    }
+    if (sidecar.contains("files")) {
+        for (const auto& [name, hints] : sidecar["files"].items()) {
+            if (!hints.is_object()) {
+                return fail(ErrorCode::InvalidArgument,
+                            "replay: {}: files.\"{}\" must be an object", where, name);
+            }
+        }
+    }
+    // One hint: a positive finite number, or 0 when absent.
+    const auto hint = [&](const std::string& name, const char* key) -> Result<double> {
+        const nlohmann::json* value = nullptr;
+        std::string keyPath;
         if (sidecar.contains("files") && sidecar["files"].contains(name) &&
             sidecar["files"][name].contains(key)) {
-            return sidecar["files"][name][key].get<double>();
+            value = &sidecar["files"][name][key];
+            keyPath = fmt::format("files.\"{}\".{}", name, key);
+        } else if (sidecar.contains("default") && sidecar["default"].contains(key)) {
+            value = &sidecar["default"][key];
+            keyPath = fmt::format("default.{}", key);
         }
-        if (sidecar.contains("default") && sidecar["default"].contains(key)) {
-            return sidecar["default"][key].get<double>();
+        if (value == nullptr) {
+            return 0.0;
         }
-        return 0.0;
+        if (!value->is_number() || !std::isfinite(value->get<double>()) ||
+            !(value->get<double>() > 0)) {
+            return fail(ErrorCode::InvalidArgument,
+                        "replay: {}: {} must be a number > 0 (µm), got {}", where, keyPath,
+                        value->dump());
+        }
+        return value->get<double>();
     };
     std::vector<Source> sources;
     for (const auto& file : *files) {
@@ -135,8 +169,12 @@ Result<std::vector<Source>> listSources(const fs::path& path) {
         }
         for (int page = 0; page < *pages; ++page) {
             const std::string name = file.filename().string();
-            sources.push_back(
-                {file, page, hint(name, "thickness_um"), hint(name, "pixel_size_um")});
+            auto thickness = hint(name, "thickness_um");
+            auto pixelSize = hint(name, "pixel_size_um");
+            if (!thickness || !pixelSize) {
+                return tl::unexpected(!thickness ? thickness.error() : pixelSize.error());
+            }
+            sources.push_back({file, page, *thickness, *pixelSize});
         }
     }
     return sources;

@@ -3,6 +3,7 @@
 add_library(microvol_core STATIC
     error.cpp
     frame.cpp
+    json_nesting.cpp
     logging.cpp
     pixel_format.cpp
     slice_metadata.cpp

@@ -4,6 +4,11 @@
 
 namespace microvol {
 
+bool isMetadataSource(const std::string& source) {
+    return source == "request" || source == "camera" || source == "session" || source == "edit" ||
+           source == "unknown";
+}
+
 Status validate(const SliceMetadata& m) {
     if (m.index < 0) {
         return fail(ErrorCode::InvalidArgument, "slice {}: index must be >= 0", m.index);
@@ -32,6 +37,15 @@ Status validate(const SliceMetadata& m) {
     if (m.bitDepth < 1 || m.bitDepth > 16) {
         return fail(ErrorCode::InvalidArgument, "slice {}: bit depth must be within 1..16, got {}",
                     m.index, m.bitDepth);
+    }
+    for (const auto& [what, source] : {std::pair{"thickness", &m.thicknessSource},
+                                       std::pair{"pixel size", &m.pixelSizeSource}}) {
+        if (!isMetadataSource(*source)) {
+            return fail(ErrorCode::InvalidArgument,
+                        "slice {}: {} source '{}' is unknown (valid: request, camera, session, "
+                        "edit, unknown)",
+                        m.index, what, *source);
+        }
     }
     return {};
 }

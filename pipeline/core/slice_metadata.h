@@ -21,7 +21,16 @@ struct SliceMetadata {
     double gainDb = 0.0;         // finite
     int bitDepth = 8;            // significant bits per sample, 1..16
     std::uint64_t sequence = 0;  // the camera's frame sequence number
+    // Where thickness and pixel size came from, in this order of precedence at capture:
+    // "request" (the capture or import argument), "camera" (the driver's metadata, e.g. the
+    // replay camera's replay.json), "session" (the session's default); later "edit" (an
+    // expert's correction); "unknown" for slices stored before this was recorded.
+    std::string thicknessSource = "session";
+    std::string pixelSizeSource = "session";
 };
+
+// Whether `source` is one of the names above.
+bool isMetadataSource(const std::string& source);
 
 // Upper bound for a plausible section thickness; thicker "sections" are almost certainly a unit
 // mistake (mm typed as µm).

@@ -88,8 +88,9 @@ class PreparedVolume;
 // copy when slice thicknesses differ, per-block gray ranges for empty-space skipping; see
 // empty_space.h), and the first render with a classifier setting computes its skip field, kept
 // for the renders after it; render() may be called from several threads at once. Memory beyond
-// the volume: 6 bytes per block of 8×8×(1 to 8) voxels (at most 1/10 of the voxel bytes), plus
-// one copy of the voxels only for non-uniform thickness.
+// the volume: 6 bytes per block of 8×8×(1 to 8) voxels (at most 1/10 of the voxel bytes), plus,
+// only for non-uniform thickness, a copy resampled at the thinnest slice's thickness
+// (resampledToUniformZ: at most kUniformZOversampling times the voxels).
 class VolumeRenderer {
   public:
     explicit VolumeRenderer(const Volume& volume);

@@ -1,5 +1,6 @@
 #include "pipeline/volume/volume.h"
 
+#include <algorithm>
 #include <cmath>
 #include <numeric>
 
@@ -120,9 +121,12 @@ Volume resampledToUniformZ(const Volume& v) {
     if (v.uniformZ()) {
         return v;
     }
-    const double total = std::accumulate(v.thicknessesUm().begin(), v.thicknessesUm().end(), 0.0);
-    const double spacing = v.meanThicknessUm();
-    const int depth = std::max(1, static_cast<int>(std::lround(total / spacing)));
+    const auto& thicknesses = v.thicknessesUm();
+    const double total = std::accumulate(thicknesses.begin(), thicknesses.end(), 0.0);
+    const double thinnest = *std::min_element(thicknesses.begin(), thicknesses.end());
+    const double finest = total / (kUniformZOversampling * static_cast<double>(v.depth()));
+    const double spacing = std::max(thinnest, finest);
+    const int depth = std::max(1, static_cast<int>(std::floor(total / spacing + 1e-9)));
     Volume out = *Volume::create(
         v.width(), v.height(), std::vector<double>(static_cast<std::size_t>(depth), total / depth),
         v.bits(), v.spacingXUm(), v.spacingYUm());

@@ -85,8 +85,13 @@ Result<Volume> labelsAsVolume(const Volume& volume);
 // InvalidArgument naming the mismatch.
 Status attachLabels(Volume& volume, const Volume& labels);
 
-// A copy with uniform z spacing (the mean thickness), each new slice linearly interpolated
-// between the two original slices around its z; the volume itself when already uniform.
+// A copy with uniform z spacing, each new slice linearly interpolated between the two original
+// slice centres around its z (labels: the nearer slice); the volume itself when already uniform.
+// The spacing is the thinnest slice's thickness (rounded down to divide the stack evenly), so
+// every slice keeps at least one plane of its own — a thin slice between thick ones stays
+// visible — but never finer than total / (kUniformZOversampling · depth): at most that many
+// times the slices (then slices thinner than that spacing may blend into their neighbours).
+inline constexpr int kUniformZOversampling = 4;
 Volume resampledToUniformZ(const Volume& volume);
 
 }  // namespace microvol::pipeline

@@ -160,6 +160,26 @@ TEST_F(LiveVolumeTest, CaptureProcessRegisterRenderExport) {
     ASSERT_TRUE(image) << image.error().message();
     EXPECT_EQ(image->cols, 320);
     EXPECT_EQ(image->rows, 240);
+    // No classifier parameter: fitted to the volume and reported, so it can be sent back.
+    EXPECT_TRUE(rendered.classifier_fitted());
+    const auto fitted = nlohmann::json::parse(rendered.classifier_json());
+    EXPECT_EQ(fitted["kind"], "drebin");
+    EXPECT_EQ(fitted["drebin"]["materials"].size(), 4u);
+    v1::RenderRequest again;
+    again.set_session_id(session);
+    again.mutable_parameters()->set_width(320);
+    again.mutable_parameters()->set_height(240);
+    again.mutable_parameters()->set_azimuth_deg(30);
+    again.mutable_parameters()->set_elevation_deg(30);
+    again.mutable_parameters()->set_classifier_json(rendered.classifier_json());
+    v1::RenderResponse reproduced;
+    ASSERT_TRUE(daemon.stub().Render(context(seconds(60)).get(), again, &reproduced).ok());
+    EXPECT_FALSE(reproduced.classifier_fitted());
+    EXPECT_EQ(reproduced.png(), rendered.png());  // the same classifier, the same image
+    again.mutable_parameters()->set_iso_value(100);
+    const auto both = daemon.stub().Render(context(seconds(60)).get(), again, &reproduced);
+    EXPECT_EQ(both.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(both.error_message().find("not both"), std::string::npos) << both.error_message();
 
     grpc::ClientContext exportContext;
     v1::ExportRequest exportRequest;
@@ -340,6 +360,101 @@ TEST_F(LiveVolumeTest, AnElasticSessionStoresFieldsAndMatchesTheOfflineBuild) {
     v1::BlinkImage withoutField;
     ASSERT_TRUE(daemon.stub().BlinkSlices(context().get(), blink, &withoutField).ok());
     EXPECT_NE(withField.png(), withoutField.png());
+}
+
+// Purpose: metadata end to end. The replay camera's replay.json gives thickness and pixel size
+// per file; a capture without a thickness takes the camera's, a capture argument wins over it,
+// the session's default comes last, an expert's edit is recorded as such, and the catalog says
+// which for each slice; the volume uses the slices' values. A replay.json of the wrong type is a
+// clear error, and the daemon keeps serving. Example failure: the daemon stacking at the
+// session's 50 µm although the camera said 7.
+TEST_F(LiveVolumeTest, ReplayMetadataIsUsedAndItsSourceRecorded) {
+    auto files = pipeline::expandSliceInputs({fs::path(MICROVOL_SAMPLE_SERIES)});
+    ASSERT_TRUE(files);
+    const fs::path camera = dir_ / "camera";
+    fs::create_directories(camera);
+    for (int k = 0; k < 3; ++k) {
+        fs::copy_file((*files)[static_cast<std::size_t>(k)],
+                      camera / (*files)[static_cast<std::size_t>(k)].filename());
+    }
+    const std::string first = (*files)[0].filename().string();
+    const std::string third = (*files)[2].filename().string();
+    std::ofstream(camera / "replay.json") << nlohmann::json{
+        {"default", {{"pixel_size_um", 2.5}}},
+        {"files",
+         {{first, {{"thickness_um", 7}}},
+          {third, {{"thickness_um", 12}}}}}}.dump();
+    Daemon daemon(dir_.path() / "data");
+    ASSERT_TRUE(daemon.ready());
+    v1::CreateSessionRequest create;
+    create.set_specimen("mouse brain");
+    create.set_pixel_size_um(kPixelSizeUm);
+    create.set_default_thickness_um(50);
+    create.set_camera_uri("replay:" + camera.string());
+    v1::Session session;
+    ASSERT_TRUE(daemon.stub().CreateSession(context().get(), create, &session).ok());
+    EventLog log(daemon.stub(), session.id());
+    ASSERT_TRUE(capture(daemon, session.id(), 0).ok());   // the camera's 7 µm
+    ASSERT_TRUE(capture(daemon, session.id(), 20).ok());  // the request's 20 µm
+    ASSERT_TRUE(capture(daemon, session.id(), 0).ok());   // the camera's 12 µm
+    ASSERT_TRUE(log.waitForSlices(3));
+
+    v1::ListSlicesRequest list;
+    list.set_session_id(session.id());
+    v1::ListSlicesResponse listed;
+    ASSERT_TRUE(daemon.stub().ListSlices(context().get(), list, &listed).ok());
+    ASSERT_EQ(listed.slices_size(), 3);
+    const std::vector<std::pair<double, std::string>> thickness{
+        {7, "camera"}, {20, "request"}, {12, "camera"}};
+    for (int k = 0; k < 3; ++k) {
+        const auto& slice = listed.slices(k);
+        EXPECT_DOUBLE_EQ(slice.thickness_um(), thickness[static_cast<std::size_t>(k)].first) << k;
+        EXPECT_EQ(slice.thickness_source(), thickness[static_cast<std::size_t>(k)].second) << k;
+        EXPECT_DOUBLE_EQ(slice.pixel_size_um(), 2.5) << k;
+        EXPECT_EQ(slice.pixel_size_source(), "camera") << k;
+    }
+    const std::string cli = std::string(MICROVOL_CLI) + " --socket " + daemon.socket();
+    const auto exported =
+        testing::runCommand(cli + " export --session " + std::to_string(session.id()) + " -o " +
+                            (dir_ / "metadata.ome.tif"));
+    ASSERT_EQ(exported.exitCode, 0) << exported.output;
+    auto volume = pipeline::readOmeTiff(dir_ / "metadata.ome.tif");
+    ASSERT_TRUE(volume) << volume.error().message();
+    EXPECT_EQ(volume->thicknessesUm(), (std::vector<double>{7, 20, 12}));
+    EXPECT_DOUBLE_EQ(volume->spacingXUm(), 2.5);
+
+    v1::UpdateSliceRequest update;
+    update.set_session_id(session.id());
+    update.set_index(1);
+    update.set_thickness_um(9);
+    v1::Slice updated;
+    ASSERT_TRUE(daemon.stub().UpdateSlice(context().get(), update, &updated).ok());
+    EXPECT_EQ(updated.thickness_source(), "edit");
+    const auto shown =
+        testing::runCommand(cli + " slices --session " + std::to_string(session.id()));
+    ASSERT_EQ(shown.exitCode, 0) << shown.output;
+    EXPECT_NE(shown.output.find("\"thickness_source\":\"edit\""), std::string::npos)
+        << shown.output;
+
+    // A replay.json of the wrong type: the capture fails naming the file and the key.
+    const fs::path broken = dir_ / "broken";
+    fs::create_directories(broken);
+    fs::copy_file((*files)[0], broken / (*files)[0].filename());
+    std::ofstream(broken / "replay.json") << R"({"default": {"thickness_um": "x"}})";
+    create.set_camera_uri("replay:" + broken.string());
+    v1::Session other;
+    const auto created = daemon.stub().CreateSession(context().get(), create, &other);
+    grpc::Status status = created;
+    if (created.ok()) {
+        status = capture(daemon, other.id(), 0);
+    }
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(status.error_message().find("default.thickness_um must be a number > 0"),
+              std::string::npos)
+        << status.error_message();
+    v1::ListSlicesResponse still;
+    EXPECT_TRUE(daemon.stub().ListSlices(context().get(), list, &still).ok());  // still serving
+    EXPECT_EQ(still.slices_size(), 3);
 }
 
 // Purpose: a live OME-Zarr export grows while replay capture runs, and an independent reader

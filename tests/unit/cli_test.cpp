@@ -240,6 +240,23 @@ TEST_F(CliTest, BuildThenRenderASampleSeries) {
     auto image = pipeline::readImage(path("r.png"));
     ASSERT_TRUE(image);
     EXPECT_EQ(image->size(), cv::Size(96, 64));
+    // No classifier parameter: fitted, and reported in the form --classifier-file reads back.
+    EXPECT_TRUE(timing["classifier_fitted"].get<bool>());
+    EXPECT_EQ(timing["classifier"]["kind"], "drebin");
+    {
+        std::ofstream file(path("surfaces.json"));
+        file << R"({"kind": "levoy", "levoy": {"surfaces": [)"
+             << R"({"value": 90, "opacity": 0.9, "width": 2, "colour": [0.7, 0.1, 0.1]},)"
+             << R"({"value": 190, "opacity": 0.3, "width": 2, "colour": [0.9, 0.9, 0.8]}]}})";
+    }
+    const auto surfaces =
+        runCli("render " + path("v.ome.tif") + " -o " + path("s.png") +
+               " --width 64 --height 48 --classifier-file " + path("surfaces.json"));
+    ASSERT_EQ(surfaces.exitCode, 0) << surfaces.output;
+    const auto used = nlohmann::json::parse(surfaces.output);
+    EXPECT_FALSE(used["classifier_fitted"].get<bool>());
+    EXPECT_EQ(used["classifier"]["levoy"]["surfaces"].size(), 2u);
+    EXPECT_DOUBLE_EQ(used["classifier"]["levoy"]["surfaces"][1]["value"].get<double>(), 190.0);
 
     // Offline exports of the built volume: OME-Zarr (its metadata holds the thicknesses) and a
     // surface mesh of the tissue.
@@ -289,6 +306,12 @@ TEST_F(CliTest, BuildThenRenderASampleSeries) {
         {"render " + path("v.ome.tif") + " -o " + path("x.png") + " --width 0",
          "image size must be within 1..8192"},
         {"render " + path("absent.ome.tif") + " -o " + path("x.png"), "no such volume file"},
+        {"render " + path("v.ome.tif") + " -o " + path("x.png") + " --classifier-file " +
+             path("surfaces.json") + " --iso 100",
+         "give --classifier-file or --classifier and its options, not both"},
+        {"render " + path("v.ome.tif") + " -o " + path("x.png") + " --classifier-file " +
+             path("absent.json"),
+         "cannot open"},
     };
     for (const auto& c : bad) {
         const auto r = runCli(c.args);

@@ -143,6 +143,25 @@ double silhouetteRadiusPx(const cv::Mat& image) {
     return std::sqrt(count / std::numbers::pi);
 }
 
+TEST(Render, AThinSliceBetweenThickOnesStaysVisible) {
+    // Thicknesses 1, 1 and 10 µm; a dark square in the first slice only. Resampled to the mean
+    // thickness (4 µm), slice 0's plane would fall between centres and the square vanish.
+    auto v = Volume::create(40, 40, {1, 1, 10}, 8, 1, 1);
+    ASSERT_TRUE(v);
+    for (int z = 0; z < 3; ++z) {
+        v->slice(z).setTo(255);
+    }
+    v->slice(0)(cv::Rect(15, 15, 10, 10)).setTo(0);
+    const VolumeRenderer renderer(*v);
+    RenderParams p = plain(64);  // face-on: looking along +z through the stack
+    auto image = renderer.render(p);
+    ASSERT_TRUE(image) << image.error().message();
+    const auto& centre = image->at<cv::Vec4b>(32, 32);
+    const auto& corner = image->at<cv::Vec4b>(2, 2);
+    EXPECT_GT(centre[0], 20) << "the square of the 1 µm slice is not in the render";
+    EXPECT_LT(corner[0], 5) << "glass is transparent";
+}
+
 TEST(Render, SphereSilhouetteMatchesItsProjectedRadius) {
     constexpr int kN = 64;
     constexpr double kRadius = 20.0;

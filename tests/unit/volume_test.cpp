@@ -95,16 +95,24 @@ TEST(Volume, CreateValidates) {
 }
 
 TEST(Volume, ResampleToUniformZInterpolatesBetweenSliceCentres) {
-    // Thicknesses 2 and 6: centres at 1 and 5, total 8, mean 4 -> two slices centred at 2 and 6.
+    // Thicknesses 2 and 6: centres at 1 and 5, total 8, thinnest 2 -> four slices centred at
+    // 1, 3, 5 and 7.
     auto v = Volume::create(1, 1, {2, 6}, 8, 1, 1);
     ASSERT_TRUE(v);
     v->slice(0).at<std::uint8_t>(0, 0) = 0;
     v->slice(1).at<std::uint8_t>(0, 0) = 200;
     const Volume u = resampledToUniformZ(*v);
-    ASSERT_EQ(u.depth(), 2);
+    ASSERT_EQ(u.depth(), 4);
     EXPECT_TRUE(u.uniformZ());
-    EXPECT_EQ(u.slice(0).at<std::uint8_t>(0, 0), 50);   // z = 2: a quarter of the way from 1 to 5
-    EXPECT_EQ(u.slice(1).at<std::uint8_t>(0, 0), 200);  // z = 6: beyond the last centre
+    EXPECT_DOUBLE_EQ(u.thicknessesUm().front(), 2.0);
+    EXPECT_EQ(u.slice(0).at<std::uint8_t>(0, 0), 0);    // z = 1: slice 0's own plane
+    EXPECT_EQ(u.slice(1).at<std::uint8_t>(0, 0), 100);  // z = 3: half-way from 1 to 5
+    EXPECT_EQ(u.slice(2).at<std::uint8_t>(0, 0), 200);  // z = 5: slice 1's centre
+    EXPECT_EQ(u.slice(3).at<std::uint8_t>(0, 0), 200);  // z = 7: beyond the last centre
+    // A very thin slice among thick ones: the spacing stops at total / (4 x slices).
+    auto thin = Volume::create(1, 1, {0.1, 10, 10}, 8, 1, 1);
+    ASSERT_TRUE(thin);
+    EXPECT_EQ(resampledToUniformZ(*thin).depth(), 12);
 }
 
 TEST_F(VolumeFiles, OmeTiffRoundTripKeepsSamplesSpacingAndThicknesses) {
