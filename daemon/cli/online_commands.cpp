@@ -16,6 +16,43 @@ namespace microvol::cli {
 
 namespace {
 
+nlohmann::json segmentationJson(const v1::ProcessingParameters& p) {
+    if (!p.has_segmentation()) {
+        return nullptr;
+    }
+    const auto& g = p.segmentation();
+    return {{"threshold", g.has_threshold() ? nlohmann::json(g.threshold()) : nullptr},
+            {"channel", g.channel()},
+            {"invert", g.invert()},
+            {"disk", g.disk_diameter()},
+            {"min_size", g.min_size()},
+            {"mark_value", g.mark_value()}};
+}
+
+// The segmentation options of `session create|set` (the paper's chain; README "daemon").
+struct SegmentationOptions {
+    bool enabled = false;
+    std::optional<int> threshold;
+    std::string channel = "luma";
+    bool invert = false;
+    int disk = 3;
+    int minSize = 0;
+    int mark = 0;
+};
+
+void addSegmentationOptions(CLI::App& command, SegmentationOptions& o) {
+    command.add_flag("--segment", o.enabled, "segment nuclei and merge them into the slices");
+    command.add_option("--threshold", o.threshold,
+                       "segmentation gray level (default: Otsu on the first slice, recorded)");
+    command.add_option("--channel", o.channel,
+                       "luma (default)|red|green|blue|hematoxylin|dab: what RGB slices are "
+                       "thresholded on");
+    command.add_flag("--invert", o.invert, "nuclei brighter than the threshold");
+    command.add_option("--disk", o.disk, "open/close disk diameter, px (default 3; 1 = none)");
+    command.add_option("--min-size", o.minSize, "remove smaller components, px (default 0)");
+    command.add_option("--mark", o.mark, "gray value merged into nuclei (default 0)");
+}
+
 nlohmann::json sessionJson(const v1::Session& s) {
     return {{"id", s.id()},
             {"specimen", s.specimen()},
@@ -38,7 +75,8 @@ nlohmann::json sessionJson(const v1::Session& s) {
               {"max_anisotropy", s.processing().max_anisotropy()},
               {"max_skew", s.processing().max_skew()},
               {"mirror", s.processing().mirror()},
-              {"accept_score", s.processing().accept_score()}}}};
+              {"accept_score", s.processing().accept_score()},
+              {"segmentation", segmentationJson(s.processing())}}}};
 }
 
 }  // namespace
@@ -85,12 +123,14 @@ Command addSessionCommand(CLI::App& app) {
     auto contrast = std::make_shared<std::string>();
     auto registration = std::make_shared<std::string>();
     auto rules = std::make_shared<RegistrationRules>();
+    auto segmentation = std::make_shared<SegmentationOptions>();
     const auto addProcessingOptions = [&](CLI::App* command) {
         command->add_option("--median", *median, "median window side (0 = off; default 3)");
         command->add_option("--contrast", *contrast, "none (default)|stretch|equalize|clahe");
         command->add_option("--registration", *registration,
                             "affine (default)|elastic|similarity|rigid|translation|none");
         addRegistrationRules(*command, *rules);
+        addSegmentationOptions(*command, *segmentation);
     };
     addProcessingOptions(create);
     CLI::App* set = sub->add_subcommand(
@@ -110,6 +150,17 @@ Command addSessionCommand(CLI::App& app) {
         p.set_max_skew(rules->bounds.maxSkew);
         p.set_mirror(!rules->noMirror);
         p.set_accept_score(rules->acceptScore);
+        if (segmentation->enabled) {
+            auto* g = p.mutable_segmentation();
+            if (segmentation->threshold) {
+                g->set_threshold(*segmentation->threshold);
+            }
+            g->set_channel(segmentation->channel);
+            g->set_invert(segmentation->invert);
+            g->set_disk_diameter(segmentation->disk);
+            g->set_min_size(segmentation->minSize);
+            g->set_mark_value(segmentation->mark);
+        }
         return p;
     };
     CLI::App* list = sub->add_subcommand("list", "List sessions");

@@ -31,6 +31,19 @@ ProcessingParameters processingFrom(const v1::ProcessingParameters& p) {
     out.bounds.maxSkew = p.has_max_skew() ? p.max_skew() : out.bounds.maxSkew;
     out.considerMirror = p.has_mirror() ? p.mirror() : out.considerMirror;
     out.acceptScore = p.has_accept_score() ? p.accept_score() : out.acceptScore;
+    if (p.has_segmentation()) {
+        const auto& g = p.segmentation();
+        SegmentationParameters s;
+        if (g.has_threshold()) {
+            s.threshold = g.threshold();
+        }
+        s.channel = g.channel().empty() ? s.channel : g.channel();
+        s.invert = g.invert();
+        s.diskDiameter = g.disk_diameter() == 0 ? s.diskDiameter : g.disk_diameter();
+        s.minSize = g.min_size();
+        s.markValue = g.mark_value();
+        out.segmentation = s;
+    }
     return out;
 }
 
@@ -55,6 +68,17 @@ void MicrovolService::describe(const SessionRecord& s, v1::Session* out) const {
     out->mutable_processing()->set_max_skew(s.processing.bounds.maxSkew);
     out->mutable_processing()->set_mirror(s.processing.considerMirror);
     out->mutable_processing()->set_accept_score(s.processing.acceptScore);
+    if (const auto& g = s.processing.segmentation) {
+        auto* segmentation = out->mutable_processing()->mutable_segmentation();
+        if (g->threshold) {
+            segmentation->set_threshold(*g->threshold);
+        }
+        segmentation->set_channel(g->channel);
+        segmentation->set_invert(g->invert);
+        segmentation->set_disk_diameter(g->diskDiameter);
+        segmentation->set_min_size(g->minSize);
+        segmentation->set_mark_value(g->markValue);
+    }
     if (const SessionProcessor* processor = parts_.sessions.find(s.id)) {
         const auto counters = processor->counters();
         const auto snapshot = processor->snapshot();

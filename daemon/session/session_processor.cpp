@@ -21,6 +21,18 @@ pipeline::SliceChainParams liveChainParams(const ProcessingParameters& parameter
     params.contrast.method =
         method != methods.end() ? method->second : pipeline::ContrastMethod::None;
     params.segment.reset();
+    if (const auto& g = parameters.segmentation; g && g->threshold) {
+        pipeline::SegmentParams segment;
+        segment.threshold = *g->threshold;
+        segment.invert = g->invert;
+        segment.diskDiameter = g->diskDiameter;
+        segment.minSize = g->minSize;
+        // Validated when the session's processing was set (slice_store.cpp).
+        segment.channel =
+            pipeline::parseGrayChannel(g->channel).value_or(pipeline::GrayChannel::Luma);
+        params.segment = segment;
+        params.merge.markValue = g->markValue;
+    }
     return params;
 }
 
@@ -49,6 +61,8 @@ void SessionProcessor::applyParameters() {
     sliceIds_.clear();
     sliceVersions_.clear();
     thicknesses_.clear();
+    warpedLabels_.clear();
+    masks_.clear();
     pixelSizeUm_ = 0;
 }
 
@@ -144,11 +158,44 @@ void SessionProcessor::sliceDone(bool added) {
     snapshot_.reset();  // every slice of the rebuild failed
 }
 
+Status SessionProcessor::fixThreshold(const cv::Mat& raw, int index) {
+    // The enhanced slice (the chain without segmentation) is what the threshold applies to.
+    pipeline::SliceChainParams enhance = chain_;
+    enhance.segment.reset();
+    auto enhanced = pipeline::processSlice(raw, enhance, index);
+    if (!enhanced) {
+        return tl::unexpected(enhanced.error());
+    }
+    auto& segmentation = *session_.processing.segmentation;
+    auto channel = pipeline::parseGrayChannel(segmentation.channel);
+    auto otsu = channel ? pipeline::suggestThreshold(enhanced->image, *channel)
+                        : Result<int>(tl::unexpected(channel.error()));
+    if (!otsu) {
+        return tl::unexpected(otsu.error());
+    }
+    segmentation.threshold = *otsu;
+    // Recorded, so that the series (this build, a rebuild, a restart) keeps one threshold.
+    if (auto stored = store_.setProcessing(session_.id, session_.processing); !stored) {
+        return tl::unexpected(stored.error());
+    }
+    log::get("processing")
+        ->info("session {}: segmentation threshold fixed at Otsu's {} (slice {})", session_.id,
+               *otsu, index);
+    chain_ = liveChainParams(session_.processing);
+    linksFor_ = session_.processing;  // the registrations made so far stay valid: none yet
+    return {};
+}
+
 void SessionProcessor::process(const SliceRecord& slice) {
     const int index = slice.metadata.index;
     auto frame = store_.readSlicePixels(slice);
     if (!frame) {
         return fail(slice, frame.error());
+    }
+    if (session_.processing.segmentation && !session_.processing.segmentation->threshold) {
+        if (auto ok = fixThreshold(pipeline::viewOf(*frame), index); !ok) {
+            return fail(slice, ok.error().withContext("segmentation threshold"));
+        }
     }
     auto processed = pipeline::processSlice(pipeline::viewOf(*frame), chain_, index);
     if (!processed) {
@@ -197,6 +244,7 @@ void SessionProcessor::process(const SliceRecord& slice) {
     const cv::Size canvas = warped_.empty() ? image.size() : warped_.front().size();
     // The slices the solve moved (within its window), then the new one.
     std::vector<cv::Mat> rewarped;
+    std::vector<cv::Mat> rewarpedLabels;
     const std::size_t firstChanged = static_cast<std::size_t>(added->firstChanged);
     for (std::size_t i = firstChanged; i <= n; ++i) {
         const cv::Mat& source = registrar.image(i);
@@ -205,6 +253,18 @@ void SessionProcessor::process(const SliceRecord& slice) {
             return fail(slice, warped.error());
         }
         rewarped.push_back(std::move(*warped));
+        // The nuclei mask moves with its slice: nearest neighbour (categories), 0 outside.
+        const cv::Mat& mask = i == n ? processed->mask : masks_[i];
+        cv::Mat labels;
+        if (!mask.empty()) {
+            auto moved = pipeline::warpToReference(mask, toFirst[i], canvas,
+                                                   {pipeline::Interpolation::Nearest, 0.0});
+            if (!moved) {
+                return fail(slice, moved.error());
+            }
+            labels = std::move(*moved);
+        }
+        rewarpedLabels.push_back(std::move(labels));
     }
     ProcessingResult result;
     result.provenance = expert ? "manual" : "automatic";
@@ -242,9 +302,17 @@ void SessionProcessor::process(const SliceRecord& slice) {
     registrar_ = std::move(registrar);
     for (std::size_t i = firstChanged; i < n; ++i) {
         warped_[i] = std::move(rewarped[i - firstChanged]);
+        warpedLabels_[i] = std::move(rewarpedLabels[i - firstChanged]);
         sliceVersions_[i] = nextVersion_;  // the version that will publish them
     }
     warped_.push_back(std::move(rewarped.back()));
+    warpedLabels_.push_back(std::move(rewarpedLabels.back()));
+    masks_.push_back(processed->mask);
+    // Only the slices the solve may still move are re-warped (SeriesRegistrar): older masks go.
+    const auto keep = static_cast<std::size_t>(registration_.stack.window) + 1;
+    if (masks_.size() > keep) {
+        masks_[masks_.size() - keep - 1].release();
+    }
     sliceVersions_.push_back(nextVersion_);
     sliceIds_.push_back(slice.id);
     thicknesses_.push_back(slice.metadata.thicknessUm);
@@ -259,7 +327,7 @@ void SessionProcessor::publishVolume() {
     std::vector<pipeline::StackSlice> stack;
     stack.reserve(warped_.size());
     for (std::size_t k = 0; k < warped_.size(); ++k) {
-        stack.push_back({warped_[k], {}, thicknesses_[k], {}});
+        stack.push_back({warped_[k], warpedLabels_[k], thicknesses_[k], {}});
     }
     pipeline::StackParams params;
     params.canvas = warped_.front().size();

@@ -102,6 +102,9 @@ class SessionProcessor {
   private:
     void run();
     void process(const SliceRecord& slice);
+    // Segmentation without a threshold: Otsu's suggestion on this (the series' first) slice,
+    // recorded in the session's processing and used from now on.
+    Status fixThreshold(const cv::Mat& raw, int index);
     void fail(const SliceRecord& slice, const Error& error);
     void publishVolume();
 
@@ -129,6 +132,11 @@ class SessionProcessor {
     std::vector<std::int64_t> sliceIds_;        // the store's id of each slice of the volume
     std::vector<std::uint64_t> sliceVersions_;  // VolumeSnapshot::sliceVersions
     std::vector<double> thicknesses_;
+    // With segmentation: each slice's nuclei mask as processed (kept while the stack solve may
+    // still move the slice), and warped like its slice (the volume's labels). Empty Mats without
+    // segmentation.
+    std::vector<cv::Mat> masks_;
+    std::vector<cv::Mat> warpedLabels_;
     double pixelSizeUm_ = 0;  // the first slice's: every slice of the volume must share it
     // Pairwise registrations made so far, by (moving, reference) slice id, valid for the
     // processing parameters `linksFor_`: a rebuild with the same parameters reuses them.

@@ -11,6 +11,7 @@
 
 #include "pipeline/io/image.h"
 #include "pipeline/io/image_file.h"
+#include "pipeline/stages/stain.h"
 
 namespace microvol::daemon {
 
@@ -157,13 +158,23 @@ std::string metadataJson(const SliceMetadata& m) {
 }
 
 std::string processingJson(const ProcessingParameters& p) {
-    return nlohmann::json{
-        {"median", p.medianSize},         {"contrast", p.contrast},
-        {"registration", p.registration}, {"min_scale", p.bounds.minScale},
-        {"max_scale", p.bounds.maxScale}, {"max_anisotropy", p.bounds.maxAnisotropy},
-        {"max_skew", p.bounds.maxSkew},   {"mirror", p.considerMirror},
-        {"accept_score", p.acceptScore}}
-        .dump();
+    nlohmann::json j{{"median", p.medianSize},         {"contrast", p.contrast},
+                     {"registration", p.registration}, {"min_scale", p.bounds.minScale},
+                     {"max_scale", p.bounds.maxScale}, {"max_anisotropy", p.bounds.maxAnisotropy},
+                     {"max_skew", p.bounds.maxSkew},   {"mirror", p.considerMirror},
+                     {"accept_score", p.acceptScore}};
+    if (p.segmentation) {
+        const auto& g = *p.segmentation;
+        j["segmentation"] = {{"channel", g.channel},
+                             {"invert", g.invert},
+                             {"disk", g.diskDiameter},
+                             {"min_size", g.minSize},
+                             {"mark_value", g.markValue}};
+        if (g.threshold) {
+            j["segmentation"]["threshold"] = *g.threshold;
+        }
+    }
+    return j.dump();
 }
 
 ProcessingParameters processingFrom(const std::string& text) {
@@ -180,6 +191,19 @@ ProcessingParameters processingFrom(const std::string& text) {
         p.bounds.maxSkew = j.value("max_skew", p.bounds.maxSkew);
         p.considerMirror = j.value("mirror", p.considerMirror);
         p.acceptScore = j.value("accept_score", p.acceptScore);
+        if (j.contains("segmentation") && j["segmentation"].is_object()) {
+            const auto& g = j["segmentation"];
+            SegmentationParameters s;
+            if (g.contains("threshold") && g["threshold"].is_number_integer()) {
+                s.threshold = g["threshold"].get<int>();
+            }
+            s.channel = g.value("channel", s.channel);
+            s.invert = g.value("invert", s.invert);
+            s.diskDiameter = g.value("disk", s.diskDiameter);
+            s.minSize = g.value("min_size", s.minSize);
+            s.markValue = g.value("mark_value", s.markValue);
+            p.segmentation = s;
+        }
     }
     return p;
 }
@@ -310,6 +334,33 @@ Status validate(const ProcessingParameters& p) {
     rules.acceptScore = p.acceptScore;
     if (auto ok = pipeline::validate(rules); !ok) {
         return tl::unexpected(ok.error().withContext("session parameters"));
+    }
+    if (const auto& g = p.segmentation) {
+        if (g->threshold && (*g->threshold < 0 || *g->threshold > 65535)) {
+            return fail(ErrorCode::InvalidArgument,
+                        "session parameters: segmentation threshold must be within 0..65535, "
+                        "got {}",
+                        *g->threshold);
+        }
+        if (auto channel = pipeline::parseGrayChannel(g->channel); !channel) {
+            return tl::unexpected(channel.error().withContext("session parameters"));
+        }
+        if (g->diskDiameter < 0 || g->diskDiameter > 255) {
+            return fail(ErrorCode::InvalidArgument,
+                        "session parameters: segmentation disk must be within 0..255 px, got {}",
+                        g->diskDiameter);
+        }
+        if (g->minSize < 0) {
+            return fail(ErrorCode::InvalidArgument,
+                        "session parameters: segmentation min size must be >= 0 px, got {}",
+                        g->minSize);
+        }
+        if (g->markValue < 0 || g->markValue > 65535) {
+            return fail(ErrorCode::InvalidArgument,
+                        "session parameters: segmentation mark value must be within 0..65535, "
+                        "got {}",
+                        g->markValue);
+        }
     }
     return {};
 }

@@ -25,6 +25,20 @@ struct sqlite3;
 namespace microvol::daemon {
 
 // How a session's slices are processed into its live volume.
+// The paper's nuclei segmentation in the live chain (segment.h, merge.h).
+struct SegmentationParameters {
+    // Gray level (the image's scale); unset: Otsu's suggestion on the first slice of the series,
+    // then recorded here so that every slice of the series uses the same one.
+    std::optional<int> threshold;
+    std::string channel = "luma";  // luma | red | green | blue | hematoxylin | dab
+    bool invert = false;           // true: nuclei brighter than the threshold
+    int diskDiameter = 3;          // open/close disk, px (0/1 = none)
+    int minSize = 0;               // smaller components removed, px
+    int markValue = 0;             // gray slices: value merged into nuclei pixels
+
+    bool operator==(const SegmentationParameters&) const = default;
+};
+
 struct ProcessingParameters {
     int medianSize = 3;             // 0/1 = off, else odd
     std::string contrast = "none";  // none | stretch | equalize | clahe
@@ -35,6 +49,7 @@ struct ProcessingParameters {
     pipeline::PlausibilityBounds bounds;
     bool considerMirror = true;
     double acceptScore = pipeline::RegistrationParams{}.acceptScore;
+    std::optional<SegmentationParameters> segmentation;  // unset: no segmentation
 
     bool operator==(const ProcessingParameters&) const = default;
 };

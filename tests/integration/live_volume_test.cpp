@@ -13,6 +13,8 @@
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "pipeline/export/ome_tiff.h"
 #include "pipeline/io/file_list.h"
@@ -455,6 +457,101 @@ TEST_F(LiveVolumeTest, ReplayMetadataIsUsedAndItsSourceRecorded) {
     v1::ListSlicesResponse still;
     EXPECT_TRUE(daemon.stub().ListSlices(context().get(), list, &still).ok());  // still serving
     EXPECT_EQ(still.slices_size(), 3);
+}
+
+// Purpose: the paper's segmentation in the live chain. A session with segmentation and no
+// threshold fixes Otsu's suggestion on the first slice and records it (the same value an
+// independent OpenCV Otsu of the median-filtered first section gives); the nuclei are merged in
+// red on odd and yellow on even slices; the live volume carries them as labels, rendered with
+// --colour labels and meshed from the labels. Example failure: every slice thresholded at its own
+// Otsu value, or the labels dropped from the volume.
+TEST_F(LiveVolumeTest, ASegmentedSessionHasNucleiLabelsAndOneRecordedThreshold) {
+    Daemon daemon(dir_.path());
+    ASSERT_TRUE(daemon.ready());
+    v1::CreateSessionRequest create;
+    create.set_specimen("mouse brain");
+    create.set_pixel_size_um(kPixelSizeUm);
+    create.set_default_thickness_um(50);
+    create.set_camera_uri("replay:" + std::string(MICROVOL_SAMPLE_SERIES));
+    create.mutable_processing()->mutable_segmentation()->set_min_size(10);
+    v1::Session session;
+    ASSERT_TRUE(daemon.stub().CreateSession(context().get(), create, &session).ok());
+    ASSERT_TRUE(session.processing().has_segmentation());
+    EXPECT_FALSE(session.processing().segmentation().has_threshold());
+    EventLog log(daemon.stub(), session.id());
+    const int count = 3;
+    for (int k = 0; k < count; ++k) {
+        ASSERT_TRUE(capture(daemon, session.id(), 50).ok());
+    }
+    ASSERT_TRUE(log.waitForSlices(count));
+
+    v1::GetSessionRequest get;
+    get.set_id(session.id());
+    v1::Session after;
+    ASSERT_TRUE(daemon.stub().GetSession(context().get(), get, &after).ok());
+    ASSERT_TRUE(after.processing().segmentation().has_threshold());
+    auto files = pipeline::expandSliceInputs({fs::path(MICROVOL_SAMPLE_SERIES)});
+    ASSERT_TRUE(files);
+    cv::Mat first = cv::imread((*files)[0].string(), cv::IMREAD_COLOR);
+    cv::medianBlur(first, first, 3);
+    cv::Mat gray;
+    cv::cvtColor(first, gray, cv::COLOR_BGR2GRAY);
+    cv::Mat ignored;
+    const double otsu = cv::threshold(gray, ignored, 0, 255, cv::THRESH_BINARY | cv::THRESH_OTSU);
+    EXPECT_NEAR(after.processing().segmentation().threshold(), otsu, 1.0);
+
+    // Merged: red on odd, yellow on even slice indices.
+    for (int index = 0; index < count; ++index) {
+        v1::GetSliceRequest slice;
+        slice.set_session_id(session.id());
+        slice.set_index(index);
+        slice.set_image(v1::GetSliceRequest::PROCESSED);
+        v1::SliceImage image;
+        ASSERT_TRUE(daemon.stub().GetSlice(context().get(), slice, &image).ok());
+        const std::vector<unsigned char> bytes(image.image().begin(), image.image().end());
+        const cv::Mat bgr = cv::imdecode(bytes, cv::IMREAD_COLOR);
+        const cv::Scalar mark = index % 2 == 1 ? cv::Scalar(0, 0, 255) : cv::Scalar(0, 255, 255);
+        cv::Mat marked;
+        cv::inRange(bgr, mark, mark, marked);
+        EXPECT_GT(cv::countNonZero(marked), 50) << "slice " << index;
+    }
+
+    v1::RenderResponse byClassifier;
+    ASSERT_TRUE(render(daemon, session.id(), 160, 120, &byClassifier).ok());
+    v1::RenderRequest labels;
+    labels.set_session_id(session.id());
+    labels.mutable_parameters()->set_width(160);
+    labels.mutable_parameters()->set_height(120);
+    labels.mutable_parameters()->set_classifier("drebin");
+    labels.mutable_parameters()->set_azimuth_deg(30);
+    labels.mutable_parameters()->set_elevation_deg(30);
+    labels.mutable_parameters()->set_colour("labels");
+    v1::RenderResponse byLabels;
+    ASSERT_TRUE(daemon.stub().Render(context(seconds(60)).get(), labels, &byLabels).ok());
+    EXPECT_NE(byLabels.png(), byClassifier.png());  // the nuclei coloured by label
+
+    const std::string cli = std::string(MICROVOL_CLI) + " --socket " + daemon.socket();
+    const auto meshed =
+        testing::runCommand(cli + " export --session " + std::to_string(session.id()) + " -o " +
+                            (dir_ / "nuclei.stl") + " --source labels");
+    ASSERT_EQ(meshed.exitCode, 0) << meshed.output;
+    std::ifstream stl(dir_ / "nuclei.stl", std::ios::binary);
+    std::vector<char> stlBytes((std::istreambuf_iterator<char>(stl)), {});
+    ASSERT_GT(stlBytes.size(), 84u);
+    std::uint32_t triangles = 0;
+    std::memcpy(&triangles, stlBytes.data() + 80, sizeof triangles);
+    EXPECT_GT(triangles, 100u);
+    EXPECT_EQ(stlBytes.size(), 84u + 50u * triangles);
+
+    // A bad segmentation rule is refused with its name.
+    v1::SetProcessingRequest bad;
+    bad.set_session_id(session.id());
+    bad.mutable_processing()->mutable_segmentation()->set_channel("magenta");
+    v1::Session ignoredSession;
+    const auto refused = daemon.stub().SetProcessing(context().get(), bad, &ignoredSession);
+    EXPECT_EQ(refused.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(refused.error_message().find("magenta"), std::string::npos)
+        << refused.error_message();
 }
 
 // Purpose: a live OME-Zarr export grows while replay capture runs, and an independent reader
