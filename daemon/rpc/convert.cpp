@@ -5,6 +5,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "daemon/rpc/status.h"
+#include "pipeline/core/logging.h"
 
 namespace microvol::daemon {
 
@@ -40,8 +41,16 @@ grpc::ServerUnaryReactor* finishWith(grpc::CallbackServerContext* context,
 grpc::ServerUnaryReactor* runOnPool(grpc::CallbackServerContext* context, WorkPool& pool,
                                     std::function<Status()> work) {
     auto* reactor = context->DefaultReactor();
-    const bool queued = pool.submit([reactor, work = std::move(work)] {
-        const auto done = work();
+    const bool queued = pool.submit([reactor, work = std::move(work), name = pool.name()] {
+        // The exception boundary of every pooled RPC: a library that throws (OpenCV, JSON, the
+        // allocator) fails this call with INTERNAL, logged, and the daemon keeps serving.
+        Status done;
+        try {
+            done = work();
+        } catch (const std::exception& e) {
+            log::get("rpc")->error("{} job: uncaught exception: {}", name, e.what());
+            done = fail(ErrorCode::Internal, "internal error in a {} job: {}", name, e.what());
+        }
         reactor->Finish(done ? grpc::Status::OK : toGrpcStatus(done.error()));
     });
     if (!queued) {

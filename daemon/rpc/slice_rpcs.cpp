@@ -30,7 +30,14 @@ constexpr std::size_t kMaxImportBytes = 60u << 20;
 // A pipeline image from file bytes; RGBA drops its alpha. Errors: InvalidArgument.
 Result<cv::Mat> decodeImage(const std::string& bytes, std::string_view name) {
     const cv::Mat raw(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data()));
-    cv::Mat decoded = bytes.empty() ? cv::Mat() : cv::imdecode(raw, cv::IMREAD_UNCHANGED);
+    cv::Mat decoded;
+    try {
+        decoded = bytes.empty() ? cv::Mat() : cv::imdecode(raw, cv::IMREAD_UNCHANGED);
+    } catch (const cv::Exception& e) {
+        // OpenCV throws where a header declares more pixels than it will allocate.
+        return fail(ErrorCode::InvalidArgument, "import '{}': cannot decode ({} bytes): {}", name,
+                    bytes.size(), e.err);
+    }
     if (decoded.empty()) {
         return fail(ErrorCode::InvalidArgument,
                     "import '{}': not a readable TIFF, PNG or JPEG image ({} bytes)", name,

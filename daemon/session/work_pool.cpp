@@ -1,5 +1,7 @@
 #include "daemon/session/work_pool.h"
 
+#include "pipeline/core/logging.h"
+
 namespace microvol::daemon {
 
 WorkPool::WorkPool(std::string name, int threads, std::size_t backlog)
@@ -7,7 +9,15 @@ WorkPool::WorkPool(std::string name, int threads, std::size_t backlog)
     for (int i = 0; i < std::max(1, threads); ++i) {
         threads_.emplace_back([this] {
             while (auto job = jobs_.pop()) {
-                (*job)();
+                // Last resort: jobs handle their own errors (runOnPool maps exceptions to
+                // INTERNAL); one that still throws must not take the daemon down.
+                try {
+                    (*job)();
+                } catch (const std::exception& e) {
+                    log::get("pool")->error("{}: a job threw: {}", name_, e.what());
+                } catch (...) {
+                    log::get("pool")->error("{}: a job threw a non-standard exception", name_);
+                }
             }
         });
     }

@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "pipeline/core/json_nesting.h"
 #include "pipeline/io/file_list.h"
 #include "pipeline/io/image.h"
 #include "pipeline/io/image_file.h"
@@ -112,8 +113,14 @@ Result<std::vector<Source>> listSources(const fs::path& path) {
     const fs::path dir = fs::is_directory(path) ? path : path.parent_path();
     nlohmann::json sidecar = nlohmann::json::object();
     if (std::ifstream in(dir / "replay.json"); in) {
+        std::ostringstream text;
+        text << in.rdbuf();
+        if (auto ok = checkJsonNesting(text.str(), "replay: " + (dir / "replay.json").string());
+            !ok) {
+            return tl::unexpected(ok.error());
+        }
         try {
-            sidecar = nlohmann::json::parse(in);
+            sidecar = nlohmann::json::parse(text.str());
         } catch (const nlohmann::json::exception& e) {
             return fail(ErrorCode::InvalidArgument, "replay: {}: malformed JSON: {}",
                         (dir / "replay.json").string(), e.what());

@@ -129,6 +129,10 @@ Status OmeZarrWriter::writeGroupMetadata() const {
         thicknesses_.empty() ? 1.0
                              : std::accumulate(thicknesses_.begin(), thicknesses_.end(), 0.0) /
                                    static_cast<double>(thicknesses_.size());
+    // z: the first slice's centre, where the OME-TIFF's PositionZ and the meshes put it (slice k
+    // at below_k + t_k / 2); NGFF 0.4 has one z scale, so later slices are at the mean spacing
+    // (the exact positions are in "microvol"."thicknesses_um").
+    const double firstCentre = thicknesses_.empty() ? 0.0 : thicknesses_.front() / 2;
     json datasets = json::array();
     for (int level = 0; level < levels(); ++level) {
         const double factor = static_cast<double>(1 << level);
@@ -141,7 +145,7 @@ Status OmeZarrWriter::writeGroupMetadata() const {
                 {"scale", {meanThickness, spacingY_ * factor, spacingX_ * factor}}},
                {{"type", "translation"},
                 {"translation",
-                 {0.0, spacingY_ * (factor - 1) / 2, spacingX_ * (factor - 1) / 2}}}}}});
+                 {firstCentre, spacingY_ * (factor - 1) / 2, spacingX_ * (factor - 1) / 2}}}}}});
     }
     const json axes = json::array({
         {{"name", "z"}, {"type", "space"}, {"unit", "micrometer"}},

@@ -8,6 +8,7 @@
 
 #include "pipeline/core/enum_names.h"
 #include "pipeline/core/frame.h"
+#include "pipeline/core/json_nesting.h"
 
 namespace microvol::pipeline {
 
@@ -259,6 +260,9 @@ Result<DisplacementField> elasticFromJson(const nlohmann::json& e) {
 }  // namespace
 
 Result<Transform2D> transformFromJson(std::string_view text) {
+    if (auto ok = checkJsonNesting(text, "transform"); !ok) {
+        return tl::unexpected(ok.error());
+    }
     nlohmann::json j;
     try {
         j = nlohmann::json::parse(text);

@@ -1,4 +1,5 @@
 #include "pipeline/stages/zones.h"
+#include "pipeline/core/json_nesting.h"
 
 #include <array>
 #include <cmath>
@@ -97,6 +98,9 @@ Result<ZoneTable> zonePreset(std::string_view name, int containerBits) {
 }
 
 Result<ZoneTable> parseZoneTable(std::string_view text) {
+    if (auto ok = checkJsonNesting(text, "zone table"); !ok) {
+        return tl::unexpected(ok.error());
+    }
     try {
         const auto json = nlohmann::json::parse(text);
         if (!json.is_object() || !json.contains("zones") || !json["zones"].is_array()) {
@@ -107,6 +111,14 @@ Result<ZoneTable> parseZoneTable(std::string_view text) {
         ZoneTable table;
         std::size_t index = 0;
         for (const auto& entry : json["zones"]) {
+            if (!entry.is_object()) {
+                return fail(ErrorCode::InvalidArgument, "zone table: zone #{} must be an object",
+                            index);
+            }
+            if (entry.contains("name") && !entry["name"].is_string()) {
+                return fail(ErrorCode::InvalidArgument,
+                            "zone table: zone #{}: \"name\" must be a string", index);
+            }
             for (const char* key : {"label", "low", "high"}) {
                 if (!entry.contains(key) || !entry[key].is_number_integer()) {
                     return fail(ErrorCode::InvalidArgument,

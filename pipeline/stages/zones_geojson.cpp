@@ -1,4 +1,5 @@
 #include "pipeline/stages/zones_geojson.h"
+#include "pipeline/core/json_nesting.h"
 
 #include <cmath>
 
@@ -124,6 +125,9 @@ Result<ZoneRaster> rasterizeGeoJson(std::string_view geojson, const ZoneTable& t
     if (!std::isfinite(scale) || scale <= 0.0) {
         return fail(ErrorCode::InvalidArgument, "GeoJSON: scale must be > 0, got {}", scale);
     }
+    if (auto ok = checkJsonNesting(geojson, "GeoJSON"); !ok) {
+        return tl::unexpected(ok.error());
+    }
     json document;
     try {
         document = json::parse(geojson);
@@ -139,7 +143,8 @@ Result<ZoneRaster> rasterizeGeoJson(std::string_view geojson, const ZoneTable& t
     for (std::size_t i = 0; i < features->size(); ++i) {
         const json& feature = (*features)[i];
         const std::string where = fmt::format("GeoJSON feature {}", i);
-        if (!feature.is_object() || feature.value("type", "") != "Feature") {
+        if (!feature.is_object() || !feature.contains("type") || !feature["type"].is_string() ||
+            feature["type"].get<std::string>() != "Feature") {
             return fail(ErrorCode::InvalidArgument, "{}: not an object of type \"Feature\"", where);
         }
         const std::string name = classificationOf(feature);

@@ -247,10 +247,17 @@ TEST_F(SliceEditingTest, ImportPreviewZonesRegistrationBlink) {
     EXPECT_EQ(corrupt.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
     EXPECT_NE(corrupt.error_message().find("import 'truncated.png'"), std::string::npos)
         << corrupt.error_message();
+    // A few dozen bytes declaring 65500 x 65500 px (tests/data/bad): refused, the daemon serves on.
+    import.set_name("huge-header.png");
+    import.set_image(fileBytes(fs::path(MICROVOL_SOURCE_DIR) / "tests/data/bad/huge-header.png"));
+    const auto huge = daemon_.stub().ImportSlice(context().get(), import, &slice);
+    EXPECT_EQ(huge.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << huge.error_message();
+    EXPECT_NE(huge.error_message().find("import 'huge-header.png'"), std::string::npos)
+        << huge.error_message();
     import.set_name(files[1].filename().string());
     import.set_image(whole);
     ASSERT_TRUE(daemon_.stub().ImportSlice(context().get(), import, &slice).ok());
-    EXPECT_EQ(slice.index(), 1);  // the corrupt one took no index
+    EXPECT_EQ(slice.index(), 1);  // the refused ones took no index
     ASSERT_TRUE(waitUntil(session, [](const v1::Session& s) { return s.volume_slices() == 2; }));
 
     v1::PreviewSegmentationRequest preview;

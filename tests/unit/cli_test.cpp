@@ -96,6 +96,47 @@ TEST_F(CliTest, BadInputGivesOneLineErrorsAndNonZeroExit) {
     EXPECT_NE(runCli("frobnicate").exitCode, 0);
 }
 
+// Inputs that once crashed the CLI or the daemon (issue 16; tests/data/bad): each is a one-line
+// error and a non-zero exit, never an abort or a segfault.
+TEST_F(CliTest, RegressionInputsFromTestsDataBadGiveErrorsNotCrashes) {
+    const fs::path bad = testing::testDataDir() / "bad";
+    const std::string section =
+        (testing::sampleSeriesDir() / "641_2002_2568_NM01_s064.png").string();
+    fs::create_directories(path("replay"));
+    fs::copy_file(section, path("replay") + "/s064.png");
+    fs::copy_file(bad / "replay-thickness-string.json", path("replay") + "/replay.json");
+    const struct {
+        std::string args;
+        std::string message;
+    } cases[] = {
+        {"zones " + section + " -o " + path("o.png") + " --geojson " +
+             (bad / "feature-type-number.geojson").string(),
+         "GeoJSON feature 0: not an object of type \"Feature\""},
+        {"zones " + section + " -o " + path("o.png") + " --geojson " +
+             (bad / "nested-100000.geojson").string(),
+         "GeoJSON: JSON nests deeper than 64 levels"},
+        {"register " + section + " " + section + " --init " +
+             (bad / "transform-provenance-number.json").string(),
+         "\"provenance\" must be a string"},
+        {"register " + section + " " + section + " --init " +
+             (bad / "transform-score-string.json").string(),
+         "\"score\" must be a finite number"},
+        {"zones " + section + " -o " + path("o.png") + " --table " +
+             (bad / "zone-table-name-number.json").string() + " --geojson " +
+             (bad / "feature-type-number.geojson").string(),
+         "zone #0: \"name\" must be a string"},
+        {"snap replay:" + path("replay") + " -o " + path("o.png"),
+         "default.thickness_um must be a number > 0"},
+        {"segment " + (bad / "huge-header.png").string() + " -o " + path("o.png"), "huge-header"},
+    };
+    for (const auto& c : cases) {
+        const auto r = runCli(c.args);
+        EXPECT_TRUE(r.exitCode == 1 || r.exitCode == 2) << c.args << " exit " << r.exitCode;
+        EXPECT_NE(r.output.find(c.message), std::string::npos) << c.args << "\n" << r.output;
+        EXPECT_FALSE(fs::exists(path("o.png")));
+    }
+}
+
 TEST_F(CliTest, ZonesFromGeoJsonWithThePaperTable) {
     const std::string geojson = path("zones.geojson");
     FILE* f = std::fopen(geojson.c_str(), "w");

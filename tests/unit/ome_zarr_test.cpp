@@ -80,7 +80,8 @@ for k, d in enumerate(ms['datasets']):
     assert scale['type'] == 'scale'
     assert numpy.allclose(scale['scale'], [4.8, 0.5 * 2**k, 0.5 * 2**k]), scale
     shift = d['coordinateTransformations'][1]['translation']
-    assert numpy.allclose(shift, [0, 0.25 * (2**k - 1), 0.25 * (2**k - 1)]), shift
+    # z: the first slice's centre (4 µm thick: 2), as the OME-TIFF's PositionZ and the meshes.
+    assert numpy.allclose(shift, [2.0, 0.25 * (2**k - 1), 0.25 * (2**k - 1)]), shift
     data = a[:]
     if k == 0:
         assert numpy.array_equal(data, tif), 'level 0 differs from the OME-TIFF'
@@ -90,6 +91,12 @@ for k, d in enumerate(ms['datasets']):
         assert numpy.abs(data - blocks).max() <= 1.0, numpy.abs(data - blocks).max()
     previous = data
 assert g.attrs['microvol']['thicknesses_um'] == [4, 5, 6, 5, 4]
+import xml.etree.ElementTree as ET
+ome = tifffile.TiffFile(')" + tiff.string() +
+                                       R"(').ome_metadata
+planes = [e for e in ET.fromstring(ome).iter() if e.tag.endswith('Plane')]
+first = ms['datasets'][0]['coordinateTransformations'][1]['translation'][0]
+assert abs(float(planes[0].get('PositionZ')) - first) < 1e-9, (planes[0].get('PositionZ'), first)
 print('ok')
 )");
         EXPECT_NE(out.find("ok"), std::string::npos) << bits << "-bit: " << out;
