@@ -155,6 +155,7 @@ nlohmann::json sliceJson(const v1::Slice& s) {
             {"sequence", s.sequence()},
             {"status", s.status()},
             {"excluded", s.excluded()},
+            {"zones_source", s.zones_source()},
             {"notes", s.notes()},
             {"file", s.file()}};
 }

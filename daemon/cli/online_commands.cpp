@@ -9,6 +9,7 @@
 
 #include "daemon/cli/commands.h"
 #include "daemon/cli/daemon_client.h"
+#include "daemon/cli/input_file.h"
 #include "daemon/cli/registration_options.h"
 #include "daemon/cli/report.h"
 
@@ -76,7 +77,10 @@ nlohmann::json sessionJson(const v1::Session& s) {
               {"max_skew", s.processing().max_skew()},
               {"mirror", s.processing().mirror()},
               {"accept_score", s.processing().accept_score()},
-              {"segmentation", segmentationJson(s.processing())}}}};
+              {"segmentation", segmentationJson(s.processing())},
+              {"zones", s.processing().has_zones()
+                            ? nlohmann::json{{"table_json", s.processing().zones().table_json()}}
+                            : nlohmann::json(nullptr)}}}};
 }
 
 }  // namespace
@@ -118,12 +122,13 @@ Command addSessionCommand(CLI::App& app) {
     create->add_option("--pixel-size", *pixelSize, "µm in the specimen plane")->required();
     create->add_option("--thickness", *thickness, "default section thickness, µm")->required();
     create->add_option("--camera", *camera, "camera URI");
-    auto processing = std::make_shared<v1::ProcessingParameters>();
     auto median = std::make_shared<std::optional<int>>();
     auto contrast = std::make_shared<std::string>();
     auto registration = std::make_shared<std::string>();
     auto rules = std::make_shared<RegistrationRules>();
     auto segmentation = std::make_shared<SegmentationOptions>();
+    auto zones = std::make_shared<bool>(false);
+    auto zoneTable = std::make_shared<std::string>();
     const auto addProcessingOptions = [&](CLI::App* command) {
         command->add_option("--median", *median, "median window side (0 = off; default 3)");
         command->add_option("--contrast", *contrast, "none (default)|stretch|equalize|clahe");
@@ -131,13 +136,18 @@ Command addSessionCommand(CLI::App& app) {
                             "affine (default)|elastic|similarity|rigid|translation|none");
         addRegistrationRules(*command, *rules);
         addSegmentationOptions(*command, *segmentation);
+        command->add_flag("--zones", *zones,
+                          "map tissue zones live: stored outlines, carried to the next slices");
+        command->add_option("--zone-table", *zoneTable,
+                            "the session's zone table (JSON file; default: each outline's own, "
+                            "else the paper's Table 1)");
     };
     addProcessingOptions(create);
     CLI::App* set = sub->add_subcommand(
         "set", "Change a session's processing parameters (rebuilds its volume)");
     set->add_option("ID", *id)->required();
     addProcessingOptions(set);
-    const auto processingGiven = [=] {
+    const auto processingGiven = [=]() -> Result<v1::ProcessingParameters> {
         v1::ProcessingParameters p;
         if (*median) {
             p.set_median(**median);
@@ -150,6 +160,17 @@ Command addSessionCommand(CLI::App& app) {
         p.set_max_skew(rules->bounds.maxSkew);
         p.set_mirror(!rules->noMirror);
         p.set_accept_score(rules->acceptScore);
+        if (*zones || !zoneTable->empty()) {
+            std::string table;
+            if (!zoneTable->empty()) {
+                auto text = readInputFile(*zoneTable);
+                if (!text) {
+                    return tl::unexpected(text.error());
+                }
+                table = *text;
+            }
+            p.mutable_zones()->set_table_json(table);
+        }
         if (segmentation->enabled) {
             auto* g = p.mutable_segmentation();
             if (segmentation->threshold) {
@@ -176,7 +197,11 @@ Command addSessionCommand(CLI::App& app) {
                            request->set_pixel_size_um(*pixelSize);
                            request->set_default_thickness_um(*thickness);
                            request->set_camera_uri(*camera);
-                           *request->mutable_processing() = processingGiven();
+                           auto processing = processingGiven();
+                           if (!processing) {
+                               return reportError("session create", processing.error());
+                           }
+                           *request->mutable_processing() = *processing;
                            v1::Session session;
                            const auto status =
                                stub->CreateSession(context.get(), *request, &session);
@@ -187,7 +212,11 @@ Command addSessionCommand(CLI::App& app) {
                        } else if (set->parsed()) {
                            v1::SetProcessingRequest change;
                            change.set_session_id(*id);
-                           *change.mutable_processing() = processingGiven();
+                           auto processing = processingGiven();
+                           if (!processing) {
+                               return reportError("session set", processing.error());
+                           }
+                           *change.mutable_processing() = *processing;
                            v1::Session session;
                            const auto status = stub->SetProcessing(context.get(), change, &session);
                            if (!status.ok()) {

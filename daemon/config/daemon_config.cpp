@@ -64,6 +64,9 @@ Result<DaemonConfig> parseConfig(const std::string& yaml, const std::string& sou
         return fail(ErrorCode::InvalidArgument, "{}: expected a mapping of keys to values", source);
     }
     for (const auto& entry : root) {
+        if (!entry.first.IsScalar()) {  // YAML allows a mapping or a list as a key
+            return fail(ErrorCode::InvalidArgument, "{}: every key must be a plain name", source);
+        }
         const std::string key = entry.first.as<std::string>();
         const auto integer = std::find_if(std::begin(kIntegerKeys), std::end(kIntegerKeys),
                                           [&](const IntegerKey& k) { return key == k.key; });

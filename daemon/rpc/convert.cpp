@@ -17,6 +17,7 @@ void toProto(const SliceRecord& r, v1::Slice* out) {
     out->set_pixel_size_um(r.metadata.pixelSizeUm);
     out->set_thickness_source(r.metadata.thicknessSource);
     out->set_pixel_size_source(r.metadata.pixelSizeSource);
+    out->set_zones_source(r.zonesSource);
     out->set_capture_time_ns(std::chrono::duration_cast<std::chrono::nanoseconds>(
                                  r.metadata.captureTime.time_since_epoch())
                                  .count());

@@ -31,6 +31,9 @@ ProcessingParameters processingFrom(const v1::ProcessingParameters& p) {
     out.bounds.maxSkew = p.has_max_skew() ? p.max_skew() : out.bounds.maxSkew;
     out.considerMirror = p.has_mirror() ? p.mirror() : out.considerMirror;
     out.acceptScore = p.has_accept_score() ? p.accept_score() : out.acceptScore;
+    if (p.has_zones()) {
+        out.zones = ZoneParameters{p.zones().table_json()};
+    }
     if (p.has_segmentation()) {
         const auto& g = p.segmentation();
         SegmentationParameters s;
@@ -68,6 +71,9 @@ void MicrovolService::describe(const SessionRecord& s, v1::Session* out) const {
     out->mutable_processing()->set_max_skew(s.processing.bounds.maxSkew);
     out->mutable_processing()->set_mirror(s.processing.considerMirror);
     out->mutable_processing()->set_accept_score(s.processing.acceptScore);
+    if (s.processing.zones) {
+        out->mutable_processing()->mutable_zones()->set_table_json(s.processing.zones->tableJson);
+    }
     if (const auto& g = s.processing.segmentation) {
         auto* segmentation = out->mutable_processing()->mutable_segmentation();
         if (g->threshold) {

@@ -121,6 +121,12 @@ Result<std::vector<TokenEntry>> loadTokenFile(const std::filesystem::path& file)
         if (!node.IsMap() || !node["name"] || !node["role"] || !node["sha256"]) {
             return fail(ErrorCode::InvalidArgument, "{}: needs name, role and sha256", where);
         }
+        for (const char* key : {"name", "role", "sha256"}) {
+            if (!node[key].IsScalar()) {
+                return fail(ErrorCode::InvalidArgument, "{}: {} must be a plain string", where,
+                            key);
+            }
+        }
         TokenEntry entry;
         entry.name = node["name"].as<std::string>();
         const auto role = node["role"].as<std::string>();

@@ -2,16 +2,18 @@
 // notes, exclusion, order, manual transforms), importing files, and the interactive views
 // (segmentation preview, zones, blink comparator). Pixel work runs on the render pool.
 
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
 #include <fmt/format.h>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include <fstream>
-#include <sstream>
-
 #include "daemon/rpc/convert.h"
 #include "daemon/rpc/microvol_service.h"
 #include "daemon/rpc/status.h"
+#include "daemon/session/zone_labels.h"
 #include "pipeline/io/image.h"
 #include "pipeline/register/register.h"
 #include "pipeline/register/warp.h"
@@ -341,28 +343,12 @@ grpc::ServerUnaryReactor* MicrovolService::MapZones(grpc::CallbackServerContext*
             }
             given = **stored;
         }
-        auto table = given.tableJson.empty()
-                         ? pipeline::zonePreset("table1", image.depth() == CV_16U ? 16 : 8)
-                         : pipeline::parseZoneTable(given.tableJson);
-        if (!table) {
-            return tl::unexpected(table.error().withContext("zones: table"));
+        auto labelled = zoneLabelsOf(given, image);
+        if (!labelled) {
+            return tl::unexpected(labelled.error());
         }
-        cv::Mat labels;
-        if (given.kind == "geojson") {
-            auto raster = pipeline::rasterizeGeoJson(given.regions, *table, image.size());
-            if (!raster) {
-                return tl::unexpected(raster.error().withContext("zones"));
-            }
-            labels = raster->labels;
-        } else {
-            const cv::Mat raw(1, static_cast<int>(given.regions.size()), CV_8UC1,
-                              const_cast<char*>(given.regions.data()));
-            labels = given.regions.empty() ? cv::Mat() : cv::imdecode(raw, cv::IMREAD_UNCHANGED);
-            if (labels.empty()) {
-                return fail(ErrorCode::InvalidArgument, "zones: the label image does not decode");
-            }
-        }
-        auto zoned = pipeline::mapZones(image, labels, *table);
+        const cv::Mat& labels = labelled->labels;
+        auto zoned = pipeline::mapZones(image, labels, labelled->table);
         if (!zoned) {
             return tl::unexpected(zoned.error().withContext("zones"));
         }
@@ -375,6 +361,16 @@ grpc::ServerUnaryReactor* MicrovolService::MapZones(grpc::CallbackServerContext*
         if (request->store()) {
             if (auto ok = parts_.store.storeZones(slice->record.id, given); !ok) {
                 return ok;
+            }
+            // A session that maps zones live propagates them from this slice on: rebuild.
+            auto session = parts_.store.session(request->session_id());
+            if (!session) {
+                return tl::unexpected(session.error());
+            }
+            if (session->processing.zones) {
+                if (auto ok = parts_.sessions.rebuild(*session); !ok) {
+                    return ok;
+                }
             }
         }
         response->set_zoned_png(std::move(*zonedPng));
@@ -436,6 +432,16 @@ grpc::ServerUnaryReactor* MicrovolService::SetTransform(grpc::CallbackServerCont
                 return tl::unexpected(current.error());
             }
             const auto& n = request->nudge();
+            for (const auto& [name, value] :
+                 {std::pair{"scale_x", n.scale_x()}, std::pair{"scale_y", n.scale_y()},
+                  std::pair{"rotation_deg", n.rotation_deg()}, std::pair{"skew", n.skew()},
+                  std::pair{"tx", n.tx()}, std::pair{"ty", n.ty()}}) {
+                if (!std::isfinite(value)) {
+                    return fail(ErrorCode::InvalidArgument,
+                                "slice {}: nudge {} must be a finite number, got {}",
+                                request->index(), name, value);
+                }
+            }
             transform = pipeline::nudge(
                 *current, {n.scale_x(), n.scale_y(), n.rotation_deg(), n.skew(), n.tx(), n.ty()});
         } else {
@@ -447,6 +453,10 @@ grpc::ServerUnaryReactor* MicrovolService::SetTransform(grpc::CallbackServerCont
                 transform.error().withContext(fmt::format("slice {}", request->index())));
         }
         transform->provenance = pipeline::Provenance::Manual;
+        if (auto inverse = transform->affine().inverse(); !inverse) {  // e.g. a scale nudged to 0
+            return tl::unexpected(
+                inverse.error().withContext(fmt::format("slice {}", request->index())));
+        }
         auto reference = processedImage(parts_.store, *previous);
         auto moving = processedImage(parts_.store, *slice);
         if (!reference || !moving) {
@@ -457,7 +467,8 @@ grpc::ServerUnaryReactor* MicrovolService::SetTransform(grpc::CallbackServerCont
             return tl::unexpected(score.error());
         }
         transform->score = *score;
-        const ProcessingResult result{pipeline::toJson(*transform), "manual", *score, false};
+        const ProcessingResult result{pipeline::toJson(*transform), "manual", *score, false,
+                                      slice->zonesSource};
         if (auto ok = parts_.store.storeTransform(slice->id, result); !ok) {
             return ok;
         }

@@ -7,6 +7,7 @@ add_library(microvol_session STATIC
     session_cameras.cpp
     session_processor.cpp
     work_pool.cpp
+    zone_labels.cpp
 )
 target_link_libraries(microvol_session
     PUBLIC microvol_drivers microvol_core microvol_pipeline microvol_store)

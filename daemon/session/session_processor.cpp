@@ -2,9 +2,11 @@
 
 #include <fmt/format.h>
 
+#include "daemon/session/zone_labels.h"
 #include "pipeline/core/logging.h"
 #include "pipeline/io/image.h"
 #include "pipeline/register/warp.h"
+#include "pipeline/stages/zones.h"
 #include "pipeline/volume/slice_stack.h"
 
 namespace microvol::daemon {
@@ -63,6 +65,9 @@ void SessionProcessor::applyParameters() {
     thicknesses_.clear();
     warpedLabels_.clear();
     masks_.clear();
+    sources_.clear();
+    zoneLabels_.release();
+    zoneOrigin_ = -1;
     pixelSizeUm_ = 0;
 }
 
@@ -186,6 +191,72 @@ Status SessionProcessor::fixThreshold(const cv::Mat& raw, int index) {
     return {};
 }
 
+Result<SessionProcessor::Zoned> SessionProcessor::zonedImage(
+    const SliceRecord& slice, const Frame& frame, const cv::Mat& image,
+    const std::vector<pipeline::Transform2D>& toFirst) {
+    Zoned out{image, {}, "", -1};
+    if (!session_.processing.zones) {
+        return out;
+    }
+    const int index = slice.metadata.index;
+    const std::size_t n = warped_.size();  // the new slice's place in the stack
+    auto own = store_.zones(slice.id);
+    if (!own) {
+        return tl::unexpected(own.error());
+    }
+    std::optional<ZoneLabels> labels;
+    const cv::Mat raw = pipeline::viewOf(frame);
+    if (*own) {
+        auto mapped = zoneLabelsOf(**own, raw, session_.processing.zones->tableJson);
+        if (!mapped) {
+            return tl::unexpected(mapped.error().withContext(fmt::format("slice {}", index)));
+        }
+        labels = std::move(*mapped);
+        out.source = "own";
+        out.origin = index;
+    } else if (n > 0 && !zoneLabels_.empty()) {
+        // Slice n-1's zones in slice n's frame: slice n-1 -> first -> slice n.
+        auto firstToSlice = toFirst[n].affine().inverse();
+        if (!firstToSlice) {
+            return tl::unexpected(firstToSlice.error().withContext(fmt::format("slice {}", index)));
+        }
+        auto carried =
+            pipeline::warpToReference(zoneLabels_, firstToSlice->compose(toFirst[n - 1].affine()),
+                                      image.size(), {pipeline::Interpolation::Nearest, 0.0});
+        if (!carried) {
+            return tl::unexpected(carried.error().withContext(fmt::format("slice {}", index)));
+        }
+        labels = ZoneLabels{std::move(*carried), zoneTable_};
+        out.source = fmt::format("slice {}", zoneOrigin_);
+        out.origin = zoneOrigin_;
+    }
+    const bool none = !labels;
+    if (none) {
+        // No zones yet: the chain through an empty zone map all the same, so that every slice
+        // of a zoned session is gray with its nuclei marked alike (zones map gray levels; one
+        // volume has one pixel format).
+        auto table = session_.processing.zones->tableJson.empty()
+                         ? pipeline::zonePreset("table1", raw.depth() == CV_16U ? 16 : 8)
+                         : pipeline::parseZoneTable(session_.processing.zones->tableJson);
+        if (!table) {
+            return tl::unexpected(table.error().withContext("zones: table"));
+        }
+        labels = ZoneLabels{cv::Mat::zeros(raw.size(), CV_8UC1), *table};
+    }
+    // The chain again with the zones: they come before the merge of the nuclei (slice_chain.h).
+    const pipeline::ZoneInput input{labels->labels, labels->table};
+    auto processed = pipeline::processSlice(raw, chain_, index, &input);
+    if (!processed) {
+        return tl::unexpected(processed.error());
+    }
+    out.image = processed->image;
+    if (!none) {
+        out.labels = labels->labels;
+        zoneTable_ = labels->table;
+    }
+    return out;
+}
+
 void SessionProcessor::process(const SliceRecord& slice) {
     const int index = slice.metadata.index;
     auto frame = store_.readSlicePixels(slice);
@@ -242,12 +313,18 @@ void SessionProcessor::process(const SliceRecord& slice) {
     }
     const auto& toFirst = registrar.toFirst();
     const cv::Size canvas = warped_.empty() ? image.size() : warped_.front().size();
+    // Zones (after registration: a slice without outlines of its own takes its predecessor's,
+    // carried over through the registration between the two).
+    auto zoned = zonedImage(slice, *frame, image, toFirst);
+    if (!zoned) {
+        return fail(slice, zoned.error());
+    }
     // The slices the solve moved (within its window), then the new one.
     std::vector<cv::Mat> rewarped;
     std::vector<cv::Mat> rewarpedLabels;
     const std::size_t firstChanged = static_cast<std::size_t>(added->firstChanged);
     for (std::size_t i = firstChanged; i <= n; ++i) {
-        const cv::Mat& source = registrar.image(i);
+        const cv::Mat& source = i == n ? zoned->image : sources_[i];
         auto warped = pipeline::warpToReference(source, toFirst[i], canvas);
         if (!warped) {
             return fail(slice, warped.error());
@@ -268,6 +345,7 @@ void SessionProcessor::process(const SliceRecord& slice) {
     }
     ProcessingResult result;
     result.provenance = expert ? "manual" : "automatic";
+    result.zonesSource = zoned->source;
     if (added->links.empty()) {
         result.toPreviousJson = pipeline::toJson(pipeline::Transform2D{});
         result.score = 1.0;
@@ -308,10 +386,14 @@ void SessionProcessor::process(const SliceRecord& slice) {
     warped_.push_back(std::move(rewarped.back()));
     warpedLabels_.push_back(std::move(rewarpedLabels.back()));
     masks_.push_back(processed->mask);
+    sources_.push_back(zoned->image);
+    zoneLabels_ = zoned->labels;
+    zoneOrigin_ = zoned->origin;
     // Only the slices the solve may still move are re-warped (SeriesRegistrar): older masks go.
     const auto keep = static_cast<std::size_t>(registration_.stack.window) + 1;
     if (masks_.size() > keep) {
         masks_[masks_.size() - keep - 1].release();
+        sources_[sources_.size() - keep - 1].release();
     }
     sliceVersions_.push_back(nextVersion_);
     sliceIds_.push_back(slice.id);

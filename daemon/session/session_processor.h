@@ -102,6 +102,17 @@ class SessionProcessor {
   private:
     void run();
     void process(const SliceRecord& slice);
+    // The slice's image for the volume, with its tissue zones when the session maps them: its own
+    // stored outlines, else the previous slice's zones carried over through the registration
+    // (toFirst of both). Without zones: `image` itself.
+    struct Zoned {
+        cv::Mat image;
+        cv::Mat labels;      // the zone labels in the slice's frame; empty: none
+        std::string source;  // ProcessingResult::zonesSource
+        int origin = -1;     // the index of the slice whose outlines they are
+    };
+    Result<Zoned> zonedImage(const SliceRecord& slice, const Frame& frame, const cv::Mat& image,
+                             const std::vector<pipeline::Transform2D>& toFirst);
     // Segmentation without a threshold: Otsu's suggestion on this (the series' first) slice,
     // recorded in the session's processing and used from now on.
     Status fixThreshold(const cv::Mat& raw, int index);
@@ -137,6 +148,13 @@ class SessionProcessor {
     // segmentation.
     std::vector<cv::Mat> masks_;
     std::vector<cv::Mat> warpedLabels_;
+    // Each slice's image as it enters the volume (zoned when zones are on), kept like masks_.
+    std::vector<cv::Mat> sources_;
+    // The newest slice's zone labels (its frame), their table and the slice they come from: what
+    // the next slice without outlines of its own carries over.
+    cv::Mat zoneLabels_;
+    pipeline::ZoneTable zoneTable_;
+    int zoneOrigin_ = -1;
     double pixelSizeUm_ = 0;  // the first slice's: every slice of the volume must share it
     // Pairwise registrations made so far, by (moving, reference) slice id, valid for the
     // processing parameters `linksFor_`: a rebuild with the same parameters reuses them.

@@ -12,6 +12,7 @@
 #include "pipeline/io/image.h"
 #include "pipeline/io/image_file.h"
 #include "pipeline/stages/stain.h"
+#include "pipeline/stages/zones.h"
 
 namespace microvol::daemon {
 
@@ -82,6 +83,10 @@ constexpr const char* kMigrations[] = {
     R"sql(
     ALTER TABLE slices ADD COLUMN thickness_source TEXT NOT NULL DEFAULT 'unknown';
     ALTER TABLE slices ADD COLUMN pixel_size_source TEXT NOT NULL DEFAULT 'unknown';
+    )sql",
+    // 7: where each slice's tissue zones came from in the live chain.
+    R"sql(
+    ALTER TABLE slices ADD COLUMN zones_source TEXT NOT NULL DEFAULT '';
     )sql",
 };
 static_assert(std::size(kMigrations) == SliceStore::kSchemaVersion);
@@ -163,6 +168,9 @@ std::string processingJson(const ProcessingParameters& p) {
                      {"max_scale", p.bounds.maxScale}, {"max_anisotropy", p.bounds.maxAnisotropy},
                      {"max_skew", p.bounds.maxSkew},   {"mirror", p.considerMirror},
                      {"accept_score", p.acceptScore}};
+    if (p.zones) {
+        j["zones"] = {{"table", p.zones->tableJson}};
+    }
     if (p.segmentation) {
         const auto& g = *p.segmentation;
         j["segmentation"] = {{"channel", g.channel},
@@ -191,6 +199,11 @@ ProcessingParameters processingFrom(const std::string& text) {
         p.bounds.maxSkew = j.value("max_skew", p.bounds.maxSkew);
         p.considerMirror = j.value("mirror", p.considerMirror);
         p.acceptScore = j.value("accept_score", p.acceptScore);
+        if (j.contains("zones") && j["zones"].is_object()) {
+            ZoneParameters z;
+            z.tableJson = j["zones"].value("table", "");
+            p.zones = z;
+        }
         if (j.contains("segmentation") && j["segmentation"].is_object()) {
             const auto& g = j["segmentation"];
             SegmentationParameters s;
@@ -296,6 +309,15 @@ Result<SessionRecord> SliceStore::createSession(const SessionRecord& r) {
         return fail(ErrorCode::InvalidArgument, "session: magnification must be >= 0, got {}",
                     r.magnification);
     }
+    // Listed with every session: one huge string would make `session list` fail for everyone.
+    for (const auto& [name, value] :
+         {std::pair{"specimen", &r.specimen}, std::pair{"stain", &r.stain},
+          std::pair{"camera URI", &r.cameraUri}}) {
+        if (value->size() > kMaxSessionTextBytes) {
+            return fail(ErrorCode::InvalidArgument, "session: {} must be at most {} bytes, got {}",
+                        name, kMaxSessionTextBytes, value->size());
+        }
+    }
     std::lock_guard lock(mutex_);
     Statement s(db_,
                 "INSERT INTO sessions (specimen, stain, magnification, pixel_size_um, "
@@ -334,6 +356,15 @@ Status validate(const ProcessingParameters& p) {
     rules.acceptScore = p.acceptScore;
     if (auto ok = pipeline::validate(rules); !ok) {
         return tl::unexpected(ok.error().withContext("session parameters"));
+    }
+    if (p.zones && !p.zones->tableJson.empty()) {
+        auto table = pipeline::parseZoneTable(p.zones->tableJson);
+        if (!table) {
+            return tl::unexpected(table.error().withContext("session parameters: zones"));
+        }
+        if (auto ok = pipeline::validate(*table, 65535); !ok) {
+            return tl::unexpected(ok.error().withContext("session parameters: zones"));
+        }
     }
     if (const auto& g = p.segmentation) {
         if (g->threshold && (*g->threshold < 0 || *g->threshold > 65535)) {
@@ -474,7 +505,7 @@ Result<std::vector<SliceRecord>> SliceStore::slices(std::int64_t sessionId) cons
     Statement s(db_,
                 "SELECT id, slice_index, thickness_um, pixel_size_um, capture_time_ns, camera_id, "
                 "exposure_us, gain_db, bit_depth, sequence, file, status, notes, excluded, "
-                "thickness_source, pixel_size_source "
+                "thickness_source, pixel_size_source, zones_source "
                 "FROM slices WHERE session_id = ? ORDER BY slice_index;");
     s.bind(1, sessionId);
     std::vector<SliceRecord> out;
@@ -499,6 +530,7 @@ Result<std::vector<SliceRecord>> SliceStore::slices(std::int64_t sessionId) cons
         r.excluded = s.integer(13) != 0;
         r.metadata.thicknessSource = s.text(14);
         r.metadata.pixelSizeSource = s.text(15);
+        r.zonesSource = s.text(16);
         out.push_back(std::move(r));
     }
     return out;
@@ -631,7 +663,7 @@ Result<std::optional<ProcessingResult>> SliceStore::transform(std::int64_t slice
         return std::optional<ProcessingResult>{};
     }
     return std::optional<ProcessingResult>(
-        ProcessingResult{s.text(0), s.text(1), s.real(2), s.integer(3) != 0});
+        ProcessingResult{s.text(0), s.text(1), s.real(2), s.integer(3) != 0, ""});
 }
 
 Status SliceStore::storeTransform(std::int64_t sliceId, const ProcessingResult& result) {
@@ -658,8 +690,14 @@ Status SliceStore::recordProcessed(std::int64_t sliceId, const std::string& stat
     if (auto ok = exec(db_, "BEGIN IMMEDIATE;", "begin"); !ok) {
         return ok;
     }
-    Statement update(db_, "UPDATE slices SET status = ? WHERE id = ?;");
-    update.bind(1, status).bind(2, sliceId);
+    Statement update(db_, result ? "UPDATE slices SET status = ?, zones_source = ? WHERE id = ?;"
+                                 : "UPDATE slices SET status = ? WHERE id = ?;");
+    update.bind(1, status);
+    if (result) {
+        update.bind(2, result->zonesSource).bind(3, sliceId);
+    } else {
+        update.bind(2, sliceId);
+    }
     bool stored = update.step() == SQLITE_DONE && sqlite3_changes(db_) == 1;
     if (stored && result) {
         Statement upsert(db_,

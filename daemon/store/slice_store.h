@@ -39,6 +39,13 @@ struct SegmentationParameters {
     bool operator==(const SegmentationParameters&) const = default;
 };
 
+struct ZoneParameters {
+    std::string tableJson;  // the session's zone table (zones.h JSON); empty: each outline's own
+                            // table, else the paper's Table 1
+
+    bool operator==(const ZoneParameters&) const = default;
+};
+
 struct ProcessingParameters {
     int medianSize = 3;             // 0/1 = off, else odd
     std::string contrast = "none";  // none | stretch | equalize | clahe
@@ -50,6 +57,9 @@ struct ProcessingParameters {
     bool considerMirror = true;
     double acceptScore = pipeline::RegistrationParams{}.acceptScore;
     std::optional<SegmentationParameters> segmentation;  // unset: no segmentation
+    // Tissue zones in the live chain: each slice's own stored outlines, else the previous slice's
+    // carried over through their registration; unset: no zones.
+    std::optional<ZoneParameters> zones;
 
     bool operator==(const ProcessingParameters&) const = default;
 };
@@ -74,6 +84,9 @@ struct ProcessingResult {
     std::string provenance;      // "automatic" or "manual"
     double score = 0;
     bool needsReview = false;
+    // Where the slice's zones came from: "" none, "own" (its stored outlines), or "slice N"
+    // (carried over from slice N's outlines through the registrations).
+    std::string zonesSource;
 };
 
 // An expert's zone outlines for one slice, as given: QuPath GeoJSON text or a label PNG.
@@ -90,7 +103,8 @@ struct SliceRecord {
     std::filesystem::path file;  // absolute path of the raw TIFF
     std::string status = "captured";
     std::string notes;
-    bool excluded = false;  // left out of the volume by an expert
+    bool excluded = false;    // left out of the volume by an expert
+    std::string zonesSource;  // as ProcessingResult::zonesSource, once processed
 };
 
 // What an expert may change about a stored slice; unset fields stay as they are.
@@ -101,6 +115,7 @@ struct SliceUpdate {
 };
 
 inline constexpr std::size_t kMaxNotesBytes = 4096;
+inline constexpr std::size_t kMaxSessionTextBytes = 4096;  // specimen, stain, camera URI
 
 class SliceStore {
   public:
@@ -109,7 +124,7 @@ class SliceStore {
     static Result<std::unique_ptr<SliceStore>> open(const std::filesystem::path& dataDir);
     ~SliceStore();
 
-    static constexpr int kSchemaVersion = 6;
+    static constexpr int kSchemaVersion = 7;
     int schemaVersion() const;
 
     Result<SessionRecord> createSession(const SessionRecord& session);

@@ -11,6 +11,7 @@
 #include <thread>
 #include <tuple>
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -19,6 +20,8 @@
 #include "pipeline/export/ome_tiff.h"
 #include "pipeline/io/file_list.h"
 #include "pipeline/io/image_file.h"
+#include "pipeline/stages/zones.h"
+#include "pipeline/stages/zones_geojson.h"
 #include "tests/support/daemon_process.h"
 #include "tests/support/scratch.h"
 
@@ -552,6 +555,105 @@ TEST_F(LiveVolumeTest, ASegmentedSessionHasNucleiLabelsAndOneRecordedThreshold) 
     EXPECT_EQ(refused.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
     EXPECT_NE(refused.error_message().find("magenta"), std::string::npos)
         << refused.error_message();
+}
+
+// Purpose: tissue zones live. Outlines stored for slice 3 only reach slices 4, 5, 6 through
+// their registrations (a real section moved by known shifts per slice), land within a pixel of
+// where the known motion puts them, are not applied to slices 0-2, and the catalog says where
+// each slice's zones came from. Example failure: the outline copied at the same pixel position
+// into every slice (off by the sections' motion), or zones applied before they were drawn.
+TEST_F(LiveVolumeTest, ZonesReachLaterSlices) {
+    const cv::Mat base =
+        cv::imread((fs::path(MICROVOL_SAMPLE_SERIES) / "641_2002_2568_NM01_s064.png").string(),
+                   cv::IMREAD_COLOR);
+    ASSERT_FALSE(base.empty());
+    const fs::path camera = dir_ / "moving";
+    fs::create_directories(camera);
+    const auto shift = [](int k) { return cv::Point(3 * k, -2 * k); };  // slice k's content
+    for (int k = 0; k < 7; ++k) {
+        cv::Mat moved;
+        const cv::Mat m = (cv::Mat_<double>(2, 3) << 1, 0, shift(k).x, 0, 1, shift(k).y);
+        cv::warpAffine(base, moved, m, base.size(), cv::INTER_NEAREST, cv::BORDER_CONSTANT,
+                       cv::Scalar::all(255));
+        ASSERT_TRUE(cv::imwrite((camera / fmt::format("s{}.png", k)).string(), moved));
+    }
+    Daemon daemon(dir_.path() / "data");
+    ASSERT_TRUE(daemon.ready());
+    const std::string table = R"({"zones": [{"label": 1, "name": "lesion", "low": 0, "high": 0}]})";
+    v1::CreateSessionRequest create;
+    create.set_specimen("mouse brain");
+    create.set_pixel_size_um(kPixelSizeUm);
+    create.set_default_thickness_um(50);
+    create.set_camera_uri("replay:" + camera.string());
+    create.mutable_processing()->set_registration("rigid");
+    create.mutable_processing()->mutable_zones()->set_table_json(table);
+    v1::Session session;
+    ASSERT_TRUE(daemon.stub().CreateSession(context().get(), create, &session).ok());
+    EventLog log(daemon.stub(), session.id());
+    for (int k = 0; k < 4; ++k) {
+        ASSERT_TRUE(capture(daemon, session.id(), 50).ok());
+    }
+    ASSERT_TRUE(log.waitForSlices(4));
+    // The expert outlines a region on slice 3 (in slice 3's pixels) and stores it.
+    const auto rectangle = [](cv::Point o) {
+        return fmt::format(
+            R"({{"type": "FeatureCollection", "features": [{{"type": "Feature", "geometry":
+            {{"type": "Polygon", "coordinates": [[[{0}, {1}], [{2}, {1}], [{2}, {3}], [{0}, {3}],
+            [{0}, {1}]]]}}, "properties": {{"classification": {{"name": "lesion"}}}}}}]}})",
+            200 + o.x, 120 + o.y, 300 + o.x, 200 + o.y);
+    };
+    v1::MapZonesRequest outline;
+    outline.set_session_id(session.id());
+    outline.set_index(3);
+    outline.set_geojson(rectangle({0, 0}));
+    outline.set_table_json(table);
+    outline.set_store(true);
+    v1::ZonedSlice zoned;
+    ASSERT_TRUE(daemon.stub().MapZones(context().get(), outline, &zoned).ok());
+    for (int k = 4; k < 7; ++k) {
+        ASSERT_TRUE(capture(daemon, session.id(), 50).ok());
+    }
+    ASSERT_TRUE(log.waitForSlices(7));
+
+    v1::ListSlicesRequest list;
+    list.set_session_id(session.id());
+    v1::ListSlicesResponse listed;
+    ASSERT_TRUE(daemon.stub().ListSlices(context().get(), list, &listed).ok());
+    ASSERT_EQ(listed.slices_size(), 7);
+    for (int k = 0; k < 7; ++k) {
+        const std::string expected = k < 3 ? "" : (k == 3 ? "own" : "slice 3");
+        EXPECT_EQ(listed.slices(k).zones_source(), expected) << "slice " << k;
+    }
+    const std::string cli = std::string(MICROVOL_CLI) + " --socket " + daemon.socket();
+    const auto exported =
+        testing::runCommand(cli + " export --session " + std::to_string(session.id()) + " -o " +
+                            (dir_ / "zoned.ome.tif"));
+    ASSERT_EQ(exported.exitCode, 0) << exported.output;
+    auto volume = pipeline::readOmeTiff(dir_ / "zoned.ome.tif");
+    ASSERT_TRUE(volume) << volume.error().message();
+    ASSERT_EQ(volume->depth(), 7);
+    // In the volume (slice 0's frame) the outline sits where slice 3's content came from: shifted
+    // back by slice 3's motion, and the same for every slice that carries it.
+    auto zoneTable = pipeline::parseZoneTable(table);
+    ASSERT_TRUE(zoneTable);
+    auto truth = pipeline::rasterizeGeoJson(rectangle(-shift(3)), *zoneTable, base.size());
+    ASSERT_TRUE(truth);
+    const cv::Mat expected = truth->labels > 0;
+    const int perimeter = 2 * (100 + 80);
+    for (int z = 0; z < 7; ++z) {
+        const cv::Mat black = volume->slice(z) == 0;
+        cv::Mat differ;
+        cv::bitwise_xor(black, expected, differ);
+        if (z < 3) {
+            EXPECT_LT(cv::countNonZero(black), 50) << "slice " << z << " got zones before they "
+                                                   << "were drawn";
+            continue;
+        }
+        // Within a pixel: at most one boundary pixel's worth of disagreement all round.
+        EXPECT_LE(cv::countNonZero(differ), perimeter) << "slice " << z;
+        EXPECT_GT(cv::countNonZero(black & expected), 0.9 * cv::countNonZero(expected))
+            << "slice " << z;
+    }
 }
 
 // Purpose: a live OME-Zarr export grows while replay capture runs, and an independent reader

@@ -205,6 +205,16 @@ TEST_F(RemoteAccessTest, PlaintextTcpIsRefusedAtStartup) {
     EXPECT_NE(badRole.output.find("role must be viewer or operator, got 'admin'"),
               std::string::npos)
         << badRole.output;
+    // A role given as a mapping: an error naming it and exit 2, not an abort.
+    std::ofstream(dir_.path() / "bad-tokens.yaml")
+        << "tokens:\n  - name: x\n    role: {operator: 1}\n    sha256: " << std::string(64, 'a')
+        << "\n";
+    const auto mappedRole = testing::runCommand(std::string(MICROVOLD) + " --config " +
+                                                (dir_.path() / "bad.yaml").string() +
+                                                " --data-dir " + dir_.path().string());
+    EXPECT_EQ(mappedRole.exitCode, 2) << mappedRole.output;
+    EXPECT_NE(mappedRole.output.find("role must be a plain string"), std::string::npos)
+        << mappedRole.output;
 }
 
 }  // namespace

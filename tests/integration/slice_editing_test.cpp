@@ -3,6 +3,7 @@
 // segmentation preview, zones, registration and the blink comparator; continuous capture with
 // dropped frames; and the one-capturing-client-per-session rule.
 
+#include <cmath>
 #include <fstream>
 #include <sstream>
 
@@ -321,6 +322,24 @@ TEST_F(SliceEditingTest, ImportPreviewZonesRegistrationBlink) {
     const auto stored = nlohmann::json::parse(registration.transform_json());
     EXPECT_DOUBLE_EQ(stored["tx"].get<double>(), 3.0);
     EXPECT_DOUBLE_EQ(stored["ty"].get<double>(), -2.0);
+    // Nudges: a NaN increment is refused (it once stored a null matrix), a real one adds up.
+    v1::SetTransformRequest nudge;
+    nudge.set_session_id(session);
+    nudge.set_index(1);
+    nudge.mutable_nudge()->set_rotation_deg(std::nan(""));
+    const auto nan = daemon_.stub().SetTransform(context().get(), nudge, &registration);
+    EXPECT_EQ(nan.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(nan.error_message().find("slice 1: nudge rotation_deg must be a finite number"),
+              std::string::npos)
+        << nan.error_message();
+    nudge.mutable_nudge()->set_rotation_deg(0);
+    nudge.mutable_nudge()->set_scale_x(-1);  // scale_x 1 -> 0: singular
+    EXPECT_EQ(daemon_.stub().SetTransform(context().get(), nudge, &registration).error_code(),
+              grpc::StatusCode::INVALID_ARGUMENT);
+    nudge.mutable_nudge()->set_scale_x(0);
+    nudge.mutable_nudge()->set_tx(1);
+    ASSERT_TRUE(daemon_.stub().SetTransform(context().get(), nudge, &registration).ok());
+    EXPECT_DOUBLE_EQ(nlohmann::json::parse(registration.transform_json())["tx"].get<double>(), 4.0);
 
     v1::BlinkSlicesRequest blink;
     blink.set_session_id(session);

@@ -61,6 +61,10 @@ TEST(DaemonConfig, StrictAboutKeysTypesAndSyntax) {
     ASSERT_FALSE(malformed);
     EXPECT_NE(malformed.error().message().find("malformed YAML"), std::string::npos);
     EXPECT_FALSE(parseConfig("- a list\n", "test.yaml"));
+    // A complex key (YAML's "? " form) is refused, not thrown (was SIGABRT at startup).
+    auto complex = parseConfig("? [data_dir]\n: /x\n", "test.yaml");
+    ASSERT_FALSE(complex);
+    EXPECT_EQ(complex.error().message(), "test.yaml: every key must be a plain name");
     auto empty = parseConfig("", "test.yaml");
     ASSERT_TRUE(empty);
     EXPECT_EQ(empty->logLevel, "info");

@@ -133,6 +133,12 @@ TEST_F(Store, BadInputIsRefusedAndLeavesNothingBehind) {
     auto badSession = session();
     badSession.defaultThicknessUm = 0;
     EXPECT_FALSE((*store)->createSession(badSession));
+    auto huge = session();
+    huge.specimen = std::string(30u << 20, 'x');  // once made `session list` fail for everyone
+    auto refused = (*store)->createSession(huge);
+    ASSERT_FALSE(refused);
+    EXPECT_EQ(refused.error().message(),
+              "session: specimen must be at most 4096 bytes, got 31457280");
 }
 
 TEST_F(Store, ForeignOrNewerCatalogsAreRefused) {

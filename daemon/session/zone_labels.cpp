@@ -1,0 +1,43 @@
+#include "daemon/session/zone_labels.h"
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "pipeline/stages/zones_geojson.h"
+
+namespace microvol::daemon {
+
+Result<ZoneLabels> zoneLabelsOf(const ZoneRecord& record, const cv::Mat& image,
+                                const std::string& tableJson) {
+    const std::string& json = tableJson.empty() ? record.tableJson : tableJson;
+    auto table = json.empty() ? pipeline::zonePreset("table1", image.depth() == CV_16U ? 16 : 8)
+                              : pipeline::parseZoneTable(json);
+    if (!table) {
+        return tl::unexpected(table.error().withContext("zones: table"));
+    }
+    ZoneLabels out{{}, *table};
+    if (record.kind == "geojson") {
+        auto raster = pipeline::rasterizeGeoJson(record.regions, *table, image.size());
+        if (!raster) {
+            return tl::unexpected(raster.error().withContext("zones"));
+        }
+        out.labels = raster->labels;
+        return out;
+    }
+    const cv::Mat raw(1, static_cast<int>(record.regions.size()), CV_8UC1,
+                      const_cast<char*>(record.regions.data()));
+    try {
+        out.labels = record.regions.empty() ? cv::Mat() : cv::imdecode(raw, cv::IMREAD_UNCHANGED);
+    } catch (const cv::Exception&) {
+        out.labels.release();
+    }
+    if (out.labels.empty()) {
+        return fail(ErrorCode::InvalidArgument, "zones: the label image does not decode");
+    }
+    if (out.labels.size() != image.size()) {
+        return fail(ErrorCode::InvalidArgument, "zones: the label image is {}x{}, the slice {}x{}",
+                    out.labels.cols, out.labels.rows, image.cols, image.rows);
+    }
+    return out;
+}
+
+}  // namespace microvol::daemon
