@@ -79,6 +79,11 @@ def main():
         except grpc.RpcError as e:
             assert e.code() == grpc.StatusCode.INVALID_ARGUMENT, e.code()
             assert "minimum scale" in e.details(), e.details()
+        # The paper's chain: nuclei segmentation (no threshold: Otsu on the first slice, then
+        # recorded) and tissue zones, given as plain dicts.
+        chain = c.set_processing(session, segmentation={"min_size": 20}, zones={})
+        assert chain["processing"]["segmentation"]["min_size"] == 20, chain
+        assert "zones" in chain["processing"], chain
     print("ok")
 
 

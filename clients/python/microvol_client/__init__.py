@@ -72,7 +72,10 @@ class Client:
     def set_processing(self, session, **parameters):
         """Replaces a session's processing parameters and rebuilds its volume; `parameters` are
         ProcessingParameters fields (median, contrast, registration, min_scale, max_scale,
-        max_anisotropy, max_skew, mirror, accept_score); those not given get their defaults.
+        max_anisotropy, max_skew, mirror, accept_score, segmentation, zones); those not given
+        get their defaults. segmentation and zones take dicts of their fields, e.g.
+        segmentation={"min_size": 20} (threshold unset: Otsu on the first slice, recorded),
+        zones={"table_json": open("zones.json").read()} or zones={} (each outline's table).
         Returns the session as a dict."""
         request = v1.SetProcessingRequest(session_id=session,
                                           processing=v1.ProcessingParameters(**parameters))
