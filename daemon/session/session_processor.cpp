@@ -167,13 +167,13 @@ Status SessionProcessor::fixThreshold(const cv::Mat& raw, int index) {
     // The enhanced slice (the chain without segmentation) is what the threshold applies to.
     pipeline::SliceChainParams enhance = chain_;
     enhance.segment.reset();
-    auto enhanced = pipeline::processSlice(raw, enhance, index);
+    auto enhanced = pipeline::prepareSlice(raw, enhance, index);
     if (!enhanced) {
         return tl::unexpected(enhanced.error());
     }
     auto& segmentation = *session_.processing.segmentation;
     auto channel = pipeline::parseGrayChannel(segmentation.channel);
-    auto otsu = channel ? pipeline::suggestThreshold(enhanced->image, *channel)
+    auto otsu = channel ? pipeline::suggestThreshold(enhanced->enhanced, *channel)
                         : Result<int>(tl::unexpected(channel.error()));
     if (!otsu) {
         return tl::unexpected(otsu.error());
@@ -192,7 +192,7 @@ Status SessionProcessor::fixThreshold(const cv::Mat& raw, int index) {
 }
 
 Result<SessionProcessor::Zoned> SessionProcessor::zonedImage(
-    const SliceRecord& slice, const Frame& frame, const cv::Mat& image,
+    const SliceRecord& slice, const pipeline::PreparedSlice& prepared, const cv::Mat& image,
     const std::vector<pipeline::Transform2D>& toFirst) {
     Zoned out{image, {}, "", -1};
     if (!session_.processing.zones) {
@@ -205,9 +205,8 @@ Result<SessionProcessor::Zoned> SessionProcessor::zonedImage(
         return tl::unexpected(own.error());
     }
     std::optional<ZoneLabels> labels;
-    const cv::Mat raw = pipeline::viewOf(frame);
     if (*own) {
-        auto mapped = zoneLabelsOf(**own, raw, session_.processing.zones->tableJson);
+        auto mapped = zoneLabelsOf(**own, prepared.enhanced, session_.processing.zones->tableJson);
         if (!mapped) {
             return tl::unexpected(mapped.error().withContext(fmt::format("slice {}", index)));
         }
@@ -235,17 +234,16 @@ Result<SessionProcessor::Zoned> SessionProcessor::zonedImage(
         // No zones yet: the chain through an empty zone map all the same, so that every slice
         // of a zoned session is gray with its nuclei marked alike (zones map gray levels; one
         // volume has one pixel format).
-        auto table = session_.processing.zones->tableJson.empty()
-                         ? pipeline::zonePreset("table1", raw.depth() == CV_16U ? 16 : 8)
-                         : pipeline::parseZoneTable(session_.processing.zones->tableJson);
+        auto table = zoneTableFor(session_.processing.zones->tableJson, prepared.enhanced);
         if (!table) {
-            return tl::unexpected(table.error().withContext("zones: table"));
+            return tl::unexpected(table.error());
         }
-        labels = ZoneLabels{cv::Mat::zeros(raw.size(), CV_8UC1), *table};
+        labels = ZoneLabels{cv::Mat::zeros(image.size(), CV_8UC1), *table};
     }
-    // The chain again with the zones: they come before the merge of the nuclei (slice_chain.h).
+    // The slice finished again, with the zones: they come before the merge of the nuclei
+    // (slice_chain.h); median, contrast and segmentation are not run again.
     const pipeline::ZoneInput input{labels->labels, labels->table};
-    auto processed = pipeline::processSlice(raw, chain_, index, &input);
+    auto processed = pipeline::finishSlice(prepared, chain_, index, &input);
     if (!processed) {
         return tl::unexpected(processed.error());
     }
@@ -268,7 +266,11 @@ void SessionProcessor::process(const SliceRecord& slice) {
             return fail(slice, ok.error().withContext("segmentation threshold"));
         }
     }
-    auto processed = pipeline::processSlice(pipeline::viewOf(*frame), chain_, index);
+    auto prepared = pipeline::prepareSlice(pipeline::viewOf(*frame), chain_, index);
+    if (!prepared) {
+        return fail(slice, prepared.error());
+    }
+    auto processed = pipeline::finishSlice(*prepared, chain_, index);
     if (!processed) {
         return fail(slice, processed.error());
     }
@@ -315,7 +317,7 @@ void SessionProcessor::process(const SliceRecord& slice) {
     const cv::Size canvas = warped_.empty() ? image.size() : warped_.front().size();
     // Zones (after registration: a slice without outlines of its own takes its predecessor's,
     // carried over through the registration between the two).
-    auto zoned = zonedImage(slice, *frame, image, toFirst);
+    auto zoned = zonedImage(slice, *prepared, image, toFirst);
     if (!zoned) {
         return fail(slice, zoned.error());
     }

@@ -111,7 +111,8 @@ class SessionProcessor {
         std::string source;  // ProcessingResult::zonesSource
         int origin = -1;     // the index of the slice whose outlines they are
     };
-    Result<Zoned> zonedImage(const SliceRecord& slice, const Frame& frame, const cv::Mat& image,
+    Result<Zoned> zonedImage(const SliceRecord& slice, const pipeline::PreparedSlice& prepared,
+                             const cv::Mat& image,
                              const std::vector<pipeline::Transform2D>& toFirst);
     // Segmentation without a threshold: Otsu's suggestion on this (the series' first) slice,
     // recorded in the session's processing and used from now on.

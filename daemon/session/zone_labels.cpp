@@ -6,13 +6,21 @@
 
 namespace microvol::daemon {
 
-Result<ZoneLabels> zoneLabelsOf(const ZoneRecord& record, const cv::Mat& image,
-                                const std::string& tableJson) {
-    const std::string& json = tableJson.empty() ? record.tableJson : tableJson;
-    auto table = json.empty() ? pipeline::zonePreset("table1", image.depth() == CV_16U ? 16 : 8)
-                              : pipeline::parseZoneTable(json);
+Result<pipeline::ZoneTable> zoneTableFor(const std::string& tableJson, const cv::Mat& image) {
+    auto table = tableJson.empty()
+                     ? pipeline::zonePreset("table1", image.depth() == CV_16U ? 16 : 8)
+                     : pipeline::parseZoneTable(tableJson);
     if (!table) {
         return tl::unexpected(table.error().withContext("zones: table"));
+    }
+    return table;
+}
+
+Result<ZoneLabels> zoneLabelsOf(const ZoneRecord& record, const cv::Mat& image,
+                                const std::string& tableJson) {
+    auto table = zoneTableFor(tableJson.empty() ? record.tableJson : tableJson, image);
+    if (!table) {
+        return tl::unexpected(table.error());
     }
     ZoneLabels out{{}, *table};
     if (record.kind == "geojson") {

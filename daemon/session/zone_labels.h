@@ -18,6 +18,10 @@ struct ZoneLabels {
     pipeline::ZoneTable table;
 };
 
+// The zone table `tableJson` (zones.h JSON), or the paper's Table 1 at the image's depth when
+// empty.
+Result<pipeline::ZoneTable> zoneTableFor(const std::string& tableJson, const cv::Mat& image);
+
 // The outlines of `record` (GeoJSON rasterized, or the label PNG decoded) for an image like
 // `image`, with `tableJson` when given, else the record's own table, else the paper's Table 1 at
 // the image's depth. Errors name the part: "zones: table: ...", "zones: GeoJSON feature 2: ...".

@@ -4,32 +4,44 @@
 
 namespace microvol::pipeline {
 
-Result<ProcessedSlice> processSlice(const cv::Mat& raw, const SliceChainParams& params,
-                                    int sliceIndex, const ZoneInput* zones) {
-    const auto inSlice = [sliceIndex](const Error& e) {
-        return e.withContext(fmt::format("slice {}", sliceIndex));
-    };
+namespace {
+
+Error inSlice(const Error& e, int sliceIndex) {
+    return e.withContext(fmt::format("slice {}", sliceIndex));
+}
+
+}  // namespace
+
+Result<PreparedSlice> prepareSlice(const cv::Mat& raw, const SliceChainParams& params,
+                                   int sliceIndex) {
     auto filtered = median(raw, params.median);
     if (!filtered) {
-        return tl::unexpected(inSlice(filtered.error()));
+        return tl::unexpected(inSlice(filtered.error(), sliceIndex));
     }
     auto enhanced = contrast(*filtered, params.contrast);
     if (!enhanced) {
-        return tl::unexpected(inSlice(enhanced.error()));
+        return tl::unexpected(inSlice(enhanced.error(), sliceIndex));
     }
-    ProcessedSlice result;
+    PreparedSlice prepared{std::move(*enhanced), {}};
     if (params.segment) {
-        auto mask = segmentNuclei(*enhanced, *params.segment);
+        auto mask = segmentNuclei(prepared.enhanced, *params.segment);
         if (!mask) {
-            return tl::unexpected(inSlice(mask.error()));
+            return tl::unexpected(inSlice(mask.error(), sliceIndex));
         }
-        result.mask = std::move(*mask);
+        prepared.mask = std::move(*mask);
     }
-    cv::Mat base = *enhanced;
+    return prepared;
+}
+
+Result<ProcessedSlice> finishSlice(const PreparedSlice& prepared, const SliceChainParams& params,
+                                   int sliceIndex, const ZoneInput* zones) {
+    ProcessedSlice result;
+    result.mask = prepared.mask;
+    cv::Mat base = prepared.enhanced;
     if (zones != nullptr) {
-        auto zoned = mapZones(*enhanced, zones->labels, zones->table);
+        auto zoned = mapZones(prepared.enhanced, zones->labels, zones->table);
         if (!zoned) {
-            return tl::unexpected(inSlice(zoned.error()));
+            return tl::unexpected(inSlice(zoned.error(), sliceIndex));
         }
         base = std::move(*zoned);
     }
@@ -41,10 +53,19 @@ Result<ProcessedSlice> processSlice(const cv::Mat& raw, const SliceChainParams& 
     merge.sliceIndex = sliceIndex;
     auto merged = mergeMask(base, result.mask, merge);
     if (!merged) {
-        return tl::unexpected(inSlice(merged.error()));
+        return tl::unexpected(inSlice(merged.error(), sliceIndex));
     }
     result.image = std::move(*merged);
     return result;
+}
+
+Result<ProcessedSlice> processSlice(const cv::Mat& raw, const SliceChainParams& params,
+                                    int sliceIndex, const ZoneInput* zones) {
+    auto prepared = prepareSlice(raw, params, sliceIndex);
+    if (!prepared) {
+        return tl::unexpected(prepared.error());
+    }
+    return finishSlice(*prepared, params, sliceIndex, zones);
 }
 
 }  // namespace microvol::pipeline

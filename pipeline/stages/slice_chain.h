@@ -39,4 +39,17 @@ struct ProcessedSlice {
 Result<ProcessedSlice> processSlice(const cv::Mat& raw, const SliceChainParams& params,
                                     int sliceIndex, const ZoneInput* zones = nullptr);
 
+// The same chain in two halves, for a caller that finishes one slice more than once (the
+// daemon maps zones only after registering the slice without them): prepareSlice runs median,
+// contrast and the segmentation, finishSlice the zones and the merge. processSlice(raw, p, i, z)
+// equals finishSlice(*prepareSlice(raw, p, i), p, i, z).
+struct PreparedSlice {
+    cv::Mat enhanced;  // after median and contrast
+    cv::Mat mask;      // 0/255 nuclei mask; empty without segmentation
+};
+Result<PreparedSlice> prepareSlice(const cv::Mat& raw, const SliceChainParams& params,
+                                   int sliceIndex);
+Result<ProcessedSlice> finishSlice(const PreparedSlice& prepared, const SliceChainParams& params,
+                                   int sliceIndex, const ZoneInput* zones = nullptr);
+
 }  // namespace microvol::pipeline

@@ -299,7 +299,12 @@ TEST(Elastic, BadInputGivesAnErrorOrNoField) {
     EXPECT_FALSE(blank->elastic);
     const cv::Mat tiny(4, 4, CV_8UC1, cv::Scalar(100));
     auto small = refineElastic(tiny, tiny, Transform2D());
-    EXPECT_TRUE(small || !small.error().message().empty());
+    if (small) {
+        EXPECT_FALSE(small->elastic) << "a flat 4x4 image has nothing to refine";
+    } else {
+        EXPECT_NE(small.error().message().find("elastic"), std::string::npos)
+            << small.error().message();
+    }
     EXPECT_FALSE(refineElastic(cv::Mat(), glass, Transform2D()));
     EXPECT_FALSE(refineElastic(glass, glass, Transform2D(cv::Matx23d(1, 2, 0, 2, 4, 0))));
     ElasticParams wrong;
