@@ -1,7 +1,8 @@
 // The daemon end to end, through the real microvold on a Unix socket:
 //   BM_Ingest: the 35 sample sections captured through a replay camera and processed into the
 //     live volume (capture, store, 2D chain, registration, new volume version per slice), as
-//     slices/s from the first capture until the volume holds all of them;
+//     slices/s from the first capture until the volume holds all of them; /whole_chain:1 with
+//     the paper's whole chain per session (nuclei segmentation and tissue zones);
 //   BM_RenderLatency: one 512x512 Drebin render of that volume per iteration, from 1, 4 and 16
 //     client threads at once: the mean time per render as each client sees it, queueing behind
 //     the others included (the daemon renders two at a time, each over all cores).
@@ -36,8 +37,14 @@ struct LiveDaemon {
     std::unique_ptr<testing::Daemon> daemon;
     std::int64_t session = 0;
 
-    std::int64_t newSession() {
+    // `wholeChain`: the paper's whole chain (nuclei segmentation at Otsu's threshold, tissue
+    // zones with the paper's Table 1) instead of the median alone.
+    std::int64_t newSession(bool wholeChain = false) {
         v1::CreateSessionRequest request;
+        if (wholeChain) {
+            request.mutable_processing()->mutable_segmentation()->set_min_size(10);
+            request.mutable_processing()->mutable_zones();
+        }
         request.set_specimen("bench");
         request.set_pixel_size_um(4);
         request.set_default_thickness_um(50);
@@ -81,20 +88,30 @@ LiveDaemon& live() {
     return instance;
 }
 
+// state.range(0) = 1: sessions with the whole chain (segmentation and zones).
 void BM_Ingest(benchmark::State& state) {
     auto& d = live();
+    const bool wholeChain = state.range(0) != 0;
     for (auto _ : state) {
-        const std::int64_t id = d.newSession();
+        const std::int64_t id = d.newSession(wholeChain);
         if (!d.ingest(id)) {
             state.SkipWithError("ingest failed");
             return;
         }
-        d.session = id;
+        if (!wholeChain) {
+            d.session = id;  // the render benchmarks' volume
+        }
     }
     state.counters["slices/s"] = benchmark::Counter(double(kSlices) * double(state.iterations()),
                                                     benchmark::Counter::kIsRate);
 }
-BENCHMARK(BM_Ingest)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
+BENCHMARK(BM_Ingest)
+    ->ArgName("whole_chain")
+    ->Arg(0)
+    ->Arg(1)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->Iterations(3);
 
 void BM_RenderLatency(benchmark::State& state) {
     auto& d = live();

@@ -90,12 +90,18 @@ void BM_Clahe(benchmark::State& state, Shape shape) {
     runStage(state, shape, [&](const cv::Mat& im) { return *contrast(im, p); });
 }
 
+// Four horizontal bands as zone labels 1-4 (the paper's Table 1 has four regions).
+cv::Mat bandLabels(cv::Size size) {
+    cv::Mat labels(size, CV_8U);
+    for (int y = 0; y < labels.rows; ++y) {
+        labels.row(y).setTo(cv::Scalar(1 + 4 * y / labels.rows));
+    }
+    return labels;
+}
+
 void BM_Zones(benchmark::State& state, Shape shape) {
     const cv::Mat& image = sectionFor(shape);
-    cv::Mat labels(image.size(), CV_8U);
-    for (int y = 0; y < labels.rows; ++y) {
-        labels.row(y).setTo(cv::Scalar(1 + 4 * y / labels.rows));  // four horizontal bands
-    }
+    const cv::Mat labels = bandLabels(image.size());
     const auto table = *zonePreset("table1", image.depth() == CV_16U ? 16 : 8);
     runStage(state, shape, [&](const cv::Mat& im) { return *mapZones(im, labels, table); });
 }
@@ -119,9 +125,11 @@ void BM_Chain(benchmark::State& state, Shape shape) {
     runStage(state, shape, [&](const cv::Mat& im) { return processSlice(im, p, 1)->image; });
 }
 
-// Slices per second with one slice per task on all cores (state.range(0) threads).
+// Slices per second with one slice per task on all cores (state.range(0) threads); with
+// state.range(1) = 1 the whole chain of the paper, tissue zones (four bands, Table 1) included.
 void BM_ChainThroughput(benchmark::State& state, Shape shape) {
     const int threads = static_cast<int>(state.range(0));
+    const bool zoned = state.range(1) != 0;
     cv::setNumThreads(1);
     constexpr int kBatch = 16;
     std::vector<cv::Mat> slices;
@@ -131,11 +139,14 @@ void BM_ChainThroughput(benchmark::State& state, Shape shape) {
                 .image);
     }
     const SliceChainParams p = chainParams(shape);
+    const ZoneInput zones{bandLabels(slices.front().size()),
+                          *zonePreset("table1", slices.front().depth() == CV_16U ? 16 : 8)};
     tbb::task_arena arena(threads);
     for (auto _ : state) {
         arena.execute([&] {
             tbb::parallel_for(0, kBatch, [&](int i) {
-                benchmark::DoNotOptimize(processSlice(slices[static_cast<std::size_t>(i)], p, i));
+                benchmark::DoNotOptimize(processSlice(slices[static_cast<std::size_t>(i)], p, i,
+                                                      zoned ? &zones : nullptr));
             });
         });
     }
@@ -159,8 +170,8 @@ void registerAll() {
         benchmark::RegisterBenchmark(("BM_Chain" + suffix).c_str(), BM_Chain, shape);
         benchmark::RegisterBenchmark(("BM_ChainThroughput" + suffix).c_str(), BM_ChainThroughput,
                                      shape)
-            ->Arg(1)
-            ->Arg(2)
+            ->ArgsProduct({{1, 2}, {0, 1}})
+            ->ArgNames({"threads", "zones"})
             ->UseRealTime();
     }
 }

@@ -34,6 +34,7 @@ add_library(microvol_pipeline STATIC
     stages/stain.cpp
     stages/zones.cpp
     stages/zones_geojson.cpp
+    volume/label_colours.cpp
     volume/slice_stack.cpp
     volume/volume.cpp
 )

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Installs every Debian 12 package that microvol's build, tests, demo and benchmarks need.
+# Installs every Debian 12 package that microvol's build, tests, demo and benchmarks need, and
+# the npm packages of tests/tools/ngff (from its lock file).
 # Idempotent and non-interactive: packages already present are left alone, and `apt-get update`
 # runs only when something is missing (and at most once).
 set -euo pipefail
@@ -28,7 +29,12 @@ packages=(
   # zarr and numcodecs: OME-Zarr; meshio: PLY/STL meshes)
   python3 python3-numpy python3-opencv python3-tifffile python3-zarr python3-numcodecs
   python3-meshio
+  # Node.js: the second OME-Zarr reader (npm @fideus-labs/ngff-zarr, pinned in tests/tools/ngff)
+  nodejs
 )
+# npm comes with Node.js from other sources (NodeSource's package provides it); Debian's own
+# nodejs needs Debian's npm.
+command -v npm >/dev/null 2>&1 || packages+=(npm)
 
 missing=()
 for p in "${packages[@]}"; do
@@ -39,12 +45,19 @@ done
 
 if [ ${#missing[@]} -eq 0 ]; then
   echo "setup: all ${#packages[@]} packages present"
-  exit 0
+else
+  echo "setup: installing ${missing[*]}"
+  sudo_cmd=()
+  [ "$(id -u)" -eq 0 ] || sudo_cmd=(sudo)
+  export DEBIAN_FRONTEND=noninteractive
+  "${sudo_cmd[@]}" apt-get update -q
+  "${sudo_cmd[@]}" apt-get install -y -q --no-install-recommends "${missing[@]}"
 fi
 
-echo "setup: installing ${missing[*]}"
-sudo_cmd=()
-[ "$(id -u)" -eq 0 ] || sudo_cmd=(sudo)
-export DEBIAN_FRONTEND=noninteractive
-"${sudo_cmd[@]}" apt-get update -q
-"${sudo_cmd[@]}" apt-get install -y -q --no-install-recommends "${missing[@]}"
+# The npm packages the tests use, exactly as locked; again only when the lock file changed.
+ngff="$(dirname "$0")/../tests/tools/ngff"
+if ! cmp -s "$ngff/package-lock.json" "$ngff/node_modules/.microvol-installed-lock"; then
+  echo "setup: installing the npm packages of tests/tools/ngff"
+  (cd "$ngff" && npm ci --ignore-scripts --no-audit --no-fund --loglevel=error)
+  cp "$ngff/package-lock.json" "$ngff/node_modules/.microvol-installed-lock"
+fi

@@ -82,7 +82,14 @@ add_executable(microvol_volume_tests
     unit/render_test.cpp
     unit/volume_test.cpp
 )
-target_link_libraries(microvol_volume_tests PRIVATE microvol_test_support GTest::gtest_main)
+target_link_libraries(microvol_volume_tests PRIVATE
+    microvol_test_support
+    nlohmann_json::nlohmann_json
+    GTest::gtest_main
+)
+# The npm OME-Zarr reader the export test checks with (installed there by scripts/setup.sh).
+target_compile_definitions(microvol_volume_tests PRIVATE
+    MICROVOL_NGFF_TOOL_DIR="${CMAKE_CURRENT_SOURCE_DIR}/tools/ngff")
 # The Phong test drives the renderer's 8-lane vectors directly (inline, never across an ABI
 # boundary), as pipeline/render/renderer.cpp does.
 set_source_files_properties(unit/phong_test.cpp PROPERTIES COMPILE_OPTIONS "-Wno-psabi")

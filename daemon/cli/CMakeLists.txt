@@ -14,6 +14,7 @@ add_executable(microvol
     registration_options.cpp
     report.cpp
     segment_command.cpp
+    series_zones.cpp
     slice_commands.cpp
     token_command.cpp
     volume_commands.cpp

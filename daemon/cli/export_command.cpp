@@ -35,8 +35,7 @@ struct ExportOptions {
     double level = 128;
     std::string inside = "below";
     int label = 0;
-    std::string labels;  // offline: a label volume (OME-TIFF) for --source labels
-    int chunk = 256;     // OME-Zarr
+    int chunk = 256;  // OME-Zarr
     bool live = false;
     std::uint64_t untilSlices = 0;
 };
@@ -91,15 +90,6 @@ int exportOffline(const ExportOptions& o, pipeline::ExportFormat format,
     auto volume = pipeline::readOmeTiff(o.volume);
     if (!volume) {
         return reportError(kName, volume.error().withContext(o.volume));
-    }
-    if (!o.labels.empty()) {
-        auto labels = pipeline::readOmeTiff(o.labels);
-        if (!labels) {
-            return reportError(kName, labels.error().withContext(o.labels));
-        }
-        if (auto ok = pipeline::attachLabels(*volume, *labels); !ok) {
-            return reportError(kName, ok.error());
-        }
     }
     nlohmann::json result{{"output", o.output}, {"format", pipeline::exportFormatName(format)}};
     if (const auto meshFormat = pipeline::meshFormatOf(format)) {
@@ -254,10 +244,6 @@ int runExport(const ExportOptions& o) {
     if (!mesh) {
         return reportError(kName, mesh.error());
     }
-    if (!o.labels.empty() && o.volume.empty()) {
-        return reportError(
-            kName, Error(ErrorCode::InvalidArgument, "--labels works offline, with a volume file"));
-    }
     if (o.live && (!o.volume.empty() || *format != pipeline::ExportFormat::OmeZarr)) {
         return reportError(kName, Error(ErrorCode::InvalidArgument,
                                         "--live needs --session and the ome-zarr format"));
@@ -286,15 +272,14 @@ Command addExportCommand(CLI::App& app) {
                   "OME-Zarr from a session: keep appending slices as they join the volume");
     sub->add_option("--until-slices", o->untilSlices,
                     "With --live: finish once the store holds this many slices");
-    sub->add_option("--source", o->source, "Mesh: density (an iso-surface) or labels")
+    sub->add_option("--source", o->source,
+                    "Mesh: density (an iso-surface), labels (the nuclei) or zones")
         ->capture_default_str();
     sub->add_option("--iso", o->level, "Mesh: iso level, gray 0-255")->capture_default_str();
     sub->add_option("--inside", o->inside, "Mesh: which side of the level is inside, below|above")
         ->capture_default_str();
-    sub->add_option("--label", o->label, "Mesh from labels: only this label (0 = any)")
+    sub->add_option("--label", o->label, "Mesh from labels or zones: only this label (0 = any)")
         ->capture_default_str();
-    sub->add_option("--labels", o->labels,
-                    "Offline: the label volume (OME-TIFF, e.g. from build --labels-out)");
     return Command{sub, [o] { return runExport(*o); }};
 }
 

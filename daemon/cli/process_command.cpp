@@ -1,7 +1,9 @@
 // microvol process INPUTS... -o OUTDIR: the 2D chain over a whole series, slices in parallel.
 // One threshold serves the whole series, as in the paper: the given one, or Otsu's suggestion on
 // the first slice. Every slice that can be processed is written; each failure is reported by
-// file, and the exit status is non-zero if any slice failed.
+// file, and the exit status is non-zero if any slice failed. With --outlines the slices take tissue
+// zones (series_zones.h); zones carried from one slice to the next need the whole series, so
+// then a slice that cannot be read or processed stops the command.
 
 #include <unistd.h>
 
@@ -9,6 +11,7 @@
 #include <filesystem>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -22,9 +25,11 @@
 #include "daemon/cli/chain_options.h"
 #include "daemon/cli/commands.h"
 #include "daemon/cli/report.h"
+#include "daemon/cli/series_zones.h"
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/file_list.h"
 #include "pipeline/io/image_file.h"
+#include "pipeline/register/series_registrar.h"
 
 namespace microvol::cli {
 
@@ -36,6 +41,7 @@ struct ProcessOptions {
     std::vector<std::string> inputs;
     std::string outputDir;
     ChainOptions chain;
+    ZoneOptions zones;
     int threads = 0;
     bool previews = false;
 };
@@ -47,26 +53,21 @@ struct SliceSummary {
     std::string error;
 };
 
-SliceSummary processOne(const fs::path& source, int index, const pipeline::SliceChainParams& params,
-                        const fs::path& outDir, bool preview) {
+// Writes one processed slice (and its mask, zones, preview) and summarises it.
+SliceSummary writeOne(const fs::path& source, const cv::Mat& raw,
+                      const pipeline::ProcessedSlice& processed, int index, const fs::path& outDir,
+                      bool preview, const cv::Mat* zones) {
     SliceSummary summary;
     summary.source = source.string();
-    auto raw = pipeline::readImage(source);
-    if (!raw) {
-        summary.error = raw.error().message();
-        return summary;
-    }
-    auto processed = pipeline::processSlice(*raw, params, index);
-    if (!processed) {
-        summary.error = processed.error().message();
-        return summary;
-    }
     const std::string stem = fmt::format("{:04}", index);
     std::vector<std::pair<fs::path, cv::Mat>> outputs{
-        {outDir / "processed" / (stem + ".png"), processed->image},
-        {outDir / "masks" / (stem + ".png"), processed->mask}};
+        {outDir / "processed" / (stem + ".png"), processed.image},
+        {outDir / "masks" / (stem + ".png"), processed.mask}};
+    if (zones != nullptr) {
+        outputs.emplace_back(outDir / "zones" / (stem + ".png"), *zones);
+    }
     if (preview) {
-        auto overlay = pipeline::segmentationPreview(*raw, processed->mask, {});
+        auto overlay = pipeline::segmentationPreview(raw, processed.mask, {});
         if (!overlay) {
             summary.error = overlay.error().message();
             return summary;
@@ -80,9 +81,79 @@ SliceSummary processOne(const fs::path& source, int index, const pipeline::Slice
         }
     }
     cv::Mat labels;
-    summary.objects = cv::connectedComponents(processed->mask, labels, 8, CV_32S) - 1;
-    summary.objectPixels = cv::countNonZero(processed->mask);
+    summary.objects = cv::connectedComponents(processed.mask, labels, 8, CV_32S) - 1;
+    summary.objectPixels = cv::countNonZero(processed.mask);
     return summary;
+}
+
+// Without zones every slice is independent: read, processed and written on its own.
+SliceSummary processOne(const fs::path& source, int index, const pipeline::SliceChainParams& params,
+                        const fs::path& outDir, bool preview) {
+    auto raw = pipeline::readImage(source);
+    if (!raw) {
+        return SliceSummary{source.string(), -1, -1, raw.error().message()};
+    }
+    auto processed = pipeline::processSlice(*raw, params, index);
+    if (!processed) {
+        return SliceSummary{source.string(), -1, -1, processed.error().message()};
+    }
+    return writeOne(source, *raw, *processed, index, outDir, preview, nullptr);
+}
+
+// With zones a slice may take its predecessor's (series_zones.h): the whole series is read and
+// prepared, registered (affine, to the first slice) and then finished with its zones. Returns
+// the slices' summaries and zone sources, or the error that stops the series.
+struct ZonedRun {
+    std::vector<SliceSummary> summaries;
+    std::vector<std::string> sources;
+};
+Result<ZonedRun> processZoned(const std::vector<fs::path>& files,
+                              const pipeline::SliceChainParams& params, const ZoneOptions& zones,
+                              const fs::path& outDir, bool preview) {
+    const std::size_t n = files.size();
+    std::vector<cv::Mat> raw(n);
+    std::vector<pipeline::PreparedSlice> prepared(n);
+    std::vector<cv::Mat> unzoned(n);
+    std::vector<std::optional<Error>> errors(n);
+    tbb::parallel_for(std::size_t{0}, n, [&](std::size_t k) {
+        const int index = static_cast<int>(k);
+        auto image = pipeline::readImage(files[k]);
+        auto half = image ? pipeline::prepareSlice(*image, params, index)
+                          : Result<pipeline::PreparedSlice>(tl::unexpected(image.error()));
+        auto slice = half ? pipeline::finishSlice(*half, params, index)
+                          : Result<pipeline::ProcessedSlice>(tl::unexpected(half.error()));
+        if (!slice) {
+            errors[k] = slice.error().withContext(files[k].string());
+            return;
+        }
+        raw[k] = std::move(*image);
+        prepared[k] = std::move(*half);
+        unzoned[k] = slice->image;
+    });
+    for (const auto& error : errors) {
+        if (error) {  // a slice missing from the series would break the chain of zones
+            return tl::unexpected(*error);
+        }
+    }
+    pipeline::RegistrationParams registration;
+    auto series = pipeline::registerSeries(unzoned, registration,
+                                           {pipeline::ReferenceChoice::Kind::First, 0});
+    if (!series) {
+        return tl::unexpected(series.error().withContext("zones: registration"));
+    }
+    auto zoned = seriesZones(zones, unzoned, series->toReference);
+    if (!zoned) {
+        return tl::unexpected(zoned.error());
+    }
+    ZonedRun run{std::vector<SliceSummary>(n), zoned->sources};
+    tbb::parallel_for(std::size_t{0}, n, [&](std::size_t k) {
+        const int index = static_cast<int>(k);
+        auto slice = pipeline::finishSlice(prepared[k], params, index, &zoned->inputs[k]);
+        run.summaries[k] =
+            slice ? writeOne(files[k], raw[k], *slice, index, outDir, preview, &zoned->channels[k])
+                  : SliceSummary{files[k].string(), -1, -1, slice.error().message()};
+    });
+    return run;
 }
 
 int runProcess(const ProcessOptions& o) {
@@ -106,8 +177,9 @@ int runProcess(const ProcessOptions& o) {
     }
     const fs::path outDir = o.outputDir;
     std::error_code ec;
-    for (const char* sub : {"processed", "masks", "previews"}) {
-        if (std::string(sub) != "previews" || o.previews) {
+    for (const char* sub : {"processed", "masks", "previews", "zones"}) {
+        const std::string name(sub);
+        if ((name != "previews" || o.previews) && (name != "zones" || o.zones.enabled())) {
             fs::create_directories(outDir / sub, ec);
             if (ec) {
                 return reportError(
@@ -121,23 +193,35 @@ int runProcess(const ProcessOptions& o) {
     // threads would compete with TBB's here; slices are the unit of parallelism.
     cv::setNumThreads(1);
     std::vector<SliceSummary> summaries(files->size());
+    std::vector<std::string> zoneSources;
     tbb::task_arena arena(o.threads == 0 ? tbb::task_arena::automatic : o.threads);
-    const bool showProgress = ::isatty(STDERR_FILENO) != 0;  // no carriage returns in logs
-    std::mutex progressMutex;
-    std::atomic<int> done{0};
-    arena.execute([&] {
-        tbb::parallel_for(std::size_t{0}, files->size(), [&](std::size_t i) {
-            summaries[i] =
-                processOne((*files)[i], static_cast<int>(i), chain->params, outDir, o.previews);
-            const int finished = ++done;
-            if (showProgress) {
-                std::lock_guard lock(progressMutex);
-                fmt::print(stderr, "\rmicrovol process: {}/{} slices", finished, files->size());
-            }
+    if (o.zones.enabled()) {
+        Result<ZonedRun> run = tl::unexpected(Error(ErrorCode::Internal, "not run"));
+        arena.execute(
+            [&] { run = processZoned(*files, chain->params, o.zones, outDir, o.previews); });
+        if (!run) {
+            return reportError(kName, run.error());
+        }
+        summaries = std::move(run->summaries);
+        zoneSources = std::move(run->sources);
+    } else {
+        const bool showProgress = ::isatty(STDERR_FILENO) != 0;  // no carriage returns in logs
+        std::mutex progressMutex;
+        std::atomic<int> done{0};
+        arena.execute([&] {
+            tbb::parallel_for(std::size_t{0}, files->size(), [&](std::size_t i) {
+                summaries[i] =
+                    processOne((*files)[i], static_cast<int>(i), chain->params, outDir, o.previews);
+                const int finished = ++done;
+                if (showProgress) {
+                    std::lock_guard lock(progressMutex);
+                    fmt::print(stderr, "\rmicrovol process: {}/{} slices", finished, files->size());
+                }
+            });
         });
-    });
-    if (showProgress) {
-        fmt::print(stderr, "\n");
+        if (showProgress) {
+            fmt::print(stderr, "\n");
+        }
     }
 
     nlohmann::json report;
@@ -147,6 +231,9 @@ int runProcess(const ProcessOptions& o) {
     for (std::size_t i = 0; i < summaries.size(); ++i) {
         const auto& s = summaries[i];
         nlohmann::json entry{{"index", i}, {"source", s.source}};
+        if (!zoneSources.empty()) {
+            entry["zones_source"] = zoneSources[i];
+        }
         if (s.error.empty()) {
             entry["objects"] = s.objects;
             entry["object_pixels"] = s.objectPixels;
@@ -178,9 +265,11 @@ Command addProcessCommand(CLI::App& app) {
                     "Slice images, or directories of them (natural order of names)")
         ->required();
     sub->add_option("-o,--output-dir", options->outputDir,
-                    "Writes processed/NNNN.png, masks/NNNN.png and series.json here")
+                    "Writes processed/NNNN.png, masks/NNNN.png (zones/NNNN.png with --outlines) "
+                    "and series.json here")
         ->required();
     addChainOptions(*sub, options->chain);
+    addZoneOptions(*sub, options->zones);
     sub->add_option("--threads", options->threads, "Worker threads, 0 = one per core")
         ->capture_default_str();
     sub->add_flag("--previews", options->previews, "Also write previews/NNNN.png overlays");

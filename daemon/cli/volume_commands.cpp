@@ -19,6 +19,7 @@
 #include "daemon/cli/live_volume.h"
 #include "daemon/cli/registration_options.h"
 #include "daemon/cli/report.h"
+#include "daemon/cli/series_zones.h"
 #include "pipeline/export/ome_tiff.h"
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/file_list.h"
@@ -42,9 +43,9 @@ struct BuildOptions {
     std::string reference = "middle";
     ChainOptions chain;
     bool segment = false;
+    ZoneOptions zones;
     std::string output;
     std::string transformsOut;
-    std::string labelsOut;
 };
 
 Result<std::vector<double>> parseThicknesses(const std::string& text, std::size_t count) {
@@ -110,11 +111,6 @@ int runBuild(const BuildOptions& o) {
                            Error(ErrorCode::InvalidArgument,
                                  fmt::format("pixel size must be > 0 µm, got {}", o.pixelSize)));
     }
-    if (!o.labelsOut.empty() && !o.segment) {
-        return reportError(kName, Error(ErrorCode::InvalidArgument,
-                                        "--labels-out needs --segment (the labels are the "
-                                        "segmented nuclei)"));
-    }
     auto reference = parseReference(o.reference);
     if (!reference) {
         return reportError(kName, reference.error());
@@ -134,15 +130,22 @@ int runBuild(const BuildOptions& o) {
     if (!o.segment) {
         chain->params.segment.reset();
     }
+    // The chain without zones first: registration sees every slice alike, and zones carried
+    // from one slice to the next need the registration (series_zones.h).
+    std::vector<pipeline::PreparedSlice> prepared;
     std::vector<pipeline::StackSlice> stack;
     std::vector<cv::Mat> processed;
     for (std::size_t k = 0; k < raw.size(); ++k) {
-        auto slice = pipeline::processSlice(raw[k], chain->params, static_cast<int>(k));
+        const int index = static_cast<int>(k);
+        auto half = pipeline::prepareSlice(raw[k], chain->params, index);
+        auto slice = half ? pipeline::finishSlice(*half, chain->params, index)
+                          : Result<pipeline::ProcessedSlice>(tl::unexpected(half.error()));
         if (!slice) {
             return reportError(kName, slice.error().withContext((*files)[k].string()));
         }
         processed.push_back(slice->image);
-        stack.push_back({slice->image, slice->mask, (*thicknesses)[k], {}});
+        stack.push_back({slice->image, slice->mask, {}, (*thicknesses)[k], {}});
+        prepared.push_back(std::move(*half));
     }
     nlohmann::json report;
     if (o.registration != "none") {
@@ -175,6 +178,29 @@ int runBuild(const BuildOptions& o) {
                   nlohmann::json::parse(pipeline::toJson(series->toReference[k]))}});
         }
     }
+    if (o.zones.enabled()) {
+        std::vector<pipeline::Transform2D> toReference;
+        for (const auto& slice : stack) {
+            toReference.push_back(slice.toReference);
+        }
+        auto zones = seriesZones(o.zones, processed, toReference);
+        if (!zones) {
+            return reportError(kName, zones.error());
+        }
+        for (std::size_t k = 0; k < stack.size(); ++k) {
+            const int index = static_cast<int>(k);
+            auto zoned =
+                pipeline::finishSlice(prepared[k], chain->params, index, &zones->inputs[k]);
+            if (!zoned) {
+                return reportError(kName, zoned.error().withContext((*files)[k].string()));
+            }
+            stack[k].image = zoned->image;
+            stack[k].zones = zones->channels[k];
+            if (o.registration != "none") {
+                report["slices"][k]["zones_source"] = zones->sources[k];
+            }
+        }
+    }
     pipeline::StackParams stackParams;
     auto r = pipeline::referenceIndex(*reference, static_cast<int>(stack.size()));
     if (!r) {
@@ -189,15 +215,6 @@ int runBuild(const BuildOptions& o) {
     if (auto ok = pipeline::writeOmeTiff(o.output, *volume); !ok) {
         return reportError(kName, ok.error());
     }
-    if (!o.labelsOut.empty()) {
-        auto labels = pipeline::labelsAsVolume(*volume);
-        if (!labels) {
-            return reportError(kName, labels.error());
-        }
-        if (auto ok = pipeline::writeOmeTiff(o.labelsOut, *labels); !ok) {
-            return reportError(kName, ok.error());
-        }
-    }
     if (!o.transformsOut.empty()) {
         if (auto ok = pipeline::writeTextFile(o.transformsOut, report.dump(2)); !ok) {
             return reportError(kName, ok.error());
@@ -208,6 +225,7 @@ int runBuild(const BuildOptions& o) {
         nlohmann::json{
             {"volume", o.output},
             {"size", {volume->width(), volume->height(), volume->depth()}},
+            {"channels", pipeline::channelNames(*volume)},
             {"spacing_um", {volume->spacingXUm(), volume->spacingYUm(), volume->meanThicknessUm()}}}
             .dump());
     return kExitOk;
@@ -469,12 +487,15 @@ Command addBuildCommand(CLI::App& app) {
     sub->add_option("--reference", o->reference, "Reference slice: first, middle or an index")
         ->capture_default_str();
     addChainOptions(*sub, o->chain);
-    sub->add_flag("--segment", o->segment, "Segment nuclei and merge them into the slices");
-    sub->add_option("-o,--output", o->output, "Volume file (.ome.tif)")->required();
+    sub->add_flag("--segment", o->segment,
+                  "Segment nuclei, merge them into the slices and keep them as the volume's "
+                  "nuclei channel");
+    addZoneOptions(*sub, o->zones);
+    sub->add_option("-o,--output", o->output,
+                    "Volume file (.ome.tif): density, and the nuclei and zones channels with "
+                    "--segment and --outlines")
+        ->required();
     sub->add_option("--transforms-out", o->transformsOut, "Write every slice's transforms as JSON");
-    sub->add_option("--labels-out", o->labelsOut,
-                    "With --segment: write the nuclei labels as an 8-bit OME-TIFF beside the "
-                    "volume (for `export --source labels --labels`)");
     return Command{sub, [o] { return runBuild(*o); }};
 }
 
@@ -496,7 +517,9 @@ Command addRenderCommand(CLI::App& app) {
     sub->add_option("--fov", p.camera.fieldOfViewDeg, "perspective field of view, degrees")
         ->capture_default_str();
     sub->add_option("--classifier", o->classifier, "density|levoy|drebin")->capture_default_str();
-    sub->add_option("--colour", o->colourSource, "classifier|slices|labels")->capture_default_str();
+    sub->add_option("--colour", o->colourSource,
+                    "classifier|slices (RGB sections)|labels (the nuclei)|zones")
+        ->capture_default_str();
     sub->add_option("--step", p.stepVoxels, "sample distance, voxels")->capture_default_str();
     sub->add_option("--shading", o->shading, "on|off")->capture_default_str();
     sub->add_option("--attenuation", o->attenuation, "on|off")->capture_default_str();

@@ -39,7 +39,8 @@ class ZarrFollower {
     Result<bool> update(const VolumeSnapshot& snapshot) {
         const pipeline::Volume& v = *snapshot.volume;
         const bool rebuilt = !writer_ || snapshot.build != build_ ||
-                             snapshot.slices < static_cast<std::uint64_t>(writer_->depth());
+                             snapshot.slices < static_cast<std::uint64_t>(writer_->depth()) ||
+                             pipeline::labelChannelsOf(v) != writer_->labelChannels();
         if (rebuilt) {
             // The first store is created in place; later ones are written beside and swapped in,
             // so a reader never sees a half-written store.
@@ -48,9 +49,9 @@ class ZarrFollower {
                 swap ? path_.parent_path() / ("." + path_.filename().string() + ".rebuild") : path_;
             std::error_code ec;
             fs::remove_all(target, ec);
-            auto created = pipeline::OmeZarrWriter::create(target, v.width(), v.height(), v.bits(),
-                                                           v.spacingXUm(), v.spacingYUm(),
-                                                           path_.filename().string(), options_);
+            auto created = pipeline::OmeZarrWriter::create(
+                target, v.width(), v.height(), v.bits(), v.spacingXUm(), v.spacingYUm(),
+                path_.filename().string(), options_, pipeline::labelChannelsOf(v));
             if (!created) {
                 return tl::unexpected(created.error());
             }
@@ -74,7 +75,7 @@ class ZarrFollower {
         // The slices the stack solve moved since the version held, then the new ones.
         for (int z = 0; z < writer_->depth(); ++z) {
             if (snapshot.sliceVersions[static_cast<std::size_t>(z)] > version_) {
-                if (auto ok = writer_->replace(z, v.slice(z)); !ok) {
+                if (auto ok = writer_->replace(z, v.slice(z), pipeline::labelPlanesOf(v, z)); !ok) {
                     return tl::unexpected(ok.error());
                 }
             }
@@ -94,7 +95,8 @@ class ZarrFollower {
     static Status appendFrom(pipeline::OmeZarrWriter& writer, const pipeline::Volume& v,
                              int first) {
         for (int z = first; z < v.depth(); ++z) {
-            if (auto ok = writer.append(v.slice(z), v.thicknessesUm()[static_cast<std::size_t>(z)]);
+            if (auto ok = writer.append(v.slice(z), v.thicknessesUm()[static_cast<std::size_t>(z)],
+                                        pipeline::labelPlanesOf(v, z));
                 !ok) {
                 return ok;
             }

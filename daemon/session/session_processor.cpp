@@ -63,8 +63,10 @@ void SessionProcessor::applyParameters() {
     sliceIds_.clear();
     sliceVersions_.clear();
     thicknesses_.clear();
-    warpedLabels_.clear();
+    warpedNuclei_.clear();
     masks_.clear();
+    zones_.clear();
+    warpedZones_.clear();
     sources_.clear();
     zoneLabels_.release();
     zoneOrigin_ = -1;
@@ -194,7 +196,8 @@ Status SessionProcessor::fixThreshold(const cv::Mat& raw, int index) {
 Result<SessionProcessor::Zoned> SessionProcessor::zonedImage(
     const SliceRecord& slice, const pipeline::PreparedSlice& prepared, const cv::Mat& image,
     const std::vector<pipeline::Transform2D>& toFirst) {
-    Zoned out{image, {}, "", -1};
+    Zoned out;
+    out.image = image;
     if (!session_.processing.zones) {
         return out;
     }
@@ -214,14 +217,8 @@ Result<SessionProcessor::Zoned> SessionProcessor::zonedImage(
         out.source = "own";
         out.origin = index;
     } else if (n > 0 && !zoneLabels_.empty()) {
-        // Slice n-1's zones in slice n's frame: slice n-1 -> first -> slice n.
-        auto firstToSlice = toFirst[n].affine().inverse();
-        if (!firstToSlice) {
-            return tl::unexpected(firstToSlice.error().withContext(fmt::format("slice {}", index)));
-        }
-        auto carried =
-            pipeline::warpToReference(zoneLabels_, firstToSlice->compose(toFirst[n - 1].affine()),
-                                      image.size(), {pipeline::Interpolation::Nearest, 0.0});
+        // Slice n-1's zones in slice n's frame, through the first slice's.
+        auto carried = pipeline::carryLabels(zoneLabels_, toFirst[n - 1], toFirst[n], image.size());
         if (!carried) {
             return tl::unexpected(carried.error().withContext(fmt::format("slice {}", index)));
         }
@@ -248,6 +245,11 @@ Result<SessionProcessor::Zoned> SessionProcessor::zonedImage(
         return tl::unexpected(processed.error());
     }
     out.image = processed->image;
+    auto channel = pipeline::zoneChannel(labels->labels);
+    if (!channel) {
+        return tl::unexpected(channel.error().withContext(fmt::format("slice {}", index)));
+    }
+    out.channel = std::move(*channel);
     if (!none) {
         out.labels = labels->labels;
         zoneTable_ = labels->table;
@@ -323,7 +325,16 @@ void SessionProcessor::process(const SliceRecord& slice) {
     }
     // The slices the solve moved (within its window), then the new one.
     std::vector<cv::Mat> rewarped;
-    std::vector<cv::Mat> rewarpedLabels;
+    std::vector<cv::Mat> rewarpedNuclei;
+    std::vector<cv::Mat> rewarpedZones;
+    // Label images move with their slice: nearest neighbour (categories), 0 outside.
+    const auto warpLabels = [&](const cv::Mat& labels, std::size_t i) -> Result<cv::Mat> {
+        if (labels.empty()) {
+            return cv::Mat();
+        }
+        return pipeline::warpToReference(labels, toFirst[i], canvas,
+                                         {pipeline::Interpolation::Nearest, 0.0});
+    };
     const std::size_t firstChanged = static_cast<std::size_t>(added->firstChanged);
     for (std::size_t i = firstChanged; i <= n; ++i) {
         const cv::Mat& source = i == n ? zoned->image : sources_[i];
@@ -332,18 +343,15 @@ void SessionProcessor::process(const SliceRecord& slice) {
             return fail(slice, warped.error());
         }
         rewarped.push_back(std::move(*warped));
-        // The nuclei mask moves with its slice: nearest neighbour (categories), 0 outside.
-        const cv::Mat& mask = i == n ? processed->mask : masks_[i];
-        cv::Mat labels;
-        if (!mask.empty()) {
-            auto moved = pipeline::warpToReference(mask, toFirst[i], canvas,
-                                                   {pipeline::Interpolation::Nearest, 0.0});
-            if (!moved) {
-                return fail(slice, moved.error());
+        auto nuclei = warpLabels(i == n ? processed->mask : masks_[i], i);
+        auto zones = warpLabels(i == n ? zoned->channel : zones_[i], i);
+        for (const auto* labels : {&nuclei, &zones}) {
+            if (!*labels) {
+                return fail(slice, labels->error());
             }
-            labels = std::move(*moved);
         }
-        rewarpedLabels.push_back(std::move(labels));
+        rewarpedNuclei.push_back(std::move(*nuclei));
+        rewarpedZones.push_back(std::move(*zones));
     }
     ProcessingResult result;
     result.provenance = expert ? "manual" : "automatic";
@@ -382,12 +390,15 @@ void SessionProcessor::process(const SliceRecord& slice) {
     registrar_ = std::move(registrar);
     for (std::size_t i = firstChanged; i < n; ++i) {
         warped_[i] = std::move(rewarped[i - firstChanged]);
-        warpedLabels_[i] = std::move(rewarpedLabels[i - firstChanged]);
+        warpedNuclei_[i] = std::move(rewarpedNuclei[i - firstChanged]);
+        warpedZones_[i] = std::move(rewarpedZones[i - firstChanged]);
         sliceVersions_[i] = nextVersion_;  // the version that will publish them
     }
     warped_.push_back(std::move(rewarped.back()));
-    warpedLabels_.push_back(std::move(rewarpedLabels.back()));
+    warpedNuclei_.push_back(std::move(rewarpedNuclei.back()));
+    warpedZones_.push_back(std::move(rewarpedZones.back()));
     masks_.push_back(processed->mask);
+    zones_.push_back(zoned->channel);
     sources_.push_back(zoned->image);
     zoneLabels_ = zoned->labels;
     zoneOrigin_ = zoned->origin;
@@ -395,6 +406,7 @@ void SessionProcessor::process(const SliceRecord& slice) {
     const auto keep = static_cast<std::size_t>(registration_.stack.window) + 1;
     if (masks_.size() > keep) {
         masks_[masks_.size() - keep - 1].release();
+        zones_[zones_.size() - keep - 1].release();
         sources_[sources_.size() - keep - 1].release();
     }
     sliceVersions_.push_back(nextVersion_);
@@ -411,7 +423,7 @@ void SessionProcessor::publishVolume() {
     std::vector<pipeline::StackSlice> stack;
     stack.reserve(warped_.size());
     for (std::size_t k = 0; k < warped_.size(); ++k) {
-        stack.push_back({warped_[k], warpedLabels_[k], thicknesses_[k], {}});
+        stack.push_back({warped_[k], warpedNuclei_[k], warpedZones_[k], thicknesses_[k], {}});
     }
     pipeline::StackParams params;
     params.canvas = warped_.front().size();

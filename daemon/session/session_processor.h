@@ -108,6 +108,7 @@ class SessionProcessor {
     struct Zoned {
         cv::Mat image;
         cv::Mat labels;      // the zone labels in the slice's frame; empty: none
+        cv::Mat channel;     // the labels for the zones channel: 8-bit, zeros when none
         std::string source;  // ProcessingResult::zonesSource
         int origin = -1;     // the index of the slice whose outlines they are
     };
@@ -145,10 +146,14 @@ class SessionProcessor {
     std::vector<std::uint64_t> sliceVersions_;  // VolumeSnapshot::sliceVersions
     std::vector<double> thicknesses_;
     // With segmentation: each slice's nuclei mask as processed (kept while the stack solve may
-    // still move the slice), and warped like its slice (the volume's labels). Empty Mats without
-    // segmentation.
+    // still move the slice), and warped like its slice (the volume's nuclei channel). Empty Mats
+    // without segmentation.
     std::vector<cv::Mat> masks_;
-    std::vector<cv::Mat> warpedLabels_;
+    std::vector<cv::Mat> warpedNuclei_;
+    // With zones: each slice's zone labels (8-bit, its frame; zeros before any outlines), kept
+    // like masks_, and warped (the volume's zones channel). Empty Mats without zones.
+    std::vector<cv::Mat> zones_;
+    std::vector<cv::Mat> warpedZones_;
     // Each slice's image as it enters the volume (zoned when zones are on), kept like masks_.
     std::vector<cv::Mat> sources_;
     // The newest slice's zone labels (its frame), their table and the slice they come from: what

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <optional>
 #include <string>
 #include <unordered_map>
 
@@ -14,10 +15,24 @@ namespace microvol::pipeline {
 
 namespace {
 
-constexpr EnumNames kSourceNames{std::array<std::pair<MeshSource, std::string_view>, 2>{{
+constexpr EnumNames kSourceNames{std::array<std::pair<MeshSource, std::string_view>, 3>{{
     {MeshSource::Density, "density"},
     {MeshSource::Labels, "labels"},
+    {MeshSource::Zones, "zones"},
 }}};
+
+// The label channel a mesh source reads; nullopt for the density.
+std::optional<LabelChannel> channelOf(MeshSource source) {
+    switch (source) {
+        case MeshSource::Labels:
+            return LabelChannel::Nuclei;
+        case MeshSource::Zones:
+            return LabelChannel::Zones;
+        case MeshSource::Density:
+            break;
+    }
+    return std::nullopt;
+}
 constexpr EnumNames kInsideNames{std::array<std::pair<MeshInside, std::string_view>, 2>{{
     {MeshInside::Below, "below"},
     {MeshInside::Above, "above"},
@@ -58,8 +73,8 @@ class Field {
         const std::size_t i = static_cast<std::size_t>(x) +
                               static_cast<std::size_t>(nx()) * (static_cast<std::size_t>(y) +
                                                                 static_cast<std::size_t>(ny()) * z);
-        if (p_.source == MeshSource::Labels) {
-            const std::uint8_t label = v_.labelData()[i];
+        if (const auto channel = channelOf(p_.source)) {
+            const std::uint8_t label = v_.labelData(*channel)[i];
             const bool inside = p_.label > 0 ? label == p_.label : label != 0;
             return inside ? 1.0f : -1.0f;
         }
@@ -346,9 +361,12 @@ Result<Mesh> extractSurface(const Volume& volume, const MeshParams& params) {
     if (auto ok = validate(params); !ok) {
         return tl::unexpected(ok.error());
     }
-    if (params.source == MeshSource::Labels && !volume.hasLabels()) {
+    if (const auto channel = channelOf(params.source); channel && !volume.hasLabels(*channel)) {
         return fail(ErrorCode::InvalidArgument,
-                    "mesh: the volume has no labels (segment the slices, or mesh the density)");
+                    "mesh: the volume has no {} channel (process the slices with {}, or mesh the "
+                    "density)",
+                    labelChannelName(*channel),
+                    *channel == LabelChannel::Nuclei ? "segmentation" : "zones");
     }
     const Field field(volume, params);
     SurfaceBuilder builder(field);

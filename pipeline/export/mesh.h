@@ -29,7 +29,8 @@ struct Mesh {
 
 enum class MeshSource {
     Density,  // the iso-surface of the density at `level`
-    Labels,   // the boundary of labelled voxels (label != 0, or == `label` when it is > 0)
+    Labels,   // the boundary of the nuclei channel's voxels (label != 0, or == `label` when > 0)
+    Zones,    // the same for the zones channel (`label`: one zone)
 };
 std::string_view meshSourceName(MeshSource source);
 Result<MeshSource> parseMeshSource(std::string_view name);
@@ -45,13 +46,13 @@ struct MeshParams {
     // is inside.
     double level = 128.0;
     MeshInside inside = MeshInside::Below;
-    int label = 0;  // Labels: 0 = any label, else only this one (1..255)
+    int label = 0;  // Labels, Zones: 0 = any label, else only this one (1..255)
 };
 
 Status validate(const MeshParams& params);
 
-// Errors: InvalidArgument (bad parameters; Labels on a volume without labels), ResourceExhausted
-// (more than 2^32 vertices).
+// Errors: InvalidArgument (bad parameters; Labels or Zones on a volume without that channel),
+// ResourceExhausted (more than 2^32 vertices).
 Result<Mesh> extractSurface(const Volume& volume, const MeshParams& params);
 
 enum class MeshFormat { Ply, Stl };

@@ -1,9 +1,17 @@
 #include "pipeline/export/ome_tiff.h"
 
+#include <algorithm>
+#include <array>
 #include <cmath>
+#include <functional>
 #include <sstream>
+#include <string>
+#include <vector>
+
+#include <fmt/core.h>
 
 #include <OpenImageIO/imageio.h>
+#include <opencv2/core.hpp>
 #include <pugixml.hpp>
 
 #include "pipeline/io/atomic_file.h"
@@ -12,7 +20,37 @@ namespace microvol::pipeline {
 
 namespace {
 
-std::string omeXml(const Volume& v) {
+constexpr int kMaxChannels = 16;
+constexpr std::array<std::string_view, 3> kColourChannelNames{"red", "green", "blue"};
+
+// The planes of one channel in the file: density, then the colours, then the label channels.
+struct ChannelPlanes {
+    std::string name;
+    std::function<cv::Mat(int z)> plane;  // CV_8UC1 or CV_16UC1 (the density's type for all)
+};
+
+std::vector<ChannelPlanes> channelsOf(const Volume& v) {
+    std::vector<ChannelPlanes> channels;
+    for (const std::string& name : channelNames(v)) {
+        const auto colour = std::find(kColourChannelNames.begin(), kColourChannelNames.end(), name);
+        if (name == "density") {
+            channels.push_back({name, [&v](int z) { return v.slice(z); }});
+        } else if (colour != kColourChannelNames.end()) {
+            const int c = static_cast<int>(colour - kColourChannelNames.begin());
+            channels.push_back({name, [&v, c](int z) {
+                                    cv::Mat plane;
+                                    cv::extractChannel(v.colourSlice(z), plane, c);
+                                    return plane;
+                                }});
+        } else {
+            const LabelChannel channel = *parseLabelChannel(name);
+            channels.push_back({name, [&v, channel](int z) { return v.labelSlice(z, channel); }});
+        }
+    }
+    return channels;
+}
+
+std::string omeXml(const Volume& v, const std::vector<ChannelPlanes>& channels) {
     pugi::xml_document doc;
     auto decl = doc.append_child(pugi::node_declaration);
     decl.append_attribute("version") = "1.0";
@@ -33,7 +71,7 @@ std::string omeXml(const Volume& v) {
     pixels.append_attribute("SizeX") = v.width();
     pixels.append_attribute("SizeY") = v.height();
     pixels.append_attribute("SizeZ") = v.depth();
-    pixels.append_attribute("SizeC") = 1;
+    pixels.append_attribute("SizeC") = static_cast<int>(channels.size());
     pixels.append_attribute("SizeT") = 1;
     pixels.append_attribute("PhysicalSizeX") = v.spacingXUm();
     pixels.append_attribute("PhysicalSizeXUnit") = "µm";
@@ -42,20 +80,27 @@ std::string omeXml(const Volume& v) {
     pixels.append_attribute("PhysicalSizeZ") = v.meanThicknessUm();
     pixels.append_attribute("PhysicalSizeZUnit") = "µm";
     pixels.append_attribute("BigEndian") = "false";
-    auto channel = pixels.append_child("Channel");
-    channel.append_attribute("ID") = "Channel:0:0";
-    channel.append_attribute("SamplesPerPixel") = 1;
+    for (std::size_t c = 0; c < channels.size(); ++c) {
+        auto channel = pixels.append_child("Channel");
+        channel.append_attribute("ID") = fmt::format("Channel:0:{}", c).c_str();
+        channel.append_attribute("Name") = channels[c].name.c_str();
+        channel.append_attribute("SamplesPerPixel") = 1;
+    }
+    const int planeCount = v.depth() * static_cast<int>(channels.size());
     auto tiffData = pixels.append_child("TiffData");
     tiffData.append_attribute("IFD") = 0;
-    tiffData.append_attribute("PlaneCount") = v.depth();
+    tiffData.append_attribute("PlaneCount") = planeCount;
     const auto z = v.zPositionsUm();
-    for (int k = 0; k < v.depth(); ++k) {
-        auto plane = pixels.append_child("Plane");
-        plane.append_attribute("TheZ") = k;
-        plane.append_attribute("TheC") = 0;
-        plane.append_attribute("TheT") = 0;
-        plane.append_attribute("PositionZ") = z[static_cast<std::size_t>(k)];
-        plane.append_attribute("PositionZUnit") = "µm";
+    // XYZCT: z fastest, then the channel; the page of (z, c) is c * SizeZ + z.
+    for (std::size_t c = 0; c < channels.size(); ++c) {
+        for (int k = 0; k < v.depth(); ++k) {
+            auto plane = pixels.append_child("Plane");
+            plane.append_attribute("TheZ") = k;
+            plane.append_attribute("TheC") = static_cast<int>(c);
+            plane.append_attribute("TheT") = 0;
+            plane.append_attribute("PositionZ") = z[static_cast<std::size_t>(k)];
+            plane.append_attribute("PositionZUnit") = "µm";
+        }
     }
     std::ostringstream out;
     doc.save(out, "  ", pugi::format_default, pugi::encoding_utf8);
@@ -113,23 +158,31 @@ Status writeOmeTiff(const std::filesystem::path& path, const Volume& v) {
         return fail(ErrorCode::Internal, "{}: OpenImageIO has no TIFF writer", path.string());
     }
     const OIIO::TypeDesc type = v.bits() == 16 ? OIIO::TypeDesc::UINT16 : OIIO::TypeDesc::UINT8;
-    std::vector<OIIO::ImageSpec> specs(static_cast<std::size_t>(v.depth()),
+    const auto channels = channelsOf(v);
+    const int cvType = v.bits() == 16 ? CV_16UC1 : CV_8UC1;
+    std::vector<OIIO::ImageSpec> specs(static_cast<std::size_t>(v.depth()) * channels.size(),
                                        OIIO::ImageSpec(v.width(), v.height(), 1, type));
     for (auto& spec : specs) {
         spec.attribute("compression", "zip");
         spec.attribute("tiff:PlanarConfiguration", "contig");
     }
-    specs.front().attribute("ImageDescription", omeXml(v));
+    specs.front().attribute("ImageDescription", omeXml(v, channels));
     if (!output->open(temp.string(), static_cast<int>(specs.size()), specs.data())) {
         return fail(ErrorCode::Io, "{}: cannot create: {}", path.string(), output->geterror());
     }
     bool ok = true;
-    for (int k = 0; k < v.depth() && ok; ++k) {
-        if (k > 0) {
-            ok = output->open(temp.string(), specs[static_cast<std::size_t>(k)],
-                              OIIO::ImageOutput::AppendSubimage);
+    std::size_t page = 0;
+    for (const auto& channel : channels) {
+        for (int k = 0; k < v.depth() && ok; ++k, ++page) {
+            if (page > 0) {
+                ok = output->open(temp.string(), specs[page], OIIO::ImageOutput::AppendSubimage);
+            }
+            cv::Mat plane = channel.plane(k);
+            if (plane.type() != cvType) {  // 8-bit colours and labels beside 16-bit density
+                plane.convertTo(plane, cvType);
+            }
+            ok = ok && output->write_image(type, plane.data);
         }
-        ok = ok && output->write_image(type, v.slice(k).data);
     }
     ok = output->close() && ok;
     if (!ok) {
@@ -169,11 +222,31 @@ Result<Volume> readOmeTiff(const std::filesystem::path& path) {
     const int sizeZ = pixels.attribute("SizeZ").as_int(1);
     const int sizeC = pixels.attribute("SizeC").as_int(1);
     const int sizeT = pixels.attribute("SizeT").as_int(1);
-    if (sizeC != 1 || sizeT != 1) {
-        return fail(ErrorCode::InvalidArgument,
-                    "{}: microvol reads one channel and one time point, got SizeC={} SizeT={}",
-                    where, sizeC, sizeT);
+    if (sizeT != 1) {
+        return fail(ErrorCode::InvalidArgument, "{}: microvol reads one time point, got SizeT={}",
+                    where, sizeT);
     }
+    if (sizeC < 1 || sizeC > kMaxChannels) {
+        return fail(ErrorCode::InvalidArgument, "{}: SizeC must be within 1..{}, got {}", where,
+                    kMaxChannels, sizeC);
+    }
+    // Which page holds (z, c): the order of Z and C in DimensionOrder (T is 1).
+    const std::string order = pixels.attribute("DimensionOrder").as_string("XYZCT");
+    const bool zFastest = order.find('Z') < order.find('C');
+    const auto pageOf = [&](int z, int c) { return zFastest ? c * sizeZ + z : z * sizeC + c; };
+    // Channel roles by name; without names (or a "density" among them) channel 0 is the density.
+    std::vector<std::string> names;
+    for (const auto& node : pixels.children()) {
+        if (std::string_view(node.name()).ends_with("Channel")) {
+            names.emplace_back(node.attribute("Name").as_string());
+        }
+    }
+    names.resize(static_cast<std::size_t>(sizeC));
+    const auto channelNamed = [&](std::string_view name) {
+        const auto it = std::find(names.begin(), names.end(), name);
+        return it == names.end() ? -1 : static_cast<int>(it - names.begin());
+    };
+    const int densityChannel = std::max(0, channelNamed("density"));
     auto sx = lengthAttribute(pixels, "PhysicalSizeX", "PhysicalSizeXUnit", where);
     auto sy = lengthAttribute(pixels, "PhysicalSizeY", "PhysicalSizeYUnit", where);
     auto sz = lengthAttribute(pixels, "PhysicalSizeZ", "PhysicalSizeZUnit", where);
@@ -217,19 +290,70 @@ Result<Volume> readOmeTiff(const std::filesystem::path& path) {
     }
     const OIIO::TypeDesc pixelType =
         type == "uint16" ? OIIO::TypeDesc::UINT16 : OIIO::TypeDesc::UINT8;
-    for (int k = 0; k < sizeZ; ++k) {
-        if (!input->seek_subimage(k, 0)) {
-            return fail(ErrorCode::DataLoss, "{}: SizeZ is {} but the file has {} pages", where,
-                        sizeZ, k);
+    // One page into `out` (the volume's type, or 8-bit for colours and labels: `maxValue` is the
+    // largest value the channel may hold).
+    const auto readPage = [&](int z, int c, cv::Mat out, int maxValue) -> Status {
+        const int page = pageOf(z, c);
+        if (!input->seek_subimage(page, 0)) {
+            return fail(ErrorCode::DataLoss, "{}: {} planes declared but the file has {} pages",
+                        where, sizeZ * sizeC, page);
         }
         const auto& spec = input->spec();
         if (spec.width != sizeX || spec.height != sizeY || spec.nchannels != 1) {
             return fail(ErrorCode::DataLoss, "{}: page {} is {}x{}x{} channel(s), expected {}x{}x1",
-                        where, k, spec.width, spec.height, spec.nchannels, sizeX, sizeY);
+                        where, page, spec.width, spec.height, spec.nchannels, sizeX, sizeY);
         }
-        if (!input->read_image(k, 0, 0, 1, pixelType, volume->slice(k).data)) {
-            return fail(ErrorCode::DataLoss, "{}: page {} is corrupt or truncated: {}", where, k,
+        cv::Mat plane(sizeY, sizeX, pixelType == OIIO::TypeDesc::UINT16 ? CV_16UC1 : CV_8UC1);
+        if (!input->read_image(page, 0, 0, 1, pixelType, plane.data)) {
+            return fail(ErrorCode::DataLoss, "{}: page {} is corrupt or truncated: {}", where, page,
                         input->geterror());
+        }
+        double highest = 0;
+        cv::minMaxLoc(plane, nullptr, &highest);
+        if (highest > maxValue) {
+            return fail(ErrorCode::InvalidArgument,
+                        "{}: channel '{}' holds {} at z {}, more than its {} allows", where,
+                        names[static_cast<std::size_t>(c)], highest, z, maxValue);
+        }
+        plane.convertTo(out, out.type());  // same type: a copy into the volume's memory
+        return {};
+    };
+    const int maxValue = type == "uint16" ? 65535 : 255;
+    std::array<int, 3> colour{};
+    for (int c = 0; c < 3; ++c) {
+        colour[static_cast<std::size_t>(c)] =
+            channelNamed(kColourChannelNames[static_cast<std::size_t>(c)]);
+    }
+    const bool hasColour = std::all_of(colour.begin(), colour.end(), [](int c) { return c >= 0; });
+    if (hasColour) {
+        volume->enableColour();
+    }
+    std::vector<std::pair<LabelChannel, int>> labels;
+    for (const LabelChannel channel : kLabelChannels) {
+        if (const int c = channelNamed(labelChannelName(channel)); c >= 0) {
+            volume->enableLabels(channel);
+            labels.emplace_back(channel, c);
+        }
+    }
+    for (int k = 0; k < sizeZ; ++k) {
+        if (auto ok = readPage(k, densityChannel, volume->slice(k), maxValue); !ok) {
+            return tl::unexpected(ok.error());
+        }
+        if (hasColour) {
+            std::array<cv::Mat, 3> planes;
+            for (std::size_t c = 0; c < 3; ++c) {
+                planes[c].create(sizeY, sizeX, CV_8UC1);
+                if (auto ok = readPage(k, colour[c], planes[c], 255); !ok) {
+                    return tl::unexpected(ok.error());
+                }
+            }
+            cv::Mat rgb = volume->colourSlice(k);
+            cv::merge(planes.data(), planes.size(), rgb);
+        }
+        for (const auto& [channel, c] : labels) {
+            if (auto ok = readPage(k, c, volume->labelSlice(k, channel), 255); !ok) {
+                return tl::unexpected(ok.error());
+            }
         }
     }
     return volume;

@@ -105,6 +105,16 @@ Result<cv::Mat> warpToReference(const cv::Mat& moving, const Transform2D& transf
     return out;
 }
 
+Result<cv::Mat> carryLabels(const cv::Mat& labels, const Transform2D& previousToCommon,
+                            const Transform2D& sliceToCommon, cv::Size size) {
+    auto commonToSlice = sliceToCommon.affine().inverse();
+    if (!commonToSlice) {
+        return tl::unexpected(commonToSlice.error());
+    }
+    return warpToReference(labels, commonToSlice->compose(previousToCommon.affine()), size,
+                           {Interpolation::Nearest, 0.0});
+}
+
 cv::Mat sourceMap(const Transform2D& transform, cv::Size canvas, double scale) {
     const double o = 0.5 * (scale - 1.0);
     const cv::Matx33d inverse = transform.homogeneous().inv();

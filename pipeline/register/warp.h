@@ -29,6 +29,15 @@ struct WarpParams {
 Result<cv::Mat> warpToReference(const cv::Mat& moving, const Transform2D& transform,
                                 cv::Size canvas, const WarpParams& params = {});
 
+// The label image of one slice carried into the frame of another (an expert's zone outlines
+// propagated to the next section): both transforms map their slice into a common frame (the
+// stack's reference); the labels go previous -> common -> this through the affine parts (a
+// displacement field is a correction of the pixels, not of the outline), by nearest neighbour,
+// 0 where the previous slice does not reach. Errors: those of Transform2D::inverse when
+// `sliceToCommon` is singular.
+Result<cv::Mat> carryLabels(const cv::Mat& labels, const Transform2D& previousToCommon,
+                            const Transform2D& sliceToCommon, cv::Size size);
+
 // Where a warp with `transform` samples the moving image for every pixel of a canvas of `canvas`
 // px, as a CV_32FC2 map for cv::remap: with pixel centres at x_l = scale * x + (scale − 1) / 2 on
 // both sides (scale 1: full resolution), canvas pixel p_l samples the moving image at

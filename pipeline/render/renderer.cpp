@@ -19,6 +19,7 @@
 #include "pipeline/render/phong.h"
 #include "pipeline/render/sample_batch.h"
 #include "pipeline/render/sampler.h"
+#include "pipeline/volume/label_colours.h"
 
 namespace microvol::pipeline {
 
@@ -43,25 +44,14 @@ using render_detail::SkipField;
 using render_detail::splat;
 using render_detail::Vec3f;
 
-constexpr EnumNames kColourSourceNames{std::array<std::pair<ColourSource, std::string_view>, 3>{{
+constexpr EnumNames kColourSourceNames{std::array<std::pair<ColourSource, std::string_view>, 4>{{
     {ColourSource::Classifier, "classifier"},
     {ColourSource::Slices, "slices"},
     {ColourSource::Labels, "labels"},
+    {ColourSource::Zones, "zones"},
 }}};
 
 constexpr int kTile = 16;
-
-// Palette for ColourSource::Labels (label k uses entry k % size).
-constexpr std::array<std::array<float, 3>, 8> kLabelPalette{{
-    {0.90f, 0.20f, 0.20f},
-    {0.95f, 0.85f, 0.20f},
-    {0.25f, 0.55f, 0.95f},
-    {0.30f, 0.80f, 0.35f},
-    {0.80f, 0.40f, 0.85f},
-    {0.95f, 0.55f, 0.15f},
-    {0.30f, 0.85f, 0.85f},
-    {0.60f, 0.60f, 0.60f},
-}};
 
 }  // namespace
 
@@ -114,7 +104,9 @@ struct Frame {
     std::optional<ClassTable> table;  // density, Drebin
     std::optional<Phong> phong;       // with shading
     bool colourFromSlices = false;
-    bool colourFromLabels = false;
+    // Colour by a label channel: its voxels, and each label's colour (label_colours.h).
+    const std::uint8_t* labels = nullptr;
+    std::array<std::array<float, 3>, 256> labelColours{};
     std::shared_ptr<const SkipField> skip{};  // with empty-space skipping
 };
 
@@ -183,10 +175,10 @@ void colourFromVolume(const Frame& f, const Volume& volume, std::size_t voxel, R
         c.r = rgb[0] / 255.0f;
         c.g = rgb[1] / 255.0f;
         c.b = rgb[2] / 255.0f;
-    } else if (f.colourFromLabels) {
-        const std::uint8_t label = volume.labelData()[voxel];
+    } else if (f.labels != nullptr) {
+        const std::uint8_t label = f.labels[voxel];
         if (label != 0) {
-            const auto& colour = kLabelPalette[label % kLabelPalette.size()];
+            const auto& colour = f.labelColours[label];
             c.r = colour[0];
             c.g = colour[1];
             c.b = colour[2];
@@ -269,7 +261,7 @@ bool compositeBatch(const Frame& f, const Volume& volume, const Sampler<T>& s,
         g = render_detail::lerpN(lo[1], hi[1], w);
         b = render_detail::lerpN(lo[2], hi[2], w);
     }
-    if (f.colourFromSlices || f.colourFromLabels) {
+    if (f.colourFromSlices || f.labels != nullptr) {
         std::array<Rgba, render_detail::kLanes> c;
         for (int l = 0; l < kLanes; ++l) {
             c[l] = {r[l], g[l], b[l], a[l]};
@@ -537,8 +529,30 @@ Result<cv::Mat> VolumeRenderer::render(const RenderParams& requested, RenderStat
                                                             lightCamera.y * f.camera.down() +
                                                             lightCamera.z * f.camera.forward())));
     }
-    f.colourFromSlices = p.colourSource == ColourSource::Slices && v.hasColour();
-    f.colourFromLabels = p.colourSource == ColourSource::Labels && v.hasLabels();
+    if (p.colourSource == ColourSource::Slices && !v.hasColour()) {
+        return fail(ErrorCode::FailedPrecondition,
+                    "render: colour 'slices' needs a volume of RGB sections (this one is gray)");
+    }
+    f.colourFromSlices = p.colourSource == ColourSource::Slices;
+    if (p.colourSource == ColourSource::Labels || p.colourSource == ColourSource::Zones) {
+        const LabelChannel channel =
+            p.colourSource == ColourSource::Labels ? LabelChannel::Nuclei : LabelChannel::Zones;
+        if (!v.hasLabels(channel)) {
+            return fail(ErrorCode::FailedPrecondition,
+                        "render: colour '{}' needs the volume's {} channel, which it does not have "
+                        "(process the slices with {})",
+                        colourSourceName(p.colourSource), labelChannelName(channel),
+                        channel == LabelChannel::Nuclei ? "segmentation" : "zones");
+        }
+        f.labels = v.labelData(channel);
+        for (int label = 1; label < 256; ++label) {
+            const auto rgb = labelColour(channel, label);
+            for (int i = 0; i < 3; ++i) {
+                f.labelColours[static_cast<std::size_t>(label)][static_cast<std::size_t>(i)] =
+                    rgb[static_cast<std::size_t>(i)] / 255.0f;
+            }
+        }
+    }
     if (p.emptySpaceSkipping) {
         // Levoy's opacity depends on the gradient too, so its blocks cover the gradient's voxels.
         const bool levoy = p.classifier.kind == ClassifierKind::Levoy;

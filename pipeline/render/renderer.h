@@ -50,8 +50,10 @@ struct AttenuationParams {
 enum class ColourSource {
     Classifier,  // the classifier's colours
     Slices,      // the RGB colours of the sections (volumes built from RGB slices)
-    Labels,  // a fixed palette by label (segmented nuclei, zones); label 0 keeps the classifier's
-};
+    Labels,      // the nuclei channel's colour (label_colours.h) where a nucleus is
+    Zones,       // each zone's colour (label_colours.h) inside the expert's zones
+};  // a voxel without a label keeps the classifier's colour. Slices, Labels and Zones need the
+    // volume's channel (else render() fails with FailedPrecondition).
 std::string_view colourSourceName(ColourSource source);
 Result<ColourSource> parseColourSource(std::string_view name);
 

@@ -1,5 +1,4 @@
 #include "pipeline/stages/zones.h"
-#include "pipeline/core/json_nesting.h"
 
 #include <array>
 #include <cmath>
@@ -7,6 +6,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "pipeline/core/json_nesting.h"
 #include "pipeline/io/image.h"
 
 namespace microvol::pipeline {
@@ -204,6 +204,25 @@ Result<cv::Mat> mapZones(const cv::Mat& image, const cv::Mat& labels, const Zone
         return fail(ErrorCode::InvalidArgument,
                     "zones: region {} of the label image has no zone in the table", missing);
     }
+    return out;
+}
+
+Result<cv::Mat> zoneChannel(const cv::Mat& labels) {
+    if (labels.type() == CV_8UC1) {
+        return labels;
+    }
+    if (labels.type() != CV_16UC1) {
+        return fail(ErrorCode::InvalidArgument, "zones: labels must be 8- or 16-bit, got type {}",
+                    labels.type());
+    }
+    double highest = 0;
+    cv::minMaxLoc(labels, nullptr, &highest);
+    if (highest > 255) {
+        return fail(ErrorCode::InvalidArgument,
+                    "zone label {}: a volume's zones channel holds labels 1..255", highest);
+    }
+    cv::Mat out;
+    labels.convertTo(out, CV_8UC1);
     return out;
 }
 

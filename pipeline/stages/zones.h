@@ -50,4 +50,8 @@ Status validate(const ZoneTable& table, int maxValue);
 // label must have a zone. Output: Mono8 for 8-bit gray and RGB input, Mono16 for 16-bit input.
 Result<cv::Mat> mapZones(const cv::Mat& image, const cv::Mat& labels, const ZoneTable& table);
 
+// Zone labels as a volume's zones channel (volume.h: CV_8UC1). Errors: InvalidArgument when a
+// label exceeds 255 ("zone label 300: a volume's zones channel holds labels 1..255").
+Result<cv::Mat> zoneChannel(const cv::Mat& labels);
+
 }  // namespace microvol::pipeline

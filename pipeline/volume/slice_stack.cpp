@@ -21,10 +21,13 @@ Result<Volume> assembleVolume(const std::vector<StackSlice>& slices, const Stack
             return fail(ErrorCode::InvalidArgument,
                         "slice {}: pixel format differs from slice 0 (one series, one format)", k);
         }
-        if (!s.labels.empty() &&
-            (s.labels.type() != CV_8UC1 || s.labels.size() != s.image.size())) {
-            return fail(ErrorCode::InvalidArgument, "slice {}: labels must be 8-bit, slice-sized",
-                        k);
+        for (const cv::Mat* labels : {&s.nuclei, &s.zones}) {
+            if (!labels->empty() &&
+                (labels->type() != CV_8UC1 || labels->size() != s.image.size())) {
+                return fail(ErrorCode::InvalidArgument,
+                            "slice {}: {} must be 8-bit labels of the slice's size", k,
+                            labels == &s.nuclei ? "the nuclei mask" : "the zone labels");
+            }
         }
         thicknesses.push_back(s.thicknessUm);
     }
@@ -34,13 +37,17 @@ Result<Volume> assembleVolume(const std::vector<StackSlice>& slices, const Stack
         return volume;
     }
     const bool colour = type == CV_8UC3;
-    const bool labels = std::any_of(slices.begin(), slices.end(),
-                                    [](const StackSlice& s) { return !s.labels.empty(); });
+    const auto labelsOf = [](const StackSlice& s, LabelChannel channel) -> const cv::Mat& {
+        return channel == LabelChannel::Nuclei ? s.nuclei : s.zones;
+    };
     if (colour) {
         volume->enableColour();
     }
-    if (labels) {
-        volume->enableLabels();
+    for (const LabelChannel channel : kLabelChannels) {
+        if (std::any_of(slices.begin(), slices.end(),
+                        [&](const StackSlice& s) { return !labelsOf(s, channel).empty(); })) {
+            volume->enableLabels(channel);
+        }
     }
     for (std::size_t k = 0; k < slices.size(); ++k) {
         const auto& s = slices[k];
@@ -54,13 +61,17 @@ Result<Volume> assembleVolume(const std::vector<StackSlice>& slices, const Stack
         if (colour) {
             warped->copyTo(volume->colourSlice(z));
         }
-        if (!s.labels.empty()) {
-            auto warpedLabels = warpToReference(s.labels, s.toReference, params.canvas,
+        for (const LabelChannel channel : kLabelChannels) {
+            const cv::Mat& labels = labelsOf(s, channel);
+            if (labels.empty()) {
+                continue;
+            }
+            auto warpedLabels = warpToReference(labels, s.toReference, params.canvas,
                                                 {Interpolation::Nearest, 0.0});
             if (!warpedLabels) {
                 return tl::unexpected(warpedLabels.error().withContext(fmt::format("slice {}", k)));
             }
-            warpedLabels->copyTo(volume->labelSlice(z));
+            warpedLabels->copyTo(volume->labelSlice(z, channel));
         }
     }
     return volume;

@@ -3,6 +3,8 @@
 // Stacking registered slices into a Volume: every slice is warped onto the reference slice's
 // canvas with its transform; gray slices give the density directly (8- or 16-bit), RGB slices
 // give 8-bit luma density plus their colours. Uncovered canvas becomes white (glass: no tissue).
+// Nuclei masks and zone labels become the volume's label channels (volume.h), warped by nearest
+// neighbour; a channel exists when any slice has it (slices without it: 0).
 
 #include <vector>
 
@@ -17,7 +19,8 @@ namespace microvol::pipeline {
 
 struct StackSlice {
     cv::Mat image;            // pipeline image (Mono8, Mono16 or RGB8)
-    cv::Mat labels;           // optional CV_8UC1 labels (e.g. the nuclei mask), same size
+    cv::Mat nuclei;           // optional CV_8UC1 nuclei mask (0/255), same size
+    cv::Mat zones;            // optional CV_8UC1 zone labels (0 = outside every zone), same size
     double thicknessUm = 0;   // > 0
     Transform2D toReference;  // maps this slice into the reference canvas
 };

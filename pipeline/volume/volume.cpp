@@ -6,7 +6,24 @@
 
 #include <opencv2/core.hpp>
 
+#include "pipeline/core/enum_names.h"
+
 namespace microvol::pipeline {
+
+namespace {
+constexpr EnumNames kLabelChannelNames{std::array<std::pair<LabelChannel, std::string_view>, 2>{{
+    {LabelChannel::Nuclei, "nuclei"},
+    {LabelChannel::Zones, "zones"},
+}}};
+}  // namespace
+
+std::string_view labelChannelName(LabelChannel channel) {
+    return kLabelChannelNames.name(channel);
+}
+
+Result<LabelChannel> parseLabelChannel(std::string_view name) {
+    return kLabelChannelNames.parse(name, "label channel");
+}
 
 Result<Volume> Volume::create(int width, int height, std::vector<double> thicknessesUm, int bits,
                               double spacingXUm, double spacingYUm) {
@@ -101,20 +118,33 @@ cv::Mat Volume::colourSlice(int z) const {
     return const_cast<Volume*>(this)->colourSlice(z);
 }
 
-void Volume::enableLabels() {
-    if (labels_.empty()) {
-        labels_.assign(voxelCount(), 0);
+void Volume::enableLabels(LabelChannel channel) {
+    if (labels(channel).empty()) {
+        labels(channel).assign(voxelCount(), 0);
     }
 }
 
-cv::Mat Volume::labelSlice(int z) {
+cv::Mat Volume::labelSlice(int z, LabelChannel channel) {
     const std::size_t sliceBytes = static_cast<std::size_t>(width_) * height_;
     return cv::Mat(height_, width_, CV_8UC1,
-                   labels_.data() + static_cast<std::size_t>(z) * sliceBytes);
+                   labels(channel).data() + static_cast<std::size_t>(z) * sliceBytes);
 }
 
-cv::Mat Volume::labelSlice(int z) const {
-    return const_cast<Volume*>(this)->labelSlice(z);
+cv::Mat Volume::labelSlice(int z, LabelChannel channel) const {
+    return const_cast<Volume*>(this)->labelSlice(z, channel);
+}
+
+std::vector<std::string> channelNames(const Volume& volume) {
+    std::vector<std::string> names{"density"};
+    if (volume.hasColour()) {
+        names.insert(names.end(), {"red", "green", "blue"});
+    }
+    for (const LabelChannel channel : kLabelChannels) {
+        if (volume.hasLabels(channel)) {
+            names.emplace_back(labelChannelName(channel));
+        }
+    }
+    return names;
 }
 
 Volume resampledToUniformZ(const Volume& v) {
@@ -133,8 +163,10 @@ Volume resampledToUniformZ(const Volume& v) {
     if (v.hasColour()) {
         out.enableColour();
     }
-    if (v.hasLabels()) {
-        out.enableLabels();
+    for (const LabelChannel channel : kLabelChannels) {
+        if (v.hasLabels(channel)) {
+            out.enableLabels(channel);
+        }
     }
     const auto from = v.zPositionsUm();
     const auto to = out.zPositionsUm();
@@ -156,44 +188,14 @@ Volume resampledToUniformZ(const Volume& v) {
             cv::addWeighted(v.colourSlice(static_cast<int>(k)), 1.0 - w,
                             v.colourSlice(static_cast<int>(k1)), w, 0.0, colour, CV_8UC3);
         }
-        if (v.hasLabels()) {  // labels are categories: nearest slice, not a blend
-            (w < 0.5 ? v.labelSlice(static_cast<int>(k)) : v.labelSlice(static_cast<int>(k1)))
-                .copyTo(out.labelSlice(z));
+        for (const LabelChannel channel : kLabelChannels) {
+            if (v.hasLabels(channel)) {  // labels are categories: nearest slice, not a blend
+                v.labelSlice(static_cast<int>(w < 0.5 ? k : k1), channel)
+                    .copyTo(out.labelSlice(z, channel));
+            }
         }
     }
     return out;
-}
-
-Result<Volume> labelsAsVolume(const Volume& volume) {
-    if (!volume.hasLabels()) {
-        return fail(ErrorCode::InvalidArgument,
-                    "volume: no labels to save (build it with segmentation)");
-    }
-    auto out = Volume::create(volume.width(), volume.height(), volume.thicknessesUm(), 8,
-                              volume.spacingXUm(), volume.spacingYUm());
-    if (!out) {
-        return tl::unexpected(out.error());
-    }
-    for (int z = 0; z < volume.depth(); ++z) {
-        volume.labelSlice(z).copyTo(out->slice(z));
-    }
-    return out;
-}
-
-Status attachLabels(Volume& volume, const Volume& labels) {
-    if (labels.width() != volume.width() || labels.height() != volume.height() ||
-        labels.depth() != volume.depth() || labels.bits() != 8) {
-        return fail(ErrorCode::InvalidArgument,
-                    "labels: {}x{}x{} {}-bit does not match the volume's {}x{}x{} grid (8-bit "
-                    "labels needed)",
-                    labels.width(), labels.height(), labels.depth(), labels.bits(), volume.width(),
-                    volume.height(), volume.depth());
-    }
-    volume.enableLabels();
-    for (int z = 0; z < volume.depth(); ++z) {
-        labels.slice(z).copyTo(volume.labelSlice(z));
-    }
-    return {};
 }
 
 }  // namespace microvol::pipeline

@@ -5,11 +5,15 @@
 // y, then z (slice index). x/y spacing is the camera pixel size in the specimen plane; each slice
 // has its own thickness, and slice centres sit at the accumulated thicknesses:
 //     z_k = t_0 + ... + t_(k-1) + t_k / 2   (µm).
-// Optional companions of the same grid: RGB colours of RGB sections, and a label volume
-// (segmented nuclei or tissue zones) for colouring by material.
+// Optional companions of the same grid (the volume's channels): RGB colours of RGB sections, and
+// two label channels, the segmented nuclei and the expert's tissue zones, for colouring by
+// material, label meshes and exports.
 
+#include <array>
 #include <cstdint>
 #include <optional>
+#include <string>
+#include <string_view>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -20,6 +24,15 @@ namespace microvol::pipeline {
 
 // Largest grid accepted (voxels), to refuse absurd requests before allocating: 2^31.
 inline constexpr std::uint64_t kMaxVoxels = 1ull << 31;
+
+// The label channels: categories per voxel (8-bit, 0 = none), resampled by nearest neighbour.
+// Nuclei: the segmentation mask's value (255) where a nucleus is; Zones: the zone's label in the
+// session's zone table (1..255).
+enum class LabelChannel { Nuclei, Zones };
+inline constexpr std::array kLabelChannels{LabelChannel::Nuclei, LabelChannel::Zones};
+// "nuclei", "zones": the channel's name in exports and on the command line.
+std::string_view labelChannelName(LabelChannel channel);
+Result<LabelChannel> parseLabelChannel(std::string_view name);
 
 class Volume {
   public:
@@ -57,15 +70,21 @@ class Volume {
     cv::Mat colourSlice(int z) const;
     const std::uint8_t* colourData() const { return colour_.data(); }
 
-    // Optional label volume (CV_8UC1 per slice; 0 = no label).
-    bool hasLabels() const { return !labels_.empty(); }
-    void enableLabels();
-    cv::Mat labelSlice(int z);
-    cv::Mat labelSlice(int z) const;
-    const std::uint8_t* labelData() const { return labels_.data(); }
+    // Optional label channels (CV_8UC1 per slice; 0 = no label).
+    bool hasLabels(LabelChannel channel) const { return !labels(channel).empty(); }
+    void enableLabels(LabelChannel channel);
+    cv::Mat labelSlice(int z, LabelChannel channel);
+    cv::Mat labelSlice(int z, LabelChannel channel) const;
+    const std::uint8_t* labelData(LabelChannel channel) const { return labels(channel).data(); }
 
   private:
     Volume() = default;
+    std::vector<std::uint8_t>& labels(LabelChannel channel) {
+        return labels_[static_cast<std::size_t>(channel)];
+    }
+    const std::vector<std::uint8_t>& labels(LabelChannel channel) const {
+        return labels_[static_cast<std::size_t>(channel)];
+    }
 
     int width_ = 0;
     int height_ = 0;
@@ -75,20 +94,17 @@ class Volume {
     std::vector<double> thicknesses_;
     std::vector<std::uint8_t> samples_;
     std::vector<std::uint8_t> colour_;
-    std::vector<std::uint8_t> labels_;
+    std::array<std::vector<std::uint8_t>, kLabelChannels.size()> labels_;
 };
 
-// The label volume as an 8-bit volume of its own, to save it beside the density (OME-TIFF holds
-// one channel). Errors: InvalidArgument when `volume` has no labels.
-Result<Volume> labelsAsVolume(const Volume& volume);
-// Makes `labels` (an 8-bit volume of the same grid) the label volume of `volume`. Errors:
-// InvalidArgument naming the mismatch.
-Status attachLabels(Volume& volume, const Volume& labels);
+// The volume's channels by name, in the order exports write them: "density", then "red", "green",
+// "blue" (with colour), then the label channels it has ("nuclei", "zones").
+std::vector<std::string> channelNames(const Volume& volume);
 
 // A copy with uniform z spacing, each new slice linearly interpolated between the two original
-// slice centres around its z (labels: the nearer slice); the volume itself when already uniform.
-// The spacing is the thinnest slice's thickness (rounded down to divide the stack evenly), so
-// every slice keeps at least one plane of its own — a thin slice between thick ones stays
+// slice centres around its z (label channels: the nearer slice); the volume itself when already
+// uniform. The spacing is the thinnest slice's thickness (rounded down to divide the stack evenly),
+// so every slice keeps at least one plane of its own — a thin slice between thick ones stays
 // visible — but never finer than total / (kUniformZOversampling · depth): at most that many
 // times the slices (then slices thinner than that spacing may blend into their neighbours).
 inline constexpr int kUniformZOversampling = 4;

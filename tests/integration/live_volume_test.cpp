@@ -4,10 +4,13 @@
 // SIGKILL in the middle of capturing and processing.
 
 #include <algorithm>
+#include <array>
 #include <condition_variable>
 #include <cstring>
 #include <fstream>
+#include <map>
 #include <mutex>
+#include <sstream>
 #include <thread>
 #include <tuple>
 
@@ -654,6 +657,177 @@ TEST_F(LiveVolumeTest, ZonesReachLaterSlices) {
         EXPECT_GT(cv::countNonZero(black & expected), 0.9 * cv::countNonZero(expected))
             << "slice " << z;
     }
+    // The zones channel holds the same outline (label 1) and nothing before slice 3.
+    ASSERT_TRUE(volume->hasLabels(pipeline::LabelChannel::Zones));
+    for (int z = 0; z < 7; ++z) {
+        const cv::Mat zone = volume->labelSlice(z, pipeline::LabelChannel::Zones) == 1;
+        if (z < 3) {
+            EXPECT_EQ(cv::countNonZero(zone), 0) << "slice " << z;
+            continue;
+        }
+        cv::Mat differ;
+        cv::bitwise_xor(zone, expected, differ);
+        EXPECT_LE(cv::countNonZero(differ), perimeter) << "slice " << z;
+    }
+}
+
+// A binary PLY (pipeline/export/mesh.h) as its triangles; closed when every edge has exactly two.
+struct PlyMesh {
+    std::size_t vertices = 0;
+    std::vector<std::array<std::uint32_t, 3>> triangles;
+    bool closed() const {
+        std::map<std::pair<std::uint32_t, std::uint32_t>, int> edges;
+        for (const auto& t : triangles) {
+            for (int i = 0; i < 3; ++i) {
+                const auto a = t[static_cast<std::size_t>(i)];
+                const auto b = t[static_cast<std::size_t>((i + 1) % 3)];
+                ++edges[{std::min(a, b), std::max(a, b)}];
+            }
+        }
+        return !edges.empty() &&
+               std::all_of(edges.begin(), edges.end(), [](const auto& e) { return e.second == 2; });
+    }
+};
+
+PlyMesh readPly(const fs::path& path) {
+    std::ifstream in(path, std::ios::binary);
+    std::string line;
+    PlyMesh mesh;
+    std::size_t faces = 0;
+    while (std::getline(in, line) && line != "end_header") {
+        std::istringstream words(line);
+        std::string keyword, kind;
+        std::size_t count = 0;
+        if (words >> keyword >> kind >> count && keyword == "element") {
+            (kind == "vertex" ? mesh.vertices : faces) = count;
+        }
+    }
+    in.seekg(static_cast<std::streamoff>(mesh.vertices * 12), std::ios::cur);
+    for (std::size_t f = 0; f < faces && in; ++f) {
+        unsigned char n = 0;
+        std::array<std::uint32_t, 3> t{};
+        in.read(reinterpret_cast<char*>(&n), 1);
+        in.read(reinterpret_cast<char*>(t.data()), 12);
+        if (n == 3 && in) {
+            mesh.triangles.push_back(t);
+        }
+    }
+    return mesh;
+}
+
+// Purpose: the paper's whole chain live, on real sections. A replay session with segmentation
+// and zones (outlines stored on slice 1 only) builds a volume whose exports carry density, nuclei
+// and zones: the OME-TIFF names the three channels, the OME-Zarr has both label images; the
+// nuclei mesh is closed; renders coloured by labels and by zones show the nuclei's red and the
+// zone's colour where the classifier's colours show neither. Example failure: segmentation or
+// zones dropped from the live volume, or a channel missing from an export.
+TEST_F(LiveVolumeTest, WholeChainExportsEveryChannel) {
+    Daemon daemon(dir_.path() / "data");
+    ASSERT_TRUE(daemon.ready());
+    v1::CreateSessionRequest create;
+    create.set_specimen("mouse brain");
+    create.set_pixel_size_um(kPixelSizeUm);
+    create.set_default_thickness_um(50);
+    create.set_camera_uri("replay:" + std::string(MICROVOL_SAMPLE_SERIES));
+    create.mutable_processing()->mutable_segmentation()->set_min_size(10);
+    create.mutable_processing()->mutable_zones();  // the paper's Table 1
+    v1::Session session;
+    ASSERT_TRUE(daemon.stub().CreateSession(context().get(), create, &session).ok());
+    EventLog log(daemon.stub(), session.id());
+    ASSERT_TRUE(capture(daemon, session.id(), 50).ok());
+    ASSERT_TRUE(capture(daemon, session.id(), 50).ok());
+    ASSERT_TRUE(log.waitForSlices(2));
+    v1::MapZonesRequest outline;
+    outline.set_session_id(session.id());
+    outline.set_index(1);
+    outline.set_geojson(R"({"type": "FeatureCollection", "features": [{"type": "Feature",
+        "geometry": {"type": "Polygon", "coordinates": [[[100, 80], [300, 80], [300, 260],
+        [100, 260], [100, 80]]]}, "properties": {"classification": {"name": "region2"}}}]})");
+    outline.set_store(true);
+    v1::ZonedSlice zoned;
+    ASSERT_TRUE(daemon.stub().MapZones(context().get(), outline, &zoned).ok());
+    ASSERT_TRUE(capture(daemon, session.id(), 50).ok());
+    ASSERT_TRUE(capture(daemon, session.id(), 50).ok());
+    ASSERT_TRUE(log.waitForSlices(4));
+
+    const std::string cli = std::string(MICROVOL_CLI) + " --socket " + daemon.socket() +
+                            " export --session " + std::to_string(session.id());
+    const auto tiff = testing::runCommand(cli + " -o " + (dir_ / "chain.ome.tif"));
+    ASSERT_EQ(tiff.exitCode, 0) << tiff.output;
+    auto volume = pipeline::readOmeTiff(dir_ / "chain.ome.tif");
+    ASSERT_TRUE(volume) << volume.error().message();
+    EXPECT_EQ(pipeline::channelNames(*volume),
+              (std::vector<std::string>{"density", "nuclei", "zones"}));
+    for (int z = 0; z < 4; ++z) {
+        EXPECT_GT(cv::countNonZero(volume->labelSlice(z, pipeline::LabelChannel::Nuclei)), 50)
+            << "slice " << z;
+        const int zone =
+            cv::countNonZero(volume->labelSlice(z, pipeline::LabelChannel::Zones) == 2);
+        if (z == 0) {
+            EXPECT_EQ(zone, 0);  // outlined on slice 1: nothing before it
+        } else {
+            EXPECT_GT(zone, 150 * 150) << "slice " << z;  // the 200x180 rectangle, registered
+        }
+    }
+    const auto zarr = testing::runCommand(cli + " -o " + (dir_ / "chain.ome.zarr"));
+    ASSERT_EQ(zarr.exitCode, 0) << zarr.output;
+    const fs::path store = fs::path(dir_ / "chain.ome.zarr");
+    std::ifstream labelsGroup(store / "labels" / ".zattrs");
+    EXPECT_EQ(nlohmann::json::parse(labelsGroup)["labels"], nlohmann::json({"nuclei", "zones"}));
+    for (const char* name : {"nuclei", "zones"}) {
+        EXPECT_TRUE(fs::exists(store / "labels" / name / "0" / ".zarray")) << name;
+    }
+
+    const auto mesh =
+        testing::runCommand(cli + " -o " + (dir_ / "nuclei.ply") + " --source labels");
+    ASSERT_EQ(mesh.exitCode, 0) << mesh.output;
+    const PlyMesh nuclei = readPly(dir_ / "nuclei.ply");
+    EXPECT_GT(nuclei.triangles.size(), 100u);
+    EXPECT_TRUE(nuclei.closed());
+
+    // Coloured by a channel: its colour appears (label_colours.h: nuclei red, zone 2 green).
+    const auto pixelsNear = [&](const std::string& colour, cv::Vec3b rgb) {
+        v1::RenderRequest request;
+        request.set_session_id(session.id());
+        request.mutable_parameters()->set_width(200);
+        request.mutable_parameters()->set_height(160);
+        request.mutable_parameters()->set_classifier("drebin");
+        request.mutable_parameters()->set_shading(false);
+        request.mutable_parameters()->set_colour(colour);
+        v1::RenderResponse response;
+        const auto status = daemon.stub().Render(context(seconds(60)).get(), request, &response);
+        EXPECT_TRUE(status.ok()) << colour << ": " << status.error_message();
+        const std::vector<unsigned char> bytes(response.png().begin(), response.png().end());
+        cv::Mat bgr = cv::imdecode(bytes, cv::IMREAD_COLOR);
+        if (bgr.empty()) {
+            return -1;
+        }
+        cv::Mat rgbImage;
+        cv::cvtColor(bgr, rgbImage, cv::COLOR_BGR2RGB);
+        // Hue by dominance: the colour's strongest component well above the other two.
+        const auto strongest = [](cv::Vec3b c) {
+            for (int i = 0; i < 3; ++i) {
+                if (c[i] > c[(i + 1) % 3] + 60 && c[i] > c[(i + 2) % 3] + 60) {
+                    return i;
+                }
+            }
+            return -1;
+        };
+        int near = 0;
+        for (int y = 0; y < rgbImage.rows; ++y) {
+            for (int x = 0; x < rgbImage.cols; ++x) {
+                const int hue = strongest(rgbImage.at<cv::Vec3b>(y, x));
+                near += hue >= 0 && hue == strongest(rgb) ? 1 : 0;
+            }
+        }
+        return near;
+    };
+    const int redByClassifier = pixelsNear("classifier", {230, 51, 51});
+    const int red = pixelsNear("labels", {230, 51, 51});
+    const int green = pixelsNear("zones", {77, 204, 89});
+    const int greenByClassifier = pixelsNear("classifier", {77, 204, 89});
+    EXPECT_GT(red, redByClassifier + 100) << "the nuclei are not red with --colour labels";
+    EXPECT_GT(green, greenByClassifier + 100) << "the zone is not coloured with --colour zones";
 }
 
 // Purpose: a live OME-Zarr export grows while replay capture runs, and an independent reader
@@ -725,10 +899,11 @@ TEST_F(LiveVolumeTest, LiveOmeZarrExportGrowsWhileCapturing) {
     }
     ASSERT_TRUE(tiffReader->Finish().ok());
     out.close();
+    // The OME-TIFF's channel 0 is the density (then the RGB sections' colours: C, Z, Y, X).
     const auto same = testing::runCommand(
         "/usr/bin/python3 -c \"import numpy, tifffile, zarr; g = zarr.open_group('" +
         store.string() + "', mode='r'); t = tifffile.imread('" + (dir_ / "live.ome.tif") +
-        "'); assert numpy.array_equal(g['0'][:], t), 'differs'; "
+        "')[0]; assert numpy.array_equal(g['0'][:], t), 'differs'; "
         "assert g.attrs['microvol']['thicknesses_um'] == [50, 40, 60, 50]; print('same')\"");
     EXPECT_EQ(same.exitCode, 0) << same.output;
 
@@ -822,7 +997,7 @@ TEST_F(LiveVolumeTest, BadRequestsGetTheirStatusAndTheDaemonKeepsServing) {
              {"obj", "density",
               "export: format 'obj' is unknown (valid: ome-tiff, ome-zarr, ply, stl)"},
              {"ply", "sparkles", "mesh: source 'sparkles' is unknown"},
-             {"ply", "labels", "the volume has no labels"}}) {
+             {"ply", "labels", "the volume has no nuclei channel"}}) {
         v1::ExportRequest bad;
         bad.set_session_id(session);
         bad.set_format(format);

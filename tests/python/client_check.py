@@ -55,7 +55,8 @@ def main():
         tiff = os.path.join(out, "py.ome.tif")
         result = c.export(session, tiff)
         assert result["bytes"] == os.path.getsize(tiff), result
-        assert tifffile.imread(tiff).shape[0] == slices
+        # C, Z, Y, X: the density and the RGB sections' colours (OME-TIFF channels).
+        assert tifffile.imread(tiff).shape[:2] == (4, slices), tifffile.imread(tiff).shape
 
         ply = os.path.join(out, "py.ply")
         c.export(session, ply, format="ply", level=200)

@@ -10,11 +10,13 @@
 #include <fstream>
 #include <string>
 
+#include <fmt/core.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
 #include <opencv2/core.hpp>
 
+#include "pipeline/export/ome_tiff.h"
 #include "pipeline/io/file_list.h"
 #include "pipeline/io/image.h"
 #include "pipeline/io/image_file.h"
@@ -222,6 +224,72 @@ TEST_F(CliTest, RegisterPrintsTheTransformAndWritesWarpedAndOverlay) {
         << bad.output;
 }
 
+// Purpose: zones over a series offline. Outlines given for slice 1 only reach slices 2 and 3 (by
+// the registration) in `build`'s zones channel and in `process`'s zone labels, not slice 0; the
+// zoned slices are gray with the zone's gray range; both say where each slice's zones came from.
+TEST_F(CliTest, OutlinesOfOneSliceReachTheFollowingOnesInBuildAndProcess) {
+    const auto series = testing::sampleSeriesDir();
+    std::string inputs;
+    for (const char* n : {"054", "059", "064", "069"}) {
+        inputs += " " + (series / ("641_2002_2568_NM01_s" + std::string(n) + ".png")).string();
+    }
+    const std::string geojson = path("s1.geojson");
+    std::ofstream(geojson) << R"({"type": "FeatureCollection", "features": [{"type": "Feature",
+        "geometry": {"type": "Polygon", "coordinates": [[[150, 100], [350, 100], [350, 250],
+        [150, 250], [150, 100]]]}, "properties": {"classification": {"name": "region2"}}}]})";
+    const auto built =
+        runCli("build" + inputs +
+               " --thickness 50 --pixel-size 4 --reference first --segment "
+               "--outlines 1=" +
+               geojson + " -o " + path("z.ome.tif") + " --transforms-out " + path("zt.json"));
+    ASSERT_EQ(built.exitCode, 0) << built.output;
+    EXPECT_EQ(nlohmann::json::parse(built.output.substr(built.output.find('{')))["channels"],
+              nlohmann::json({"density", "nuclei", "zones"}));
+    auto volume = pipeline::readOmeTiff(path("z.ome.tif"));
+    ASSERT_TRUE(volume) << volume.error().message();
+    const int rectangle = 200 * 150;
+    for (int z = 0; z < 4; ++z) {
+        const int zone =
+            cv::countNonZero(volume->labelSlice(z, pipeline::LabelChannel::Zones) == 2);
+        if (z == 0) {
+            EXPECT_EQ(zone, 0);
+        } else {  // the rectangle, moved with the sections (in slice 0's frame)
+            EXPECT_NEAR(zone, rectangle, 0.1 * rectangle) << "slice " << z;
+        }
+    }
+    std::ifstream transforms(path("zt.json"));
+    const auto t = nlohmann::json::parse(transforms);
+    EXPECT_EQ(t["slices"][0]["zones_source"], "");
+    EXPECT_EQ(t["slices"][1]["zones_source"], "own");
+    EXPECT_EQ(t["slices"][3]["zones_source"], "slice 1");
+
+    const auto processed = runCli("process" + inputs + " --threshold 120 --outlines 1=" + geojson +
+                                  " -o " + path("zp"));
+    ASSERT_EQ(processed.exitCode, 0) << processed.output;
+    std::ifstream report(path("zp") + "/series.json");
+    const auto r = nlohmann::json::parse(report);
+    EXPECT_EQ(r["slices"][0]["zones_source"], "");
+    EXPECT_EQ(r["slices"][2]["zones_source"], "slice 1");
+    for (int k = 0; k < 4; ++k) {
+        auto labels = pipeline::readImage(path("zp") + fmt::format("/zones/{:04}.png", k));
+        ASSERT_TRUE(labels) << labels.error().message();
+        const int zone = cv::countNonZero(*labels == 2);
+        if (k == 0) {
+            EXPECT_EQ(zone, 0);
+        } else {  // each slice's own frame: the rectangle where its tissue carries it
+            EXPECT_NEAR(zone, rectangle, 0.1 * rectangle) << "slice " << k;
+        }
+        auto image = pipeline::readImage(path("zp") + fmt::format("/processed/{:04}.png", k));
+        ASSERT_TRUE(image);
+        EXPECT_EQ(image->channels(), 1) << "zoned slices are gray";
+        if (k > 0) {
+            double highest = 0;
+            cv::minMaxLoc(*image, nullptr, &highest, nullptr, nullptr, *labels == 2);
+            EXPECT_LE(highest, 63) << "slice " << k << ": zone 2 is gray 0..63 (Table 1)";
+        }
+    }
+}
+
 TEST_F(CliTest, BuildThenRenderASampleSeries) {
     const auto series = testing::sampleSeriesDir();
     std::string inputs;
@@ -311,14 +379,17 @@ TEST_F(CliTest, BuildThenRenderASampleSeries) {
     const auto mesh = runCli("export " + path("v.ome.tif") + " -o " + path("v.ply") + " --iso 200");
     ASSERT_EQ(mesh.exitCode, 0) << mesh.output;
     EXPECT_GT(nlohmann::json::parse(mesh.output)["triangles"].get<std::uint64_t>(), 100u);
-    // Nuclei: segmented while building, saved as a label volume, meshed from it.
+    // Nuclei: segmented while building, kept as the volume's nuclei channel, meshed from it.
     const auto segmented = runCli("build" + inputs +
                                   " --thickness 50,50,40,60 --pixel-size 4 "
                                   "--segment -o " +
-                                  path("s.ome.tif") + " --labels-out " + path("labels.ome.tif"));
+                                  path("s.ome.tif"));
     ASSERT_EQ(segmented.exitCode, 0) << segmented.output;
-    const auto nuclei = runCli("export " + path("s.ome.tif") + " --labels " +
-                               path("labels.ome.tif") + " --source labels -o " + path("n.stl"));
+    // RGB sections: their (merged) colours are channels too.
+    EXPECT_EQ(nlohmann::json::parse(segmented.output)["channels"],
+              nlohmann::json({"density", "red", "green", "blue", "nuclei"}));
+    const auto nuclei =
+        runCli("export " + path("s.ome.tif") + " --source labels -o " + path("n.stl"));
     ASSERT_EQ(nuclei.exitCode, 0) << nuclei.output;
     EXPECT_GT(nlohmann::json::parse(nuclei.output)["triangles"].get<std::uint64_t>(), 100u);
 
@@ -330,10 +401,17 @@ TEST_F(CliTest, BuildThenRenderASampleSeries) {
         {"export " + path("v.ome.tif") + " -o " + path("x.ply") + " --iso 300",
          "mesh: iso level must be within [0, 255], got 300"},
         {"export " + path("v.ome.tif") + " -o " + path("x.ply") + " --source labels",
-         "the volume has no labels"},
+         "the volume has no nuclei channel"},
+        {"export " + path("v.ome.tif") + " -o " + path("x.ply") + " --source zones",
+         "the volume has no zones channel"},
+        {"render " + path("v.ome.tif") + " -o " + path("x.png") + " --colour zones",
+         "colour 'zones' needs the volume's zones channel"},
         {"build" + inputs + " --thickness 50 --pixel-size 4 -o " + path("x.ome.tif") +
-             " --labels-out " + path("x-labels.ome.tif"),
-         "--labels-out needs --segment"},
+             " --outlines 9=" + path("none.geojson"),
+         "slice 9 is not in the series (0..3)"},
+        {"build" + inputs + " --thickness 50 --pixel-size 4 -o " + path("x.ome.tif") +
+             " --outlines one",
+         "must be INDEX=FILE"},
         {"export " + path("v.ome.tif") + " -o " + path("x.ome.zarr") + " --live",
          "--live needs --session"},
         {"build" + inputs + " --thickness -5 --pixel-size 4 -o " + path("x.ome.tif"),

@@ -122,7 +122,7 @@ TEST(ClassifierJson, EveryKindReadsBackAndBadFieldsAreNamed) {
 Volume stacked(const std::vector<cv::Mat>& images, double thicknessUm) {
     std::vector<StackSlice> slices;
     for (const auto& image : images) {
-        slices.push_back({image, {}, thicknessUm, {}});
+        slices.push_back({image, {}, {}, thicknessUm, {}});
     }
     StackParams params;
     params.canvas = images.front().size();

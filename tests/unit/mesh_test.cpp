@@ -152,11 +152,11 @@ TEST(Mesh, LabelsGiveTheBoundaryOfTheLabelledVoxels) {
     auto none = extractSurface(*v, p);
     ASSERT_FALSE(none);
     EXPECT_EQ(none.error().code(), ErrorCode::InvalidArgument);
-    v->enableLabels();
+    v->enableLabels(LabelChannel::Nuclei);
     // Two separate blocks with labels 1 and 2.
-    v->labelSlice(2)(cv::Rect(1, 1, 3, 3)).setTo(cv::Scalar(1));
-    v->labelSlice(3)(cv::Rect(1, 1, 3, 3)).setTo(cv::Scalar(1));
-    v->labelSlice(2)(cv::Rect(6, 6, 2, 2)).setTo(cv::Scalar(2));
+    v->labelSlice(2, LabelChannel::Nuclei)(cv::Rect(1, 1, 3, 3)).setTo(cv::Scalar(1));
+    v->labelSlice(3, LabelChannel::Nuclei)(cv::Rect(1, 1, 3, 3)).setTo(cv::Scalar(1));
+    v->labelSlice(2, LabelChannel::Nuclei)(cv::Rect(6, 6, 2, 2)).setTo(cv::Scalar(2));
     auto both = extractSurface(*v, p);
     ASSERT_TRUE(both) << both.error().message();
     EXPECT_EQ(topology(*both).euler, 4);  // two spheres
@@ -170,6 +170,19 @@ TEST(Mesh, LabelsGiveTheBoundaryOfTheLabelledVoxels) {
         EXPECT_GE(vertex[0], 5.5f - 1e-4f);  // halfway between labelled and unlabelled voxels
         EXPECT_LE(vertex[0], 7.5f + 1e-4f);
     }
+    // The zones channel is its own: none yet, then one block.
+    p.source = MeshSource::Zones;
+    p.label = 0;
+    const auto noZones = extractSurface(*v, p);
+    ASSERT_FALSE(noZones);
+    EXPECT_NE(noZones.error().message().find("no zones channel"), std::string::npos)
+        << noZones.error().message();
+    v->enableLabels(LabelChannel::Zones);
+    v->labelSlice(1, LabelChannel::Zones)(cv::Rect(2, 2, 5, 5)).setTo(cv::Scalar(4));
+    auto zone = extractSurface(*v, p);
+    ASSERT_TRUE(zone) << zone.error().message();
+    EXPECT_TRUE(topology(*zone).closed);
+    EXPECT_EQ(topology(*zone).euler, 2);
 }
 
 TEST(Mesh, ValidatesParameters) {

@@ -1,13 +1,17 @@
 // OME-Zarr stores checked by an independent reader (Debian's python3-zarr with numcodecs' blosc):
 // shapes, chunks, dtype, the NGFF multiscales metadata, values equal to the OME-TIFF export, the
 // pyramid's area averages, and a store that grows slice by slice and reads consistently at every
-// step, with a slice rewritten in place.
+// step, with a slice rewritten in place. The label channels (nuclei, zones) as the NGFF labels
+// group, checked by python3-zarr against the OME-TIFF's channels and by a second reader, the npm
+// package @fideus-labs/ngff-zarr with its schema validation (tests/tools/ngff).
 
 #include "pipeline/export/ome_zarr.h"
 
 #include <fstream>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "pipeline/export/ome_tiff.h"
 #include "tests/support/scratch.h"
@@ -158,6 +162,108 @@ print('replaced', g['0'].shape[0])
     EXPECT_EQ(outside.error().message(), "ome-zarr: slice 4 is not in the store (0..3)");
 }
 
+// A volume with both label channels: nuclei (255) as scattered discs, zones 1..3 as bands.
+Volume labelledVolume() {
+    Volume v = randomVolume(16, {4, 5, 6, 5});
+    v.enableLabels(LabelChannel::Nuclei);
+    v.enableLabels(LabelChannel::Zones);
+    cv::RNG rng(11);
+    for (int z = 0; z < v.depth(); ++z) {
+        for (int k = 0; k < 12; ++k) {
+            cv::circle(v.labelSlice(z, LabelChannel::Nuclei),
+                       {rng.uniform(5, 295), rng.uniform(5, 195)}, rng.uniform(2, 6),
+                       cv::Scalar(255), cv::FILLED);
+        }
+        // Zone 3 only from slice 2 on: the colours list what the store holds.
+        for (int zone = 1; zone <= (z < 2 ? 2 : 3); ++zone) {
+            v.labelSlice(z, LabelChannel::Zones)(cv::Rect(0, 60 * zone - 50, 300, 40 + z))
+                .setTo(cv::Scalar(zone));
+        }
+    }
+    return v;
+}
+
+TEST_F(OmeZarr, LabelChannelsAreAnNgffLabelsGroupLikeTheOmeTiffChannels) {
+    const Volume v = labelledVolume();
+    const fs::path zarr = scratch_.path() / "labels.ome.zarr";
+    const fs::path tiff = scratch_.path() / "labels.ome.tif";
+    ASSERT_TRUE(writeOmeZarr(zarr, v, {.chunk = 64}));
+    ASSERT_TRUE(writeOmeTiff(tiff, v));
+    const std::string out = python(R"(
+import numpy, tifffile, zarr
+import xml.etree.ElementTree as ET
+g = zarr.open_group(')" + zarr.string() +
+                                   R"(', mode='r')
+with tifffile.TiffFile(')" + tiff.string() +
+                                   R"(') as t:
+    tif = t.series[0].asarray()
+    names = [e.get('Name') for e in ET.fromstring(t.ome_metadata).iter() if e.tag.endswith('}Channel')]
+assert names == ['density', 'nuclei', 'zones'], names
+assert tif.shape == (3, 4, 200, 300), tif.shape  # C, Z, Y, X
+assert numpy.array_equal(g['0'][:], tif[0]), 'density differs from the OME-TIFF'
+assert g.attrs['omero']['channels'][0]['label'] == 'density'
+assert g.attrs['omero']['channels'][0]['window']['max'] == 65535
+assert g['labels'].attrs['labels'] == ['nuclei', 'zones'], dict(g['labels'].attrs)
+for c, name in ((1, 'nuclei'), (2, 'zones')):
+    image = g['labels'][name]
+    ms = image.attrs['multiscales'][0]
+    assert len(ms['datasets']) == 4, ms['datasets']
+    full = image['0'][:]
+    assert full.dtype == numpy.uint8, full.dtype
+    assert numpy.array_equal(full, tif[c]), name + ' differs from the OME-TIFF channel'
+    for k, d in enumerate(ms['datasets']):
+        level = image[d['path']][:]
+        step = 2 ** k
+        # Categories: every step-th pixel, never an average; the grid starts at pixel 0.
+        expected = full[:, ::step, ::step][:, :level.shape[1], :level.shape[2]]
+        assert numpy.array_equal(level, expected), (name, k)
+        shift = d['coordinateTransformations'][1]['translation']
+        assert numpy.allclose(shift, [2.0, 0.0, 0.0]), (name, k, shift)
+    label = image.attrs['image-label']
+    assert label['source']['image'] == '../../', label
+    values = sorted(c['label-value'] for c in label['colors'])
+    assert values == sorted(int(x) for x in numpy.unique(full) if x != 0), (name, values)
+    assert all(len(c['rgba']) == 4 for c in label['colors'])
+print('ok')
+)");
+    EXPECT_NE(out.find("ok"), std::string::npos) << out;
+}
+
+TEST_F(OmeZarr, TheNpmNgffReaderValidatesAndReadsTheLabels) {
+    const fs::path tool = MICROVOL_NGFF_TOOL_DIR;
+    if (testing::runCommand("node --version").exitCode != 0 ||
+        !fs::exists(tool / "node_modules" / "@fideus-labs" / "ngff-zarr")) {
+        GTEST_SKIP() << "Node.js or the npm package @fideus-labs/ngff-zarr is not installed "
+                        "(scripts/setup.sh installs them)";
+    }
+    const Volume v = labelledVolume();
+    const fs::path zarr = scratch_.path() / "npm.ome.zarr";
+    ASSERT_TRUE(writeOmeZarr(zarr, v, {.chunk = 64}));
+    const auto [status, out] =
+        testing::runCommand("node " + (tool / "check.mjs").string() + " " + zarr.string());
+    ASSERT_EQ(status, 0) << out;
+    const auto read = nlohmann::json::parse(out.substr(out.find('{')));
+    EXPECT_EQ(read["image"]["levels"], 4);
+    EXPECT_EQ(read["image"]["shape"], nlohmann::json({4, 200, 300}));
+    EXPECT_DOUBLE_EQ(read["image"]["scale"]["z"].get<double>(), 5.0);
+    EXPECT_DOUBLE_EQ(read["image"]["translation"]["z"].get<double>(), 2.0);
+    EXPECT_EQ(read["omero"], nlohmann::json({"density"}));
+    for (const LabelChannel channel : kLabelChannels) {
+        const std::string name(labelChannelName(channel));
+        const auto& label = read["labels"][name];
+        int nonzero = 0;
+        for (int z = 0; z < v.depth(); ++z) {
+            nonzero += cv::countNonZero(v.labelSlice(z, channel));
+        }
+        EXPECT_EQ(label["levels"], 4) << name;
+        EXPECT_EQ(label["shape"], nlohmann::json({4, 200, 300})) << name;
+        EXPECT_EQ(label["nonzero"], nonzero) << name;
+        EXPECT_EQ(label["source"], "../../") << name;
+    }
+    EXPECT_EQ(read["labels"]["nuclei"]["colors"], nlohmann::json({255}));
+    EXPECT_EQ(read["labels"]["zones"]["colors"], nlohmann::json({1, 2, 3}));
+}
+
 TEST(OmeZarrWriter, BadInputGetsClearErrors) {
     testing::ScratchDir scratch("microvol-zarr");
     const fs::path zarr = scratch.path() / "bad.ome.zarr";
@@ -179,6 +285,21 @@ TEST(OmeZarrWriter, BadInputGetsClearErrors) {
     EXPECT_EQ(writer->depth(), 0);
     EXPECT_FALSE(
         OmeZarrWriter::create(scratch.path() / "c.zarr", 4, 4, 8, 1, 1, "c", {.chunk = 8}));
+    // Label planes: exactly the store's channels, 8-bit of its size.
+    LabelPlanes nuclei;
+    nuclei[static_cast<std::size_t>(LabelChannel::Nuclei)] = cv::Mat(30, 40, CV_8UC1, 0.0);
+    const auto notHeld = writer->append(cv::Mat(30, 40, CV_8UC1, cv::Scalar(0)), 5.0, nuclei);
+    ASSERT_FALSE(notHeld);
+    EXPECT_NE(notHeld.error().message().find("the store has no nuclei labels"), std::string::npos)
+        << notHeld.error().message();
+    auto labelled = OmeZarrWriter::create(scratch.path() / "l.zarr", 40, 30, 8, 1.0, 1.0, "l", {},
+                                          {LabelChannel::Zones});
+    ASSERT_TRUE(labelled);
+    const auto missing = labelled->append(cv::Mat(30, 40, CV_8UC1, cv::Scalar(0)), 5.0);
+    ASSERT_FALSE(missing);
+    EXPECT_NE(missing.error().message().find("slice 0: the zones labels must be 40x30 8-bit"),
+              std::string::npos)
+        << missing.error().message();
 }
 
 }  // namespace

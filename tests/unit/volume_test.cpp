@@ -36,25 +36,24 @@ Volume ramp(int bits, std::vector<double> thicknesses) {
     return *v;
 }
 
-TEST(Volume, LabelsTravelAsTheirOwnVolume) {
+TEST(Volume, LabelChannelsAreSeparateAndNamed) {
     auto v = Volume::create(6, 5, {2.0, 3.0}, 16, 0.5, 0.5);
     ASSERT_TRUE(v);
-    EXPECT_FALSE(labelsAsVolume(*v));
-    v->enableLabels();
-    v->labelSlice(1).at<std::uint8_t>(2, 3) = 7;
-    auto labels = labelsAsVolume(*v);
-    ASSERT_TRUE(labels) << labels.error().message();
-    EXPECT_EQ(labels->bits(), 8);
-    EXPECT_EQ(labels->thicknessesUm(), v->thicknessesUm());
-    auto other = Volume::create(6, 5, {2.0, 3.0}, 16, 0.5, 0.5);
-    ASSERT_TRUE(attachLabels(*other, *labels));
-    EXPECT_EQ(other->labelSlice(1).at<std::uint8_t>(2, 3), 7);
-    auto small = Volume::create(6, 4, {2.0, 3.0}, 8, 0.5, 0.5);
-    const auto mismatch = attachLabels(*other, *small);
-    ASSERT_FALSE(mismatch);
-    EXPECT_NE(mismatch.error().message().find("6x4x2 8-bit does not match the volume's 6x5x2"),
-              std::string::npos)
-        << mismatch.error().message();
+    EXPECT_EQ(channelNames(*v), std::vector<std::string>{"density"});
+    v->enableLabels(LabelChannel::Zones);
+    v->labelSlice(1, LabelChannel::Zones).at<std::uint8_t>(2, 3) = 7;
+    EXPECT_TRUE(v->hasLabels(LabelChannel::Zones));
+    EXPECT_FALSE(v->hasLabels(LabelChannel::Nuclei));
+    v->enableLabels(LabelChannel::Nuclei);
+    EXPECT_EQ(v->labelSlice(1, LabelChannel::Nuclei).at<std::uint8_t>(2, 3), 0);
+    EXPECT_EQ(v->labelSlice(1, LabelChannel::Zones).at<std::uint8_t>(2, 3), 7);
+    v->enableColour();
+    EXPECT_EQ(channelNames(*v),
+              (std::vector<std::string>{"density", "red", "green", "blue", "nuclei", "zones"}));
+    EXPECT_EQ(*parseLabelChannel("zones"), LabelChannel::Zones);
+    const auto unknown = parseLabelChannel("cells");
+    ASSERT_FALSE(unknown);
+    EXPECT_NE(unknown.error().message().find("'cells'"), std::string::npos);
 }
 
 class VolumeFiles : public ::testing::Test {
@@ -136,6 +135,38 @@ TEST_F(VolumeFiles, OmeTiffRoundTripKeepsSamplesSpacingAndThicknesses) {
     }
 }
 
+TEST_F(VolumeFiles, OmeTiffKeepsEveryChannel) {
+    for (int bits : {8, 16}) {
+        Volume original = ramp(bits, {3, 5, 4});
+        original.enableColour();
+        original.enableLabels(LabelChannel::Nuclei);
+        original.enableLabels(LabelChannel::Zones);
+        cv::RNG rng(bits);
+        for (int z = 0; z < original.depth(); ++z) {
+            rng.fill(original.colourSlice(z), cv::RNG::UNIFORM, 0, 256);
+            rng.fill(original.labelSlice(z, LabelChannel::Nuclei), cv::RNG::UNIFORM, 0, 2);
+            original.labelSlice(z, LabelChannel::Nuclei) *= 255;
+            rng.fill(original.labelSlice(z, LabelChannel::Zones), cv::RNG::UNIFORM, 0, 5);
+        }
+        const fs::path path = dir_ / "channels.ome.tif";
+        ASSERT_TRUE(writeOmeTiff(path, original));
+        auto back = readOmeTiff(path);
+        ASSERT_TRUE(back) << back.error().message();
+        EXPECT_EQ(back->bits(), bits);
+        EXPECT_EQ(channelNames(*back), channelNames(original));
+        for (int z = 0; z < 3; ++z) {
+            EXPECT_TRUE(microvol::testing::sameImage(back->slice(z), original.slice(z)));
+            EXPECT_TRUE(
+                microvol::testing::sameImage(back->colourSlice(z), original.colourSlice(z)));
+            for (const LabelChannel channel : kLabelChannels) {
+                EXPECT_TRUE(microvol::testing::sameImage(back->labelSlice(z, channel),
+                                                         original.labelSlice(z, channel)))
+                    << labelChannelName(channel) << " z " << z;
+            }
+        }
+    }
+}
+
 TEST_F(VolumeFiles, ReadsAVolumeWrittenByTifffile) {
     if (!haveTifffile()) {
         GTEST_SKIP() << "python3-tifffile is not installed (scripts/setup.sh installs it)";
@@ -158,6 +189,44 @@ TEST_F(VolumeFiles, ReadsAVolumeWrittenByTifffile) {
     EXPECT_DOUBLE_EQ(v->spacingXUm(), 0.325);
     EXPECT_DOUBLE_EQ(v->meanThicknessUm(), 5.0);
     EXPECT_EQ(v->slice(2).at<std::uint16_t>(3, 4), (2 * 42 + 3 * 7 + 4) * 50);
+
+    // Channels from another writer: named by tifffile's metadata, C before Z (XYZCT is not
+    // tifffile's order for CZYX), the density found by name.
+    const fs::path named = dir_ / "tifffile-channels.ome.tif";
+    const auto [namedStatus, namedOut] = python(
+        "import numpy, tifffile\n"
+        "data = numpy.zeros((2, 3, 6, 7), dtype=numpy.uint8)\n"
+        "data[0] = 9\n"
+        "data[1, 1, 2, 3] = 4\n"
+        "tifffile.imwrite('" +
+        named.string() +
+        "', data, ome=True, metadata={'axes': 'CZYX', 'Channel': {'Name': ['zones', "
+        "'density']}, 'PhysicalSizeX': 1.0, 'PhysicalSizeY': 1.0, 'PhysicalSizeZ': 4.0})\n");
+    ASSERT_EQ(namedStatus, 0) << namedOut;
+    auto channels = readOmeTiff(named);
+    ASSERT_TRUE(channels) << channels.error().message();
+    EXPECT_EQ(channels->depth(), 3);
+    EXPECT_EQ(channelNames(*channels), (std::vector<std::string>{"density", "zones"}));
+    EXPECT_EQ(channels->slice(1).at<std::uint8_t>(2, 3), 4);
+    EXPECT_EQ(channels->labelSlice(0, LabelChannel::Zones).at<std::uint8_t>(0, 0), 9);
+
+    // A 16-bit label channel must still hold 8-bit labels.
+    const fs::path wide = dir_ / "tifffile-wide-labels.ome.tif";
+    const auto [wideStatus, wideOut] = python(
+        "import numpy, tifffile\n"
+        "data = numpy.zeros((2, 3, 6, 7), dtype=numpy.uint16)\n"
+        "data[1, 2, 0, 0] = 300\n"
+        "tifffile.imwrite('" +
+        wide.string() +
+        "', data, ome=True, metadata={'axes': 'CZYX', 'Channel': {'Name': ['density', "
+        "'nuclei']}, 'PhysicalSizeX': 1.0, 'PhysicalSizeY': 1.0, 'PhysicalSizeZ': 4.0})\n");
+    ASSERT_EQ(wideStatus, 0) << wideOut;
+    const auto refused = readOmeTiff(wide);
+    ASSERT_FALSE(refused);
+    EXPECT_NE(
+        refused.error().message().find("channel 'nuclei' holds 300 at z 2, more than its 255"),
+        std::string::npos)
+        << refused.error().message();
 }
 
 TEST_F(VolumeFiles, TifffileReadsOurVolumeWithItsMetadata) {
@@ -204,8 +273,8 @@ TEST(SliceStack, SlicesAreWarpedOntoTheReferenceCanvas) {
     cv::Mat b(6, 8, CV_8U, cv::Scalar(255));
     a.at<std::uint8_t>(2, 3) = 0;
     b.at<std::uint8_t>(2, 5) = 0;  // the same structure, 2 px to the right
-    std::vector<StackSlice> slices{{a, {}, 5, Transform2D::translation(0, 0)},
-                                   {b, {}, 7, Transform2D::translation(-2, 0)}};
+    std::vector<StackSlice> slices{{a, {}, {}, 5, Transform2D::translation(0, 0)},
+                                   {b, {}, {}, 7, Transform2D::translation(-2, 0)}};
     auto v = assembleVolume(slices, {a.size(), 0.5, Interpolation::Nearest});
     ASSERT_TRUE(v) << v.error().message();
     EXPECT_EQ(v->depth(), 2);
@@ -213,6 +282,27 @@ TEST(SliceStack, SlicesAreWarpedOntoTheReferenceCanvas) {
     EXPECT_EQ(v->slice(1).at<std::uint8_t>(2, 7), 255);  // uncovered: glass
     EXPECT_DOUBLE_EQ(v->thicknessesUm()[1], 7);
     EXPECT_FALSE(v->hasColour());
+    EXPECT_FALSE(v->hasLabels(LabelChannel::Nuclei));
+    EXPECT_FALSE(v->hasLabels(LabelChannel::Zones));
+
+    // Zone labels of one slice make a zones channel (the other slice: 0), moved with the slice
+    // by nearest neighbour.
+    slices[1].zones = cv::Mat::zeros(6, 8, CV_8UC1);
+    slices[1].zones.at<std::uint8_t>(2, 5) = 3;
+    auto zoned = assembleVolume(slices, {a.size(), 0.5, Interpolation::Linear});
+    ASSERT_TRUE(zoned) << zoned.error().message();
+    ASSERT_TRUE(zoned->hasLabels(LabelChannel::Zones));
+    EXPECT_FALSE(zoned->hasLabels(LabelChannel::Nuclei));
+    EXPECT_EQ(zoned->labelSlice(1, LabelChannel::Zones).at<std::uint8_t>(2, 3), 3);
+    EXPECT_EQ(cv::countNonZero(zoned->labelSlice(1, LabelChannel::Zones)), 1);
+    EXPECT_EQ(cv::countNonZero(zoned->labelSlice(0, LabelChannel::Zones)), 0);
+    slices[1].zones = cv::Mat::zeros(6, 8, CV_16UC1);
+    const auto wrongType = assembleVolume(slices, {a.size(), 0.5, Interpolation::Nearest});
+    ASSERT_FALSE(wrongType);
+    EXPECT_NE(wrongType.error().message().find("slice 1: the zone labels must be 8-bit"),
+              std::string::npos)
+        << wrongType.error().message();
+    slices[1].zones.release();
 
     slices[1].image = cv::Mat(6, 8, CV_16U, cv::Scalar(1));
     auto mixed = assembleVolume(slices, {a.size(), 0.5, Interpolation::Nearest});

@@ -1,0 +1,149 @@
+#include "daemon/cli/series_zones.h"
+
+#include <map>
+
+#include <fmt/core.h>
+
+#include "daemon/cli/input_file.h"
+#include "pipeline/io/image_file.h"
+#include "pipeline/register/warp.h"
+#include "pipeline/stages/zones.h"
+#include "pipeline/stages/zones_geojson.h"
+
+namespace microvol::cli {
+
+namespace {
+
+// The outlines option as slice index -> file.
+Result<std::map<int, std::string>> outlineFiles(const ZoneOptions& o, std::size_t slices) {
+    std::map<int, std::string> files;
+    for (const auto& item : o.outlines) {
+        const auto equals = item.find('=');
+        int index = -1;
+        try {
+            std::size_t used = 0;
+            index = equals == std::string::npos ? -1 : std::stoi(item.substr(0, equals), &used);
+            if (used != equals) {
+                index = -1;
+            }
+        } catch (const std::exception&) {
+            index = -1;
+        }
+        if (index < 0 || equals + 1 >= item.size()) {
+            return fail(ErrorCode::InvalidArgument,
+                        "--outlines '{}' must be INDEX=FILE (a slice index >= 0 and a file)", item);
+        }
+        if (static_cast<std::size_t>(index) >= slices) {
+            return fail(ErrorCode::InvalidArgument,
+                        "--outlines '{}': slice {} is not in the series (0..{})", item, index,
+                        slices - 1);
+        }
+        if (!files.emplace(index, item.substr(equals + 1)).second) {
+            return fail(ErrorCode::InvalidArgument, "--outlines: slice {} is given twice", index);
+        }
+    }
+    return files;
+}
+
+Result<cv::Mat> loadOutlines(const std::string& file, const cv::Mat& image,
+                             const pipeline::ZoneTable& table) {
+    const std::string extension = std::filesystem::path(file).extension().string();
+    if (extension == ".png" || extension == ".tif" || extension == ".tiff") {
+        auto labels = pipeline::readImage(file);
+        if (!labels) {
+            return labels;
+        }
+        if (labels->size() != image.size() || labels->channels() != 1) {
+            return fail(
+                ErrorCode::InvalidArgument,
+                "{}: the label image must be one channel of the slice's {}x{}, got {}x{}x{}", file,
+                image.cols, image.rows, labels->cols, labels->rows, labels->channels());
+        }
+        return labels;
+    }
+    auto text = readInputFile(file);
+    if (!text) {
+        return tl::unexpected(text.error());
+    }
+    auto raster = pipeline::rasterizeGeoJson(*text, table, image.size());
+    if (!raster) {
+        return tl::unexpected(raster.error().withContext(file));
+    }
+    return raster->labels;
+}
+
+}  // namespace
+
+void addZoneOptions(CLI::App& command, ZoneOptions& o) {
+    command.add_option("--outlines", o.outlines,
+                       "Zone outlines of one slice, INDEX=FILE (QuPath GeoJSON, or a label PNG); "
+                       "repeatable; later slices take them through the registration");
+    command.add_option("--zone-table", o.table,
+                       "JSON zone table for the outlines (default: the paper's Table 1)");
+}
+
+Result<SeriesZones> seriesZones(const ZoneOptions& o, const std::vector<cv::Mat>& images,
+                                const std::vector<pipeline::Transform2D>& toCommon) {
+    auto files = outlineFiles(o, images.size());
+    if (!files) {
+        return tl::unexpected(files.error());
+    }
+    pipeline::ZoneTable table;
+    if (o.table.empty()) {
+        auto preset = pipeline::zonePreset("table1", images.front().depth() == CV_16U ? 16 : 8);
+        if (!preset) {
+            return tl::unexpected(preset.error());
+        }
+        table = *preset;
+    } else {
+        auto text = readInputFile(o.table);
+        if (!text) {
+            return tl::unexpected(text.error());
+        }
+        auto parsed = pipeline::parseZoneTable(*text);
+        if (!parsed) {
+            return tl::unexpected(parsed.error().withContext(o.table));
+        }
+        table = *parsed;
+    }
+    SeriesZones out;
+    cv::Mat previous;  // the zones of the slice before, in its frame; empty: none yet
+    std::string previousSource;
+    for (std::size_t k = 0; k < images.size(); ++k) {
+        const cv::Mat& image = images[k];
+        cv::Mat labels;
+        std::string source;
+        if (const auto file = files->find(static_cast<int>(k)); file != files->end()) {
+            auto own = loadOutlines(file->second, image, table);
+            if (!own) {
+                return tl::unexpected(own.error().withContext(fmt::format("slice {}", k)));
+            }
+            labels = *own;
+            source = "own";
+            previousSource = fmt::format("slice {}", k);
+        } else if (!previous.empty()) {
+            auto carried =
+                pipeline::carryLabels(previous, toCommon[k - 1], toCommon[k], image.size());
+            if (!carried) {
+                return tl::unexpected(carried.error().withContext(fmt::format("slice {}", k)));
+            }
+            labels = *carried;
+            source = previousSource;
+        } else {
+            labels = cv::Mat::zeros(image.size(), CV_8UC1);
+        }
+        auto channel = pipeline::zoneChannel(labels);
+        if (!channel) {
+            return tl::unexpected(channel.error().withContext(fmt::format("slice {}", k)));
+        }
+        if (!source.empty()) {
+            previous = labels;
+        }
+        out.inputs.push_back({labels, table});
+        out.channels.push_back(*channel);
+        out.sources.push_back(source);
+    }
+    return out;
+}
+
+}  // namespace microvol::cli
