@@ -12,9 +12,21 @@ endif()
 option(MICROVOL_WERROR "Treat compiler warnings as errors" ON)
 option(MICROVOL_BUILD_TESTS "Build the test suites" ON)
 option(MICROVOL_BUILD_BENCH "Build the benchmarks" ON)
+# The fuzz build (scripts/fuzz.sh): Clang, sanitizers and libFuzzer on every library, and only
+# the libraries the fuzz targets need plus the targets themselves (fuzz/).
+option(MICROVOL_FUZZ "Build the libFuzzer targets instead of the service" OFF)
 
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 include(MicrovolWarnings)
+
+if(MICROVOL_FUZZ)
+    if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+        message(FATAL_ERROR "MICROVOL_FUZZ needs Clang (CXX=clang++): libFuzzer is Clang's")
+    endif()
+    add_compile_options(-fsanitize=fuzzer-no-link,address,undefined
+                        -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g)
+    add_link_options(-fsanitize=address,undefined)
+endif()
 
 # Every dependency is a Debian 12 package (scripts/setup.sh); nothing is downloaded.
 find_package(tl-expected CONFIG REQUIRED)
@@ -32,6 +44,12 @@ find_package(Threads REQUIRED)
 add_subdirectory(proto)
 add_subdirectory(pipeline)
 add_subdirectory(drivers)
+if(MICROVOL_FUZZ)
+    add_subdirectory(daemon/config)
+    enable_testing()
+    add_subdirectory(fuzz)
+    return()
+endif()
 add_subdirectory(daemon)
 add_subdirectory(clients/python)
 

@@ -35,3 +35,14 @@ tls_key: ""
 # YAML file of hashed tokens with their roles (viewer or operator); `microvol token` makes
 # entries. Needed with tcp_listen.
 token_file: ""
+
+# What clients may name on this host. Absolute directories; a path is allowed when it lies
+# beneath one of them after resolving `..` and symlinks, and a refusal (PERMISSION_DENIED) does
+# not say whether the path exists. Command-line options --export-root / --replay-root (each
+# repeatable) override these lists.
+# Where ExportZarr (and `microvol export --session N -o X.ome.zarr`) may write stores.
+# Empty: <data_dir>/exports.
+export_roots: []
+# Where replay cameras (camera URI replay:PATH) may read files. Empty: <data_dir>/replay.
+# V4L2 cameras must be video nodes (/dev/videoN); GigE Vision and libcamera URIs name cameras.
+replay_roots: []

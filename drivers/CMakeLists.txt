@@ -4,6 +4,7 @@ add_library(microvol_drivers STATIC
     camera.cpp
     registry.cpp
     replay/replay_driver.cpp
+    replay/replay_hints.cpp
 )
 target_link_libraries(microvol_drivers
     PUBLIC

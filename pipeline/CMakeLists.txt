@@ -11,6 +11,7 @@ add_library(microvol_pipeline STATIC
     io/file_list.cpp
     io/image.cpp
     io/image_file.cpp
+    io/image_integrity.cpp
     register/displacement_field.cpp
     register/elastic.cpp
     register/register.cpp
@@ -41,6 +42,8 @@ add_library(microvol_pipeline STATIC
 # Blosc (OME-Zarr chunks) ships only a pkg-config file in Debian.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(BLOSC REQUIRED IMPORTED_TARGET blosc)
+# libtiff reads TIFF directories to check that a file is complete (io/image_integrity.h).
+find_package(TIFF REQUIRED)
 
 target_link_libraries(microvol_pipeline
     PUBLIC
@@ -51,6 +54,7 @@ target_link_libraries(microvol_pipeline
         glm::glm
     PRIVATE
         PkgConfig::BLOSC
+        TIFF::TIFF
         OpenImageIO::OpenImageIO
         nlohmann_json::nlohmann_json
         pugixml::pugixml

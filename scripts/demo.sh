@@ -54,7 +54,10 @@ for k in "${!slices[@]}"; do
 done
 socket_dir=$(mktemp -d)
 socket="$socket_dir/microvold.sock"
-"$microvold" --data-dir "$out_dir/daemon-data" --socket "$socket" --log-level warn &
+mkdir -p "$out_dir/volume"
+# Clients may point the daemon only at its roots: it replays out/camera and exports into out/volume.
+"$microvold" --data-dir "$out_dir/daemon-data" --socket "$socket" --log-level warn \
+  --replay-root "$(realpath "$out_dir/camera")" --export-root "$(realpath "$out_dir/volume")" &
 daemon_pid=$!
 trap 'kill "$daemon_pid" 2>/dev/null; wait "$daemon_pid" 2>/dev/null; rm -rf "$socket_dir"' EXIT
 online() { "$microvol" --socket "$socket" "$@"; }

@@ -8,10 +8,12 @@ set -euo pipefail
 packages=(
   # toolchain
   build-essential cmake pkg-config git ca-certificates clang-format
+  # the fuzz build (scripts/fuzz.sh): Clang with libFuzzer and the sanitizers' runtimes
+  clang libclang-rt-14-dev
   # core libraries (see DESIGN.md "Dependencies")
   libexpected-dev libspdlog-dev libfmt-dev nlohmann-json3-dev libcli11-dev
   libopencv-dev libopenimageio-dev openimageio-tools libtbb-dev libglm-dev libpugixml-dev
-  libsqlite3-dev libyaml-cpp-dev
+  libsqlite3-dev libyaml-cpp-dev libtiff-dev
   # exports: Blosc (zstd) for OME-Zarr chunks
   libblosc-dev
   # the gRPC API (python3-grpcio: the Python client in clients/python)

@@ -171,7 +171,8 @@ microvol_set_warnings(microvol_store_tests)
 gtest_discover_tests(microvol_store_tests PROPERTIES LABELS unit)
 
 add_executable(microvol_daemon_config_tests unit/daemon_config_test.cpp)
-target_link_libraries(microvol_daemon_config_tests PRIVATE microvol_config GTest::gtest_main)
+target_link_libraries(microvol_daemon_config_tests PRIVATE microvol_config fmt::fmt
+    GTest::gtest_main)
 target_compile_definitions(microvol_daemon_config_tests PRIVATE MICROVOL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 microvol_set_warnings(microvol_daemon_config_tests)
 gtest_discover_tests(microvol_daemon_config_tests PROPERTIES LABELS unit)

@@ -1,18 +1,25 @@
 #include "daemon/app/app.h"
 
 #include <signal.h>
+#include <sys/socket.h>
 #include <sys/stat.h>
+#include <sys/un.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <optional>
 #include <string>
+#include <tuple>
+#include <vector>
 
 #include <fmt/core.h>
 #include <grpcpp/grpcpp.h>
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "daemon/app/data_dir_lock.h"
 #include "daemon/config/daemon_config.h"
+#include "daemon/config/path_roots.h"
 #include "daemon/rpc/microvol_service.h"
 #include "daemon/rpc/remote_access.h"
 #include "daemon/session/event_bus.h"
@@ -32,6 +39,26 @@ constexpr std::size_t kMaxUnixPath = 107;  // sockaddr_un.sun_path less the term
 // Capture threads: one grab per camera at a time anyway; two let two sessions capture at once.
 constexpr int kCaptureThreads = 2;
 
+// Files and directories the daemon creates: never world-readable, whatever umask it was started
+// with (slices are patients' tissue). The socket: 0660, its permissions are its access control.
+constexpr mode_t kDaemonUmask = 0027;
+constexpr mode_t kSocketUmask = 0117;
+
+// Whether a process accepts connections on the Unix socket at `path` (then it is not stale).
+bool socketInUse(const std::string& path) {
+    const int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    if (fd < 0) {
+        return false;
+    }
+    sockaddr_un address{};
+    address.sun_family = AF_UNIX;
+    path.copy(address.sun_path, sizeof address.sun_path - 1);
+    const bool accepted =
+        ::connect(fd, reinterpret_cast<const sockaddr*>(&address), sizeof address) == 0;
+    ::close(fd);
+    return accepted;
+}
+
 }  // namespace
 
 int runDaemon(int argc, char** argv) {
@@ -40,6 +67,8 @@ int runDaemon(int argc, char** argv) {
     std::optional<std::string> dataDirOption;
     std::optional<std::string> socketOption;
     std::optional<std::string> logLevelOption;
+    std::vector<std::string> exportRootOptions;
+    std::vector<std::string> replayRootOptions;
     bool checkOnly = false;
     app.add_option("--config", configFile,
                    "YAML configuration (config/microvold.yaml documents it)");
@@ -47,6 +76,10 @@ int runDaemon(int argc, char** argv) {
     app.add_option("--socket", socketOption, "Unix socket path (overrides socket)");
     app.add_option("--log-level", logLevelOption,
                    "trace|debug|info|warn|error|off (overrides log_level)");
+    app.add_option("--export-root", exportRootOptions,
+                   "Where ExportZarr may write; repeatable (overrides export_roots)");
+    app.add_option("--replay-root", replayRootOptions,
+                   "Where replay cameras may read; repeatable (overrides replay_roots)");
     app.add_flag("--check-config", checkOnly, "Validate the configuration, print it, and exit");
     CLI11_PARSE(app, argc, argv);
 
@@ -66,6 +99,22 @@ int runDaemon(int argc, char** argv) {
         fmt::print(stderr,
                    "microvold: no data directory: give --data-dir or data_dir in --config\n");
         return 2;
+    }
+    for (auto& [options, roots, fallback] :
+         {std::tuple{&exportRootOptions, &config.exportRoots, "exports"},
+          std::tuple{&replayRootOptions, &config.replayRoots, "replay"}}) {
+        if (!options->empty()) {
+            *roots = *options;
+        }
+        if (roots->empty()) {
+            roots->push_back((fs::absolute(config.dataDir) / fallback).string());
+        }
+        for (const auto& root : *roots) {
+            if (!fs::path(root).is_absolute()) {
+                fmt::print(stderr, "microvold: root '{}' must be an absolute directory\n", root);
+                return 2;
+            }
+        }
     }
     const std::string dataDir = config.dataDir;
     std::string socketPath = config.socket;
@@ -92,7 +141,9 @@ int runDaemon(int argc, char** argv) {
                                           {"render_backlog", config.renderBacklog},
                                           {"capture_backlog", config.captureBacklog},
                                           {"processing_queue", config.processingQueue},
-                                          {"tcp_listen", config.tcpListen}}
+                                          {"tcp_listen", config.tcpListen},
+                                          {"export_roots", config.exportRoots},
+                                          {"replay_roots", config.replayRoots}}
                                .dump());
         return 0;
     }
@@ -104,6 +155,14 @@ int runDaemon(int argc, char** argv) {
     sigaddset(&stopSignals, SIGINT);
     pthread_sigmask(SIG_BLOCK, &stopSignals, nullptr);
 
+    ::umask(kDaemonUmask);
+    // The lock first: a second daemon on the same data stops here, before it touches the store
+    // or the first one's socket.
+    auto lock = DataDirLock::acquire(dataDir);
+    if (!lock) {
+        fmt::print(stderr, "microvold: {}\n", lock.error().message());
+        return 1;
+    }
     auto store = SliceStore::open(dataDir);
     if (!store) {
         fmt::print(stderr, "microvold: {}\n", store.error().message());
@@ -112,21 +171,33 @@ int runDaemon(int argc, char** argv) {
     // Start-up order: store, events, live sessions (resuming stored slices), work pools, then
     // the server; teardown runs in reverse (members of this scope), so nothing outlives what it
     // borrows.
+    std::error_code ec;
     EventBus events;
     LiveSessions sessions(**store, events, static_cast<std::size_t>(config.processingQueue));
     if (auto ok = sessions.resume(); !ok) {
         fmt::print(stderr, "microvold: resuming stored slices: {}\n", ok.error().message());
         return 1;
     }
-    SessionCapture capture(**store, sessions, events);
+    // What clients may name on this host (path_roots.h); the default roots exist from the start.
+    for (const auto* roots : {&config.exportRoots, &config.replayRoots}) {
+        for (const auto& root : *roots) {
+            fs::create_directories(root, ec);
+        }
+    }
+    const PathRoots exportRoots({config.exportRoots.begin(), config.exportRoots.end()});
+    const PathRoots replayRoots({config.replayRoots.begin(), config.replayRoots.end()});
+    SessionCapture capture(**store, sessions, events, replayRoots);
     // The pools outlive the server (declared before it): Shutdown waits for the calls whose
     // work they hold, and they outlive nothing they use.
     WorkPool captures("capture", kCaptureThreads, static_cast<std::size_t>(config.captureBacklog));
     WorkPool renders("render", config.renderThreads,
                      static_cast<std::size_t>(config.renderBacklog));
-    MicrovolService service(
-        {**store, sessions, events, captures, renders, capture, fs::absolute(dataDir).string()});
-    std::error_code ec;
+    MicrovolService service({**store, sessions, events, captures, renders, capture,
+                             fs::absolute(dataDir).string(), exportRoots, replayRoots});
+    if (socketInUse(socketPath)) {
+        fmt::print(stderr, "microvold: socket {} is in use by another process\n", socketPath);
+        return 1;
+    }
     fs::remove(socketPath, ec);  // a stale socket of a previous run
     grpc::ServerBuilder builder;
     builder.AddListeningPort("unix:" + socketPath, grpc::InsecureServerCredentials());
@@ -146,12 +217,16 @@ int runDaemon(int argc, char** argv) {
     }
     builder.RegisterService(&service);
     builder.SetMaxReceiveMessageSize(64 << 20);
+    // The socket is created by bind() inside BuildAndStart: with its mode from the start (a
+    // chmod afterwards would leave a window with the umask's mode). Files other threads create
+    // meanwhile get at most 0660.
+    ::umask(kSocketUmask);
     std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
+    ::umask(kDaemonUmask);
     if (!server) {
         fmt::print(stderr, "microvold: cannot listen on unix:{}\n", socketPath);
         return 1;
     }
-    ::chmod(socketPath.c_str(), 0660);  // the socket's permissions are its access control
     logger->info("listening on unix:{} (data in {})", socketPath, dataDir);
     if (!config.tcpListen.empty()) {
         if (tcpPort == 0) {

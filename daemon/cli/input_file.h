@@ -8,10 +8,9 @@
 #include <string>
 
 #include "pipeline/core/error.h"
+#include "pipeline/core/limits.h"
 
 namespace microvol::cli {
-
-inline constexpr std::size_t kMaxInputFileBytes = std::size_t{1} << 30;  // 1 GiB
 
 // NotFound when it cannot be opened, ResourceExhausted beyond `maxBytes`; errors name the path.
 Result<std::string> readInputFile(const std::string& path,

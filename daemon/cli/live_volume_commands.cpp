@@ -4,7 +4,6 @@
 
 #include <unistd.h>
 
-#include <fstream>
 #include <memory>
 #include <string>
 
@@ -126,13 +125,7 @@ int renderThroughDaemon(std::int64_t session, const v1::RenderParameters& parame
     if (!status.ok()) {
         return reportStatus(kName, status);
     }
-    auto temp = pipeline::tempPathFor(output);
-    if (!temp) {
-        return reportError(kName, temp.error());
-    }
-    std::ofstream(*temp, std::ios::binary)
-        .write(response.png().data(), static_cast<std::streamsize>(response.png().size()));
-    if (auto ok = pipeline::commitFile(*temp, output); !ok) {
+    if (auto ok = pipeline::writeTextFile(output, response.png()); !ok) {
         return reportError(kName, ok.error());
     }
     fmt::print("{}\n",

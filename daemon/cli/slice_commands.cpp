@@ -3,7 +3,6 @@
 // `import` (existing image files as the session's next slices).
 
 #include <filesystem>
-#include <fstream>
 #include <memory>
 #include <optional>
 #include <string>
@@ -24,13 +23,7 @@ namespace {
 
 // Writes bytes the daemon sent (atomically: a reader never sees half a file).
 Status writeBytes(const std::string& path, const std::string& bytes) {
-    auto temp = pipeline::tempPathFor(path);
-    if (!temp) {
-        return tl::unexpected(temp.error());
-    }
-    std::ofstream(*temp, std::ios::binary)
-        .write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    return pipeline::commitFile(*temp, path);
+    return pipeline::writeTextFile(path, bytes);
 }
 
 nlohmann::json registrationJson(const v1::Registration& r) {

@@ -1,15 +1,14 @@
 // `microvol token`: a new remote access token and the entry for microvold's token file (which
 // holds only the hash).
 
-#include <fstream>
 #include <memory>
 
 #include <fmt/core.h>
-#include <sys/stat.h>
 
 #include "daemon/cli/commands.h"
 #include "daemon/cli/report.h"
 #include "daemon/config/token_hash.h"
+#include "pipeline/io/atomic_file.h"
 
 namespace microvol::cli {
 
@@ -36,15 +35,10 @@ int runToken(const TokenOptions& o) {
             token, entry);
         return kExitOk;
     }
-    {
-        const mode_t previous = ::umask(077);
-        std::ofstream out(o.output, std::ios::trunc);
-        out << token << "\n";
-        ::umask(previous);
-        if (!out) {
-            fmt::print(stderr, "microvol token: cannot write {}\n", o.output);
-            return kExitFailure;
-        }
+    // A new private file renamed into place: an existing file's looser mode is not kept.
+    if (auto ok = pipeline::writeTextFile(o.output, token + "\n", pipeline::kPrivateFile); !ok) {
+        fmt::print(stderr, "microvol token: {}\n", ok.error().message());
+        return kExitFailure;
     }
     fmt::print("{}", entry);
     return kExitOk;

@@ -12,7 +12,7 @@ namespace {
 
 constexpr const char* kKnownKeys =
     "data_dir, socket, log_level, render_threads, render_backlog, capture_backlog, "
-    "processing_queue, tcp_listen, tls_cert, tls_key, token_file";
+    "processing_queue, tcp_listen, tls_cert, tls_key, token_file, export_roots, replay_roots";
 
 struct IntegerKey {
     const char* key;
@@ -47,6 +47,26 @@ Result<std::string> stringValue(const YAML::Node& node, const std::string& key,
     return node.as<std::string>();
 }
 
+// A list of absolute directories.
+Result<std::vector<std::string>> rootsValue(const YAML::Node& node, const std::string& key,
+                                            const std::string& source) {
+    if (!node.IsSequence()) {
+        return fail(ErrorCode::InvalidArgument, "{}: '{}' must be a list of directories", source,
+                    key);
+    }
+    std::vector<std::string> roots;
+    for (const auto& item : node) {
+        if (!item.IsScalar() || item.as<std::string>().empty() ||
+            item.as<std::string>().front() != '/') {
+            return fail(ErrorCode::InvalidArgument,
+                        "{}: '{}' entries must be absolute directories, got '{}'", source, key,
+                        item.IsScalar() ? item.as<std::string>() : "a non-string");
+        }
+        roots.push_back(item.as<std::string>());
+    }
+    return roots;
+}
+
 }  // namespace
 
 Result<DaemonConfig> parseConfig(const std::string& yaml, const std::string& source) {
@@ -76,6 +96,14 @@ Result<DaemonConfig> parseConfig(const std::string& yaml, const std::string& sou
                 return tl::unexpected(value.error());
             }
             config.*(integer->field) = *value;
+            continue;
+        }
+        if (key == "export_roots" || key == "replay_roots") {
+            auto roots = rootsValue(entry.second, key, source);
+            if (!roots) {
+                return tl::unexpected(roots.error());
+            }
+            (key == "export_roots" ? config.exportRoots : config.replayRoots) = *roots;
             continue;
         }
         std::string* target = nullptr;

@@ -5,6 +5,7 @@
 
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include "pipeline/core/error.h"
 
@@ -26,6 +27,11 @@ struct DaemonConfig {
     std::string tlsCert;    // PEM certificate chain of the daemon
     std::string tlsKey;     // PEM private key
     std::string tokenFile;  // YAML list of hashed tokens with roles
+    // Server-side paths clients may name (path_roots.h): where ExportZarr may write, and where
+    // replay cameras may read. Absolute directories; empty: <dataDir>/exports and
+    // <dataDir>/replay.
+    std::vector<std::string> exportRoots;
+    std::vector<std::string> replayRoots;
 };
 
 Result<DaemonConfig> loadConfig(const std::filesystem::path& file);

@@ -121,6 +121,13 @@ grpc::ServerUnaryReactor* MicrovolService::CreateSession(grpc::CallbackServerCon
     record.pixelSizeUm = request->pixel_size_um();
     record.defaultThicknessUm = request->default_thickness_um();
     record.cameraUri = request->camera_uri();
+    // The camera rules up front, so a session is never created on a camera it may not use (the
+    // capture checks them again: the door to cameras is SessionCameras).
+    if (!record.cameraUri.empty()) {
+        if (auto ok = checkCameraUri(record.cameraUri, parts_.replayRoots); !ok) {
+            return finishWith(context, toGrpcStatus(ok.error()));
+        }
+    }
     record.processing = processingFrom(request->processing());
     auto created = parts_.store.createSession(record);
     if (!created) {

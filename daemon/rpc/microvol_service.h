@@ -7,6 +7,7 @@
 
 #include <string>
 
+#include "daemon/config/path_roots.h"
 #include "daemon/session/event_bus.h"
 #include "daemon/session/live_sessions.h"
 #include "daemon/session/session_capture.h"
@@ -25,6 +26,8 @@ struct ServiceParts {
     WorkPool& renders;   // renders and exports
     SessionCapture& capture;
     std::string dataDir;
+    const PathRoots& exportRoots;  // where ExportZarr may write
+    const PathRoots& replayRoots;  // where replay cameras may read
 };
 
 class MicrovolService final : public microvol::v1::Microvol::CallbackService {

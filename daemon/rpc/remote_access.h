@@ -19,21 +19,10 @@
 
 #include <grpcpp/security/server_credentials.h>
 
+#include "daemon/config/token_file.h"
 #include "pipeline/core/error.h"
 
 namespace microvol::daemon {
-
-enum class Role { Viewer, Operator };
-std::string_view roleName(Role role);
-
-struct TokenEntry {
-    std::string name;
-    Role role = Role::Viewer;
-    std::string sha256;  // lower-case hex
-};
-
-// Errors name the file and the entry.
-Result<std::vector<TokenEntry>> loadTokenFile(const std::filesystem::path& file);
 
 // The role an RPC needs over TCP; `method` is the gRPC path ("/microvol.v1.Microvol/Render")
 // or the bare name. Unknown methods need an operator.

@@ -9,12 +9,11 @@
 
 #include "microvol/v1/microvol.pb.h"
 #include "pipeline/core/error.h"
+#include "pipeline/core/limits.h"
 #include "pipeline/render/fitted_classifier.h"
 #include "pipeline/render/renderer.h"
 
 namespace microvol::daemon {
-
-inline constexpr int kMaxRenderSide = 4096;
 
 struct ResolvedRender {
     pipeline::RenderParams params;

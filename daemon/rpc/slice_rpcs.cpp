@@ -7,14 +7,15 @@
 #include <sstream>
 
 #include <fmt/format.h>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "daemon/rpc/convert.h"
 #include "daemon/rpc/microvol_service.h"
 #include "daemon/rpc/status.h"
 #include "daemon/session/zone_labels.h"
+#include "pipeline/core/limits.h"
 #include "pipeline/io/image.h"
+#include "pipeline/io/image_file.h"
 #include "pipeline/register/register.h"
 #include "pipeline/register/warp.h"
 #include "pipeline/stages/merge.h"
@@ -26,33 +27,14 @@ namespace microvol::daemon {
 
 namespace {
 
-// Largest file ImportSlice accepts (gRPC's own message limit is 64 MiB).
-constexpr std::size_t kMaxImportBytes = 60u << 20;
-
-// A pipeline image from file bytes; RGBA drops its alpha. Errors: InvalidArgument.
+// A pipeline image from file bytes (the pipeline's one decoder: complete files only, limits
+// checked from the header); RGBA drops its alpha. Errors: InvalidArgument, DataLoss,
+// ResourceExhausted, each naming the upload.
 Result<cv::Mat> decodeImage(const std::string& bytes, std::string_view name) {
-    const cv::Mat raw(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data()));
-    cv::Mat decoded;
-    try {
-        decoded = bytes.empty() ? cv::Mat() : cv::imdecode(raw, cv::IMREAD_UNCHANGED);
-    } catch (const cv::Exception& e) {
-        // OpenCV throws where a header declares more pixels than it will allocate.
-        return fail(ErrorCode::InvalidArgument, "import '{}': cannot decode ({} bytes): {}", name,
-                    bytes.size(), e.err);
-    }
-    if (decoded.empty()) {
-        return fail(ErrorCode::InvalidArgument,
-                    "import '{}': not a readable TIFF, PNG or JPEG image ({} bytes)", name,
-                    bytes.size());
-    }
-    cv::Mat image = decoded;
-    if (decoded.channels() == 3) {
-        cv::cvtColor(decoded, image, cv::COLOR_BGR2RGB);
-    } else if (decoded.channels() == 4) {
-        cv::cvtColor(decoded, image, cv::COLOR_BGRA2RGB);
-    }
-    if (auto ok = pipeline::checkImage(image, fmt::format("import '{}'", name)); !ok) {
-        return tl::unexpected(ok.error());
+    auto image = pipeline::decodeImage(bytes, fmt::format("import '{}'", name));
+    if (!image && image.error().code() == ErrorCode::DataLoss) {
+        // A client's bytes that do not decode are a bad argument, not lost data.
+        return fail(ErrorCode::InvalidArgument, "{}", image.error().message());
     }
     return image;
 }

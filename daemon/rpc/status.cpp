@@ -38,6 +38,9 @@ grpc::Status toGrpcStatus(const Error& error) {
         case ErrorCode::Unimplemented:
             code = grpc::StatusCode::UNIMPLEMENTED;
             break;
+        case ErrorCode::PermissionDenied:
+            code = grpc::StatusCode::PERMISSION_DENIED;
+            break;
         case ErrorCode::Cancelled:
             code = grpc::StatusCode::CANCELLED;
             break;

@@ -103,9 +103,12 @@ grpc::ServerUnaryReactor* MicrovolService::Render(grpc::CallbackServerContext* c
     }
     return runOnPool(
         context, parts_.renders,
-        [response, resolved = *resolved, snapshot = *snapshot]() -> Status {
+        [context, response, resolved = *resolved, snapshot = *snapshot]() -> Status {
             pipeline::RenderStats stats;
-            auto image = snapshot->renderer->render(resolved.params, &stats);
+            // A client that gave up (deadline, cancel, gone) stops its render: the context lives
+            // until this job has finished the call.
+            auto image = snapshot->renderer->render(resolved.params, &stats,
+                                                    [context] { return context->IsCancelled(); });
             if (!image) {
                 return tl::unexpected(image.error().withContext("render"));
             }

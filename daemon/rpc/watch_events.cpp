@@ -6,12 +6,11 @@
 #include <mutex>
 
 #include "daemon/rpc/microvol_service.h"
+#include "pipeline/core/limits.h"
 
 namespace microvol::daemon {
 
 namespace {
-
-constexpr std::size_t kMaxQueuedEvents = 1024;
 
 class EventWriter final : public grpc::ServerWriteReactor<v1::Event> {
   public:

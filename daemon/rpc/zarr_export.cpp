@@ -18,7 +18,9 @@
 #include "daemon/rpc/microvol_service.h"
 #include "daemon/rpc/newest_volume.h"
 #include "daemon/rpc/status.h"
+#include "pipeline/core/limits.h"
 #include "pipeline/export/ome_zarr.h"
+#include "pipeline/io/atomic_file.h"
 
 namespace microvol::daemon {
 
@@ -26,7 +28,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-constexpr int kMaxZarrExports = 4;
 std::atomic<int> zarrExports{0};
 
 // The store and what of the session's volume it holds.
@@ -45,25 +46,42 @@ class ZarrFollower {
             // The first store is created in place; later ones are written beside and swapped in,
             // so a reader never sees a half-written store.
             const bool swap = writer_.has_value();
-            const fs::path target =
-                swap ? path_.parent_path() / ("." + path_.filename().string() + ".rebuild") : path_;
+            // A rebuild goes into a new private directory beside the store (mkdtemp), so
+            // nothing that was there before is ever removed; only the store itself is replaced.
+            fs::path scratch;
+            if (swap) {
+                auto made = pipeline::tempDirectoryFor(path_);
+                if (!made) {
+                    return tl::unexpected(made.error());
+                }
+                scratch = *made;
+            }
+            const fs::path target = swap ? scratch / "store" : path_;
             std::error_code ec;
-            fs::remove_all(target, ec);
+            const auto discardScratch = [&] {
+                if (!scratch.empty()) {
+                    fs::remove_all(scratch, ec);
+                }
+            };
             auto created = pipeline::OmeZarrWriter::create(
                 target, v.width(), v.height(), v.bits(), v.spacingXUm(), v.spacingYUm(),
                 path_.filename().string(), options_, pipeline::labelChannelsOf(v));
             if (!created) {
+                discardScratch();
                 return tl::unexpected(created.error());
             }
             if (auto ok = appendFrom(*created, v, 0); !ok) {
+                discardScratch();
                 return tl::unexpected(ok.error());
             }
             if (swap) {
-                fs::remove_all(path_, ec);
+                fs::remove_all(path_, ec);  // the store this export wrote
                 fs::rename(target, path_, ec);
-                if (ec) {
+                const std::string reason = ec ? ec.message() : "";
+                discardScratch();
+                if (!reason.empty()) {
                     return fail(ErrorCode::Io, "export: cannot swap in the rebuilt store {}: {}",
-                                path_.string(), ec.message());
+                                path_.string(), reason);
                 }
                 created->relocate(path_);
             }
@@ -252,22 +270,25 @@ class RefusedExport final : public grpc::ServerWriteReactor<v1::ExportZarrProgre
     void OnDone() override { delete this; }
 };
 
-Status validateRequest(const v1::ExportZarrRequest& r) {
-    const fs::path path(r.path());
-    if (r.path().empty() || !path.is_absolute()) {
-        return fail(ErrorCode::InvalidArgument,
-                    "export: the OME-Zarr path must be absolute (on the daemon's host), got '{}'",
-                    r.path());
+// The store's path, resolved beneath an export root; refused before anything about the path is
+// looked at, so a refusal says nothing about what exists outside the roots.
+Result<fs::path> validateRequest(const v1::ExportZarrRequest& r, const PathRoots& roots) {
+    if (r.path().empty()) {
+        return fail(ErrorCode::InvalidArgument, "export: the OME-Zarr path is empty");
+    }
+    auto path = roots.resolve(r.path(), "export: the OME-Zarr path");
+    if (!path) {
+        return path;
     }
     std::error_code ec;
-    if (fs::exists(path, ec)) {
+    if (fs::exists(fs::symlink_status(*path, ec))) {
         return fail(ErrorCode::AlreadyExists, "export: {} exists already", r.path());
     }
-    if (!fs::is_directory(path.parent_path(), ec)) {
+    if (!fs::is_directory(path->parent_path(), ec)) {
         return fail(ErrorCode::InvalidArgument, "export: directory {} does not exist",
-                    path.parent_path().string());
+                    path->parent_path().string());
     }
-    return {};
+    return path;
 }
 
 }  // namespace
@@ -277,9 +298,12 @@ grpc::ServerWriteReactor<v1::ExportZarrProgress>* MicrovolService::ExportZarr(
     if (auto session = parts_.store.session(request->session_id()); !session) {
         return new RefusedExport(session.error());
     }
-    if (auto ok = validateRequest(*request); !ok) {
-        return new RefusedExport(ok.error());
+    auto path = validateRequest(*request, parts_.exportRoots);
+    if (!path) {
+        return new RefusedExport(path.error());
     }
+    v1::ExportZarrRequest resolved = *request;
+    resolved.set_path(path->string());
     pipeline::OmeZarrOptions options;
     if (request->chunk() != 0) {
         options.chunk = request->chunk();
@@ -294,7 +318,7 @@ grpc::ServerWriteReactor<v1::ExportZarrProgress>* MicrovolService::ExportZarr(
                   fmt::format("export: {} OME-Zarr exports are running already; retry later",
                               kMaxZarrExports)));
     }
-    return new ZarrExportWriter(parts_, *request, options);
+    return new ZarrExportWriter(parts_, std::move(resolved), options);
 }
 
 }  // namespace microvol::daemon

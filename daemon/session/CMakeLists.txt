@@ -10,5 +10,5 @@ add_library(microvol_session STATIC
     zone_labels.cpp
 )
 target_link_libraries(microvol_session
-    PUBLIC microvol_drivers microvol_core microvol_pipeline microvol_store)
+    PUBLIC microvol_drivers microvol_core microvol_pipeline microvol_store microvol_config)
 microvol_set_warnings(microvol_session)

@@ -6,6 +6,9 @@ namespace microvol::daemon {
 
 Result<Frame> SessionCameras::grab(std::int64_t session, const std::string& uri,
                                    std::chrono::milliseconds timeout) {
+    if (auto ok = checkCameraUri(uri, replayRoots_); !ok) {
+        return tl::unexpected(ok.error());
+    }
     Entry* entry = nullptr;
     {
         std::lock_guard lock(mutex_);

@@ -3,7 +3,9 @@
 // One running camera per session, opened on the first capture and kept (so a replay source moves
 // on frame by frame and a GigE camera is not renegotiated per slice). Captures of one session are
 // serialised; different sessions capture independently. A camera that became Unavailable is
-// dropped and reopened by the next capture.
+// dropped and reopened by the next capture. This is the daemon's one door to cameras: every URI
+// is checked against the camera rules first (path_roots.h: replay files only beneath the replay
+// roots), whatever session record it comes from.
 
 #include <chrono>
 #include <map>
@@ -11,6 +13,7 @@
 #include <mutex>
 #include <string>
 
+#include "daemon/config/path_roots.h"
 #include "drivers/camera.h"
 #include "pipeline/core/error.h"
 
@@ -18,11 +21,14 @@ namespace microvol::daemon {
 
 class SessionCameras {
   public:
+    explicit SessionCameras(PathRoots replayRoots) : replayRoots_(std::move(replayRoots)) {}
+
     // Grabs one frame from the session's camera (opening and starting it when needed).
     Result<Frame> grab(std::int64_t session, const std::string& uri,
                        std::chrono::milliseconds timeout);
 
   private:
+    PathRoots replayRoots_;
     struct Entry {
         std::mutex mutex;
         std::string uri;

@@ -10,8 +10,9 @@ constexpr std::chrono::milliseconds kGrabTimeout{5000};
 constexpr std::chrono::milliseconds kContinuousPoll{250};
 }  // namespace
 
-SessionCapture::SessionCapture(SliceStore& store, LiveSessions& sessions, EventBus& events)
-    : store_(store), sessions_(sessions), events_(events) {}
+SessionCapture::SessionCapture(SliceStore& store, LiveSessions& sessions, EventBus& events,
+                               PathRoots replayRoots)
+    : store_(store), sessions_(sessions), events_(events), cameras_(std::move(replayRoots)) {}
 
 SessionCapture::~SessionCapture() {
     std::map<std::int64_t, std::unique_ptr<Continuous>> running;

@@ -34,7 +34,9 @@ struct ContinuousSummary {
 
 class SessionCapture {
   public:
-    SessionCapture(SliceStore& store, LiveSessions& sessions, EventBus& events);
+    // `replayRoots`: where replay cameras may read (SessionCameras).
+    SessionCapture(SliceStore& store, LiveSessions& sessions, EventBus& events,
+                   PathRoots replayRoots);
     // Stops every continuous capture.
     ~SessionCapture();
     SessionCapture(const SessionCapture&) = delete;

@@ -1,7 +1,6 @@
 #include "daemon/session/zone_labels.h"
 
-#include <opencv2/imgcodecs.hpp>
-
+#include "pipeline/io/image_file.h"
 #include "pipeline/stages/zones_geojson.h"
 
 namespace microvol::daemon {
@@ -31,16 +30,14 @@ Result<ZoneLabels> zoneLabelsOf(const ZoneRecord& record, const cv::Mat& image,
         out.labels = raster->labels;
         return out;
     }
-    const cv::Mat raw(1, static_cast<int>(record.regions.size()), CV_8UC1,
-                      const_cast<char*>(record.regions.data()));
-    try {
-        out.labels = record.regions.empty() ? cv::Mat() : cv::imdecode(raw, cv::IMREAD_UNCHANGED);
-    } catch (const cv::Exception&) {
-        out.labels.release();
+    auto decoded = pipeline::decodeImage(record.regions, "zones: the label image");
+    if (!decoded) {
+        return tl::unexpected(decoded.error());
     }
-    if (out.labels.empty()) {
-        return fail(ErrorCode::InvalidArgument, "zones: the label image does not decode");
+    if (decoded->channels() != 1) {
+        return fail(ErrorCode::InvalidArgument, "zones: the label image must be one channel");
     }
+    out.labels = *decoded;
     if (out.labels.size() != image.size()) {
         return fail(ErrorCode::InvalidArgument, "zones: the label image is {}x{}, the slice {}x{}",
                     out.labels.cols, out.labels.rows, image.cols, image.rows);

@@ -17,6 +17,7 @@
 
 #include "pipeline/core/error.h"
 #include "pipeline/core/frame.h"
+#include "pipeline/core/limits.h"
 #include "pipeline/core/slice_metadata.h"
 #include "pipeline/register/register.h"
 
@@ -113,9 +114,6 @@ struct SliceUpdate {
     std::optional<std::string> notes;
     std::optional<bool> excluded;
 };
-
-inline constexpr std::size_t kMaxNotesBytes = 4096;
-inline constexpr std::size_t kMaxSessionTextBytes = 4096;  // specimen, stain, camera URI
 
 class SliceStore {
   public:

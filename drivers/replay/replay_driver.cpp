@@ -1,4 +1,5 @@
 #include "drivers/replay/replay_driver.h"
+#include "drivers/replay/replay_hints.h"
 
 #include <charconv>
 #include <cmath>
@@ -10,10 +11,8 @@
 #include <thread>
 
 #include <fmt/format.h>
-#include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "pipeline/core/json_nesting.h"
 #include "pipeline/io/file_list.h"
 #include "pipeline/io/image.h"
 #include "pipeline/io/image_file.h"
@@ -111,63 +110,16 @@ Result<std::vector<Source>> listSources(const fs::path& path) {
     }
     // Sidecar hints.
     const fs::path dir = fs::is_directory(path) ? path : path.parent_path();
-    nlohmann::json sidecar = nlohmann::json::object();
+    std::string text;
     if (std::ifstream in(dir / "replay.json"); in) {
-        std::ostringstream text;
-        text << in.rdbuf();
-        if (auto ok = checkJsonNesting(text.str(), "replay: " + (dir / "replay.json").string());
-            !ok) {
-            return tl::unexpected(ok.error());
-        }
-        try {
-            sidecar = nlohmann::json::parse(text.str());
-        } catch (const nlohmann::json::exception& e) {
-            return fail(ErrorCode::InvalidArgument, "replay: {}: malformed JSON: {}",
-                        (dir / "replay.json").string(), e.what());
-        }
+        std::ostringstream read;
+        read << in.rdbuf();
+        text = read.str();
     }
-    // The sidecar's shape first, so that a wrong type is an error naming it, not an exception.
-    const std::string where = (dir / "replay.json").string();
-    if (!sidecar.is_object()) {
-        return fail(ErrorCode::InvalidArgument, "replay: {}: must be a JSON object", where);
+    auto hints = ReplayHints::parse(text, (dir / "replay.json").string());
+    if (!hints) {
+        return tl::unexpected(hints.error());
     }
-    for (const char* part : {"default", "files"}) {
-        if (sidecar.contains(part) && !sidecar[part].is_object()) {
-            return fail(ErrorCode::InvalidArgument, "replay: {}: \"{}\" must be an object", where,
-                        part);
-        }
-    }
-    if (sidecar.contains("files")) {
-        for (const auto& [name, hints] : sidecar["files"].items()) {
-            if (!hints.is_object()) {
-                return fail(ErrorCode::InvalidArgument,
-                            "replay: {}: files.\"{}\" must be an object", where, name);
-            }
-        }
-    }
-    // One hint: a positive finite number, or 0 when absent.
-    const auto hint = [&](const std::string& name, const char* key) -> Result<double> {
-        const nlohmann::json* value = nullptr;
-        std::string keyPath;
-        if (sidecar.contains("files") && sidecar["files"].contains(name) &&
-            sidecar["files"][name].contains(key)) {
-            value = &sidecar["files"][name][key];
-            keyPath = fmt::format("files.\"{}\".{}", name, key);
-        } else if (sidecar.contains("default") && sidecar["default"].contains(key)) {
-            value = &sidecar["default"][key];
-            keyPath = fmt::format("default.{}", key);
-        }
-        if (value == nullptr) {
-            return 0.0;
-        }
-        if (!value->is_number() || !std::isfinite(value->get<double>()) ||
-            !(value->get<double>() > 0)) {
-            return fail(ErrorCode::InvalidArgument,
-                        "replay: {}: {} must be a number > 0 (µm), got {}", where, keyPath,
-                        value->dump());
-        }
-        return value->get<double>();
-    };
     std::vector<Source> sources;
     for (const auto& file : *files) {
         auto pages = pipeline::countPages(file);
@@ -176,8 +128,8 @@ Result<std::vector<Source>> listSources(const fs::path& path) {
         }
         for (int page = 0; page < *pages; ++page) {
             const std::string name = file.filename().string();
-            auto thickness = hint(name, "thickness_um");
-            auto pixelSize = hint(name, "pixel_size_um");
+            auto thickness = hints->hint(name, "thickness_um");
+            auto pixelSize = hints->hint(name, "pixel_size_um");
             if (!thickness || !pixelSize) {
                 return tl::unexpected(!thickness ? thickness.error() : pixelSize.error());
             }

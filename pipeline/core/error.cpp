@@ -26,6 +26,8 @@ std::string_view errorCodeName(ErrorCode code) {
             return "io";
         case ErrorCode::Unimplemented:
             return "unimplemented";
+        case ErrorCode::PermissionDenied:
+            return "permission_denied";
         case ErrorCode::Cancelled:
             return "cancelled";
         case ErrorCode::Internal:

@@ -25,6 +25,7 @@ enum class ErrorCode {
     DataLoss,            // stored or received data is corrupt or truncated
     Io,                  // the operating system refused a read or write
     Unimplemented,       // the feature is not built in or not supported by this backend
+    PermissionDenied,    // the caller may not do this (e.g. a path outside the allowed roots)
     Cancelled,           // the operation was stopped on request
     Internal,            // a bug in microvol; the message says where
 };

@@ -11,12 +11,10 @@
 #include <vector>
 
 #include "pipeline/core/error.h"
+#include "pipeline/core/limits.h"
 #include "pipeline/core/pixel_format.h"
 
 namespace microvol {
-
-// Largest side accepted for any image (protects every stage from absurd allocations).
-inline constexpr int kMaxImageSide = 32768;
 
 class Frame {
   public:

@@ -7,11 +7,9 @@
 #include <string_view>
 
 #include "pipeline/core/error.h"
+#include "pipeline/core/limits.h"
 
 namespace microvol {
-
-// Every JSON this project reads is at most a few levels deep (GeoJSON polygons: 5).
-inline constexpr int kMaxJsonNesting = 64;
 
 // InvalidArgument naming `what` when arrays/objects nest deeper than `maxDepth` (brackets inside
 // strings do not count). Says nothing else about validity: parse afterwards.

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "pipeline/core/error.h"
+#include "pipeline/core/limits.h"
 
 namespace microvol {
 
@@ -31,10 +32,6 @@ struct SliceMetadata {
 
 // Whether `source` is one of the names above.
 bool isMetadataSource(const std::string& source);
-
-// Upper bound for a plausible section thickness; thicker "sections" are almost certainly a unit
-// mistake (mm typed as µm).
-inline constexpr double kMaxThicknessUm = 1000.0;
 
 // Checks every field against its rule; the first violation is returned with the slice named, e.g.
 // "slice 12: thickness must be > 0 µm, got -3".

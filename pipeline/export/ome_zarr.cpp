@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <fstream>
 #include <numeric>
 
 #include <blosc.h>
@@ -414,16 +415,38 @@ Status OmeZarrWriter::replace(int z, const cv::Mat& slice, const LabelPlanes& la
     return labels_.empty() ? Status{} : writeGroupMetadata();  // new label values' colours
 }
 
+bool isOmeZarrStore(const fs::path& path) {
+    std::error_code ec;
+    if (fs::is_symlink(path, ec) || !fs::is_directory(path, ec)) {
+        return false;
+    }
+    std::ifstream in(path / ".zattrs");
+    const json attributes = json::parse(in, nullptr, false);
+    return fs::is_regular_file(path / ".zgroup", ec) && attributes.is_object() &&
+           attributes.contains("multiscales");
+}
+
 Status writeOmeZarr(const fs::path& path, const Volume& volume, OmeZarrOptions options,
                     const std::function<void(int written, int total)>& progress) {
-    const fs::path parent = path.has_parent_path() ? path.parent_path() : fs::path(".");
-    const fs::path temp = parent / fmt::format(".{}.tmp{}", path.filename().string(), ::getpid());
     std::error_code ec;
-    fs::remove_all(temp, ec);
+    // Replacing removes the old store: only ever one, never whatever else the path names.
+    if (fs::exists(fs::symlink_status(path, ec)) && !isOmeZarrStore(path)) {
+        return fail(ErrorCode::AlreadyExists,
+                    "ome-zarr: {} exists and is not an OME-Zarr store (not replaced)",
+                    path.string());
+    }
+    auto tempDir = tempDirectoryFor(path);
+    if (!tempDir) {
+        return tl::unexpected(tempDir.error());
+    }
+    // The writer creates its store itself: a fresh name inside the new, private directory.
+    const fs::path temp = *tempDir / "store";
+    const auto discard = [&] { fs::remove_all(*tempDir, ec); };
     auto writer = OmeZarrWriter::create(temp, volume.width(), volume.height(), volume.bits(),
                                         volume.spacingXUm(), volume.spacingYUm(),
                                         path.filename().string(), options, labelChannelsOf(volume));
     if (!writer) {
+        discard();
         return tl::unexpected(writer.error());
     }
     for (int z = 0; z < volume.depth(); ++z) {
@@ -431,7 +454,7 @@ Status writeOmeZarr(const fs::path& path, const Volume& volume, OmeZarrOptions o
                 writer->append(volume.slice(z), volume.thicknessesUm()[static_cast<std::size_t>(z)],
                                labelPlanesOf(volume, z));
             !ok) {
-            fs::remove_all(temp, ec);
+            discard();
             return ok;
         }
         if (progress) {
@@ -441,9 +464,9 @@ Status writeOmeZarr(const fs::path& path, const Volume& volume, OmeZarrOptions o
     // A directory cannot be renamed over another: the old store goes first.
     fs::remove_all(path, ec);
     fs::rename(temp, path, ec);
-    if (ec) {
-        const std::string reason = ec.message();
-        fs::remove_all(temp, ec);
+    const std::string reason = ec ? ec.message() : "";
+    discard();
+    if (!reason.empty()) {
         return fail(ErrorCode::Io, "ome-zarr: cannot move {} into place: {}", path.string(),
                     reason);
     }

@@ -3,7 +3,12 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <atomic>
+#include <cstdint>
+#include <cstdlib>
 #include <fstream>
+#include <random>
+#include <string>
 #include <system_error>
 
 #include <fmt/format.h>
@@ -37,15 +42,46 @@ std::filesystem::path directoryOf(const std::filesystem::path& path) {
     return path.has_parent_path() ? path.parent_path() : std::filesystem::path(".");
 }
 
+// A suffix no other process can guess: the pid keeps processes apart, the random part makes the
+// name unpredictable (an attacker cannot plant a symlink under it in advance).
+std::string uniqueSuffix() {
+    static std::atomic<std::uint64_t> counter{0};
+    thread_local std::mt19937_64 random{std::random_device{}()};
+    return fmt::format("{}.{}.{:016x}", ::getpid(), counter++, random());
+}
+
 }  // namespace
 
-Result<std::filesystem::path> tempPathFor(const std::filesystem::path& path) {
+Result<std::filesystem::path> tempPathFor(const std::filesystem::path& path, mode_t mode) {
     const auto dir = directoryOf(path);
     std::error_code ec;
     if (!std::filesystem::is_directory(dir, ec)) {
         return fail(ErrorCode::Io, "{}: directory {} does not exist", path.string(), dir.string());
     }
-    return dir / fmt::format(".{}.tmp{}", path.filename().string(), ::getpid());
+    for (int attempt = 0; attempt < 8; ++attempt) {
+        auto temp = dir / fmt::format(".{}.tmp{}", path.filename().string(), uniqueSuffix());
+        const int fd =
+            ::open(temp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, mode);
+        if (fd >= 0) {
+            ::close(fd);
+            return temp;
+        }
+        if (errno != EEXIST) {
+            return fail(ErrorCode::Io, "{}: cannot create a temporary file: {}", path.string(),
+                        std::generic_category().message(errno));
+        }
+    }
+    return fail(ErrorCode::Io, "{}: no free temporary name", path.string());
+}
+
+Result<std::filesystem::path> tempDirectoryFor(const std::filesystem::path& path) {
+    const auto dir = directoryOf(path);
+    std::string pattern = (dir / fmt::format(".{}.tmpXXXXXX", path.filename().string())).string();
+    if (::mkdtemp(pattern.data()) == nullptr) {
+        return fail(ErrorCode::Io, "{}: cannot create a temporary directory: {}", path.string(),
+                    std::generic_category().message(errno));
+    }
+    return std::filesystem::path(pattern);
 }
 
 Status commitFile(const std::filesystem::path& temp, const std::filesystem::path& path) {
@@ -66,8 +102,8 @@ namespace {
 
 // The bytes in the temporary file beside `path`; its name, or why not.
 Result<std::filesystem::path> writeTemporary(const std::filesystem::path& path,
-                                             std::string_view bytes) {
-    auto temp = tempPathFor(path);
+                                             std::string_view bytes, mode_t mode) {
+    auto temp = tempPathFor(path, mode);
     if (!temp) {
         return tl::unexpected(temp.error());
     }
@@ -83,8 +119,8 @@ Result<std::filesystem::path> writeTemporary(const std::filesystem::path& path,
 
 }  // namespace
 
-Status writeTextFile(const std::filesystem::path& path, std::string_view text) {
-    auto temp = writeTemporary(path, text);
+Status writeTextFile(const std::filesystem::path& path, std::string_view text, mode_t mode) {
+    auto temp = writeTemporary(path, text, mode);
     if (!temp) {
         return tl::unexpected(temp.error());
     }
@@ -92,7 +128,7 @@ Status writeTextFile(const std::filesystem::path& path, std::string_view text) {
 }
 
 Status writeFileUnsynced(const std::filesystem::path& path, std::string_view bytes) {
-    auto temp = writeTemporary(path, bytes);
+    auto temp = writeTemporary(path, bytes, kOrdinaryFile);
     if (!temp) {
         return tl::unexpected(temp.error());
     }

@@ -2,6 +2,12 @@
 
 // Files that appear complete or not at all: write to tempPathFor(path), then commitFile moves it
 // into place. A crash leaves at most a hidden temporary file, never a half-written target.
+// Temporary files are created by tempPathFor itself, exclusively (O_CREAT | O_EXCL |
+// O_NOFOLLOW) under a name no other process can predict, so a file or symlink planted beside the
+// target is never written through; the rename then replaces the target itself (a symlink at the
+// target is replaced, not followed).
+
+#include <sys/types.h>
 
 #include <filesystem>
 #include <string_view>
@@ -10,16 +16,28 @@
 
 namespace microvol::pipeline {
 
-// A hidden temporary name beside `path` (same directory, so the rename is atomic). Fails with Io
-// when the directory does not exist.
-Result<std::filesystem::path> tempPathFor(const std::filesystem::path& path);
+// Permissions of a new file before the umask: 0666 (the umask decides) for ordinary outputs,
+// 0600 for secrets (tokens), whatever the umask.
+inline constexpr mode_t kOrdinaryFile = 0666;
+inline constexpr mode_t kPrivateFile = 0600;
+
+// A new, empty hidden file beside `path` (same directory, so the rename is atomic) with `mode`,
+// for the caller to write by name (OpenImageIO and OpenCV write to names). Fails with Io when the
+// directory does not exist or the file cannot be created.
+Result<std::filesystem::path> tempPathFor(const std::filesystem::path& path,
+                                          mode_t mode = kOrdinaryFile);
+
+// A new, empty hidden directory beside `path` (mkdtemp: exclusive, unpredictable name), for a
+// directory tree (an OME-Zarr store) that is renamed into place once complete.
+Result<std::filesystem::path> tempDirectoryFor(const std::filesystem::path& path);
 
 // fsync the temporary file, rename it over `path`, fsync the directory. On failure the
 // temporary file is removed.
 Status commitFile(const std::filesystem::path& temp, const std::filesystem::path& path);
 
 // Writes a whole file, text or bytes, atomically (temporary file, fsync, rename).
-Status writeTextFile(const std::filesystem::path& path, std::string_view text);
+Status writeTextFile(const std::filesystem::path& path, std::string_view text,
+                     mode_t mode = kOrdinaryFile);
 
 // Like writeTextFile without the fsyncs: readers see the whole file or none, but it may not be
 // on disk yet. For many small files that syncFileSystem then makes durable at once.

@@ -1,12 +1,16 @@
 #include "pipeline/io/image_file.h"
 
+#include <array>
+#include <fstream>
 #include <string>
 #include <system_error>
 
+#include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
 
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/image.h"
+#include "pipeline/io/image_integrity.h"
 
 namespace microvol::pipeline {
 
@@ -44,21 +48,59 @@ Result<cv::Mat> readImage(const std::filesystem::path& path, int page) {
     if (!std::filesystem::is_regular_file(path, ec)) {
         return fail(ErrorCode::NotFound, "{}: no such image file", path.string());
     }
+    const auto size = std::filesystem::file_size(path, ec);
+    if (ec) {
+        return fail(ErrorCode::Io, "{}: cannot read: {}", path.string(), ec.message());
+    }
+    if (size > kMaxEncodedBytes) {
+        return fail(ErrorCode::ResourceExhausted, "{}: {} bytes exceed the limit of {} per image",
+                    path.string(), size, kMaxEncodedBytes);
+    }
+    std::string bytes(size, '\0');
+    std::ifstream in(path, std::ios::binary);
+    if (!in.read(bytes.data(), static_cast<std::streamsize>(size))) {
+        return fail(ErrorCode::Io, "{}: cannot read", path.string());
+    }
+    return decodeImage(bytes, path.string(), page);
+}
+
+Result<cv::Mat> decodeImage(std::string_view bytes, const std::string& name, int page) {
+    if (bytes.empty()) {
+        return fail(ErrorCode::DataLoss, "{}: empty image file", name);
+    }
+    if (bytes.size() > kMaxEncodedBytes) {
+        return fail(ErrorCode::ResourceExhausted, "{}: {} bytes exceed the limit of {} per image",
+                    name, bytes.size(), kMaxEncodedBytes);
+    }
+    if (auto ok = checkComplete(bytes, name); !ok) {
+        return tl::unexpected(ok.error());
+    }
+    // OpenImageIO picks its reader by the name's extension: TIFF, PNG and JPEG go by what the
+    // bytes are (an upload's name may say nothing), other formats by the name.
+    static constexpr std::array<const char*, 4> kReaderNames{"image.tif", "image.png", "image.jpg",
+                                                             ""};
+    const EncodedFormat format = sniffFormat(bytes);
+    const std::string readerName =
+        format == EncodedFormat::Other ? name : kReaderNames[static_cast<std::size_t>(format)];
     // Keep stored colour values as they are: by default OIIO premultiplies by alpha on read.
     OIIO::ImageSpec config;
     config.attribute("oiio:UnassociatedAlpha", 1);
-    auto input = OIIO::ImageInput::open(path.string(), &config);
+    OIIO::Filesystem::IOMemReader memory(bytes.data(), bytes.size());
+    // The proxy goes in the configuration too: OIIO 2.4 ignores the argument for some readers
+    // (PNG) when a configuration is given.
+    void* proxy = &memory;
+    config.attribute("oiio:ioproxy", OIIO::TypeDesc::PTR, &proxy);
+    auto input = OIIO::ImageInput::open(readerName, &config, &memory);
     if (!input) {
-        return fail(ErrorCode::DataLoss, "{}: cannot read image: {}", path.string(),
-                    OIIO::geterror());
+        return fail(ErrorCode::DataLoss, "{}: cannot read image: {}", name, OIIO::geterror());
     }
     if (page < 0 || (page > 0 && !input->seek_subimage(page, 0))) {
-        return fail(ErrorCode::OutOfRange, "{}: has no page {}", path.string(), page);
+        return fail(ErrorCode::OutOfRange, "{}: has no page {}", name, page);
     }
     const OIIO::ImageSpec& spec = input->spec();
     if (spec.format != OIIO::TypeDesc::UINT8 && spec.format != OIIO::TypeDesc::UINT16) {
         return fail(ErrorCode::InvalidArgument,
-                    "{}: samples must be 8- or 16-bit unsigned integers, got {}", path.string(),
+                    "{}: samples must be 8- or 16-bit unsigned integers, got {}", name,
                     spec.format.c_str());
     }
     int keep = 0;
@@ -74,23 +116,32 @@ Result<cv::Mat> readImage(const std::filesystem::path& path, int page) {
         default:
             return fail(ErrorCode::InvalidArgument,
                         "{}: image must have 1-4 channels (gray, gray+alpha, RGB, RGBA), got {}",
-                        path.string(), spec.nchannels);
+                        name, spec.nchannels);
     }
     if (spec.width < 1 || spec.height < 1 || spec.width > kMaxImageSide ||
         spec.height > kMaxImageSide || spec.depth > 1) {
         return fail(ErrorCode::InvalidArgument,
-                    "{}: image must be 2-D and at most {} px per side, got {}x{}x{}", path.string(),
+                    "{}: image must be 2-D and at most {} px per side, got {}x{}x{}", name,
                     kMaxImageSide, spec.width, spec.height, spec.depth);
     }
     const bool sixteen = spec.format == OIIO::TypeDesc::UINT16;
+    const std::uint64_t decoded = static_cast<std::uint64_t>(spec.width) *
+                                  static_cast<std::uint64_t>(spec.height) *
+                                  static_cast<std::uint64_t>(keep) * (sixteen ? 2u : 1u);
+    if (decoded > kMaxDecodedBytes) {
+        return fail(ErrorCode::ResourceExhausted,
+                    "{}: {}x{} px would decode to {} bytes, more than the limit of {} per image",
+                    name, spec.width, spec.height, decoded, kMaxDecodedBytes);
+    }
     const int type = CV_MAKETYPE(sixteen ? CV_16U : CV_8U, keep);
     cv::Mat image(spec.height, spec.width, type);
     if (!input->read_image(page, 0, 0, keep,
-                           sixteen ? OIIO::TypeDesc::UINT16 : OIIO::TypeDesc::UINT8, image.data)) {
-        return fail(ErrorCode::DataLoss, "{}: image data is corrupt or truncated: {}",
-                    path.string(), input->geterror());
+                           sixteen ? OIIO::TypeDesc::UINT16 : OIIO::TypeDesc::UINT8, image.data) ||
+        input->has_error()) {
+        return fail(ErrorCode::DataLoss, "{}: image data is corrupt or truncated: {}", name,
+                    input->geterror());
     }
-    if (auto ok = checkImage(image, path.string()); !ok) {
+    if (auto ok = checkImage(image, name); !ok) {
         return tl::unexpected(ok.error());  // 16-bit RGB: readable, but not a pipeline image
     }
     return image;

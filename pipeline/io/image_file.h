@@ -6,6 +6,8 @@
 // no meaningful transparency.
 
 #include <filesystem>
+#include <string>
+#include <string_view>
 
 #include <opencv2/core.hpp>
 
@@ -13,10 +15,16 @@
 
 namespace microvol::pipeline {
 
-// Errors: NotFound (no such file), DataLoss (corrupt or truncated), InvalidArgument (sample type
-// or channel count microvol does not handle, e.g. float or CMYK).
+// Errors: NotFound (no such file), DataLoss (corrupt or truncated: image_integrity.h),
+// InvalidArgument (sample type or channel count microvol does not handle, e.g. float or CMYK),
+// ResourceExhausted (a file over kMaxEncodedBytes, or a header declaring an image that would
+// decode to more than kMaxDecodedBytes: refused before decoding).
 // `page` selects a page of a multi-page TIFF (0 = the first; every format has page 0).
 Result<cv::Mat> readImage(const std::filesystem::path& path, int page = 0);
+
+// The same from the bytes of a file (an upload): the one decoder of every image microvol
+// takes in. `name` is for messages; TIFF, PNG and JPEG are recognised by their bytes.
+Result<cv::Mat> decodeImage(std::string_view bytes, const std::string& name, int page = 0);
 
 // Number of pages (subimages) of an image file: 1 for single images, N for multi-page TIFF.
 Result<int> countPages(const std::filesystem::path& path);

@@ -1,9 +1,11 @@
 #include "pipeline/render/renderer.h"
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <numeric>
@@ -502,7 +504,8 @@ VolumeRenderer::~VolumeRenderer() = default;
 VolumeRenderer::VolumeRenderer(VolumeRenderer&&) noexcept = default;
 VolumeRenderer& VolumeRenderer::operator=(VolumeRenderer&&) noexcept = default;
 
-Result<cv::Mat> VolumeRenderer::render(const RenderParams& requested, RenderStats* stats) const {
+Result<cv::Mat> VolumeRenderer::render(const RenderParams& requested, RenderStats* stats,
+                                       const std::function<bool()>& cancelled) const {
     if (auto ok = validate(requested); !ok) {
         return tl::unexpected(ok.error());
     }
@@ -565,8 +568,18 @@ Result<cv::Mat> VolumeRenderer::render(const RenderParams& requested, RenderStat
     const int tilesY = (p.height + kTile - 1) / kTile;
     std::vector<std::uint64_t> tileSamples(static_cast<std::size_t>(tilesX * tilesY), 0);
     const bool avx2 = p.wideVectors && cpuHasAvx2();
+    // Cancellation is looked at per tile (a tile takes well under a millisecond to tens of
+    // milliseconds): once it is seen, the remaining tiles are skipped.
+    std::atomic<bool> stopped{false};
     const auto renderTiles = [&] {
         tbb::parallel_for(0, tilesX * tilesY, [&](int i) {
+            if (stopped.load(std::memory_order_relaxed)) {
+                return;
+            }
+            if (cancelled && cancelled()) {
+                stopped = true;
+                return;
+            }
             const cv::Rect tile =
                 cv::Rect((i % tilesX) * kTile, (i / tilesX) * kTile, kTile, kTile) &
                 cv::Rect(0, 0, p.width, p.height);
@@ -581,6 +594,9 @@ Result<cv::Mat> VolumeRenderer::render(const RenderParams& requested, RenderStat
     } else {
         tbb::task_arena arena(p.threads);
         arena.execute(renderTiles);
+    }
+    if (stopped) {
+        return fail(ErrorCode::Cancelled, "render: cancelled");
     }
     if (requested.preview) {
         cv::Mat full;

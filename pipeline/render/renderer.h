@@ -11,6 +11,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <memory>
 
 #include <opencv2/core.hpp>
@@ -100,8 +101,11 @@ class VolumeRenderer {
     VolumeRenderer(VolumeRenderer&&) noexcept;
     VolumeRenderer& operator=(VolumeRenderer&&) noexcept;
 
-    // RGBA8 image (CV_8UC4, R G B A): colour composited over the background.
-    Result<cv::Mat> render(const RenderParams& params, RenderStats* stats = nullptr) const;
+    // RGBA8 image (CV_8UC4, R G B A): colour composited over the background. `cancelled`, when
+    // given, is asked before each 16×16 tile (from the render's threads); once it answers true
+    // the render stops and fails with Cancelled (a client that gave up frees the cores).
+    Result<cv::Mat> render(const RenderParams& params, RenderStats* stats = nullptr,
+                           const std::function<bool()>& cancelled = {}) const;
 
   private:
     std::unique_ptr<PreparedVolume> prepared_;

@@ -19,11 +19,9 @@
 #include <opencv2/core.hpp>
 
 #include "pipeline/core/error.h"
+#include "pipeline/core/limits.h"
 
 namespace microvol::pipeline {
-
-// Largest grid accepted (voxels), to refuse absurd requests before allocating: 2^31.
-inline constexpr std::uint64_t kMaxVoxels = 1ull << 31;
 
 // The label channels: categories per voxel (8-bit, 0 = none), resampled by nearest neighbour.
 // Nuclei: the segmentation mask's value (255) where a nucleus is; Zones: the zone's label in the

@@ -6,6 +6,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <fstream>
 #include <sstream>
 
@@ -149,6 +150,127 @@ TEST_F(DaemonTest, CapturedSlicesAreStoredWithTheirThicknesses) {
         EXPECT_TRUE(fs::exists(s["file"].get<std::string>())) << s.dump();
         EXPECT_EQ(s["bit_depth"], 8);
     }
+}
+
+// Purpose: one daemon per data directory, and what it creates is not world-readable. A second
+// microvold on the same data exits with the holder's pid and leaves the first one's socket alone
+// (before: it deleted it on exit, and the first was unreachable); started with umask 0, the
+// daemon still creates its socket 0660 and its files without any access for others.
+TEST_F(DaemonTest, OneDaemonPerDataDirectoryAndPrivateFiles) {
+    const mode_t previous = ::umask(0);  // the child inherits it
+    Daemon daemon(dir_.path());
+    ::umask(previous);
+    ASSERT_TRUE(daemon.ready());
+    const auto second =
+        testing::runCommand(std::string(MICROVOLD) + " --data-dir " + dir_.path().string() +
+                            " --socket " + (dir_ / "other.sock"));
+    EXPECT_EQ(second.exitCode, 1);
+    EXPECT_NE(second.output.find("is in use by another microvold (pid " +
+                                 std::to_string(daemon.pid()) + ")"),
+              std::string::npos)
+        << second.output;
+    // Another data directory cannot take the first one's socket either.
+    const auto socketTaken =
+        testing::runCommand(std::string(MICROVOLD) + " --data-dir " + (dir_ / "elsewhere") +
+                            " --socket " + daemon.socket());
+    EXPECT_EQ(socketTaken.exitCode, 1);
+    EXPECT_NE(socketTaken.output.find("is in use by another process"), std::string::npos)
+        << socketTaken.output;
+    v1::ServerInfo info;
+    EXPECT_TRUE(daemon.stub().GetServerInfo(context().get(), {}, &info).ok());  // still served
+
+    struct stat st {};
+    ASSERT_EQ(::stat(daemon.socket().c_str(), &st), 0);
+    EXPECT_EQ(st.st_mode & 0777, 0660u);
+    v1::CreateSessionRequest request;
+    request.set_specimen("private");
+    request.set_pixel_size_um(4.0);
+    request.set_default_thickness_um(50.0);
+    v1::Session created;
+    ASSERT_TRUE(daemon.stub().CreateSession(context().get(), request, &created).ok());
+    int checked = 0;
+    for (const auto& entry : fs::recursive_directory_iterator(dir_.path())) {
+        if (entry.is_symlink() || entry.path() == daemon.socket()) {
+            continue;
+        }
+        ASSERT_EQ(::stat(entry.path().c_str(), &st), 0);
+        EXPECT_EQ(st.st_mode & 0007, 0u) << entry.path() << " is open to others";
+        ++checked;
+    }
+    EXPECT_GT(checked, 2);  // at least the catalog, the lock and the sessions directory
+}
+
+// Purpose: a client names paths on the daemon's host only beneath its roots. With microvold's
+// defaults, a replay camera outside <data>/replay and an OME-Zarr store outside <data>/exports
+// are refused with PERMISSION_DENIED before anything is opened — the same message whether the
+// file exists or not — and a store inside the export root is written.
+TEST_F(DaemonTest, ClientPathsStayBeneathTheRoots) {
+    const fs::path data = dir_.path() / "data";
+    Daemon daemon(data, {}, testing::DaemonRoots::kDaemonDefaults);
+    ASSERT_TRUE(daemon.ready());
+    std::ofstream(dir_ / "secret.png") << "not for viewers";
+    const auto create = [&](const std::string& uri, v1::Session* out) {
+        v1::CreateSessionRequest request;
+        request.set_specimen("roots");
+        request.set_pixel_size_um(4.0);
+        request.set_default_thickness_um(50.0);
+        request.set_camera_uri(uri);
+        return daemon.stub().CreateSession(context().get(), request, out);
+    };
+    v1::Session ignored;
+    const auto existing = create("replay:" + (dir_ / "secret.png"), &ignored);
+    const auto missing = create("replay:" + (dir_ / "absent.png"), &ignored);
+    EXPECT_EQ(existing.error_code(), grpc::StatusCode::PERMISSION_DENIED);
+    EXPECT_EQ(missing.error_code(), grpc::StatusCode::PERMISSION_DENIED);
+    const auto tail = [](const std::string& m) { return m.substr(m.find("' is not")); };
+    EXPECT_EQ(tail(existing.error_message()), tail(missing.error_message()));
+    EXPECT_NE(existing.error_message().find((data / "replay").string()), std::string::npos)
+        << existing.error_message();
+
+    // A camera inside the replay root works; its volume exports only into the export root.
+    fs::copy(fs::path(MICROVOL_SAMPLE_SERIES), data / "replay" / "series");
+    v1::Session session;
+    ASSERT_TRUE(create("replay:" + (data / "replay" / "series").string(), &session).ok());
+    grpc::ClientContext watching;
+    watching.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+    v1::WatchEventsRequest watch;
+    watch.set_session_id(session.id());
+    auto events = daemon.stub().WatchEvents(&watching, watch);
+    v1::Event event;
+    ASSERT_TRUE(events->Read(&event));  // "watching": from here nothing is missed
+    v1::CaptureSliceRequest capture;
+    capture.set_session_id(session.id());
+    v1::Slice slice;
+    ASSERT_TRUE(daemon.stub().CaptureSlice(context().get(), capture, &slice).ok());
+    bool volume = false;
+    while (!volume && events->Read(&event)) {
+        volume = event.kind() == "volume";
+    }
+    ASSERT_TRUE(volume) << "the slice never reached the volume";
+    watching.TryCancel();
+    (void)events->Finish();
+    const auto exportTo = [&](const fs::path& path) {
+        grpc::ClientContext c;
+        c.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+        v1::ExportZarrRequest request;
+        request.set_session_id(session.id());
+        request.set_path(path.string());
+        auto reader = daemon.stub().ExportZarr(&c, request);
+        v1::ExportZarrProgress progress;
+        while (reader->Read(&progress)) {
+        }
+        return reader->Finish();
+    };
+    for (const auto& outside : {dir_.path() / "x.ome.zarr", data / "exports" / ".." / "y.ome.zarr",
+                                fs::path("/tmp/z.ome.zarr")}) {
+        const auto refused = exportTo(outside);
+        EXPECT_EQ(refused.error_code(), grpc::StatusCode::PERMISSION_DENIED)
+            << outside << ": " << refused.error_message();
+        EXPECT_FALSE(fs::exists(outside)) << outside;
+    }
+    const auto written = exportTo(data / "exports" / "v.ome.zarr");
+    EXPECT_TRUE(written.ok()) << written.error_message();
+    EXPECT_TRUE(fs::exists(data / "exports" / "v.ome.zarr" / ".zattrs"));
 }
 
 TEST(DaemonConfigCheck, BadConfigurationFailsStartupNamingTheKey) {

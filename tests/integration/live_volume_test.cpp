@@ -1019,6 +1019,49 @@ TEST_F(LiveVolumeTest, BadRequestsGetTheirStatusAndTheDaemonKeepsServing) {
 // Purpose: eight clients render at once, over and over, while capture goes on: every render
 // succeeds (or is refused as RESOURCE_EXHAUSTED, never a crash or a hang), each client sees
 // volume versions that never go backwards, and the daemon's memory stays bounded.
+// Purpose: a client that gives up frees the cores. Two 4096x4096 renders at step 0.05 (about 40 s
+// of both cores each, measured offline on this one-slice volume) fill both render threads and are
+// abandoned after 1 s (their deadline); a small render sent next must then finish within 20 s —
+// without cancellation it would wait over a minute behind them and miss its deadline. Then SIGTERM
+// stops the daemon gracefully.
+TEST_F(LiveVolumeTest, AbandonedRendersFreeTheCores) {
+    Daemon daemon(dir_.path());
+    ASSERT_TRUE(daemon.ready());
+    const std::int64_t session = createSession(daemon);
+    {
+        EventLog log(daemon.stub(), session);
+        ASSERT_TRUE(capture(daemon, session, 50).ok());
+        ASSERT_TRUE(log.waitForSlices(1));
+    }
+    std::vector<std::thread> heavy;
+    std::atomic<int> abandoned{0};
+    for (int k = 0; k < 2; ++k) {
+        heavy.emplace_back([&] {
+            v1::RenderRequest request;
+            request.set_session_id(session);
+            request.mutable_parameters()->set_width(4096);
+            request.mutable_parameters()->set_height(4096);
+            request.mutable_parameters()->set_step_voxels(0.05);
+            request.mutable_parameters()->set_zoom(4);
+            v1::RenderResponse response;
+            const auto status = daemon.stub().Render(context(seconds(1)).get(), request, &response);
+            abandoned += status.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED ? 1 : 0;
+        });
+    }
+    for (auto& t : heavy) {
+        t.join();
+    }
+    EXPECT_EQ(abandoned, 2);
+    v1::RenderRequest small;
+    small.set_session_id(session);
+    small.mutable_parameters()->set_width(64);
+    small.mutable_parameters()->set_height(64);
+    v1::RenderResponse response;
+    const auto quick = daemon.stub().Render(context(seconds(20)).get(), small, &response);
+    EXPECT_TRUE(quick.ok()) << quick.error_message() << " (the abandoned renders kept running)";
+    EXPECT_EQ(daemon.stop(), 0);
+}
+
 TEST_F(LiveVolumeTest, ConcurrentRendersWhileCapturing) {
     Daemon daemon(dir_.path());
     ASSERT_TRUE(daemon.ready());

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <fstream>
 #include <sstream>
+#include <tuple>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -255,6 +256,19 @@ TEST_F(SliceEditingTest, ImportPreviewZonesRegistrationBlink) {
     EXPECT_EQ(huge.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << huge.error_message();
     EXPECT_NE(huge.error_message().find("import 'huge-header.png'"), std::string::npos)
         << huge.error_message();
+    // Truncated files that decoders would fill in, and a header declaring gigabytes.
+    for (const auto& [file, code, message] :
+         std::vector<std::tuple<std::string, grpc::StatusCode, std::string>>{
+             {"half-uncompressed.tif", grpc::StatusCode::INVALID_ARGUMENT, "the file is truncated"},
+             {"half.jpg", grpc::StatusCode::INVALID_ARGUMENT, "no end-of-image marker"},
+             {"declares-5gb.png", grpc::StatusCode::RESOURCE_EXHAUSTED, "more than the limit"}}) {
+        import.set_name(file);
+        import.set_image(fileBytes(fs::path(MICROVOL_SOURCE_DIR) / "tests/data/bad" / file));
+        const auto refused = daemon_.stub().ImportSlice(context().get(), import, &slice);
+        EXPECT_EQ(refused.error_code(), code) << file << ": " << refused.error_message();
+        EXPECT_NE(refused.error_message().find(message), std::string::npos)
+            << refused.error_message();
+    }
     import.set_name(files[1].filename().string());
     import.set_image(whole);
     ASSERT_TRUE(daemon_.stub().ImportSlice(context().get(), import, &slice).ok());

@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <grpcpp/grpcpp.h>
 
@@ -19,20 +20,48 @@
 
 namespace microvol::testing {
 
+// Where a test daemon's clients may point it (microvold's --replay-root and --export-root):
+// by default the repo's test data and the test's own scratch tree (the top directory of
+// `dataDir` under the temporary directory), so tests replay and export where they create files;
+// DaemonRoots::kDaemonDefaults passes none, leaving microvold's own defaults (<data>/replay,
+// <data>/exports).
+enum class DaemonRoots { kTestTree, kDaemonDefaults };
+
+inline std::filesystem::path scratchTop(const std::filesystem::path& dir) {
+    const auto temp = std::filesystem::temp_directory_path();
+    const auto relative = std::filesystem::absolute(dir).lexically_relative(temp);
+    if (relative.empty() || *relative.begin() == "..") {
+        return std::filesystem::absolute(dir);
+    }
+    return temp / *relative.begin();
+}
+
 class Daemon {
   public:
     // `config`: a microvold.yaml to start with (its data_dir is overridden by `dataDir`).
-    explicit Daemon(const std::filesystem::path& dataDir, const std::filesystem::path& config = {})
+    explicit Daemon(const std::filesystem::path& dataDir, const std::filesystem::path& config = {},
+                    DaemonRoots roots = DaemonRoots::kTestTree)
         : socket_((dataDir / "microvold.sock").string()) {
+        std::vector<std::string> args{MICROVOLD, "--data-dir", dataDir.string(), "--log-level",
+                                      "warn"};
+        if (!config.empty()) {
+            args.insert(args.end(), {"--config", config.string()});
+        }
+        if (roots == DaemonRoots::kTestTree) {
+            const std::string top = scratchTop(dataDir).string();
+            const std::string testData =
+                std::filesystem::path(MICROVOL_SAMPLE_SERIES).parent_path().parent_path().string();
+            args.insert(args.end(),
+                        {"--replay-root", top, "--replay-root", testData, "--export-root", top});
+        }
         pid_ = ::fork();
         if (pid_ == 0) {
-            if (config.empty()) {
-                ::execl(MICROVOLD, MICROVOLD, "--data-dir", dataDir.c_str(), "--log-level", "warn",
-                        static_cast<char*>(nullptr));
-            } else {
-                ::execl(MICROVOLD, MICROVOLD, "--config", config.c_str(), "--data-dir",
-                        dataDir.c_str(), "--log-level", "warn", static_cast<char*>(nullptr));
+            std::vector<char*> argv;
+            for (auto& arg : args) {
+                argv.push_back(arg.data());
             }
+            argv.push_back(nullptr);
+            ::execv(MICROVOLD, argv.data());
             ::_exit(127);
         }
         channel_ = grpc::CreateChannel("unix:" + socket_, grpc::InsecureChannelCredentials());

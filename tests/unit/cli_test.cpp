@@ -130,6 +130,16 @@ TEST_F(CliTest, RegressionInputsFromTestsDataBadGiveErrorsNotCrashes) {
         {"snap replay:" + path("replay") + " -o " + path("o.png"),
          "default.thickness_um must be a number > 0"},
         {"segment " + (bad / "huge-header.png").string() + " -o " + path("o.png"), "huge-header"},
+        // Truncated files: decoders fill the missing part and report success; refused instead.
+        {"segment " + (bad / "half-uncompressed.tif").string() + " -o " + path("o.png"),
+         "ends at byte 16576, past the end of the file (9728 bytes): the file is truncated"},
+        {"segment " + (bad / "strip-offset-past-end.tif").string() + " -o " + path("o.png"),
+         "past the end of the file"},
+        {"segment " + (bad / "half.jpg").string() + " -o " + path("o.png"),
+         "the JPEG data has no end-of-image marker: the file is truncated"},
+        // A header declaring gigabytes: refused from the header, before any allocation.
+        {"segment " + (bad / "declares-5gb.png").string() + " -o " + path("o.png"),
+         "30000x30000 px would decode to 5400000000 bytes"},
     };
     for (const auto& c : cases) {
         const auto r = runCli(c.args);

@@ -1,6 +1,13 @@
 #include "daemon/config/daemon_config.h"
 
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+
 #include <gtest/gtest.h>
+
+#include "daemon/config/path_roots.h"
 
 namespace microvol::daemon {
 namespace {
@@ -42,7 +49,7 @@ TEST(DaemonConfig, StrictAboutKeysTypesAndSyntax) {
     EXPECT_EQ(unknown.error().message(),
               "test.yaml: unknown key 'sokcet' (known: data_dir, socket, log_level, "
               "render_threads, render_backlog, capture_backlog, processing_queue, tcp_listen, "
-              "tls_cert, tls_key, token_file)");
+              "tls_cert, tls_key, token_file, export_roots, replay_roots)");
     auto bound = parseConfig("render_backlog: 0\n", "test.yaml");
     ASSERT_FALSE(bound);
     EXPECT_EQ(bound.error().message(),
@@ -69,6 +76,83 @@ TEST(DaemonConfig, StrictAboutKeysTypesAndSyntax) {
     ASSERT_TRUE(empty);
     EXPECT_EQ(empty->logLevel, "info");
     EXPECT_EQ(loadConfig("/nonexistent.yaml").error().code(), ErrorCode::NotFound);
+}
+
+TEST(DaemonConfig, RootsAreListsOfAbsoluteDirectories) {
+    auto roots = parseConfig("export_roots: [/srv/exports, /mnt/big]\nreplay_roots: [/srv/in]\n",
+                             "test.yaml");
+    ASSERT_TRUE(roots) << roots.error().message();
+    EXPECT_EQ(roots->exportRoots, (std::vector<std::string>{"/srv/exports", "/mnt/big"}));
+    EXPECT_EQ(roots->replayRoots, (std::vector<std::string>{"/srv/in"}));
+    auto relative = parseConfig("export_roots: [exports]\n", "test.yaml");
+    ASSERT_FALSE(relative);
+    EXPECT_EQ(relative.error().message(),
+              "test.yaml: 'export_roots' entries must be absolute directories, got 'exports'");
+    auto scalar = parseConfig("replay_roots: /srv/in\n", "test.yaml");
+    ASSERT_FALSE(scalar);
+    EXPECT_EQ(scalar.error().message(), "test.yaml: 'replay_roots' must be a list of directories");
+}
+
+// A scratch tree: root/ (allowed), root/inside/, root2/ (a sibling whose name extends the
+// root's), outside/secret, and root/escape -> outside (a symlink out of the root).
+class PathRootsTest : public ::testing::Test {
+  protected:
+    void SetUp() override {
+        base_ = std::filesystem::temp_directory_path() /
+                ("microvol-roots-" + std::to_string(::getpid()));
+        std::filesystem::remove_all(base_);
+        for (const char* dir : {"root/inside", "root2", "outside"}) {
+            std::filesystem::create_directories(base_ / dir);
+        }
+        std::ofstream(base_ / "outside" / "secret") << "private";
+        std::filesystem::create_directory_symlink(base_ / "outside", base_ / "root" / "escape");
+    }
+    void TearDown() override { std::filesystem::remove_all(base_); }
+    std::filesystem::path base_;
+};
+
+TEST_F(PathRootsTest, OnlyPathsBeneathARootResolve) {
+    const PathRoots roots({base_ / "root"});
+    auto inside = roots.resolve(base_ / "root" / "inside" / "new.ome.zarr", "export");
+    ASSERT_TRUE(inside) << inside.error().message();
+    EXPECT_EQ(*inside, base_ / "root" / "inside" / "new.ome.zarr");
+    for (const auto& path : {base_ / "root" / ".." / "outside" / "x", base_ / "root2" / "x",
+                             base_ / "root" / "escape" / "secret", base_ / "outside" / "secret",
+                             std::filesystem::path("/etc/passwd")}) {
+        auto refused = roots.resolve(path, "export");
+        ASSERT_FALSE(refused) << path;
+        EXPECT_EQ(refused.error().code(), ErrorCode::PermissionDenied) << path;
+    }
+    // The refusal is the same whether the file exists or not: no oracle for other files.
+    auto existing = roots.resolve(base_ / "outside" / "secret", "export");
+    auto missing = roots.resolve(base_ / "outside" / "absent", "export");
+    ASSERT_FALSE(existing);
+    ASSERT_FALSE(missing);
+    EXPECT_EQ(existing.error().message().substr(existing.error().message().find("' is not")),
+              missing.error().message().substr(missing.error().message().find("' is not")));
+    EXPECT_NE(existing.error().message().find("is not under the allowed root (" +
+                                              (base_ / "root").string() + ")"),
+              std::string::npos)
+        << existing.error().message();
+    auto relative = roots.resolve("relative/x", "export");
+    ASSERT_FALSE(relative);
+    EXPECT_EQ(relative.error().code(), ErrorCode::InvalidArgument);
+}
+
+TEST_F(PathRootsTest, CameraUrisFollowTheirRules) {
+    const PathRoots replay({base_ / "root"});
+    EXPECT_TRUE(checkCameraUri("replay:" + (base_ / "root" / "inside").string(), replay));
+    EXPECT_TRUE(
+        checkCameraUri("replay:" + (base_ / "root" / "inside").string() + "?loop=1", replay));
+    const auto outside = checkCameraUri("replay:" + (base_ / "outside").string(), replay);
+    ASSERT_FALSE(outside);
+    EXPECT_EQ(outside.error().code(), ErrorCode::PermissionDenied);
+    EXPECT_TRUE(checkCameraUri("v4l2:/dev/video0?source=YUYV", replay));
+    const auto device = checkCameraUri("v4l2:/etc/passwd", replay);
+    ASSERT_FALSE(device);
+    EXPECT_EQ(device.error().message(),
+              "camera: a V4L2 camera is a video node /dev/videoN, got '/etc/passwd'");
+    EXPECT_TRUE(checkCameraUri("aravis:Fake_1", replay));  // a camera id, not a path
 }
 
 }  // namespace

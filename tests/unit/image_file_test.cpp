@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 
+#include "pipeline/io/atomic_file.h"
 #include "pipeline/io/image.h"
 #include "tests/support/mat_helpers.h"
 #include "tests/support/scratch.h"
@@ -129,6 +130,32 @@ TEST_F(ImageFileTest, WriteLeavesNoTemporaryFilesAndReplacesAtomically) {
     }
     EXPECT_EQ(files, 1);
     EXPECT_EQ(readImage(dir_ / "a.png")->type(), CV_16UC1);
+}
+
+// Purpose: atomic files never write through what someone planted. Temporary files are new and
+// unpredictable (two calls, two names, both created exclusively); a symlink at the target is
+// replaced, its victim untouched; a private file is 0600 whatever was there before.
+TEST_F(ImageFileTest, AtomicFilesAreExclusiveAndNeverFollowLinks) {
+    auto first = tempPathFor(dir_ / "out.txt");
+    auto second = tempPathFor(dir_ / "out.txt");
+    ASSERT_TRUE(first && second);
+    EXPECT_NE(*first, *second);
+    EXPECT_TRUE(fs::is_regular_file(*first));
+    EXPECT_TRUE(fs::is_regular_file(*second));
+    fs::remove(*first);
+    fs::remove(*second);
+
+    std::ofstream(dir_ / "victim.txt") << "keep";
+    fs::create_symlink(dir_ / "victim.txt", dir_ / "link.txt");
+    ASSERT_TRUE(writeTextFile(dir_ / "link.txt", "new"));
+    EXPECT_FALSE(fs::is_symlink(dir_ / "link.txt"));
+    std::ifstream victim(dir_ / "victim.txt");
+    EXPECT_EQ(std::string(std::istreambuf_iterator<char>(victim), {}), "keep");
+
+    std::ofstream(dir_ / "token.txt") << "old";
+    fs::permissions(dir_ / "token.txt", fs::perms(0644));
+    ASSERT_TRUE(writeTextFile(dir_ / "token.txt", "secret", kPrivateFile));
+    EXPECT_EQ(fs::status(dir_ / "token.txt").permissions(), fs::perms(0600));
 }
 
 TEST_F(ImageFileTest, UnwritableDirectoryIsAnIoError) {

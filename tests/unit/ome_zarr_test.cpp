@@ -285,6 +285,21 @@ TEST(OmeZarrWriter, BadInputGetsClearErrors) {
     EXPECT_EQ(writer->depth(), 0);
     EXPECT_FALSE(
         OmeZarrWriter::create(scratch.path() / "c.zarr", 4, 4, 8, 1, 1, "c", {.chunk = 8}));
+    // writeOmeZarr replaces an OME-Zarr store, nothing else: a directory of other files stays.
+    const fs::path notAStore = scratch.path() / "documents";
+    fs::create_directories(notAStore);
+    std::ofstream(notAStore / "thesis.txt") << "keep";
+    const Volume small = randomVolume(8, {5});
+    const auto refused = writeOmeZarr(notAStore, small);
+    ASSERT_FALSE(refused);
+    EXPECT_EQ(refused.error().code(), ErrorCode::AlreadyExists);
+    EXPECT_TRUE(fs::exists(notAStore / "thesis.txt"));
+    ASSERT_TRUE(writeOmeZarr(scratch.path() / "s.ome.zarr", small));
+    ASSERT_TRUE(writeOmeZarr(scratch.path() / "s.ome.zarr", small));  // a store is replaced
+    for (const auto& entry : fs::directory_iterator(scratch.path())) {
+        EXPECT_EQ(entry.path().filename().string().find(".tmp"), std::string::npos)
+            << entry.path() << " left behind";
+    }
     // Label planes: exactly the store's channels, 8-bit of its size.
     LabelPlanes nuclei;
     nuclei[static_cast<std::size_t>(LabelChannel::Nuclei)] = cv::Mat(30, 40, CV_8UC1, 0.0);

@@ -2,6 +2,7 @@
 
 #include "pipeline/render/renderer.h"
 
+#include <atomic>
 #include <cmath>
 #include <numbers>
 
@@ -384,6 +385,29 @@ TEST(Render, PreviewHasTheRequestedSizeAndTakesFewerSamples) {
     ASSERT_TRUE(preview);
     EXPECT_EQ(preview->size(), cv::Size(64, 48));
     EXPECT_LT(quick.samples * 4, full.samples);
+}
+
+// Purpose: a render stops once its caller says so. The question is asked per tile; answering
+// "cancelled" at the fifth question fails the render with Cancelled before most tiles ran, and a
+// caller that never cancels gets the same image as one without the question.
+TEST(Render, StopsWhenCancelledAndIsUnchangedOtherwise) {
+    const Volume v = texturedVolume();
+    const VolumeRenderer renderer(v);
+    RenderParams p;
+    p.width = 256;
+    p.height = 256;  // 256 tiles
+    p.threads = 1;   // the questions come in tile order
+    std::atomic<int> asked{0};
+    const auto stopped = renderer.render(p, nullptr, [&] { return ++asked >= 5; });
+    ASSERT_FALSE(stopped);
+    EXPECT_EQ(stopped.error().code(), ErrorCode::Cancelled);
+    EXPECT_LT(asked.load(), 64) << "tiles kept running after the cancellation";
+    std::atomic<int> patient{0};
+    auto kept = renderer.render(p, nullptr, [&] { return ++patient < 0; });
+    auto plain = renderer.render(p);
+    ASSERT_TRUE(kept && plain);
+    EXPECT_EQ(patient.load(), 256);
+    EXPECT_TRUE(microvol::testing::sameImage(*kept, *plain));
 }
 
 TEST(Render, ValidatesParameters) {
