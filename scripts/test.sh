@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The README's test command: installs what is missing (apt), checks formatting, builds, and runs
-# every test with CTest. Exits non-zero on any failure.
+# every test with CTest, then builds the fuzz targets (Clang, sanitizers) and runs each for 30 s
+# (scripts/fuzz.sh). Exits non-zero on any failure.
 #   BUILD_DIR  build folder (default: build)
 #   JOBS       parallel build and test jobs (default: nproc)
 set -euo pipefail
@@ -14,3 +15,4 @@ bash scripts/check-format.sh
 cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=Release
 cmake --build "$build_dir" -j "$jobs"
 ctest --test-dir "$build_dir" --output-on-failure -j "$jobs"
+bash scripts/fuzz.sh

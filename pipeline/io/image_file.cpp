@@ -1,5 +1,6 @@
 #include "pipeline/io/image_file.h"
 
+#include <algorithm>
 #include <array>
 #include <fstream>
 #include <string>
@@ -64,7 +65,8 @@ Result<cv::Mat> readImage(const std::filesystem::path& path, int page) {
     return decodeImage(bytes, path.string(), page);
 }
 
-Result<cv::Mat> decodeImage(std::string_view bytes, const std::string& name, int page) {
+Result<cv::Mat> decodeImage(std::string_view bytes, const std::string& name, int page,
+                            std::uint64_t maxDecodedBytes) {
     if (bytes.empty()) {
         return fail(ErrorCode::DataLoss, "{}: empty image file", name);
     }
@@ -75,13 +77,15 @@ Result<cv::Mat> decodeImage(std::string_view bytes, const std::string& name, int
     if (auto ok = checkComplete(bytes, name); !ok) {
         return tl::unexpected(ok.error());
     }
-    // OpenImageIO picks its reader by the name's extension: TIFF, PNG and JPEG go by what the
-    // bytes are (an upload's name may say nothing), other formats by the name.
-    static constexpr std::array<const char*, 4> kReaderNames{"image.tif", "image.png", "image.jpg",
-                                                             ""};
+    // TIFF, PNG and JPEG only, recognised by their bytes (an upload's name may say anything):
+    // OpenImageIO would otherwise probe every reader it has, and some (HEIF) allocate gigabytes
+    // for a few bytes of garbage (found by the image_decode fuzz target).
+    static constexpr std::array<const char*, 3> kReaderNames{"image.tif", "image.png", "image.jpg"};
     const EncodedFormat format = sniffFormat(bytes);
-    const std::string readerName =
-        format == EncodedFormat::Other ? name : kReaderNames[static_cast<std::size_t>(format)];
+    if (format == EncodedFormat::Other) {
+        return fail(ErrorCode::DataLoss, "{}: not a TIFF, PNG or JPEG image", name);
+    }
+    const std::string readerName = kReaderNames[static_cast<std::size_t>(format)];
     // Keep stored colour values as they are: by default OIIO premultiplies by alpha on read.
     OIIO::ImageSpec config;
     config.attribute("oiio:UnassociatedAlpha", 1);
@@ -128,10 +132,11 @@ Result<cv::Mat> decodeImage(std::string_view bytes, const std::string& name, int
     const std::uint64_t decoded = static_cast<std::uint64_t>(spec.width) *
                                   static_cast<std::uint64_t>(spec.height) *
                                   static_cast<std::uint64_t>(keep) * (sixteen ? 2u : 1u);
-    if (decoded > kMaxDecodedBytes) {
+    if (decoded > std::min(maxDecodedBytes, kMaxDecodedBytes)) {
         return fail(ErrorCode::ResourceExhausted,
                     "{}: {}x{} px would decode to {} bytes, more than the limit of {} per image",
-                    name, spec.width, spec.height, decoded, kMaxDecodedBytes);
+                    name, spec.width, spec.height, decoded,
+                    std::min(maxDecodedBytes, kMaxDecodedBytes));
     }
     const int type = CV_MAKETYPE(sixteen ? CV_16U : CV_8U, keep);
     cv::Mat image(spec.height, spec.width, type);

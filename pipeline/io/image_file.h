@@ -1,10 +1,12 @@
 #pragma once
 
-// Reading and writing image files through OpenImageIO. Any TIFF/PNG/JPEG (or other format OIIO
-// reads) of 8- or 16-bit unsigned samples loads as a pipeline image (see image.h): 1 channel →
-// gray, 3 → RGB; a 2nd (gray) or 4th (RGB) alpha channel is dropped, as microscope images carry
-// no meaningful transparency.
+// Reading and writing image files through OpenImageIO. TIFF, PNG and JPEG (recognised by their
+// bytes, not their names: other formats are refused, so no other decoder is ever reached) of 8-
+// or 16-bit unsigned samples load as a pipeline image (see image.h): 1 channel → gray, 3 → RGB;
+// a 2nd (gray) or 4th (RGB) alpha channel is dropped, as microscope images carry no meaningful
+// transparency.
 
+#include <cstdint>
 #include <filesystem>
 #include <string>
 #include <string_view>
@@ -12,11 +14,13 @@
 #include <opencv2/core.hpp>
 
 #include "pipeline/core/error.h"
+#include "pipeline/core/limits.h"
 
 namespace microvol::pipeline {
 
-// Errors: NotFound (no such file), DataLoss (corrupt or truncated: image_integrity.h),
-// InvalidArgument (sample type or channel count microvol does not handle, e.g. float or CMYK),
+// Errors: NotFound (no such file), DataLoss (not TIFF, PNG or JPEG; corrupt or truncated:
+// image_integrity.h), InvalidArgument (a sample type or channel count microvol does not handle,
+// e.g. float or CMYK),
 // ResourceExhausted (a file over kMaxEncodedBytes, or a header declaring an image that would
 // decode to more than kMaxDecodedBytes: refused before decoding).
 // `page` selects a page of a multi-page TIFF (0 = the first; every format has page 0).
@@ -24,7 +28,10 @@ Result<cv::Mat> readImage(const std::filesystem::path& path, int page = 0);
 
 // The same from the bytes of a file (an upload): the one decoder of every image microvol
 // takes in. `name` is for messages; TIFF, PNG and JPEG are recognised by their bytes.
-Result<cv::Mat> decodeImage(std::string_view bytes, const std::string& name, int page = 0);
+// `maxDecodedBytes` (at most kMaxDecodedBytes) bounds the decoded image; the fuzz target uses a
+// smaller bound so that it spends its time on parsing, not on allocating.
+Result<cv::Mat> decodeImage(std::string_view bytes, const std::string& name, int page = 0,
+                            std::uint64_t maxDecodedBytes = kMaxDecodedBytes);
 
 // Number of pages (subimages) of an image file: 1 for single images, N for multi-page TIFF.
 Result<int> countPages(const std::filesystem::path& path);

@@ -301,6 +301,14 @@ class BatchProbe {
             });
             // Byte i of each lane moved to the lane's low byte, the rest zero (indices >= 32
             // pick from `zero`): one byte shuffle per column instead of a shift and a mask.
+#if defined(__clang__)
+            // Clang (the fuzz build) has no variable-mask shuffle: the same bytes by shift and
+            // mask.
+            for (int i = 0; i < Count; ++i) {
+                const UintN column = (packed >> (8 * (First + i))) & 0xFFu;
+                out[i] = __builtin_convertvector(reinterpret_cast<const IntN&>(column), FloatN);
+            }
+#else
             using Bytes = std::uint8_t __attribute__((vector_size(4 * kLanes)));
             const Bytes bytes = reinterpret_cast<const Bytes&>(packed);
             const Bytes zero{};
@@ -312,6 +320,7 @@ class BatchProbe {
                 const Bytes column = __builtin_shuffle(bytes, zero, mask);
                 out[i] = __builtin_convertvector(reinterpret_cast<const IntN&>(column), FloatN);
             }
+#endif
         } else {
             for (int i = 0; i < Count; ++i) {
                 out[i] = laneWise<FloatN>([&](int l) {
@@ -330,8 +339,12 @@ class BatchProbe {
         columns<1, 2>(offset, c);
         return lerpN(c[0], c[1], fx_);
     }
-    std::ptrdiff_t base(int l) const { return s_.offsets32 ? base32_[l] : base_[l]; }
-    MICROVOL_LANES_INLINE FloatN lerpX(const Row& r) const { return lerpN(r.c[1], r.c[2], fx_); }
+    std::ptrdiff_t base(int l) const {
+        return s_.offsets32 ? base32_[l] : base_[l];
+    }
+    MICROVOL_LANES_INLINE FloatN lerpX(const Row& r) const {
+        return lerpN(r.c[1], r.c[2], fx_);
+    }
 
     const Sampler<T>& s_;
     FloatN fx_;

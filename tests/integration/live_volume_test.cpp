@@ -90,6 +90,14 @@ class EventLog {
 
 class LiveVolumeTest : public ::testing::Test {
   protected:
+    // A session whose volume holds its first slice.
+    std::int64_t sessionWithOneSlice(Daemon& daemon) {
+        const std::int64_t session = createSession(daemon);
+        EventLog log(daemon.stub(), session);
+        EXPECT_TRUE(capture(daemon, session, 50).ok());
+        EXPECT_TRUE(log.waitForSlices(1));
+        return session;
+    }
     std::int64_t createSession(Daemon& daemon) {
         v1::CreateSessionRequest request;
         request.set_specimen("mouse brain");
@@ -1016,9 +1024,6 @@ TEST_F(LiveVolumeTest, BadRequestsGetTheirStatusAndTheDaemonKeepsServing) {
     EXPECT_TRUE(render(daemon, session, 64, 64, &response).ok());
 }
 
-// Purpose: eight clients render at once, over and over, while capture goes on: every render
-// succeeds (or is refused as RESOURCE_EXHAUSTED, never a crash or a hang), each client sees
-// volume versions that never go backwards, and the daemon's memory stays bounded.
 // Purpose: a client that gives up frees the cores. Two 4096x4096 renders at step 0.05 (about 40 s
 // of both cores each, measured offline on this one-slice volume) fill both render threads and are
 // abandoned after 1 s (their deadline); a small render sent next must then finish within 20 s —
@@ -1027,12 +1032,7 @@ TEST_F(LiveVolumeTest, BadRequestsGetTheirStatusAndTheDaemonKeepsServing) {
 TEST_F(LiveVolumeTest, AbandonedRendersFreeTheCores) {
     Daemon daemon(dir_.path());
     ASSERT_TRUE(daemon.ready());
-    const std::int64_t session = createSession(daemon);
-    {
-        EventLog log(daemon.stub(), session);
-        ASSERT_TRUE(capture(daemon, session, 50).ok());
-        ASSERT_TRUE(log.waitForSlices(1));
-    }
+    const std::int64_t session = sessionWithOneSlice(daemon);
     std::vector<std::thread> heavy;
     std::atomic<int> abandoned{0};
     for (int k = 0; k < 2; ++k) {
@@ -1062,15 +1062,13 @@ TEST_F(LiveVolumeTest, AbandonedRendersFreeTheCores) {
     EXPECT_EQ(daemon.stop(), 0);
 }
 
+// Purpose: eight clients render at once, over and over, while capture goes on: every render
+// succeeds (or is refused as RESOURCE_EXHAUSTED, never a crash or a hang), each client sees
+// volume versions that never go backwards, and the daemon's memory stays bounded.
 TEST_F(LiveVolumeTest, ConcurrentRendersWhileCapturing) {
     Daemon daemon(dir_.path());
     ASSERT_TRUE(daemon.ready());
-    const std::int64_t session = createSession(daemon);
-    {
-        EventLog log(daemon.stub(), session);
-        ASSERT_TRUE(capture(daemon, session, 50).ok());
-        ASSERT_TRUE(log.waitForSlices(1));
-    }
+    const std::int64_t session = sessionWithOneSlice(daemon);
     std::atomic<int> ok{0};
     std::atomic<int> refused{0};
     std::atomic<int> failed{0};

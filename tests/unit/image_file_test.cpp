@@ -98,6 +98,12 @@ TEST_F(ImageFileTest, TruncatedFileIsDataLoss) {
     ASSERT_FALSE(r);
     EXPECT_EQ(r.error().code(), ErrorCode::DataLoss) << r.error().message();
 
+    // Found by the image_decode fuzz target: one byte that OpenImageIO's HEIF reader, probed for
+    // an unknown format, answered by allocating over 2 GB. Only TIFF, PNG and JPEG are decoded.
+    const auto byte = decodeImage(std::string_view("\x04", 1), "upload");
+    ASSERT_FALSE(byte);
+    EXPECT_EQ(byte.error().message(), "upload: not a TIFF, PNG or JPEG image");
+
     std::ofstream(dir_ / "noise.tif", std::ios::binary) << "this is not a TIFF file";
     auto noise = readImage(dir_ / "noise.tif");
     ASSERT_FALSE(noise);
