@@ -39,6 +39,9 @@ struct ReplayOptions {
     std::multimap<std::uint64_t, FaultKind> faults;
 };
 
+constexpr double kMinFps = 0.01;
+constexpr double kMaxFps = 10000;
+
 Result<ReplayOptions> parseQuery(std::string_view query) {
     ReplayOptions o;
     std::stringstream in{std::string(query)};
@@ -52,13 +55,20 @@ Result<ReplayOptions> parseQuery(std::string_view query) {
         const std::string value = eq == std::string::npos ? "" : item.substr(eq + 1);
         if (key == "fps") {
             try {
-                o.fps = std::stod(value);
+                std::size_t used = 0;
+                o.fps = std::stod(value, &used);
+                if (used != value.size()) {
+                    o.fps = -1;
+                }
             } catch (const std::exception&) {
                 o.fps = -1;
             }
-            if (!(o.fps >= 0) || o.fps > 10000) {
+            // 0: unpaced; otherwise a frame period between 0.1 ms and 100 s (a rate like 1e-300
+            // would make the period overflow the clock).
+            if (!(o.fps == 0 || (o.fps >= kMinFps && o.fps <= kMaxFps))) {
                 return fail(ErrorCode::InvalidArgument,
-                            "replay: fps must be within 0..10000, got '{}'", value);
+                            "replay: fps must be 0 (unpaced) or within {}..{}, got '{}'", kMinFps,
+                            kMaxFps, value);
             }
         } else if (key == "loop") {
             if (value != "0" && value != "1") {

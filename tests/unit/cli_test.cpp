@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <string>
 
 #include <fmt/core.h>
@@ -272,6 +273,20 @@ TEST_F(CliTest, OutlinesOfOneSliceReachTheFollowingOnesInBuildAndProcess) {
     EXPECT_EQ(t["slices"][0]["zones_source"], "");
     EXPECT_EQ(t["slices"][1]["zones_source"], "own");
     EXPECT_EQ(t["slices"][3]["zones_source"], "slice 1");
+    // Offline renders colour by the file's channels: the zone and the nuclei change the image.
+    std::map<std::string, std::string> images;
+    for (const char* colour : {"classifier", "labels", "zones"}) {
+        const std::string out = path(std::string("render-") + colour + ".png");
+        const auto rendered =
+            runCli("render " + path("z.ome.tif") + " -o " + out +
+                   " --width 96 --height 64 --classifier drebin --colour " + colour);
+        ASSERT_EQ(rendered.exitCode, 0) << colour << ": " << rendered.output;
+        std::ifstream png(out, std::ios::binary);
+        images[colour] = std::string(std::istreambuf_iterator<char>(png), {});
+    }
+    EXPECT_NE(images["labels"], images["classifier"]);
+    EXPECT_NE(images["zones"], images["classifier"]);
+    EXPECT_NE(images["zones"], images["labels"]);
 
     const auto processed = runCli("process" + inputs + " --threshold 120 --outlines 1=" + geojson +
                                   " -o " + path("zp"));
@@ -473,6 +488,15 @@ TEST_F(CliTest, CamerasAndSnapFromTheReplayDriver) {
     const auto unknown = runCli("snap v4l3:/dev/video0 -o " + path("u.tif"));
     EXPECT_NE(unknown.exitCode, 0);
     EXPECT_NE(unknown.output.find("unknown driver 'v4l3'"), std::string::npos) << unknown.output;
+    // A frame rate whose period overflows the clock, or one with trailing junk, is refused.
+    for (const char* fps : {"1e-300", "5fps", "-1"}) {
+        const auto bad = runCli("snap '" + uri + "?fps=" + fps + "' -o " + path("f.tif"));
+        EXPECT_NE(bad.exitCode, 0) << fps;
+        EXPECT_NE(bad.output.find("fps must be 0 (unpaced) or within 0.01..10000"),
+                  std::string::npos)
+            << bad.output;
+    }
+    EXPECT_FALSE(fs::exists(path("f.tif")));
 }
 
 // Purpose: `microvol serve-gige` plays a series as a GigE Vision camera that `microvol snap
