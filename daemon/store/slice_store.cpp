@@ -134,12 +134,18 @@ class Statement {
     sqlite3_stmt* stmt_ = nullptr;
 };
 
+// A full disk is ResourceExhausted (the daemon answers RESOURCE_EXHAUSTED; the client may retry
+// once space returns), any other catalog failure Io.
+ErrorCode catalogErrorCode(sqlite3* db) {
+    return sqlite3_errcode(db) == SQLITE_FULL ? ErrorCode::ResourceExhausted : ErrorCode::Io;
+}
+
 Status exec(sqlite3* db, const char* sql, std::string_view what) {
     char* message = nullptr;
     if (sqlite3_exec(db, sql, nullptr, nullptr, &message) != SQLITE_OK) {
         const std::string text = message != nullptr ? message : sqlite3_errmsg(db);
         sqlite3_free(message);
-        return fail(ErrorCode::Io, "catalog: {}: {}", what, text);
+        return fail(catalogErrorCode(db), "catalog: {}: {}", what, text);
     }
     return {};
 }
@@ -488,8 +494,9 @@ Result<SliceRecord> SliceStore::commitSlice(std::int64_t sessionId, const SliceM
     insert.bind(13, m.thicknessSource).bind(14, m.pixelSizeSource);
     if (insert.step() != SQLITE_DONE) {
         const std::string message = sqlite3_errmsg(db_);
+        const ErrorCode code = catalogErrorCode(db_);
         fs::remove(file, ec);
-        return fail(ErrorCode::Io, "slice {}: cannot commit: {}", m.index, message);
+        return fail(code, "slice {}: cannot commit: {}", m.index, message);
     }
     SliceRecord record;
     record.id = sqlite3_last_insert_rowid(db_);

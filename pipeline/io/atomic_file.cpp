@@ -1,6 +1,7 @@
 #include "pipeline/io/atomic_file.h"
 
 #include <fcntl.h>
+#include <sys/statvfs.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -28,8 +29,9 @@ Status syncWith(const std::filesystem::path& path, int (*call)(int), std::string
     const int savedErrno = errno;
     ::close(fd);
     if (rc != 0) {
-        return fail(ErrorCode::Io, "{}: {} failed: {}", path.string(), name,
-                    std::generic_category().message(savedErrno));
+        return tl::unexpected(
+            writeFailure(path, fmt::format("{}: {} failed: {}", path.string(), name,
+                                           std::generic_category().message(savedErrno))));
     }
     return {};
 }
@@ -67,8 +69,9 @@ Result<std::filesystem::path> tempPathFor(const std::filesystem::path& path, mod
             return temp;
         }
         if (errno != EEXIST) {
-            return fail(ErrorCode::Io, "{}: cannot create a temporary file: {}", path.string(),
-                        std::generic_category().message(errno));
+            return tl::unexpected(writeFailure(
+                path, fmt::format("{}: cannot create a temporary file: {}", path.string(),
+                                  std::generic_category().message(errno))));
         }
     }
     return fail(ErrorCode::Io, "{}: no free temporary name", path.string());
@@ -109,10 +112,13 @@ Result<std::filesystem::path> writeTemporary(const std::filesystem::path& path,
     }
     std::ofstream out(*temp, std::ios::binary | std::ios::trunc);
     out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    if (!out.flush()) {
+    out.close();
+    if (!out) {
+        // Judged before the partial file goes: its removal frees the space that ran out.
+        const Error error = writeFailure(path, fmt::format("{}: cannot write", path.string()));
         std::error_code ignored;
         std::filesystem::remove(*temp, ignored);
-        return fail(ErrorCode::Io, "{}: cannot write", path.string());
+        return tl::unexpected(error);
     }
     return *temp;
 }
@@ -144,6 +150,23 @@ Status writeFileUnsynced(const std::filesystem::path& path, std::string_view byt
 
 Status syncFileSystem(const std::filesystem::path& path) {
     return syncWith(path, ::syncfs, "syncfs");
+}
+
+Error writeFailure(const std::filesystem::path& path, const std::string& message) {
+    // Full: less than a block group's worth left for unprivileged writers (64 KiB).
+    constexpr unsigned long long kFull = 64u << 10;
+    const auto dir = std::filesystem::is_directory(path) ? path : directoryOf(path);
+    struct statvfs fs {};
+    if (::statvfs(dir.c_str(), &fs) == 0) {
+        const unsigned long long free = static_cast<unsigned long long>(fs.f_bavail) *
+                                        static_cast<unsigned long long>(fs.f_frsize);
+        if (free < kFull) {
+            return Error(ErrorCode::ResourceExhausted,
+                         fmt::format("{}: no space left on the device holding {} ({} bytes free)",
+                                     message, dir.string(), free));
+        }
+    }
+    return Error(ErrorCode::Io, message);
 }
 
 }  // namespace microvol::pipeline

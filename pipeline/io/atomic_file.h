@@ -10,6 +10,7 @@
 #include <sys/types.h>
 
 #include <filesystem>
+#include <string>
 #include <string_view>
 
 #include "pipeline/core/error.h"
@@ -44,5 +45,10 @@ Status writeTextFile(const std::filesystem::path& path, std::string_view text,
 Status writeFileUnsynced(const std::filesystem::path& path, std::string_view bytes);
 // syncfs(2) on the file system holding `path`: everything written there reaches the disk.
 Status syncFileSystem(const std::filesystem::path& path);
+
+// The error for a write at `path` that failed with `message`: ResourceExhausted ("... : no space
+// left on the device holding DIR (N bytes free)") when that file system is full — what a caller
+// can act on, and what the daemon answers as RESOURCE_EXHAUSTED — else Io.
+Error writeFailure(const std::filesystem::path& path, const std::string& message);
 
 }  // namespace microvol::pipeline

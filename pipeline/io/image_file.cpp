@@ -183,17 +183,23 @@ Status writeImage(const std::filesystem::path& path, const cv::Mat& image,
     if (!temp) {
         return tl::unexpected(temp.error());
     }
+    std::error_code ignored;
     if (!output->open(temp->string(), spec)) {
-        return fail(ErrorCode::Io, "{}: cannot create: {}", path.string(), output->geterror());
+        const Error error = writeFailure(
+            path, fmt::format("{}: cannot create: {}", path.string(), output->geterror()));
+        std::filesystem::remove(*temp, ignored);
+        return tl::unexpected(error);
     }
     const bool written =
         output->write_image(type, image.data, static_cast<OIIO::stride_t>(image.elemSize()),
                             static_cast<OIIO::stride_t>(image.step[0]));
     const bool closed = output->close();
     if (!written || !closed) {
-        std::error_code ignored;
+        // Judged before the partial file goes: its removal frees the space that ran out.
+        const Error error = writeFailure(
+            path, fmt::format("{}: write failed: {}", path.string(), output->geterror()));
         std::filesystem::remove(*temp, ignored);
-        return fail(ErrorCode::Io, "{}: write failed: {}", path.string(), output->geterror());
+        return tl::unexpected(error);
     }
     return commitFile(*temp, path);
 }

@@ -1,7 +1,10 @@
 #include "pipeline/io/image_file.h"
 
+#include <unistd.h>
+
 #include <filesystem>
 #include <fstream>
+#include <vector>
 
 #include <OpenImageIO/imageio.h>
 #include <gtest/gtest.h>
@@ -162,6 +165,38 @@ TEST_F(ImageFileTest, AtomicFilesAreExclusiveAndNeverFollowLinks) {
     fs::permissions(dir_ / "token.txt", fs::perms(0644));
     ASSERT_TRUE(writeTextFile(dir_ / "token.txt", "secret", kPrivateFile));
     EXPECT_EQ(fs::status(dir_ / "token.txt").permissions(), fs::perms(0600));
+}
+
+// Purpose: a full disk is named as such. On a 256 KiB tmpfs, writing an incompressible 3 MB
+// image and a 1 MB text file fails with ResourceExhausted "no space left" (what the daemon
+// answers as RESOURCE_EXHAUSTED), not an I/O error with libtiff's words, and leaves no partial
+// or temporary file behind. Needs root (mount); skipped otherwise.
+TEST_F(ImageFileTest, AFullDiskIsResourceExhaustedAndLeavesNothing) {
+    const fs::path full = dir_ / "full";
+    fs::create_directories(full);
+    if (::geteuid() != 0 ||
+        microvol::testing::runCommand("mount -t tmpfs -o size=256k tmpfs " + full.string())
+                .exitCode != 0) {
+        GTEST_SKIP() << "mounting a small tmpfs needs root (the disk-full case)";
+    }
+    cv::Mat noise(1024, 1024, CV_8UC3);
+    cv::randu(noise, 0, 256);
+    const auto image = writeImage(full / "slice.tif", noise);
+    const auto text = writeTextFile(full / "notes.txt", std::string(1 << 20, 'x'));
+    std::vector<std::string> left;
+    for (const auto& entry : fs::directory_iterator(full)) {
+        left.push_back(entry.path().filename().string());
+    }
+    microvol::testing::runCommand("umount " + full.string());
+    for (const Status* result : {&image, &text}) {
+        ASSERT_FALSE(*result);
+        EXPECT_EQ(result->error().code(), ErrorCode::ResourceExhausted)
+            << result->error().message();
+        EXPECT_NE(result->error().message().find("no space left on the device holding"),
+                  std::string::npos)
+            << result->error().message();
+    }
+    EXPECT_TRUE(left.empty()) << left.front();
 }
 
 TEST_F(ImageFileTest, UnwritableDirectoryIsAnIoError) {
