@@ -88,23 +88,20 @@ Result<SeriesZones> seriesZones(const ZoneOptions& o, const std::vector<cv::Mat>
     if (!files) {
         return tl::unexpected(files.error());
     }
-    pipeline::ZoneTable table;
-    if (o.table.empty()) {
-        auto preset = pipeline::zonePreset("table1", images.front().depth() == CV_16U ? 16 : 8);
-        if (!preset) {
-            return tl::unexpected(preset.error());
-        }
-        table = *preset;
-    } else {
+    std::string tableJson;
+    if (!o.table.empty()) {
         auto text = readInputFile(o.table);
         if (!text) {
             return tl::unexpected(text.error());
         }
-        auto parsed = pipeline::parseZoneTable(*text);
-        if (!parsed) {
-            return tl::unexpected(parsed.error().withContext(o.table));
+        if (text->empty()) {  // a file given is a table, never "use the default"
+            return fail(ErrorCode::InvalidArgument, "{}: the zone table file is empty", o.table);
         }
-        table = *parsed;
+        tableJson = *text;
+    }
+    auto table = pipeline::zoneTableOrTable1(tableJson, images.front().depth() == CV_16U ? 16 : 8);
+    if (!table) {
+        return tl::unexpected(o.table.empty() ? table.error() : table.error().withContext(o.table));
     }
     SeriesZones out;
     cv::Mat previous;  // the zones of the slice before, in its frame; empty: none yet
@@ -114,7 +111,7 @@ Result<SeriesZones> seriesZones(const ZoneOptions& o, const std::vector<cv::Mat>
         cv::Mat labels;
         std::string source;
         if (const auto file = files->find(static_cast<int>(k)); file != files->end()) {
-            auto own = loadOutlines(file->second, image, table);
+            auto own = loadOutlines(file->second, image, *table);
             if (!own) {
                 return tl::unexpected(own.error().withContext(fmt::format("slice {}", k)));
             }
@@ -139,7 +136,7 @@ Result<SeriesZones> seriesZones(const ZoneOptions& o, const std::vector<cv::Mat>
         if (!source.empty()) {
             previous = labels;
         }
-        out.inputs.push_back({labels, table});
+        out.inputs.push_back({labels, *table});
         out.channels.push_back(*channel);
         out.sources.push_back(source);
     }

@@ -6,9 +6,7 @@
 namespace microvol::daemon {
 
 Result<pipeline::ZoneTable> zoneTableFor(const std::string& tableJson, const cv::Mat& image) {
-    auto table = tableJson.empty()
-                     ? pipeline::zonePreset("table1", image.depth() == CV_16U ? 16 : 8)
-                     : pipeline::parseZoneTable(tableJson);
+    auto table = pipeline::zoneTableOrTable1(tableJson, image.depth() == CV_16U ? 16 : 8);
     if (!table) {
         return tl::unexpected(table.error().withContext("zones: table"));
     }

@@ -207,6 +207,10 @@ Result<cv::Mat> mapZones(const cv::Mat& image, const cv::Mat& labels, const Zone
     return out;
 }
 
+Result<ZoneTable> zoneTableOrTable1(std::string_view json, int containerBits) {
+    return json.empty() ? zonePreset("table1", containerBits) : parseZoneTable(json);
+}
+
 Result<cv::Mat> zoneChannel(const cv::Mat& labels) {
     if (labels.type() == CV_8UC1) {
         return labels;

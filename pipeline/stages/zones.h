@@ -43,6 +43,10 @@ Result<ZoneTable> zonePreset(std::string_view name, int containerBits);
 // "high": 127}, ...]} (values in the scale of the images it will be applied to).
 Result<ZoneTable> parseZoneTable(std::string_view json);
 
+// The zone table a series uses: `json` (parseZoneTable) when given, else the paper's Table 1 at
+// `containerBits` (8 or 16: the images' depth). One rule for the daemon and the CLI.
+Result<ZoneTable> zoneTableOrTable1(std::string_view json, int containerBits);
+
 // Labels unique and > 0, names unique and non-empty, 0 <= low <= high <= maxValue.
 Status validate(const ZoneTable& table, int maxValue);
 
