@@ -24,6 +24,10 @@ capture_backlog: 16
 # Committed slices waiting for processing, per session (beyond: stored, processed at the next
 # start): 1..1000000.
 processing_queue: 4096
+# Most samples one render may take, in 10^9 (the image's pixels times the volume's diagonal in
+# steps, before empty-space skipping): a costlier render is refused RESOURCE_EXHAUSTED before it
+# starts. 16 is a minute or two of a 2-core station: 1..1000000.
+render_max_gigasamples: 16
 
 # Remote access (off while tcp_listen is empty): the same API on a TCP address, only with TLS
 # and bearer tokens; plaintext TCP is refused at startup. See the README, "Remote access".

@@ -158,7 +158,7 @@ endif()
 
 # The daemon's slice store: SQLite catalog + slice files, crash safety under SIGKILL.
 find_package(SQLite3 REQUIRED)
-add_executable(microvol_store_tests unit/store_test.cpp)
+add_executable(microvol_store_tests unit/store_test.cpp unit/export_journal_test.cpp)
 target_link_libraries(microvol_store_tests PRIVATE
     microvol_store
     microvol_test_support

@@ -1,9 +1,7 @@
 #include "daemon/app/app.h"
 
 #include <signal.h>
-#include <sys/socket.h>
 #include <sys/stat.h>
-#include <sys/un.h>
 #include <unistd.h>
 
 #include <filesystem>
@@ -22,6 +20,7 @@
 #include "daemon/config/path_roots.h"
 #include "daemon/rpc/microvol_service.h"
 #include "daemon/rpc/remote_access.h"
+#include "daemon/rpc/unix_listener.h"
 #include "daemon/session/event_bus.h"
 #include "daemon/session/live_sessions.h"
 #include "daemon/session/session_capture.h"
@@ -40,24 +39,8 @@ constexpr std::size_t kMaxUnixPath = 107;  // sockaddr_un.sun_path less the term
 constexpr int kCaptureThreads = 2;
 
 // Files and directories the daemon creates: never world-readable, whatever umask it was started
-// with (slices are patients' tissue). The socket: 0660, its permissions are its access control.
+// with (slices are patients' tissue). The socket is 0660 (UnixListener).
 constexpr mode_t kDaemonUmask = 0027;
-constexpr mode_t kSocketUmask = 0117;
-
-// Whether a process accepts connections on the Unix socket at `path` (then it is not stale).
-bool socketInUse(const std::string& path) {
-    const int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
-    if (fd < 0) {
-        return false;
-    }
-    sockaddr_un address{};
-    address.sun_family = AF_UNIX;
-    path.copy(address.sun_path, sizeof address.sun_path - 1);
-    const bool accepted =
-        ::connect(fd, reinterpret_cast<const sockaddr*>(&address), sizeof address) == 0;
-    ::close(fd);
-    return accepted;
-}
 
 }  // namespace
 
@@ -141,6 +124,7 @@ int runDaemon(int argc, char** argv) {
                                           {"render_backlog", config.renderBacklog},
                                           {"capture_backlog", config.captureBacklog},
                                           {"processing_queue", config.processingQueue},
+                                          {"render_max_gigasamples", config.renderMaxGigasamples},
                                           {"tcp_listen", config.tcpListen},
                                           {"export_roots", config.exportRoots},
                                           {"replay_roots", config.replayRoots}}
@@ -168,6 +152,16 @@ int runDaemon(int argc, char** argv) {
         fmt::print(stderr, "microvold: {}\n", store.error().message());
         return 1;
     }
+    // What a daemon that died left of its exports goes before any export can start.
+    ExportJournal journal(fs::absolute(dataDir));
+    auto recovered = journal.recover();
+    if (!recovered) {
+        fmt::print(stderr, "microvold: {}\n", recovered.error().message());
+        return 1;
+    }
+    for (const auto& path : *recovered) {
+        logger->info("removed {} (left by an export that did not finish)", path.string());
+    }
     // Start-up order: store, events, live sessions (resuming stored slices), work pools, then
     // the server; teardown runs in reverse (members of this scope), so nothing outlives what it
     // borrows.
@@ -192,23 +186,29 @@ int runDaemon(int argc, char** argv) {
     WorkPool captures("capture", kCaptureThreads, static_cast<std::size_t>(config.captureBacklog));
     WorkPool renders("render", config.renderThreads,
                      static_cast<std::size_t>(config.renderBacklog));
-    MicrovolService service({**store, sessions, events, captures, renders, capture,
-                             fs::absolute(dataDir).string(), exportRoots, replayRoots});
-    if (socketInUse(socketPath)) {
-        fmt::print(stderr, "microvold: socket {} is in use by another process\n", socketPath);
+    // The socket before the service (which asks it who its callers are); created with mode 0660.
+    auto local = UnixListener::bind(socketPath);
+    if (!local) {
+        fmt::print(stderr, "microvold: {}\n", local.error().message());
         return 1;
     }
-    fs::remove(socketPath, ec);  // a stale socket of a previous run
-    grpc::ServerBuilder builder;
-    builder.AddListeningPort("unix:" + socketPath, grpc::InsecureServerCredentials());
-    int tcpPort = 0;
+    std::shared_ptr<const TokenTable> tokens;
     if (!config.tcpListen.empty()) {
-        auto tokens = loadTokenFile(config.tokenFile);
-        if (!tokens) {
-            fmt::print(stderr, "microvold: {}\n", tokens.error().message());
+        auto entries = loadTokenFile(config.tokenFile);
+        if (!entries) {
+            fmt::print(stderr, "microvold: {}\n", entries.error().message());
             return 2;
         }
-        auto credentials = remoteCredentials(config.tlsCert, config.tlsKey, std::move(*tokens));
+        tokens = std::make_shared<const TokenTable>(std::move(*entries));
+    }
+    MicrovolService service({**store, sessions, events, captures, renders,
+                             static_cast<std::uint64_t>(config.renderMaxGigasamples) * 1000000000u,
+                             capture, journal, **local, tokens, fs::absolute(dataDir).string(),
+                             exportRoots, replayRoots});
+    grpc::ServerBuilder builder;  // the Unix socket's connections come from UnixListener
+    int tcpPort = 0;
+    if (!config.tcpListen.empty()) {
+        auto credentials = remoteCredentials(config.tlsCert, config.tlsKey, tokens);
         if (!credentials) {
             fmt::print(stderr, "microvold: {}\n", credentials.error().message());
             return 2;
@@ -217,16 +217,12 @@ int runDaemon(int argc, char** argv) {
     }
     builder.RegisterService(&service);
     builder.SetMaxReceiveMessageSize(64 << 20);
-    // The socket is created by bind() inside BuildAndStart: with its mode from the start (a
-    // chmod afterwards would leave a window with the umask's mode). Files other threads create
-    // meanwhile get at most 0660.
-    ::umask(kSocketUmask);
     std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
-    ::umask(kDaemonUmask);
     if (!server) {
-        fmt::print(stderr, "microvold: cannot listen on unix:{}\n", socketPath);
+        fmt::print(stderr, "microvold: cannot start the gRPC server\n");
         return 1;
     }
+    (*local)->start(*server);
     logger->info("listening on unix:{} (data in {})", socketPath, dataDir);
     if (!config.tcpListen.empty()) {
         if (tcpPort == 0) {
@@ -239,10 +235,10 @@ int runDaemon(int argc, char** argv) {
     int signal = 0;
     sigwait(&stopSignals, &signal);
     logger->info("signal {}: stopping", signal);
-    // In-flight calls get two seconds to finish; then they are cancelled.
+    // No new connections; in-flight calls get two seconds to finish, then they are cancelled.
+    (*local)->stop();
     server->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(2));
     server->Wait();
-    fs::remove(socketPath, ec);
     logger->info("stopped");
     return 0;
 }

@@ -67,6 +67,7 @@ nlohmann::json sessionJson(const v1::Session& s) {
             {"slices_processed", s.slices_processed()},
             {"slices_failed", s.slices_failed()},
             {"volume_slices", s.volume_slices()},
+            {"processing_paused", s.processing_paused()},
             {"processing",
              {{"median", s.processing().median()},
               {"contrast", s.processing().contrast()},

@@ -12,7 +12,8 @@ namespace {
 
 constexpr const char* kKnownKeys =
     "data_dir, socket, log_level, render_threads, render_backlog, capture_backlog, "
-    "processing_queue, tcp_listen, tls_cert, tls_key, token_file, export_roots, replay_roots";
+    "processing_queue, render_max_gigasamples, tcp_listen, tls_cert, tls_key, token_file, "
+    "export_roots, replay_roots";
 
 struct IntegerKey {
     const char* key;
@@ -25,6 +26,7 @@ constexpr IntegerKey kIntegerKeys[] = {
     {"render_backlog", &DaemonConfig::renderBacklog, 1, 10000},
     {"capture_backlog", &DaemonConfig::captureBacklog, 1, 10000},
     {"processing_queue", &DaemonConfig::processingQueue, 1, 1000000},
+    {"render_max_gigasamples", &DaemonConfig::renderMaxGigasamples, 1, 1000000},
 };
 
 Result<int> integerValue(const YAML::Node& node, const IntegerKey& key, const std::string& source) {

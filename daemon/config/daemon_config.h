@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "pipeline/core/error.h"
+#include "pipeline/core/limits.h"
 
 namespace microvol::daemon {
 
@@ -21,6 +22,9 @@ struct DaemonConfig {
     int renderBacklog = 32;      // renders, exports and slice views waiting
     int captureBacklog = 16;     // capture requests waiting for their camera
     int processingQueue = 4096;  // committed slices waiting per session
+    // The render-cost limit: a render that may take more samples than this (10^9 each) is
+    // refused RESOURCE_EXHAUSTED before it starts.
+    int renderMaxGigasamples = kDefaultRenderGigasamples;
     // Remote access (off when tcpListen is empty): the same API on a TCP address, only with TLS
     // and bearer tokens (daemon/rpc/remote_access.h). Plaintext TCP is refused.
     std::string tcpListen;  // "HOST:PORT"

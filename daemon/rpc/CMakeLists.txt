@@ -10,6 +10,7 @@ add_library(microvol_rpc STATIC
     render_parameters.cpp
     slice_rpcs.cpp
     status.cpp
+    unix_listener.cpp
     volume_rpcs.cpp
     watch_events.cpp
     zarr_export.cpp

@@ -12,12 +12,33 @@ namespace {
 
 constexpr std::chrono::milliseconds kCaptureTimeout{5000};
 
-// Who is calling, as the client names itself (CLI: --client, default user@host).
-std::string clientOf(const grpc::CallbackServerContext& context) {
+}  // namespace
+
+// Who is calling: the identity its connection proves — the uid on the Unix socket (UnixListener),
+// the call's token over TLS (its header, checked by remote_access.cpp before the call got here)
+// — and the name it gives itself (CLI: --client, default user@host).
+CaptureClient MicrovolService::callerOf(const grpc::CallbackServerContext& context) const {
+    CaptureClient caller;
     const auto& metadata = context.client_metadata();
-    const auto it = metadata.find("microvol-client");
-    return it == metadata.end() ? "anonymous" : std::string(it->second.data(), it->second.size());
+    const auto name = metadata.find("microvol-client");
+    caller.name = name == metadata.end() ? "anonymous"
+                                         : std::string(name->second.data(), name->second.size());
+    const auto header = metadata.find("authorization");
+    const TokenEntry* token =
+        parts_.tokens && header != metadata.end()
+            ? parts_.tokens->match(std::string_view(header->second.data(), header->second.size()))
+            : nullptr;
+    if (const auto peer = parts_.local.peerOf(context.peer())) {
+        caller.identity = fmt::format("uid {} ({})", peer->uid, peer->user);
+    } else if (token != nullptr) {
+        caller.identity = "token " + token->name;
+    } else {
+        caller.identity = "peer " + context.peer();  // not expected: every door is one of those
+    }
+    return caller;
 }
+
+namespace {
 
 ProcessingParameters processingFrom(const v1::ProcessingParameters& p) {
     ProcessingParameters out;
@@ -93,6 +114,7 @@ void MicrovolService::describe(const SessionRecord& s, v1::Session* out) const {
         out->set_slices_queued(counters.queued);
         out->set_slices_processed(counters.processed);
         out->set_slices_failed(counters.failed);
+        out->set_processing_paused(counters.paused);
     }
 }
 
@@ -213,7 +235,7 @@ grpc::ServerUnaryReactor* MicrovolService::CaptureSlice(grpc::CallbackServerCont
     }
     return runOnPool(context, parts_.captures,
                      [this, response, session = *session, thickness = request->thickness_um(),
-                      notes = request->notes(), client = clientOf(*context)]() -> Status {
+                      notes = request->notes(), client = callerOf(*context)]() -> Status {
                          auto record = parts_.capture.captureOne(session, thickness, notes, client);
                          if (!record) {
                              return tl::unexpected(record.error());
@@ -231,7 +253,7 @@ grpc::ServerUnaryReactor* MicrovolService::StartCapture(grpc::CallbackServerCont
         return finishWith(context, toGrpcStatus(session.error()));
     }
     if (auto ok = parts_.capture.startContinuous(*session, request->thickness_um(),
-                                                 request->count(), clientOf(*context));
+                                                 request->count(), callerOf(*context));
         !ok) {
         return finishWith(context, toGrpcStatus(ok.error()));
     }
@@ -245,7 +267,7 @@ grpc::ServerUnaryReactor* MicrovolService::StopCapture(grpc::CallbackServerConte
     // Waits for the slice in hand (at most one grab): on the capture pool.
     return runOnPool(
         context, parts_.captures,
-        [this, response, id = request->session_id(), client = clientOf(*context)]() -> Status {
+        [this, response, id = request->session_id(), client = callerOf(*context)]() -> Status {
             auto summary = parts_.capture.stopContinuous(id, client);
             if (!summary) {
                 return tl::unexpected(summary.error());

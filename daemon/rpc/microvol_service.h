@@ -8,10 +8,13 @@
 #include <string>
 
 #include "daemon/config/path_roots.h"
+#include "daemon/rpc/remote_access.h"
+#include "daemon/rpc/unix_listener.h"
 #include "daemon/session/event_bus.h"
 #include "daemon/session/live_sessions.h"
 #include "daemon/session/session_capture.h"
 #include "daemon/session/work_pool.h"
+#include "daemon/store/export_journal.h"
 #include "daemon/store/slice_store.h"
 #include "microvol/v1/microvol.grpc.pb.h"
 
@@ -22,9 +25,13 @@ struct ServiceParts {
     SliceStore& store;
     LiveSessions& sessions;
     EventBus& events;
-    WorkPool& captures;  // camera grabs (they wait for the camera)
-    WorkPool& renders;   // renders and exports
+    WorkPool& captures;              // camera grabs (they wait for the camera)
+    WorkPool& renders;               // renders and exports
+    std::uint64_t renderMaxSamples;  // the render-cost limit (VolumeRenderer::sampleBound)
     SessionCapture& capture;
+    ExportJournal& journal;                    // exports' scratch and crash records
+    const UnixListener& local;                 // the Unix socket (its callers' uids)
+    std::shared_ptr<const TokenTable> tokens;  // the TLS listener's tokens; null without it
     std::string dataDir;
     const PathRoots& exportRoots;  // where ExportZarr may write
     const PathRoots& replayRoots;  // where replay cameras may read
@@ -105,6 +112,8 @@ class MicrovolService final : public microvol::v1::Microvol::CallbackService {
   private:
     // The session as the API shows it, with its live processing state.
     void describe(const SessionRecord& session, v1::Session* out) const;
+    // The calling client, for the capture lease (session_capture.h).
+    CaptureClient callerOf(const grpc::CallbackServerContext& context) const;
     ServiceParts parts_;
 };
 

@@ -16,6 +16,8 @@ namespace microvol::daemon {
 
 namespace {
 
+constexpr std::string_view kBearer = "Bearer ";
+
 // What a viewer may call: reading, rendering, and exports streamed to the caller.
 const std::set<std::string, std::less<>> kViewerMethods{
     "GetServerInfo",       "ListSessions", "GetSession",      "ListCameras",
@@ -35,32 +37,23 @@ Result<std::string> readFile(const std::filesystem::path& file, std::string_view
 
 class TokenCheck final : public grpc::AuthMetadataProcessor {
   public:
-    explicit TokenCheck(std::vector<TokenEntry> tokens) : tokens_(std::move(tokens)) {}
+    explicit TokenCheck(std::shared_ptr<const TokenTable> tokens) : tokens_(std::move(tokens)) {}
 
     bool IsBlocking() const override { return false; }  // a hash and a table lookup
 
-    grpc::Status Process(const InputMetadata& metadata, grpc::AuthContext* context,
-                         OutputMetadata* consumed, OutputMetadata*) override {
+    // The header stays in the call's metadata (not consumed): the service names the caller from
+    // it, since this context is the connection's and would not tell two tokens on it apart.
+    grpc::Status Process(const InputMetadata& metadata, grpc::AuthContext*, OutputMetadata*,
+                         OutputMetadata*) override {
         const auto header = metadata.find("authorization");
-        constexpr std::string_view kBearer = "Bearer ";
         if (header == metadata.end() ||
-            std::string_view(header->second.data(), header->second.size()).substr(0, 7) !=
-                kBearer) {
+            !std::string_view(header->second.data(), header->second.size()).starts_with(kBearer)) {
             return {grpc::StatusCode::UNAUTHENTICATED,
                     "microvold: a bearer token is required (metadata 'authorization: Bearer "
                     "<token>')"};
         }
-        const std::string token(header->second.data() + kBearer.size(),
-                                header->second.size() - kBearer.size());
-        const std::string hash = sha256Hex(token);
-        const TokenEntry* match = nullptr;
-        for (const auto& entry : tokens_) {
-            // Constant time: the comparison does not tell how much of a guess was right.
-            if (entry.sha256.size() == hash.size() &&
-                CRYPTO_memcmp(entry.sha256.data(), hash.data(), hash.size()) == 0) {
-                match = &entry;
-            }
-        }
+        const TokenEntry* match =
+            tokens_->match(std::string_view(header->second.data(), header->second.size()));
         if (match == nullptr) {
             return {grpc::StatusCode::UNAUTHENTICATED, "microvold: unknown token"};
         }
@@ -75,19 +68,32 @@ class TokenCheck final : public grpc::AuthMetadataProcessor {
                                 match->name, roleName(match->role),
                                 method.substr(method.rfind('/') + 1))};
         }
-        context->AddProperty("microvol-token", match->name);
-        context->AddProperty("microvol-role", std::string(roleName(match->role)));
-        context->SetPeerIdentityPropertyName("microvol-token");
-        consumed->insert(std::make_pair(std::string("authorization"),
-                                        std::string(header->second.data(), header->second.size())));
         return grpc::Status::OK;
     }
 
   private:
-    const std::vector<TokenEntry> tokens_;
+    const std::shared_ptr<const TokenTable> tokens_;
 };
 
 }  // namespace
+
+TokenTable::TokenTable(std::vector<TokenEntry> tokens) : tokens_(std::move(tokens)) {}
+
+const TokenEntry* TokenTable::match(std::string_view authorization) const {
+    if (!authorization.starts_with(kBearer)) {
+        return nullptr;
+    }
+    const std::string hash = sha256Hex(std::string(authorization.substr(kBearer.size())));
+    const TokenEntry* match = nullptr;
+    for (const auto& entry : tokens_) {
+        // Constant time: the comparison does not tell how much of a guess was right.
+        if (entry.sha256.size() == hash.size() &&
+            CRYPTO_memcmp(entry.sha256.data(), hash.data(), hash.size()) == 0) {
+            match = &entry;
+        }
+    }
+    return match;
+}
 
 Role requiredRole(std::string_view method) {
     const std::string_view name = method.substr(method.rfind('/') + 1);
@@ -96,7 +102,7 @@ Role requiredRole(std::string_view method) {
 
 Result<std::shared_ptr<grpc::ServerCredentials>> remoteCredentials(
     const std::filesystem::path& certificate, const std::filesystem::path& key,
-    std::vector<TokenEntry> tokens) {
+    std::shared_ptr<const TokenTable> tokens) {
     auto chain = readFile(certificate, "TLS certificate");
     if (!chain) {
         return tl::unexpected(chain.error());

@@ -28,9 +28,21 @@ namespace microvol::daemon {
 // or the bare name. Unknown methods need an operator.
 Role requiredRole(std::string_view method);
 
+// Who a bearer token is.
+class TokenTable {
+  public:
+    explicit TokenTable(std::vector<TokenEntry> tokens);
+    // The entry of the token in `authorization` (the header's value, "Bearer <token>"); nullptr
+    // for an unknown token or another scheme. Constant-time in the token's value.
+    const TokenEntry* match(std::string_view authorization) const;
+
+  private:
+    std::vector<TokenEntry> tokens_;
+};
+
 // TLS server credentials from PEM files, with the token check attached.
 Result<std::shared_ptr<grpc::ServerCredentials>> remoteCredentials(
     const std::filesystem::path& certificate, const std::filesystem::path& key,
-    std::vector<TokenEntry> tokens);
+    std::shared_ptr<const TokenTable> tokens);
 
 }  // namespace microvol::daemon

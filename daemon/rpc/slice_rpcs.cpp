@@ -211,12 +211,12 @@ grpc::ServerUnaryReactor* MicrovolService::ImportSlice(grpc::CallbackServerConte
         if (!frame) {
             return tl::unexpected(frame.error());
         }
-        auto existing = parts_.store.slices(session->id);
-        if (!existing) {
-            return tl::unexpected(existing.error());
+        auto next = parts_.store.nextIndex(session->id);
+        if (!next) {
+            return tl::unexpected(next.error());
         }
         SliceMetadata m;
-        m.index = static_cast<int>(existing->size());
+        m.index = *next;  // for the messages below; append() assigns the index it commits
         m.thicknessUm =
             request->thickness_um() == 0 ? session->defaultThicknessUm : request->thickness_um();
         m.thicknessSource = request->thickness_um() == 0 ? "session" : "request";
@@ -228,7 +228,7 @@ grpc::ServerUnaryReactor* MicrovolService::ImportSlice(grpc::CallbackServerConte
         if (auto ok = validate(m); !ok) {
             return tl::unexpected(ok.error());
         }
-        auto record = parts_.sessions.commit(*session, m, *frame, request->notes());
+        auto record = parts_.sessions.append(*session, m, *frame, request->notes());
         if (!record) {
             return tl::unexpected(record.error());
         }

@@ -21,6 +21,7 @@ grpc::Status toGrpcStatus(const Error& error) {
             code = grpc::StatusCode::FAILED_PRECONDITION;
             break;
         case ErrorCode::ResourceExhausted:
+        case ErrorCode::NoSpace:
             code = grpc::StatusCode::RESOURCE_EXHAUSTED;
             break;
         case ErrorCode::Unavailable:

@@ -13,6 +13,7 @@
 #include "daemon/rpc/newest_volume.h"
 #include "daemon/rpc/render_parameters.h"
 #include "daemon/rpc/status.h"
+#include "pipeline/core/limits.h"
 #include "pipeline/export/mesh.h"
 #include "pipeline/export/ome_tiff.h"
 #include "pipeline/render/classifier_json.h"
@@ -101,6 +102,18 @@ grpc::ServerUnaryReactor* MicrovolService::Render(grpc::CallbackServerContext* c
     if (!resolved) {
         return finishWith(context, toGrpcStatus(resolved.error()));
     }
+    if (const auto samples = (*snapshot)->renderer->sampleBound(resolved->params);
+        samples > parts_.renderMaxSamples) {
+        const auto& p = resolved->params;
+        return finishWith(
+            context,
+            toGrpcStatus(Error(
+                ErrorCode::ResourceExhausted,
+                fmt::format("render: {}x{} at step {} takes up to {} samples of this volume, "
+                            "beyond the daemon's limit of {} (render_max_gigasamples): lower the "
+                            "size or raise the step",
+                            p.width, p.height, p.stepVoxels, samples, parts_.renderMaxSamples))));
+    }
     return runOnPool(
         context, parts_.renders,
         [context, response, resolved = *resolved, snapshot = *snapshot]() -> Status {
@@ -129,7 +142,7 @@ grpc::ServerUnaryReactor* MicrovolService::Render(grpc::CallbackServerContext* c
 }
 
 grpc::ServerWriteReactor<v1::ExportChunk>* MicrovolService::Export(
-    grpc::CallbackServerContext*, const v1::ExportRequest* request) {
+    grpc::CallbackServerContext* context, const v1::ExportRequest* request) {
     auto* writer = new ExportWriter();
     auto job = exportJobFrom(*request);
     if (!job) {
@@ -141,11 +154,18 @@ grpc::ServerWriteReactor<v1::ExportChunk>* MicrovolService::Export(
         writer->start(tl::unexpected(snapshot.error()));
         return writer;
     }
-    const fs::path dir = fs::path(parts_.dataDir) / "exports";
+    auto scratch = parts_.journal.scratchDirectory();
+    if (!scratch) {
+        writer->start(tl::unexpected(scratch.error().withContext("export")));
+        return writer;
+    }
+    const fs::path dir = *scratch;
     const bool queued = parts_.renders.submit(
-        [writer, dir, job = *job, snapshot = *snapshot, session = request->session_id()] {
+        [writer, context, dir, job = *job, snapshot = *snapshot, session = request->session_id()] {
+            // A client that gave up stops the export (the context lives until start() has
+            // finished the call).
+            const CancelCheck cancelled = [context] { return context->IsCancelled(); };
             std::error_code ec;
-            fs::create_directories(dir, ec);
             // Unique per call: concurrent exports of one session do not share a file.
             static std::atomic<std::uint64_t> counter{0};
             const auto mesh = pipeline::meshFormatOf(job.format);
@@ -154,9 +174,9 @@ grpc::ServerWriteReactor<v1::ExportChunk>* MicrovolService::Export(
                                   ++counter, mesh ? pipeline::meshFormatName(*mesh) : "ome.tif");
             const auto write = [&]() -> Status {
                 if (!mesh) {
-                    return pipeline::writeOmeTiff(file, *snapshot->volume);
+                    return pipeline::writeOmeTiff(file, *snapshot->volume, cancelled);
                 }
-                auto surface = pipeline::extractSurface(*snapshot->volume, job.mesh);
+                auto surface = pipeline::extractSurface(*snapshot->volume, job.mesh, cancelled);
                 if (!surface) {
                     return tl::unexpected(surface.error());
                 }

@@ -1,9 +1,11 @@
 // ExportZarr: a session's volume as an OME-Zarr store on the daemon's host, and, live, kept up
 // to date as slices join the volume. One thread per export follows the session's volume events:
 // within one build of the stack (session_processor.h) new slices are appended to the store and
-// the recent slices the stack solve moved are rewritten in place; after a rebuild the store is
-// rewritten beside itself and swapped in. Progress messages are coalesced
-// (a slow reader gets the latest state, not a backlog).
+// the recent slices the stack solve moved are rewritten in place; the first store, and the store
+// after a rebuild, are written beside the path and put in place whole. A cancelled export stops
+// between slices; each export is journalled (export_journal.h), so what a crash leaves is
+// removed at the next start. Progress messages are coalesced (a slow reader gets the latest
+// state, not a backlog).
 
 #include <atomic>
 #include <chrono>
@@ -33,8 +35,8 @@ std::atomic<int> zarrExports{0};
 // The store and what of the session's volume it holds.
 class ZarrFollower {
   public:
-    ZarrFollower(fs::path path, pipeline::OmeZarrOptions options)
-        : path_(std::move(path)), options_(options) {}
+    ZarrFollower(fs::path path, pipeline::OmeZarrOptions options, CancelCheck cancelled)
+        : path_(std::move(path)), options_(options), cancelled_(std::move(cancelled)) {}
 
     // Brings the store up to `snapshot`; returns whether it had to be rewritten.
     Result<bool> update(const VolumeSnapshot& snapshot) {
@@ -43,26 +45,17 @@ class ZarrFollower {
                              snapshot.slices < static_cast<std::uint64_t>(writer_->depth()) ||
                              pipeline::labelChannelsOf(v) != writer_->labelChannels();
         if (rebuilt) {
-            // The first store is created in place; later ones are written beside and swapped in,
-            // so a reader never sees a half-written store.
-            const bool swap = writer_.has_value();
-            // A rebuild goes into a new private directory beside the store (mkdtemp), so
-            // nothing that was there before is ever removed; only the store itself is replaced.
-            fs::path scratch;
-            if (swap) {
-                auto made = pipeline::tempDirectoryFor(path_);
-                if (!made) {
-                    return tl::unexpected(made.error());
-                }
-                scratch = *made;
+            // Every store, the first and each rebuild, is written in a new private directory
+            // beside the path (mkdtemp) and put in place complete (installDirectory): a reader
+            // never sees a half-written store, and a crash leaves only the hidden directory
+            // (removed at the next start, export_journal.h).
+            auto scratch = pipeline::tempDirectoryFor(path_);
+            if (!scratch) {
+                return tl::unexpected(scratch.error());
             }
-            const fs::path target = swap ? scratch / "store" : path_;
+            const fs::path target = *scratch / "store";
             std::error_code ec;
-            const auto discardScratch = [&] {
-                if (!scratch.empty()) {
-                    fs::remove_all(scratch, ec);
-                }
-            };
+            const auto discardScratch = [&] { fs::remove_all(*scratch, ec); };
             auto created = pipeline::OmeZarrWriter::create(
                 target, v.width(), v.height(), v.bits(), v.spacingXUm(), v.spacingYUm(),
                 path_.filename().string(), options_, pipeline::labelChannelsOf(v));
@@ -74,17 +67,13 @@ class ZarrFollower {
                 discardScratch();
                 return tl::unexpected(ok.error());
             }
-            if (swap) {
-                fs::remove_all(path_, ec);  // the store this export wrote
-                fs::rename(target, path_, ec);
-                const std::string reason = ec ? ec.message() : "";
-                discardScratch();
-                if (!reason.empty()) {
-                    return fail(ErrorCode::Io, "export: cannot swap in the rebuilt store {}: {}",
-                                path_.string(), reason);
-                }
-                created->relocate(path_);
+            const bool swap = writer_.has_value();
+            auto installed = pipeline::installDirectory(target, path_, swap);
+            discardScratch();
+            if (!installed) {
+                return tl::unexpected(installed.error());
             }
+            created->relocate(path_);
             writer_.emplace(std::move(*created));
             build_ = snapshot.build;
             version_ = snapshot.version;
@@ -110,9 +99,13 @@ class ZarrFollower {
     }
 
   private:
-    static Status appendFrom(pipeline::OmeZarrWriter& writer, const pipeline::Volume& v,
-                             int first) {
+    // Cancellation is looked at between slices: a slice is written whole (its chunks, then the
+    // shapes that make it visible), so a cancelled export leaves a store of the slices before.
+    Status appendFrom(pipeline::OmeZarrWriter& writer, const pipeline::Volume& v, int first) {
         for (int z = first; z < v.depth(); ++z) {
+            if (auto ok = checkCancelled(cancelled_, "export"); !ok) {
+                return ok;
+            }
             if (auto ok = writer.append(v.slice(z), v.thicknessesUm()[static_cast<std::size_t>(z)],
                                         pipeline::labelPlanesOf(v, z));
                 !ok) {
@@ -124,6 +117,7 @@ class ZarrFollower {
 
     fs::path path_;
     pipeline::OmeZarrOptions options_;
+    CancelCheck cancelled_;
     std::optional<pipeline::OmeZarrWriter> writer_;
     std::uint64_t build_ = 0;
     std::uint64_t version_ = 0;  // the snapshot the store holds
@@ -132,8 +126,11 @@ class ZarrFollower {
 class ZarrExportWriter final : public grpc::ServerWriteReactor<v1::ExportZarrProgress> {
   public:
     ZarrExportWriter(const ServiceParts& parts, v1::ExportZarrRequest request,
-                     pipeline::OmeZarrOptions options)
-        : parts_(parts), request_(std::move(request)), follower_(request_.path(), options) {
+                     pipeline::OmeZarrOptions options, std::unique_ptr<ExportJournal::Entry> record)
+        : parts_(parts),
+          request_(std::move(request)),
+          record_(std::move(record)),
+          follower_(request_.path(), options, [this] { return stopRequested(); }) {
         subscription_ = parts_.events.subscribe([this](const DaemonEvent& e) {
             if (e.session == request_.session_id() && e.kind == EventKind::VolumeVersion) {
                 std::lock_guard lock(wakeMutex_);
@@ -169,6 +166,10 @@ class ZarrExportWriter final : public grpc::ServerWriteReactor<v1::ExportZarrPro
         stopping_ = true;
         wake_.notify_one();
     }
+    bool stopRequested() {
+        std::lock_guard lock(wakeMutex_);
+        return stopping_;
+    }
 
     // On the export's thread: update the store at every new volume version until done.
     void follow() {
@@ -185,7 +186,9 @@ class ZarrExportWriter final : public grpc::ServerWriteReactor<v1::ExportZarrPro
                 const auto start = std::chrono::steady_clock::now();
                 auto rewritten = follower_.update(**snapshot);
                 if (!rewritten) {
-                    status = toGrpcStatus(rewritten.error().withContext("export"));
+                    status = rewritten.error().code() == ErrorCode::Cancelled
+                                 ? grpc::Status(grpc::StatusCode::CANCELLED, "export: cancelled")
+                                 : toGrpcStatus(rewritten.error().withContext("export"));
                     break;
                 }
                 exportedVersion = (*snapshot)->version;
@@ -245,6 +248,7 @@ class ZarrExportWriter final : public grpc::ServerWriteReactor<v1::ExportZarrPro
 
     const ServiceParts& parts_;
     const v1::ExportZarrRequest request_;
+    std::unique_ptr<ExportJournal::Entry> record_;  // removed once the export is over
     ZarrFollower follower_;
     std::uint64_t subscription_ = 0;
     std::thread thread_;
@@ -318,7 +322,12 @@ grpc::ServerWriteReactor<v1::ExportZarrProgress>* MicrovolService::ExportZarr(
                   fmt::format("export: {} OME-Zarr exports are running already; retry later",
                               kMaxZarrExports)));
     }
-    return new ZarrExportWriter(parts_, std::move(resolved), options);
+    auto record = parts_.journal.begin(*path);
+    if (!record) {
+        --zarrExports;
+        return new RefusedExport(record.error().withContext("export"));
+    }
+    return new ZarrExportWriter(parts_, std::move(resolved), options, std::move(*record));
 }
 
 }  // namespace microvol::daemon

@@ -38,10 +38,18 @@ Status LiveSessions::queueSlices(const SessionRecord& session,
     return {};
 }
 
-Result<SliceRecord> LiveSessions::commit(const SessionRecord& session,
-                                         const SliceMetadata& metadata, const Frame& frame,
-                                         const std::string& notes) {
+Result<SliceRecord> LiveSessions::append(const SessionRecord& session, SliceMetadata metadata,
+                                         const Frame& frame, const std::string& notes,
+                                         const std::function<void(int index)>& announce) {
     std::lock_guard lock(ingestMutex_);
+    auto index = store_.nextIndex(session.id);
+    if (!index) {
+        return tl::unexpected(index.error());
+    }
+    metadata.index = *index;
+    if (announce) {
+        announce(metadata.index);
+    }
     auto record = store_.commitSlice(session.id, metadata, frame, notes);
     if (record) {
         events_.publish(makeEvent(EventKind::Committed, session.id, metadata.index));

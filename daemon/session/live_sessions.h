@@ -4,6 +4,7 @@
 // are in memory only, so at start every stored slice of every session is queued again in index
 // order (the chain and registration are deterministic: the same volume comes back).
 
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -20,10 +21,14 @@ class LiveSessions {
 
     // Queues every stored slice again. Errors: the store's.
     Status resume();
-    // Stores a captured or imported slice and queues it for processing, as one step with
-    // respect to rebuild() (a slice is never queued twice, nor missed). Errors: the store's.
-    Result<SliceRecord> commit(const SessionRecord& session, const SliceMetadata& metadata,
-                               const Frame& frame, const std::string& notes);
+    // Stores a captured or imported slice as the session's next slice and queues it for
+    // processing. The index (metadata.index is ignored) is picked here, under the lock every
+    // append and rebuild() takes: concurrent appends never pick one index, so none is refused
+    // after its frame was taken, and a slice is never queued twice, nor missed. `announce` runs
+    // with the index just before the store writes (events that name it). Errors: the store's.
+    Result<SliceRecord> append(const SessionRecord& session, SliceMetadata metadata,
+                               const Frame& frame, const std::string& notes,
+                               const std::function<void(int index)>& announce = {});
     // Builds the session's volume again from its stored slices (after an edit that changes it);
     // the current volume stays the session's until the rebuilt one holds them all.
     Status rebuild(const SessionRecord& session);
@@ -41,7 +46,7 @@ class LiveSessions {
 
     mutable std::mutex mutex_;  // guards processors_
     std::map<std::int64_t, std::unique_ptr<SessionProcessor>> processors_;
-    std::mutex ingestMutex_;  // serialises commit() against rebuild()
+    std::mutex ingestMutex_;  // serialises append() against itself and rebuild()
 };
 
 }  // namespace microvol::daemon

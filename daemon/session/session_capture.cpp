@@ -26,17 +26,20 @@ SessionCapture::~SessionCapture() {
     }
 }
 
-Status SessionCapture::admit(std::int64_t session, const std::string& client, bool continuous) {
+std::string CaptureClient::describe() const {
+    return fmt::format("'{}' ({})", name, identity);
+}
+
+Status SessionCapture::admit(std::int64_t session, const CaptureClient& client, bool continuous) {
     const auto now = std::chrono::steady_clock::now();
     std::lock_guard lock(mutex_);
     auto& lease = leases_[session];
-    const bool held =
-        !lease.client.empty() && (lease.continuous || now - lease.lastUse < kLeaseIdle);
-    if (held && lease.client != client) {
+    const bool held = lease.client && (lease.continuous || now - lease.lastUse < kLeaseIdle);
+    if (held && *lease.client != client) {
         return fail(ErrorCode::FailedPrecondition,
-                    "session {} is being captured by '{}' ({}); one client captures into a "
+                    "session {} is being captured by {} ({}); one client captures into a "
                     "session at a time",
-                    session, lease.client,
+                    session, lease.client->describe(),
                     lease.continuous
                         ? "continuous capture: stop it first"
                         : fmt::format("free {} s after its last capture", kLeaseIdle.count()));
@@ -52,12 +55,12 @@ Status SessionCapture::admit(std::int64_t session, const std::string& client, bo
 Result<SliceRecord> SessionCapture::grabAndCommit(const SessionRecord& session, double thicknessUm,
                                                   const std::string& notes,
                                                   std::chrono::milliseconds timeout) {
-    auto existing = store_.slices(session.id);
-    if (!existing) {
-        return tl::unexpected(existing.error());
+    auto next = store_.nextIndex(session.id);
+    if (!next) {
+        return tl::unexpected(next.error());
     }
     SliceMetadata m;
-    m.index = static_cast<int>(existing->size());
+    m.index = *next;  // for the messages until append() assigns the index it commits
     m.thicknessUm = thicknessUm == 0 ? session.defaultThicknessUm : thicknessUm;
     m.thicknessSource = thicknessUm == 0 ? "session" : "request";
     m.pixelSizeUm = session.pixelSizeUm;
@@ -87,28 +90,39 @@ Result<SliceRecord> SessionCapture::grabAndCommit(const SessionRecord& session, 
     }
     m.bitDepth = frame->significantBits();
     m.sequence = frame->sequence;
-    std::uint64_t dropped = 0;
+    return sessions_.append(session, m, *frame, notes,
+                            [&](int index) { announceFrame(session.id, index, frame->sequence); });
+}
+
+void SessionCapture::announceFrame(std::int64_t session, int index, std::uint64_t sequence) {
+    std::optional<std::uint64_t> last;
     {
         std::lock_guard lock(mutex_);
-        const auto last = lastSequence_.find(session.id);
-        if (last != lastSequence_.end() && frame->sequence > last->second + 1) {
-            dropped = frame->sequence - last->second - 1;
+        if (const auto it = lastSequence_.find(session); it != lastSequence_.end()) {
+            last = it->second;
         }
-        lastSequence_[session.id] = frame->sequence;
+        lastSequence_[session] = sequence;
     }
-    if (dropped > 0) {
-        auto event = makeEvent(EventKind::Dropped, session.id, m.index,
-                               fmt::format("the camera lost {} frame(s) before this one", dropped));
-        event.count = dropped;
+    if (last && sequence > *last + 1) {
+        auto event = makeEvent(
+            EventKind::Dropped, session, index,
+            fmt::format("the camera lost {} frame(s) before this one", sequence - *last - 1));
+        event.count = sequence - *last - 1;
         events_.publish(std::move(event));
+    } else if (last && sequence <= *last) {
+        // A reopened or reset camera numbers from 0 again: what it lost in between is unknown.
+        events_.publish(makeEvent(
+            EventKind::Dropped, session, index,
+            fmt::format("the camera's frame sequence restarted ({} after {}): it was reopened or "
+                        "reset, and frames lost across the restart cannot be counted",
+                        sequence, *last)));
     }
-    events_.publish(makeEvent(EventKind::Captured, session.id, m.index));
-    return sessions_.commit(session, m, *frame, notes);
+    events_.publish(makeEvent(EventKind::Captured, session, index));
 }
 
 Result<SliceRecord> SessionCapture::captureOne(const SessionRecord& session, double thicknessUm,
                                                const std::string& notes,
-                                               const std::string& client) {
+                                               const CaptureClient& client) {
     if (session.cameraUri.empty()) {
         return fail(ErrorCode::FailedPrecondition, "session {}: has no camera URI", session.id);
     }
@@ -119,7 +133,7 @@ Result<SliceRecord> SessionCapture::captureOne(const SessionRecord& session, dou
 }
 
 Status SessionCapture::startContinuous(const SessionRecord& session, double thicknessUm,
-                                       std::uint64_t count, const std::string& client) {
+                                       std::uint64_t count, const CaptureClient& client) {
     if (session.cameraUri.empty()) {
         return fail(ErrorCode::FailedPrecondition, "session {}: has no camera URI", session.id);
     }
@@ -179,7 +193,7 @@ void SessionCapture::runContinuous(SessionRecord session, double thicknessUm, st
 }
 
 Result<ContinuousSummary> SessionCapture::stopContinuous(std::int64_t session,
-                                                         const std::string& client) {
+                                                         const CaptureClient& client) {
     std::unique_ptr<Continuous> state;
     {
         std::lock_guard lock(mutex_);
@@ -188,10 +202,10 @@ Result<ContinuousSummary> SessionCapture::stopContinuous(std::int64_t session,
             return fail(ErrorCode::NotFound, "session {}: no continuous capture to stop", session);
         }
         const auto& lease = leases_[session];
-        if (!lease.client.empty() && lease.client != client && lease.continuous) {
+        if (lease.client && *lease.client != client && lease.continuous) {
             return fail(ErrorCode::FailedPrecondition,
-                        "session {}: the continuous capture belongs to '{}'", session,
-                        lease.client);
+                        "session {}: the continuous capture belongs to {}", session,
+                        lease.client->describe());
         }
         state = std::move(it->second);
         continuous_.erase(it);

@@ -4,16 +4,21 @@
 // session's camera until stopped or a count is reached, with the rule that one client captures
 // into a session at a time.
 //
-// The capture lease: a client (named by the caller, e.g. "alice@station-2") that captures holds
-// the session for kLeaseIdle after its last capture, and for as long as its continuous capture
-// runs; another client's capture meanwhile is FailedPrecondition naming the holder. Frames the
-// camera numbered but never delivered become "dropped" events with their count.
+// The capture lease: a client that captures holds the session for kLeaseIdle after its last
+// capture, and for as long as its continuous capture runs; another client's capture meanwhile is
+// FailedPrecondition naming the holder. A client is its proven identity (the token over TLS, the
+// uid on the Unix socket) and the name it gives itself (e.g. "alice@station-2"): a name alone
+// never takes over another identity's lease. Frames the
+// camera numbered but never delivered become "dropped" events with their count; a sequence that
+// starts again (a reopened camera) is a "dropped" event saying so. A frame once grabbed is
+// always stored: the slice's index is assigned when it is committed (LiveSessions::append).
 
 #include <atomic>
 #include <chrono>
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 
@@ -25,6 +30,16 @@
 namespace microvol::daemon {
 
 inline constexpr std::chrono::seconds kLeaseIdle{30};
+
+// Who captures. `identity`: what the connection proves ("token render-node", "uid 1000 (alice)");
+// `name`: what the client calls itself (the CLI's --client, default user@host).
+struct CaptureClient {
+    std::string identity;
+    std::string name;
+    bool operator==(const CaptureClient&) const = default;
+    // "'alice@station-2' (uid 1000 (alice))", for messages.
+    std::string describe() const;
+};
 
 struct ContinuousSummary {
     std::uint64_t captured = 0;
@@ -46,17 +61,17 @@ class SessionCapture {
     // FailedPrecondition (no camera URI; another client holds the session; continuous capture
     // runs), InvalidArgument (thickness), the camera's and the store's.
     Result<SliceRecord> captureOne(const SessionRecord& session, double thicknessUm,
-                                   const std::string& notes, const std::string& client);
+                                   const std::string& notes, const CaptureClient& client);
     // Captures every frame the camera delivers until stopContinuous, `count` slices (0 = no
     // limit) or a camera error. Errors as captureOne's, before anything starts.
     Status startContinuous(const SessionRecord& session, double thicknessUm, std::uint64_t count,
-                           const std::string& client);
+                           const CaptureClient& client);
     // Stops it (waiting for the slice in hand) and says what it did. NotFound when none ran.
-    Result<ContinuousSummary> stopContinuous(std::int64_t session, const std::string& client);
+    Result<ContinuousSummary> stopContinuous(std::int64_t session, const CaptureClient& client);
 
   private:
     struct Lease {
-        std::string client;
+        std::optional<CaptureClient> client;
         std::chrono::steady_clock::time_point lastUse{};
         bool continuous = false;
     };
@@ -68,9 +83,12 @@ class SessionCapture {
     };
 
     // Takes or renews the lease; `continuous` marks it held until released.
-    Status admit(std::int64_t session, const std::string& client, bool continuous);
+    Status admit(std::int64_t session, const CaptureClient& client, bool continuous);
     Result<SliceRecord> grabAndCommit(const SessionRecord& session, double thicknessUm,
                                       const std::string& notes, std::chrono::milliseconds timeout);
+    // The events of a grabbed frame that becomes slice `index`: "dropped" when the camera's
+    // sequence skipped numbers (with the count) or restarted, then "captured".
+    void announceFrame(std::int64_t session, int index, std::uint64_t sequence);
     void runContinuous(SessionRecord session, double thicknessUm, std::uint64_t count,
                        Continuous& state);
 

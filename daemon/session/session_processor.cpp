@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include "daemon/session/zone_labels.h"
+#include "pipeline/core/limits.h"
 #include "pipeline/core/logging.h"
 #include "pipeline/io/image.h"
 #include "pipeline/register/warp.h"
@@ -81,7 +82,11 @@ SessionProcessor::SessionProcessor(SliceStore& store, EventBus& events, SessionR
 }
 
 SessionProcessor::~SessionProcessor() {
-    stopping_ = true;
+    {
+        std::lock_guard lock(stopMutex_);
+        stopping_ = true;
+    }
+    stopped_.notify_all();
     queue_.close();
     worker_.join();
 }
@@ -125,11 +130,55 @@ void SessionProcessor::run() {
             }
             continue;
         }
-        process(item->slice);
+        if (!processRetrying(item->slice)) {
+            break;  // stopping while the disk is full: the slice stays "captured"
+        }
     }
 }
 
+bool SessionProcessor::processRetrying(const SliceRecord& slice) {
+    auto wait = std::chrono::seconds(1);
+    process(slice);
+    if (!pausedBy_) {
+        return true;
+    }
+    const std::string reason = pausedBy_->message();
+    {
+        std::lock_guard lock(mutex_);
+        counters_.paused = reason;
+    }
+    log::get("processing")
+        ->warn("session {} slice {}: paused: {}", session_.id, slice.metadata.index, reason);
+    events_.publish(makeEvent(EventKind::Error, session_.id, slice.metadata.index,
+                              fmt::format("processing paused: {}; retried until space is freed "
+                                          "(the slice is stored)",
+                                          reason)));
+    while (pausedBy_) {
+        {
+            std::unique_lock lock(stopMutex_);
+            if (stopped_.wait_for(lock, wait, [this] { return stopping_.load(); })) {
+                return false;
+            }
+        }
+        wait = std::min(wait * 2, std::chrono::seconds(kNoSpaceRetryMax));
+        pausedBy_.reset();
+        process(slice);
+    }
+    {
+        std::lock_guard lock(mutex_);
+        counters_.paused.clear();
+    }
+    log::get("processing")
+        ->info("session {} slice {}: space is back, processing resumed", session_.id,
+               slice.metadata.index);
+    return true;
+}
+
 void SessionProcessor::fail(const SliceRecord& slice, const Error& error) {
+    if (error.code() == ErrorCode::NoSpace) {
+        pausedBy_ = error;  // not the slice's fault: retried (processRetrying)
+        return;
+    }
     log::get("processing")
         ->warn("session {} slice {}: {}", session_.id, slice.metadata.index, error.message());
     (void)store_.recordProcessed(slice.id, "failed: " + error.message(), std::nullopt);
@@ -173,7 +222,8 @@ Status SessionProcessor::fixThreshold(const cv::Mat& raw, int index) {
     if (!enhanced) {
         return tl::unexpected(enhanced.error());
     }
-    auto& segmentation = *session_.processing.segmentation;
+    ProcessingParameters processing = session_.processing;
+    auto& segmentation = *processing.segmentation;
     auto channel = pipeline::parseGrayChannel(segmentation.channel);
     auto otsu = channel ? pipeline::suggestThreshold(enhanced->enhanced, *channel)
                         : Result<int>(tl::unexpected(channel.error()));
@@ -181,10 +231,12 @@ Status SessionProcessor::fixThreshold(const cv::Mat& raw, int index) {
         return tl::unexpected(otsu.error());
     }
     segmentation.threshold = *otsu;
-    // Recorded, so that the series (this build, a rebuild, a restart) keeps one threshold.
-    if (auto stored = store_.setProcessing(session_.id, session_.processing); !stored) {
+    // Recorded, so that the series (this build, a rebuild, a restart) keeps one threshold; used
+    // only once recorded (a full disk retries the slice, and with it this).
+    if (auto stored = store_.setProcessing(session_.id, processing); !stored) {
         return tl::unexpected(stored.error());
     }
+    session_.processing = processing;
     log::get("processing")
         ->info("session {}: segmentation threshold fixed at Otsu's {} (slice {})", session_.id,
                *otsu, index);
@@ -286,6 +338,17 @@ void SessionProcessor::process(const SliceRecord& slice) {
                                  fmt::format("slice {}: pixel size {} µm differs from the stack's "
                                              "{} µm (one volume has one pixel size)",
                                              index, slice.metadata.pixelSizeUm, pixelSizeUm_)));
+    }
+    // The volume's limit, checked before the slice joins the stack: a slice that cannot be
+    // published must not be kept, or every later version would fail to assemble with it.
+    const cv::Size grid = warped_.empty() ? image.size() : warped_.front().size();
+    const auto voxels = static_cast<std::uint64_t>(grid.area()) * (warped_.size() + 1);
+    if (voxels > kMaxVoxels) {
+        return fail(slice, Error(ErrorCode::ResourceExhausted,
+                                 fmt::format("slice {}: the live volume is full ({} slices of "
+                                             "{}x{} px: {} voxels would exceed the limit of {})",
+                                             index, warped_.size() + 1, grid.width, grid.height,
+                                             voxels, kMaxVoxels)));
     }
     events_.publish(makeEvent(EventKind::Processed, session_.id, index));
 
@@ -431,8 +494,12 @@ void SessionProcessor::publishVolume() {
     params.interpolation = pipeline::Interpolation::Nearest;  // identity: no resampling at all
     auto volume = pipeline::assembleVolume(stack, params);
     if (!volume) {
+        // Not expected (process() checks the limits first); said where a client sees it.
         log::get("processing")
             ->error("session {}: volume: {}", session_.id, volume.error().message());
+        events_.publish(makeEvent(EventKind::Error, session_.id,
+                                  static_cast<int>(warped_.size()) - 1,
+                                  "volume not published: " + volume.error().message()));
         return;
     }
     auto next = std::make_shared<VolumeSnapshot>();

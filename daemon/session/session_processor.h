@@ -17,15 +17,21 @@
 // kept (by slice ids, for the processing parameters they were made with), so a rebuild after an
 // edit re-solves and re-warps without registering the unchanged pairs again. A slice that cannot
 // be processed (unreadable, another size or format than the first) is marked failed in the store
-// and left out; registration continues from the last good slice. Slices the store holds as
-// captured are queued again at start-up: processing resumes after a crash.
+// and left out; registration continues from the last good slice. A full file system (NoSpace:
+// the store cannot record the result) is not the slice's fault: processing pauses on that slice
+// and retries it (after 1 s, then doubling up to kNoSpaceRetryMax) until space is freed, with one
+// "error" event when it pauses. Slices the store holds as captured are queued again at start-up:
+// processing resumes after a crash.
 
 #include <atomic>
+#include <chrono>
+#include <condition_variable>
 #include <cstdint>
 #include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -41,6 +47,9 @@
 #include "pipeline/volume/volume.h"
 
 namespace microvol::daemon {
+
+// The longest wait between two retries of a slice while the disk is full.
+inline constexpr std::chrono::seconds kNoSpaceRetryMax{30};
 
 struct VolumeSnapshot {
     std::uint64_t version = 0;  // increases with every snapshot published, rebuilds included
@@ -64,6 +73,7 @@ struct ProcessingCounters {
     std::uint64_t processed = 0;  // in the volume
     std::uint64_t failed = 0;     // left out (see the slice's status)
     std::uint64_t rejected = 0;   // not queued: the queue was full (processed at next start)
+    std::string paused;           // why processing waits (a full disk); empty while it runs
 };
 
 // The 2D chain a session's live volume uses (also what GetSlice's processed image and the
@@ -118,7 +128,11 @@ class SessionProcessor {
     // Segmentation without a threshold: Otsu's suggestion on this (the series' first) slice,
     // recorded in the session's processing and used from now on.
     Status fixThreshold(const cv::Mat& raw, int index);
+    // Marks the slice failed and leaves it out, or, for NoSpace, sets pausedBy_ instead.
     void fail(const SliceRecord& slice, const Error& error);
+    // process() until the slice is through or no longer paused by a full disk; false when the
+    // processor is stopping meanwhile.
+    bool processRetrying(const SliceRecord& slice);
     void publishVolume();
 
     SliceStore& store_;
@@ -138,6 +152,9 @@ class SessionProcessor {
     void applyParameters();
     BoundedQueue<WorkItem> queue_;
     std::atomic<bool> stopping_{false};
+    std::mutex stopMutex_;  // with stopped_: wakes a retry wait at shutdown
+    std::condition_variable stopped_;
+    std::optional<Error> pausedBy_;  // the worker's: the full disk the current slice waits for
 
     // The worker's own state.
     pipeline::SeriesRegistrar registrar_{pipeline::SeriesRegistrarParams{}};

@@ -9,6 +9,7 @@
 #include <fmt/ranges.h>
 #include <nlohmann/json.hpp>
 
+#include "pipeline/io/atomic_file.h"
 #include "pipeline/io/image.h"
 #include "pipeline/io/image_file.h"
 #include "pipeline/stages/stain.h"
@@ -134,16 +135,28 @@ class Statement {
     sqlite3_stmt* stmt_ = nullptr;
 };
 
-// A full disk is ResourceExhausted (the daemon answers RESOURCE_EXHAUSTED; the client may retry
-// once space returns), any other catalog failure Io.
+// A full disk is NoSpace (the daemon answers RESOURCE_EXHAUSTED; processing retries once space
+// returns), any other catalog failure Io.
 ErrorCode catalogErrorCode(sqlite3* db) {
-    return sqlite3_errcode(db) == SQLITE_FULL ? ErrorCode::ResourceExhausted : ErrorCode::Io;
+    return sqlite3_errcode(db) == SQLITE_FULL ? ErrorCode::NoSpace : ErrorCode::Io;
+}
+
+// SQLite's words for the last failure, a full disk said as the image writers say it.
+std::string catalogMessage(sqlite3* db, const char* text = nullptr) {
+    const std::string words = text != nullptr ? text : sqlite3_errmsg(db);
+    if (sqlite3_errcode(db) != SQLITE_FULL) {
+        return words;
+    }
+    const char* file = sqlite3_db_filename(db, "main");
+    return fmt::format("no space left on the device holding {} ({})",
+                       file != nullptr ? fs::path(file).parent_path().string() : "the catalog",
+                       words);
 }
 
 Status exec(sqlite3* db, const char* sql, std::string_view what) {
     char* message = nullptr;
     if (sqlite3_exec(db, sql, nullptr, nullptr, &message) != SQLITE_OK) {
-        const std::string text = message != nullptr ? message : sqlite3_errmsg(db);
+        const std::string text = catalogMessage(db, message);
         sqlite3_free(message);
         return fail(catalogErrorCode(db), "catalog: {}: {}", what, text);
     }
@@ -253,8 +266,7 @@ Result<std::unique_ptr<SliceStore>> SliceStore::open(const fs::path& dataDir) {
     for (auto it = fs::recursive_directory_iterator(dataDir / "sessions", ec);
          !ec && it != fs::end(it); it.increment(ec)) {
         const std::string name = it->path().filename().string();
-        if (it->is_regular_file() && name.starts_with(".") &&
-            name.find(".tmp") != std::string::npos) {
+        if (it->is_regular_file() && pipeline::isTemporaryName(name)) {
             fs::remove(it->path(), ec);
         }
     }
@@ -331,7 +343,7 @@ Result<SessionRecord> SliceStore::createSession(const SessionRecord& r) {
     s.bind(1, r.specimen).bind(2, r.stain).bind(3, r.magnification).bind(4, r.pixelSizeUm);
     s.bind(5, r.defaultThicknessUm).bind(6, r.cameraUri).bind(7, processingJson(r.processing));
     if (s.step() != SQLITE_DONE) {
-        return fail(ErrorCode::Io, "session: cannot store: {}", sqlite3_errmsg(db_));
+        return fail(catalogErrorCode(db_), "session: cannot store: {}", catalogMessage(db_));
     }
     SessionRecord out = r;
     out.id = sqlite3_last_insert_rowid(db_);
@@ -412,7 +424,8 @@ Result<SessionRecord> SliceStore::setProcessing(std::int64_t id,
         Statement u(db_, "UPDATE sessions SET processing = ? WHERE id = ?;");
         u.bind(1, processingJson(parameters)).bind(2, id);
         if (u.step() != SQLITE_DONE) {
-            return fail(ErrorCode::Io, "session {}: cannot update: {}", id, sqlite3_errmsg(db_));
+            return fail(catalogErrorCode(db_), "session {}: cannot update: {}", id,
+                        catalogMessage(db_));
         }
         if (sqlite3_changes(db_) == 0) {
             return fail(ErrorCode::NotFound, "session {}: not found", id);
@@ -458,6 +471,9 @@ Result<SliceRecord> SliceStore::commitSlice(std::int64_t sessionId, const SliceM
     if (auto s = session(sessionId); !s) {
         return tl::unexpected(s.error().withContext(fmt::format("slice {}", m.index)));
     }
+    // Without it, a second commit of a taken index would replace the committed slice's file and
+    // then, its insert refused, delete it.
+    std::lock_guard commit(commitMutex_);
     {
         std::lock_guard lock(mutex_);
         Statement taken(db_, "SELECT 1 FROM slices WHERE session_id = ? AND slice_index = ?;");
@@ -493,7 +509,7 @@ Result<SliceRecord> SliceStore::commitSlice(std::int64_t sessionId, const SliceM
     insert.bind(10, static_cast<std::int64_t>(m.sequence)).bind(11, file.string()).bind(12, notes);
     insert.bind(13, m.thicknessSource).bind(14, m.pixelSizeSource);
     if (insert.step() != SQLITE_DONE) {
-        const std::string message = sqlite3_errmsg(db_);
+        const std::string message = catalogMessage(db_);
         const ErrorCode code = catalogErrorCode(db_);
         fs::remove(file, ec);
         return fail(code, "slice {}: cannot commit: {}", m.index, message);
@@ -505,6 +521,17 @@ Result<SliceRecord> SliceStore::commitSlice(std::int64_t sessionId, const SliceM
     record.file = file;
     record.notes = notes;
     return record;
+}
+
+Result<int> SliceStore::nextIndex(std::int64_t sessionId) const {
+    std::lock_guard lock(mutex_);
+    Statement s(db_, "SELECT COALESCE(MAX(slice_index) + 1, 0) FROM slices WHERE session_id = ?;");
+    s.bind(1, sessionId);
+    if (s.step() != SQLITE_ROW) {
+        return fail(catalogErrorCode(db_), "session {}: cannot read its slices: {}", sessionId,
+                    catalogMessage(db_));
+    }
+    return static_cast<int>(s.integer(0));
 }
 
 Result<std::vector<SliceRecord>> SliceStore::slices(std::int64_t sessionId) const {
@@ -587,7 +614,8 @@ Result<SliceRecord> SliceStore::updateSlice(std::int64_t sessionId, int index,
     u.bind(1, r.metadata.thicknessUm).bind(2, r.notes);
     u.bind(3, std::int64_t{r.excluded ? 1 : 0}).bind(4, r.metadata.thicknessSource).bind(5, r.id);
     if (u.step() != SQLITE_DONE) {
-        return fail(ErrorCode::Io, "slice {}: cannot update: {}", index, sqlite3_errmsg(db_));
+        return fail(catalogErrorCode(db_), "slice {}: cannot update: {}", index,
+                    catalogMessage(db_));
     }
     return r;
 }
@@ -625,9 +653,10 @@ Status SliceStore::reorderSlices(std::int64_t sessionId, const std::vector<std::
         ok = place.step() == SQLITE_DONE;
     }
     if (!ok) {
-        const std::string message = sqlite3_errmsg(db_);
+        const std::string message = catalogMessage(db_);
+        const ErrorCode code = catalogErrorCode(db_);
         exec(db_, "ROLLBACK;", "rollback");
-        return fail(ErrorCode::Io, "session {}: cannot reorder: {}", sessionId, message);
+        return fail(code, "session {}: cannot reorder: {}", sessionId, message);
     }
     return exec(db_, "COMMIT;", "commit");
 }
@@ -644,8 +673,8 @@ Status SliceStore::storeZones(std::int64_t sliceId, const ZoneRecord& zones) {
                                               std::chrono::system_clock::now().time_since_epoch())
                                               .count()));
     if (upsert.step() != SQLITE_DONE) {
-        return fail(ErrorCode::Io, "slice id {}: cannot store its zones: {}", sliceId,
-                    sqlite3_errmsg(db_));
+        return fail(catalogErrorCode(db_), "slice id {}: cannot store its zones: {}", sliceId,
+                    catalogMessage(db_));
     }
     return {};
 }
@@ -685,8 +714,8 @@ Status SliceStore::storeTransform(std::int64_t sliceId, const ProcessingResult& 
                                               std::chrono::system_clock::now().time_since_epoch())
                                               .count()));
     if (upsert.step() != SQLITE_DONE) {
-        return fail(ErrorCode::Io, "slice id {}: cannot store its transform: {}", sliceId,
-                    sqlite3_errmsg(db_));
+        return fail(catalogErrorCode(db_), "slice id {}: cannot store its transform: {}", sliceId,
+                    catalogMessage(db_));
     }
     return {};
 }
@@ -719,10 +748,11 @@ Status SliceStore::recordProcessed(std::int64_t sliceId, const std::string& stat
         stored = upsert.step() == SQLITE_DONE;
     }
     if (!stored) {
-        const std::string message = sqlite3_errmsg(db_);
+        const std::string message = catalogMessage(db_);
+        const ErrorCode code =
+            catalogErrorCode(db_) == ErrorCode::NoSpace ? ErrorCode::NoSpace : ErrorCode::NotFound;
         exec(db_, "ROLLBACK;", "rollback");
-        return fail(ErrorCode::NotFound, "slice id {}: cannot record processing: {}", sliceId,
-                    message);
+        return fail(code, "slice id {}: cannot record processing: {}", sliceId, message);
     }
     return exec(db_, "COMMIT;", "commit");
 }

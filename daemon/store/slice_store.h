@@ -131,10 +131,13 @@ class SliceStore {
     Result<SessionRecord> setProcessing(std::int64_t id, const ProcessingParameters& parameters);
     Result<std::vector<SessionRecord>> sessions() const;
 
-    // Validates the metadata, stores the pixels and commits the row. Errors name the slice:
-    // "slice 12: thickness must be > 0 µm, got -3"; AlreadyExists when the index is taken.
+    // Validates the metadata, stores the pixels and commits the row, as one step with respect to
+    // every other commit (two commits of one index: the second is AlreadyExists and touches no
+    // file). Errors name the slice: "slice 12: thickness must be > 0 µm, got -3".
     Result<SliceRecord> commitSlice(std::int64_t session, const SliceMetadata& metadata,
                                     const Frame& frame, const std::string& notes = "");
+    // The index a new slice of the session takes: one past the highest stored, 0 for none.
+    Result<int> nextIndex(std::int64_t session) const;
     Result<std::vector<SliceRecord>> slices(std::int64_t session) const;
     // One slice by its index. Errors: NotFound naming the session and the index.
     Result<SliceRecord> slice(std::int64_t session, int index) const;
@@ -164,6 +167,9 @@ class SliceStore {
     std::filesystem::path dataDir_;
     sqlite3* db_;
     mutable std::mutex mutex_;
+    // Held across a commit's index check, file write and insert (mutex_ is released during the
+    // file write, so that reads are not held up by it).
+    std::mutex commitMutex_;
 };
 
 }  // namespace microvol::daemon

@@ -16,6 +16,8 @@ std::string_view errorCodeName(ErrorCode code) {
             return "failed_precondition";
         case ErrorCode::ResourceExhausted:
             return "resource_exhausted";
+        case ErrorCode::NoSpace:
+            return "no_space";
         case ErrorCode::Unavailable:
             return "unavailable";
         case ErrorCode::Timeout:

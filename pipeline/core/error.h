@@ -20,6 +20,7 @@ enum class ErrorCode {
     OutOfRange,          // an index or coordinate outside the valid span
     FailedPrecondition,  // the call is valid, but not in the object's current state
     ResourceExhausted,   // a size or count limit was exceeded, or a queue is full
+    NoSpace,             // the file system is full; retrying once space is freed may succeed
     Unavailable,         // a device or peer went away; retrying later may succeed
     Timeout,             // nothing arrived before a deadline
     DataLoss,            // stored or received data is corrupt or truncated

@@ -28,6 +28,11 @@ inline constexpr std::size_t kMaxImportBytes = 60u << 20;
 inline constexpr std::uint64_t kMaxVoxels = 1ull << 31;
 // Largest render side the daemon accepts, px (the renderer itself takes 8192).
 inline constexpr int kMaxRenderSide = 4096;
+// Default for the most samples one daemon render may take (VolumeRenderer::sampleBound: pixels ×
+// the volume's diagonal in steps; microvold.yaml render_max_gigasamples): 16·10^9, a minute or
+// two of a 2-core station. A 1024² render of a 512×512×400 volume at step 0.25 needs 3.3·10^9;
+// 4096² at step 0.05 of the same, 5.3·10^11.
+inline constexpr int kDefaultRenderGigasamples = 16;
 // Upper bound for a plausible section thickness; thicker "sections" are almost certainly a unit
 // mistake (mm typed as µm).
 inline constexpr double kMaxThicknessUm = 1000.0;

@@ -357,7 +357,8 @@ Status validate(const MeshParams& p) {
     return {};
 }
 
-Result<Mesh> extractSurface(const Volume& volume, const MeshParams& params) {
+Result<Mesh> extractSurface(const Volume& volume, const MeshParams& params,
+                            const CancelCheck& cancelled) {
     if (auto ok = validate(params); !ok) {
         return tl::unexpected(ok.error());
     }
@@ -372,6 +373,9 @@ Result<Mesh> extractSurface(const Volume& volume, const MeshParams& params) {
     SurfaceBuilder builder(field);
     // Cubes with their lower corner from -1 (the outside layer) to n - 1.
     for (int z = -1; z < volume.depth(); ++z) {
+        if (auto ok = checkCancelled(cancelled, "mesh"); !ok) {
+            return tl::unexpected(ok.error());
+        }
         for (int y = -1; y < volume.height(); ++y) {
             for (int x = -1; x < volume.width(); ++x) {
                 if (auto ok = builder.addCube(x, y, z); !ok) {

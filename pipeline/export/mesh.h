@@ -16,6 +16,7 @@
 #include <string_view>
 #include <vector>
 
+#include "pipeline/core/cancellation.h"
 #include "pipeline/core/error.h"
 #include "pipeline/volume/volume.h"
 
@@ -52,8 +53,10 @@ struct MeshParams {
 Status validate(const MeshParams& params);
 
 // Errors: InvalidArgument (bad parameters; Labels or Zones on a volume without that channel),
-// ResourceExhausted (more than 2^32 vertices).
-Result<Mesh> extractSurface(const Volume& volume, const MeshParams& params);
+// ResourceExhausted (more than 2^32 vertices), Cancelled (`cancelled`, asked once per slab of
+// cubes).
+Result<Mesh> extractSurface(const Volume& volume, const MeshParams& params,
+                            const CancelCheck& cancelled = {});
 
 enum class MeshFormat { Ply, Stl };
 std::string_view meshFormatName(MeshFormat format);  // "ply", "stl" (also the file extension)

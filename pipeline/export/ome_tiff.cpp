@@ -146,17 +146,18 @@ Result<double> lengthAttribute(const pugi::xml_node& node, const char* name, con
 
 }  // namespace
 
-Status writeOmeTiff(const std::filesystem::path& path, const Volume& v) {
+Status writeOmeTiff(const std::filesystem::path& path, const Volume& v,
+                    const CancelCheck& cancelled) {
+    auto output = OIIO::ImageOutput::create("tif");
+    if (!output) {
+        return fail(ErrorCode::Internal, "{}: OpenImageIO has no TIFF writer", path.string());
+    }
     const auto tempPath = tempPathFor(path);
     if (!tempPath) {
         return tl::unexpected(tempPath.error());
     }
     const std::filesystem::path& temp = *tempPath;
     std::error_code ec;
-    auto output = OIIO::ImageOutput::create("tif");
-    if (!output) {
-        return fail(ErrorCode::Internal, "{}: OpenImageIO has no TIFF writer", path.string());
-    }
     const OIIO::TypeDesc type = v.bits() == 16 ? OIIO::TypeDesc::UINT16 : OIIO::TypeDesc::UINT8;
     const auto channels = channelsOf(v);
     const int cvType = v.bits() == 16 ? CV_16UC1 : CV_8UC1;
@@ -168,12 +169,19 @@ Status writeOmeTiff(const std::filesystem::path& path, const Volume& v) {
     }
     specs.front().attribute("ImageDescription", omeXml(v, channels));
     if (!output->open(temp.string(), static_cast<int>(specs.size()), specs.data())) {
+        std::filesystem::remove(temp, ec);
         return fail(ErrorCode::Io, "{}: cannot create: {}", path.string(), output->geterror());
     }
     bool ok = true;
+    bool stopped = false;
     std::size_t page = 0;
     for (const auto& channel : channels) {
         for (int k = 0; k < v.depth() && ok; ++k, ++page) {
+            if (cancelled && cancelled()) {
+                stopped = true;
+                ok = false;
+                break;
+            }
             if (page > 0) {
                 ok = output->open(temp.string(), specs[page], OIIO::ImageOutput::AppendSubimage);
             }
@@ -185,6 +193,10 @@ Status writeOmeTiff(const std::filesystem::path& path, const Volume& v) {
         }
     }
     ok = output->close() && ok;
+    if (stopped) {
+        std::filesystem::remove(temp, ec);
+        return fail(ErrorCode::Cancelled, "{}: cancelled", path.string());
+    }
     if (!ok) {
         std::filesystem::remove(temp, ec);
         return fail(ErrorCode::Io, "{}: write failed: {}", path.string(), output->geterror());

@@ -15,13 +15,16 @@
 
 #include <filesystem>
 
+#include "pipeline/core/cancellation.h"
 #include "pipeline/core/error.h"
 #include "pipeline/volume/volume.h"
 
 namespace microvol::pipeline {
 
-// Atomic like writeImage: the file appears complete or not at all.
-Status writeOmeTiff(const std::filesystem::path& path, const Volume& volume);
+// Atomic like writeImage: the file appears complete or not at all. `cancelled` is asked before
+// each plane; a cancelled write is Cancelled and leaves no file.
+Status writeOmeTiff(const std::filesystem::path& path, const Volume& volume,
+                    const CancelCheck& cancelled = {});
 
 // Errors: NotFound, DataLoss (not TIFF, truncated, pages disagree), InvalidArgument (no or
 // unusable OME-XML, unsupported pixel type, several time points, more than 16 channels, a

@@ -1,6 +1,7 @@
 #include "pipeline/io/atomic_file.h"
 
 #include <fcntl.h>
+#include <stdio.h>  // renameat2
 #include <sys/statvfs.h>
 #include <unistd.h>
 
@@ -75,6 +76,38 @@ Result<std::filesystem::path> tempPathFor(const std::filesystem::path& path, mod
         }
     }
     return fail(ErrorCode::Io, "{}: no free temporary name", path.string());
+}
+
+Status installDirectory(const std::filesystem::path& fresh, const std::filesystem::path& target,
+                        bool replace) {
+    std::error_code ec;
+    const bool exists = std::filesystem::exists(std::filesystem::symlink_status(target, ec));
+    if (!exists || !replace) {
+        if (::renameat2(AT_FDCWD, fresh.c_str(), AT_FDCWD, target.c_str(), RENAME_NOREPLACE) != 0) {
+            const int error = errno;
+            return fail(error == EEXIST ? ErrorCode::AlreadyExists : ErrorCode::Io,
+                        "{}: cannot move into place: {}", target.string(),
+                        std::generic_category().message(error));
+        }
+        return syncPath(directoryOf(target));
+    }
+    if (::renameat2(AT_FDCWD, fresh.c_str(), AT_FDCWD, target.c_str(), RENAME_EXCHANGE) != 0) {
+        return fail(ErrorCode::Io, "{}: cannot swap in the new tree: {}", target.string(),
+                    std::generic_category().message(errno));
+    }
+    std::filesystem::remove_all(fresh, ec);  // the old tree
+    return syncPath(directoryOf(target));
+}
+
+bool isTemporaryName(std::string_view name, std::string_view target) {
+    if (!name.starts_with('.')) {
+        return false;
+    }
+    if (target.empty()) {
+        return name.find(".tmp") != std::string_view::npos;
+    }
+    name.remove_prefix(1);
+    return name.starts_with(target) && name.substr(target.size()).starts_with(".tmp");
 }
 
 Result<std::filesystem::path> tempDirectoryFor(const std::filesystem::path& path) {
@@ -161,7 +194,7 @@ Error writeFailure(const std::filesystem::path& path, const std::string& message
         const unsigned long long free = static_cast<unsigned long long>(fs.f_bavail) *
                                         static_cast<unsigned long long>(fs.f_frsize);
         if (free < kFull) {
-            return Error(ErrorCode::ResourceExhausted,
+            return Error(ErrorCode::NoSpace,
                          fmt::format("{}: no space left on the device holding {} ({} bytes free)",
                                      message, dir.string(), free));
         }

@@ -32,6 +32,17 @@ Result<std::filesystem::path> tempPathFor(const std::filesystem::path& path,
 // directory tree (an OME-Zarr store) that is renamed into place once complete.
 Result<std::filesystem::path> tempDirectoryFor(const std::filesystem::path& path);
 
+// Puts the complete directory tree `fresh` at `target`. Without `replace`, `target` must not
+// exist (AlreadyExists; nothing is overwritten). With it, an existing `target` is exchanged with
+// `fresh` in one step (renameat2 RENAME_EXCHANGE: at every moment `target` is one complete tree)
+// and the old tree, now at `fresh`, is removed. `fresh` and `target` share a file system.
+Status installDirectory(const std::filesystem::path& fresh, const std::filesystem::path& target,
+                        bool replace);
+
+// Whether `name` (a file name, no directory) is one tempPathFor or tempDirectoryFor makes: for
+// any target, or, given `target`, for that one. What a crash leaves of unfinished writes.
+bool isTemporaryName(std::string_view name, std::string_view target = {});
+
 // fsync the temporary file, rename it over `path`, fsync the directory. On failure the
 // temporary file is removed.
 Status commitFile(const std::filesystem::path& temp, const std::filesystem::path& path);
@@ -46,7 +57,7 @@ Status writeFileUnsynced(const std::filesystem::path& path, std::string_view byt
 // syncfs(2) on the file system holding `path`: everything written there reaches the disk.
 Status syncFileSystem(const std::filesystem::path& path);
 
-// The error for a write at `path` that failed with `message`: ResourceExhausted ("... : no space
+// The error for a write at `path` that failed with `message`: NoSpace ("... : no space
 // left on the device holding DIR (N bytes free)") when that file system is full — what a caller
 // can act on, and what the daemon answers as RESOURCE_EXHAUSTED — else Io.
 Error writeFailure(const std::filesystem::path& path, const std::string& message);

@@ -504,18 +504,40 @@ VolumeRenderer::~VolumeRenderer() = default;
 VolumeRenderer::VolumeRenderer(VolumeRenderer&&) noexcept = default;
 VolumeRenderer& VolumeRenderer::operator=(VolumeRenderer&&) noexcept = default;
 
-Result<cv::Mat> VolumeRenderer::render(const RenderParams& requested, RenderStats* stats,
-                                       const std::function<bool()>& cancelled) const {
-    if (auto ok = validate(requested); !ok) {
-        return tl::unexpected(ok.error());
-    }
-    const auto start = std::chrono::steady_clock::now();
+namespace {
+
+// A preview renders half the resolution with twice the step (scaled up afterwards).
+RenderParams asRendered(const RenderParams& requested) {
     RenderParams p = requested;
     if (p.preview) {
         p.width = std::max(1, p.width / 2);
         p.height = std::max(1, p.height / 2);
         p.stepVoxels = std::min(16.0, p.stepVoxels * 2);
     }
+    return p;
+}
+
+}  // namespace
+
+std::uint64_t VolumeRenderer::sampleBound(const RenderParams& requested) const {
+    const RenderParams p = asRendered(requested);
+    const Volume& v = prepared_->volume();
+    const glm::dvec3 spacing(v.spacingXUm(), v.spacingYUm(), v.meanThicknessUm());
+    const double diagonalUm = glm::length(spacing * glm::dvec3(v.width(), v.height(), v.depth()));
+    const double stepUm =
+        std::max(p.stepVoxels, 0.05) * std::min({spacing.x, spacing.y, spacing.z});
+    const double perRay = std::ceil(diagonalUm / stepUm) + 1.0;
+    return static_cast<std::uint64_t>(std::max(1, p.width)) *
+           static_cast<std::uint64_t>(std::max(1, p.height)) * static_cast<std::uint64_t>(perRay);
+}
+
+Result<cv::Mat> VolumeRenderer::render(const RenderParams& requested, RenderStats* stats,
+                                       const CancelCheck& cancelled) const {
+    if (auto ok = validate(requested); !ok) {
+        return tl::unexpected(ok.error());
+    }
+    const auto start = std::chrono::steady_clock::now();
+    const RenderParams p = asRendered(requested);
     const Volume& v = prepared_->volume();
     const glm::dvec3 spacing(v.spacingXUm(), v.spacingYUm(), v.meanThicknessUm());
     const glm::dvec3 extent = spacing * glm::dvec3(v.width(), v.height(), v.depth());

@@ -16,6 +16,7 @@
 
 #include <opencv2/core.hpp>
 
+#include "pipeline/core/cancellation.h"
 #include "pipeline/core/error.h"
 #include "pipeline/render/camera.h"
 #include "pipeline/render/classifier.h"
@@ -105,7 +106,12 @@ class VolumeRenderer {
     // given, is asked before each 16×16 tile (from the render's threads); once it answers true
     // the render stops and fails with Cancelled (a client that gave up frees the cores).
     Result<cv::Mat> render(const RenderParams& params, RenderStats* stats = nullptr,
-                           const std::function<bool()>& cancelled = {}) const;
+                           const CancelCheck& cancelled = {}) const;
+
+    // At most how many samples render(params) takes: pixels rendered × the volume's diagonal in
+    // steps (before empty-space skipping, which only lowers it). The daemon's render-cost limit
+    // is checked against it.
+    std::uint64_t sampleBound(const RenderParams& params) const;
 
   private:
     std::unique_ptr<PreparedVolume> prepared_;

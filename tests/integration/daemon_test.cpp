@@ -1,13 +1,16 @@
 // The real microvold binary on a temporary socket and data directory, spoken to with the real
 // gRPC client and with the microvol CLI.
 
+#include <fcntl.h>
 #include <signal.h>
 #include <sys/stat.h>
+#include <sys/statvfs.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
 #include <fstream>
+#include <functional>
 #include <sstream>
 
 #include <grpcpp/grpcpp.h>
@@ -298,6 +301,120 @@ TEST(DaemonCli, UnreachableDaemonIsAOneLineError) {
     EXPECT_NE(r.output.find("cannot reach microvold at unix:/nonexistent/microvold.sock"),
               std::string::npos)
         << r.output;
+}
+
+// Purpose: a full disk loses nothing and stops nothing for good. On a 32 MiB tmpfs, slices are
+// captured and processed; the daemon is restarted with the file system full but for the room
+// SQLite's shared memory needs, so re-processing the stored slices cannot record its results:
+// processing pauses (one "error" event saying no space is left), a capture is refused
+// RESOURCE_EXHAUSTED and stores nothing, no slice is marked failed; once the filler is removed
+// processing resumes by itself, the volume holds every slice and capture works again. Needs root
+// (mount); skipped otherwise. Example failure: slices marked failed and left out of the volume
+// for good, or a capture acknowledged and then lost.
+TEST_F(DaemonTest, AFullDiskLosesNothingAndResumes) {
+    const fs::path mount = dir_.path() / "fs";
+    fs::create_directories(mount);
+    if (::geteuid() != 0 ||
+        testing::runCommand("mount -t tmpfs -o size=32m tmpfs " + mount.string()).exitCode != 0) {
+        GTEST_SKIP() << "mounting a small tmpfs needs root (the disk-full case)";
+    }
+    struct Unmount {
+        fs::path path;
+        ~Unmount() { testing::runCommand("umount -l " + path.string()); }
+    } unmount{mount};
+    const fs::path data = mount / "d";
+    constexpr int kSlices = 6;
+    std::int64_t session = 0;
+    const auto stateOf = [&](Daemon& daemon) {
+        v1::GetSessionRequest get;
+        get.set_id(session);
+        v1::Session state;
+        EXPECT_TRUE(daemon.stub().GetSession(context().get(), get, &state).ok());
+        return state;
+    };
+    // Reads the session's events until `done` holds at one (the first, "watching", included: a
+    // state reached before the stream began is seen too), or the stream ends.
+    const auto waitForEvent = [&](Daemon& daemon,
+                                  const std::function<bool(const v1::Event&)>& done) {
+        grpc::ClientContext c;
+        c.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(90));
+        v1::WatchEventsRequest watch;
+        watch.set_session_id(session);
+        auto events = daemon.stub().WatchEvents(&c, watch);
+        v1::Event event;
+        bool seen = false;
+        while (!seen && events->Read(&event)) {
+            seen = done(event);
+        }
+        c.TryCancel();
+        (void)events->Finish();
+        return seen;
+    };
+    {
+        Daemon daemon(data);
+        ASSERT_TRUE(daemon.ready());
+        v1::CreateSessionRequest create;
+        create.set_specimen("full disk");
+        create.set_pixel_size_um(4);
+        create.set_default_thickness_um(50);
+        create.set_camera_uri("replay:" + std::string(MICROVOL_SAMPLE_SERIES));
+        v1::Session created;
+        ASSERT_TRUE(daemon.stub().CreateSession(context().get(), create, &created).ok());
+        session = created.id();
+        for (int k = 0; k < kSlices; ++k) {
+            v1::CaptureSliceRequest capture;
+            capture.set_session_id(session);
+            v1::Slice slice;
+            ASSERT_TRUE(daemon.stub().CaptureSlice(context().get(), capture, &slice).ok());
+        }
+        ASSERT_TRUE(waitForEvent(daemon, [&](const v1::Event&) {
+            return stateOf(daemon).volume_slices() == static_cast<std::uint64_t>(kSlices);
+        }));
+        ASSERT_EQ(daemon.stop(), 0);
+    }
+    // Full but for 40 KiB: SQLite's shared memory (32 KiB) fits, its log does not grow much.
+    struct statvfs space {};
+    ASSERT_EQ(::statvfs(mount.c_str(), &space), 0);
+    const auto free = static_cast<off_t>(space.f_bavail * space.f_frsize);
+    const fs::path filler = mount / "filler";
+    {
+        const int fd = ::open(filler.c_str(), O_WRONLY | O_CREAT | O_EXCL, 0600);
+        ASSERT_GE(fd, 0);
+        ASSERT_EQ(::posix_fallocate(fd, 0, free - (40 << 10)), 0);
+        ::close(fd);
+    }
+    Daemon daemon(data);
+    ASSERT_TRUE(daemon.ready());
+    std::string paused;
+    ASSERT_TRUE(waitForEvent(daemon, [&](const v1::Event&) {
+        paused = stateOf(daemon).processing_paused();
+        return !paused.empty();
+    }));
+    EXPECT_NE(paused.find("no space left"), std::string::npos) << paused;
+    v1::CaptureSliceRequest capture;
+    capture.set_session_id(session);
+    v1::Slice slice;
+    const auto refused = daemon.stub().CaptureSlice(context().get(), capture, &slice);
+    EXPECT_EQ(refused.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED)
+        << refused.error_message();
+    EXPECT_NE(refused.error_message().find("no space left"), std::string::npos)
+        << refused.error_message();
+    EXPECT_EQ(stateOf(daemon).slices_failed(), 0u);  // nothing marked failed
+
+    fs::remove(filler);
+    ASSERT_TRUE(waitForEvent(daemon, [&](const v1::Event&) {
+        return stateOf(daemon).volume_slices() == static_cast<std::uint64_t>(kSlices);
+    })) << "processing did not resume once space was back";
+    EXPECT_EQ(stateOf(daemon).slices_failed(), 0u);
+    EXPECT_EQ(stateOf(daemon).processing_paused(), "");
+    ASSERT_TRUE(daemon.stub().CaptureSlice(context().get(), capture, &slice).ok());
+    EXPECT_EQ(slice.index(), kSlices);
+    v1::ListSlicesRequest list;
+    list.set_session_id(session);
+    v1::ListSlicesResponse slices;
+    ASSERT_TRUE(daemon.stub().ListSlices(context().get(), list, &slices).ok());
+    EXPECT_EQ(slices.slices_size(), kSlices + 1);
+    EXPECT_EQ(daemon.stop(), 0);
 }
 
 }  // namespace

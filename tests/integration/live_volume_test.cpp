@@ -994,6 +994,23 @@ TEST_F(LiveVolumeTest, BadRequestsGetTheirStatusAndTheDaemonKeepsServing) {
     const auto huge = render(daemon, session, 100000, 100000, &response);
     EXPECT_EQ(huge.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
     EXPECT_NE(huge.error_message().find("exceeds the daemon's limit"), std::string::npos);
+    // Within the size limit, but at a step that makes it cost minutes of both cores: refused
+    // before it starts (the render-cost limit), a cheaper one of the same size is not.
+    v1::RenderRequest costly;
+    costly.set_session_id(session);
+    costly.mutable_parameters()->set_width(4096);
+    costly.mutable_parameters()->set_height(4096);
+    costly.mutable_parameters()->set_step_voxels(0.05);
+    const auto tooCostly = daemon.stub().Render(context().get(), costly, &response);
+    EXPECT_EQ(tooCostly.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+    EXPECT_NE(tooCostly.error_message().find("render: 4096x4096 at step 0.05 takes up to"),
+              std::string::npos)
+        << tooCostly.error_message();
+    EXPECT_NE(tooCostly.error_message().find("render_max_gigasamples"), std::string::npos);
+    costly.mutable_parameters()->set_width(256);
+    costly.mutable_parameters()->set_height(256);
+    costly.mutable_parameters()->set_step_voxels(1);
+    EXPECT_TRUE(daemon.stub().Render(context().get(), costly, &response).ok());
     v1::RenderRequest unknown;
     unknown.set_session_id(session);
     unknown.mutable_parameters()->set_classifier("mip");
@@ -1030,7 +1047,11 @@ TEST_F(LiveVolumeTest, BadRequestsGetTheirStatusAndTheDaemonKeepsServing) {
 // without cancellation it would wait over a minute behind them and miss its deadline. Then SIGTERM
 // stops the daemon gracefully.
 TEST_F(LiveVolumeTest, AbandonedRendersFreeTheCores) {
-    Daemon daemon(dir_.path());
+    // The renders are far beyond the default render-cost limit (render_max_gigasamples): this
+    // daemon allows them, so that cancellation is what frees the cores.
+    const fs::path config = dir_.path() / "costly.yaml";
+    std::ofstream(config) << "render_max_gigasamples: 1000000\n";
+    Daemon daemon(dir_.path(), config);
     ASSERT_TRUE(daemon.ready());
     const std::int64_t session = sessionWithOneSlice(daemon);
     std::vector<std::thread> heavy;

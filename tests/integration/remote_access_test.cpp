@@ -5,6 +5,7 @@
 
 #include <netinet/in.h>
 #include <sys/socket.h>
+#include <unistd.h>
 
 #include <fstream>
 
@@ -21,6 +22,7 @@ using testing::Daemon;
 
 constexpr const char* kOperatorToken = "operator-token-7f3a9c";
 constexpr const char* kViewerToken = "viewer-token-51b2e8";
+constexpr const char* kSecondOperatorToken = "operator-token-c04d11";
 
 // A TCP port nobody listens on now (the kernel picks it).
 int freePort() {
@@ -67,7 +69,8 @@ class RemoteAccessTest : public ::testing::Test {
             << "tokens:\n"
             << "  - name: microscope-pc\n    role: operator\n    sha256: " << hash(kOperatorToken)
             << "\n  - name: render-node\n    role: viewer\n    sha256: " << hash(kViewerToken)
-            << "\n";
+            << "\n  - name: bench-pc\n    role: operator\n    sha256: "
+            << hash(kSecondOperatorToken) << "\n";
         std::ofstream(dir_.path() / "viewer.token") << kViewerToken << "\n";
         port_ = freePort();
         std::ofstream(dir_.path() / "microvold.yaml") << "tcp_listen: 127.0.0.1:" << port_ << "\n"
@@ -84,10 +87,23 @@ class RemoteAccessTest : public ::testing::Test {
             grpc::CreateChannel("127.0.0.1:" + std::to_string(port_), grpc::SslCredentials(tls));
         return v1::Microvol::NewStub(channel);
     }
-    static std::unique_ptr<grpc::ClientContext> withToken(const std::string& token) {
+    // A session on the sample series' replay camera.
+    static v1::CreateSessionRequest replaySession(const std::string& specimen) {
+        v1::CreateSessionRequest create;
+        create.set_specimen(specimen);
+        create.set_pixel_size_um(4);
+        create.set_default_thickness_um(50);
+        create.set_camera_uri("replay:" + std::string(MICROVOL_SAMPLE_SERIES));
+        return create;
+    }
+    static std::unique_ptr<grpc::ClientContext> withToken(const std::string& token,
+                                                          const std::string& client = "") {
         auto c = testing::context();
         if (!token.empty()) {
             c->AddMetadata("authorization", "Bearer " + token);
+        }
+        if (!client.empty()) {
+            c->AddMetadata("microvol-client", client);
         }
         return c;
     }
@@ -102,11 +118,7 @@ TEST_F(RemoteAccessTest, TokensAndRolesOverTls) {
     auto remote = remoteStub();
 
     // Operator: may create a session and capture into it.
-    v1::CreateSessionRequest create;
-    create.set_specimen("remote");
-    create.set_pixel_size_um(4);
-    create.set_default_thickness_um(50);
-    create.set_camera_uri("replay:" + std::string(MICROVOL_SAMPLE_SERIES));
+    const v1::CreateSessionRequest create = replaySession("remote");
     v1::Session session;
     const auto created = remote->CreateSession(withToken(kOperatorToken).get(), create, &session);
     ASSERT_TRUE(created.ok()) << created.error_message();
@@ -178,6 +190,77 @@ TEST_F(RemoteAccessTest, TokensAndRolesOverTls) {
     EXPECT_NE(noToken.exitCode, 0);
     EXPECT_NE(noToken.output.find("--address needs --token-file"), std::string::npos)
         << noToken.output;
+}
+
+// Purpose: the capture lease belongs to who the connection proves the client is, not to the
+// name it gives itself. A second operator token, and a local client on the Unix socket, both
+// calling themselves by the holder's name, are refused naming the holder's token; the holder
+// captures on. Example failure: any client taking over a running capture by sending
+// "microvol-client: <the holder's name>".
+TEST_F(RemoteAccessTest, LeasesFollowTheProvenIdentity) {
+    Daemon daemon(dir_.path(), dir_.path() / "microvold.yaml");
+    ASSERT_TRUE(daemon.ready());
+    auto remote = remoteStub();
+    const v1::CreateSessionRequest create = replaySession("leases");
+    v1::Session session;
+    ASSERT_TRUE(remote->CreateSession(withToken(kOperatorToken).get(), create, &session).ok());
+    v1::CaptureSliceRequest capture;
+    capture.set_session_id(session.id());
+    v1::Slice slice;
+    const auto held =
+        remote->CaptureSlice(withToken(kOperatorToken, "station-a").get(), capture, &slice);
+    ASSERT_TRUE(held.ok()) << held.error_message();
+
+    const auto impostor =
+        remote->CaptureSlice(withToken(kSecondOperatorToken, "station-a").get(), capture, &slice);
+    EXPECT_EQ(impostor.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+    EXPECT_NE(impostor.error_message().find("'station-a' (token microscope-pc)"), std::string::npos)
+        << impostor.error_message();
+
+    auto local = testing::context();
+    local->AddMetadata("microvol-client", "station-a");
+    const auto localImpostor = daemon.stub().CaptureSlice(local.get(), capture, &slice);
+    EXPECT_EQ(localImpostor.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+    EXPECT_NE(localImpostor.error_message().find("(token microscope-pc)"), std::string::npos)
+        << localImpostor.error_message();
+
+    EXPECT_TRUE(
+        remote->CaptureSlice(withToken(kOperatorToken, "station-a").get(), capture, &slice).ok());
+    EXPECT_EQ(slice.index(), 1);
+}
+
+// Purpose: on the Unix socket the identity is the connecting process's uid as the kernel reports
+// it (SO_PEERCRED). A process of another user (nobody), allowed onto the socket, calling itself
+// by the holder's name, is refused naming the holder's uid. Needs root (to run as another user);
+// skipped otherwise.
+TEST_F(RemoteAccessTest, UnixSocketLeasesFollowTheUid) {
+    if (::geteuid() != 0) {
+        GTEST_SKIP() << "needs root to run a client as another user";
+    }
+    const std::string asNobody = "setpriv --reuid=65534 --regid=65534 --clear-groups ";
+    if (testing::runCommand(asNobody + MICROVOL_CLI + " --help").exitCode != 0) {
+        GTEST_SKIP() << "user nobody cannot run " << MICROVOL_CLI << " here (setpriv missing, or "
+                     << "the build directory is not open to other users)";
+    }
+    Daemon daemon(dir_.path());
+    ASSERT_TRUE(daemon.ready());
+    const fs::path socket = dir_.path() / "microvold.sock";
+    fs::permissions(socket, fs::perms(0666));  // let nobody in (the default is the daemon's group)
+    fs::permissions(dir_.path(), fs::perms(0755));
+    const v1::CreateSessionRequest create = replaySession("uids");
+    v1::Session session;
+    ASSERT_TRUE(daemon.stub().CreateSession(testing::context().get(), create, &session).ok());
+    auto holder = testing::context();
+    holder->AddMetadata("microvol-client", "station-a");
+    v1::CaptureSliceRequest capture;
+    capture.set_session_id(session.id());
+    v1::Slice slice;
+    ASSERT_TRUE(daemon.stub().CaptureSlice(holder.get(), capture, &slice).ok());
+    const auto other = testing::runCommand(
+        asNobody + MICROVOL_CLI + " --socket " + socket.string() +
+        " --client station-a capture --thickness 50 --session " + std::to_string(session.id()));
+    EXPECT_NE(other.exitCode, 0) << other.output;
+    EXPECT_NE(other.output.find("'station-a' (uid 0 (root))"), std::string::npos) << other.output;
 }
 
 TEST_F(RemoteAccessTest, PlaintextTcpIsRefusedAtStartup) {

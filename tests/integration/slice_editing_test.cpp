@@ -3,9 +3,12 @@
 // segmentation preview, zones, registration and the blink comparator; continuous capture with
 // dropped frames; and the one-capturing-client-per-session rule.
 
+#include <atomic>
 #include <cmath>
 #include <fstream>
+#include <set>
 #include <sstream>
+#include <thread>
 #include <tuple>
 
 #include <gtest/gtest.h>
@@ -388,6 +391,14 @@ TEST_F(SliceEditingTest, ImportPreviewZonesRegistrationBlink) {
     v1::Session state;
     ASSERT_TRUE(daemon_.stub().GetSession(context().get(), get, &state).ok());
     EXPECT_EQ(state.volume_slices(), 2u);
+    // ... and it holds up none after it: the next section joins the volume.
+    import.set_name(files[2].filename().string());
+    import.set_image(fileBytes(files[2]));
+    ASSERT_TRUE(daemon_.stub().ImportSlice(context().get(), import, &slice).ok());
+    EXPECT_EQ(slice.index(), 3);
+    ASSERT_TRUE(waitUntil(session, [](const v1::Session& s) {
+        return s.volume_slices() == 3 && s.slices_failed() == 1;
+    }));
 }
 
 // Purpose: continuous capture turns every frame into a slice, reports the frame the camera lost
@@ -441,6 +452,103 @@ TEST_F(SliceEditingTest, ContinuousCaptureDroppedFramesAndOneClientPerSession) {
     EXPECT_TRUE(daemon_.stub().CaptureSlice(as("station-a").get(), other, &slice).ok());
     const auto stillHeld = daemon_.stub().CaptureSlice(as("station-b").get(), other, &slice);
     EXPECT_EQ(stillHeld.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+}
+
+// Purpose: captures and imports that race each other each get their own index, and no grabbed
+// frame is refused: the camera's frames are stored without a gap. Example failure: two captures
+// picking one index, the second refused AlreadyExists after it had taken a frame.
+TEST_F(SliceEditingTest, ConcurrentCapturesAndImportsNeverWasteAFrame) {
+    const std::int64_t session = createSession();
+    constexpr int kCapturers = 3;
+    constexpr int kCapturesEach = 4;
+    constexpr int kImports = 3;
+    const auto first = pipeline::expandSliceInputs({fs::path(MICROVOL_SAMPLE_SERIES)})->front();
+    const std::string png = fileBytes(first);
+    std::atomic<int> failures{0};
+    std::vector<std::thread> threads;
+    for (int t = 0; t < kCapturers; ++t) {
+        threads.emplace_back([&] {
+            for (int k = 0; k < kCapturesEach; ++k) {
+                v1::CaptureSliceRequest request;
+                request.set_session_id(session);
+                v1::Slice slice;
+                const auto status =
+                    daemon_.stub().CaptureSlice(as("tester").get(), request, &slice);
+                if (!status.ok()) {
+                    ++failures;
+                    ADD_FAILURE() << status.error_message();
+                }
+            }
+        });
+    }
+    threads.emplace_back([&] {
+        for (int k = 0; k < kImports; ++k) {
+            v1::ImportSliceRequest request;
+            request.set_session_id(session);
+            request.set_name("first.png");
+            request.set_image(png);
+            v1::Slice slice;
+            const auto status = daemon_.stub().ImportSlice(as("tester").get(), request, &slice);
+            if (!status.ok()) {
+                ++failures;
+                ADD_FAILURE() << status.error_message();
+            }
+        }
+    });
+    for (auto& thread : threads) {
+        thread.join();
+    }
+    EXPECT_EQ(failures, 0);
+    v1::ListSlicesRequest list;
+    list.set_session_id(session);
+    v1::ListSlicesResponse slices;
+    ASSERT_TRUE(daemon_.stub().ListSlices(context().get(), list, &slices).ok());
+    ASSERT_EQ(slices.slices_size(), kCapturers * kCapturesEach + kImports);
+    std::set<std::uint64_t> sequences;
+    for (int k = 0; k < slices.slices_size(); ++k) {
+        EXPECT_EQ(slices.slices(k).index(), k);
+        if (!slices.slices(k).camera().starts_with("import:")) {
+            sequences.insert(slices.slices(k).sequence());
+        }
+    }
+    // Every frame the camera numbered is a stored slice: 0, 1, ... without a gap.
+    ASSERT_EQ(sequences.size(), static_cast<std::size_t>(kCapturers * kCapturesEach));
+    EXPECT_EQ(*sequences.begin(), 0u);
+    EXPECT_EQ(*sequences.rbegin(), static_cast<std::uint64_t>(kCapturers * kCapturesEach - 1));
+}
+
+// Purpose: a camera that vanished and was opened again numbers its frames from 0 again, and the
+// daemon says so instead of carrying on as if nothing was lost. Example failure: no event, or a
+// "dropped" count computed from the wrapped-around sequence.
+TEST_F(SliceEditingTest, AReopenedCameraRestartingItsSequenceIsReported) {
+    const std::int64_t session = createSession("?fault=disconnect@2");
+    grpc::ClientContext watchContext;
+    watchContext.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+    v1::WatchEventsRequest watch;
+    watch.set_session_id(session);
+    auto events = daemon_.stub().WatchEvents(&watchContext, watch);
+    v1::Event event;
+    ASSERT_TRUE(events->Read(&event));  // "watching": nothing after this is missed
+    capture(session, 2);                // frames 0 and 1
+    v1::CaptureSliceRequest request;
+    request.set_session_id(session);
+    v1::Slice slice;
+    const auto lost = daemon_.stub().CaptureSlice(as("tester").get(), request, &slice);
+    EXPECT_EQ(lost.error_code(), grpc::StatusCode::UNAVAILABLE) << lost.error_message();
+    ASSERT_TRUE(daemon_.stub().CaptureSlice(as("tester").get(), request, &slice).ok());
+    EXPECT_EQ(slice.index(), 2);
+    EXPECT_EQ(slice.sequence(), 0u);  // the reopened camera's first frame
+    std::string restarted;
+    while (restarted.empty() && events->Read(&event)) {
+        if (event.kind() == "dropped") {
+            EXPECT_EQ(event.count(), 0u) << "a restart cannot count what it lost";
+            EXPECT_EQ(event.slice_index(), 2);
+            restarted = event.message();
+        }
+    }
+    watchContext.TryCancel();
+    (void)events->Finish();
+    EXPECT_NE(restarted.find("sequence restarted (0 after 1)"), std::string::npos) << restarted;
 }
 
 // Purpose: processing parameters are stored with the session, a change rebuilds the volume with

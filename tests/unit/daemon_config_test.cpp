@@ -23,6 +23,7 @@ TEST(DaemonConfig, TheShippedFileIsValidAndDocumentsEveryKey) {
     EXPECT_EQ(config->renderBacklog, defaults.renderBacklog);
     EXPECT_EQ(config->captureBacklog, defaults.captureBacklog);
     EXPECT_EQ(config->processingQueue, defaults.processingQueue);
+    EXPECT_EQ(config->renderMaxGigasamples, defaults.renderMaxGigasamples);
     EXPECT_EQ(config->tcpListen, "");  // remote access is off by default
 }
 
@@ -48,8 +49,9 @@ TEST(DaemonConfig, StrictAboutKeysTypesAndSyntax) {
     ASSERT_FALSE(unknown);
     EXPECT_EQ(unknown.error().message(),
               "test.yaml: unknown key 'sokcet' (known: data_dir, socket, log_level, "
-              "render_threads, render_backlog, capture_backlog, processing_queue, tcp_listen, "
-              "tls_cert, tls_key, token_file, export_roots, replay_roots)");
+              "render_threads, render_backlog, capture_backlog, processing_queue, "
+              "render_max_gigasamples, tcp_listen, tls_cert, tls_key, token_file, export_roots, "
+              "replay_roots)");
     auto bound = parseConfig("render_backlog: 0\n", "test.yaml");
     ASSERT_FALSE(bound);
     EXPECT_EQ(bound.error().message(),

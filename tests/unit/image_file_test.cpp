@@ -167,6 +167,41 @@ TEST_F(ImageFileTest, AtomicFilesAreExclusiveAndNeverFollowLinks) {
     EXPECT_EQ(fs::status(dir_ / "token.txt").permissions(), fs::perms(0600));
 }
 
+// Purpose: a directory tree goes into place whole. Without replace an existing target is
+// refused and untouched; with replace the two are exchanged in one step and the old tree is gone;
+// the temporary names are recognised for their target only. Example failure: a rename onto an
+// existing empty directory silently replacing it, or a rebuild that removes the old store before
+// the new one is in place.
+TEST_F(ImageFileTest, DirectoriesAreInstalledWholeAndNeverOverwriteUnasked) {
+    const fs::path target = dir_ / "store.zarr";
+    auto first = tempDirectoryFor(target);
+    ASSERT_TRUE(first);
+    std::ofstream(*first / "v1") << "1";
+    ASSERT_TRUE(installDirectory(*first, target, false));
+    EXPECT_TRUE(fs::is_regular_file(target / "v1"));
+    EXPECT_FALSE(fs::exists(*first));
+
+    auto second = tempDirectoryFor(target);
+    ASSERT_TRUE(second);
+    std::ofstream(*second / "v2") << "2";
+    fs::create_directories(dir_ / "empty");
+    auto refused = installDirectory(*second, dir_ / "empty", false);
+    ASSERT_FALSE(refused);
+    EXPECT_EQ(refused.error().code(), ErrorCode::AlreadyExists);
+    EXPECT_TRUE(fs::is_regular_file(*second / "v2"));  // nothing moved
+
+    ASSERT_TRUE(installDirectory(*second, target, true));
+    EXPECT_TRUE(fs::is_regular_file(target / "v2"));
+    EXPECT_FALSE(fs::exists(target / "v1"));
+    EXPECT_FALSE(fs::exists(*second));  // the old tree, exchanged out, removed
+
+    EXPECT_TRUE(isTemporaryName(second->filename().string(), "store.zarr"));
+    EXPECT_TRUE(isTemporaryName(second->filename().string()));
+    EXPECT_FALSE(isTemporaryName(second->filename().string(), "store"));
+    EXPECT_FALSE(isTemporaryName(".store.zarr", "store.zarr"));
+    EXPECT_FALSE(isTemporaryName("store.zarr.tmp1"));
+}
+
 // Purpose: a full disk is named as such. On a 256 KiB tmpfs, writing an incompressible 3 MB
 // image and a 1 MB text file fails with ResourceExhausted "no space left" (what the daemon
 // answers as RESOURCE_EXHAUSTED), not an I/O error with libtiff's words, and leaves no partial
@@ -190,8 +225,7 @@ TEST_F(ImageFileTest, AFullDiskIsResourceExhaustedAndLeavesNothing) {
     microvol::testing::runCommand("umount " + full.string());
     for (const Status* result : {&image, &text}) {
         ASSERT_FALSE(*result);
-        EXPECT_EQ(result->error().code(), ErrorCode::ResourceExhausted)
-            << result->error().message();
+        EXPECT_EQ(result->error().code(), ErrorCode::NoSpace) << result->error().message();
         EXPECT_NE(result->error().message().find("no space left on the device holding"),
                   std::string::npos)
             << result->error().message();

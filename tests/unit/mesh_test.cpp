@@ -70,6 +70,20 @@ Topology topology(const Mesh& m) {
     return result;
 }
 
+// Purpose: a cancelled mesh extraction stops within one slab of cubes. Example failure: an
+// abandoned mesh export running for minutes.
+TEST(Mesh, ACancelledExtractionStopsWithinASlab) {
+    const Volume v = sphereVolume(std::vector<double>(13, 1.5), 7.0, {11.8, 10.6, 9.1});
+    MeshParams p;
+    p.inside = MeshInside::Above;
+    int asked = 0;
+    auto mesh = extractSurface(v, p, [&] { return ++asked > 4; });
+    ASSERT_FALSE(mesh);
+    EXPECT_EQ(mesh.error().code(), ErrorCode::Cancelled);
+    EXPECT_EQ(asked, 5);
+    EXPECT_TRUE(extractSurface(v, p, [] { return false; }));
+}
+
 TEST(Mesh, SphereHasItsRadiusInMicrometresAndIsClosed) {
     // Anisotropic: 0.5 µm pixels, 1.5 µm slices.
     const double radius = 7.0;

@@ -7,7 +7,9 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <fstream>
+#include <thread>
 
 #include <OpenImageIO/imageio.h>
 #include <gtest/gtest.h>
@@ -102,6 +104,40 @@ TEST_F(Store, CommittedSlicesComeBackWithTheirMetadataAndPixels) {
     const auto tags = nlohmann::json::parse(input->spec().get_string_attribute("ImageDescription"));
     EXPECT_DOUBLE_EQ(tags["thickness_um"].get<double>(), metadata(1).thicknessUm);
     EXPECT_EQ(tags["bit_depth"], 12);
+}
+
+// Purpose: commits of one index racing each other leave exactly one slice, whose file holds the
+// winner's pixels; nextIndex follows the highest index. Example failure: the loser's atomic
+// rename replacing the committed file, then its refused insert deleting it.
+TEST_F(Store, RacingCommitsOfOneIndexKeepTheWinnersFile) {
+    auto store = SliceStore::open(dir_.path());
+    ASSERT_TRUE(store);
+    auto s = (*store)->createSession(session());
+    ASSERT_TRUE(s);
+    EXPECT_EQ(*(*store)->nextIndex(s->id), 0);
+    constexpr int kRacers = 8;
+    std::vector<int> won(kRacers, 0);
+    std::vector<std::thread> racers;
+    for (int r = 0; r < kRacers; ++r) {
+        racers.emplace_back([&, r] {
+            auto record = (*store)->commitSlice(s->id, metadata(5), frameFor(20 + r));
+            won[static_cast<std::size_t>(r)] = record ? 1 : 0;
+            if (!record) {
+                EXPECT_EQ(record.error().code(), ErrorCode::AlreadyExists);
+            }
+        });
+    }
+    for (auto& racer : racers) {
+        racer.join();
+    }
+    ASSERT_EQ(std::count(won.begin(), won.end(), 1), 1);
+    const int winner = static_cast<int>(std::find(won.begin(), won.end(), 1) - won.begin());
+    auto kept = (*store)->slices(s->id);
+    ASSERT_TRUE(kept);
+    ASSERT_EQ(kept->size(), 1u);
+    ASSERT_TRUE(fs::exists(kept->front().file));
+    EXPECT_TRUE(samePixels(*(*store)->readSlicePixels(kept->front()), frameFor(20 + winner)));
+    EXPECT_EQ(*(*store)->nextIndex(s->id), 6);
 }
 
 TEST_F(Store, BadInputIsRefusedAndLeavesNothingBehind) {

@@ -114,6 +114,22 @@ TEST(Volume, ResampleToUniformZInterpolatesBetweenSliceCentres) {
     EXPECT_EQ(resampledToUniformZ(*thin).depth(), 12);
 }
 
+// Purpose: a cancelled OME-TIFF write stops at the next plane and leaves no file, not even a
+// temporary one. Example failure: a client that gave up still costing the whole export, or a
+// half-written hidden file left in the export directory.
+TEST_F(VolumeFiles, ACancelledOmeTiffWriteStopsAndLeavesNothing) {
+    const Volume original = ramp(8, {3, 5, 4, 6, 2});
+    int asked = 0;
+    const fs::path path = dir_ / "v.ome.tif";
+    auto cancelled = writeOmeTiff(path, original, [&] { return ++asked > 2; });
+    ASSERT_FALSE(cancelled);
+    EXPECT_EQ(cancelled.error().code(), ErrorCode::Cancelled);
+    EXPECT_EQ(asked, 3);  // planes 0 and 1 written, stopped before plane 2
+    EXPECT_TRUE(fs::is_empty(dir_));
+    ASSERT_TRUE(writeOmeTiff(path, original, [] { return false; }));
+    EXPECT_EQ(readOmeTiff(path)->depth(), 5);
+}
+
 TEST_F(VolumeFiles, OmeTiffRoundTripKeepsSamplesSpacingAndThicknesses) {
     for (int bits : {8, 16}) {
         const Volume original = ramp(bits, {3, 5, 4});
