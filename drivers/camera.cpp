@@ -101,8 +101,13 @@ Status Camera::trigger() {
 }
 
 CaptureCounters Camera::counters() const {
-    std::lock_guard lock(countersMutex_);
-    return counters_;
+    CaptureCounters counters;
+    {
+        std::lock_guard lock(countersMutex_);
+        counters = counters_;
+    }
+    addDeviceCounters(counters);
+    return counters;
 }
 
 }  // namespace microvol::drivers

@@ -61,6 +61,10 @@ struct CaptureCounters {
     std::uint64_t delivered = 0;     // frames handed out by grab()
     std::uint64_t sequenceGaps = 0;  // frames the device numbered but never delivered
     std::uint64_t errors = 0;        // grabs that failed (corrupt frame, timeout, device lost)
+    // Network cameras (GigE Vision): stream packets recovered by a resend request, and packets
+    // still missing when their frame was given up. 0 for other transports.
+    std::uint64_t packetsResent = 0;
+    std::uint64_t packetsMissing = 0;
 };
 
 class Camera {
@@ -96,6 +100,8 @@ class Camera {
     virtual void stopDevice() = 0;
     virtual Result<Frame> grabDevice(std::chrono::milliseconds timeout) = 0;
     virtual Status triggerDevice() = 0;
+    // Adds what only the device knows (packet statistics) to the counters; default: nothing.
+    virtual void addDeviceCounters(CaptureCounters&) const {}
 
   private:
     CameraInfo info_;

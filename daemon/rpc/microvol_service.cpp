@@ -116,6 +116,14 @@ void MicrovolService::describe(const SessionRecord& s, v1::Session* out) const {
         out->set_slices_failed(counters.failed);
         out->set_processing_paused(counters.paused);
     }
+    if (const auto camera = parts_.capture.cameraCounters(s.id)) {
+        auto* statistics = out->mutable_camera();
+        statistics->set_frames_delivered(camera->delivered);
+        statistics->set_sequence_gaps(camera->sequenceGaps);
+        statistics->set_errors(camera->errors);
+        statistics->set_packets_resent(camera->packetsResent);
+        statistics->set_packets_missing(camera->packetsMissing);
+    }
 }
 
 grpc::ServerUnaryReactor* MicrovolService::GetServerInfo(grpc::CallbackServerContext* context,

@@ -21,6 +21,7 @@ Result<Frame> SessionCameras::grab(std::int64_t session, const std::string& uri,
     std::lock_guard lock(entry->mutex);
     if (entry->camera &&
         (entry->uri != uri || entry->camera->state() == drivers::CameraState::Unavailable)) {
+        std::lock_guard swap(entry->cameraMutex);
         entry->camera.reset();
     }
     if (!entry->camera) {
@@ -36,10 +37,34 @@ Result<Frame> SessionCameras::grab(std::int64_t session, const std::string& uri,
         if (auto ok = (*camera)->start(); !ok) {
             return tl::unexpected(ok.error());
         }
+        std::lock_guard swap(entry->cameraMutex);
         entry->camera = std::move(*camera);
         entry->uri = uri;
     }
     return entry->camera->grab(timeout);
+}
+
+std::optional<drivers::CaptureCounters> SessionCameras::counters(std::int64_t session) {
+    Entry* entry = nullptr;
+    {
+        std::lock_guard lock(mutex_);
+        const auto it = entries_.find(session);
+        if (it == entries_.end()) {
+            return std::nullopt;
+        }
+        entry = it->second.get();
+    }
+    // Not under the entry's mutex, which a grab holds for up to its timeout: the camera's own
+    // counters are thread-safe, and the shared pointer keeps it while they are read.
+    std::shared_ptr<drivers::Camera> camera;
+    {
+        std::lock_guard lock(entry->cameraMutex);
+        camera = entry->camera;
+    }
+    if (!camera) {
+        return std::nullopt;
+    }
+    return camera->counters();
 }
 
 }  // namespace microvol::daemon

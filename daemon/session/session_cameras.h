@@ -11,6 +11,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 
 #include "daemon/config/path_roots.h"
@@ -26,13 +27,16 @@ class SessionCameras {
     // Grabs one frame from the session's camera (opening and starting it when needed).
     Result<Frame> grab(std::int64_t session, const std::string& uri,
                        std::chrono::milliseconds timeout);
+    // The session's camera's counters (drivers/camera.h); nullopt while it has none open.
+    std::optional<drivers::CaptureCounters> counters(std::int64_t session);
 
   private:
     PathRoots replayRoots_;
     struct Entry {
-        std::mutex mutex;
+        std::mutex mutex;  // held across a grab: one capture per session at a time
         std::string uri;
-        std::unique_ptr<drivers::Camera> camera;
+        std::mutex cameraMutex;  // guards `camera` itself, for counters() during a grab
+        std::shared_ptr<drivers::Camera> camera;
     };
     std::mutex mutex_;
     std::map<std::int64_t, std::unique_ptr<Entry>> entries_;

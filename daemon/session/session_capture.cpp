@@ -1,11 +1,16 @@
 #include "daemon/session/session_capture.h"
 
+#include <utility>
+
 #include <fmt/format.h>
 
 namespace microvol::daemon {
 
 namespace {
 constexpr std::chrono::milliseconds kGrabTimeout{5000};
+// A single capture takes the next frame when one arrives incomplete (a lossy link whose resends
+// came too late): the section is still under the camera. At most this many frames per capture.
+constexpr int kGrabAttempts = 3;
 // Continuous capture polls its stop flag at least this often while the camera is silent.
 constexpr std::chrono::milliseconds kContinuousPoll{250};
 }  // namespace
@@ -94,20 +99,29 @@ Result<SliceRecord> SessionCapture::grabAndCommit(const SessionRecord& session, 
                             [&](int index) { announceFrame(session.id, index, frame->sequence); });
 }
 
+void SessionCapture::noteDiscarded(std::int64_t session) {
+    std::lock_guard lock(mutex_);
+    ++discarded_[session];
+}
+
 void SessionCapture::announceFrame(std::int64_t session, int index, std::uint64_t sequence) {
     std::optional<std::uint64_t> last;
+    std::uint64_t discarded = 0;
     {
         std::lock_guard lock(mutex_);
         if (const auto it = lastSequence_.find(session); it != lastSequence_.end()) {
             last = it->second;
         }
         lastSequence_[session] = sequence;
+        discarded = std::exchange(discarded_[session], 0);
     }
-    if (last && sequence > *last + 1) {
-        auto event = makeEvent(
-            EventKind::Dropped, session, index,
-            fmt::format("the camera lost {} frame(s) before this one", sequence - *last - 1));
-        event.count = sequence - *last - 1;
+    // Frames discarded as corrupt were reported then; the rest of the gap the camera lost.
+    const std::uint64_t gap = last && sequence > *last + 1 ? sequence - *last - 1 : 0;
+    if (gap > discarded) {
+        auto event =
+            makeEvent(EventKind::Dropped, session, index,
+                      fmt::format("the camera lost {} frame(s) before this one", gap - discarded));
+        event.count = gap - discarded;
         events_.publish(std::move(event));
     } else if (last && sequence <= *last) {
         // A reopened or reset camera numbers from 0 again: what it lost in between is unknown.
@@ -129,7 +143,22 @@ Result<SliceRecord> SessionCapture::captureOne(const SessionRecord& session, dou
     if (auto ok = admit(session.id, client, false); !ok) {
         return tl::unexpected(ok.error());
     }
-    return grabAndCommit(session, thicknessUm, notes, kGrabTimeout);
+    for (int attempt = 1;; ++attempt) {
+        auto record = grabAndCommit(session, thicknessUm, notes, kGrabTimeout);
+        if (record || record.error().code() != ErrorCode::DataLoss || attempt == kGrabAttempts) {
+            return record;
+        }
+        noteDiscarded(session.id);
+        auto event = makeEvent(EventKind::Dropped, session.id, -1,
+                               fmt::format("{}; discarded, taking the next frame ({} of {})",
+                                           record.error().message(), attempt + 1, kGrabAttempts));
+        event.count = 1;
+        events_.publish(std::move(event));
+    }
+}
+
+std::optional<drivers::CaptureCounters> SessionCapture::cameraCounters(std::int64_t session) {
+    return cameras_.counters(session);
 }
 
 Status SessionCapture::startContinuous(const SessionRecord& session, double thicknessUm,
@@ -172,6 +201,7 @@ void SessionCapture::runContinuous(SessionRecord session, double thicknessUm, st
         }
         if (record.error().code() == ErrorCode::DataLoss) {
             ++state.summary.dropped;  // a corrupt frame: reported, capture goes on
+            noteDiscarded(session.id);
             events_.publish(makeEvent(EventKind::Error, session.id, -1, record.error().message()));
             continue;
         }

@@ -57,7 +57,9 @@ class SessionCapture {
     SessionCapture(const SessionCapture&) = delete;
     SessionCapture& operator=(const SessionCapture&) = delete;
 
-    // Grabs, stores and queues one slice. thicknessUm 0 = the session's default. Errors:
+    // Grabs, stores and queues one slice; a frame that arrives incomplete is discarded (a
+    // "dropped" event) and the next one taken, up to 3 frames. thicknessUm 0 = the session's
+    // default. Errors:
     // FailedPrecondition (no camera URI; another client holds the session; continuous capture
     // runs), InvalidArgument (thickness), the camera's and the store's.
     Result<SliceRecord> captureOne(const SessionRecord& session, double thicknessUm,
@@ -68,6 +70,9 @@ class SessionCapture {
                            const CaptureClient& client);
     // Stops it (waiting for the slice in hand) and says what it did. NotFound when none ran.
     Result<ContinuousSummary> stopContinuous(std::int64_t session, const CaptureClient& client);
+    // The session's camera's counters since the daemon opened it; nullopt before its first
+    // capture.
+    std::optional<drivers::CaptureCounters> cameraCounters(std::int64_t session);
 
   private:
     struct Lease {
@@ -89,6 +94,8 @@ class SessionCapture {
     // The events of a grabbed frame that becomes slice `index`: "dropped" when the camera's
     // sequence skipped numbers (with the count) or restarted, then "captured".
     void announceFrame(std::int64_t session, int index, std::uint64_t sequence);
+    // A frame grabbed corrupt and discarded (already reported): not counted again in the gap.
+    void noteDiscarded(std::int64_t session);
     void runContinuous(SessionRecord session, double thicknessUm, std::uint64_t count,
                        Continuous& state);
 
@@ -97,9 +104,10 @@ class SessionCapture {
     EventBus& events_;
     SessionCameras cameras_;
 
-    std::mutex mutex_;  // guards leases_, lastSequence_, continuous_
+    std::mutex mutex_;  // guards leases_, lastSequence_, discarded_, continuous_
     std::map<std::int64_t, Lease> leases_;
     std::map<std::int64_t, std::uint64_t> lastSequence_;
+    std::map<std::int64_t, std::uint64_t> discarded_;  // since the last stored frame
     std::map<std::int64_t, std::unique_ptr<Continuous>> continuous_;
 };
 

@@ -4,12 +4,18 @@
 
 #include <atomic>
 #include <cstring>
+#include <mutex>
 
 namespace microvol::drivers {
 
 namespace {
 
-constexpr int kBuffers = 8;
+// Frames queued for the stream: enough that a reader busy for a few frame periods loses none.
+constexpr int kBuffers = 16;
+// Stream tuning (tuneStream).
+constexpr double kPacketRequestRatio = 0.5;
+constexpr guint kPacketTimeoutUs = 40000;
+constexpr guint kFrameRetentionUs = 500000;
 
 struct PixelFormatEntry {
     ArvPixelFormat arv;
@@ -135,11 +141,16 @@ class AravisCamera final : public Camera {
                         info().uri);
         }
         GError* error = nullptr;
-        stream_ = arv_camera_create_stream(camera_, nullptr, nullptr, &error);
+        ArvStream* stream = arv_camera_create_stream(camera_, nullptr, nullptr, &error);
+        {
+            std::lock_guard lock(streamMutex_);
+            stream_ = stream;
+        }
         if (stream_ == nullptr) {
             return fail(ErrorCode::Unavailable, "{}: cannot create a stream: {}", info().uri,
                         takeMessage(error));
         }
+        tuneStream();
         const guint payload = arv_camera_get_payload(camera_, nullptr);
         for (int i = 0; i < kBuffers; ++i) {
             arv_stream_push_buffer(stream_, arv_buffer_new(payload, nullptr));
@@ -213,7 +224,34 @@ class AravisCamera final : public Camera {
         return frame;
     }
 
+    void addDeviceCounters(CaptureCounters& counters) const override {
+        std::lock_guard lock(streamMutex_);
+        counters.packetsResent = resent_;
+        counters.packetsMissing = missing_;
+        if (stream_ != nullptr && ARV_IS_GV_STREAM(stream_)) {
+            guint64 resent = 0;
+            guint64 missing = 0;
+            arv_gv_stream_get_statistics(ARV_GV_STREAM(stream_), &resent, &missing);
+            counters.packetsResent += resent;
+            counters.packetsMissing += missing;
+        }
+    }
+
   private:
+    // A GigE Vision stream that recovers lost packets on a loaded machine and a lossy link: every
+    // missing packet is asked for again (up to half a frame's), a frame is held for 0.5 s waiting
+    // for them (Aravis: 0.1 s, too short when both cores are busy rendering), and the socket
+    // buffer holds a whole frame, so a late reader loses nothing to the kernel.
+    void tuneStream() {
+        if (!ARV_IS_GV_STREAM(stream_)) {
+            return;  // USB3 Vision: no packets to resend
+        }
+        g_object_set(stream_, "packet-resend", ARV_GV_STREAM_PACKET_RESEND_ALWAYS,
+                     "packet-request-ratio", kPacketRequestRatio, "packet-timeout",
+                     kPacketTimeoutUs, "frame-retention", kFrameRetentionUs, "socket-buffer",
+                     ARV_GV_STREAM_SOCKET_BUFFER_AUTO, nullptr);
+    }
+
     std::optional<ArvPixelFormat> arvFormatFor(PixelFormat format) const {
         for (const auto& entry : kFormats) {
             if (entry.format == format &&
@@ -251,6 +289,15 @@ class AravisCamera final : public Camera {
     void releaseStream() {
         if (stream_ != nullptr) {
             arv_camera_stop_acquisition(camera_, nullptr);
+            // The stream's packet statistics outlive it: counters() keeps counting from them.
+            std::lock_guard lock(streamMutex_);
+            if (ARV_IS_GV_STREAM(stream_)) {
+                guint64 resent = 0;
+                guint64 missing = 0;
+                arv_gv_stream_get_statistics(ARV_GV_STREAM(stream_), &resent, &missing);
+                resent_ += resent;
+                missing_ += missing;
+            }
             g_object_unref(stream_);
             stream_ = nullptr;
         }
@@ -260,7 +307,10 @@ class AravisCamera final : public Camera {
     std::vector<ArvPixelFormat> available_;
     gulong lostHandler_ = 0;
     std::atomic<bool> controlLost_{false};
+    mutable std::mutex streamMutex_;  // guards stream_'s replacement against counters()
     ArvStream* stream_ = nullptr;
+    std::uint64_t resent_ = 0;  // packet statistics of the streams released so far
+    std::uint64_t missing_ = 0;
     PixelFormat format_ = PixelFormat::Mono8;
     int significantBits_ = 0;
     std::optional<guint64> lastFrameId_;

@@ -264,28 +264,32 @@ bool isIntactFakePattern(const Frame& frame) {
     return true;
 }
 
-// Purpose: with 0.5 % of the GVSP packets lost, every delivered frame is intact (resent packets
-// recovered it) and every frame that could not be recovered is an error — never a silently
-// corrupt frame. The counts are reported.
-TEST(AravisPacketLoss, FramesAreCompleteOrFlaggedNeverSilentlyCorrupt) {
+// Purpose: with 2 % of the GVSP packets lost, every delivered frame is intact and every frame
+// that could not be completed is an error (DataLoss) — never a silently corrupt frame — and the
+// packet statistics say what was lost. The stream asks for resends (tuneStream), but Debian's
+// arv-fake-gv-camera-0.8 (Aravis 0.8.26) answers no PACKET_RESEND command, so here lost packets
+// stay lost: a 128x128 region (12 packets a frame) lets most frames through. Example failure: a
+// frame with a hole delivered as if complete, or losses invisible in the counters.
+TEST(AravisPacketLoss, FramesAreCompleteOrFlaggedAndLossesAreCounted) {
     if (const auto reason = FakeGigECamera::unavailableReason(); !reason.empty()) {
         GTEST_SKIP() << reason;
     }
     FakeGigECamera fake;
-    ASSERT_TRUE(fake.start({"-r", "5"}));
+    ASSERT_TRUE(fake.start({"-r", "20"}));
     auto camera = openCamera(FakeGigECamera::kUri);
     ASSERT_TRUE(camera) << camera.error().message();
     CameraConfig config;
     config.format = PixelFormat::Mono8;
-    config.width = 512;
-    config.height = 512;
+    config.width = 128;
+    config.height = 128;
     ASSERT_TRUE((*camera)->configure(config));
     ASSERT_TRUE((*camera)->start());
     int intact = 0;
     int flagged = 0;
     int timeouts = 0;
-    for (int i = 0; i < 40; ++i) {
-        auto frame = (*camera)->grab(milliseconds(2000));
+    constexpr int kGrabs = 60;
+    for (int i = 0; i < kGrabs; ++i) {
+        auto frame = (*camera)->grab(milliseconds(3000));
         if (frame) {
             EXPECT_TRUE(isIntactFakePattern(*frame))
                 << "frame " << frame->sequence << " is corrupt";
@@ -297,11 +301,13 @@ TEST(AravisPacketLoss, FramesAreCompleteOrFlaggedNeverSilentlyCorrupt) {
         }
     }
     const auto counters = (*camera)->counters();
-    std::cout << "[ LOSS     ] 0.5 % packets lost: " << intact << " intact, " << flagged
+    std::cout << "[ LOSS     ] 2 % packets lost: " << intact << " intact, " << flagged
               << " flagged incomplete, " << timeouts << " timeouts, " << counters.sequenceGaps
-              << " sequence gaps\n";
-    EXPECT_GT(intact, 5);
-    EXPECT_GT(flagged, 0);  // the loss did happen, and was reported
+              << " sequence gaps, " << counters.packetsResent << " packets resent, "
+              << counters.packetsMissing << " missing\n";
+    EXPECT_GE(intact, kGrabs / 3);  // expected 0.98^12: 78 %
+    EXPECT_GT(flagged, 0);          // the loss did happen, and was reported
+    EXPECT_GT(counters.packetsMissing, 0u);
     EXPECT_EQ(counters.delivered, static_cast<std::uint64_t>(intact));
     EXPECT_EQ(counters.errors, static_cast<std::uint64_t>(flagged + timeouts));
 }

@@ -72,6 +72,17 @@ class SliceEditingTest : public ::testing::Test {
             ASSERT_TRUE(daemon_.stub().CaptureSlice(as("tester").get(), request, &slice).ok());
         }
     }
+    // The session's events from now on (its "watching" event read: nothing after it is missed),
+    // for at most 60 s; null when the stream did not start.
+    std::unique_ptr<grpc::ClientReader<v1::Event>> watchFrom(std::int64_t session,
+                                                             grpc::ClientContext& c) {
+        c.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+        v1::WatchEventsRequest watch;
+        watch.set_session_id(session);
+        auto events = daemon_.stub().WatchEvents(&c, watch);
+        v1::Event watching;
+        return events->Read(&watching) ? std::move(events) : nullptr;
+    }
     // Waits, checking at every event of the session, until its state satisfies `done`.
     bool waitUntil(std::int64_t session, const std::function<bool(const v1::Session&)>& done) {
         // The deadline is the stream's too: a condition never reached fails after 60 s instead
@@ -517,19 +528,57 @@ TEST_F(SliceEditingTest, ConcurrentCapturesAndImportsNeverWasteAFrame) {
     EXPECT_EQ(*sequences.rbegin(), static_cast<std::uint64_t>(kCapturers * kCapturesEach - 1));
 }
 
+// Purpose: a frame that arrives corrupt does not fail a capture: it is discarded (a "dropped"
+// event) and the next frame taken, so a batch of captures completes, and the session reports the
+// camera's counters. Example failure: one bad frame on a lossy link ending the batch.
+TEST_F(SliceEditingTest, ACorruptFrameIsDiscardedAndTheNextOneTaken) {
+    const std::int64_t session = createSession("?fault=corrupt@2,corrupt@5");
+    grpc::ClientContext watchContext;
+    auto events = watchFrom(session, watchContext);
+    ASSERT_TRUE(events);
+    v1::Event event;
+    capture(session, 8);
+    v1::ListSlicesRequest list;
+    list.set_session_id(session);
+    v1::ListSlicesResponse slices;
+    ASSERT_TRUE(daemon_.stub().ListSlices(context().get(), list, &slices).ok());
+    ASSERT_EQ(slices.slices_size(), 8);
+    std::vector<std::uint64_t> sequences;
+    for (const auto& slice : slices.slices()) {
+        sequences.push_back(slice.sequence());
+    }
+    EXPECT_EQ(sequences, (std::vector<std::uint64_t>{0, 1, 3, 4, 6, 7, 8, 9}));
+    int discarded = 0;
+    while (discarded < 2 && events->Read(&event)) {
+        if (event.kind() == "dropped") {
+            EXPECT_NE(event.message().find("arrived corrupt; discarded, taking the next frame"),
+                      std::string::npos)
+                << event.message();
+            ++discarded;
+        }
+    }
+    watchContext.TryCancel();
+    (void)events->Finish();
+    EXPECT_EQ(discarded, 2);
+    v1::GetSessionRequest get;
+    get.set_id(session);
+    v1::Session state;
+    ASSERT_TRUE(daemon_.stub().GetSession(context().get(), get, &state).ok());
+    EXPECT_EQ(state.camera().frames_delivered(), 8u);
+    EXPECT_EQ(state.camera().errors(), 2u);
+    EXPECT_EQ(state.camera().sequence_gaps(), 2u);  // 2 and 5 were never delivered
+}
+
 // Purpose: a camera that vanished and was opened again numbers its frames from 0 again, and the
 // daemon says so instead of carrying on as if nothing was lost. Example failure: no event, or a
 // "dropped" count computed from the wrapped-around sequence.
 TEST_F(SliceEditingTest, AReopenedCameraRestartingItsSequenceIsReported) {
     const std::int64_t session = createSession("?fault=disconnect@2");
     grpc::ClientContext watchContext;
-    watchContext.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
-    v1::WatchEventsRequest watch;
-    watch.set_session_id(session);
-    auto events = daemon_.stub().WatchEvents(&watchContext, watch);
+    auto events = watchFrom(session, watchContext);
+    ASSERT_TRUE(events);
     v1::Event event;
-    ASSERT_TRUE(events->Read(&event));  // "watching": nothing after this is missed
-    capture(session, 2);                // frames 0 and 1
+    capture(session, 2);  // frames 0 and 1
     v1::CaptureSliceRequest request;
     request.set_session_id(session);
     v1::Slice slice;
