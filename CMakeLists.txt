@@ -53,6 +53,16 @@ endif()
 add_subdirectory(daemon)
 add_subdirectory(clients/python)
 
+# `cmake --install build`: the two programs, the configuration (every key with its default) and
+# the hardened systemd unit, which names the installed paths — so the prefix is chosen when
+# configuring (-DCMAKE_INSTALL_PREFIX=/usr puts the configuration in /etc), not at install time.
+include(GNUInstallDirs)
+install(TARGETS microvold microvol RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(FILES config/microvold.yaml DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/microvol)
+configure_file(config/systemd/microvold.service.in microvold.service @ONLY)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/microvold.service
+        DESTINATION lib/systemd/system)
+
 if(MICROVOL_BUILD_TESTS)
     enable_testing()
     find_package(GTest CONFIG REQUIRED)

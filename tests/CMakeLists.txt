@@ -219,3 +219,9 @@ target_include_directories(microvol_integration_tests PRIVATE "${PROJECT_SOURCE_
 add_dependencies(microvol_integration_tests microvold microvol microvol_python_client)
 microvol_set_warnings(microvol_integration_tests)
 gtest_discover_tests(microvol_integration_tests PROPERTIES LABELS integration)
+
+# The installed systemd unit's sandbox, rated by systemd itself: at most 3.0 ("OK"). 77: no
+# systemd-analyze here (scripts/setup.sh installs it).
+add_test(NAME SystemdUnit.ExposureAtMost3
+    COMMAND sh -c "command -v systemd-analyze >/dev/null || { echo 'systemd-analyze is missing'; exit 77; }; systemd-analyze security --offline=true --threshold=30 \"$0\"" "${PROJECT_BINARY_DIR}/microvold.service")
+set_tests_properties(SystemdUnit.ExposureAtMost3 PROPERTIES LABELS unit SKIP_RETURN_CODE 77)

@@ -8,8 +8,10 @@
 #include <condition_variable>
 #include <cstring>
 #include <fstream>
+#include <iostream>
 #include <map>
 #include <mutex>
+#include <set>
 #include <sstream>
 #include <thread>
 #include <tuple>
@@ -21,6 +23,8 @@
 #include <opencv2/imgproc.hpp>
 
 #include "pipeline/export/ome_tiff.h"
+#include "pipeline/export/ome_zarr.h"
+#include "pipeline/io/atomic_file.h"
 #include "pipeline/io/file_list.h"
 #include "pipeline/io/image_file.h"
 #include "pipeline/stages/zones.h"
@@ -1083,6 +1087,68 @@ TEST_F(LiveVolumeTest, AbandonedRendersFreeTheCores) {
     EXPECT_EQ(daemon.stop(), 0);
 }
 
+// Purpose: SIGTERM stops the daemon within 3 s with work in flight — continuous capture with
+// processing behind it, a live OME-Zarr export, and four clients rendering 1024² at a fine step
+// (several seconds each) — and exits 0; the unit's TimeoutStopSec never has to SIGKILL it.
+// Example failure: shutdown waiting for every queued render, or for a processing backlog.
+TEST_F(LiveVolumeTest, SigtermUnderLoadStopsWithinThreeSeconds) {
+    const fs::path config = dir_.path() / "costly.yaml";
+    std::ofstream(config) << "render_max_gigasamples: 1000000\n";
+    Daemon daemon(dir_.path(), config);
+    ASSERT_TRUE(daemon.ready());
+    const std::int64_t session = sessionWithOneSlice(daemon);
+    EventLog log(daemon.stub(), session);
+    v1::StartCaptureRequest start;
+    start.set_session_id(session);
+    start.set_thickness_um(50);
+    v1::Session state;
+    ASSERT_TRUE(daemon.stub().StartCapture(context().get(), start, &state).ok());
+    grpc::ClientContext exportContext;
+    v1::ExportZarrRequest live;
+    live.set_session_id(session);
+    live.set_path((dir_.path() / "live.zarr").string());
+    live.set_live(true);
+    auto exporting = daemon.stub().ExportZarr(&exportContext, live);
+    std::atomic<int> rendersStarted{0};
+    std::vector<std::thread> renderers;
+    for (int k = 0; k < 4; ++k) {
+        renderers.emplace_back([&] {
+            for (int i = 0; i < 20; ++i) {
+                v1::RenderRequest request;
+                request.set_session_id(session);
+                request.mutable_parameters()->set_width(1024);
+                request.mutable_parameters()->set_height(1024);
+                request.mutable_parameters()->set_step_voxels(0.1);
+                v1::RenderResponse response;
+                ++rendersStarted;
+                const auto status =
+                    daemon.stub().Render(context(seconds(60)).get(), request, &response);
+                if (status.error_code() == grpc::StatusCode::UNAVAILABLE ||
+                    status.error_code() == grpc::StatusCode::CANCELLED) {
+                    return;  // the daemon is stopping or gone
+                }
+            }
+        });
+    }
+    ASSERT_TRUE(log.waitForSlices(4));  // capture, processing and the export are under way
+    ASSERT_GE(rendersStarted.load(), 4);
+    const auto before = std::chrono::steady_clock::now();
+    const int exitStatus = daemon.stop();
+    const auto took = std::chrono::steady_clock::now() - before;
+    std::cout << "[ SIGTERM  ] stopped in " << std::chrono::duration<double>(took).count()
+              << " s\n";
+    EXPECT_EQ(exitStatus, 0);
+    EXPECT_LT(took, seconds(3)) << "SIGTERM took " << std::chrono::duration<double>(took).count()
+                                << " s";
+    for (auto& renderer : renderers) {
+        renderer.join();
+    }
+    v1::ExportZarrProgress progress;
+    while (exporting->Read(&progress)) {
+    }
+    (void)exporting->Finish();
+}
+
 // Purpose: eight clients render at once, over and over, while capture goes on: every render
 // succeeds (or is refused as RESOURCE_EXHAUSTED, never a crash or a hang), each client sees
 // volume versions that never go backwards, and the daemon's memory stays bounded.
@@ -1134,6 +1200,170 @@ TEST_F(LiveVolumeTest, ConcurrentRendersWhileCapturing) {
     }
     EXPECT_GT(rssKb, 0);
     EXPECT_LT(rssKb, 600 * 1024) << "microvold holds " << rssKb / 1024 << " MB";
+}
+
+// Purpose: the crash soak. 20 rounds of SIGKILL while a client captures continuously, another
+// edits slices (notes every time, a thickness every fourth edit: a rebuild) and a live OME-Zarr
+// export follows the volume. Afterwards every acknowledged slice is there with its last
+// acknowledged edit and readable pixels, the catalog passes SQLite's integrity check, no
+// temporary file or scratch directory is left anywhere (data directory, export root), every
+// export store is one complete store, and processing finishes the volume. Example failure: an
+// acknowledged edit lost with the process, or a rebuild directory left per crash.
+TEST_F(LiveVolumeTest, KillSoakWithEditsAndLiveExportLosesNothing) {
+    constexpr int kRounds = 20;
+    const fs::path data = dir_.path() / "data";
+    std::map<int, v1::Slice> acknowledged;  // by index: the last acknowledged state
+    // By index: what the store may hold — the last acknowledged value, or one of the edits sent
+    // after it whose answer the kill cut off (committed or not: either is right).
+    std::map<int, std::set<std::string>> allowedNotes;
+    std::map<int, std::set<double>> allowedThickness;
+    std::int64_t session = 0;
+    for (int round = 0; round < kRounds; ++round) {
+        Daemon daemon(data);
+        ASSERT_TRUE(daemon.ready()) << "round " << round;
+        if (round == 0) {
+            v1::CreateSessionRequest create;
+            create.set_specimen("soak");
+            create.set_pixel_size_um(kPixelSizeUm);
+            create.set_default_thickness_um(50);
+            create.set_camera_uri("replay:" + std::string(MICROVOL_SAMPLE_SERIES) + "?loop=1");
+            v1::Session created;
+            ASSERT_TRUE(daemon.stub().CreateSession(context().get(), create, &created).ok());
+            session = created.id();
+        }
+        grpc::ClientContext exportContext;
+        v1::ExportZarrRequest live;
+        live.set_session_id(session);
+        live.set_path((dir_.path() / fmt::format("live-{}.zarr", round)).string());
+        live.set_live(true);
+        auto exporting = daemon.stub().ExportZarr(&exportContext, live);
+        std::mutex mutex;
+        std::condition_variable progressed;
+        int capturedThisRound = 0;
+        std::atomic<bool> gone{false};
+        std::thread capturer([&] {
+            while (!gone) {
+                v1::Slice slice;
+                if (!capture(daemon, session, 40 + round, &slice).ok()) {
+                    return;  // killed
+                }
+                std::lock_guard lock(mutex);
+                acknowledged[slice.index()] = slice;
+                allowedNotes[slice.index()] = {slice.notes()};
+                allowedThickness[slice.index()] = {slice.thickness_um()};
+                ++capturedThisRound;
+                progressed.notify_all();
+            }
+        });
+        std::thread editor([&] {
+            for (int edit = 0; !gone; ++edit) {
+                int index = -1;
+                {
+                    std::unique_lock lock(mutex);
+                    if (acknowledged.empty()) {
+                        progressed.wait_for(lock, seconds(1));
+                        continue;
+                    }
+                    index = std::next(acknowledged.begin(),
+                                      edit % static_cast<int>(acknowledged.size()))
+                                ->first;
+                }
+                v1::UpdateSliceRequest update;
+                update.set_session_id(session);
+                update.set_index(index);
+                update.set_notes(fmt::format("round {} edit {}", round, edit));
+                const double thickness = 30.0 + edit % 7;
+                if (edit % 4 == 3) {
+                    update.set_thickness_um(thickness);
+                }
+                {
+                    std::lock_guard lock(mutex);
+                    allowedNotes[index].insert(update.notes());
+                    if (update.has_thickness_um()) {
+                        allowedThickness[index].insert(thickness);
+                    }
+                }
+                v1::Slice slice;
+                if (!daemon.stub().UpdateSlice(context().get(), update, &slice).ok()) {
+                    return;  // killed (or the session's rebuild queue is full: next round)
+                }
+                std::lock_guard lock(mutex);
+                acknowledged[index] = slice;
+                allowedNotes[index] = {slice.notes()};
+                allowedThickness[index] = {slice.thickness_um()};
+            }
+        });
+        {
+            std::unique_lock lock(mutex);
+            ASSERT_TRUE(
+                progressed.wait_for(lock, seconds(60), [&] { return capturedThisRound >= 2; }))
+                << "round " << round;
+        }
+        daemon.kill();
+        gone = true;
+        capturer.join();
+        editor.join();
+        exportContext.TryCancel();
+        (void)exporting->Finish();
+    }
+
+    Daemon again(data);
+    ASSERT_TRUE(again.ready());
+    v1::ListSlicesRequest list;
+    list.set_session_id(session);
+    v1::ListSlicesResponse stored;
+    ASSERT_TRUE(again.stub().ListSlices(context().get(), list, &stored).ok());
+    std::map<int, v1::Slice> byIndex;
+    for (const auto& slice : stored.slices()) {
+        byIndex[slice.index()] = slice;
+    }
+    ASSERT_GE(acknowledged.size(), static_cast<std::size_t>(2 * kRounds));
+    for (const auto& [index, slice] : acknowledged) {
+        ASSERT_EQ(byIndex.count(index), 1u) << "acknowledged slice " << index << " is lost";
+        EXPECT_EQ(byIndex[index].sequence(), slice.sequence()) << "slice " << index;
+        EXPECT_EQ(allowedNotes[index].count(byIndex[index].notes()), 1u)
+            << "slice " << index << ": notes '" << byIndex[index].notes() << "', acknowledged '"
+            << slice.notes() << "'";
+        EXPECT_EQ(allowedThickness[index].count(byIndex[index].thickness_um()), 1u)
+            << "slice " << index << ": thickness " << byIndex[index].thickness_um()
+            << ", acknowledged " << slice.thickness_um();
+        v1::GetSliceRequest get;
+        get.set_session_id(session);
+        get.set_index(index);
+        get.set_image(v1::GetSliceRequest::RAW);
+        v1::SliceImage raw;
+        EXPECT_TRUE(again.stub().GetSlice(context().get(), get, &raw).ok()) << "slice " << index;
+    }
+    const auto integrity =
+        testing::runCommand("/usr/bin/python3 -c \"import sqlite3; print(sqlite3.connect('" +
+                            (data / "catalog.sqlite").string() +
+                            "').execute('PRAGMA integrity_check').fetchone()[0])\"");
+    EXPECT_EQ(integrity.output, "ok\n") << integrity.output;
+    std::vector<std::string> leftovers;
+    for (const auto& entry : fs::recursive_directory_iterator(dir_.path())) {
+        const std::string name = entry.path().filename().string();
+        if (pipeline::isTemporaryName(name)) {
+            leftovers.push_back(entry.path().string());
+        }
+    }
+    EXPECT_TRUE(leftovers.empty()) << leftovers.size() << " left, e.g. " << leftovers.front();
+    EXPECT_TRUE(!fs::exists(data / "tmp") || fs::is_empty(data / "tmp"));
+    for (int round = 0; round < kRounds; ++round) {
+        const fs::path store = dir_.path() / fmt::format("live-{}.zarr", round);
+        if (fs::exists(store)) {  // a round killed before the first version was written has none
+            EXPECT_TRUE(pipeline::isOmeZarrStore(store)) << store;
+        }
+    }
+    // The state is looked at when the watch starts and at every event: a volume finished
+    // before the watch began is seen too.
+    EventLog log(again.stub(), session);
+    EXPECT_TRUE(log.waitFor([&](const std::vector<v1::Event>&) {
+        v1::GetSessionRequest get;
+        get.set_id(session);
+        v1::Session state;
+        return again.stub().GetSession(context().get(), get, &state).ok() &&
+               state.volume_slices() == static_cast<std::uint64_t>(stored.slices_size());
+    })) << "processing did not finish";
 }
 
 // Purpose: SIGKILL while slices are being captured and processed. After the restart every slice
