@@ -132,6 +132,18 @@ class LiveVolumeTest : public ::testing::Test {
         return daemon.stub().Render(context(seconds(60)).get(), request, response);
     }
 
+    // The daemon's resident memory (VmRSS), KiB.
+    static long residentKb(Daemon& daemon) {
+        std::ifstream status("/proc/" + std::to_string(daemon.pid()) + "/status");
+        long kb = 0;
+        for (std::string line; std::getline(status, line);) {
+            if (line.rfind("VmRSS:", 0) == 0) {
+                kb = std::stol(line.substr(6));
+            }
+        }
+        return kb;
+    }
+
     testing::ScratchDir dir_{"microvol-live"};
 };
 
@@ -1047,9 +1059,9 @@ TEST_F(LiveVolumeTest, BadRequestsGetTheirStatusAndTheDaemonKeepsServing) {
 
 // Purpose: a client that gives up frees the cores. Two 4096x4096 renders at step 0.05 (about 40 s
 // of both cores each, measured offline on this one-slice volume) fill both render threads and are
-// abandoned after 1 s (their deadline); a small render sent next must then finish within 20 s —
-// without cancellation it would wait over a minute behind them and miss its deadline. Then SIGTERM
-// stops the daemon gracefully.
+// abandoned after 1 s (their deadline); a small render sent next must then finish within 1 s —
+// without cancellation it would wait over a minute behind them. Then SIGTERM stops the daemon
+// gracefully.
 TEST_F(LiveVolumeTest, AbandonedRendersFreeTheCores) {
     // The renders are far beyond the default render-cost limit (render_max_gigasamples): this
     // daemon allows them, so that cancellation is what frees the cores.
@@ -1082,8 +1094,14 @@ TEST_F(LiveVolumeTest, AbandonedRendersFreeTheCores) {
     small.mutable_parameters()->set_width(64);
     small.mutable_parameters()->set_height(64);
     v1::RenderResponse response;
+    const auto sent = std::chrono::steady_clock::now();
     const auto quick = daemon.stub().Render(context(seconds(20)).get(), small, &response);
+    const auto took = std::chrono::steady_clock::now() - sent;
     EXPECT_TRUE(quick.ok()) << quick.error_message() << " (the abandoned renders kept running)";
+    // The cores are free within a tile of the cancellation: the small render does not wait.
+    std::cout << "[ CANCEL   ] the render after the abandoned ones took "
+              << std::chrono::duration<double>(took).count() << " s\n";
+    EXPECT_LT(took, seconds(1));
     EXPECT_EQ(daemon.stop(), 0);
 }
 
@@ -1191,15 +1209,68 @@ TEST_F(LiveVolumeTest, ConcurrentRendersWhileCapturing) {
     EXPECT_FALSE(backwards);
     // Resident memory: nine 512x335 RGB slices and their volume are ~10 MB; renders and
     // buffers must not pile up beyond a few hundred MB.
-    std::ifstream status("/proc/" + std::to_string(daemon.pid()) + "/status");
-    long rssKb = 0;
-    for (std::string line; std::getline(status, line);) {
-        if (line.rfind("VmRSS:", 0) == 0) {
-            rssKb = std::stol(line.substr(6));
-        }
-    }
+    const long rssKb = residentKb(daemon);
     EXPECT_GT(rssKb, 0);
     EXPECT_LT(rssKb, 600 * 1024) << "microvold holds " << rssKb / 1024 << " MB";
+}
+
+// Purpose: the load test. Sixteen clients render at once, round after round, first while
+// continuous capture fills the volume (35 sections), then on the full volume: no render fails
+// (RESOURCE_EXHAUSTED, the bounded backlog, is allowed), and resident memory reaches a plateau —
+// two more rounds of 64 renders add less than 32 MB. Example failure: each render leaving a
+// buffer or a volume version behind.
+TEST_F(LiveVolumeTest, SixteenClientsRenderAndMemoryPlateaus) {
+    Daemon daemon(dir_.path());
+    ASSERT_TRUE(daemon.ready());
+    const std::int64_t session = sessionWithOneSlice(daemon);
+    v1::StartCaptureRequest start;
+    start.set_session_id(session);
+    start.set_thickness_um(50);
+    v1::Session state;
+    ASSERT_TRUE(daemon.stub().StartCapture(context().get(), start, &state).ok());
+    std::atomic<int> failed{0};
+    std::atomic<int> ok{0};
+    const auto round = [&] {
+        std::vector<std::thread> clients;
+        for (int c = 0; c < 16; ++c) {
+            clients.emplace_back([&] {
+                for (int i = 0; i < 4; ++i) {
+                    v1::RenderResponse response;
+                    const auto status = render(daemon, session, 256, 256, &response);
+                    if (status.ok()) {
+                        ++ok;
+                    } else if (status.error_code() != grpc::StatusCode::RESOURCE_EXHAUSTED) {
+                        ++failed;
+                    }
+                }
+            });
+        }
+        for (auto& client : clients) {
+            client.join();
+        }
+    };
+    round();  // while capturing
+    {
+        EventLog log(daemon.stub(), session);
+        ASSERT_TRUE(log.waitFor([&](const std::vector<v1::Event>&) {
+            v1::GetSessionRequest get;
+            get.set_id(session);
+            v1::Session now;
+            return daemon.stub().GetSession(context().get(), get, &now).ok() &&
+                   now.volume_slices() == 35;  // the replay's 35 sections, one by one
+        }));
+    }
+    round();
+    const long warm = residentKb(daemon);
+    round();
+    round();
+    const long after = residentKb(daemon);
+    std::cout << "[ RSS      ] after warm-up " << warm / 1024 << " MB, after 128 more renders "
+              << after / 1024 << " MB\n";
+    EXPECT_EQ(failed, 0);
+    EXPECT_GT(ok, 0);
+    EXPECT_LT(after - warm, 32 * 1024)
+        << "resident memory grew by " << (after - warm) / 1024 << " MB over 128 renders";
 }
 
 // Purpose: the crash soak. 20 rounds of SIGKILL while a client captures continuously, another
