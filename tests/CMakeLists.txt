@@ -156,6 +156,32 @@ if(MICROVOL_HAVE_V4L2)
         TIMEOUT 600)
 endif()
 
+# The libcamera driver against a real kernel camera: vimc, built out of tree by run-in-vm.sh
+# --vimc for the kernel the VM boots, with libcamera's vimc pipeline handler. Dynamically linked
+# (Debian ships libcamera as a shared library only): the script copies the libraries it needs.
+if(MICROVOL_HAVE_LIBCAMERA)
+    find_package(PkgConfig REQUIRED)
+    pkg_check_modules(LIBCAMERA_KERNEL REQUIRED IMPORTED_TARGET libcamera)
+    add_executable(microvol_libcamera_kernel_tests
+        conformance/camera_conformance.cpp
+        conformance/libcamera_kernel_test.cpp
+        ${PROJECT_SOURCE_DIR}/drivers/camera.cpp
+        ${PROJECT_SOURCE_DIR}/drivers/libcamera/libcamera_driver.cpp
+        ${PROJECT_SOURCE_DIR}/pipeline/core/error.cpp
+        ${PROJECT_SOURCE_DIR}/pipeline/core/frame.cpp
+        ${PROJECT_SOURCE_DIR}/pipeline/core/pixel_format.cpp
+    )
+    target_include_directories(microvol_libcamera_kernel_tests PRIVATE "${PROJECT_SOURCE_DIR}")
+    target_link_libraries(microvol_libcamera_kernel_tests PRIVATE
+        fmt::fmt-header-only tl::expected GTest::gtest_main PkgConfig::LIBCAMERA_KERNEL)
+    microvol_set_warnings(microvol_libcamera_kernel_tests)
+    add_test(NAME libcamera_kernel_vimc
+        COMMAND "${CMAKE_CURRENT_SOURCE_DIR}/kernel/run-in-vm.sh" --vimc
+                "$<TARGET_FILE:microvol_libcamera_kernel_tests>")
+    set_tests_properties(libcamera_kernel_vimc PROPERTIES LABELS kernel SKIP_RETURN_CODE 77
+        TIMEOUT 900)
+endif()
+
 # The daemon's slice store: SQLite catalog + slice files, crash safety under SIGKILL.
 find_package(SQLite3 REQUIRED)
 add_executable(microvol_store_tests unit/store_test.cpp unit/export_journal_test.cpp)

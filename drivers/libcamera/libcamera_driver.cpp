@@ -41,26 +41,26 @@ const FormatEntry* entryFor(const lc::PixelFormat& format) {
     return nullptr;
 }
 
-// libcamera allows one CameraManager per process; cameras keep it alive while they are open.
+// libcamera allows one CameraManager per process, started once and kept for the process's
+// lifetime: libcamera 0.0.3 crashes in a second manager started after the first was destroyed
+// (found by the vimc kernel test: enumerate, then open). Never destroyed: at exit libcamera's
+// own static state may already be gone.
 std::shared_ptr<lc::CameraManager> sharedManager() {
     static std::mutex mutex;
-    static std::weak_ptr<lc::CameraManager> current;
+    static std::shared_ptr<lc::CameraManager>* started = nullptr;
     std::lock_guard lock(mutex);
-    if (auto manager = current.lock()) {
-        return manager;
+    if (started != nullptr) {
+        return *started;
     }
     // libcamera logs every start at INFO on stderr: errors only, unless the user set
     // LIBCAMERA_LOG_LEVELS (read when its logger first starts, hence the environment).
     ::setenv("LIBCAMERA_LOG_LEVELS", "*:ERROR", /*overwrite=*/0);
-    auto manager = std::shared_ptr<lc::CameraManager>(new lc::CameraManager, [](auto* m) {
-        m->stop();
-        delete m;
-    });
+    auto manager = std::make_shared<lc::CameraManager>();
     if (manager->start() != 0) {
         return nullptr;
     }
-    current = manager;
-    return manager;
+    started = new std::shared_ptr<lc::CameraManager>(std::move(manager));  // NOLINT: kept
+    return *started;
 }
 
 class LibcameraCamera final : public Camera {
@@ -159,48 +159,58 @@ class LibcameraCamera final : public Camera {
         }
         started_ = true;
         triggers_ = 0;
+        {
+            std::lock_guard lock(mutex_);
+            pendingTriggers_ = 0;
+        }
+        // Every request queued in both modes: a device may stream only with several buffers
+        // queued (vimc needs two), so a software trigger cannot be one request per trigger.
         for (auto& request : requests_) {
-            if (!config().softwareTrigger) {
-                queue(*request);
-            } else {
-                idle_.push_back(request.get());
-            }
+            queue(*request);
         }
         return {};
     }
 
     void stopDevice() override { releaseStream(); }
 
+    // A software trigger delivers the first frame completed after it: the frames completed
+    // before are given back to the camera unread.
     Status triggerDevice() override {
-        if (idle_.empty()) {
-            return fail(ErrorCode::ResourceExhausted, "{}: every buffer is already triggered",
-                        info().uri);
+        std::deque<lc::Request*> before;
+        {
+            std::lock_guard lock(mutex_);
+            before.swap(done_);
+            ++pendingTriggers_;
         }
-        queue(*idle_.front());
-        idle_.pop_front();
+        for (lc::Request* request : before) {
+            request->reuse(lc::Request::ReuseBuffers);
+            queue(*request);
+        }
         return {};
     }
 
     Result<Frame> grabDevice(std::chrono::milliseconds timeout) override {
         std::unique_lock lock(mutex_);
-        completedOrLost_.wait_for(lock, timeout, [&] { return disconnected_ || !done_.empty(); });
+        const bool triggered = config().softwareTrigger;
+        completedOrLost_.wait_for(lock, timeout, [&] {
+            return disconnected_ || (!done_.empty() && (!triggered || pendingTriggers_ > 0));
+        });
         if (disconnected_) {
             return fail(ErrorCode::Unavailable, "{}: camera disconnected", info().uri);
         }
-        if (done_.empty()) {
-            return fail(ErrorCode::Timeout, "{}: no frame within {} ms", info().uri,
-                        timeout.count());
+        if (done_.empty() || (triggered && pendingTriggers_ == 0)) {
+            return fail(ErrorCode::Timeout, "{}: no frame within {} ms{}", info().uri,
+                        timeout.count(), triggered ? " (waiting for a trigger)" : "");
         }
         lc::Request* request = done_.front();
         done_.pop_front();
+        if (triggered) {
+            --pendingTriggers_;
+        }
         lock.unlock();
         auto frame = copyOut(*request);
         request->reuse(lc::Request::ReuseBuffers);
-        if (config().softwareTrigger) {
-            idle_.push_back(request);
-        } else {
-            queue(*request);
-        }
+        queue(*request);
         return frame;
     }
 
@@ -311,7 +321,6 @@ class LibcameraCamera final : public Camera {
             std::lock_guard lock(mutex_);
             done_.clear();
         }
-        idle_.clear();
         requests_.clear();
         for (const auto& mapping : mappings_) {
             ::munmap(mapping.base, mapping.length);
@@ -326,15 +335,15 @@ class LibcameraCamera final : public Camera {
     std::unique_ptr<lc::FrameBufferAllocator> allocator_;
     std::vector<std::unique_ptr<lc::Request>> requests_;
     std::vector<Mapping> mappings_;
-    std::deque<lc::Request*> idle_;  // software trigger: requests waiting for a trigger
     PixelFormat format_ = PixelFormat::Mono8;
     int significantBits_ = 8;
     bool started_ = false;
     std::uint64_t triggers_ = 0;
 
-    std::mutex mutex_;  // guards done_ and disconnected_ (written on libcamera's thread)
+    std::mutex mutex_;  // guards done_, pendingTriggers_, disconnected_ (libcamera's thread writes)
     std::condition_variable completedOrLost_;
     std::deque<lc::Request*> done_;
+    std::uint64_t pendingTriggers_ = 0;  // software trigger: triggers not yet answered
     bool disconnected_ = false;
 };
 
@@ -404,8 +413,11 @@ class LibcameraDriver final : public Driver {
         if (camera->acquire() != 0) {
             return fail(ErrorCode::Unavailable, "libcamera:{}: the camera is in use", id);
         }
+        // Described first: the arguments' order of evaluation is unspecified, and the camera
+        // moved into its parameter before describe() read it was a null dereference.
+        CameraInfo info = describe(*camera);
         return std::unique_ptr<Camera>(
-            new LibcameraCamera(describe(*camera), std::move(manager), std::move(camera)));
+            new LibcameraCamera(std::move(info), std::move(manager), std::move(camera)));
     }
 };
 

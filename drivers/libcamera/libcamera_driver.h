@@ -11,6 +11,10 @@
 // Adjusted is passed on. ExposureTime (µs) and AnalogueGain (dB here, linear in libcamera) are
 // set on every request, the frame rate through FrameDurationLimits.
 //
+// Every request is queued while running, in both modes (a device may stream only with several
+// buffers queued: vimc needs two); a software trigger delivers the first frame completed after
+// it, the frames completed before it going back to the camera unread.
+//
 // Threads: requestCompleted and disconnected arrive on libcamera's own thread; the handlers only
 // queue the request (or raise a flag) and notify. grab() waits for that queue, copies the frame
 // out of the mapped buffer and requeues the request on the caller's thread. libcamera allows

@@ -27,10 +27,10 @@ std::unique_ptr<Camera> CameraConformance::open(const std::string& uri) {
     return camera ? std::move(*camera) : nullptr;
 }
 
-Status CameraConformance::configure(Camera& camera, PixelFormat format,
+Status CameraConformance::configure(Camera& camera, std::optional<PixelFormat> format,
                                     bool softwareTrigger) const {
     CameraConfig config;
-    config.format = format;
+    config.format = format.value_or(backend_->format());
     config.width = 256;
     config.height = 0;
     config.frameRate = backend_->frameRate();
@@ -74,7 +74,7 @@ TEST_P(CameraConformance, AdjustedConfigurationIsReportedAndUsed) {
     auto camera = open();
     ASSERT_TRUE(camera);
     CameraConfig config;
-    config.format = PixelFormat::Mono8;
+    config.format = backend_->format();
     config.width = 4000;
     config.height = 3;
     EXPECT_EQ(camera->validate(config), ConfigStatus::Adjusted);
@@ -86,7 +86,7 @@ TEST_P(CameraConformance, AdjustedConfigurationIsReportedAndUsed) {
     ASSERT_TRUE(frame);
     EXPECT_EQ(frame->width(), config.width);
     EXPECT_EQ(frame->height(), config.height);
-    EXPECT_EQ(frame->format(), PixelFormat::Mono8);
+    EXPECT_EQ(frame->format(), backend_->format());
     CameraConfig invalid;
     invalid.width = -1;
     EXPECT_EQ(camera->validate(invalid), ConfigStatus::Invalid);
@@ -108,7 +108,7 @@ TEST_P(CameraConformance, FramesHaveIncreasingSequenceAndMetadata) {
             EXPECT_EQ(frame->sequence, *last + 1);
         }
         EXPECT_GE(frame->timestamp, lastTime);
-        EXPECT_EQ(frame->format(), PixelFormat::Mono16);
+        EXPECT_EQ(frame->format(), backend_->format());
         EXPECT_GT(frame->width(), 0);
         last = frame->sequence;
         lastTime = frame->timestamp;
@@ -122,7 +122,7 @@ TEST_P(CameraConformance, FramesHaveIncreasingSequenceAndMetadata) {
 TEST_P(CameraConformance, TimeoutWhenNothingArrives) {
     auto camera = open();
     ASSERT_TRUE(camera);
-    ASSERT_TRUE(configure(*camera, PixelFormat::Mono8, /*softwareTrigger=*/true));
+    ASSERT_TRUE(configure(*camera, std::nullopt, /*softwareTrigger=*/true));
     ASSERT_TRUE(camera->start());
     auto none = camera->grab(kShortTimeout);
     ASSERT_FALSE(none);

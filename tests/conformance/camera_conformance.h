@@ -8,6 +8,7 @@
 // reason.
 
 #include <memory>
+#include <optional>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -34,6 +35,8 @@ class Backend {
     // The frame rate the suite asks for (0: as fast as the device goes). An emulated kernel is
     // slow enough that a device running flat out drops frames the suite counts.
     virtual double frameRate() { return 0; }
+    // The pixel format the suite configures (one the device delivers).
+    virtual PixelFormat format() { return PixelFormat::Mono16; }
 };
 
 struct DriverCase {
@@ -46,7 +49,8 @@ class CameraConformance : public ::testing::TestWithParam<DriverCase> {
     void SetUp() override;
     std::unique_ptr<Camera> open(const std::string& uri);
     std::unique_ptr<Camera> open() { return open(backend_->uri()); }
-    Status configure(Camera& camera, PixelFormat format = PixelFormat::Mono16,
+    // With the backend's format (Backend::format) unless one is given.
+    Status configure(Camera& camera, std::optional<PixelFormat> format = std::nullopt,
                      bool softwareTrigger = false) const;
 
     Backend* backend_ = nullptr;

@@ -171,9 +171,8 @@ class AravisBackend final : public HostBackend {
     FakeGigECamera fake_;
 };
 
-// Whatever camera libcamera finds. Debian's kernel has no vimc (libcamera's virtual test
-// camera) and libcamera 0.0.3 has no pipeline handler for vivid, so on machines without a CSI or
-// UVC camera this skips, saying so.
+// Whatever camera libcamera finds on the host. Machines without a CSI or UVC camera skip, saying
+// so; the libcamera driver meets a kernel camera (vimc) in the VM: libcamera_kernel_test.cpp.
 class LibcameraBackend final : public HostBackend {
   public:
     std::string unavailableReason() override {
@@ -188,8 +187,8 @@ class LibcameraBackend final : public HostBackend {
                 }
             }
         }
-        return uri_.empty() ? "libcamera sees no camera here (no CSI or UVC camera; Debian's "
-                              "kernel ships no vimc module for libcamera's virtual camera)"
+        return uri_.empty() ? "libcamera sees no camera on this host (no CSI or UVC camera; the "
+                              "vimc kernel test, ctest -R libcamera_kernel_vimc, runs it in a VM)"
                             : "";
     }
     std::string uri() override { return uri_; }
