@@ -111,9 +111,15 @@ add_executable(microvol_conformance_tests
 )
 target_link_libraries(microvol_conformance_tests PRIVATE
     microvol_drivers
+    microvol_proto
     microvol_test_support
     GTest::gtest_main
 )
+# The GigE cases through the daemon start the real microvold (with the loopback lock below).
+target_compile_definitions(microvol_conformance_tests PRIVATE
+    MICROVOLD="$<TARGET_FILE:microvold>"
+    MICROVOL_SAMPLE_SERIES="${CMAKE_CURRENT_SOURCE_DIR}/data/deepslice-glta/sections-50pc")
+add_dependencies(microvol_conformance_tests microvold)
 microvol_set_warnings(microvol_conformance_tests)
 # The Aravis cases each start a fake GigE Vision camera on 127.0.0.1's GVCP port: one at a time.
 gtest_discover_tests(microvol_conformance_tests PROPERTIES LABELS conformance

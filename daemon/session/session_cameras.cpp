@@ -1,8 +1,42 @@
 #include "daemon/session/session_cameras.h"
 
+#include <future>
+#include <thread>
+#include <vector>
+
 #include "drivers/registry.h"
+#include "pipeline/core/logging.h"
 
 namespace microvol::daemon {
+
+SessionCameras::~SessionCameras() {
+    std::vector<std::shared_ptr<drivers::Camera>> cameras;
+    {
+        std::lock_guard lock(mutex_);
+        for (auto& [session, entry] : entries_) {
+            std::lock_guard swap(entry->cameraMutex);
+            if (entry->camera) {
+                cameras.push_back(std::move(entry->camera));
+            }
+        }
+    }
+    if (cameras.empty()) {
+        return;
+    }
+    auto released = std::make_shared<std::promise<void>>();
+    std::future<void> done = released->get_future();
+    std::thread releaser([cameras = std::move(cameras), released]() mutable {
+        cameras.clear();  // each camera's stop and close
+        released->set_value();
+    });
+    if (done.wait_for(kReleaseDeadline) == std::future_status::ready) {
+        releaser.join();
+        return;
+    }
+    log::get("capture")->warn("a camera did not close within {} ms (gone?): not waiting for it",
+                              kReleaseDeadline.count());
+    releaser.detach();
+}
 
 Result<Frame> SessionCameras::grab(std::int64_t session, const std::string& uri,
                                    std::chrono::milliseconds timeout) {

@@ -20,9 +20,20 @@
 
 namespace microvol::daemon {
 
+inline constexpr std::chrono::milliseconds kReleaseDeadline{500};
+
 class SessionCameras {
   public:
     explicit SessionCameras(PathRoots replayRoots) : replayRoots_(std::move(replayRoots)) {}
+    // Releases the cameras, all at once and for at most kReleaseDeadline (a healthy camera closes
+    // in milliseconds; the daemon's 3 s stop budget also holds 2 s for calls in flight): a camera
+    // that vanished (a GigE camera, whose every control write now waits out its retries: 12 s
+    // measured) must not hold up the daemon's shutdown. One not released by then is left to its
+    // thread, which the process's exit ends; such a camera frees itself when its heartbeat
+    // lapses. Call only with no grab in flight (the capture pool stopped).
+    ~SessionCameras();
+    SessionCameras(const SessionCameras&) = delete;
+    SessionCameras& operator=(const SessionCameras&) = delete;
 
     // Grabs one frame from the session's camera (opening and starting it when needed).
     Result<Frame> grab(std::int64_t session, const std::string& uri,

@@ -19,6 +19,8 @@
 #include "pipeline/export/ome_tiff.h"
 #include "pipeline/io/image_file.h"
 #include "tests/conformance/camera_conformance.h"
+#include "tests/support/daemon_process.h"
+#include "tests/support/scratch.h"
 #include "tests/support/test_data.h"
 #include "tests/tools/synthetic_section.h"
 
@@ -309,6 +311,41 @@ TEST(AravisPacketLoss, FramesAreCompleteOrFlaggedAndLossesAreCounted) {
     EXPECT_GT(counters.packetsMissing, 0u);
     EXPECT_EQ(counters.delivered, static_cast<std::uint64_t>(intact));
     EXPECT_EQ(counters.errors, static_cast<std::uint64_t>(flagged + timeouts));
+}
+
+// Purpose: a GigE camera that vanished does not hold up the daemon's shutdown. microvold
+// captures from a real arv-fake-gv-camera-0.8, the camera is killed, and SIGTERM still stops the
+// daemon within 3 s, exit 0 (every control write to the vanished camera waits out Aravis'
+// retries: 12.6 s measured before the release deadline). Example failure: the unit's
+// TimeoutStopSec SIGKILLing a daemon stuck closing a camera nobody can reach.
+TEST(AravisShutdown, AVanishedCameraDoesNotHoldUpShutdown) {
+    if (const auto reason = FakeGigECamera::unavailableReason(); !reason.empty()) {
+        GTEST_SKIP() << reason;
+    }
+    FakeGigECamera fake;
+    ASSERT_TRUE(fake.start());
+    testing::ScratchDir dir("microvol-gige");
+    testing::Daemon daemon(dir.path());
+    ASSERT_TRUE(daemon.ready());
+    v1::CreateSessionRequest create;
+    create.set_specimen("gige");
+    create.set_pixel_size_um(4);
+    create.set_default_thickness_um(5);
+    create.set_camera_uri(FakeGigECamera::kUri);
+    v1::Session session;
+    ASSERT_TRUE(daemon.stub().CreateSession(testing::context().get(), create, &session).ok());
+    v1::CaptureSliceRequest capture;
+    capture.set_session_id(session.id());
+    v1::Slice slice;
+    const auto captured = daemon.stub().CaptureSlice(testing::context().get(), capture, &slice);
+    ASSERT_TRUE(captured.ok()) << captured.error_message();
+    fake.stop();  // SIGKILL: unplugged
+    const auto before = std::chrono::steady_clock::now();
+    EXPECT_EQ(daemon.stop(), 0);
+    const auto took = std::chrono::steady_clock::now() - before;
+    std::cout << "[ SHUTDOWN ] with the camera gone: "
+              << std::chrono::duration<double>(took).count() << " s\n";
+    EXPECT_LT(took, std::chrono::seconds(3));
 }
 
 #ifdef MICROVOL_HAVE_ARAVIS
