@@ -138,6 +138,24 @@ Result<cv::Mat> decodeImage(std::string_view bytes, const std::string& name, int
                     name, spec.width, spec.height, decoded,
                     std::min(maxDecodedBytes, kMaxDecodedBytes));
     }
+    // A tiled file is read tile by tile through a buffer of one tile of every channel: a small
+    // file declaring huge tiles (found by the fuzzer: 1 KiB, 48x36 px, a 4 GiB tile) must be
+    // refused like a huge image.
+    if (spec.tile_width > 0) {
+        const std::uint64_t tileBytes = static_cast<std::uint64_t>(spec.tile_width) *
+                                        static_cast<std::uint64_t>(std::max(spec.tile_height, 1)) *
+                                        static_cast<std::uint64_t>(std::max(spec.tile_depth, 1)) *
+                                        static_cast<std::uint64_t>(spec.nchannels) *
+                                        (sixteen ? 2u : 1u);
+        if (spec.tile_width > kMaxImageSide || spec.tile_height > kMaxImageSide ||
+            tileBytes > std::min(maxDecodedBytes, kMaxDecodedBytes)) {
+            return fail(ErrorCode::ResourceExhausted,
+                        "{}: tiles of {}x{} px would decode to {} bytes each, more than the limit "
+                        "of {} per image",
+                        name, spec.tile_width, spec.tile_height, tileBytes,
+                        std::min(maxDecodedBytes, kMaxDecodedBytes));
+        }
+    }
     const int type = CV_MAKETYPE(sixteen ? CV_16U : CV_8U, keep);
     cv::Mat image(spec.height, spec.width, type);
     if (!input->read_image(page, 0, 0, keep,

@@ -275,7 +275,8 @@ TEST_F(SliceEditingTest, ImportPreviewZonesRegistrationBlink) {
          std::vector<std::tuple<std::string, grpc::StatusCode, std::string>>{
              {"half-uncompressed.tif", grpc::StatusCode::INVALID_ARGUMENT, "the file is truncated"},
              {"half.jpg", grpc::StatusCode::INVALID_ARGUMENT, "no end-of-image marker"},
-             {"declares-5gb.png", grpc::StatusCode::RESOURCE_EXHAUSTED, "more than the limit"}}) {
+             {"declares-5gb.png", grpc::StatusCode::RESOURCE_EXHAUSTED, "more than the limit"},
+             {"huge-tile.tif", grpc::StatusCode::RESOURCE_EXHAUSTED, "tiles of 16x268435456 px"}}) {
         import.set_name(file);
         import.set_image(fileBytes(fs::path(MICROVOL_SOURCE_DIR) / "tests/data/bad" / file));
         const auto refused = daemon_.stub().ImportSlice(context().get(), import, &slice);

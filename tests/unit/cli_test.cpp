@@ -141,6 +141,9 @@ TEST_F(CliTest, RegressionInputsFromTestsDataBadGiveErrorsNotCrashes) {
         // A header declaring gigabytes: refused from the header, before any allocation.
         {"segment " + (bad / "declares-5gb.png").string() + " -o " + path("o.png"),
          "30000x30000 px would decode to 5400000000 bytes"},
+        // A tiny image declaring a 4 GiB tile (a fuzzer finding): refused the same way.
+        {"segment " + (bad / "huge-tile.tif").string() + " -o " + path("o.png"),
+         "tiles of 16x268435456 px would decode to 4294967296 bytes each"},
     };
     for (const auto& c : cases) {
         const auto r = runCli(c.args);
