@@ -103,7 +103,7 @@ class ZarrFollower {
     // shapes that make it visible), so a cancelled export leaves a store of the slices before.
     Status appendFrom(pipeline::OmeZarrWriter& writer, const pipeline::Volume& v, int first) {
         for (int z = first; z < v.depth(); ++z) {
-            if (auto ok = checkCancelled(cancelled_, "export"); !ok) {
+            if (auto ok = checkCancelled(cancelled_, "the store update"); !ok) {
                 return ok;
             }
             if (auto ok = writer.append(v.slice(z), v.thicknessesUm()[static_cast<std::size_t>(z)],
@@ -186,9 +186,8 @@ class ZarrExportWriter final : public grpc::ServerWriteReactor<v1::ExportZarrPro
                 const auto start = std::chrono::steady_clock::now();
                 auto rewritten = follower_.update(**snapshot);
                 if (!rewritten) {
-                    status = rewritten.error().code() == ErrorCode::Cancelled
-                                 ? grpc::Status(grpc::StatusCode::CANCELLED, "export: cancelled")
-                                 : toGrpcStatus(rewritten.error().withContext("export"));
+                    // Cancelled maps to CANCELLED like every other code (status.cpp).
+                    status = toGrpcStatus(rewritten.error().withContext("export"));
                     break;
                 }
                 exportedVersion = (*snapshot)->version;
