@@ -40,6 +40,17 @@ tls_key: ""
 # entries. Needed with tcp_listen.
 token_file: ""
 
+# The browser interface (off while web_listen is empty): microvold serves the page and an
+# HTTP/JSON gateway to the same API on HOST:PORT; every browser logs in with a token from
+# token_file (viewer or operator, as over TLS). Plain HTTP only on a loopback address
+# (127.0.0.1:8080; reach it from elsewhere through `ssh -L`); any other address needs tls_cert
+# and tls_key and serves HTTPS. See the README, "The browser interface".
+web_listen: ""
+# It also serves the OME-Zarr stores beneath export_roots read-only at
+# /zarr/<absolute path of the store>/... (CORS, range requests) for viewers on other machines,
+# to any token; true: without a token (read-only), for viewers that cannot send one.
+web_public_zarr: false
+
 # What clients may name on this host. Absolute directories; a path is allowed when it lies
 # beneath one of them after resolving `..` and symlinks, and a refusal (PERMISSION_DENIED) does
 # not say whether the path exists. Command-line options --export-root / --replay-root (each

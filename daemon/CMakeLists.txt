@@ -2,6 +2,7 @@ add_subdirectory(config)
 add_subdirectory(store)
 add_subdirectory(session)
 add_subdirectory(rpc)
+add_subdirectory(web)
 add_subdirectory(app)
 add_subdirectory(cli)
 

@@ -18,6 +18,8 @@ packages=(
   libblosc-dev
   # the gRPC API (python3-grpcio: the Python client in clients/python)
   libgrpc++-dev libprotobuf-dev protobuf-compiler protobuf-compiler-grpc python3-grpcio
+  # the browser interface's HTTP server (with TLS through OpenSSL)
+  libcpp-httplib-dev
   # camera drivers (libusb: Aravis' pkg-config file needs it; aravis-tools: the fake GigE camera)
   libaravis-dev libusb-1.0-0-dev aravis-tools
   # V4L2 (libv4lconvert, static archives for the in-VM test; libjpeg for its MJPEG path) and
@@ -32,6 +34,10 @@ packages=(
   # zarr and numcodecs: OME-Zarr; meshio: PLY/STL meshes)
   python3 python3-numpy python3-opencv python3-tifffile python3-zarr python3-numcodecs
   python3-meshio
+  # fsspec and aiohttp: zarr reading the daemon's OME-Zarr over HTTP, as napari does
+  python3-fsspec python3-aiohttp
+  # the browser tests: a real headless Chromium driven through Selenium
+  chromium chromium-driver python3-selenium
   # Node.js: the second OME-Zarr reader (npm @fideus-labs/ngff-zarr, pinned in tests/tools/ngff)
   nodejs
 )

@@ -233,8 +233,12 @@ add_executable(microvol_integration_tests
     integration/python_client_test.cpp
     integration/remote_access_test.cpp
     integration/slice_editing_test.cpp
+    integration/web_gateway_test.cpp
 )
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(TEST_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)  # the gateway's HTTP client
 target_link_libraries(microvol_integration_tests PRIVATE
+    PkgConfig::TEST_HTTPLIB
     microvol_proto
     microvol_pipeline
     opencv_imgcodecs
@@ -251,6 +255,19 @@ target_include_directories(microvol_integration_tests PRIVATE "${PROJECT_SOURCE_
 add_dependencies(microvol_integration_tests microvold microvol microvol_python_client)
 microvol_set_warnings(microvol_integration_tests)
 gtest_discover_tests(microvol_integration_tests PROPERTIES LABELS integration)
+
+# The browser interface in a real headless Chromium (Selenium), against the real microvold.
+add_executable(microvol_browser_tests browser/web_ui_test.cpp)
+target_link_libraries(microvol_browser_tests PRIVATE microvol_proto PkgConfig::TEST_HTTPLIB
+    GTest::gtest_main)
+target_compile_definitions(microvol_browser_tests PRIVATE
+    MICROVOLD="$<TARGET_FILE:microvold>"
+    MICROVOL_SAMPLE_SERIES="${CMAKE_CURRENT_SOURCE_DIR}/data/deepslice-glta/sections-50pc"
+    MICROVOL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_include_directories(microvol_browser_tests PRIVATE "${PROJECT_SOURCE_DIR}")
+add_dependencies(microvol_browser_tests microvold)
+microvol_set_warnings(microvol_browser_tests)
+gtest_discover_tests(microvol_browser_tests PROPERTIES LABELS browser)
 
 # The installed systemd unit's sandbox, rated by systemd itself: at most 3.0 ("OK"). 77: no
 # systemd-analyze here (scripts/setup.sh installs it).

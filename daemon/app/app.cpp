@@ -26,6 +26,7 @@
 #include "daemon/session/session_capture.h"
 #include "daemon/session/work_pool.h"
 #include "daemon/store/slice_store.h"
+#include "daemon/web/web_gateway.h"
 #include "pipeline/core/logging.h"
 
 namespace microvol::daemon {
@@ -126,6 +127,8 @@ int runDaemon(int argc, char** argv) {
                                           {"processing_queue", config.processingQueue},
                                           {"render_max_gigasamples", config.renderMaxGigasamples},
                                           {"tcp_listen", config.tcpListen},
+                                          {"web_listen", config.webListen},
+                                          {"web_public_zarr", config.webPublicZarr},
                                           {"export_roots", config.exportRoots},
                                           {"replay_roots", config.replayRoots}}
                                .dump());
@@ -193,7 +196,7 @@ int runDaemon(int argc, char** argv) {
         return 1;
     }
     std::shared_ptr<const TokenTable> tokens;
-    if (!config.tcpListen.empty()) {
+    if (!config.tcpListen.empty() || !config.webListen.empty()) {
         auto entries = loadTokenFile(config.tokenFile);
         if (!entries) {
             fmt::print(stderr, "microvold: {}\n", entries.error().message());
@@ -222,6 +225,24 @@ int runDaemon(int argc, char** argv) {
         fmt::print(stderr, "microvold: cannot start the gRPC server\n");
         return 1;
     }
+    // The browser interface, on an in-process channel to this server: listening before the
+    // Unix socket accepts, so a client that reached the socket finds the page too.
+    std::unique_ptr<WebGateway> web;
+    if (!config.webListen.empty()) {
+        grpc::ChannelArguments arguments;
+        arguments.SetMaxReceiveMessageSize(-1);  // the daemon's own replies
+        WebGatewayOptions options{config.webHost, config.webPort, config.tlsCert, config.tlsKey};
+        options.zarrRoots = &exportRoots;
+        options.publicZarr = config.webPublicZarr;
+        auto started = WebGateway::start(options, server->InProcessChannel(arguments), tokens);
+        if (!started) {
+            fmt::print(stderr, "microvold: {}\n", started.error().message());
+            return 1;
+        }
+        web = std::move(*started);
+        logger->info("web interface on {}://{}:{}/", config.tlsCert.empty() ? "http" : "https",
+                     config.webHost, web->port());
+    }
     (*local)->start(*server);
     logger->info("listening on unix:{} (data in {})", socketPath, dataDir);
     if (!config.tcpListen.empty()) {
@@ -237,6 +258,9 @@ int runDaemon(int argc, char** argv) {
     logger->info("signal {}: stopping", signal);
     // No new connections; in-flight calls get two seconds to finish, then they are cancelled.
     (*local)->stop();
+    if (web) {
+        web->stop();  // its streams end first: they are calls on this server
+    }
     server->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(2));
     server->Wait();
     logger->info("stopped");

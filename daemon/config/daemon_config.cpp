@@ -13,7 +13,7 @@ namespace {
 constexpr const char* kKnownKeys =
     "data_dir, socket, log_level, render_threads, render_backlog, capture_backlog, "
     "processing_queue, render_max_gigasamples, tcp_listen, tls_cert, tls_key, token_file, "
-    "export_roots, replay_roots";
+    "web_listen, web_public_zarr, export_roots, replay_roots";
 
 struct IntegerKey {
     const char* key;
@@ -69,6 +69,43 @@ Result<std::vector<std::string>> rootsValue(const YAML::Node& node, const std::s
     return roots;
 }
 
+bool isLoopback(const std::string& host) {
+    return host == "localhost" || host == "::1" || host.starts_with("127.");
+}
+
+// web_listen's HOST:PORT into the config, with its rules.
+Status parseWebListen(DaemonConfig& config, const std::string& source) {
+    const std::string& listen = config.webListen;
+    const auto colon = listen.rfind(':');
+    if (colon == std::string::npos || colon == 0) {
+        return fail(ErrorCode::InvalidArgument, "{}: web_listen must be HOST:PORT, got '{}'",
+                    source, listen);
+    }
+    std::string host = listen.substr(0, colon);
+    if (host.size() >= 2 && host.front() == '[' && host.back() == ']') {
+        host = host.substr(1, host.size() - 2);
+    }
+    const std::string port = listen.substr(colon + 1);
+    if (port.empty() || port.size() > 5 ||
+        port.find_first_not_of("0123456789") != std::string::npos || std::stoi(port) > 65535) {
+        return fail(ErrorCode::InvalidArgument, "{}: web_listen's port must be 0..65535, got '{}'",
+                    source, port);
+    }
+    if (!isLoopback(host) && (config.tlsCert.empty() || config.tlsKey.empty())) {
+        return fail(ErrorCode::InvalidArgument,
+                    "{}: web_listen on {} needs tls_cert and tls_key: plain HTTP is served only "
+                    "on a loopback address (127.0.0.1, ::1, localhost)",
+                    source, host);
+    }
+    if (config.tokenFile.empty()) {
+        return fail(ErrorCode::InvalidArgument,
+                    "{}: web_listen needs token_file: every browser logs in with a token", source);
+    }
+    config.webHost = host;
+    config.webPort = std::stoi(port);
+    return {};
+}
+
 }  // namespace
 
 Result<DaemonConfig> parseConfig(const std::string& yaml, const std::string& source) {
@@ -100,6 +137,14 @@ Result<DaemonConfig> parseConfig(const std::string& yaml, const std::string& sou
             config.*(integer->field) = *value;
             continue;
         }
+        if (key == "web_public_zarr") {
+            if (!entry.second.IsScalar() ||
+                !YAML::convert<bool>::decode(entry.second, config.webPublicZarr)) {
+                return fail(ErrorCode::InvalidArgument,
+                            "{}: 'web_public_zarr' must be true or false", source);
+            }
+            continue;
+        }
         if (key == "export_roots" || key == "replay_roots") {
             auto roots = rootsValue(entry.second, key, source);
             if (!roots) {
@@ -123,6 +168,8 @@ Result<DaemonConfig> parseConfig(const std::string& yaml, const std::string& sou
             target = &config.tlsKey;
         } else if (key == "token_file") {
             target = &config.tokenFile;
+        } else if (key == "web_listen") {
+            target = &config.webListen;
         } else {
             return fail(ErrorCode::InvalidArgument, "{}: unknown key '{}' (known: {})", source, key,
                         kKnownKeys);
@@ -144,6 +191,11 @@ Result<DaemonConfig> parseConfig(const std::string& yaml, const std::string& sou
             return fail(ErrorCode::InvalidArgument,
                         "{}: tcp_listen needs token_file: remote clients must present a token",
                         source);
+        }
+    }
+    if (!config.webListen.empty()) {
+        if (auto ok = parseWebListen(config, source); !ok) {
+            return tl::unexpected(ok.error());
         }
     }
     return config;

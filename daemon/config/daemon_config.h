@@ -31,6 +31,15 @@ struct DaemonConfig {
     std::string tlsCert;    // PEM certificate chain of the daemon
     std::string tlsKey;     // PEM private key
     std::string tokenFile;  // YAML list of hashed tokens with roles
+    // The browser interface (off when webListen is empty): the page and the HTTP/JSON gateway
+    // (daemon/web/web_gateway.h) on "HOST:PORT", with the token file's tokens. Plain HTTP only
+    // on a loopback host; any other host needs tlsCert and tlsKey (then HTTPS).
+    std::string webListen;
+    std::string webHost;  // webListen's host, without brackets
+    int webPort = 0;      // webListen's port (0: the kernel picks one)
+    // The OME-Zarr stores beneath the export roots at /zarr/ without a token (read-only), for
+    // viewers that cannot send one (neuroglancer); off: a viewer's token is needed.
+    bool webPublicZarr = false;
     // Server-side paths clients may name (path_roots.h): where ExportZarr may write, and where
     // replay cameras may read. Absolute directories; empty: <dataDir>/exports and
     // <dataDir>/replay.

@@ -3,15 +3,12 @@
 // gRPC client and CLI. The happy path for each role, every refusal, plaintext TCP refused at
 // startup, and the Unix socket unaffected.
 
-#include <netinet/in.h>
-#include <sys/socket.h>
-#include <unistd.h>
-
 #include <fstream>
 
 #include <gtest/gtest.h>
 
 #include "tests/support/daemon_process.h"
+#include "tests/support/remote_clients.h"
 #include "tests/support/scratch.h"
 
 namespace microvol {
@@ -23,19 +20,6 @@ using testing::Daemon;
 constexpr const char* kOperatorToken = "operator-token-7f3a9c";
 constexpr const char* kViewerToken = "viewer-token-51b2e8";
 constexpr const char* kSecondOperatorToken = "operator-token-c04d11";
-
-// A TCP port nobody listens on now (the kernel picks it).
-int freePort() {
-    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-    sockaddr_in address{};
-    address.sin_family = AF_INET;
-    address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    ::bind(fd, reinterpret_cast<sockaddr*>(&address), sizeof address);
-    socklen_t length = sizeof address;
-    ::getsockname(fd, reinterpret_cast<sockaddr*>(&address), &length);
-    ::close(fd);
-    return ntohs(address.sin_port);
-}
 
 std::string readFile(const fs::path& file) {
     std::ifstream in(file);
@@ -61,18 +45,13 @@ class RemoteAccessTest : public ::testing::Test {
             " && openssl x509 -req -in server.csr -CA ca.pem -CAkey ca.key -CAcreateserial "
             "-out server.pem -days 2 -extfile san.cnf");
         ASSERT_EQ(made.exitCode, 0) << made.output;
-        const auto hash = [](const std::string& token) {
-            auto r = testing::runCommand("printf %s '" + token + "' | sha256sum | cut -d' ' -f1");
-            return r.output.substr(0, 64);
-        };
         std::ofstream(dir_.path() / "tokens.yaml")
             << "tokens:\n"
-            << "  - name: microscope-pc\n    role: operator\n    sha256: " << hash(kOperatorToken)
-            << "\n  - name: render-node\n    role: viewer\n    sha256: " << hash(kViewerToken)
-            << "\n  - name: bench-pc\n    role: operator\n    sha256: "
-            << hash(kSecondOperatorToken) << "\n";
+            << testing::tokenEntry("microscope-pc", "operator", kOperatorToken)
+            << testing::tokenEntry("render-node", "viewer", kViewerToken)
+            << testing::tokenEntry("bench-pc", "operator", kSecondOperatorToken);
         std::ofstream(dir_.path() / "viewer.token") << kViewerToken << "\n";
-        port_ = freePort();
+        port_ = testing::freePort();
         std::ofstream(dir_.path() / "microvold.yaml") << "tcp_listen: 127.0.0.1:" << port_ << "\n"
                                                       << "tls_cert: " << d << "/server.pem\n"
                                                       << "tls_key: " << d << "/server.key\n"

@@ -85,6 +85,9 @@ class Daemon {
 
     // SIGKILL now: a crash at whatever the daemon is doing.
     void kill() {
+        if (pid_ <= 0) {
+            return;  // already stopped (kill(0) would signal the test's own process group)
+        }
         ::kill(pid_, SIGKILL);
         ::waitpid(pid_, nullptr, 0);
         pid_ = 0;

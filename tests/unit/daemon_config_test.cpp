@@ -25,6 +25,38 @@ TEST(DaemonConfig, TheShippedFileIsValidAndDocumentsEveryKey) {
     EXPECT_EQ(config->processingQueue, defaults.processingQueue);
     EXPECT_EQ(config->renderMaxGigasamples, defaults.renderMaxGigasamples);
     EXPECT_EQ(config->tcpListen, "");  // remote access is off by default
+    EXPECT_EQ(config->webListen, "");  // and so is the browser interface
+}
+
+TEST(DaemonConfig, PlainHttpOnlyOnLoopbackAndAlwaysWithTokens) {
+    auto local = parseConfig("web_listen: 127.0.0.1:8080\ntoken_file: /t.yaml\n", "test.yaml");
+    ASSERT_TRUE(local) << local.error().message();
+    EXPECT_EQ(local->webHost, "127.0.0.1");
+    EXPECT_EQ(local->webPort, 8080);
+    auto v6 = parseConfig("web_listen: '[::1]:0'\ntoken_file: /t.yaml\n", "test.yaml");
+    ASSERT_TRUE(v6) << v6.error().message();
+    EXPECT_EQ(v6->webHost, "::1");
+    EXPECT_EQ(v6->webPort, 0);
+
+    auto exposed = parseConfig("web_listen: 0.0.0.0:8080\ntoken_file: /t.yaml\n", "test.yaml");
+    ASSERT_FALSE(exposed);
+    EXPECT_NE(exposed.error().message().find("web_listen on 0.0.0.0 needs tls_cert and tls_key"),
+              std::string::npos)
+        << exposed.error().message();
+    auto https = parseConfig(
+        "web_listen: 0.0.0.0:8443\ntls_cert: /c.pem\ntls_key: /k.pem\ntoken_file: /t.yaml\n",
+        "test.yaml");
+    ASSERT_TRUE(https) << https.error().message();
+
+    auto tokenless = parseConfig("web_listen: 127.0.0.1:8080\n", "test.yaml");
+    ASSERT_FALSE(tokenless);
+    EXPECT_NE(tokenless.error().message().find("web_listen needs token_file"), std::string::npos);
+    for (const char* bad : {"8080", "127.0.0.1:", "127.0.0.1:http", "127.0.0.1:65536"}) {
+        auto wrong =
+            parseConfig(std::string("web_listen: '") + bad + "'\ntoken_file: /t\n", "test.yaml");
+        ASSERT_FALSE(wrong) << bad;
+        EXPECT_NE(wrong.error().message().find("web_listen"), std::string::npos) << bad;
+    }
 }
 
 TEST(DaemonConfig, TcpNeedsTlsAndTokens) {
@@ -50,7 +82,8 @@ TEST(DaemonConfig, StrictAboutKeysTypesAndSyntax) {
     EXPECT_EQ(unknown.error().message(),
               "test.yaml: unknown key 'sokcet' (known: data_dir, socket, log_level, "
               "render_threads, render_backlog, capture_backlog, processing_queue, "
-              "render_max_gigasamples, tcp_listen, tls_cert, tls_key, token_file, export_roots, "
+              "render_max_gigasamples, tcp_listen, tls_cert, tls_key, token_file, web_listen, "
+              "web_public_zarr, export_roots, "
               "replay_roots)");
     auto bound = parseConfig("render_backlog: 0\n", "test.yaml");
     ASSERT_FALSE(bound);

@@ -1,0 +1,37 @@
+#pragma once
+
+// What tests of microvold's TCP doors share: a free loopback port, and token-file entries whose
+// hashes come from coreutils' sha256sum (not from microvol's code).
+
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <string>
+
+#include "tests/support/scratch.h"
+
+namespace microvol::testing {
+
+// A TCP port nobody listens on now (the kernel picks it).
+inline int freePort() {
+    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in address{};
+    address.sin_family = AF_INET;
+    address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    ::bind(fd, reinterpret_cast<sockaddr*>(&address), sizeof address);
+    socklen_t length = sizeof address;
+    ::getsockname(fd, reinterpret_cast<sockaddr*>(&address), &length);
+    ::close(fd);
+    return ntohs(address.sin_port);
+}
+
+// One entry of a token file (daemon/config/token_file.h), indented for under "tokens:".
+inline std::string tokenEntry(const std::string& name, const std::string& role,
+                              const std::string& token) {
+    const auto hash = runCommand("printf %s '" + token + "' | sha256sum | cut -d' ' -f1");
+    return "  - name: " + name + "\n    role: " + role +
+           "\n    sha256: " + hash.output.substr(0, 64) + "\n";
+}
+
+}  // namespace microvol::testing
