@@ -39,6 +39,8 @@ struct CameraConfig {
     // Software trigger: the camera waits for trigger() before each frame (the microtome
     // workflow: cut, mount, trigger); off = free-running.
     bool softwareTrigger = false;
+
+    bool operator==(const CameraConfig&) const = default;
 };
 
 // libcamera's negotiation: Valid as given, Adjusted (the config now holds what will be used), or

@@ -120,6 +120,11 @@ target_compile_definitions(microvol_conformance_tests PRIVATE
     MICROVOLD="$<TARGET_FILE:microvold>"
     MICROVOL_SAMPLE_SERIES="${CMAKE_CURRENT_SOURCE_DIR}/data/deepslice-glta/sections-50pc")
 add_dependencies(microvol_conformance_tests microvold)
+if(MICROVOL_HAVE_ARAVIS)  # a second, independent reader of a GigE camera's settings
+    find_package(PkgConfig REQUIRED)
+    pkg_check_modules(TEST_ARAVIS REQUIRED IMPORTED_TARGET aravis-0.8)
+    target_link_libraries(microvol_conformance_tests PRIVATE PkgConfig::TEST_ARAVIS)
+endif()
 microvol_set_warnings(microvol_conformance_tests)
 # The Aravis cases each start a fake GigE Vision camera on 127.0.0.1's GVCP port: one at a time.
 gtest_discover_tests(microvol_conformance_tests PROPERTIES LABELS conformance

@@ -68,6 +68,13 @@ nlohmann::json sessionJson(const v1::Session& s) {
             {"slices_failed", s.slices_failed()},
             {"volume_slices", s.volume_slices()},
             {"processing_paused", s.processing_paused()},
+            {"camera_settings",
+             {{"format", s.camera_settings().format()},
+              {"width", s.camera_settings().width()},
+              {"height", s.camera_settings().height()},
+              {"frame_rate", s.camera_settings().frame_rate()},
+              {"exposure_us", s.camera_settings().exposure_us()},
+              {"gain_db", s.camera_settings().gain_db()}}},
             {"camera",
              {{"frames_delivered", s.camera().frames_delivered()},
               {"sequence_gaps", s.camera().sequence_gaps()},
@@ -150,6 +157,31 @@ Command addSessionCommand(CLI::App& app) {
                             "else the paper's Table 1)");
     };
     addProcessingOptions(create);
+    // What the session asks of its camera (the daemon checks each value).
+    auto cameraSettings = std::make_shared<v1::CameraSettings>();
+    const auto addCameraOptions = [&](CLI::App* command) {
+        auto& c = *cameraSettings;
+        command->add_option_function<std::string>(
+            "--format", [&c](const std::string& v) { c.set_format(v); },
+            "pixel format: Mono8, Mono16 or RGB8 (default: the camera's own)");
+        command->add_option_function<int>(
+            "--width", [&c](int v) { c.set_width(v); }, "frame width, px (default: full)");
+        command->add_option_function<int>(
+            "--height", [&c](int v) { c.set_height(v); }, "frame height, px (default: full)");
+        command->add_option_function<double>(
+            "--frame-rate", [&c](double v) { c.set_frame_rate(v); },
+            "frames/s (default: as fast as it goes)");
+        command->add_option_function<double>(
+            "--exposure", [&c](double v) { c.set_exposure_us(v); },
+            "exposure, µs (default: automatic or the camera's own)");
+        command->add_option_function<double>(
+            "--gain", [&c](double v) { c.set_gain_db(v); }, "gain, dB (default 0)");
+    };
+    addCameraOptions(create);
+    CLI::App* cameraCommand = sub->add_subcommand(
+        "camera", "Change what a session asks of its camera (from its next capture on)");
+    cameraCommand->add_option("ID", *id)->required();
+    addCameraOptions(cameraCommand);
     CLI::App* set = sub->add_subcommand(
         "set", "Change a session's processing parameters (rebuilds its volume)");
     set->add_option("ID", *id)->required();
@@ -194,63 +226,74 @@ Command addSessionCommand(CLI::App& app) {
     CLI::App* list = sub->add_subcommand("list", "List sessions");
     CLI::App* show = sub->add_subcommand("show", "Show one session");
     show->add_option("ID", *id)->required();
-    return Command{sub, [=] {
-                       auto stub = connect();
-                       auto context = contextWithDeadline();
-                       if (create->parsed()) {
-                           request->set_specimen(*specimen);
-                           request->set_stain(*stain);
-                           request->set_magnification(*magnification);
-                           request->set_pixel_size_um(*pixelSize);
-                           request->set_default_thickness_um(*thickness);
-                           request->set_camera_uri(*camera);
-                           auto processing = processingGiven();
-                           if (!processing) {
-                               return reportError("session create", processing.error());
-                           }
-                           *request->mutable_processing() = *processing;
-                           v1::Session session;
-                           const auto status =
-                               stub->CreateSession(context.get(), *request, &session);
-                           if (!status.ok()) {
-                               return reportStatus("session create", status);
-                           }
-                           fmt::print("{}\n", sessionJson(session).dump());
-                       } else if (set->parsed()) {
-                           v1::SetProcessingRequest change;
-                           change.set_session_id(*id);
-                           auto processing = processingGiven();
-                           if (!processing) {
-                               return reportError("session set", processing.error());
-                           }
-                           *change.mutable_processing() = *processing;
-                           v1::Session session;
-                           const auto status = stub->SetProcessing(context.get(), change, &session);
-                           if (!status.ok()) {
-                               return reportStatus("session set", status);
-                           }
-                           fmt::print("{}\n", sessionJson(session).dump());
-                       } else if (list->parsed()) {
-                           v1::ListSessionsResponse response;
-                           const auto status = stub->ListSessions(context.get(), {}, &response);
-                           if (!status.ok()) {
-                               return reportStatus("session list", status);
-                           }
-                           for (const auto& s : response.sessions()) {
-                               fmt::print("{}\n", sessionJson(s).dump());
-                           }
-                       } else {
-                           v1::GetSessionRequest get;
-                           get.set_id(*id);
-                           v1::Session session;
-                           const auto status = stub->GetSession(context.get(), get, &session);
-                           if (!status.ok()) {
-                               return reportStatus("session show", status);
-                           }
-                           fmt::print("{}\n", sessionJson(session).dump());
-                       }
-                       return kExitOk;
-                   }};
+    return Command{
+        sub, [=] {
+            auto stub = connect();
+            auto context = contextWithDeadline();
+            if (create->parsed()) {
+                request->set_specimen(*specimen);
+                request->set_stain(*stain);
+                request->set_magnification(*magnification);
+                request->set_pixel_size_um(*pixelSize);
+                request->set_default_thickness_um(*thickness);
+                request->set_camera_uri(*camera);
+                auto processing = processingGiven();
+                if (!processing) {
+                    return reportError("session create", processing.error());
+                }
+                *request->mutable_processing() = *processing;
+                *request->mutable_camera_settings() = *cameraSettings;
+                v1::Session session;
+                const auto status = stub->CreateSession(context.get(), *request, &session);
+                if (!status.ok()) {
+                    return reportStatus("session create", status);
+                }
+                fmt::print("{}\n", sessionJson(session).dump());
+            } else if (cameraCommand->parsed()) {
+                v1::SetCameraSettingsRequest change;
+                change.set_session_id(*id);
+                *change.mutable_settings() = *cameraSettings;
+                v1::Session session;
+                const auto status = stub->SetCameraSettings(context.get(), change, &session);
+                if (!status.ok()) {
+                    return reportStatus("session camera", status);
+                }
+                fmt::print("{}\n", sessionJson(session).dump());
+            } else if (set->parsed()) {
+                v1::SetProcessingRequest change;
+                change.set_session_id(*id);
+                auto processing = processingGiven();
+                if (!processing) {
+                    return reportError("session set", processing.error());
+                }
+                *change.mutable_processing() = *processing;
+                v1::Session session;
+                const auto status = stub->SetProcessing(context.get(), change, &session);
+                if (!status.ok()) {
+                    return reportStatus("session set", status);
+                }
+                fmt::print("{}\n", sessionJson(session).dump());
+            } else if (list->parsed()) {
+                v1::ListSessionsResponse response;
+                const auto status = stub->ListSessions(context.get(), {}, &response);
+                if (!status.ok()) {
+                    return reportStatus("session list", status);
+                }
+                for (const auto& s : response.sessions()) {
+                    fmt::print("{}\n", sessionJson(s).dump());
+                }
+            } else {
+                v1::GetSessionRequest get;
+                get.set_id(*id);
+                v1::Session session;
+                const auto status = stub->GetSession(context.get(), get, &session);
+                if (!status.ok()) {
+                    return reportStatus("session show", status);
+                }
+                fmt::print("{}\n", sessionJson(session).dump());
+            }
+            return kExitOk;
+        }};
 }
 
 Command addCaptureCommand(CLI::App& app) {

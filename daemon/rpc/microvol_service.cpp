@@ -40,6 +40,10 @@ CaptureClient MicrovolService::callerOf(const grpc::CallbackServerContext& conte
 
 namespace {
 
+CameraSettings cameraSettingsFrom(const v1::CameraSettings& c) {
+    return {c.format(), c.width(), c.height(), c.frame_rate(), c.exposure_us(), c.gain_db()};
+}
+
 ProcessingParameters processingFrom(const v1::ProcessingParameters& p) {
     ProcessingParameters out;
     out.medianSize = p.has_median() ? p.median() : out.medianSize;
@@ -83,6 +87,13 @@ void MicrovolService::describe(const SessionRecord& s, v1::Session* out) const {
     out->set_pixel_size_um(s.pixelSizeUm);
     out->set_default_thickness_um(s.defaultThicknessUm);
     out->set_camera_uri(s.cameraUri);
+    auto* settings = out->mutable_camera_settings();
+    settings->set_format(s.camera.format);
+    settings->set_width(s.camera.width);
+    settings->set_height(s.camera.height);
+    settings->set_frame_rate(s.camera.frameRate);
+    settings->set_exposure_us(s.camera.exposureUs);
+    settings->set_gain_db(s.camera.gainDb);
     out->mutable_processing()->set_median(s.processing.medianSize);
     out->mutable_processing()->set_contrast(s.processing.contrast);
     out->mutable_processing()->set_registration(s.processing.registration);
@@ -159,6 +170,7 @@ grpc::ServerUnaryReactor* MicrovolService::CreateSession(grpc::CallbackServerCon
         }
     }
     record.processing = processingFrom(request->processing());
+    record.camera = cameraSettingsFrom(request->camera_settings());
     auto created = parts_.store.createSession(record);
     if (!created) {
         return finishWith(context, toGrpcStatus(created.error()));
@@ -201,6 +213,19 @@ grpc::ServerUnaryReactor* MicrovolService::SetProcessing(grpc::CallbackServerCon
     }
     if (auto ok = parts_.sessions.rebuild(*updated); !ok) {
         return finishWith(context, toGrpcStatus(ok.error()));
+    }
+    describe(*updated, response);
+    return finishWith(context, grpc::Status::OK);
+}
+
+grpc::ServerUnaryReactor* MicrovolService::SetCameraSettings(
+    grpc::CallbackServerContext* context, const v1::SetCameraSettingsRequest* request,
+    v1::Session* response) {
+    // Stored first; the session's camera takes them at its next grab (session_cameras.h).
+    auto updated = parts_.store.setCameraSettings(request->session_id(),
+                                                  cameraSettingsFrom(request->settings()));
+    if (!updated) {
+        return finishWith(context, toGrpcStatus(updated.error()));
     }
     describe(*updated, response);
     return finishWith(context, grpc::Status::OK);

@@ -56,6 +56,9 @@ class MicrovolService final : public microvol::v1::Microvol::CallbackService {
     grpc::ServerUnaryReactor* SetProcessing(grpc::CallbackServerContext* context,
                                             const v1::SetProcessingRequest* request,
                                             v1::Session* response) override;
+    grpc::ServerUnaryReactor* SetCameraSettings(grpc::CallbackServerContext* context,
+                                                const v1::SetCameraSettingsRequest* request,
+                                                v1::Session* response) override;
     grpc::ServerUnaryReactor* ListCameras(grpc::CallbackServerContext* context,
                                           const v1::ListCamerasRequest* request,
                                           v1::ListCamerasResponse* response) override;

@@ -38,8 +38,46 @@ SessionCameras::~SessionCameras() {
     releaser.detach();
 }
 
-Result<Frame> SessionCameras::grab(std::int64_t session, const std::string& uri,
-                                   std::chrono::milliseconds timeout) {
+namespace {
+
+// The camera's configuration for a session's settings.
+Result<drivers::CameraConfig> configFor(const drivers::Camera& camera,
+                                        const CameraSettings& settings) {
+    drivers::CameraConfig config;
+    config.format = camera.info().nativeFormat;  // pixels as the source has them, unless asked
+    if (!settings.format.empty()) {
+        auto format = parsePixelFormat(settings.format);
+        if (!format) {
+            return tl::unexpected(format.error().withContext("camera settings"));
+        }
+        config.format = *format;
+    }
+    config.width = settings.width;
+    config.height = settings.height;
+    config.frameRate = settings.frameRate;
+    config.exposureUs = settings.exposureUs;
+    config.gainDb = settings.gainDb;
+    return config;
+}
+
+// Configures and starts `camera` (stopping it first when it runs).
+Status startWith(drivers::Camera& camera, const CameraSettings& settings) {
+    auto config = configFor(camera, settings);
+    if (!config) {
+        return tl::unexpected(config.error());
+    }
+    camera.stop();
+    if (auto ok = camera.configure(*config); !ok) {
+        return tl::unexpected(ok.error());
+    }
+    return camera.start();
+}
+
+}  // namespace
+
+Result<SessionCameras::Grabbed> SessionCameras::grab(std::int64_t session, const std::string& uri,
+                                                     const CameraSettings& settings,
+                                                     std::chrono::milliseconds timeout) {
     if (auto ok = checkCameraUri(uri, replayRoots_); !ok) {
         return tl::unexpected(ok.error());
     }
@@ -63,19 +101,39 @@ Result<Frame> SessionCameras::grab(std::int64_t session, const std::string& uri,
         if (!camera) {
             return tl::unexpected(camera.error());
         }
-        drivers::CameraConfig config;
-        config.format = (*camera)->info().nativeFormat;  // pixels as the source has them
-        if (auto ok = (*camera)->configure(config); !ok) {
-            return tl::unexpected(ok.error());
-        }
-        if (auto ok = (*camera)->start(); !ok) {
+        if (auto ok = startWith(**camera, settings); !ok) {
             return tl::unexpected(ok.error());
         }
         std::lock_guard swap(entry->cameraMutex);
         entry->camera = std::move(*camera);
         entry->uri = uri;
+        entry->settings = settings;
     }
-    return entry->camera->grab(timeout);
+    bool reconfigured = false;
+    if (entry->settings != settings) {
+        // New settings take effect at this grab: reconfigured in place (a camera keeps its
+        // connection and its counters), and only when the camera would run differently (a
+        // replay camera, which has no exposure to set, goes on with its files).
+        auto config = configFor(*entry->camera, settings);
+        if (!config) {
+            return tl::unexpected(config.error());
+        }
+        if (entry->camera->validate(*config) == drivers::ConfigStatus::Invalid) {
+            return fail(ErrorCode::InvalidArgument, "{}: cannot use these camera settings", uri);
+        }
+        if (!(*config == entry->camera->config())) {
+            if (auto ok = startWith(*entry->camera, settings); !ok) {
+                return tl::unexpected(ok.error());
+            }
+            reconfigured = true;
+        }
+        entry->settings = settings;
+    }
+    auto frame = entry->camera->grab(timeout);
+    if (!frame) {
+        return tl::unexpected(frame.error());
+    }
+    return Grabbed{std::move(*frame), entry->camera->config(), reconfigured};
 }
 
 std::optional<drivers::CaptureCounters> SessionCameras::counters(std::int64_t session) {

@@ -15,6 +15,7 @@
 #include <string>
 
 #include "daemon/config/path_roots.h"
+#include "daemon/store/slice_store.h"
 #include "drivers/camera.h"
 #include "pipeline/core/error.h"
 
@@ -35,9 +36,18 @@ class SessionCameras {
     SessionCameras(const SessionCameras&) = delete;
     SessionCameras& operator=(const SessionCameras&) = delete;
 
-    // Grabs one frame from the session's camera (opening and starting it when needed).
-    Result<Frame> grab(std::int64_t session, const std::string& uri,
-                       std::chrono::milliseconds timeout);
+    // A frame and the configuration the camera took it with (the settings as the driver
+    // adjusted them: what the slice records).
+    struct Grabbed {
+        Frame frame;
+        drivers::CameraConfig config;
+        bool reconfigured = false;  // restarted for new settings (its sequence starts again)
+    };
+    // Grabs one frame from the session's camera (opening and starting it when needed, and
+    // configuring it again when `settings` changed since the last grab). Errors name the URI;
+    // settings the camera cannot come near are InvalidArgument.
+    Result<Grabbed> grab(std::int64_t session, const std::string& uri,
+                         const CameraSettings& settings, std::chrono::milliseconds timeout);
     // The session's camera's counters (drivers/camera.h); nullopt while it has none open.
     std::optional<drivers::CaptureCounters> counters(std::int64_t session);
 
@@ -46,7 +56,8 @@ class SessionCameras {
     struct Entry {
         std::mutex mutex;  // held across a grab: one capture per session at a time
         std::string uri;
-        std::mutex cameraMutex;  // guards `camera` itself, for counters() during a grab
+        CameraSettings settings;  // what `camera` was configured from
+        std::mutex cameraMutex;   // guards `camera` itself, for counters() during a grab
         std::shared_ptr<drivers::Camera> camera;
     };
     std::mutex mutex_;

@@ -75,10 +75,14 @@ Result<SliceRecord> SessionCapture::grabAndCommit(const SessionRecord& session, 
     if (auto ok = validate(m); !ok) {
         return tl::unexpected(ok.error());
     }
-    auto frame = cameras_.grab(session.id, session.cameraUri, timeout);
-    if (!frame) {
-        return tl::unexpected(frame.error().withContext(fmt::format("slice {}", m.index)));
+    auto grabbed = cameras_.grab(session.id, session.cameraUri, session.camera, timeout);
+    if (!grabbed) {
+        return tl::unexpected(grabbed.error().withContext(fmt::format("slice {}", m.index)));
     }
+    const Frame* frame = &grabbed->frame;
+    // What the camera was set to for this frame, as its driver adjusted it (0: unknown).
+    m.exposureUs = grabbed->config.exposureUs;
+    m.gainDb = grabbed->config.gainDb;
     m.captureTime = std::chrono::system_clock::now();
     // The camera's own metadata where the request gave none: it knows the section better than
     // the session's default (slice_metadata.h, order of precedence).
@@ -95,8 +99,9 @@ Result<SliceRecord> SessionCapture::grabAndCommit(const SessionRecord& session, 
     }
     m.bitDepth = frame->significantBits();
     m.sequence = frame->sequence;
-    return sessions_.append(session, m, *frame, notes,
-                            [&](int index) { announceFrame(session.id, index, frame->sequence); });
+    return sessions_.append(session, m, *frame, notes, [&](int index) {
+        announceFrame(session.id, index, frame->sequence, grabbed->reconfigured);
+    });
 }
 
 void SessionCapture::noteDiscarded(std::int64_t session) {
@@ -104,12 +109,15 @@ void SessionCapture::noteDiscarded(std::int64_t session) {
     ++discarded_[session];
 }
 
-void SessionCapture::announceFrame(std::int64_t session, int index, std::uint64_t sequence) {
+void SessionCapture::announceFrame(std::int64_t session, int index, std::uint64_t sequence,
+                                   bool reconfigured) {
     std::optional<std::uint64_t> last;
     std::uint64_t discarded = 0;
     {
         std::lock_guard lock(mutex_);
-        if (const auto it = lastSequence_.find(session); it != lastSequence_.end()) {
+        // A camera reconfigured for new settings numbers its frames afresh: nothing was lost.
+        if (const auto it = lastSequence_.find(session);
+            it != lastSequence_.end() && !reconfigured) {
             last = it->second;
         }
         lastSequence_[session] = sequence;

@@ -93,7 +93,7 @@ class SessionCapture {
                                       const std::string& notes, std::chrono::milliseconds timeout);
     // The events of a grabbed frame that becomes slice `index`: "dropped" when the camera's
     // sequence skipped numbers (with the count) or restarted, then "captured".
-    void announceFrame(std::int64_t session, int index, std::uint64_t sequence);
+    void announceFrame(std::int64_t session, int index, std::uint64_t sequence, bool reconfigured);
     // A frame grabbed corrupt and discarded (already reported): not counted again in the gap.
     void noteDiscarded(std::int64_t session);
     void runContinuous(SessionRecord session, double thicknessUm, std::uint64_t count,

@@ -3,12 +3,15 @@
 #include <sqlite3.h>
 
 #include <algorithm>
+#include <cmath>
 #include <tuple>
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 #include <nlohmann/json.hpp>
 
+#include "pipeline/core/limits.h"
+#include "pipeline/core/pixel_format.h"
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/image.h"
 #include "pipeline/io/image_file.h"
@@ -88,6 +91,10 @@ constexpr const char* kMigrations[] = {
     // 7: where each slice's tissue zones came from in the live chain.
     R"sql(
     ALTER TABLE slices ADD COLUMN zones_source TEXT NOT NULL DEFAULT '';
+    )sql",
+    // 8: what the session asks of its camera, as JSON.
+    R"sql(
+    ALTER TABLE sessions ADD COLUMN camera_settings TEXT NOT NULL DEFAULT '{}';
     )sql",
 };
 static_assert(std::size(kMigrations) == SliceStore::kSchemaVersion);
@@ -240,10 +247,37 @@ ProcessingParameters processingFrom(const std::string& text) {
     return p;
 }
 
+std::string cameraSettingsJson(const CameraSettings& c) {
+    return nlohmann::json{{"format", c.format},          {"width", c.width},
+                          {"height", c.height},          {"frame_rate", c.frameRate},
+                          {"exposure_us", c.exposureUs}, {"gain_db", c.gainDb}}
+        .dump();
+}
+
+CameraSettings cameraSettingsFrom(const std::string& text) {
+    CameraSettings c;
+    const auto j = nlohmann::json::parse(text, nullptr, false);
+    if (j.is_object()) {  // written by cameraSettingsJson: each key of its type
+        c.format = j.value("format", c.format);
+        c.width = j.value("width", c.width);
+        c.height = j.value("height", c.height);
+        c.frameRate = j.value("frame_rate", c.frameRate);
+        c.exposureUs = j.value("exposure_us", c.exposureUs);
+        c.gainDb = j.value("gain_db", c.gainDb);
+    }
+    return c;
+}
+
+// The columns sessionFrom reads, in its order.
+constexpr const char* kSessionColumns =
+    "id, specimen, stain, magnification, pixel_size_um, default_thickness_um, camera_uri, "
+    "processing, camera_settings";
+
 SessionRecord sessionFrom(const Statement& s) {
-    SessionRecord r{s.integer(0), s.text(1), s.text(2), s.real(3),
-                    s.real(4),    s.real(5), s.text(6), {}};
+    SessionRecord r{s.integer(0), s.text(1), s.text(2), s.real(3), s.real(4),
+                    s.real(5),    s.text(6), {},        {}};
     r.processing = processingFrom(s.text(7));
+    r.camera = cameraSettingsFrom(s.text(8));
     return r;
 }
 
@@ -336,12 +370,17 @@ Result<SessionRecord> SliceStore::createSession(const SessionRecord& r) {
                         name, kMaxSessionTextBytes, value->size());
         }
     }
+    if (auto ok = validate(r.camera); !ok) {
+        return tl::unexpected(ok.error());
+    }
     std::lock_guard lock(mutex_);
     Statement s(db_,
                 "INSERT INTO sessions (specimen, stain, magnification, pixel_size_um, "
-                "default_thickness_um, camera_uri, processing) VALUES (?, ?, ?, ?, ?, ?, ?);");
+                "default_thickness_um, camera_uri, processing, camera_settings) "
+                "VALUES (?, ?, ?, ?, ?, ?, ?, ?);");
     s.bind(1, r.specimen).bind(2, r.stain).bind(3, r.magnification).bind(4, r.pixelSizeUm);
     s.bind(5, r.defaultThicknessUm).bind(6, r.cameraUri).bind(7, processingJson(r.processing));
+    s.bind(8, cameraSettingsJson(r.camera));
     if (s.step() != SQLITE_DONE) {
         return fail(catalogErrorCode(db_), "session: cannot store: {}", catalogMessage(db_));
     }
@@ -419,10 +458,52 @@ Result<SessionRecord> SliceStore::setProcessing(std::int64_t id,
     if (auto ok = validate(parameters); !ok) {
         return tl::unexpected(ok.error());
     }
+    return updateSessionJson(id, "processing", processingJson(parameters));
+}
+
+Status validate(const CameraSettings& c) {
+    if (!c.format.empty()) {
+        if (auto format = parsePixelFormat(c.format); !format) {
+            return tl::unexpected(format.error().withContext("camera settings"));
+        }
+    }
+    for (const auto& [value, name] : {std::pair{c.width, "width"}, std::pair{c.height, "height"}}) {
+        if (value < 0 || value > kMaxImageSide) {
+            return fail(ErrorCode::InvalidArgument,
+                        "camera settings: {} must be within 0..{} px, got {}", name, kMaxImageSide,
+                        value);
+        }
+    }
+    struct Range {
+        double value;
+        double low;
+        double high;
+        const char* what;
+    };
+    for (const Range& r : {Range{c.frameRate, 0, 1000, "frame rate must be within 0..1000 /s"},
+                           Range{c.exposureUs, 0, 60e6, "exposure must be within 0..60000000 µs"},
+                           Range{c.gainDb, -100, 100, "gain must be within -100..100 dB"}}) {
+        if (!std::isfinite(r.value) || r.value < r.low || r.value > r.high) {
+            return fail(ErrorCode::InvalidArgument, "camera settings: {}, got {}", r.what, r.value);
+        }
+    }
+    return {};
+}
+
+Result<SessionRecord> SliceStore::setCameraSettings(std::int64_t id,
+                                                    const CameraSettings& settings) {
+    if (auto ok = validate(settings); !ok) {
+        return tl::unexpected(ok.error());
+    }
+    return updateSessionJson(id, "camera_settings", cameraSettingsJson(settings));
+}
+
+Result<SessionRecord> SliceStore::updateSessionJson(std::int64_t id, const char* column,
+                                                    const std::string& json) {
     {
         std::lock_guard lock(mutex_);
-        Statement u(db_, "UPDATE sessions SET processing = ? WHERE id = ?;");
-        u.bind(1, processingJson(parameters)).bind(2, id);
+        Statement u(db_, fmt::format("UPDATE sessions SET {} = ? WHERE id = ?;", column).c_str());
+        u.bind(1, json).bind(2, id);
         if (u.step() != SQLITE_DONE) {
             return fail(catalogErrorCode(db_), "session {}: cannot update: {}", id,
                         catalogMessage(db_));
@@ -436,9 +517,7 @@ Result<SessionRecord> SliceStore::setProcessing(std::int64_t id,
 
 Result<SessionRecord> SliceStore::session(std::int64_t id) const {
     std::lock_guard lock(mutex_);
-    Statement s(db_,
-                "SELECT id, specimen, stain, magnification, pixel_size_um, default_thickness_um, "
-                "camera_uri, processing FROM sessions WHERE id = ?;");
+    Statement s(db_, fmt::format("SELECT {} FROM sessions WHERE id = ?;", kSessionColumns).c_str());
     s.bind(1, id);
     if (s.step() != SQLITE_ROW) {
         return fail(ErrorCode::NotFound, "session {}: not found", id);
@@ -448,9 +527,7 @@ Result<SessionRecord> SliceStore::session(std::int64_t id) const {
 
 Result<std::vector<SessionRecord>> SliceStore::sessions() const {
     std::lock_guard lock(mutex_);
-    Statement s(db_,
-                "SELECT id, specimen, stain, magnification, pixel_size_um, default_thickness_um, "
-                "camera_uri, processing FROM sessions ORDER BY id;");
+    Statement s(db_, fmt::format("SELECT {} FROM sessions ORDER BY id;", kSessionColumns).c_str());
     std::vector<SessionRecord> out;
     while (s.step() == SQLITE_ROW) {
         out.push_back(sessionFrom(s));

@@ -68,6 +68,22 @@ struct ProcessingParameters {
 // Errors name the parameter: "session parameters: median must be 0, 1 or odd (3..255), got 4".
 Status validate(const ProcessingParameters& parameters);
 
+// What a session asks of its camera (drivers::CameraConfig's user-facing part); 0 and "" leave
+// each to the camera.
+struct CameraSettings {
+    std::string format;  // a pixel format name (pixel_format.h); "": the camera's native one
+    int width = 0;       // 0: full size
+    int height = 0;
+    double frameRate = 0;   // frames/s
+    double exposureUs = 0;  // 0: automatic or the camera's default
+    double gainDb = 0;
+
+    bool operator==(const CameraSettings&) const = default;
+};
+
+// Errors name the setting: "camera settings: exposure must be within 0..60000000 µs, got -5".
+Status validate(const CameraSettings& settings);
+
 struct SessionRecord {
     std::int64_t id = 0;
     std::string specimen;
@@ -77,6 +93,7 @@ struct SessionRecord {
     double defaultThicknessUm = 0;  // > 0
     std::string cameraUri;
     ProcessingParameters processing;
+    CameraSettings camera;
 };
 
 // What processing found for one slice: its registration to the slice before it.
@@ -122,13 +139,15 @@ class SliceStore {
     static Result<std::unique_ptr<SliceStore>> open(const std::filesystem::path& dataDir);
     ~SliceStore();
 
-    static constexpr int kSchemaVersion = 7;
+    static constexpr int kSchemaVersion = 8;
     int schemaVersion() const;
 
     Result<SessionRecord> createSession(const SessionRecord& session);
     Result<SessionRecord> session(std::int64_t id) const;
     // Errors: NotFound, InvalidArgument (validate()).
     Result<SessionRecord> setProcessing(std::int64_t id, const ProcessingParameters& parameters);
+    // Errors: NotFound, InvalidArgument (validate()).
+    Result<SessionRecord> setCameraSettings(std::int64_t id, const CameraSettings& settings);
     Result<std::vector<SessionRecord>> sessions() const;
 
     // Validates the metadata, stores the pixels and commits the row, as one step with respect to
@@ -162,6 +181,10 @@ class SliceStore {
     Result<Frame> readSlicePixels(const SliceRecord& slice) const;
 
   private:
+    // Sets one JSON column of a session (a name from this file, never from a caller) and
+    // returns the session. Errors: NotFound, the catalog's.
+    Result<SessionRecord> updateSessionJson(std::int64_t id, const char* column,
+                                            const std::string& json);
     SliceStore(std::filesystem::path dataDir, sqlite3* db);
 
     std::filesystem::path dataDir_;

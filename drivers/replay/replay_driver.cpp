@@ -205,6 +205,12 @@ class ReplayCamera final : public Camera {
         if (config.frameRate == 0 && options_.fps > 0) {
             config.frameRate = options_.fps;
         }
+        // Files have no exposure or gain to set: what a slice records is 0, "unknown".
+        if (config.exposureUs != 0 || config.gainDb != 0) {
+            status = ConfigStatus::Adjusted;
+        }
+        config.exposureUs = 0;
+        config.gainDb = 0;
         return status;
     }
 

@@ -22,7 +22,7 @@ from selenium.webdriver.chrome.service import Service
 from selenium.webdriver.common.action_chains import ActionChains
 from selenium.webdriver.common.by import By
 from selenium.webdriver.common.keys import Keys
-from selenium.webdriver.support.ui import WebDriverWait
+from selenium.webdriver.support.ui import Select, WebDriverWait
 
 URL, OPERATOR, VIEWER, SESSION, SHOTS = sys.argv[1:6]
 WAIT = 60  # seconds any one condition may take (renders on a busy 2-core machine)
@@ -91,8 +91,18 @@ try:
     wait.until(lambda b: len(b.find_elements(By.CSS_SELECTOR, "#session-table tbody tr")) >= 1)
     shot("sessions")
 
-    # Capture: the button adds a slice to the strip and to the store.
+    # Camera settings: applied through the form, stored with the session.
     tab("capture")
+    browser.find_element(By.CSS_SELECTOR, "#camera-settings summary").click()
+    form = by_id("camera-form")
+    Select(form.find_element(By.NAME, "format")).select_by_visible_text("Mono8")
+    form.find_element(By.NAME, "gain_db").send_keys("2.5")
+    by_id("camera-apply").click()
+    wait.until(lambda b: "camera settings stored" in b.find_element(By.ID, "capture-status").text)
+    settings = api("GetSession", {"id": SESSION})["camera_settings"]
+    check(settings["format"] == "Mono8" and settings["gain_db"] == 2.5, f"settings {settings}")
+
+    # Capture: the button adds a slice to the strip and to the store.
     before = len(api("ListSlices", {"session_id": SESSION})["slices"])
     wait.until(lambda b: len(b.find_elements(By.CSS_SELECTOR, "#strip figure")) == before)
     by_id("capture-one").click()

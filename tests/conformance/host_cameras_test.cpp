@@ -8,12 +8,15 @@
 
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <thread>
 
 #include <gtest/gtest.h>
 
 #include "drivers/registry.h"
 #ifdef MICROVOL_HAVE_ARAVIS
+#include <arv.h>
+
 #include "drivers/aravis/gige_replay_server.h"
 #endif
 #include "pipeline/export/ome_tiff.h"
@@ -318,6 +321,18 @@ TEST(AravisPacketLoss, FramesAreCompleteOrFlaggedAndLossesAreCounted) {
 // daemon within 3 s, exit 0 (every control write to the vanished camera waits out Aravis'
 // retries: 12.6 s measured before the release deadline). Example failure: the unit's
 // TimeoutStopSec SIGKILLing a daemon stuck closing a camera nobody can reach.
+// A session of the daemon on the fake GigE camera.
+bool createGigESession(testing::Daemon& daemon, const v1::CameraSettings& settings,
+                       v1::Session& session) {
+    v1::CreateSessionRequest create;
+    create.set_specimen("gige");
+    create.set_pixel_size_um(4);
+    create.set_default_thickness_um(5);
+    create.set_camera_uri(FakeGigECamera::kUri);
+    *create.mutable_camera_settings() = settings;
+    return daemon.stub().CreateSession(testing::context().get(), create, &session).ok();
+}
+
 TEST(AravisShutdown, AVanishedCameraDoesNotHoldUpShutdown) {
     if (const auto reason = FakeGigECamera::unavailableReason(); !reason.empty()) {
         GTEST_SKIP() << reason;
@@ -327,13 +342,8 @@ TEST(AravisShutdown, AVanishedCameraDoesNotHoldUpShutdown) {
     testing::ScratchDir dir("microvol-gige");
     testing::Daemon daemon(dir.path());
     ASSERT_TRUE(daemon.ready());
-    v1::CreateSessionRequest create;
-    create.set_specimen("gige");
-    create.set_pixel_size_um(4);
-    create.set_default_thickness_um(5);
-    create.set_camera_uri(FakeGigECamera::kUri);
     v1::Session session;
-    ASSERT_TRUE(daemon.stub().CreateSession(testing::context().get(), create, &session).ok());
+    ASSERT_TRUE(createGigESession(daemon, {}, session));
     v1::CaptureSliceRequest capture;
     capture.set_session_id(session.id());
     v1::Slice slice;
@@ -349,6 +359,76 @@ TEST(AravisShutdown, AVanishedCameraDoesNotHoldUpShutdown) {
 }
 
 #ifdef MICROVOL_HAVE_ARAVIS
+// The exposure, gain and frame rate of one camera read by Aravis itself, not by microvol's
+// driver (its own connection, after microvold let the camera go).
+struct GigESettings {
+    double exposureUs = 0;
+    double gainDb = 0;
+};
+std::optional<GigESettings> readGigESettings(const char* address) {
+    GError* error = nullptr;
+    ArvCamera* camera = arv_camera_new(address, &error);
+    if (camera == nullptr) {
+        g_clear_error(&error);
+        return std::nullopt;
+    }
+    GigESettings settings;
+    settings.exposureUs = arv_camera_get_exposure_time(camera, &error);
+    settings.gainDb = arv_camera_get_gain(camera, &error);
+    const bool ok = error == nullptr;
+    g_clear_error(&error);
+    g_object_unref(camera);
+    return ok ? std::optional(settings) : std::nullopt;
+}
+
+// Purpose: a session's camera settings reach the real camera and each slice records what it was
+// taken with; a change applies from the next capture on. Example failure: settings stored but
+// never written to the device, or every slice recording exposure 0 (as before).
+TEST(AravisSessionSettings, ExposureAndGainReachTheCameraAndEachSlice) {
+    if (const auto reason = FakeGigECamera::unavailableReason(); !reason.empty()) {
+        GTEST_SKIP() << reason;
+    }
+    FakeGigECamera fake;
+    ASSERT_TRUE(fake.start());
+    testing::ScratchDir dir("microvol-gige-settings");
+    testing::Daemon daemon(dir.path());
+    ASSERT_TRUE(daemon.ready());
+    v1::CameraSettings settings;
+    settings.set_exposure_us(12000);
+    settings.set_gain_db(3);
+    v1::Session session;
+    ASSERT_TRUE(createGigESession(daemon, settings, session));
+    EXPECT_EQ(session.camera_settings().exposure_us(), 12000);
+    const auto capture = [&] {
+        v1::CaptureSliceRequest request;
+        request.set_session_id(session.id());
+        v1::Slice slice;
+        const auto status = daemon.stub().CaptureSlice(testing::context().get(), request, &slice);
+        EXPECT_TRUE(status.ok()) << status.error_message();
+        return slice;
+    };
+    const v1::Slice first = capture();
+    EXPECT_EQ(first.exposure_us(), 12000);
+    EXPECT_EQ(first.gain_db(), 3);
+
+    v1::SetCameraSettingsRequest change;
+    change.set_session_id(session.id());
+    change.mutable_settings()->set_exposure_us(30000);
+    change.mutable_settings()->set_gain_db(5);
+    v1::Session changed;
+    const auto set = daemon.stub().SetCameraSettings(testing::context().get(), change, &changed);
+    ASSERT_TRUE(set.ok()) << set.error_message();
+    const v1::Slice second = capture();
+    EXPECT_EQ(second.exposure_us(), 30000);
+    EXPECT_EQ(second.gain_db(), 5);
+    EXPECT_EQ(daemon.stop(), 0);
+
+    const auto onCamera = readGigESettings("127.0.0.1");
+    ASSERT_TRUE(onCamera) << "the fake camera did not answer Aravis";
+    EXPECT_NEAR(onCamera->exposureUs, 30000, 1);
+    EXPECT_NEAR(onCamera->gainDb, 5, 0.01);
+}
+
 // Purpose: real sections travel intact over the real GigE Vision protocol: a replay of the
 // DeepSlice series served by an in-process ArvGvFakeCamera, received by the aravis driver,
 // compared byte for byte with the same replay read directly. Example failure: a fill callback

@@ -16,6 +16,7 @@
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
 
 #include "microvol/v1/microvol.grpc.pb.h"
 #include "tests/support/daemon_process.h"
@@ -99,6 +100,92 @@ TEST_F(DaemonTest, SessionsSurviveARestartAndAKill) {
     ASSERT_TRUE(again.stub().ListSessions(context().get(), {}, &list).ok());
     ASSERT_EQ(list.sessions_size(), 1);
     EXPECT_EQ(list.sessions(0).specimen(), "first");
+}
+
+// A session's camera settings: validated with the rule named, stored across a restart, applied
+// from the next capture on (here the replay camera's pixel format, read back from the stored
+// TIFF by OpenCV), and exposure/gain a replay cannot set recorded as 0 (unknown), not as asked.
+TEST_F(DaemonTest, CameraSettingsAreValidatedStoredAndApplied) {
+    v1::CreateSessionRequest create;
+    create.set_specimen("settings");
+    create.set_pixel_size_um(4);
+    create.set_default_thickness_um(50);
+    create.set_camera_uri("replay:" + std::string(MICROVOL_SAMPLE_SERIES));
+    std::int64_t id = 0;
+    {
+        Daemon daemon(dir_.path());
+        ASSERT_TRUE(daemon.ready());
+        v1::Session session;
+        auto bad = create;
+        bad.mutable_camera_settings()->set_exposure_us(-5);
+        auto refused = daemon.stub().CreateSession(context().get(), bad, &session);
+        EXPECT_EQ(refused.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+        EXPECT_EQ(refused.error_message(),
+                  "camera settings: exposure must be within 0..60000000 µs, got -5");
+        bad = create;
+        bad.mutable_camera_settings()->set_format("Mono12");
+        refused = daemon.stub().CreateSession(context().get(), bad, &session);
+        EXPECT_EQ(refused.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+        EXPECT_NE(refused.error_message().find("Mono12"), std::string::npos)
+            << refused.error_message();
+        v1::ListSessionsResponse none;
+        ASSERT_TRUE(daemon.stub().ListSessions(context().get(), {}, &none).ok());
+        EXPECT_EQ(none.sessions_size(), 0);  // nothing was created
+
+        create.mutable_camera_settings()->set_format("Mono8");
+        create.mutable_camera_settings()->set_exposure_us(8000);
+        ASSERT_TRUE(daemon.stub().CreateSession(context().get(), create, &session).ok());
+        id = session.id();
+        v1::SetCameraSettingsRequest change;
+        change.set_session_id(id);
+        change.mutable_settings()->set_format("RGB8");
+        change.mutable_settings()->set_gain_db(150);
+        v1::Session changed;
+        refused = daemon.stub().SetCameraSettings(context().get(), change, &changed);
+        EXPECT_EQ(refused.error_message(),
+                  "camera settings: gain must be within -100..100 dB, got 150");
+        change.set_session_id(999);
+        change.mutable_settings()->set_gain_db(0);
+        refused = daemon.stub().SetCameraSettings(context().get(), change, &changed);
+        EXPECT_EQ(refused.error_code(), grpc::StatusCode::NOT_FOUND);
+    }
+    Daemon daemon(dir_.path());  // the settings outlive the daemon
+    ASSERT_TRUE(daemon.ready());
+    v1::GetSessionRequest get;
+    get.set_id(id);
+    v1::Session stored;
+    ASSERT_TRUE(daemon.stub().GetSession(context().get(), get, &stored).ok());
+    EXPECT_EQ(stored.camera_settings().format(), "Mono8");
+    EXPECT_EQ(stored.camera_settings().exposure_us(), 8000);
+    const auto captureChannels = [&](v1::Slice& slice) {
+        v1::CaptureSliceRequest capture;
+        capture.set_session_id(id);
+        const auto status = daemon.stub().CaptureSlice(context().get(), capture, &slice);
+        EXPECT_TRUE(status.ok()) << status.error_message();
+        v1::GetSliceRequest request;
+        request.set_session_id(id);
+        request.set_index(slice.index());
+        request.set_image(v1::GetSliceRequest::RAW);
+        v1::SliceImage image;
+        EXPECT_TRUE(daemon.stub().GetSlice(context().get(), request, &image).ok());
+        const std::string& tiff = image.image();
+        const cv::Mat pixels = cv::imdecode(
+            cv::Mat(1, static_cast<int>(tiff.size()), CV_8UC1, const_cast<char*>(tiff.data())),
+            cv::IMREAD_UNCHANGED);
+        return pixels.channels();
+    };
+    v1::Slice first;
+    EXPECT_EQ(captureChannels(first), 1);
+    EXPECT_EQ(first.exposure_us(), 0);  // a replay has no exposure to set
+    v1::SetCameraSettingsRequest change;
+    change.set_session_id(id);
+    change.mutable_settings()->set_format("RGB8");
+    v1::Session changed;
+    ASSERT_TRUE(daemon.stub().SetCameraSettings(context().get(), change, &changed).ok());
+    EXPECT_EQ(changed.camera_settings().format(), "RGB8");
+    v1::Slice second;
+    EXPECT_EQ(captureChannels(second), 3);
+    EXPECT_EQ(second.index(), first.index() + 1);
 }
 
 // The microtome workflow through the daemon: capture slices one by one from a replay camera with

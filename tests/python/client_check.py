@@ -2,10 +2,13 @@
 """Exercises clients/python against a running microvold (started by
 tests/integration/python_client_test.cpp): info, sessions, watch, render (and a refused render),
 export as OME-TIFF and PLY, and an OME-Zarr export, each checked with an independent reader;
-then the session's processing (registration rules) set, and a bad rule refused.
+then the session's processing (registration rules) set, and a bad rule refused; then every
+other RPC on a session of its own (check_every_rpc).
 
-usage: client_check.py SOCKET SESSION SLICES OUT_DIR
+usage: client_check.py SOCKET SESSION SLICES OUT_DIR CAMERA_URI
 """
+import io
+import json
 import os
 import struct
 import sys
@@ -24,23 +27,108 @@ def png_size(data):
     return width, height
 
 
+def wait_for_volume(c, session, slices):
+    """Until the session's volume holds `slices` slices (subscribed before reading the state)."""
+    events = c.watch(session)
+    assert next(events)["kind"] == "watching"
+    done = c.session(session).get("volume_slices", 0)
+    while done < slices:
+        e = next(events)
+        if e["kind"] == "volume":
+            done = e["count"]
+    events.close()
+
+
+def check_every_rpc(c, camera):
+    """Each RPC the first part does not call, through the client, with plain Python values
+    (ints as ints) and numpy arrays checked against tifffile's reading of the same bytes."""
+    assert isinstance(c.cameras(), list)
+    s = c.create_session("python series", pixel_size=4, thickness=50, camera=camera,
+                         camera_settings={"format": "Mono8"})
+    sid = s["id"]
+    assert isinstance(sid, int) and s["camera_settings"]["format"] == "Mono8", s
+    assert c.session(sid)["specimen"] == "python series"
+    assert c.set_camera(sid, format="RGB8")["camera_settings"]["format"] == "RGB8"
+
+    first = c.capture(sid, thickness=7, notes="first")
+    assert first["index"] == 0 and first["thickness_um"] == 7 and first["notes"] == "first", first
+    assert isinstance(first["capture_time_ns"], int) and isinstance(first["sequence"], int)
+    c.capture(sid)
+    raw = c.get_slice(sid, 0, image="raw")
+    assert raw["slice"]["id"] == first["id"] and isinstance(raw["image"], bytes)
+    reference = tifffile.imread(io.BytesIO(raw["image"]))  # an independent decoder
+    pixels = c.get_slice(sid, 0, image="raw", as_array=True)["image"]
+    assert pixels.shape == reference.shape and (pixels == reference).all(), pixels.shape
+    assert pixels.shape[2] == 3  # RGB8, as set
+
+    imported = c.import_slice(sid, raw["image"], thickness=9, name="again.tif")
+    assert imported["index"] == 2 and imported["thickness_um"] == 9, imported
+    updated = c.update_slice(sid, 1, thickness=8, notes="edited")
+    assert updated["thickness_um"] == 8 and updated["notes"] == "edited", updated
+    assert c.update_slice(sid, 1)["thickness_um"] == 8  # nothing given: nothing changes
+    ids = [x["id"] for x in c.slices(sid)]
+    order = [ids[1], ids[0], ids[2]]
+    assert [x["id"] for x in c.reorder_slices(sid, order)] == order
+    assert [x["id"] for x in c.reorder_slices(sid, ids)] == ids
+
+    h, w = reference.shape[:2]
+    preview = c.preview_segmentation(sid, 0, min_size=5, as_array=True)
+    assert preview["png"].shape[:2] == (h, w) and preview["threshold_suggested"], preview.keys()
+    assert isinstance(preview["objects"], int) and isinstance(preview["threshold"], int)
+    x0, x1, y0, y1 = w * 0.25, w * 0.75, h * 0.25, h * 0.75
+    square = {"type": "FeatureCollection", "features": [{
+        "type": "Feature",
+        "geometry": {"type": "Polygon",
+                     "coordinates": [[[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]]]},
+        "properties": {"classification": {"name": "region1"}}}]}
+    zoned = c.map_zones(sid, 0, geojson=json.dumps(square), as_array=True)
+    labels = zoned["labels_png"]
+    assert labels.shape[:2] == (h, w) and labels[h // 2, w // 2] == 1 and labels[0, 0] == 0
+
+    wait_for_volume(c, sid, 3)
+    registration = c.registration(sid, 1)
+    assert registration["index"] == 1 and registration["provenance"] in ("automatic", "manual")
+    tx = json.loads(registration["transform_json"])["matrix"][0][2]
+    nudged = c.set_transform(sid, 1, tx=2)
+    assert abs(json.loads(nudged["transform_json"])["matrix"][0][2] - tx - 2) < 1e-9, nudged
+    assert nudged["provenance"] == "manual"
+    blink = c.blink(sid, 1, mode="difference", as_array=True)
+    assert blink.ndim >= 2 and blink.shape[0] > 0
+    image = c.render(sid, width=64, height=48, as_array=True)
+    assert image.shape == (48, 64, 4), image.shape
+    wait_for_volume(c, sid, 3)
+    volume = c.volume_array(sid)
+    assert volume.ndim == 4 and volume.shape[1] == 3, volume.shape  # c, z = 3 slices, y, x
+
+    # Continuous capture from a notebook: started, one slice committed, stopped with a summary.
+    events = c.watch(sid)
+    assert next(events)["kind"] == "watching"
+    c.start_capture(sid, thickness=5)
+    while next(events)["kind"] != "committed":
+        pass
+    events.close()
+    summary = c.stop_capture(sid)
+    assert summary["captured"] >= 1 and isinstance(summary["captured"], int), summary
+
+
 def main():
     socket, session, slices, out = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+    camera = sys.argv[5]
     with Client(socket, client="client-check") as c:
         info = c.info()
         assert info["api_version"] == "v1", info
         assert "drebin" in info["classifiers"], info
-        assert any(int(s["id"]) == session for s in c.sessions())
+        assert any(s["id"] == session for s in c.sessions())
 
         # Subscribe first ("watching" means it stands), then read the state: no event is missed.
         events = c.watch(session)
         assert next(events)["kind"] == "watching"
-        state = next(s for s in c.sessions() if int(s["id"]) == session)
-        done = int(state.get("volume_slices", 0))
+        state = next(s for s in c.sessions() if s["id"] == session)
+        done = state.get("volume_slices", 0)
         while done < slices:
             e = next(events)
             if e["kind"] == "volume":
-                done = int(e["count"])
+                done = e["count"]
         events.close()
 
         png = c.render(session, width=200, height=120, classifier="drebin", azimuth_deg=30)
@@ -65,7 +153,7 @@ def main():
 
         store = os.path.abspath(os.path.join(out, "py.ome.zarr"))
         progress = list(c.export_zarr(session, store))
-        assert int(progress[-1]["slices"]) == slices, progress
+        assert progress[-1]["slices"] == slices, progress
         assert zarr.open_group(store, mode="r")["0"].shape[0] == slices
 
         # The registration rules of the session; a rule out of range is refused, naming it.
@@ -85,6 +173,8 @@ def main():
         chain = c.set_processing(session, segmentation={"min_size": 20}, zones={})
         assert chain["processing"]["segmentation"]["min_size"] == 20, chain
         assert "zones" in chain["processing"], chain
+
+        check_every_rpc(c, camera)
     print("ok")
 
 

@@ -24,7 +24,7 @@ namespace {
 namespace fs = std::filesystem;
 
 SessionRecord session() {
-    return {0, "mouse brain", "DAB", 20, 0.65, 5, "replay:/data", {}};
+    return {0, "mouse brain", "DAB", 20, 0.65, 5, "replay:/data", {}, {}};
 }
 
 SliceMetadata metadata(int index, int bits = 16) {

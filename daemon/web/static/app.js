@@ -181,9 +181,32 @@ async function openCapture() {
   await Promise.all([refreshSlices(), refreshStatus()]);
 }
 
+function showCameraSettings(settings = {}) {
+  const form = $('camera-form');
+  form.elements.format.value = settings.format || '';
+  for (const name of ['width', 'height', 'frame_rate', 'exposure_us', 'gain_db']) {
+    form.elements[name].value = settings[name] ? settings[name] : '';
+  }
+}
+
+async function applyCameraSettings(event) {
+  event.preventDefault();
+  const form = $('camera-form');
+  const settings = { format: form.elements.format.value };
+  for (const name of ['width', 'height', 'frame_rate', 'exposure_us', 'gain_db']) {
+    settings[name] = Number(form.elements[name].value) || 0;
+  }
+  await guarded(async () => {
+    state.session = await api('SetCameraSettings', { session_id: sessionId(), settings });
+    showCameraSettings(state.session.camera_settings);
+    $('capture-status').textContent = 'camera settings stored: the next capture uses them';
+  });
+}
+
 async function refreshStatus() {
   const s = await api('GetSession', { id: sessionId() });
   state.session = s;
+  if (!$('camera-form').contains(document.activeElement)) showCameraSettings(s.camera_settings);
   const c = s.camera || {};
   $('capture-status').textContent =
     `${s.slices_processed} processed, ${s.slices_queued} queued, ${s.slices_failed} failed · ` +
@@ -211,7 +234,9 @@ async function refreshSlices() {
     if (thumbnails.has(key)) img.src = thumbnails.get(key);
     img.alt = `slice ${slice.index}`;
     const caption = document.createElement('figcaption');
-    caption.textContent = `${slice.index} · ${slice.thickness_um} µm${slice.excluded ? ' · excluded' : ''}`;
+    caption.textContent = `${slice.index} · ${slice.thickness_um} µm` +
+      (slice.exposure_us ? ` · ${slice.exposure_us} µs` : '') + (slice.gain_db ? ` · ${slice.gain_db} dB` : '') +
+      (slice.excluded ? ' · excluded' : '');
     figure.append(img, caption);
     figures.push(figure);
   }
@@ -536,6 +561,7 @@ function wire() {
   $('session').onchange = () => { selectSession($('session').value); show(state.tab); };
   $('new-session').onsubmit = createSession;
   $('capture-one').onclick = captureOne;
+  $('camera-form').onsubmit = applyCameraSettings;
   $('seg-threshold').oninput = () => { thresholdChosen = true; $('seg-threshold-value').textContent = $('seg-threshold').value; schedulePreview(); };
   for (const id of ['seg-invert', 'seg-channel', 'seg-disk', 'seg-min']) $(id).onchange = schedulePreview;
   $('seg-index').onchange = () => { thresholdChosen = false; schedulePreview(); };
@@ -559,7 +585,7 @@ function wire() {
   $('export-tiff').onclick = () => exportVolume('ome-tiff');
   $('export-stl').onclick = () => exportVolume('stl');
   // What a viewer may not do: shown, but disabled (the daemon refuses it anyway).
-  for (const id of ['capture-one', 'seg-apply', 'zone-store', 'reg-accept']) $(id).classList.add('operator');
+  for (const id of ['capture-one', 'camera-apply', 'seg-apply', 'zone-store', 'reg-accept']) $(id).classList.add('operator');
   for (const control of document.querySelectorAll('#new-session input, #new-session button')) control.classList.add('operator');
 }
 
