@@ -71,7 +71,18 @@ Result<Frame> Camera::grab(std::chrono::milliseconds timeout) {
         return fail(ErrorCode::FailedPrecondition, "{}: cannot grab while {}", info_.uri,
                     cameraStateName(state_));
     }
-    auto frame = grabDevice(timeout);
+    return account(grabDevice(timeout), true);
+}
+
+Result<Frame> Camera::preview(std::chrono::milliseconds timeout) {
+    if (state_ != CameraState::Running) {
+        return fail(ErrorCode::FailedPrecondition, "{}: cannot preview while {}", info_.uri,
+                    cameraStateName(state_));
+    }
+    return account(previewDevice(timeout), false);
+}
+
+Result<Frame> Camera::account(Result<Frame> frame, bool kept) {
     std::lock_guard lock(countersMutex_);
     if (!frame) {
         ++counters_.errors;
@@ -80,12 +91,23 @@ Result<Frame> Camera::grab(std::chrono::milliseconds timeout) {
         }
         return frame;
     }
+    // Frames the stream lost before this one are lost whoever looks; a replay's preview (the
+    // number its next grab delivers) moves nothing back.
     if (lastSequence_ && frame->sequence > *lastSequence_ + 1) {
         counters_.sequenceGaps += frame->sequence - *lastSequence_ - 1;
     }
-    lastSequence_ = frame->sequence;
-    ++counters_.delivered;
+    if (kept || !lastSequence_ || frame->sequence > *lastSequence_) {
+        lastSequence_ = frame->sequence;
+    }
+    if (kept) {
+        ++counters_.delivered;
+    }
     return frame;
+}
+
+std::optional<std::uint64_t> Camera::lastSequence() const {
+    std::lock_guard lock(countersMutex_);
+    return lastSequence_;
 }
 
 Status Camera::trigger() {

@@ -89,6 +89,12 @@ class Camera {
     // running), DataLoss (a corrupt frame; keeps running), Unavailable (the device is gone; the
     // camera moves to Unavailable), FailedPrecondition (not running).
     Result<Frame> grab(std::chrono::milliseconds timeout);
+    // A frame for looking (focus, framing), not for keeping, with grab()'s errors: a camera
+    // streams, so it is the next frame (which a grab then no longer gets); a replay shows the
+    // file its next grab delivers without taking it. Not counted as delivered.
+    Result<Frame> preview(std::chrono::milliseconds timeout);
+    // The sequence number of the last frame grab() or preview() handed out, nullopt before one.
+    std::optional<std::uint64_t> lastSequence() const;
     // With softwareTrigger: asks for one frame. FailedPrecondition unless Running in that mode.
     Status trigger();
     CaptureCounters counters() const;
@@ -102,10 +108,16 @@ class Camera {
     virtual void stopDevice() = 0;
     virtual Result<Frame> grabDevice(std::chrono::milliseconds timeout) = 0;
     virtual Status triggerDevice() = 0;
+    // preview()'s frame; default: the next frame of the stream.
+    virtual Result<Frame> previewDevice(std::chrono::milliseconds timeout) {
+        return grabDevice(timeout);
+    }
     // Adds what only the device knows (packet statistics) to the counters; default: nothing.
     virtual void addDeviceCounters(CaptureCounters&) const {}
 
   private:
+    // Counts a frame from grabDevice (`kept`) or previewDevice, or its error.
+    Result<Frame> account(Result<Frame> frame, bool kept);
     CameraInfo info_;
     CameraState state_ = CameraState::Opened;
     CameraConfig config_;

@@ -247,6 +247,7 @@ target_link_libraries(microvol_integration_tests PRIVATE
     microvol_proto
     microvol_pipeline
     opencv_imgcodecs
+    opencv_imgproc
     nlohmann_json::nlohmann_json
     GTest::gtest_main
 )

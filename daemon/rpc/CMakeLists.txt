@@ -2,6 +2,7 @@
 # client calls).
 find_package(OpenSSL REQUIRED)  # constant-time comparison of token hashes
 add_library(microvol_rpc STATIC
+    camera_preview.cpp
     convert.cpp
     microvol_service.cpp
     newest_volume.cpp
@@ -17,6 +18,6 @@ add_library(microvol_rpc STATIC
 )
 target_link_libraries(microvol_rpc
     PUBLIC microvol_proto microvol_store microvol_session
-    PRIVATE microvol_drivers microvol_pipeline opencv_imgcodecs yaml-cpp OpenSSL::Crypto microvol_config
+    PRIVATE microvol_drivers microvol_pipeline opencv_imgcodecs opencv_imgproc yaml-cpp OpenSSL::Crypto microvol_config
 )
 microvol_set_warnings(microvol_rpc)

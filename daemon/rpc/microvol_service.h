@@ -81,6 +81,8 @@ class MicrovolService final : public microvol::v1::Microvol::CallbackService {
                                                       const v1::ExportRequest* request) override;
     grpc::ServerWriteReactor<v1::ExportZarrProgress>* ExportZarr(
         grpc::CallbackServerContext* context, const v1::ExportZarrRequest* request) override;
+    grpc::ServerWriteReactor<v1::PreviewFrame>* PreviewCamera(
+        grpc::CallbackServerContext* context, const v1::PreviewCameraRequest* request) override;
     grpc::ServerWriteReactor<v1::Event>* WatchEvents(
         grpc::CallbackServerContext* context, const v1::WatchEventsRequest* request) override;
 

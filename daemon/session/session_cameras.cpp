@@ -78,6 +78,20 @@ Status startWith(drivers::Camera& camera, const CameraSettings& settings) {
 Result<SessionCameras::Grabbed> SessionCameras::grab(std::int64_t session, const std::string& uri,
                                                      const CameraSettings& settings,
                                                      std::chrono::milliseconds timeout) {
+    return take(session, uri, settings, timeout, false);
+}
+
+Result<SessionCameras::Grabbed> SessionCameras::preview(std::int64_t session,
+                                                        const std::string& uri,
+                                                        const CameraSettings& settings,
+                                                        std::chrono::milliseconds timeout) {
+    return take(session, uri, settings, timeout, true);
+}
+
+Result<SessionCameras::Grabbed> SessionCameras::take(std::int64_t session, const std::string& uri,
+                                                     const CameraSettings& settings,
+                                                     std::chrono::milliseconds timeout,
+                                                     bool preview) {
     if (auto ok = checkCameraUri(uri, replayRoots_); !ok) {
         return tl::unexpected(ok.error());
     }
@@ -129,11 +143,13 @@ Result<SessionCameras::Grabbed> SessionCameras::grab(std::int64_t session, const
         }
         entry->settings = settings;
     }
-    auto frame = entry->camera->grab(timeout);
+    auto& camera = *entry->camera;
+    const auto previous = camera.lastSequence();
+    auto frame = preview ? camera.preview(timeout) : camera.grab(timeout);
     if (!frame) {
         return tl::unexpected(frame.error());
     }
-    return Grabbed{std::move(*frame), entry->camera->config(), reconfigured};
+    return Grabbed{std::move(*frame), camera.config(), reconfigured, previous};
 }
 
 std::optional<drivers::CaptureCounters> SessionCameras::counters(std::int64_t session) {

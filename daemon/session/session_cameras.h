@@ -42,16 +42,26 @@ class SessionCameras {
         Frame frame;
         drivers::CameraConfig config;
         bool reconfigured = false;  // restarted for new settings (its sequence starts again)
+        // The number of the frame the camera handed out before this one (a capture's or a
+        // preview's); nullopt for the first since it was opened or restarted.
+        std::optional<std::uint64_t> previous;
     };
     // Grabs one frame from the session's camera (opening and starting it when needed, and
     // configuring it again when `settings` changed since the last grab). Errors name the URI;
     // settings the camera cannot come near are InvalidArgument.
     Result<Grabbed> grab(std::int64_t session, const std::string& uri,
                          const CameraSettings& settings, std::chrono::milliseconds timeout);
+    // The same for looking, not keeping (drivers::Camera::preview): a replay's preview shows the
+    // section its next grab takes.
+    Result<Grabbed> preview(std::int64_t session, const std::string& uri,
+                            const CameraSettings& settings, std::chrono::milliseconds timeout);
     // The session's camera's counters (drivers/camera.h); nullopt while it has none open.
     std::optional<drivers::CaptureCounters> counters(std::int64_t session);
 
   private:
+    Result<Grabbed> take(std::int64_t session, const std::string& uri,
+                         const CameraSettings& settings, std::chrono::milliseconds timeout,
+                         bool preview);
     PathRoots replayRoots_;
     struct Entry {
         std::mutex mutex;  // held across a grab: one capture per session at a time

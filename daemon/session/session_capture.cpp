@@ -99,9 +99,8 @@ Result<SliceRecord> SessionCapture::grabAndCommit(const SessionRecord& session, 
     }
     m.bitDepth = frame->significantBits();
     m.sequence = frame->sequence;
-    return sessions_.append(session, m, *frame, notes, [&](int index) {
-        announceFrame(session.id, index, frame->sequence, grabbed->reconfigured);
-    });
+    return sessions_.append(session, m, *frame, notes,
+                            [&](int index) { announceFrame(session.id, index, *grabbed); });
 }
 
 void SessionCapture::noteDiscarded(std::int64_t session) {
@@ -109,20 +108,24 @@ void SessionCapture::noteDiscarded(std::int64_t session) {
     ++discarded_[session];
 }
 
-void SessionCapture::announceFrame(std::int64_t session, int index, std::uint64_t sequence,
-                                   bool reconfigured) {
-    std::optional<std::uint64_t> last;
+void SessionCapture::announceFrame(std::int64_t session, int index,
+                                   const SessionCameras::Grabbed& grabbed) {
+    const std::uint64_t sequence = grabbed.frame.sequence;
+    std::optional<std::uint64_t> lastCaptured;
     std::uint64_t discarded = 0;
     {
         std::lock_guard lock(mutex_);
         // A camera reconfigured for new settings numbers its frames afresh: nothing was lost.
         if (const auto it = lastSequence_.find(session);
-            it != lastSequence_.end() && !reconfigured) {
-            last = it->second;
+            it != lastSequence_.end() && !grabbed.reconfigured) {
+            lastCaptured = it->second;
         }
         lastSequence_[session] = sequence;
         discarded = std::exchange(discarded_[session], 0);
     }
+    // Lost frames count from the frame the camera handed out last, which a preview may have
+    // taken since the last capture; a restart shows against the last capture.
+    const auto last = grabbed.previous ? grabbed.previous : lastCaptured;
     // Frames discarded as corrupt were reported then; the rest of the gap the camera lost.
     const std::uint64_t gap = last && sequence > *last + 1 ? sequence - *last - 1 : 0;
     if (gap > discarded) {
@@ -131,13 +134,13 @@ void SessionCapture::announceFrame(std::int64_t session, int index, std::uint64_
                       fmt::format("the camera lost {} frame(s) before this one", gap - discarded));
         event.count = gap - discarded;
         events_.publish(std::move(event));
-    } else if (last && sequence <= *last) {
+    } else if (lastCaptured && sequence <= *lastCaptured) {
         // A reopened or reset camera numbers from 0 again: what it lost in between is unknown.
         events_.publish(makeEvent(
             EventKind::Dropped, session, index,
             fmt::format("the camera's frame sequence restarted ({} after {}): it was reopened or "
                         "reset, and frames lost across the restart cannot be counted",
-                        sequence, *last)));
+                        sequence, *lastCaptured)));
     }
     events_.publish(makeEvent(EventKind::Captured, session, index));
 }
@@ -163,6 +166,23 @@ Result<SliceRecord> SessionCapture::captureOne(const SessionRecord& session, dou
         event.count = 1;
         events_.publish(std::move(event));
     }
+}
+
+Result<SessionCameras::Grabbed> SessionCapture::preview(const SessionRecord& session,
+                                                        std::chrono::milliseconds timeout) {
+    if (session.cameraUri.empty()) {
+        return fail(ErrorCode::FailedPrecondition, "session {}: has no camera URI", session.id);
+    }
+    {
+        std::lock_guard lock(mutex_);
+        if (continuous_.count(session.id) != 0) {
+            return fail(ErrorCode::FailedPrecondition,
+                        "session {} is capturing continuously: every frame is a slice, none is "
+                        "left for a preview",
+                        session.id);
+        }
+    }
+    return cameras_.preview(session.id, session.cameraUri, session.camera, timeout);
 }
 
 std::optional<drivers::CaptureCounters> SessionCapture::cameraCounters(std::int64_t session) {

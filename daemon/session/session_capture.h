@@ -70,6 +70,12 @@ class SessionCapture {
                            const CaptureClient& client);
     // Stops it (waiting for the slice in hand) and says what it did. NotFound when none ran.
     Result<ContinuousSummary> stopContinuous(std::int64_t session, const CaptureClient& client);
+    // A frame of the session's camera for looking, not stored (SessionCameras::preview). No
+    // lease is needed: captures and previews take turns at the camera. Errors:
+    // FailedPrecondition (no camera URI; continuous capture runs, whose every frame is a
+    // slice), the camera's.
+    Result<SessionCameras::Grabbed> preview(const SessionRecord& session,
+                                            std::chrono::milliseconds timeout);
     // The session's camera's counters since the daemon opened it; nullopt before its first
     // capture.
     std::optional<drivers::CaptureCounters> cameraCounters(std::int64_t session);
@@ -93,7 +99,7 @@ class SessionCapture {
                                       const std::string& notes, std::chrono::milliseconds timeout);
     // The events of a grabbed frame that becomes slice `index`: "dropped" when the camera's
     // sequence skipped numbers (with the count) or restarted, then "captured".
-    void announceFrame(std::int64_t session, int index, std::uint64_t sequence, bool reconfigured);
+    void announceFrame(std::int64_t session, int index, const SessionCameras::Grabbed& grabbed);
     // A frame grabbed corrupt and discarded (already reported): not counted again in the gap.
     void noteDiscarded(std::int64_t session);
     void runContinuous(SessionRecord session, double thicknessUm, std::uint64_t count,

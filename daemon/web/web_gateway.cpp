@@ -259,7 +259,9 @@ struct WebGateway::Impl {
         const auto* method = transcoder.method(name);
         if (method == nullptr || method->client_streaming()) {
             answer(res, grpc::StatusCode::NOT_FOUND,
-                   fmt::format("microvold has no method '{}' (README \"The API\")", name));
+                   fmt::format("microvold has no method '{}' (its methods: "
+                               "proto/microvol/v1/microvol.proto)",
+                               name));
             return;
         }
         const auto caller = authenticate(req, res);

@@ -230,8 +230,10 @@ class ReplayCamera final : public Camera {
         if (disconnected_) {
             return fail(ErrorCode::Unavailable, "{}: the camera is gone; reopen it", info().uri);
         }
+        // The frame counter starts again, as a camera's does; the position in the files stays
+        // (the section under the microscope does not change when the camera is restarted, e.g.
+        // for new settings). A camera opened anew starts at the first file.
         sequence_ = 0;
-        position_ = 0;
         pendingTriggers_ = 0;
         stalled_.clear();
         started_ = Clock::now();
@@ -303,30 +305,49 @@ class ReplayCamera final : public Camera {
                                 info().uri, n, source.file.filename().string());
                 }
             }
-            auto image = pipeline::readImage(source.file, source.page);
-            if (!image) {
-                return fail(image.error().code() == ErrorCode::NotFound ? ErrorCode::Unavailable
-                                                                        : ErrorCode::DataLoss,
-                            "{}: frame {}: {}", info().uri, n, image.error().message());
-            }
-            if (image->size() != size_) {
-                return fail(ErrorCode::DataLoss, "{}: frame {} ({}) is {}x{}, the stream is {}x{}",
-                            info().uri, n, source.file.filename().string(), image->cols,
-                            image->rows, size_.width, size_.height);
-            }
-            auto frame = pipeline::toFrame(convert(*image, format_));
-            if (!frame) {
-                return tl::unexpected(frame.error());
-            }
-            frame->sequence = n;
-            frame->timestamp = std::chrono::system_clock::now();
-            frame->thicknessUm = source.thicknessUm;
-            frame->pixelSizeUm = source.pixelSizeUm;
-            return frame;
+            return frameOf(source, n);
         }
     }
 
+    // What is under the microscope: the file the next grab delivers, not taken (a capture after
+    // a preview stores the section the preview showed).
+    Result<Frame> previewDevice(std::chrono::milliseconds timeout) override {
+        if (disconnected_) {
+            return fail(ErrorCode::Unavailable, "{}: the camera is gone; reopen it", info().uri);
+        }
+        if (!options_.loop && position_ >= sources_.size()) {
+            std::this_thread::sleep_for(timeout);
+            return fail(ErrorCode::Timeout, "{}: no frame within {} ms (end of the replay)",
+                        info().uri, timeout.count());
+        }
+        return frameOf(sources_[position_ % sources_.size()], sequence_);
+    }
+
   private:
+    // Frame `n` of the stream, read from `source`.
+    Result<Frame> frameOf(const Source& source, std::uint64_t n) const {
+        auto image = pipeline::readImage(source.file, source.page);
+        if (!image) {
+            return fail(image.error().code() == ErrorCode::NotFound ? ErrorCode::Unavailable
+                                                                    : ErrorCode::DataLoss,
+                        "{}: frame {}: {}", info().uri, n, image.error().message());
+        }
+        if (image->size() != size_) {
+            return fail(ErrorCode::DataLoss, "{}: frame {} ({}) is {}x{}, the stream is {}x{}",
+                        info().uri, n, source.file.filename().string(), image->cols, image->rows,
+                        size_.width, size_.height);
+        }
+        auto frame = pipeline::toFrame(convert(*image, format_));
+        if (!frame) {
+            return tl::unexpected(frame.error());
+        }
+        frame->sequence = n;
+        frame->timestamp = std::chrono::system_clock::now();
+        frame->thicknessUm = source.thicknessUm;
+        frame->pixelSizeUm = source.pixelSizeUm;
+        return frame;
+    }
+
     std::vector<Source> sources_;
     ReplayOptions options_;
     cv::Size size_;

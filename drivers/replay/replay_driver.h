@@ -5,7 +5,10 @@
 // (its TIFF/PNG/JPEG files in natural name order), one image file, or a multi-page TIFF (each page
 // a frame). fps = 0 (default) delivers as fast as grab() is called; loop=1 starts over at the end
 // (sequence numbers keep counting), otherwise the stream ends and grab() times out like a camera
-// that is no longer triggered.
+// that is no longer triggered. A stop and start (new settings) goes on with the same file, its
+// sequence numbers from 0 again; a camera opened anew starts at the first file. preview() shows
+// the file the next grab delivers without taking it. There is no exposure or gain to set:
+// validate() adjusts both to 0.
 //
 // Fault injection, each at the frame with sequence number N (counted from 0 per start):
 //   drop@N        frame N is lost: the next delivered frame jumps a sequence number

@@ -102,6 +102,15 @@ try:
     settings = api("GetSession", {"id": SESSION})["camera_settings"]
     check(settings["format"] == "Mono8" and settings["gain_db"] == 2.5, f"settings {settings}")
 
+    # Live preview: frames arrive; a replay's preview shows the section the next capture takes.
+    by_id("preview-toggle").click()
+    wait.until(lambda b: int(b.find_element(By.ID, "preview-image").get_attribute("data-frames") or 0) >= 3)
+    check(image_src("preview-image").startswith("data:image/jpeg"), "the preview is not a JPEG")
+    previewed = int(by_id("preview-image").get_attribute("data-sequence"))
+    shot("preview")
+    by_id("preview-toggle").click()
+    check(by_id("preview-toggle").text == "Live preview", by_id("preview-toggle").text)
+
     # Capture: the button adds a slice to the strip and to the store.
     before = len(api("ListSlices", {"session_id": SESSION})["slices"])
     wait.until(lambda b: len(b.find_elements(By.CSS_SELECTOR, "#strip figure")) == before)
@@ -109,6 +118,8 @@ try:
     wait.until(lambda b: len(b.find_elements(By.CSS_SELECTOR, "#strip figure")) == before + 1)
     stored = api("ListSlices", {"session_id": SESSION})["slices"]
     check(len(stored) == before + 1, f"{len(stored)} slices stored, expected {before + 1}")
+    check(int(stored[-1]["sequence"]) == previewed,
+          f"captured frame {stored[-1]['sequence']}, the preview showed {previewed}")
     wait.until(lambda b: "committed" in by_id("events").text)  # the live event stream
     shot("capture")
 

@@ -39,7 +39,8 @@ TEST(WebUiTest, APersonCapturesSegmentsZonesRegistersAndOrbitsInChromium) {
     EXPECT_EQ(run.exitCode, 0) << run.output;
     EXPECT_NE(run.output.find("\nok"), std::string::npos) << run.output;
     std::cout << run.output;
-    for (const char* screen : {"sessions", "capture", "segment", "zones", "register", "view"}) {
+    for (const char* screen :
+         {"sessions", "preview", "capture", "segment", "zones", "register", "view"}) {
         EXPECT_TRUE(
             std::filesystem::exists(std::filesystem::path(shots) / (std::string(screen) + ".png")))
             << screen;

@@ -8,6 +8,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <fstream>
 #include <functional>
@@ -17,8 +18,10 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "microvol/v1/microvol.grpc.pb.h"
+#include "pipeline/io/file_list.h"
 #include "tests/support/daemon_process.h"
 #include "tests/support/scratch.h"
 
@@ -186,6 +189,120 @@ TEST_F(DaemonTest, CameraSettingsAreValidatedStoredAndApplied) {
     v1::Slice second;
     EXPECT_EQ(captureChannels(second), 3);
     EXPECT_EQ(second.index(), first.index() + 1);
+}
+
+// The camera, live: frames downscaled to the asked size with the camera's aspect, looking like
+// the section (compared with the file itself, resized by OpenCV here), the replay's preview
+// taking nothing (the capture after it stores the frame it showed, with no frame reported
+// lost), bad options refused with their rule, and no preview while continuous capture runs.
+TEST_F(DaemonTest, PreviewShowsTheNextSectionWithoutTakingIt) {
+    Daemon daemon(dir_.path());
+    ASSERT_TRUE(daemon.ready());
+    v1::CreateSessionRequest create;
+    create.set_specimen("preview");
+    create.set_pixel_size_um(4);
+    create.set_default_thickness_um(50);
+    create.set_camera_uri("replay:" + std::string(MICROVOL_SAMPLE_SERIES));
+    create.mutable_camera_settings()->set_format("Mono8");
+    v1::Session session;
+    ASSERT_TRUE(daemon.stub().CreateSession(context().get(), create, &session).ok());
+
+    v1::PreviewCameraRequest request;
+    request.set_session_id(session.id());
+    request.set_max_side(128);
+    request.set_frame_rate(30);
+    std::vector<v1::PreviewFrame> frames;
+    {
+        grpc::ClientContext c;
+        c.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
+        auto stream = daemon.stub().PreviewCamera(&c, request);
+        v1::PreviewFrame frame;
+        while (frames.size() < 3 && stream->Read(&frame)) {
+            frames.push_back(frame);
+        }
+        c.TryCancel();
+        (void)stream->Finish();
+    }
+    ASSERT_EQ(frames.size(), 3u);
+    // The first file of the series, in the replay's (natural) order, in gray.
+    std::vector<fs::path> files;
+    for (const auto& entry : fs::directory_iterator(MICROVOL_SAMPLE_SERIES)) {
+        if (entry.path().extension() != ".json") {
+            files.push_back(entry.path());
+        }
+    }
+    std::sort(files.begin(), files.end(), [](const fs::path& a, const fs::path& b) {
+        return pipeline::naturalLess(a.filename().string(), b.filename().string());
+    });
+    const cv::Mat section = cv::imread(files.front().string(), cv::IMREAD_GRAYSCALE);
+    ASSERT_FALSE(section.empty());
+    for (const auto& frame : frames) {
+        EXPECT_EQ(frame.sequence(), frames.front().sequence());  // nothing was taken
+        EXPECT_EQ(frame.camera_width(), section.cols);
+        EXPECT_EQ(frame.camera_height(), section.rows);
+        const cv::Mat jpeg = cv::imdecode(cv::Mat(1, static_cast<int>(frame.jpeg().size()), CV_8UC1,
+                                                  const_cast<char*>(frame.jpeg().data())),
+                                          cv::IMREAD_UNCHANGED);
+        ASSERT_FALSE(jpeg.empty());
+        EXPECT_EQ(std::max(jpeg.cols, jpeg.rows), 128);
+        EXPECT_EQ(jpeg.cols, frame.width());
+        EXPECT_NEAR(static_cast<double>(jpeg.cols) / jpeg.rows,
+                    static_cast<double>(section.cols) / section.rows, 0.02);
+        cv::Mat expected;
+        cv::resize(section, expected, jpeg.size(), 0, 0, cv::INTER_AREA);
+        EXPECT_LT(cv::norm(jpeg, expected, cv::NORM_L1) / static_cast<double>(jpeg.total()), 6.0)
+            << "the preview does not look like the section";
+    }
+
+    // Subscribed first, so the capture's events are all seen.
+    grpc::ClientContext watching;
+    watching.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
+    v1::WatchEventsRequest watch;
+    watch.set_session_id(session.id());
+    auto events = daemon.stub().WatchEvents(&watching, watch);
+    v1::Event event;
+    ASSERT_TRUE(events->Read(&event));
+    ASSERT_EQ(event.kind(), "watching");
+    v1::CaptureSliceRequest capture;
+    capture.set_session_id(session.id());
+    v1::Slice slice;
+    ASSERT_TRUE(daemon.stub().CaptureSlice(context().get(), capture, &slice).ok());
+    EXPECT_EQ(slice.sequence(), frames.front().sequence());
+    bool dropped = false;
+    while (events->Read(&event) && event.kind() != "captured") {
+        dropped = dropped || event.kind() == "dropped";
+    }
+    EXPECT_EQ(event.kind(), "captured");
+    EXPECT_FALSE(dropped) << "a preview counted as a lost frame";
+    watching.TryCancel();
+    (void)events->Finish();
+
+    const auto refusal = [&](const v1::PreviewCameraRequest& bad) {
+        grpc::ClientContext c;
+        c.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
+        auto stream = daemon.stub().PreviewCamera(&c, bad);
+        v1::PreviewFrame frame;
+        while (stream->Read(&frame)) {
+        }
+        return stream->Finish();
+    };
+    auto tiny = request;
+    tiny.set_max_side(5);
+    const auto refused = refusal(tiny);
+    EXPECT_EQ(refused.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_EQ(refused.error_message(), "preview: max_side must be within 16..4096 px, got 5");
+    v1::StartCaptureRequest start;
+    start.set_session_id(session.id());
+    v1::Session running;
+    ASSERT_TRUE(daemon.stub().StartCapture(context().get(), start, &running).ok());
+    const auto busy = refusal(request);
+    EXPECT_EQ(busy.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+    EXPECT_NE(busy.error_message().find("capturing continuously"), std::string::npos)
+        << busy.error_message();
+    v1::StopCaptureRequest stop;
+    stop.set_session_id(session.id());
+    v1::CaptureSummary summary;
+    EXPECT_TRUE(daemon.stub().StopCapture(context().get(), stop, &summary).ok());
 }
 
 // The microtome workflow through the daemon: capture slices one by one from a replay camera with

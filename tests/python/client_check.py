@@ -50,7 +50,12 @@ def check_every_rpc(c, camera):
     assert c.session(sid)["specimen"] == "python series"
     assert c.set_camera(sid, format="RGB8")["camera_settings"]["format"] == "RGB8"
 
+    frames = c.preview(sid, max_side=200, as_array=True)
+    look = next(frames)
+    frames.close()
+    assert max(look["jpeg"].shape[:2]) == 200 and look["camera_width"] > 200, look["jpeg"].shape
     first = c.capture(sid, thickness=7, notes="first")
+    assert first["sequence"] == look["sequence"]  # the replay's preview showed this section
     assert first["index"] == 0 and first["thickness_um"] == 7 and first["notes"] == "first", first
     assert isinstance(first["capture_time_ns"], int) and isinstance(first["sequence"], int)
     c.capture(sid)

@@ -192,6 +192,24 @@ class Client:
         return to_python(self._call("StopCapture", v1.StopCaptureRequest(session_id=session),
                                     timeout=timeout))
 
+    def preview(self, session, max_side=0, frame_rate=0, quality=0, as_array=False):
+        """Yields live frames of the session's camera, not stored (dicts with jpeg — or an
+        array with as_array=True — width, height, camera_width, camera_height, sequence,
+        time_ns, exposure_us, gain_db); max_side 0 = 640 px, frame_rate 0 = 5 /s. Stop
+        iterating to end it. A replay camera's preview shows the section its next capture
+        stores."""
+        request = v1.PreviewCameraRequest(session_id=session, max_side=max_side,
+                                          frame_rate=frame_rate, quality=quality)
+        stream = self._stub.PreviewCamera(request, metadata=self._metadata)
+        try:
+            for frame in stream:
+                reply = to_python(frame)
+                if as_array:
+                    reply["jpeg"] = _decode(reply["jpeg"])
+                yield reply
+        finally:
+            stream.cancel()
+
     def import_slice(self, session, image, thickness=0, notes="", name=None):
         """Stores an image file (a path, or its bytes) as the session's next slice."""
         if isinstance(image, (str, os.PathLike)):

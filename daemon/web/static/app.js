@@ -94,6 +94,7 @@ async function login(event) {
 }
 
 function show(tab) {
+  if (tab !== 'capture') stopPreview();
   state.tab = tab;
   for (const section of document.querySelectorAll('main > section')) section.hidden = section.id !== tab;
   for (const b of document.querySelectorAll('#tabs button')) b.classList.toggle('active', b.dataset.tab === tab);
@@ -252,6 +253,40 @@ async function captureOne() {
     $('capture-status').textContent = `captured slice ${slice.index} (${slice.thickness_um} µm)`;
     await refreshSlices();
   });
+}
+
+// The camera, live: downscaled JPEG frames, not stored (PreviewCamera), until toggled off or the
+// screen changes.
+let preview = null;  // its AbortController while it runs
+
+function togglePreview() {
+  if (preview) { stopPreview(); return; }
+  preview = new AbortController();
+  const signal = preview.signal;
+  const started = performance.now();
+  let frames = 0;
+  $('preview').hidden = false;
+  $('preview-toggle').textContent = 'Stop preview';
+  stream('PreviewCamera', { session_id: sessionId(), max_side: 640, frame_rate: 10 }, (frame) => {
+    frames += 1;
+    const img = $('preview-image');
+    img.src = `data:image/jpeg;base64,${frame.jpeg}`;
+    img.dataset.frames = frames;
+    img.dataset.sequence = frame.sequence;
+    const fps = (frames * 1000) / (performance.now() - started);
+    $('preview-info').textContent = `frame ${frame.sequence} · ${frame.camera_width}×${frame.camera_height}` +
+      (frame.exposure_us ? ` · ${frame.exposure_us} µs` : '') + (frame.gain_db ? ` · ${frame.gain_db} dB` : '') +
+      ` · ${fps.toFixed(1)} frames/s`;
+  }, signal)
+    .then((status) => { if (status.code !== 'OK' && status.code !== 'CANCELLED') showError(new Error(status.message)); })
+    .catch((e) => { if (e.name !== 'AbortError') showError(e); })
+    .finally(() => { if (preview && preview.signal === signal) stopPreview(); });
+}
+
+function stopPreview() {
+  if (preview) preview.abort();
+  preview = null;
+  $('preview-toggle').textContent = 'Live preview';
 }
 
 // ---- segmentation ------------------------------------------------------------------------------
@@ -558,10 +593,11 @@ function wire() {
   $('login-form').onsubmit = login;
   $('logout').onclick = async () => { await fetch('/api/logout', { method: 'POST' }); location.reload(); };
   for (const b of document.querySelectorAll('#tabs button')) b.onclick = () => show(b.dataset.tab);
-  $('session').onchange = () => { selectSession($('session').value); show(state.tab); };
+  $('session').onchange = () => { stopPreview(); selectSession($('session').value); show(state.tab); };
   $('new-session').onsubmit = createSession;
   $('capture-one').onclick = captureOne;
   $('camera-form').onsubmit = applyCameraSettings;
+  $('preview-toggle').onclick = togglePreview;
   $('seg-threshold').oninput = () => { thresholdChosen = true; $('seg-threshold-value').textContent = $('seg-threshold').value; schedulePreview(); };
   for (const id of ['seg-invert', 'seg-channel', 'seg-disk', 'seg-min']) $(id).onchange = schedulePreview;
   $('seg-index').onchange = () => { thresholdChosen = false; schedulePreview(); };
@@ -585,7 +621,9 @@ function wire() {
   $('export-tiff').onclick = () => exportVolume('ome-tiff');
   $('export-stl').onclick = () => exportVolume('stl');
   // What a viewer may not do: shown, but disabled (the daemon refuses it anyway).
-  for (const id of ['capture-one', 'camera-apply', 'seg-apply', 'zone-store', 'reg-accept']) $(id).classList.add('operator');
+  for (const id of ['capture-one', 'preview-toggle', 'camera-apply', 'seg-apply', 'zone-store', 'reg-accept']) {
+    $(id).classList.add('operator');
+  }
   for (const control of document.querySelectorAll('#new-session input, #new-session button')) control.classList.add('operator');
 }
 
