@@ -24,6 +24,10 @@ using Clock = std::chrono::steady_clock;
 using nlohmann::json;
 
 constexpr const char* kCookie = "microvol_session";
+// The API's JSON. With its charset named, cpp-httplib leaves it uncompressed whatever the browser
+// accepts: brotli at httplib's setting took 260 ms for one 512x512 render's 220 KB, ten times
+// the render (measured with Chromium's Accept-Encoding), for a reply that is mostly base64 PNG.
+constexpr const char* kJsonType = "application/json; charset=utf-8";
 constexpr const char* kCsrfHeader = "X-Microvol-Csrf";
 constexpr auto kLoginIdle = std::chrono::hours(12);  // a login unused this long is forgotten
 constexpr std::size_t kMaxLogins = 1024;             // the oldest goes beyond this
@@ -143,7 +147,7 @@ std::string statusJson(grpc::StatusCode code, const std::string& message) {
 
 void answer(httplib::Response& res, grpc::StatusCode code, const std::string& message) {
     res.status = httpStatus(code);
-    res.set_content(statusJson(code, message), "application/json");
+    res.set_content(statusJson(code, message), kJsonType);
 }
 
 std::optional<std::string> cookieValue(const httplib::Request& req, std::string_view name) {
@@ -244,7 +248,7 @@ struct WebGateway::Impl {
         const std::string id = logins.add(caller);
         res.set_header("Set-Cookie", fmt::format("{}={}; Path=/; HttpOnly; SameSite=Strict{}",
                                                  kCookie, id, tls ? "; Secure" : ""));
-        res.set_content(whoami(caller), "application/json");
+        res.set_content(whoami(caller), kJsonType);
     }
 
     static std::string whoami(const Caller& caller) {
@@ -288,7 +292,7 @@ struct WebGateway::Impl {
                 answer(res, status.error_code(), status.error_message());
                 return;
             }
-            res.set_content(reply, "application/json");
+            res.set_content(reply, kJsonType);
             return;
         }
         // A stream: the call runs while the response is written, and ends when the browser goes.
@@ -384,14 +388,14 @@ struct WebGateway::Impl {
                 answer(res, grpc::StatusCode::UNAUTHENTICATED, "not logged in");
                 return;
             }
-            res.set_content(whoami(*caller), "application/json");
+            res.set_content(whoami(*caller), kJsonType);
         });
         s.Post("/api/logout", [this](const httplib::Request& req, httplib::Response& res) {
             if (const auto id = cookieValue(req, kCookie)) {
                 logins.remove(*id);
             }
             res.set_header("Set-Cookie", fmt::format("{}=; Path=/; Max-Age=0", kCookie));
-            res.set_content("{}", "application/json");
+            res.set_content("{}", kJsonType);
         });
         if (options.zarrRoots != nullptr) {
             s.Options(R"(/zarr/.*)", [](const httplib::Request&, httplib::Response& res) {

@@ -101,6 +101,15 @@ TEST_F(WebGatewayTest, JsonReachesTheSameMethodsAsGrpc) {
     render.mutable_parameters()->set_azimuth_deg(40);
     v1::RenderResponse grpcRender;
     ASSERT_TRUE(web_.daemon().stub().Render(testing::context().get(), render, &grpcRender).ok());
+    // Not compressed for a browser that accepts it (brotli cost ten renders: bench/README.md).
+    auto accepting = bearer(WebDaemon::kOperatorToken);
+    accepting.emplace("Accept-Encoding", "gzip, deflate, br");
+    auto plain =
+        post("Render", {{"session_id", web_.session()}, {"parameters", parameters}}, accepting);
+    ASSERT_TRUE(plain);
+    EXPECT_EQ(plain->status, 200);
+    EXPECT_FALSE(plain->has_header("Content-Encoding"))
+        << plain->get_header_value("Content-Encoding");
     v1::RenderResponse webRender;  // the JSON read by protobuf itself
     ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(rendered->body, &webRender).ok());
     EXPECT_EQ(webRender.png(), grpcRender.png());

@@ -4,6 +4,12 @@
 
 const $ = (id) => document.getElementById(id);
 const state = { csrf: '', role: '', session: null, sessions: [], slices: [], tab: 'sessions' };
+// Timings of what the page shows, for bench/web_view_bench.py (the last 1000 of each, ms): a
+// render's request to its image shown (previews while dragging, full ones), and a camera preview
+// frame's capture to its arrival here.
+const stats = { previewRenderMs: [], fullRenderMs: [], previewLatencyMs: [] };
+window.microvolStats = stats;
+const note = (list, ms) => { list.push(ms); if (list.length > 1000) list.shift(); };
 
 // ---- the API ---------------------------------------------------------------------------------
 
@@ -269,6 +275,7 @@ function togglePreview() {
   $('preview-toggle').textContent = 'Stop preview';
   stream('PreviewCamera', { session_id: sessionId(), max_side: 640, frame_rate: 10 }, (frame) => {
     frames += 1;
+    note(stats.previewLatencyMs, Date.now() - Number(frame.time_ns) / 1e6);
     const img = $('preview-image');
     img.src = `data:image/jpeg;base64,${frame.jpeg}`;
     img.dataset.frames = frames;
@@ -534,6 +541,8 @@ async function renderNext() {
     const reply = await api('Render', { session_id: sessionId(), parameters });
     const img = $('view-image');
     img.src = png(reply.png);
+    await img.decode().catch(() => {});  // shown, not only received
+    note(parameters.preview ? stats.previewRenderMs : stats.fullRenderMs, performance.now() - started);
     img.dataset.azimuth = parameters.azimuth_deg;
     img.dataset.frames = Number(img.dataset.frames || 0) + 1;
     $('view-info').textContent = `volume v${reply.volume_version} · ${parameters.preview ? 'preview' : 'full'} ` +
