@@ -198,6 +198,20 @@ try:
     check(frames >= 2, f"{frames} frames during the drag")
     print(f"view: {frames} frames in {elapsed:.2f} s during a 100 px drag "
           f"({frames / elapsed:.1f} fps)")
+    # The classifier's parameters: the sliders start at the fitted classifier; moving one
+    # renders with it (the daemon reports the classifier it used).
+    fitted = json.loads(image.get_attribute("data-classifier"))["density"]
+    check(by_id("view-fitted").text == "fitted to the volume", by_id("view-fitted").text)
+    check(float(by_id("p-density_l_sup").get_attribute("value")) == round(fitted["l_sup"]),
+          f"slider {by_id('p-density_l_sup').get_attribute('value')}, fitted {fitted['l_sup']}")
+    by_id("p-density_l_sup").send_keys(*([Keys.ARROW_RIGHT] * 20))
+    wanted = round(fitted["l_sup"]) + 20
+    wait.until(lambda b: "full" in by_id("view-info").text
+               and json.loads(by_id("view-image").get_attribute("data-classifier"))["density"]["l_sup"] == wanted)
+    check(by_id("view-fitted").text == "as set", by_id("view-fitted").text)
+    used = json.loads(image.get_attribute("data-classifier"))["density"]
+    check(all(used[k] == fitted[k] for k in fitted if k != "l_sup"),
+          f"what the slider did not move is not as fitted: {used} vs {fitted}")
     shot("view")
     browser.execute_script("fetch('/api/logout', {method: 'POST'})")
 

@@ -515,14 +515,58 @@ async function toggleBlink() {
 
 // ---- the 3D view -------------------------------------------------------------------------------
 
-const view = { azimuth: 30, elevation: 20, zoom: 1, dragging: null, busy: false, wanted: null };
+// custom: {classifier_json} once the user moved a classifier slider; none: the daemon fits the
+// classifier to the volume and says what it chose.
+const view = { azimuth: 30, elevation: 20, zoom: 1, dragging: null, busy: false, wanted: null, custom: {} };
 
 function renderParameters(preview) {
-  return {
+  const p = {
     width: 512, height: 512, azimuth_deg: view.azimuth, elevation_deg: view.elevation, zoom: view.zoom,
-    classifier: $('view-classifier').value, colour: $('view-colour').value,
-    shading: $('view-shading').checked, attenuation: $('view-attenuation').checked, preview,
+    colour: $('view-colour').value, shading: $('view-shading').checked,
+    attenuation: $('view-attenuation').checked, preview, ...view.custom,
   };
+  if (!p.classifier_json) p.classifier = $('view-classifier').value;  // the daemon takes one of them
+  return p;
+}
+
+// The sliders show the classifier in use (the daemon's reply says which: the fitted one until
+// the user moves a slider). A moved slider changes that classifier and sends all of it as
+// classifier_json, so what the sliders do not show (colours, the exponent) stays as fitted.
+const sliders = {
+  density_l_inf: ['density', 'l_inf'], density_l: ['density', 'l'], density_l_sup: ['density', 'l_sup'],
+  opacity_scale: ['density', 'opacity_scale'],
+  iso_value: ['surface', 'value'], iso_width: ['surface', 'width'], iso_opacity: ['surface', 'opacity'],
+};
+
+function sliderTarget(classifier, [group, key]) {
+  if (group === 'surface') return classifier.levoy && classifier.levoy.surfaces && classifier.levoy.surfaces[0];
+  return classifier[group];
+}
+
+function showClassifier(json, fitted) {
+  view.classifier = JSON.parse(json);
+  for (const [name, path] of Object.entries(sliders)) {
+    const target = sliderTarget(view.classifier, path);
+    if (target && target[path[1]] !== undefined) $(`p-${name}`).value = target[path[1]];
+  }
+  $('view-fitted').textContent = fitted ? 'fitted to the volume' : 'as set';
+}
+
+function showClassifierParameters() {
+  for (const span of document.querySelectorAll('.classifier-parameters')) {
+    span.hidden = span.dataset.classifier !== $('view-classifier').value;
+  }
+}
+
+function moveParameter(input) {
+  const path = sliders[input.id.slice(2)];
+  const target = view.classifier && sliderTarget(view.classifier, path);
+  if (!target) return;
+  target[path[1]] = Number(input.value);
+  view.custom = { classifier_json: JSON.stringify(view.classifier) };
+  render(true);
+  clearTimeout(view.parameterTimer);
+  view.parameterTimer = setTimeout(() => render(false), 300);
 }
 
 // One render in flight at a time; while one runs, only the newest wish is kept.
@@ -544,6 +588,8 @@ async function renderNext() {
     await img.decode().catch(() => {});  // shown, not only received
     note(parameters.preview ? stats.previewRenderMs : stats.fullRenderMs, performance.now() - started);
     img.dataset.azimuth = parameters.azimuth_deg;
+    img.dataset.classifier = reply.classifier_json;
+    showClassifier(reply.classifier_json, reply.classifier_fitted);
     img.dataset.frames = Number(img.dataset.frames || 0) + 1;
     $('view-info').textContent = `volume v${reply.volume_version} · ${parameters.preview ? 'preview' : 'full'} ` +
       `${reply.width}×${reply.height} in ${reply.render_ms.toFixed(0)} ms (${(performance.now() - started).toFixed(0)} ms round trip) · ` +
@@ -626,7 +672,10 @@ function wire() {
   img.onpointerup = endDrag;
   img.onpointercancel = endDrag;
   img.addEventListener('wheel', zoom, { passive: false });
-  for (const id of ['view-classifier', 'view-colour', 'view-shading', 'view-attenuation']) $(id).onchange = () => render(false);
+  for (const id of ['view-colour', 'view-shading', 'view-attenuation']) $(id).onchange = () => render(false);
+  $('view-classifier').onchange = () => { view.custom = {}; showClassifierParameters(); render(false); };
+  for (const input of document.querySelectorAll('#view-parameters input')) input.oninput = () => moveParameter(input);
+  $('view-fit').onclick = () => { view.custom = {}; render(false); };
   $('export-tiff').onclick = () => exportVolume('ome-tiff');
   $('export-stl').onclick = () => exportVolume('stl');
   // What a viewer may not do: shown, but disabled (the daemon refuses it anyway).
