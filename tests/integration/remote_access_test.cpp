@@ -33,17 +33,7 @@ class RemoteAccessTest : public ::testing::Test {
             GTEST_SKIP() << "the openssl tool is not installed (scripts/setup.sh installs it)";
         }
         const std::string d = dir_.path().string();
-        // A CA and a server certificate for 127.0.0.1 (and localhost) signed by it; clients use
-        // the address, as a minimal system may not resolve "localhost" through DNS.
-        const auto made = testing::runCommand(
-            "cd " + d +
-            " && openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes "
-            "-keyout ca.key -out ca.pem -days 2 -subj /CN=microvol-test-ca"
-            " && openssl req -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes "
-            "-keyout server.key -out server.csr -subj /CN=localhost"
-            " && printf 'subjectAltName=DNS:localhost,IP:127.0.0.1' > san.cnf"
-            " && openssl x509 -req -in server.csr -CA ca.pem -CAkey ca.key -CAcreateserial "
-            "-out server.pem -days 2 -extfile san.cnf");
+        const auto made = testing::makeTestCertificates(d);
         ASSERT_EQ(made.exitCode, 0) << made.output;
         std::ofstream(dir_.path() / "tokens.yaml")
             << "tokens:\n"

@@ -339,6 +339,50 @@ TEST_F(WebGatewayTest, StreamsArriveAsServerSentEventsAndEndAtShutdown) {
         << received.substr(received.size() > 300 ? received.size() - 300 : 0);
 }
 
+// From other machines only over TLS: with tls_cert/tls_key the page and the API are HTTPS (a
+// certificate made here by the openssl tool), the login cookie is Secure, and plain HTTP on
+// that port gets no answer.
+TEST(WebGatewayTlsTest, HttpsWithTheDaemonsCertificateAndSecureCookies) {
+    if (testing::runCommand("openssl version").exitCode != 0) {
+        GTEST_SKIP() << "the openssl tool is not installed (scripts/setup.sh installs it)";
+    }
+    testing::ScratchDir dir("microvol-web-tls");
+    const std::string d = dir.path().string();
+    const auto made = testing::makeTestCertificates(d);
+    ASSERT_EQ(made.exitCode, 0) << made.output;
+    const int port = testing::freePort();
+    std::ofstream(dir.path() / "tokens.yaml")
+        << "tokens:\n"
+        << testing::tokenEntry("bench", "operator", WebDaemon::kOperatorToken);
+    std::ofstream(dir.path() / "microvold.yaml")
+        << "web_listen: 127.0.0.1:" << port << "\ntls_cert: " << d << "/server.pem\ntls_key: " << d
+        << "/server.key\ntoken_file: " << d << "/tokens.yaml\n";
+    testing::Daemon daemon(dir.path() / "data", dir.path() / "microvold.yaml");
+    ASSERT_TRUE(daemon.ready());
+
+    httplib::SSLClient https("127.0.0.1", port);
+    https.set_ca_cert_path((dir.path() / "ca.pem").c_str());
+    https.enable_server_certificate_verification(true);
+    auto page = https.Get("/");
+    ASSERT_TRUE(page) << httplib::to_string(page.error());
+    EXPECT_EQ(page->status, 200);
+    auto login = https.Post("/api/login", json{{"token", WebDaemon::kOperatorToken}}.dump(), kJson);
+    ASSERT_TRUE(login);
+    ASSERT_EQ(login->status, 200);
+    EXPECT_NE(login->get_header_value("Set-Cookie").find("; Secure"), std::string::npos)
+        << login->get_header_value("Set-Cookie");
+    auto info = https.Post("/api/v1/GetServerInfo",
+                           {{"Authorization", std::string("Bearer ") + WebDaemon::kOperatorToken}},
+                           "{}", kJson);
+    ASSERT_TRUE(info);
+    EXPECT_EQ(json::parse(info->body)["api_version"], "v1");
+
+    httplib::Client plain("127.0.0.1", port);
+    plain.set_read_timeout(5);
+    auto refused = plain.Get("/");
+    EXPECT_TRUE(!refused || refused->status != 200);  // a TLS port answers no plain request
+}
+
 // An ExportZarr store written through the gateway, then read back through /zarr/.
 class WebZarrTest : public WebGatewayTest {
   protected:

@@ -26,6 +26,21 @@ inline int freePort() {
     return ntohs(address.sin_port);
 }
 
+// A CA (ca.pem) and a server certificate for 127.0.0.1 and localhost signed by it (server.pem,
+// server.key) in `dir`, made by the openssl tool; clients use the address, as a minimal system
+// may not resolve "localhost". The tool's exit status and output.
+inline CommandResult makeTestCertificates(const std::string& dir) {
+    return runCommand(
+        "cd " + dir +
+        " && openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes "
+        "-keyout ca.key -out ca.pem -days 2 -subj /CN=microvol-test-ca"
+        " && openssl req -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes "
+        "-keyout server.key -out server.csr -subj /CN=localhost"
+        " && printf 'subjectAltName=DNS:localhost,IP:127.0.0.1' > san.cnf"
+        " && openssl x509 -req -in server.csr -CA ca.pem -CAkey ca.key -CAcreateserial "
+        "-out server.pem -days 2 -extfile san.cnf");
+}
+
 // One entry of a token file (daemon/config/token_file.h), indented for under "tokens:".
 inline std::string tokenEntry(const std::string& name, const std::string& role,
                               const std::string& token) {
