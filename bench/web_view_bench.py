@@ -8,25 +8,23 @@ usage: web_view_bench.py URL TOKEN SESSION [DRAG_SECONDS]
 """
 
 import json
+import os
 import statistics
 import sys
 import time
 
-from selenium import webdriver
-from selenium.webdriver.chrome.service import Service
 from selenium.webdriver.common.action_chains import ActionChains
 from selenium.webdriver.common.by import By
 from selenium.webdriver.common.keys import Keys
 from selenium.webdriver.support.ui import WebDriverWait
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests", "browser"))
+from chromium import close, headless_chromium  # noqa: E402
+
 url, token, session = sys.argv[1:4]
 drag_seconds = float(sys.argv[4]) if len(sys.argv) > 4 else 4.0
 
-options = webdriver.ChromeOptions()
-for flag in ("--headless=new", "--no-sandbox", "--disable-dev-shm-usage", "--disable-gpu",
-             "--window-size=1400,1000"):
-    options.add_argument(flag)
-browser = webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=options)
+browser = headless_chromium()
 wait = WebDriverWait(browser, 120)
 by_id = lambda name: browser.find_element(By.ID, name)
 
@@ -84,4 +82,4 @@ try:
         "preview_latency_ms_p90": round(percentile(latencies, 0.9), 1),
     }))
 finally:
-    browser.quit()
+    close(browser)

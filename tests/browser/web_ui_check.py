@@ -17,12 +17,12 @@ import time
 import urllib.error
 import urllib.request
 
-from selenium import webdriver
-from selenium.webdriver.chrome.service import Service
 from selenium.webdriver.common.action_chains import ActionChains
 from selenium.webdriver.common.by import By
 from selenium.webdriver.common.keys import Keys
 from selenium.webdriver.support.ui import Select, WebDriverWait
+
+from chromium import close, headless_chromium
 
 URL, OPERATOR, VIEWER, SESSION, SHOTS = sys.argv[1:6]
 WAIT = 60  # seconds any one condition may take (renders on a busy 2-core machine)
@@ -49,11 +49,7 @@ def check(condition, message):
         raise AssertionError(message)
 
 
-options = webdriver.ChromeOptions()
-for flag in ("--headless=new", "--no-sandbox", "--disable-dev-shm-usage", "--disable-gpu",
-             "--window-size=1400,1000"):
-    options.add_argument(flag)
-browser = webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=options)
+browser = headless_chromium()
 wait = WebDriverWait(browser, WAIT)
 by_id = lambda name: browser.find_element(By.ID, name)
 
@@ -235,4 +231,4 @@ try:
     check(count == len(stored), f"a viewer's refused capture changed the slices: {count}")
     print("ok")
 finally:
-    browser.quit()
+    close(browser)
