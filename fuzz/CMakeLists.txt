@@ -4,6 +4,9 @@
 # libFuzzer's main. CTest (label fuzz) runs each for MICROVOL_FUZZ_SECONDS from its seeds
 # (fuzz/seeds/<target>: files of this repository), growing a corpus in the build folder.
 set(MICROVOL_FUZZ_SECONDS 30 CACHE STRING "Seconds each fuzz target runs under CTest")
+# Suppressions (tests/lsan.supp) match function names: without a symbolizer a known leak in
+# OpenImageIO would fail a run whenever the fuzzer reaches it (seen on a minimal Debian).
+find_program(MICROVOL_LLVM_SYMBOLIZER NAMES llvm-symbolizer llvm-symbolizer-14 REQUIRED)
 
 set(fuzz_pipeline_targets geojson transform_json zone_table classifier_json image_decode)
 foreach(name IN LISTS fuzz_pipeline_targets)
@@ -37,7 +40,8 @@ foreach(name IN LISTS fuzz_targets)
     # The one known third-party leak (OpenImageIO's per-thread error text, tests/lsan.supp) is
     # suppressed; matching it needs full allocation stacks, which cost a tenfold slowdown, so
     # only the target that reaches OpenImageIO takes them.
-    set(environment "LSAN_OPTIONS=suppressions=${PROJECT_SOURCE_DIR}/tests/lsan.supp")
+    set(environment "LSAN_OPTIONS=suppressions=${PROJECT_SOURCE_DIR}/tests/lsan.supp"
+                    "ASAN_SYMBOLIZER_PATH=${MICROVOL_LLVM_SYMBOLIZER}")
     if(name STREQUAL "image_decode")
         list(APPEND environment "ASAN_OPTIONS=fast_unwind_on_malloc=0")
     endif()

@@ -8,8 +8,10 @@ set -euo pipefail
 packages=(
   # toolchain
   build-essential cmake pkg-config git ca-certificates clang-format
-  # the fuzz build (scripts/fuzz.sh): Clang with libFuzzer and the sanitizers' runtimes
-  clang libclang-rt-14-dev
+  # the fuzz build (scripts/fuzz.sh): Clang with libFuzzer and the sanitizers' runtimes, and
+  # llvm-symbolizer (package llvm), without which the sanitizers cannot name functions and the
+  # known third-party leak in tests/lsan.supp, matched by name, fails a run
+  clang libclang-rt-14-dev llvm
   # core libraries (see DESIGN.md "Dependencies")
   libexpected-dev libspdlog-dev libfmt-dev nlohmann-json3-dev libcli11-dev
   libopencv-dev libopenimageio-dev openimageio-tools libtbb-dev libglm-dev libpugixml-dev
