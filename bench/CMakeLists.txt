@@ -23,9 +23,11 @@ microvol_set_warnings(microvol_bench_render)
 
 # The daemon end to end (starts the real microvold; see daemon_bench.cpp).
 add_executable(microvol_bench_daemon daemon_bench.cpp)
+find_package(SQLite3 REQUIRED)
 target_link_libraries(microvol_bench_daemon PRIVATE
     microvol_proto
     benchmark::benchmark
+    SQLite::SQLite3  # BM_Restart/reuse:0 deletes the stored registrations
 )
 target_include_directories(microvol_bench_daemon PRIVATE "${PROJECT_SOURCE_DIR}")
 target_compile_definitions(microvol_bench_daemon PRIVATE
@@ -40,3 +42,12 @@ target_link_libraries(microvol_bench_export PRIVATE
     benchmark::benchmark
 )
 microvol_set_warnings(microvol_bench_export)
+
+# The live volume's cost per new slice at depth (the daemon's LiveStack; see live_volume_bench.cpp).
+add_executable(microvol_bench_live live_volume_bench.cpp)
+target_link_libraries(microvol_bench_live PRIVATE
+    microvol_session
+    microvol_test_support
+    benchmark::benchmark
+)
+microvol_set_warnings(microvol_bench_live)

@@ -5,12 +5,18 @@
 //     the paper's whole chain per session (nuclei segmentation and tissue zones);
 //   BM_RenderLatency: one 512x512 Drebin render of that volume per iteration, from 1, 4 and 16
 //     client threads at once: the mean time per render as each client sees it, queueing behind
-//     the others included (the daemon renders two at a time, each over all cores).
+//     the others included (the daemon renders two at a time, each over all cores);
+//   BM_Restart: microvold restarted on a data directory holding one such session, until its
+//     volume holds every slice again; /reuse:1 as it is (the stored pairwise registrations
+//     reused), /reuse:0 with them deleted first (every slice registered again, as every restart
+//     did before issue 18).
 
 #include <benchmark/benchmark.h>
 
 #include <filesystem>
 #include <memory>
+
+#include <sqlite3.h>
 
 #include "tests/support/daemon_process.h"
 
@@ -21,9 +27,10 @@ constexpr int kSlices = 35;
 
 // One daemon for the whole run, with a session whose volume holds the sample series.
 struct LiveDaemon {
-    LiveDaemon()
+    // `name`: which daemon of this run (its data directory's name).
+    explicit LiveDaemon(const std::string& name = "daemon")
         : dir(std::filesystem::temp_directory_path() /
-              ("microvol-bench-daemon-" + std::to_string(::getpid()))) {
+              ("microvol-bench-" + name + "-" + std::to_string(::getpid()))) {
         std::filesystem::remove_all(dir);
         std::filesystem::create_directories(dir);
         daemon = std::make_unique<testing::Daemon>(dir);
@@ -53,16 +60,8 @@ struct LiveDaemon {
         (void)daemon->stub().CreateSession(testing::context().get(), request, &created);
         return created.id();
     }
-    // Captures the series into `id` and waits (polling its state) until all is processed.
-    bool ingest(std::int64_t id) {
-        for (int k = 0; k < kSlices; ++k) {
-            v1::CaptureSliceRequest request;
-            request.set_session_id(id);
-            v1::Slice slice;
-            if (!daemon->stub().CaptureSlice(testing::context().get(), request, &slice).ok()) {
-                return false;
-            }
-        }
+    // Waits until session `id`'s volume holds `slices` slices.
+    bool waitForVolume(std::int64_t id, std::uint64_t slices) {
         grpc::ClientContext context;
         v1::WatchEventsRequest watch;
         watch.set_session_id(id);
@@ -73,13 +72,25 @@ struct LiveDaemon {
         get.set_id(id);
         v1::Session state;
         bool done = daemon->stub().GetSession(testing::context().get(), get, &state).ok() &&
-                    state.volume_slices() == kSlices;
+                    state.volume_slices() == slices;
         while (!done && reader->Read(&event)) {
-            done = event.kind() == "volume" && event.count() == kSlices;
+            done = event.kind() == "volume" && event.count() == slices;
         }
         context.TryCancel();
         (void)reader->Finish();
         return done;
+    }
+    // Captures the series into `id` and waits until all is processed.
+    bool ingest(std::int64_t id) {
+        for (int k = 0; k < kSlices; ++k) {
+            v1::CaptureSliceRequest request;
+            request.set_session_id(id);
+            v1::Slice slice;
+            if (!daemon->stub().CaptureSlice(testing::context().get(), request, &slice).ok()) {
+                return false;
+            }
+        }
+        return waitForVolume(id, kSlices);
     }
 };
 
@@ -157,6 +168,42 @@ BENCHMARK(BM_RenderLatency)
     ->Threads(1)
     ->Threads(4)
     ->Threads(16);
+
+// state.range(0) = 0: the stored registrations deleted before each start.
+void BM_Restart(benchmark::State& state) {
+    LiveDaemon d("restart");
+    const std::int64_t id = d.newSession();
+    if (!d.ingest(id)) {
+        state.SkipWithError("ingest failed");
+        return;
+    }
+    for (auto _ : state) {
+        state.PauseTiming();
+        d.daemon.reset();
+        if (state.range(0) == 0) {
+            sqlite3* db = nullptr;
+            if (sqlite3_open((d.dir / "catalog.sqlite").c_str(), &db) != SQLITE_OK ||
+                sqlite3_exec(db, "DELETE FROM registrations;", nullptr, nullptr, nullptr) !=
+                    SQLITE_OK) {
+                state.SkipWithError("cannot clear the stored registrations");
+            }
+            sqlite3_close(db);
+        }
+        state.ResumeTiming();
+        d.daemon = std::make_unique<testing::Daemon>(d.dir);
+        if (!d.waitForVolume(id, kSlices)) {
+            state.SkipWithError("the volume was not rebuilt");
+            return;
+        }
+    }
+}
+BENCHMARK(BM_Restart)
+    ->ArgName("reuse")
+    ->Arg(1)
+    ->Arg(0)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->Iterations(3);
 
 }  // namespace
 }  // namespace microvol

@@ -28,6 +28,10 @@ processing_queue: 4096
 # steps, before empty-space skipping): a costlier render is refused RESOURCE_EXHAUSTED before it
 # starts. 16 is a minute or two of a 2-core station: 1..1000000.
 render_max_gigasamples: 16
+# Largest PLY/STL mesh an export makes unless the request allows more (allow_large; the CLI's
+# --allow-large), MiB, estimated before it is made: a larger one is refused with its estimate
+# and nothing is written: 1..1000000.
+mesh_max_mbytes: 1024
 
 # Remote access (off while tcp_listen is empty): the same API on a TCP address, only with TLS
 # and bearer tokens; plaintext TCP is refused at startup. See the README, "Remote access".

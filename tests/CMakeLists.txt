@@ -244,6 +244,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(TEST_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)  # the gateway's HTTP client
 target_link_libraries(microvol_integration_tests PRIVATE
     PkgConfig::TEST_HTTPLIB
+    SQLite::SQLite3  # a test alters the catalog while the daemon is down
     microvol_proto
     microvol_pipeline
     opencv_imgcodecs

@@ -126,6 +126,7 @@ int runDaemon(int argc, char** argv) {
                                           {"capture_backlog", config.captureBacklog},
                                           {"processing_queue", config.processingQueue},
                                           {"render_max_gigasamples", config.renderMaxGigasamples},
+                                          {"mesh_max_mbytes", config.meshMaxMbytes},
                                           {"tcp_listen", config.tcpListen},
                                           {"web_listen", config.webListen},
                                           {"web_public_zarr", config.webPublicZarr},
@@ -206,8 +207,9 @@ int runDaemon(int argc, char** argv) {
     }
     MicrovolService service({**store, sessions, events, captures, renders,
                              static_cast<std::uint64_t>(config.renderMaxGigasamples) * 1000000000u,
-                             capture, journal, **local, tokens, fs::absolute(dataDir).string(),
-                             exportRoots, replayRoots});
+                             static_cast<std::uint64_t>(config.meshMaxMbytes) << 20, capture,
+                             journal, **local, tokens, fs::absolute(dataDir).string(), exportRoots,
+                             replayRoots});
     grpc::ServerBuilder builder;  // the Unix socket's connections come from UnixListener
     int tcpPort = 0;
     if (!config.tcpListen.empty()) {

@@ -4,6 +4,7 @@
 
 #include <unistd.h>
 
+#include <chrono>
 #include <fstream>
 #include <memory>
 #include <string>
@@ -35,7 +36,9 @@ struct ExportOptions {
     double level = 128;
     std::string inside = "below";
     int label = 0;
-    int chunk = 256;  // OME-Zarr
+    int decimate = 1;         // mesh: level of detail
+    bool allowLarge = false;  // mesh from a session: over the daemon's size limit
+    int chunk = 256;          // OME-Zarr
     bool live = false;
     std::uint64_t untilSlices = 0;
 };
@@ -79,6 +82,7 @@ Result<pipeline::MeshParams> meshParamsFor(const ExportOptions& o) {
     p.inside = *inside;
     p.level = o.level;
     p.label = o.label;
+    p.decimate = o.decimate;
     if (auto ok = pipeline::validate(p); !ok) {
         return tl::unexpected(ok.error());
     }
@@ -93,7 +97,23 @@ int exportOffline(const ExportOptions& o, pipeline::ExportFormat format,
     }
     nlohmann::json result{{"output", o.output}, {"format", pipeline::exportFormatName(format)}};
     if (const auto meshFormat = pipeline::meshFormatOf(format)) {
-        auto surface = pipeline::extractSurface(*volume, mesh);
+        // On a terminal: the slabs of cubes done, with the time left at the rate so far.
+        const bool showProgress = ::isatty(STDERR_FILENO) != 0;
+        const auto start = std::chrono::steady_clock::now();
+        const auto progress = [&](int done, int total) {
+            if (!showProgress) {
+                return;
+            }
+            const double elapsed =
+                std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+            const double left = elapsed / done * (total - done);
+            fmt::print(stderr, "\rmicrovol export: mesh, slab {} of {}, about {:.0f} s left ", done,
+                       total, left);
+        };
+        auto surface = pipeline::extractSurface(*volume, mesh, {}, progress);
+        if (showProgress) {
+            fmt::print(stderr, "\n");
+        }
         if (!surface) {
             return reportError(kName, surface.error());
         }
@@ -187,6 +207,8 @@ int exportOnline(const ExportOptions& o, pipeline::ExportFormat format,
     request.mutable_mesh()->set_level(mesh.level);
     request.mutable_mesh()->set_inside(std::string(pipeline::meshInsideName(mesh.inside)));
     request.mutable_mesh()->set_label(mesh.label);
+    request.mutable_mesh()->set_decimate(mesh.decimate);
+    request.set_allow_large(o.allowLarge);
     auto reader = connect()->Export(context.get(), request);
     std::ofstream out(*temp, std::ios::binary);
     v1::ExportChunk chunk;
@@ -280,6 +302,12 @@ Command addExportCommand(CLI::App& app) {
         ->capture_default_str();
     sub->add_option("--label", o->label, "Mesh from labels or zones: only this label (0 = any)")
         ->capture_default_str();
+    sub->add_option("--decimate", o->decimate,
+                    "Mesh: level of detail, the volume reduced by this factor in x and y (1..16)")
+        ->capture_default_str();
+    sub->add_flag("--allow-large", o->allowLarge,
+                  "Mesh from a session: make it even if larger than the daemon's limit "
+                  "(mesh_max_mbytes)");
     return Command{sub, [o] { return runExport(*o); }};
 }
 

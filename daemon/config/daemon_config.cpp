@@ -12,7 +12,8 @@ namespace {
 
 constexpr const char* kKnownKeys =
     "data_dir, socket, log_level, render_threads, render_backlog, capture_backlog, "
-    "processing_queue, render_max_gigasamples, tcp_listen, tls_cert, tls_key, token_file, "
+    "processing_queue, render_max_gigasamples, mesh_max_mbytes, tcp_listen, tls_cert, tls_key, "
+    "token_file, "
     "web_listen, web_public_zarr, export_roots, replay_roots";
 
 struct IntegerKey {
@@ -27,6 +28,7 @@ constexpr IntegerKey kIntegerKeys[] = {
     {"capture_backlog", &DaemonConfig::captureBacklog, 1, 10000},
     {"processing_queue", &DaemonConfig::processingQueue, 1, 1000000},
     {"render_max_gigasamples", &DaemonConfig::renderMaxGigasamples, 1, 1000000},
+    {"mesh_max_mbytes", &DaemonConfig::meshMaxMbytes, 1, 1000000},
 };
 
 Result<int> integerValue(const YAML::Node& node, const IntegerKey& key, const std::string& source) {

@@ -25,6 +25,9 @@ struct DaemonConfig {
     // The render-cost limit: a render that may take more samples than this (10^9 each) is
     // refused RESOURCE_EXHAUSTED before it starts.
     int renderMaxGigasamples = kDefaultRenderGigasamples;
+    // The mesh-size limit: a PLY/STL export estimated larger than this (MiB) is refused
+    // RESOURCE_EXHAUSTED before it is made, unless the request allows it (allow_large).
+    int meshMaxMbytes = kDefaultMeshMaxMbytes;
     // Remote access (off when tcpListen is empty): the same API on a TCP address, only with TLS
     // and bearer tokens (daemon/rpc/remote_access.h). Plaintext TCP is refused.
     std::string tcpListen;  // "HOST:PORT"

@@ -35,6 +35,8 @@ Result<ExportJob> exportJobFrom(const v1::ExportRequest& request) {
         job.mesh.inside = *inside;
     }
     job.mesh.label = m.label();
+    job.mesh.decimate = m.decimate() == 0 ? 1 : m.decimate();
+    job.allowLarge = request.allow_large();
     if (auto ok = pipeline::validate(job.mesh); !ok) {
         return tl::unexpected(ok.error());
     }

@@ -14,6 +14,7 @@ namespace microvol::daemon {
 struct ExportJob {
     pipeline::ExportFormat format = pipeline::ExportFormat::OmeTiff;
     pipeline::MeshParams mesh;
+    bool allowLarge = false;  // a mesh over the daemon's size limit is made all the same
 };
 
 Result<ExportJob> exportJobFrom(const v1::ExportRequest& request);

@@ -28,6 +28,7 @@ struct ServiceParts {
     WorkPool& captures;              // camera grabs (they wait for the camera)
     WorkPool& renders;               // renders and exports
     std::uint64_t renderMaxSamples;  // the render-cost limit (VolumeRenderer::sampleBound)
+    std::uint64_t meshMaxBytes;      // the mesh-size limit (pipeline::estimateSurface)
     SessionCapture& capture;
     ExportJournal& journal;                    // exports' scratch and crash records
     const UnixListener& local;                 // the Unix socket (its callers' uids)

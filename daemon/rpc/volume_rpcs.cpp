@@ -161,7 +161,8 @@ grpc::ServerWriteReactor<v1::ExportChunk>* MicrovolService::Export(
     }
     const fs::path dir = *scratch;
     const bool queued = parts_.renders.submit(
-        [writer, context, dir, job = *job, snapshot = *snapshot, session = request->session_id()] {
+        [writer, context, dir, job = *job, snapshot = *snapshot, session = request->session_id(),
+         meshMaxBytes = parts_.meshMaxBytes] {
             // A client that gave up stops the export (the context lives until start() has
             // finished the call).
             const CancelCheck cancelled = [context] { return context->IsCancelled(); };
@@ -175,6 +176,25 @@ grpc::ServerWriteReactor<v1::ExportChunk>* MicrovolService::Export(
             const auto write = [&]() -> Status {
                 if (!mesh) {
                     return pipeline::writeOmeTiff(file, *snapshot->volume, cancelled);
+                }
+                // Estimated first (a counting pass, no geometry): an oversized mesh is refused
+                // before anything is made or written.
+                auto estimate = pipeline::estimateSurface(*snapshot->volume, job.mesh, cancelled);
+                if (!estimate) {
+                    return tl::unexpected(estimate.error());
+                }
+                const std::uint64_t bytes = *mesh == pipeline::MeshFormat::Stl
+                                                ? estimate->stlBytes()
+                                                : estimate->plyBytes();
+                if (bytes > meshMaxBytes && !job.allowLarge) {
+                    return fail(ErrorCode::ResourceExhausted,
+                                "the {} mesh would be about {:.0f} MiB ({} triangles), over the "
+                                "daemon's limit of {} MiB (mesh_max_mbytes): ask for fewer "
+                                "triangles (decimate {}: each step of 2 divides them by about 4) "
+                                "or allow_large",
+                                pipeline::meshFormatName(*mesh), double(bytes) / 1048576.0,
+                                estimate->triangles, meshMaxBytes >> 20,
+                                std::min(pipeline::kMaxMeshDecimate, job.mesh.decimate * 2));
                 }
                 auto surface = pipeline::extractSurface(*snapshot->volume, job.mesh, cancelled);
                 if (!surface) {

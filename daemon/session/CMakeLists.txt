@@ -5,6 +5,7 @@ add_library(microvol_session STATIC
     live_sessions.cpp
     session_capture.cpp
     session_cameras.cpp
+    live_stack.cpp
     session_processor.cpp
     work_pool.cpp
     zone_labels.cpp

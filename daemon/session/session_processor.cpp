@@ -8,7 +8,6 @@
 #include "pipeline/io/image.h"
 #include "pipeline/register/warp.h"
 #include "pipeline/stages/zones.h"
-#include "pipeline/volume/slice_stack.h"
 
 namespace microvol::daemon {
 
@@ -55,23 +54,42 @@ pipeline::SeriesRegistrarParams liveRegistrationParams(const ProcessingParameter
 void SessionProcessor::applyParameters() {
     chain_ = liveChainParams(session_.processing);
     registration_ = liveRegistrationParams(session_.processing);
-    if (!(session_.processing == linksFor_)) {
-        links_.clear();  // made with another chain or other registration rules
+    if (!linksFor_ || !(session_.processing == *linksFor_)) {
+        // Made with another chain or other registration rules: those stored for these
+        // parameters instead (a restart, or parameters set back).
+        links_.clear();
         linksFor_ = session_.processing;
+        loadLinks();
     }
     registrar_ = pipeline::SeriesRegistrar(registration_);
-    warped_.clear();
+    stack_ = LiveStack();
     sliceIds_.clear();
-    sliceVersions_.clear();
-    thicknesses_.clear();
-    warpedNuclei_.clear();
     masks_.clear();
     zones_.clear();
-    warpedZones_.clear();
     sources_.clear();
     zoneLabels_.release();
     zoneOrigin_ = -1;
     pixelSizeUm_ = 0;
+}
+
+void SessionProcessor::loadLinks() {
+    auto stored = store_.registrations(session_.id, *linksFor_);
+    if (!stored) {
+        log::get("processing")
+            ->warn("session {}: stored registrations not read ({}); slices are registered again",
+                   session_.id, stored.error().message());
+        return;
+    }
+    for (const auto& link : *stored) {
+        auto transform = pipeline::transformFromJson(link.transformJson);
+        if (!transform) {
+            log::get("processing")
+                ->warn("session {}: stored registration of slice id {} to {} ignored: {}",
+                       session_.id, link.movingId, link.referenceId, transform.error().message());
+            continue;
+        }
+        links_[{link.movingId, link.referenceId}] = *transform;
+    }
 }
 
 SessionProcessor::SessionProcessor(SliceStore& store, EventBus& events, SessionRecord session,
@@ -206,7 +224,7 @@ void SessionProcessor::sliceDone(bool added) {
     if (!added && !rebuilt) {
         return;  // a failed slice changes nothing
     }
-    if (!warped_.empty()) {
+    if (!stack_.empty()) {
         publishVolume();
         return;
     }
@@ -254,7 +272,7 @@ Result<SessionProcessor::Zoned> SessionProcessor::zonedImage(
         return out;
     }
     const int index = slice.metadata.index;
-    const std::size_t n = warped_.size();  // the new slice's place in the stack
+    const std::size_t n = stack_.size();  // the new slice's place in the stack
     auto own = store_.zones(slice.id);
     if (!own) {
         return tl::unexpected(own.error());
@@ -332,7 +350,7 @@ void SessionProcessor::process(const SliceRecord& slice) {
     if (auto ok = registrar_.accepts(image); !ok) {
         return fail(slice, ok.error().withContext(fmt::format("slice {}", index)));
     }
-    if (!warped_.empty() &&
+    if (!stack_.empty() &&
         std::abs(slice.metadata.pixelSizeUm - pixelSizeUm_) > 1e-6 * pixelSizeUm_) {
         return fail(slice, Error(ErrorCode::InvalidArgument,
                                  fmt::format("slice {}: pixel size {} µm differs from the stack's "
@@ -341,13 +359,13 @@ void SessionProcessor::process(const SliceRecord& slice) {
     }
     // The volume's limit, checked before the slice joins the stack: a slice that cannot be
     // published must not be kept, or every later version would fail to assemble with it.
-    const cv::Size grid = warped_.empty() ? image.size() : warped_.front().size();
-    const auto voxels = static_cast<std::uint64_t>(grid.area()) * (warped_.size() + 1);
+    const cv::Size grid = stack_.empty() ? image.size() : stack_.canvas();
+    const auto voxels = static_cast<std::uint64_t>(grid.area()) * (stack_.size() + 1);
     if (voxels > kMaxVoxels) {
         return fail(slice, Error(ErrorCode::ResourceExhausted,
                                  fmt::format("slice {}: the live volume is full ({} slices of "
                                              "{}x{} px: {} voxels would exceed the limit of {})",
-                                             index, warped_.size() + 1, grid.width, grid.height,
+                                             index, stack_.size() + 1, grid.width, grid.height,
                                              voxels, kMaxVoxels)));
     }
     events_.publish(makeEvent(EventKind::Processed, session_.id, index));
@@ -357,14 +375,14 @@ void SessionProcessor::process(const SliceRecord& slice) {
         return fail(slice, stored.error());
     }
     std::optional<pipeline::Transform2D> expert;
-    if (*stored && (*stored)->provenance == "manual" && !warped_.empty()) {
+    if (*stored && (*stored)->provenance == "manual" && !stack_.empty()) {
         auto manual = pipeline::transformFromJson((*stored)->toPreviousJson);
         if (!manual) {
             return fail(slice, manual.error().withContext(fmt::format("slice {}", index)));
         }
         expert = *manual;
     }
-    const std::size_t n = warped_.size();
+    const std::size_t n = stack_.size();
     std::vector<std::optional<pipeline::Transform2D>> known;
     for (std::size_t k = 1; k <= n && k <= static_cast<std::size_t>(registration_.stack.neighbours);
          ++k) {
@@ -379,7 +397,7 @@ void SessionProcessor::process(const SliceRecord& slice) {
         return fail(slice, added.error().withContext(fmt::format("slice {}", index)));
     }
     const auto& toFirst = registrar.toFirst();
-    const cv::Size canvas = warped_.empty() ? image.size() : warped_.front().size();
+    const cv::Size canvas = stack_.empty() ? image.size() : stack_.canvas();
     // Zones (after registration: a slice without outlines of its own takes its predecessor's,
     // carried over through the registration between the two).
     auto zoned = zonedImage(slice, *prepared, image, toFirst);
@@ -441,6 +459,14 @@ void SessionProcessor::process(const SliceRecord& slice) {
         registered.score = toPrevious.score;
         events_.publish(std::move(registered));
     }
+    // The pairwise registrations, stored with the slice's result: a restart reuses them.
+    for (const auto& link : added->links) {
+        if (link.transform.provenance != pipeline::Provenance::Manual) {
+            result.links.push_back({slice.id, sliceIds_[static_cast<std::size_t>(link.reference)],
+                                    pipeline::toJson(link.transform)});
+        }
+    }
+    result.linksProcessing = *linksFor_;
     if (auto ok = store_.recordProcessed(slice.id, "processed", result); !ok) {
         return fail(slice, ok.error());
     }
@@ -452,14 +478,13 @@ void SessionProcessor::process(const SliceRecord& slice) {
     }
     registrar_ = std::move(registrar);
     for (std::size_t i = firstChanged; i < n; ++i) {
-        warped_[i] = std::move(rewarped[i - firstChanged]);
-        warpedNuclei_[i] = std::move(rewarpedNuclei[i - firstChanged]);
-        warpedZones_[i] = std::move(rewarpedZones[i - firstChanged]);
-        sliceVersions_[i] = nextVersion_;  // the version that will publish them
+        stack_.replace(i,
+                       {rewarped[i - firstChanged], rewarpedNuclei[i - firstChanged],
+                        rewarpedZones[i - firstChanged]},
+                       nextVersion_);  // the version that will publish them
     }
-    warped_.push_back(std::move(rewarped.back()));
-    warpedNuclei_.push_back(std::move(rewarpedNuclei.back()));
-    warpedZones_.push_back(std::move(rewarpedZones.back()));
+    stack_.append({rewarped.back(), rewarpedNuclei.back(), rewarpedZones.back()},
+                  slice.metadata.thicknessUm, nextVersion_);
     masks_.push_back(processed->mask);
     zones_.push_back(zoned->channel);
     sources_.push_back(zoned->image);
@@ -472,9 +497,7 @@ void SessionProcessor::process(const SliceRecord& slice) {
         zones_[zones_.size() - keep - 1].release();
         sources_[sources_.size() - keep - 1].release();
     }
-    sliceVersions_.push_back(nextVersion_);
     sliceIds_.push_back(slice.id);
-    thicknesses_.push_back(slice.metadata.thicknessUm);
     if (pixelSizeUm_ == 0) {
         pixelSizeUm_ = slice.metadata.pixelSizeUm;
     }
@@ -482,43 +505,30 @@ void SessionProcessor::process(const SliceRecord& slice) {
 }
 
 void SessionProcessor::publishVolume() {
-    // Already in the first slice's frame: stacked with identity transforms.
-    std::vector<pipeline::StackSlice> stack;
-    stack.reserve(warped_.size());
-    for (std::size_t k = 0; k < warped_.size(); ++k) {
-        stack.push_back({warped_[k], warpedNuclei_[k], warpedZones_[k], thicknesses_[k], {}});
-    }
-    pipeline::StackParams params;
-    params.canvas = warped_.front().size();
-    params.pixelSizeUm = pixelSizeUm_;  // the slices' (the camera's, or the session's default)
-    params.interpolation = pipeline::Interpolation::Nearest;  // identity: no resampling at all
-    auto volume = pipeline::assembleVolume(stack, params);
-    if (!volume) {
+    auto next = stack_.snapshot(nextVersion_, build_, pixelSizeUm_, snapshot().get());
+    if (!next) {
         // Not expected (process() checks the limits first); said where a client sees it.
         log::get("processing")
-            ->error("session {}: volume: {}", session_.id, volume.error().message());
+            ->error("session {}: volume: {}", session_.id, next.error().message());
         events_.publish(makeEvent(EventKind::Error, session_.id,
-                                  static_cast<int>(warped_.size()) - 1,
-                                  "volume not published: " + volume.error().message()));
+                                  static_cast<int>(stack_.size()) - 1,
+                                  "volume not published: " + next.error().message()));
         return;
     }
-    auto next = std::make_shared<VolumeSnapshot>();
-    next->version = nextVersion_++;
-    next->slices = warped_.size();
-    next->build = build_;
-    next->sliceVersions = sliceVersions_;
-    next->volume = std::make_shared<const pipeline::Volume>(std::move(*volume));
-    next->renderer = std::make_shared<const pipeline::VolumeRenderer>(*next->volume);
-    next->tissue = pipeline::tissueLevels(pipeline::grayHistogram(*next->volume));
+    ++nextVersion_;
+    const std::shared_ptr<const VolumeSnapshot> published = std::move(*next);
     {
         std::lock_guard lock(mutex_);
-        snapshot_ = next;
+        snapshot_ = published;
     }
     auto versioned =
-        makeEvent(EventKind::VolumeVersion, session_.id, static_cast<int>(warped_.size()) - 1);
-    versioned.volumeVersion = next->version;
-    versioned.count = next->slices;
+        makeEvent(EventKind::VolumeVersion, session_.id, static_cast<int>(stack_.size()) - 1);
+    versioned.volumeVersion = published->version;
+    versioned.count = published->slices;
     events_.publish(std::move(versioned));
+    // Prepared here rather than by the first render that asks (which would otherwise wait for
+    // it): the slices this version changed, not the stack.
+    published->renderer->prepare();
 }
 
 }  // namespace microvol::daemon

@@ -14,14 +14,16 @@
 // re-solves only the window of the stack solve (the last 8 slices), so its cost is bounded and
 // an older slice is never warped again. An expert's transform (provenance manual, SetTransform)
 // replaces the slice's automatic registrations and holds in the solve. Pairwise registrations are
-// kept (by slice ids, for the processing parameters they were made with), so a rebuild after an
-// edit re-solves and re-warps without registering the unchanged pairs again. A slice that cannot
+// kept (by slice ids, for the processing parameters they were made with) and stored with each
+// slice's result, so a rebuild after an edit, or the rebuild at start-up, re-solves and re-warps
+// without registering the unchanged pairs again. Versions share the slices they have in common
+// (live_stack.h): publishing one costs the slices that changed, not the stack. A slice that cannot
 // be processed (unreadable, another size or format than the first) is marked failed in the store
 // and left out; registration continues from the last good slice. A full file system (NoSpace:
 // the store cannot record the result) is not the slice's fault: processing pauses on that slice
 // and retries it (after 1 s, then doubling up to kNoSpaceRetryMax) until space is freed, with one
-// "error" event when it pauses. Slices the store holds as captured are queued again at start-up:
-// processing resumes after a crash.
+// "error" event when it pauses. Every stored slice is queued again at start-up (the volume is
+// rebuilt from the stored slices and registrations): processing resumes after a crash.
 
 #include <atomic>
 #include <chrono>
@@ -38,6 +40,7 @@
 #include <opencv2/core.hpp>
 
 #include "daemon/session/event_bus.h"
+#include "daemon/session/live_stack.h"
 #include "daemon/store/slice_store.h"
 #include "pipeline/core/bounded_queue.h"
 #include "pipeline/register/series_registrar.h"
@@ -50,23 +53,6 @@ namespace microvol::daemon {
 
 // The longest wait between two retries of a slice while the disk is full.
 inline constexpr std::chrono::seconds kNoSpaceRetryMax{30};
-
-struct VolumeSnapshot {
-    std::uint64_t version = 0;  // increases with every snapshot published, rebuilds included
-    std::uint64_t slices = 0;   // slices in this volume
-    // Which build of the stack: it grows by appended slices within one build; a rebuild (an
-    // edit the volume depends on) starts a new one from the first slice.
-    std::uint64_t build = 0;
-    // [z]: the version in which slice z last changed (within this build). The stack solve
-    // re-places the last few slices when one arrives; followers (a live OME-Zarr export)
-    // rewrite the slices changed since the version they hold.
-    std::vector<std::uint64_t> sliceVersions;
-    std::shared_ptr<const pipeline::Volume> volume;
-    std::shared_ptr<const pipeline::VolumeRenderer> renderer;  // prepared once per version
-    // The volume's tissue and glass levels, for renders that set no classifier (none: no tissue
-    // distinct from glass).
-    std::optional<pipeline::TissueLevels> tissue;
-};
 
 struct ProcessingCounters {
     std::uint64_t queued = 0;     // accepted into the queue
@@ -150,6 +136,8 @@ class SessionProcessor {
     // volume, unless a rebuild is still behind the snapshot it is to replace.
     void sliceDone(bool added);
     void applyParameters();
+    // links_ from the registrations the store holds for `linksFor_`.
+    void loadLinks();
     BoundedQueue<WorkItem> queue_;
     std::atomic<bool> stopping_{false};
     std::mutex stopMutex_;  // with stopped_: wakes a retry wait at shutdown
@@ -158,19 +146,15 @@ class SessionProcessor {
 
     // The worker's own state.
     pipeline::SeriesRegistrar registrar_{pipeline::SeriesRegistrarParams{}};
-    std::vector<cv::Mat> warped_;               // processed slices in the first slice's frame
-    std::vector<std::int64_t> sliceIds_;        // the store's id of each slice of the volume
-    std::vector<std::uint64_t> sliceVersions_;  // VolumeSnapshot::sliceVersions
-    std::vector<double> thicknesses_;
+    // The slices in the first slice's frame, what every version is published from.
+    LiveStack stack_;
+    std::vector<std::int64_t> sliceIds_;  // the store's id of each slice of the volume
     // With segmentation: each slice's nuclei mask as processed (kept while the stack solve may
-    // still move the slice), and warped like its slice (the volume's nuclei channel). Empty Mats
-    // without segmentation.
+    // still move the slice). Empty Mats without segmentation.
     std::vector<cv::Mat> masks_;
-    std::vector<cv::Mat> warpedNuclei_;
     // With zones: each slice's zone labels (8-bit, its frame; zeros before any outlines), kept
-    // like masks_, and warped (the volume's zones channel). Empty Mats without zones.
+    // like masks_. Empty Mats without zones.
     std::vector<cv::Mat> zones_;
-    std::vector<cv::Mat> warpedZones_;
     // Each slice's image as it enters the volume (zoned when zones are on), kept like masks_.
     std::vector<cv::Mat> sources_;
     // The newest slice's zone labels (its frame), their table and the slice they come from: what
@@ -180,9 +164,10 @@ class SessionProcessor {
     int zoneOrigin_ = -1;
     double pixelSizeUm_ = 0;  // the first slice's: every slice of the volume must share it
     // Pairwise registrations made so far, by (moving, reference) slice id, valid for the
-    // processing parameters `linksFor_`: a rebuild with the same parameters reuses them.
+    // processing parameters `linksFor_`: a rebuild with the same parameters reuses them, and
+    // they are stored with each slice's result, so that a restart does too.
     std::map<std::pair<std::int64_t, std::int64_t>, pipeline::Transform2D> links_;
-    ProcessingParameters linksFor_;
+    std::optional<ProcessingParameters> linksFor_;  // none until the first parameters apply
     std::uint64_t nextVersion_ = 1;
     std::uint64_t build_ = 0;
     std::size_t rebuildPending_ = 0;  // slices the rebuild in progress has still to go through

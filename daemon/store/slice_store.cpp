@@ -96,6 +96,17 @@ constexpr const char* kMigrations[] = {
     R"sql(
     ALTER TABLE sessions ADD COLUMN camera_settings TEXT NOT NULL DEFAULT '{}';
     )sql",
+    // 9: the live volume's pairwise registrations, with the processing parameters (JSON) they
+    // were made with: reused after a restart instead of registering every slice again.
+    R"sql(
+    CREATE TABLE registrations (
+        moving_id INTEGER NOT NULL REFERENCES slices (id),
+        reference_id INTEGER NOT NULL REFERENCES slices (id),
+        processing TEXT NOT NULL,
+        transform TEXT NOT NULL,
+        PRIMARY KEY (moving_id, reference_id)
+    );
+    )sql",
 };
 static_assert(std::size(kMigrations) == SliceStore::kSchemaVersion);
 
@@ -823,6 +834,16 @@ Status SliceStore::recordProcessed(std::int64_t sliceId, const std::string& stat
                                              std::chrono::system_clock::now().time_since_epoch())
                                              .count()));
         stored = upsert.step() == SQLITE_DONE;
+        const std::string processing = processingJson(result->linksProcessing);
+        for (std::size_t i = 0; stored && i < result->links.size(); ++i) {
+            const RegistrationLink& link = result->links[i];
+            Statement insert(db_,
+                             "INSERT OR REPLACE INTO registrations (moving_id, reference_id, "
+                             "processing, transform) VALUES (?, ?, ?, ?);");
+            insert.bind(1, link.movingId).bind(2, link.referenceId).bind(3, processing);
+            insert.bind(4, link.transformJson);
+            stored = insert.step() == SQLITE_DONE;
+        }
     }
     if (!stored) {
         const std::string message = catalogMessage(db_);
@@ -832,6 +853,25 @@ Status SliceStore::recordProcessed(std::int64_t sliceId, const std::string& stat
         return fail(code, "slice id {}: cannot record processing: {}", sliceId, message);
     }
     return exec(db_, "COMMIT;", "commit");
+}
+
+Result<std::vector<RegistrationLink>> SliceStore::registrations(
+    std::int64_t session, const ProcessingParameters& processing) const {
+    std::lock_guard lock(mutex_);
+    Statement s(db_,
+                "SELECT r.moving_id, r.reference_id, r.transform FROM registrations r JOIN slices "
+                "m ON m.id = r.moving_id WHERE m.session_id = ? AND r.processing = ?;");
+    s.bind(1, session).bind(2, processingJson(processing));
+    std::vector<RegistrationLink> links;
+    int rc = 0;
+    while ((rc = s.step()) == SQLITE_ROW) {
+        links.push_back({s.integer(0), s.integer(1), s.text(2)});
+    }
+    if (rc != SQLITE_DONE) {
+        return fail(catalogErrorCode(db_), "session {}: cannot read registrations: {}", session,
+                    catalogMessage(db_));
+    }
+    return links;
 }
 
 Result<Frame> SliceStore::readSlicePixels(const SliceRecord& slice) const {

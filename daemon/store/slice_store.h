@@ -96,6 +96,14 @@ struct SessionRecord {
     CameraSettings camera;
 };
 
+// A pairwise registration the live volume made: slice `movingId` to the earlier slice
+// `referenceId` (pipeline::toJson of the transform).
+struct RegistrationLink {
+    std::int64_t movingId = 0;
+    std::int64_t referenceId = 0;
+    std::string transformJson;
+};
+
 // What processing found for one slice: its registration to the slice before it.
 struct ProcessingResult {
     std::string toPreviousJson;  // pipeline::toJson of the transform
@@ -105,6 +113,11 @@ struct ProcessingResult {
     // Where the slice's zones came from: "" none, "own" (its stored outlines), or "slice N"
     // (carried over from slice N's outlines through the registrations).
     std::string zonesSource;
+    // The pairwise registrations made for this slice and the processing parameters they were
+    // made with: a restart or a rebuild with the same parameters reuses them instead of
+    // registering again.
+    std::vector<RegistrationLink> links{};
+    ProcessingParameters linksProcessing{};
 };
 
 // An expert's zone outlines for one slice, as given: QuPath GeoJSON text or a label PNG.
@@ -139,7 +152,7 @@ class SliceStore {
     static Result<std::unique_ptr<SliceStore>> open(const std::filesystem::path& dataDir);
     ~SliceStore();
 
-    static constexpr int kSchemaVersion = 8;
+    static constexpr int kSchemaVersion = 9;
     int schemaVersion() const;
 
     Result<SessionRecord> createSession(const SessionRecord& session);
@@ -174,9 +187,14 @@ class SliceStore {
     // Stores (replaces) a slice's transform, e.g. an expert's manual one.
     Status storeTransform(std::int64_t sliceId, const ProcessingResult& result);
     // Sets a slice's status ("processed", "failed: <reason>") and, with a result, stores its
-    // transform, in one transaction.
+    // transform and its pairwise registrations (replacing those of the same pair), in one
+    // transaction.
     Status recordProcessed(std::int64_t sliceId, const std::string& status,
                            const std::optional<ProcessingResult>& result);
+    // The pairwise registrations stored for a session's slices that were made with
+    // `processing` (recordProcessed).
+    Result<std::vector<RegistrationLink>> registrations(
+        std::int64_t session, const ProcessingParameters& processing) const;
     // The stored pixels of a slice as captured.
     Result<Frame> readSlicePixels(const SliceRecord& slice) const;
 

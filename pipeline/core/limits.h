@@ -33,6 +33,10 @@ inline constexpr int kMaxRenderSide = 4096;
 // two of a 2-core station. A 1024² render of a 512×512×400 volume at step 0.25 needs 3.3·10^9;
 // 4096² at step 0.05 of the same, 5.3·10^11.
 inline constexpr int kDefaultRenderGigasamples = 16;
+// Default for the largest PLY/STL mesh the daemon makes without being asked explicitly
+// (microvold.yaml mesh_max_mbytes; ExportRequest.allow_large), MiB: 1 GiB, ~21 M triangles of
+// STL — far beyond what a 3D printer's slicer or a mesh viewer handles comfortably.
+inline constexpr int kDefaultMeshMaxMbytes = 1024;
 // Upper bound for a plausible section thickness; thicker "sections" are almost certainly a unit
 // mistake (mm typed as µm).
 inline constexpr double kMaxThicknessUm = 1000.0;

@@ -8,6 +8,8 @@
 #include <string>
 #include <unordered_map>
 
+#include <opencv2/imgproc.hpp>
+
 #include "pipeline/core/enum_names.h"
 #include "pipeline/io/atomic_file.h"
 
@@ -56,7 +58,14 @@ constexpr std::array<std::array<int, 4>, 6> kTetrahedra{{
 // A signed field over the grid padded by one layer of outside points: inside where > 0.
 class Field {
   public:
-    Field(const Volume& v, const MeshParams& p) : v_(v), p_(p) { zPositions_ = v.zPositionsUm(); }
+    Field(const Volume& v, const MeshParams& p) : v_(v), p_(p) {
+        zPositions_ = v.zPositionsUm();
+        const auto channel = channelOf(p.source);
+        for (const cv::Mat& plane :
+             channel ? v.planes().labels[static_cast<std::size_t>(*channel)] : v.planes().density) {
+            planes_.push_back(plane.data);
+        }
+    }
 
     int nx() const { return v_.width(); }
     int ny() const { return v_.height(); }
@@ -65,22 +74,33 @@ class Field {
         return x >= 0 && y >= 0 && z >= 0 && x < nx() && y < ny() && z < nz();
     }
 
+    // The field at the 8 corners of the cube with lower corner (x, y, z); corner bits: 1 = +x,
+    // 2 = +y, 4 = +z.
+    std::array<float, 8> cube(int x, int y, int z) const {
+        std::array<float, 8> f;
+        for (int c = 0; c < 8; ++c) {
+            f[static_cast<std::size_t>(c)] = at(x + (c & 1), y + ((c >> 1) & 1), z + (c >> 2));
+        }
+        return f;
+    }
+
     // Outside the grid: -1 (outside).
     float at(int x, int y, int z) const {
         if (!inGrid(x, y, z)) {
             return -1.0f;
         }
         const std::size_t i = static_cast<std::size_t>(x) +
-                              static_cast<std::size_t>(nx()) * (static_cast<std::size_t>(y) +
-                                                                static_cast<std::size_t>(ny()) * z);
+                              static_cast<std::size_t>(nx()) * static_cast<std::size_t>(y);
         if (const auto channel = channelOf(p_.source)) {
-            const std::uint8_t label = v_.labelData(*channel)[i];
+            const std::uint8_t label = planes_[static_cast<std::size_t>(z)][i];
             const bool inside = p_.label > 0 ? label == p_.label : label != 0;
             return inside ? 1.0f : -1.0f;
         }
-        const double value = v_.bits() == 16
-                                 ? reinterpret_cast<const std::uint16_t*>(v_.data())[i] / 257.0
-                                 : static_cast<double>(v_.data()[i]);
+        const double value =
+            v_.bits() == 16
+                ? reinterpret_cast<const std::uint16_t*>(planes_[static_cast<std::size_t>(z)])[i] /
+                      257.0
+                : static_cast<double>(planes_[static_cast<std::size_t>(z)][i]);
         const double f = p_.inside == MeshInside::Below ? p_.level - value : value - p_.level;
         // A sample exactly at the level counts as outside; keep it off zero so edges interpolate.
         return static_cast<float>(f > 0 ? f : std::min(f, -1e-6));
@@ -109,6 +129,7 @@ class Field {
     const Volume& v_;
     const MeshParams& p_;
     std::vector<double> zPositions_;
+    std::vector<const std::uint8_t*> planes_;  // [z]: the field's channel (density or labels)
 };
 
 class SurfaceBuilder {
@@ -117,12 +138,8 @@ class SurfaceBuilder {
 
     // Adds the surface crossing the cube with lower corner (x, y, z).
     Status addCube(int x, int y, int z) {
-        std::array<float, 8> f;
-        int insideCount = 0;
-        for (int c = 0; c < 8; ++c) {
-            f[c] = field_.at(x + (c & 1), y + ((c >> 1) & 1), z + (c >> 2));
-            insideCount += f[c] > 0 ? 1 : 0;
-        }
+        const std::array<float, 8> f = field_.cube(x, y, z);
+        const auto insideCount = std::count_if(f.begin(), f.end(), [](float v) { return v > 0; });
         if (insideCount == 0 || insideCount == 8) {
             return {};
         }
@@ -346,6 +363,10 @@ std::string_view meshFormatName(MeshFormat format) {
 }
 
 Status validate(const MeshParams& p) {
+    if (p.decimate < 1 || p.decimate > kMaxMeshDecimate) {
+        return fail(ErrorCode::InvalidArgument, "mesh: decimate must be within 1..{}, got {}",
+                    kMaxMeshDecimate, p.decimate);
+    }
     if (!(p.level >= 0 && p.level <= 255)) {
         return fail(ErrorCode::InvalidArgument, "mesh: iso level must be within [0, 255], got {}",
                     p.level);
@@ -357,8 +378,38 @@ Status validate(const MeshParams& p) {
     return {};
 }
 
-Result<Mesh> extractSurface(const Volume& volume, const MeshParams& params,
-                            const CancelCheck& cancelled) {
+namespace {
+
+// The volume the surface is taken from: `volume` itself, or reduced by `decimate` in x and y
+// (the channel the mesh reads only).
+Result<Volume> meshVolume(const Volume& volume, const MeshParams& params) {
+    if (params.decimate == 1) {
+        return volume;
+    }
+    const int f = params.decimate;
+    const cv::Size size(std::max(1, volume.width() / f), std::max(1, volume.height() / f));
+    const auto channel = channelOf(params.source);
+    Volume::Planes planes;
+    for (int z = 0; z < volume.depth(); ++z) {
+        cv::Mat density;
+        if (channel) {
+            // Labels are categories: each block's first voxel, never a blend.
+            density = cv::Mat(size, volume.slice(z).type(), cv::Scalar::all(0));
+            cv::Mat labels;
+            cv::resize(volume.labelSlice(z, *channel), labels, size, 0, 0, cv::INTER_NEAREST);
+            planes.labels[static_cast<std::size_t>(*channel)].push_back(labels);
+        } else {
+            cv::resize(volume.slice(z), density, size, 0, 0, cv::INTER_AREA);
+        }
+        planes.density.push_back(density);
+    }
+    const double sx = volume.spacingXUm() * volume.width() / size.width;
+    const double sy = volume.spacingYUm() * volume.height() / size.height;
+    return Volume::fromPlanes(std::move(planes), volume.thicknessesUm(), sx, sy);
+}
+
+// The volume a mesh is taken from, once its parameters are checked against `volume`.
+Result<Volume> meshSource(const Volume& volume, const MeshParams& params) {
     if (auto ok = validate(params); !ok) {
         return tl::unexpected(ok.error());
     }
@@ -369,20 +420,80 @@ Result<Mesh> extractSurface(const Volume& volume, const MeshParams& params,
                     labelChannelName(*channel),
                     *channel == LabelChannel::Nuclei ? "segmentation" : "zones");
     }
-    const Field field(volume, params);
-    SurfaceBuilder builder(field);
-    // Cubes with their lower corner from -1 (the outside layer) to n - 1.
+    return meshVolume(volume, params);
+}
+
+// Every cube of the padded grid, slab by slab (lower corners from -1, the outside layer, to
+// n - 1), with cancellation and progress per slab.
+template <typename CubeFunction>
+Status forEachCube(const Volume& volume, const CancelCheck& cancelled, const MeshProgress& progress,
+                   CubeFunction&& cube) {
+    const int slabs = volume.depth() + 1;
     for (int z = -1; z < volume.depth(); ++z) {
         if (auto ok = checkCancelled(cancelled, "mesh"); !ok) {
-            return tl::unexpected(ok.error());
+            return ok;
         }
         for (int y = -1; y < volume.height(); ++y) {
             for (int x = -1; x < volume.width(); ++x) {
-                if (auto ok = builder.addCube(x, y, z); !ok) {
-                    return tl::unexpected(ok.error());
+                if (auto ok = cube(x, y, z); !ok) {
+                    return ok;
                 }
             }
         }
+        if (progress) {
+            progress(z + 2, slabs);
+        }
+    }
+    return {};
+}
+
+// Triangles a cube's six tetrahedra make: one where one corner differs from the other three,
+// two where they split two and two (SurfaceBuilder::addTetrahedron).
+int trianglesIn(const std::array<float, 8>& f) {
+    int triangles = 0;
+    for (const auto& tet : kTetrahedra) {
+        int inside = 0;
+        for (const int c : tet) {
+            inside += f[static_cast<std::size_t>(c)] > 0 ? 1 : 0;
+        }
+        triangles += inside == 2 ? 2 : (inside == 1 || inside == 3 ? 1 : 0);
+    }
+    return triangles;
+}
+
+}  // namespace
+
+Result<MeshEstimate> estimateSurface(const Volume& volume, const MeshParams& params,
+                                     const CancelCheck& cancelled, const MeshProgress& progress) {
+    auto source = meshSource(volume, params);
+    if (!source) {
+        return tl::unexpected(source.error());
+    }
+    const Field field(*source, params);
+    MeshEstimate estimate;
+    auto counted = forEachCube(*source, cancelled, progress, [&](int x, int y, int z) -> Status {
+        estimate.triangles += static_cast<std::uint64_t>(trianglesIn(field.cube(x, y, z)));
+        return {};
+    });
+    if (!counted) {
+        return tl::unexpected(counted.error());
+    }
+    estimate.vertices = estimate.triangles / 2 + (estimate.triangles > 0 ? 2 : 0);
+    return estimate;
+}
+
+Result<Mesh> extractSurface(const Volume& volume, const MeshParams& params,
+                            const CancelCheck& cancelled, const MeshProgress& progress) {
+    auto source = meshSource(volume, params);
+    if (!source) {
+        return tl::unexpected(source.error());
+    }
+    const Field field(*source, params);
+    SurfaceBuilder builder(field);
+    auto built = forEachCube(*source, cancelled, progress,
+                             [&](int x, int y, int z) { return builder.addCube(x, y, z); });
+    if (!built) {
+        return tl::unexpected(built.error());
     }
     return builder.take();
 }

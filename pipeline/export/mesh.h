@@ -13,6 +13,7 @@
 #include <array>
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <string_view>
 #include <vector>
 
@@ -48,15 +49,38 @@ struct MeshParams {
     double level = 128.0;
     MeshInside inside = MeshInside::Below;
     int label = 0;  // Labels, Zones: 0 = any label, else only this one (1..255)
+    // Level of detail, 1..kMaxMeshDecimate: the surface of the volume reduced by this factor in
+    // x and y (density: the mean of each block of voxels; labels: each block's first voxel),
+    // z kept (sections are thick already). Triangles fall roughly with the factor squared.
+    int decimate = 1;
 };
+inline constexpr int kMaxMeshDecimate = 16;
 
 Status validate(const MeshParams& params);
+
+// What extractSurface(volume, params) will make, counted without making it (the same cubes and
+// tetrahedra, no vertices): the triangle count is exact, the vertex count estimated (a closed
+// surface has about half as many vertices as triangles) and with it the PLY size.
+struct MeshEstimate {
+    std::uint64_t triangles = 0;
+    std::uint64_t vertices = 0;
+    std::uint64_t stlBytes() const { return 84 + 50 * triangles; }
+    std::uint64_t plyBytes() const { return 256 + 12 * vertices + 13 * triangles; }
+};
+
+// Called after each slab of cubes: (slabs done, slabs in all).
+using MeshProgress = std::function<void(int done, int total)>;
+
+// Errors as extractSurface, without ResourceExhausted.
+Result<MeshEstimate> estimateSurface(const Volume& volume, const MeshParams& params,
+                                     const CancelCheck& cancelled = {},
+                                     const MeshProgress& progress = {});
 
 // Errors: InvalidArgument (bad parameters; Labels or Zones on a volume without that channel),
 // ResourceExhausted (more than 2^32 vertices), Cancelled (`cancelled`, asked once per slab of
 // cubes).
 Result<Mesh> extractSurface(const Volume& volume, const MeshParams& params,
-                            const CancelCheck& cancelled = {});
+                            const CancelCheck& cancelled = {}, const MeshProgress& progress = {});
 
 enum class MeshFormat { Ply, Stl };
 std::string_view meshFormatName(MeshFormat format);  // "ply", "stl" (also the file extension)

@@ -66,7 +66,7 @@ void dilate(const BlockGrid& g, const std::vector<std::uint8_t>& in, std::vector
 
 }  // namespace
 
-BlockRanges::BlockRanges(const Volume& volume) {
+void BlockRanges::initGrid(const Volume& volume) {
     grid_.shift = {kBlockShiftXY, kBlockShiftXY, zShift(volume)};
     const int n[3] = {volume.width(), volume.height(), volume.depth()};
     for (int a = 0; a < 3; ++a) {
@@ -74,21 +74,67 @@ BlockRanges::BlockRanges(const Volume& volume) {
             (n[a] + (1 << grid_.shift[static_cast<std::size_t>(a)]) - 1) >>
             grid_.shift[static_cast<std::size_t>(a)];
     }
+    bits_ = volume.bits();
+    depth_ = volume.depth();
+}
+
+BlockRanges::BlockRanges(const Volume& volume) {
+    initGrid(volume);
+    const std::vector<bool> all(static_cast<std::size_t>(grid_.count[2]), true);
     if (volume.bits() == 16) {
-        compute<std::uint16_t>(volume);
+        compute<std::uint16_t>(volume, nullptr, all);
     } else {
-        compute<std::uint8_t>(volume);
+        compute<std::uint8_t>(volume, nullptr, all);
+    }
+}
+
+bool BlockRanges::reusableFor(const Volume& volume) const {
+    BlockRanges probe;
+    probe.initGrid(volume);
+    return probe.bits_ == bits_ && probe.grid_.shift == grid_.shift &&
+           probe.grid_.count[0] == grid_.count[0] && probe.grid_.count[1] == grid_.count[1];
+}
+
+BlockRanges::BlockRanges(const Volume& volume, const BlockRanges& previous,
+                         const std::vector<bool>& unchanged) {
+    initGrid(volume);
+    const bool reuse = previous.reusableFor(volume);
+    // A layer is shared when every voxel its ranges cover (the wider, gradient footprint) lies
+    // in a slice both volumes share: then its span is the same in both, none clipped differently
+    // at the previous volume's last slice.
+    std::vector<bool> recompute(static_cast<std::size_t>(grid_.count[2]), true);
+    firstRecomputed_ = grid_.count[2];
+    const long size = 1L << grid_.shift[2];
+    for (int bz = 0; bz < grid_.count[2]; ++bz) {
+        const long first = std::max(0L, bz * size - marginBefore(Footprint::Gradient));
+        const long last =
+            std::min<long>(depth_ - 1, bz * size + size - 1 + marginAfter(Footprint::Gradient));
+        bool same = reuse && last < previous.depth_;
+        for (long z = first; same && z <= last; ++z) {
+            same = static_cast<std::size_t>(z) < unchanged.size() &&
+                   unchanged[static_cast<std::size_t>(z)];
+        }
+        recompute[static_cast<std::size_t>(bz)] = !same;
+        if (!same) {
+            firstRecomputed_ = std::min(firstRecomputed_, bz);
+        }
+    }
+    if (volume.bits() == 16) {
+        compute<std::uint16_t>(volume, &previous, recompute);
+    } else {
+        compute<std::uint8_t>(volume, &previous, recompute);
     }
 }
 
 template <typename T>
-void BlockRanges::compute(const Volume& volume) {
-    const T* data = reinterpret_cast<const T*>(volume.data());
+void BlockRanges::compute(const Volume& volume, const BlockRanges* previous,
+                          const std::vector<bool>& recompute) {
     const int n[3] = {volume.width(), volume.height(), volume.depth()};
     const std::size_t nx = static_cast<std::size_t>(n[0]);
     const std::size_t ny = static_cast<std::size_t>(n[1]);
     const std::size_t bx = static_cast<std::size_t>(grid_.count[0]);
     const std::size_t by = static_cast<std::size_t>(grid_.count[1]);
+    const std::size_t layers = static_cast<std::size_t>(grid_.count[2]);
     // Voxels [first, last] along `axis` that block `b`'s range covers.
     const auto span = [&](int axis, std::size_t b, Footprint f, std::size_t& first,
                           std::size_t& last) {
@@ -99,19 +145,40 @@ void BlockRanges::compute(const Volume& volume) {
             std::min<long>(n[axis] - 1, start + size - 1 + marginAfter(f)));
     };
     constexpr Footprint kFootprints[2] = {Footprint::Value, Footprint::Gradient};
-    // Per slice: the x and y passes; sliceLo[f][(z · by + block y) · bx + block x].
+    // The slices the computed layers read, each given a slot in the per-slice passes.
+    std::vector<int> slot(static_cast<std::size_t>(n[2]), -1);
+    std::vector<int> slices;
+    std::vector<std::size_t> computed;
+    for (std::size_t bz = 0; bz < layers; ++bz) {
+        if (!recompute[bz]) {
+            continue;
+        }
+        computed.push_back(bz);
+        std::size_t first = 0;
+        std::size_t last = 0;
+        span(2, bz, Footprint::Gradient, first, last);
+        for (std::size_t z = first; z <= last; ++z) {
+            if (slot[z] < 0) {
+                slot[z] = static_cast<int>(slices.size());
+                slices.push_back(static_cast<int>(z));
+            }
+        }
+    }
+    // Per slice read: the x and y passes; sliceLo[f][(slot · by + block y) · bx + block x].
     std::array<std::vector<T>, 2> sliceLo;
     std::array<std::vector<T>, 2> sliceHi;
     for (int f = 0; f < 2; ++f) {
-        sliceLo[f].resize(static_cast<std::size_t>(n[2]) * by * bx);
+        sliceLo[f].resize(slices.size() * by * bx);
         sliceHi[f].resize(sliceLo[f].size());
     }
-    tbb::parallel_for(0, n[2], [&](int z) {
+    tbb::parallel_for(std::size_t{0}, slices.size(), [&](std::size_t s) {
+        const int z = slices[s];
+        const T* plane = reinterpret_cast<const T*>(volume.slice(z).data);
         std::vector<T> rowLo(ny * bx);
         std::vector<T> rowHi(ny * bx);
         for (int f = 0; f < 2; ++f) {
             for (std::size_t y = 0; y < ny; ++y) {
-                const T* row = data + (static_cast<std::size_t>(z) * ny + y) * nx;
+                const T* row = plane + y * nx;
                 for (std::size_t b = 0; b < bx; ++b) {
                     std::size_t first = 0;
                     std::size_t last = 0;
@@ -125,8 +192,8 @@ void BlockRanges::compute(const Volume& volume) {
                 std::size_t first = 0;
                 std::size_t last = 0;
                 span(1, b, kFootprints[f], first, last);
-                T* lo = sliceLo[f].data() + (static_cast<std::size_t>(z) * by + b) * bx;
-                T* hi = sliceHi[f].data() + (static_cast<std::size_t>(z) * by + b) * bx;
+                T* lo = sliceLo[f].data() + (s * by + b) * bx;
+                T* hi = sliceHi[f].data() + (s * by + b) * bx;
                 std::copy_n(rowLo.data() + first * bx, bx, lo);
                 std::copy_n(rowHi.data() + first * bx, bx, hi);
                 for (std::size_t y = first + 1; y <= last; ++y) {
@@ -138,7 +205,8 @@ void BlockRanges::compute(const Volume& volume) {
             }
         }
     });
-    // The z pass, and gray levels on the 0-255 scale (16-bit: 65535 / 257 = 255).
+    // The z pass of each computed layer, and gray levels on the 0-255 scale (16-bit: 65535 /
+    // 257 = 255); the other layers are shared with the previous ranges.
     const std::size_t plane = by * bx;
     const auto toLevel = [](unsigned v, bool ceiling) {
         if constexpr (sizeof(T) == 1) {
@@ -147,39 +215,87 @@ void BlockRanges::compute(const Volume& volume) {
             return static_cast<std::uint8_t>(ceiling ? (v + 256u) / 257u : v / 257u);
         }
     };
-    for (int f = 0; f < 2; ++f) {
-        Ranges& out = kFootprints[f] == Footprint::Value ? value_ : gradient_;
-        out.lo.resize(grid_.size());
-        out.hi.resize(grid_.size());
-        for (std::size_t bz = 0; bz < static_cast<std::size_t>(grid_.count[2]); ++bz) {
+    layers_.assign(layers, nullptr);
+    for (std::size_t bz = 0; bz < layers; ++bz) {
+        if (!recompute[bz]) {
+            layers_[bz] = previous->layers_[bz];
+        }
+    }
+    tbb::parallel_for(std::size_t{0}, computed.size(), [&](std::size_t c) {
+        const std::size_t bz = computed[c];
+        auto layer = std::make_shared<Layer>();
+        for (int f = 0; f < 2; ++f) {
             std::size_t first = 0;
             std::size_t last = 0;
             span(2, bz, kFootprints[f], first, last);
+            auto& outLo = layer->lo[static_cast<std::size_t>(f)];
+            auto& outHi = layer->hi[static_cast<std::size_t>(f)];
+            outLo.resize(plane);
+            outHi.resize(plane);
             for (std::size_t i = 0; i < plane; ++i) {
-                T lo = sliceLo[f][first * plane + i];
-                T hi = sliceHi[f][first * plane + i];
+                const auto at = [&](std::size_t z) {
+                    return static_cast<std::size_t>(slot[z]) * plane + i;
+                };
+                T lo = sliceLo[f][at(first)];
+                T hi = sliceHi[f][at(first)];
                 for (std::size_t z = first + 1; z <= last; ++z) {
-                    lo = std::min(lo, sliceLo[f][z * plane + i]);
-                    hi = std::max(hi, sliceHi[f][z * plane + i]);
+                    lo = std::min(lo, sliceLo[f][at(z)]);
+                    hi = std::max(hi, sliceHi[f][at(z)]);
                 }
-                out.lo[bz * plane + i] = toLevel(lo, false);
-                out.hi[bz * plane + i] = toLevel(hi, true);
+                outLo[i] = toLevel(lo, false);
+                outHi[i] = toLevel(hi, true);
             }
         }
-    }
+        layers_[bz] = std::move(layer);
+    });
 }
 
 SkipField::SkipField(const BlockRanges& ranges, Footprint footprint,
                      const RangeVisibility& visible) {
+    computeFrom(ranges, footprint, visible, nullptr, 0);
+}
+
+SkipField::SkipField(const BlockRanges& ranges, Footprint footprint, const RangeVisibility& visible,
+                     const SkipField& previous) {
+    computeFrom(ranges, footprint, visible, &previous, ranges.firstRecomputedLayer());
+}
+
+void SkipField::computeFrom(const BlockRanges& ranges, Footprint footprint,
+                            const RangeVisibility& visible, const SkipField* previous, int from) {
     const BlockGrid& g = ranges.grid();
-    const std::size_t size = g.size();
-    visible_.resize(size);
-    for (std::size_t i = 0; i < size; ++i) {
-        const std::size_t range =
-            static_cast<std::size_t>(ranges.lo(footprint, i)) * 256 + ranges.hi(footprint, i);
-        visible_[i] = visible[range];
+    countX_ = g.count[0];
+    const std::size_t plane =
+        static_cast<std::size_t>(g.count[0]) * static_cast<std::size_t>(g.count[1]);
+    // Distances of layers [distanceFrom, count) depend on the layers kMaxDistance − 1 around
+    // them: computed on the sub-grid that starts that far below; those below are shared.
+    const int distanceFrom = std::max(0, from - (kMaxDistance - 1));
+    const int lowest = std::max(0, distanceFrom - (kMaxDistance - 1));
+    layers_.assign(static_cast<std::size_t>(g.count[2]), nullptr);
+    for (int bz = 0; bz < distanceFrom; ++bz) {
+        layers_[static_cast<std::size_t>(bz)] = previous->layers_[static_cast<std::size_t>(bz)];
     }
-    distance_.assign(size, static_cast<std::uint8_t>(kMaxDistance));
+    BlockGrid sub = g;
+    sub.count[2] = g.count[2] - lowest;
+    const std::size_t size = sub.size();
+    // The sub-grid's visibility: from the previous field below `from` (its ranges are the
+    // same there), from the ranges above.
+    std::vector<std::uint8_t> visibleSub(size);
+    for (int bz = lowest; bz < g.count[2]; ++bz) {
+        std::uint8_t* out = visibleSub.data() + static_cast<std::size_t>(bz - lowest) * plane;
+        if (bz < from) {
+            const auto& before = previous->layers_[static_cast<std::size_t>(bz)]->visible;
+            std::copy(before.begin(), before.end(), out);
+            continue;
+        }
+        const std::size_t first = static_cast<std::size_t>(bz) * plane;
+        for (std::size_t i = 0; i < plane; ++i) {
+            const std::size_t range =
+                static_cast<std::size_t>(ranges.lo(footprint, first + i)) * 256 +
+                ranges.hi(footprint, first + i);
+            out[i] = visible[range];
+        }
+    }
+    std::vector<std::uint8_t> distance(size, static_cast<std::uint8_t>(kMaxDistance));
     // For each kind, from the blocks of the other kind: after d dilations `reached` marks the
     // blocks within chessboard distance d of one; those newly marked are at distance d.
     std::vector<std::uint8_t> reached(size);
@@ -187,14 +303,14 @@ SkipField::SkipField(const BlockRanges& ranges, Footprint footprint,
     std::vector<std::uint8_t> scratch(size);
     for (const int kind : {0, 1}) {
         for (std::size_t i = 0; i < size; ++i) {
-            reached[i] = visible_[i] != kind ? 1 : 0;
+            reached[i] = visibleSub[i] != kind ? 1 : 0;
         }
         for (int d = 1; d < kMaxDistance; ++d) {
-            dilate(g, reached, next, scratch);
+            dilate(sub, reached, next, scratch);
             bool grew = false;
             for (std::size_t i = 0; i < size; ++i) {
                 if (next[i] != 0 && reached[i] == 0) {
-                    distance_[i] = static_cast<std::uint8_t>(d);
+                    distance[i] = static_cast<std::uint8_t>(d);
                     grew = true;
                 }
             }
@@ -203,6 +319,15 @@ SkipField::SkipField(const BlockRanges& ranges, Footprint footprint,
             }
             reached.swap(next);
         }
+    }
+    for (int bz = distanceFrom; bz < g.count[2]; ++bz) {
+        const auto begin =
+            static_cast<std::ptrdiff_t>(static_cast<std::size_t>(bz - lowest) * plane);
+        const auto end = begin + static_cast<std::ptrdiff_t>(plane);
+        auto layer = std::make_shared<Layer>();
+        layer->visible.assign(visibleSub.begin() + begin, visibleSub.begin() + end);
+        layer->distance.assign(distance.begin() + begin, distance.begin() + end);
+        layers_[static_cast<std::size_t>(bz)] = std::move(layer);
     }
 }
 

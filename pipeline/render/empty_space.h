@@ -21,6 +21,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "pipeline/volume/volume.h"
@@ -46,28 +47,55 @@ struct BlockGrid {
 // Which voxels a block's range covers: those its samples' values read, or values and gradients.
 enum class Footprint { Value, Gradient };
 
+// Block data is kept per block layer (the blocks of one z), each layer a shared, immutable
+// allocation: the ranges and skip fields of a later version of a growing stack share the layers
+// it did not change (writing fresh copies of large arrays costs page faults that outweigh the
+// computation).
 class BlockRanges {
   public:
     // `volume` must have uniform z spacing (the renderer's resampled copy otherwise).
     explicit BlockRanges(const Volume& volume);
+    // The same ranges, computed again only where `volume` differs from the volume `previous` was
+    // made for: unchanged[z] says slice z holds the same samples in both (z < previous depth).
+    // Block layers whose voxels all lie in unchanged slices are shared with `previous`;
+    // everything is computed when its grid is not reusableFor(volume).
+    BlockRanges(const Volume& volume, const BlockRanges& previous,
+                const std::vector<bool>& unchanged);
+    // Whether these ranges' layers can serve `volume` (same width, height, sample size and
+    // block shape).
+    bool reusableFor(const Volume& volume) const;
 
     const BlockGrid& grid() const { return grid_; }
-    // Gray range of block i on the 0-255 scale: floor of its minimum, ceiling of its maximum.
-    std::uint8_t lo(Footprint f, std::size_t i) const { return ranges(f).lo[i]; }
-    std::uint8_t hi(Footprint f, std::size_t i) const { return ranges(f).hi[i]; }
+    // The first block layer (z) computed anew rather than shared with the previous ranges (the
+    // layer count when none was; 0 without previous ranges).
+    int firstRecomputedLayer() const { return firstRecomputed_; }
+    // Gray range of block i (BlockGrid::index) on the 0-255 scale: floor of its minimum, ceiling
+    // of its maximum.
+    std::uint8_t lo(Footprint f, std::size_t i) const { return layer(i).lo[index(f)][i % plane()]; }
+    std::uint8_t hi(Footprint f, std::size_t i) const { return layer(i).hi[index(f)][i % plane()]; }
 
   private:
-    struct Ranges {
-        std::vector<std::uint8_t> lo;
-        std::vector<std::uint8_t> hi;
+    struct Layer {
+        std::array<std::vector<std::uint8_t>, 2> lo;  // by footprint, x fastest
+        std::array<std::vector<std::uint8_t>, 2> hi;
     };
-    const Ranges& ranges(Footprint f) const { return f == Footprint::Value ? value_ : gradient_; }
+    BlockRanges() = default;
+    static std::size_t index(Footprint f) { return f == Footprint::Value ? 0 : 1; }
+    std::size_t plane() const {
+        return static_cast<std::size_t>(grid_.count[0]) * static_cast<std::size_t>(grid_.count[1]);
+    }
+    const Layer& layer(std::size_t i) const { return *layers_[i / plane()]; }
+    void initGrid(const Volume& volume);
+    // Computes the layers `recompute` marks, sharing the others with `previous`.
     template <typename T>
-    void compute(const Volume& volume);
+    void compute(const Volume& volume, const BlockRanges* previous,
+                 const std::vector<bool>& recompute);
 
     BlockGrid grid_;
-    Ranges value_;
-    Ranges gradient_;
+    int bits_ = 8;
+    int depth_ = 0;  // slices
+    int firstRecomputed_ = 0;
+    std::vector<std::shared_ptr<const Layer>> layers_;
 };
 
 // Which gray ranges can hold a visible sample under one classifier: entry lo · 256 + hi (for
@@ -81,15 +109,39 @@ class SkipField {
     static constexpr int kMaxDistance = 24;
 
     SkipField(const BlockRanges& ranges, Footprint footprint, const RangeVisibility& visible);
+    // The same field, computed again only where it can differ from `previous` (made with the
+    // same footprint and visibility for ranges equal to these below block layer
+    // ranges.firstRecomputedLayer(), and with at least that many layers): a block's distance
+    // depends only on the blocks within kMaxDistance − 1 of it, so the layers further than that
+    // below the first recomputed one are shared with `previous`.
+    SkipField(const BlockRanges& ranges, Footprint footprint, const RangeVisibility& visible,
+              const SkipField& previous);
 
-    // Whether block i can hold a visible sample.
-    bool visible(std::size_t block) const { return visible_[block] != 0; }
-    // Chessboard distance (>= 1, capped) from block i to the nearest block of the other kind.
-    int distance(std::size_t block) const { return distance_[block]; }
+    // Whether block (bx, by, bz) can hold a visible sample.
+    bool visible(int bx, int by, int bz) const {
+        return layers_[static_cast<std::size_t>(bz)]->visible[offset(bx, by)] != 0;
+    }
+    // Chessboard distance (>= 1, capped) from the block to the nearest block of the other kind.
+    int distance(int bx, int by, int bz) const {
+        return layers_[static_cast<std::size_t>(bz)]->distance[offset(bx, by)];
+    }
 
   private:
-    std::vector<std::uint8_t> visible_;
-    std::vector<std::uint8_t> distance_;
+    struct Layer {
+        std::vector<std::uint8_t> visible;  // x fastest
+        std::vector<std::uint8_t> distance;
+    };
+    std::size_t offset(int bx, int by) const {
+        return static_cast<std::size_t>(bx) +
+               static_cast<std::size_t>(countX_) * static_cast<std::size_t>(by);
+    }
+    // Layers [from, count) made from the ranges, those below `from` shared with `previous`
+    // (which may be null when from is 0).
+    void computeFrom(const BlockRanges& ranges, Footprint footprint, const RangeVisibility& visible,
+                     const SkipField* previous, int from);
+
+    int countX_ = 0;
+    std::vector<std::shared_ptr<const Layer>> layers_;
 };
 
 // One ray's walk over the block grid, in lattice units: sample k lies at origin + k · step

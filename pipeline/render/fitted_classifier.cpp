@@ -93,6 +93,14 @@ GrayHistogram operator+(const GrayHistogram& a, const GrayHistogram& b) {
     return out;
 }
 
+GrayHistogram operator-(const GrayHistogram& a, const GrayHistogram& b) {
+    GrayHistogram out;
+    for (std::size_t i = 0; i < out.size(); ++i) {
+        out[i] = a[i] - b[i];
+    }
+    return out;
+}
+
 std::optional<TissueLevels> tissueLevels(const GrayHistogram& h) {
     const double total = std::accumulate(h.begin(), h.end(), 0.0);
     if (total <= 0) {

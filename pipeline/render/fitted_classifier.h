@@ -31,8 +31,10 @@ using GrayHistogram = std::array<double, 256>;
 
 GrayHistogram grayHistogram(const cv::Mat& slice);  // CV_8UC1 or CV_16UC1
 GrayHistogram grayHistogram(const Volume& volume);
-// a + b, bin by bin (histograms of slices add up to the volume's).
+// a + b and a − b, bin by bin (histograms of slices add up to the volume's; counts stay exact
+// integers in double far beyond any volume's voxel count, so a running sum can drop a slice).
 GrayHistogram operator+(const GrayHistogram& a, const GrayHistogram& b);
+GrayHistogram operator-(const GrayHistogram& a, const GrayHistogram& b);
 
 struct TissueLevels {
     double darkest = 0;  // 1st percentile of the tissue's levels

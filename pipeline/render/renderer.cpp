@@ -57,40 +57,91 @@ constexpr int kTile = 16;
 
 }  // namespace
 
+// A skip field and the classifier setting it was made for.
+struct SkipCache {
+    Footprint footprint = Footprint::Value;
+    RangeVisibility visibility;
+    std::shared_ptr<const SkipField> field;
+};
+
 // What every render of one volume shares: the uniform-z voxels, their block ranges and the skip
 // field of the classifier used last (an orbit of renders reuses it).
 class PreparedVolume {
   public:
-    // Keeps a reference to `source`, which must outlive this object.
-    explicit PreparedVolume(const Volume& source)
+    // Keeps a reference to `source`, which must outlive this object. With `base` (the block
+    // ranges of an earlier version of the stack, unchanged[z] saying which slices it shares, and
+    // that version's skip field): only what differs is computed (empty_space.h).
+    PreparedVolume(const Volume& source, std::shared_ptr<const BlockRanges> base,
+                   const std::vector<bool>& unchanged, SkipCache baseSkip)
         : source_(&source),
           resampled_(source.uniformZ() ? std::nullopt
                                        : std::optional<Volume>(resampledToUniformZ(source))),
-          ranges_(volume()) {}
+          ranges_(base && !resampled_ && base->reusableFor(volume())
+                      ? std::make_shared<const BlockRanges>(volume(), *base, unchanged)
+                      : std::make_shared<const BlockRanges>(volume())),
+          planes8_(volume().bits() == 8
+                       ? render_detail::planePointers<std::uint8_t>(volume().planes().density)
+                       : std::vector<const std::uint8_t*>{}),
+          planes16_(volume().bits() == 16
+                        ? render_detail::planePointers<std::uint16_t>(volume().planes().density)
+                        : std::vector<const std::uint16_t*>{}) {
+        if (base && ranges_->firstRecomputedLayer() > 0) {
+            baseSkip_ = std::move(baseSkip);  // its lower layers still hold
+        }
+    }
 
     const Volume& volume() const { return resampled_ ? *resampled_ : *source_; }
-    const BlockGrid& grid() const { return ranges_.grid(); }
+    const BlockGrid& grid() const { return ranges_->grid(); }
+    const std::shared_ptr<const BlockRanges>& ranges() const { return ranges_; }
+    // The density samplers' plane tables (the one of the volume's sample size).
+    Sampler<std::uint8_t> sampler8() const { return makeSampler(volume(), planes8_); }
+    Sampler<std::uint16_t> sampler16() const { return makeSampler(volume(), planes16_); }
 
-    // The skip field for ranges that `visible` marks; computed once per classifier setting.
+    // The skip field for ranges that `visible` marks; computed once per classifier setting
+    // (from the earlier version's field where it was made for the same setting).
     std::shared_ptr<const SkipField> skipField(Footprint footprint,
                                                const RangeVisibility& visible) const {
         const std::lock_guard lock(skipMutex_);
-        if (!skip_ || skipFootprint_ != footprint || skipVisibility_ != visible) {
-            skip_ = std::make_shared<const SkipField>(ranges_, footprint, visible);
-            skipFootprint_ = footprint;
-            skipVisibility_ = visible;
+        if (!skip_.field || skip_.footprint != footprint || skip_.visibility != visible) {
+            const bool incremental = baseSkip_.field && baseSkip_.footprint == footprint &&
+                                     baseSkip_.visibility == visible;
+            skip_.field = incremental
+                              ? std::make_shared<const SkipField>(*ranges_, footprint, visible,
+                                                                  *baseSkip_.field)
+                              : std::make_shared<const SkipField>(*ranges_, footprint, visible);
+            skip_.footprint = footprint;
+            skip_.visibility = visible;
+            baseSkip_ = {};
         }
+        return skip_.field;
+    }
+    // The skip field made last, for a later version's preparation.
+    SkipCache lastSkip() const {
+        const std::lock_guard lock(skipMutex_);
         return skip_;
     }
 
   private:
     const Volume* source_ = nullptr;
     std::optional<Volume> resampled_;
-    BlockRanges ranges_;
+    std::shared_ptr<const BlockRanges> ranges_;
+    std::vector<const std::uint8_t*> planes8_;
+    std::vector<const std::uint16_t*> planes16_;
     mutable std::mutex skipMutex_;
-    mutable std::shared_ptr<const SkipField> skip_;
-    mutable Footprint skipFootprint_ = Footprint::Value;
-    mutable RangeVisibility skipVisibility_;
+    mutable SkipCache skip_;
+    mutable SkipCache baseSkip_;  // the earlier version's, until a field is made here
+};
+
+// A renderer's volume and, until it is prepared, what its preparation starts from.
+struct VolumeRenderer::State {
+    const Volume* volume = nullptr;
+    mutable std::mutex mutex;
+    std::unique_ptr<PreparedVolume> prepared;  // set once, under `mutex`
+    // The last prepared earlier version's block ranges and skip field, and which slices this
+    // volume shares with that version.
+    std::shared_ptr<const BlockRanges> baseRanges;
+    SkipCache baseSkip;
+    std::vector<bool> unchanged;
 };
 
 namespace {
@@ -105,9 +156,11 @@ struct Frame {
     double smallestSpacing;
     std::optional<ClassTable> table;  // density, Drebin
     std::optional<Phong> phong;       // with shading
-    bool colourFromSlices = false;
-    // Colour by a label channel: its voxels, and each label's colour (label_colours.h).
-    const std::uint8_t* labels = nullptr;
+    // Colour from the sections: their RGB planes, by z; empty otherwise.
+    std::vector<const std::uint8_t*> colours{};
+    // Colour by a label channel: its planes, by z (empty otherwise), and each label's colour
+    // (label_colours.h).
+    std::vector<const std::uint8_t*> labels{};
     std::array<std::array<float, 3>, 256> labelColours{};
     std::shared_ptr<const SkipField> skip{};  // with empty-space skipping
 };
@@ -171,14 +224,15 @@ void clipToBox(const glm::dvec3& o, const glm::dvec3& d, const glm::dvec3& boxMa
 }
 
 // Colour of a sample from the sections or the label palette, where the frame asks for it.
-void colourFromVolume(const Frame& f, const Volume& volume, std::size_t voxel, Rgba& c) {
-    if (f.colourFromSlices) {
-        const std::uint8_t* rgb = volume.colourData() + 3 * voxel;
+void colourFromVolume(const Frame& f, render_detail::VoxelIndex voxel, Rgba& c) {
+    const auto z = static_cast<std::size_t>(voxel.z);
+    if (!f.colours.empty()) {
+        const std::uint8_t* rgb = f.colours[z] + 3 * voxel.offset;
         c.r = rgb[0] / 255.0f;
         c.g = rgb[1] / 255.0f;
         c.b = rgb[2] / 255.0f;
-    } else if (f.labels != nullptr) {
-        const std::uint8_t label = f.labels[voxel];
+    } else if (!f.labels.empty()) {
+        const std::uint8_t label = f.labels[z][voxel.offset];
         if (label != 0) {
             const auto& colour = f.labelColours[label];
             c.r = colour[0];
@@ -204,8 +258,8 @@ struct RayColour {
 // Classifies, lights and composites one batch of samples in ray order; false once the ray is
 // opaque enough to stop.
 template <typename T>
-bool compositeBatch(const Frame& f, const Volume& volume, const Sampler<T>& s,
-                    const SampleBatch& batch, const glm::vec3& viewer, RayColour& ray) {
+bool compositeBatch(const Frame& f, const Sampler<T>& s, const SampleBatch& batch,
+                    const glm::vec3& viewer, RayColour& ray) {
     const RenderParams& p = *f.params;
     const bool levoy = p.classifier.kind == ClassifierKind::Levoy;
     const BatchProbe<T> probe(s, batch);
@@ -263,14 +317,13 @@ bool compositeBatch(const Frame& f, const Volume& volume, const Sampler<T>& s,
         g = render_detail::lerpN(lo[1], hi[1], w);
         b = render_detail::lerpN(lo[2], hi[2], w);
     }
-    if (f.colourFromSlices || f.labels != nullptr) {
+    if (!f.colours.empty() || !f.labels.empty()) {
         std::array<Rgba, render_detail::kLanes> c;
         for (int l = 0; l < kLanes; ++l) {
             c[l] = {r[l], g[l], b[l], a[l]};
             if (l < batch.count && c[l].a > 0.0f) {
                 colourFromVolume(
-                    f, volume,
-                    s.nearest(batch.position(0, l), batch.position(1, l), batch.position(2, l)),
+                    f, s.nearest(batch.position(0, l), batch.position(1, l), batch.position(2, l)),
                     c[l]);
             }
         }
@@ -357,9 +410,9 @@ std::uint64_t renderTile(const Frame& f, const PreparedVolume& prepared, const S
                     long last = kEnd;
                     if (f.skip) {
                         const auto b = walk.blockOf(k);
-                        const std::size_t block = prepared.grid().index(b[0], b[1], b[2]);
-                        const long inside = walk.lastInside(b, f.skip->distance(block) - 1, kEnd);
-                        if (!f.skip->visible(block)) {
+                        const long inside =
+                            walk.lastInside(b, f.skip->distance(b[0], b[1], b[2]) - 1, kEnd);
+                        if (!f.skip->visible(b[0], b[1], b[2])) {
                             k = std::max(k, inside) + 1;
                             continue;
                         }
@@ -372,7 +425,7 @@ std::uint64_t renderTile(const Frame& f, const PreparedVolume& prepared, const S
                         k += n;
                         if (batch.full()) {
                             samples += static_cast<std::uint64_t>(batch.count);
-                            going = compositeBatch(f, volume, s, batch, viewer, colour);
+                            going = compositeBatch(f, s, batch, viewer, colour);
                             batch.clear();
                         }
                     }
@@ -380,7 +433,7 @@ std::uint64_t renderTile(const Frame& f, const PreparedVolume& prepared, const S
                 if (going && batch.count > 0) {
                     samples += static_cast<std::uint64_t>(batch.count);
                     batch.pad();
-                    compositeBatch(f, volume, s, batch, viewer, colour);
+                    compositeBatch(f, s, batch, viewer, colour);
                 }
             }
             const auto& bg = p.background;
@@ -498,8 +551,33 @@ Status validate(const RenderParams& p) {
     return {};
 }
 
-VolumeRenderer::VolumeRenderer(const Volume& volume)
-    : prepared_(std::make_unique<PreparedVolume>(volume)) {}
+VolumeRenderer::VolumeRenderer(const Volume& volume) : state_(std::make_unique<State>()) {
+    state_->volume = &volume;
+    prepare();
+}
+
+VolumeRenderer::VolumeRenderer(const Volume& volume, const VolumeRenderer& previous,
+                               std::vector<bool> unchanged)
+    : state_(std::make_unique<State>()) {
+    state_->volume = &volume;
+    const State& before = *previous.state_;
+    const std::lock_guard lock(before.mutex);
+    if (before.prepared) {
+        state_->baseRanges = before.prepared->ranges();
+        state_->baseSkip = before.prepared->lastSkip();
+        state_->unchanged = std::move(unchanged);
+        return;
+    }
+    // Not prepared (nothing rendered it): start from what it would have started from; a slice
+    // is unchanged since then only if unchanged in both steps.
+    state_->baseRanges = before.baseRanges;
+    state_->baseSkip = before.baseSkip;
+    state_->unchanged.assign(std::min(unchanged.size(), before.unchanged.size()), false);
+    for (std::size_t z = 0; z < state_->unchanged.size(); ++z) {
+        state_->unchanged[z] = unchanged[z] && before.unchanged[z];
+    }
+}
+
 VolumeRenderer::~VolumeRenderer() = default;
 VolumeRenderer::VolumeRenderer(VolumeRenderer&&) noexcept = default;
 VolumeRenderer& VolumeRenderer::operator=(VolumeRenderer&&) noexcept = default;
@@ -519,9 +597,27 @@ RenderParams asRendered(const RenderParams& requested) {
 
 }  // namespace
 
+void VolumeRenderer::prepare() const {
+    (void)prepared();
+}
+
+const PreparedVolume& VolumeRenderer::prepared() const {
+    State& s = *state_;
+    const std::lock_guard lock(s.mutex);
+    if (!s.prepared) {
+        s.prepared = std::make_unique<PreparedVolume>(*s.volume, std::move(s.baseRanges),
+                                                      s.unchanged, std::move(s.baseSkip));
+        s.baseRanges.reset();
+        s.baseSkip = {};
+        s.unchanged = {};
+    }
+    return *s.prepared;
+}
+
 std::uint64_t VolumeRenderer::sampleBound(const RenderParams& requested) const {
     const RenderParams p = asRendered(requested);
-    const Volume& v = prepared_->volume();
+    // The source volume: its resampled copy has the same extent.
+    const Volume& v = *state_->volume;
     const glm::dvec3 spacing(v.spacingXUm(), v.spacingYUm(), v.meanThicknessUm());
     const double diagonalUm = glm::length(spacing * glm::dvec3(v.width(), v.height(), v.depth()));
     const double stepUm =
@@ -538,7 +634,8 @@ Result<cv::Mat> VolumeRenderer::render(const RenderParams& requested, RenderStat
     }
     const auto start = std::chrono::steady_clock::now();
     const RenderParams p = asRendered(requested);
-    const Volume& v = prepared_->volume();
+    const PreparedVolume& prepared = this->prepared();
+    const Volume& v = prepared.volume();
     const glm::dvec3 spacing(v.spacingXUm(), v.spacingYUm(), v.meanThicknessUm());
     const glm::dvec3 extent = spacing * glm::dvec3(v.width(), v.height(), v.depth());
     Frame f{&p,      Camera(p.camera, extent, p.width, p.height), p.stepVoxels, 0.0f,
@@ -558,7 +655,9 @@ Result<cv::Mat> VolumeRenderer::render(const RenderParams& requested, RenderStat
         return fail(ErrorCode::FailedPrecondition,
                     "render: colour 'slices' needs a volume of RGB sections (this one is gray)");
     }
-    f.colourFromSlices = p.colourSource == ColourSource::Slices;
+    if (p.colourSource == ColourSource::Slices) {
+        f.colours = render_detail::planePointers<std::uint8_t>(v.planes().colour);
+    }
     if (p.colourSource == ColourSource::Labels || p.colourSource == ColourSource::Zones) {
         const LabelChannel channel =
             p.colourSource == ColourSource::Labels ? LabelChannel::Nuclei : LabelChannel::Zones;
@@ -569,7 +668,8 @@ Result<cv::Mat> VolumeRenderer::render(const RenderParams& requested, RenderStat
                         colourSourceName(p.colourSource), labelChannelName(channel),
                         channel == LabelChannel::Nuclei ? "segmentation" : "zones");
         }
-        f.labels = v.labelData(channel);
+        f.labels = render_detail::planePointers<std::uint8_t>(
+            v.planes().labels[static_cast<std::size_t>(channel)]);
         for (int label = 1; label < 256; ++label) {
             const auto rgb = labelColour(channel, label);
             for (int i = 0; i < 3; ++i) {
@@ -581,8 +681,8 @@ Result<cv::Mat> VolumeRenderer::render(const RenderParams& requested, RenderStat
     if (p.emptySpaceSkipping) {
         // Levoy's opacity depends on the gradient too, so its blocks cover the gradient's voxels.
         const bool levoy = p.classifier.kind == ClassifierKind::Levoy;
-        f.skip = prepared_->skipField(levoy ? Footprint::Gradient : Footprint::Value,
-                                      rangeVisibility(p.classifier, f.table ? &*f.table : nullptr));
+        f.skip = prepared.skipField(levoy ? Footprint::Gradient : Footprint::Value,
+                                    rangeVisibility(p.classifier, f.table ? &*f.table : nullptr));
     }
 
     cv::Mat image(p.height, p.width, CV_8UC4);
@@ -606,9 +706,8 @@ Result<cv::Mat> VolumeRenderer::render(const RenderParams& requested, RenderStat
                 cv::Rect((i % tilesX) * kTile, (i / tilesX) * kTile, kTile, kTile) &
                 cv::Rect(0, 0, p.width, p.height);
             tileSamples[static_cast<std::size_t>(i)] =
-                v.bits() == 16
-                    ? renderTileOn(avx2, f, *prepared_, makeSampler<std::uint16_t>(v), tile, image)
-                    : renderTileOn(avx2, f, *prepared_, makeSampler<std::uint8_t>(v), tile, image);
+                v.bits() == 16 ? renderTileOn(avx2, f, prepared, prepared.sampler16(), tile, image)
+                               : renderTileOn(avx2, f, prepared, prepared.sampler8(), tile, image);
         });
     };
     if (p.threads == 0) {
@@ -643,10 +742,13 @@ std::array<double, 3> volumeGradient(const Volume& volume, double x, double y, d
     FloatN gx{};
     FloatN gy{};
     FloatN gz{};
+    const auto& planes = volume.planes().density;
     if (volume.bits() == 16) {
-        BatchProbe<std::uint16_t>(makeSampler<std::uint16_t>(volume), batch).gradient(gx, gy, gz);
+        const auto pointers = render_detail::planePointers<std::uint16_t>(planes);
+        BatchProbe<std::uint16_t>(makeSampler(volume, pointers), batch).gradient(gx, gy, gz);
     } else {
-        BatchProbe<std::uint8_t>(makeSampler<std::uint8_t>(volume), batch).gradient(gx, gy, gz);
+        const auto pointers = render_detail::planePointers<std::uint8_t>(planes);
+        BatchProbe<std::uint8_t>(makeSampler(volume, pointers), batch).gradient(gx, gy, gz);
     }
     return {gx[0], gy[0], gz[0]};
 }

@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <vector>
 
 #include <opencv2/core.hpp>
 
@@ -88,19 +89,35 @@ struct RenderStats {
 
 class PreparedVolume;
 
-// Renders one volume many times: construction prepares what every render shares (a uniform-z
+// Renders one volume many times: preparation computes what every render shares (a uniform-z
 // copy when slice thicknesses differ, per-block gray ranges for empty-space skipping; see
 // empty_space.h), and the first render with a classifier setting computes its skip field, kept
 // for the renders after it; render() may be called from several threads at once. Memory beyond
 // the volume: 6 bytes per block of 8×8×(1 to 8) voxels (at most 1/10 of the voxel bytes), plus,
 // only for non-uniform thickness, a copy resampled at the thinnest slice's thickness
 // (resampledToUniformZ: at most kUniformZOversampling times the voxels).
+//
+// A growing stack (the live volume: each version shares most slices with the one before) is
+// prepared incrementally: a renderer made from the previous version's renderer computes block
+// ranges and the skip field again only for the slices that changed and the blocks near them
+// (empty_space.h); the rest is copied. Its preparation waits for the first render (or
+// prepare()), so publishing a version costs nothing here; it keeps only the block ranges and
+// the skip field of the last prepared version, never an older volume.
 class VolumeRenderer {
   public:
+    // Prepares at once. `volume` must outlive the renderer.
     explicit VolumeRenderer(const Volume& volume);
+    // A renderer of a later version of the stack that `previous` renders: unchanged[z] says
+    // slice z holds the same samples in both (slices past its size: changed or new). Prepared at
+    // the first render or prepare(). `volume` must outlive the renderer; `previous` need not.
+    VolumeRenderer(const Volume& volume, const VolumeRenderer& previous,
+                   std::vector<bool> unchanged);
     ~VolumeRenderer();
     VolumeRenderer(VolumeRenderer&&) noexcept;
     VolumeRenderer& operator=(VolumeRenderer&&) noexcept;
+
+    // Prepares now, if not yet done (thread-safe; renders wait for it).
+    void prepare() const;
 
     // RGBA8 image (CV_8UC4, R G B A): colour composited over the background. `cancelled`, when
     // given, is asked before each 16×16 tile (from the render's threads); once it answers true
@@ -114,7 +131,9 @@ class VolumeRenderer {
     std::uint64_t sampleBound(const RenderParams& params) const;
 
   private:
-    std::unique_ptr<PreparedVolume> prepared_;
+    struct State;
+    const PreparedVolume& prepared() const;
+    std::unique_ptr<State> state_;
 };
 
 // Central-difference gradient of the trilinearly interpolated volume at index position (x, y, z),

@@ -195,28 +195,24 @@ class BatchProbe {
                 }
             }
         }
-        // Each lane's row (y0, z0) from x0 − 1; border lanes read an interior lane's instead
-        // (valid memory, results replaced by the scalar path).
-        if (s.offsets32) {
-            base32_ = (x0 - 1) + y0 * static_cast<std::int32_t>(s.strideY) +
-                      z0 * static_cast<std::int32_t>(s.strideZ);
-            if (interiorCount_ < kLanes && firstInterior >= 0) {
-                base32_ = interior != 0 ? base32_ : IntN{} + base32_[firstInterior];
-            }
-        } else {
-            for (int l = 0; l < kLanes; ++l) {
-                const int m =
-                    interiorCount_ == kLanes || interior_[l] ? l : std::max(firstInterior, 0);
-                base_[l] = static_cast<std::ptrdiff_t>(s.at(x0[m] - 1, y0[m], z0[m]) - s.data);
-            }
+        // Each lane's row (y0) from x0 − 1 in its slices z0 and z0 + 1; border lanes read an
+        // interior lane's instead (valid memory, results replaced by the scalar path).
+        IntN inPlane = (x0 - 1) + y0 * static_cast<std::int32_t>(s.strideY);
+        IntN slice = z0;
+        if (interiorCount_ < kLanes && firstInterior >= 0) {
+            inPlane = interior != 0 ? inPlane : IntN{} + inPlane[firstInterior];
+            slice = interior != 0 ? slice : IntN{} + slice[firstInterior];
         }
+        inPlane_ = inPlane;
+        slice_ = slice;
         if (interiorCount_ > 0) {
             const std::ptrdiff_t sy = static_cast<std::ptrdiff_t>(s.strideY);
-            const std::ptrdiff_t sz = static_cast<std::ptrdiff_t>(s.strideZ);
-            loadRow(0, centre_[0]);
-            loadRow(sy, centre_[1]);
-            loadRow(sz, centre_[2]);
-            loadRow(sy + sz, centre_[3]);
+            rowsIn(0);
+            rowsIn(1);
+            loadRow(0, 0, centre_[0]);
+            loadRow(0, sy, centre_[1]);
+            loadRow(1, 0, centre_[2]);
+            loadRow(1, sy, centre_[3]);
             for (int r = 0; r < 4; ++r) {
                 centreLerp_[r] = lerpX(centre_[r]);
             }
@@ -236,7 +232,8 @@ class BatchProbe {
     MICROVOL_LANES_INLINE void gradient(FloatN& gx, FloatN& gy, FloatN& gz) const {
         if (interiorCount_ > 0) {
             const std::ptrdiff_t sy = static_cast<std::ptrdiff_t>(s_.strideY);
-            const std::ptrdiff_t sz = static_cast<std::ptrdiff_t>(s_.strideZ);
+            rowsIn(-1);
+            rowsIn(2);
             const auto& l = centreLerp_;
             // x: differences along each centre row.
             FloatN dx[4];
@@ -246,17 +243,17 @@ class BatchProbe {
             }
             gx = lerpN(lerpN(dx[0], dx[1], fy_), lerpN(dx[2], dx[3], fy_), fz_);
             // y: rows (y0−1, z0), (y0+2, z0), (y0−1, z0+1), (y0+2, z0+1).
-            const FloatN m0 = lerpRow(-sy);
-            const FloatN m1 = lerpRow(2 * sy);
-            const FloatN m2 = lerpRow(sz - sy);
-            const FloatN m3 = lerpRow(sz + 2 * sy);
+            const FloatN m0 = lerpRow(0, -sy);
+            const FloatN m1 = lerpRow(0, 2 * sy);
+            const FloatN m2 = lerpRow(1, -sy);
+            const FloatN m3 = lerpRow(1, 2 * sy);
             gy = lerpN(lerpN(l[1], m1, fy_) - lerpN(m0, l[0], fy_),
                        lerpN(l[3], m3, fy_) - lerpN(m2, l[2], fy_), fz_);
             // z: rows (y0, z0−1), (y0+1, z0−1), (y0, z0+2), (y0+1, z0+2).
-            const FloatN n0 = lerpRow(-sz);
-            const FloatN n1 = lerpRow(sy - sz);
-            const FloatN n2 = lerpRow(2 * sz);
-            const FloatN n3 = lerpRow(sy + 2 * sz);
+            const FloatN n0 = lerpRow(-1, 0);
+            const FloatN n1 = lerpRow(-1, sy);
+            const FloatN n2 = lerpRow(2, 0);
+            const FloatN n3 = lerpRow(2, sy);
             gz = lerpN(lerpN(l[2], n2, fz_) - lerpN(n0, l[0], fz_),
                        lerpN(l[3], n3, fz_) - lerpN(n1, l[1], fz_), fy_);
             const float k = s_.scale;
@@ -286,17 +283,27 @@ class BatchProbe {
         return lo > hi ? splat(hi) : lo;
     }
 
-    // Columns First .. First + Count − 1 of the row at `offset` voxels from each lane's base,
-    // written to out[0 .. Count − 1]. Written in place: returning rows as aggregates made GCC
-    // copy them through integer registers.
+    // Each lane's row start (x0 − 1, y0) in its slice z0 + dz, for dz in −1 .. 2 (mutable: the
+    // gradient's slices are found when it is asked for).
+    MICROVOL_LANES_INLINE void rowsIn(int dz) const {
+        auto& rows = rows_[static_cast<std::size_t>(dz + 1)];
+        for (int l = 0; l < kLanes; ++l) {
+            rows[static_cast<std::size_t>(l)] = s_.planes[slice_[l] + dz] + inPlane_[l];
+        }
+    }
+
+    // Columns First .. First + Count − 1 of each lane's row in slice z0 + dz, `dy` voxels (whole
+    // rows) from (x0 − 1, y0), written to out[0 .. Count − 1]. Written in place: returning rows
+    // as aggregates made GCC copy them through integer registers.
     template <int First, int Count>
-    MICROVOL_LANES_INLINE void columns(std::ptrdiff_t offset, FloatN* out) const {
+    MICROVOL_LANES_INLINE void columns(int dz, std::ptrdiff_t dy, FloatN* out) const {
+        const auto& rows = rows_[static_cast<std::size_t>(dz + 1)];
         if constexpr (sizeof(T) == 1) {
             static_assert(std::endian::native == std::endian::little, "byte i is bits 8i..8i+7");
             // Scalar loads into lanes: faster than vpgatherdd on the AMD Zen cores measured.
             const UintN packed = laneWise<UintN>([&](int l) {
                 std::uint32_t v;
-                std::memcpy(&v, s_.data + base(l) + offset, sizeof v);
+                std::memcpy(&v, rows[static_cast<std::size_t>(l)] + dy, sizeof v);
                 return v;
             });
             // Byte i of each lane moved to the lane's low byte, the rest zero (indices >= 32
@@ -324,23 +331,20 @@ class BatchProbe {
         } else {
             for (int i = 0; i < Count; ++i) {
                 out[i] = laneWise<FloatN>([&](int l) {
-                    return static_cast<float>(s_.data[base(l) + offset + First + i]);
+                    return static_cast<float>(rows[static_cast<std::size_t>(l)][dy + First + i]);
                 });
             }
         }
     }
-    // The whole row at `offset` (x0 − 1 .. x0 + 2).
-    MICROVOL_LANES_INLINE void loadRow(std::ptrdiff_t offset, Row& out) const {
-        columns<0, 4>(offset, out.c);
+    // The whole row (x0 − 1 .. x0 + 2).
+    MICROVOL_LANES_INLINE void loadRow(int dz, std::ptrdiff_t dy, Row& out) const {
+        columns<0, 4>(dz, dy, out.c);
     }
-    // The row at `offset` interpolated at each lane's x.
-    MICROVOL_LANES_INLINE FloatN lerpRow(std::ptrdiff_t offset) const {
+    // The row interpolated at each lane's x.
+    MICROVOL_LANES_INLINE FloatN lerpRow(int dz, std::ptrdiff_t dy) const {
         FloatN c[2];
-        columns<1, 2>(offset, c);
+        columns<1, 2>(dz, dy, c);
         return lerpN(c[0], c[1], fx_);
-    }
-    std::ptrdiff_t base(int l) const {
-        return s_.offsets32 ? base32_[l] : base_[l];
     }
     MICROVOL_LANES_INLINE FloatN lerpX(const Row& r) const {
         return lerpN(r.c[1], r.c[2], fx_);
@@ -353,8 +357,10 @@ class BatchProbe {
     // Filled before use; no initialisers: zeroing a kilobyte per batch costs more than a sample.
     std::array<bool, kLanes> interior_;
     std::array<typename Sampler<T>::Cell, kLanes> border_;  // cells of the border lanes
-    IntN base32_;                                           // with Sampler::offsets32
-    std::array<std::ptrdiff_t, kLanes> base_;               // otherwise
+    IntN inPlane_;  // each lane's offset of (x0 − 1, y0) in its slices' planes
+    IntN slice_;    // each lane's z0
+    // rows_[dz + 1][l]: lane l's (x0 − 1, y0) in slice z0 + dz (rowsIn).
+    mutable std::array<std::array<const T*, kLanes>, 4> rows_;
     int interiorCount_;
     std::array<Row, 4> centre_;  // rows (y0, z0), (y0+1, z0), (y0, z0+1), (y0+1, z0+1)
     std::array<FloatN, 4> centreLerp_;

@@ -8,6 +8,9 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <vector>
+
+#include <opencv2/core.hpp>
 
 #include "pipeline/volume/volume.h"
 
@@ -23,16 +26,32 @@ inline float lerp(float a, float b, float w) {
     return a + w * (b - a);
 }
 
+// A voxel by its slice and its offset within the slice's plane (x + y · width).
+struct VoxelIndex {
+    int z;
+    std::size_t offset;
+};
+
+// Every slice's plane of one channel, by z (the volume's planes are separate allocations: see
+// volume.h).
+template <typename T>
+std::vector<const T*> planePointers(const std::vector<cv::Mat>& planes) {
+    std::vector<const T*> pointers;
+    pointers.reserve(planes.size());
+    for (const cv::Mat& plane : planes) {
+        pointers.push_back(reinterpret_cast<const T*>(plane.data));
+    }
+    return pointers;
+}
+
 template <typename T>
 struct Sampler {
-    const T* data;
+    const T* const* planes;  // [z]: slice z's samples, x fastest
     int nx;
     int ny;
     int nz;
     std::size_t strideY;
-    std::size_t strideZ;
-    float scale;     // 1 for 8-bit, 1/257 for 16-bit
-    bool offsets32;  // every voxel offset fits in 32 bits (fewer than 2³¹ voxels)
+    float scale;  // 1 for 8-bit, 1/257 for 16-bit
     // Gradient scaling per axis: 1 / (2 · spacing_axis / smallest spacing).
     float gradientScale[3];
 
@@ -48,16 +67,16 @@ struct Sampler {
     };
 
     const T* at(int x, int y, int z) const {
-        return data + static_cast<std::size_t>(x) + static_cast<std::size_t>(y) * strideY +
-               static_cast<std::size_t>(z) * strideZ;
+        return planes[z] + static_cast<std::size_t>(x) + static_cast<std::size_t>(y) * strideY;
     }
 
-    // Index of the voxel nearest to (x, y, z), clamped to the grid.
-    std::size_t nearest(float x, float y, float z) const {
+    // The voxel nearest to (x, y, z), clamped to the grid.
+    VoxelIndex nearest(float x, float y, float z) const {
         const auto clampRound = [](float v, int n) {
-            return static_cast<std::size_t>(std::clamp(static_cast<int>(std::lround(v)), 0, n - 1));
+            return std::clamp(static_cast<int>(std::lround(v)), 0, n - 1);
         };
-        return clampRound(x, nx) + clampRound(y, ny) * strideY + clampRound(z, nz) * strideZ;
+        return {clampRound(z, nz), static_cast<std::size_t>(clampRound(x, nx)) +
+                                       static_cast<std::size_t>(clampRound(y, ny)) * strideY};
     }
 
     // Trilinear sample, clamp-to-edge.
@@ -110,18 +129,15 @@ struct Sampler {
     }
 };
 
+// `planes`: planePointers of v's density (kept alive by the caller).
 template <typename T>
-Sampler<T> makeSampler(const Volume& v) {
-    Sampler<T> s{reinterpret_cast<const T*>(v.data()),
+Sampler<T> makeSampler(const Volume& v, const std::vector<const T*>& planes) {
+    Sampler<T> s{planes.data(),
                  v.width(),
                  v.height(),
                  v.depth(),
                  static_cast<std::size_t>(v.width()),
-                 static_cast<std::size_t>(v.width()) * static_cast<std::size_t>(v.height()),
                  v.bits() == 16 ? 1.0f / 257.0f : 1.0f,
-                 static_cast<std::uint64_t>(v.width()) * static_cast<std::uint64_t>(v.height()) *
-                         static_cast<std::uint64_t>(v.depth()) <
-                     (std::uint64_t{1} << 31),
                  {}};
     const double smallest = std::min({v.spacingXUm(), v.spacingYUm(), v.meanThicknessUm()});
     const double spacing[3] = {v.spacingXUm(), v.spacingYUm(), v.meanThicknessUm()};

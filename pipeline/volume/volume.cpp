@@ -25,8 +25,10 @@ Result<LabelChannel> parseLabelChannel(std::string_view name) {
     return kLabelChannelNames.parse(name, "label channel");
 }
 
-Result<Volume> Volume::create(int width, int height, std::vector<double> thicknessesUm, int bits,
-                              double spacingXUm, double spacingYUm) {
+namespace {
+
+Status checkGeometry(int width, int height, const std::vector<double>& thicknessesUm, int bits,
+                     double spacingXUm, double spacingYUm) {
     if (width < 1 || height < 1 || thicknessesUm.empty()) {
         return fail(ErrorCode::InvalidArgument, "volume: size must be at least 1x1x1, got {}x{}x{}",
                     width, height, thicknessesUm.size());
@@ -52,6 +54,49 @@ Result<Volume> Volume::create(int width, int height, std::vector<double> thickne
         return fail(ErrorCode::ResourceExhausted, "volume: {}x{}x{} voxels exceed the limit of {}",
                     width, height, thicknessesUm.size(), kMaxVoxels);
     }
+    return {};
+}
+
+// One zero plane per slice.
+std::vector<cv::Mat> zeroPlanes(int width, int height, std::size_t depth, int type) {
+    std::vector<cv::Mat> planes;
+    planes.reserve(depth);
+    for (std::size_t z = 0; z < depth; ++z) {
+        planes.emplace_back(height, width, type, cv::Scalar::all(0));
+    }
+    return planes;
+}
+
+// Planes of one channel: none (optional channels) or one per slice, each `type`, the grid's
+// size, continuous.
+Status checkPlanes(const std::vector<cv::Mat>& planes, std::string_view channel, int type,
+                   cv::Size size, std::size_t depth, bool optional) {
+    if (planes.empty() && optional) {
+        return {};
+    }
+    if (planes.size() != depth) {
+        return fail(ErrorCode::InvalidArgument, "volume: {} channel has {} planes for {} slices",
+                    channel, planes.size(), depth);
+    }
+    for (std::size_t z = 0; z < depth; ++z) {
+        const cv::Mat& p = planes[z];
+        if (p.type() != type || p.size() != size || !p.isContinuous()) {
+            return fail(ErrorCode::InvalidArgument,
+                        "slice {}: {} plane must be a continuous {}x{} plane of the channel's "
+                        "type, got {}x{} type {}",
+                        z, channel, size.width, size.height, p.cols, p.rows, p.type());
+        }
+    }
+    return {};
+}
+
+}  // namespace
+
+Result<Volume> Volume::create(int width, int height, std::vector<double> thicknessesUm, int bits,
+                              double spacingXUm, double spacingYUm) {
+    if (auto ok = checkGeometry(width, height, thicknessesUm, bits, spacingXUm, spacingYUm); !ok) {
+        return tl::unexpected(ok.error());
+    }
     Volume v;
     v.width_ = width;
     v.height_ = height;
@@ -59,7 +104,46 @@ Result<Volume> Volume::create(int width, int height, std::vector<double> thickne
     v.spacingX_ = spacingXUm;
     v.spacingY_ = spacingYUm;
     v.thicknesses_ = std::move(thicknessesUm);
-    v.samples_.assign(voxels * v.bytesPerSample(), 0);
+    v.planes_.density =
+        zeroPlanes(width, height, v.thicknesses_.size(), bits == 16 ? CV_16UC1 : CV_8UC1);
+    return v;
+}
+
+Result<Volume> Volume::fromPlanes(Planes planes, std::vector<double> thicknessesUm,
+                                  double spacingXUm, double spacingYUm) {
+    if (planes.density.empty()) {
+        return fail(ErrorCode::InvalidArgument, "volume: no slices");
+    }
+    const cv::Mat& first = planes.density.front();
+    const int bits = first.type() == CV_16UC1 ? 16 : first.type() == CV_8UC1 ? 8 : 0;
+    if (auto ok =
+            checkGeometry(first.cols, first.rows, thicknessesUm, bits, spacingXUm, spacingYUm);
+        !ok) {
+        return tl::unexpected(ok.error());
+    }
+    const std::size_t depth = thicknessesUm.size();
+    if (auto ok = checkPlanes(planes.density, "density", first.type(), first.size(), depth, false);
+        !ok) {
+        return tl::unexpected(ok.error());
+    }
+    if (auto ok = checkPlanes(planes.colour, "colour", CV_8UC3, first.size(), depth, true); !ok) {
+        return tl::unexpected(ok.error());
+    }
+    for (const LabelChannel channel : kLabelChannels) {
+        if (auto ok = checkPlanes(planes.labels[static_cast<std::size_t>(channel)],
+                                  labelChannelName(channel), CV_8UC1, first.size(), depth, true);
+            !ok) {
+            return tl::unexpected(ok.error());
+        }
+    }
+    Volume v;
+    v.width_ = first.cols;
+    v.height_ = first.rows;
+    v.bits_ = bits;
+    v.spacingX_ = spacingXUm;
+    v.spacingY_ = spacingYUm;
+    v.thicknesses_ = std::move(thicknessesUm);
+    v.planes_ = std::move(planes);
     return v;
 }
 
@@ -93,45 +177,39 @@ std::uint64_t Volume::voxelCount() const {
 }
 
 cv::Mat Volume::slice(int z) {
-    const std::size_t sliceBytes = static_cast<std::size_t>(width_) * height_ * bytesPerSample();
-    return cv::Mat(height_, width_, bits_ == 16 ? CV_16UC1 : CV_8UC1,
-                   samples_.data() + static_cast<std::size_t>(z) * sliceBytes);
+    return planes_.density[static_cast<std::size_t>(z)];
 }
 
 cv::Mat Volume::slice(int z) const {
-    return const_cast<Volume*>(this)->slice(z);
+    return planes_.density[static_cast<std::size_t>(z)];
 }
 
 void Volume::enableColour() {
-    if (colour_.empty()) {
-        colour_.assign(voxelCount() * 3, 0);
+    if (planes_.colour.empty()) {
+        planes_.colour = zeroPlanes(width_, height_, thicknesses_.size(), CV_8UC3);
     }
 }
 
 cv::Mat Volume::colourSlice(int z) {
-    const std::size_t sliceBytes = static_cast<std::size_t>(width_) * height_ * 3;
-    return cv::Mat(height_, width_, CV_8UC3,
-                   colour_.data() + static_cast<std::size_t>(z) * sliceBytes);
+    return planes_.colour[static_cast<std::size_t>(z)];
 }
 
 cv::Mat Volume::colourSlice(int z) const {
-    return const_cast<Volume*>(this)->colourSlice(z);
+    return planes_.colour[static_cast<std::size_t>(z)];
 }
 
 void Volume::enableLabels(LabelChannel channel) {
     if (labels(channel).empty()) {
-        labels(channel).assign(voxelCount(), 0);
+        labels(channel) = zeroPlanes(width_, height_, thicknesses_.size(), CV_8UC1);
     }
 }
 
 cv::Mat Volume::labelSlice(int z, LabelChannel channel) {
-    const std::size_t sliceBytes = static_cast<std::size_t>(width_) * height_;
-    return cv::Mat(height_, width_, CV_8UC1,
-                   labels(channel).data() + static_cast<std::size_t>(z) * sliceBytes);
+    return labels(channel)[static_cast<std::size_t>(z)];
 }
 
 cv::Mat Volume::labelSlice(int z, LabelChannel channel) const {
-    return const_cast<Volume*>(this)->labelSlice(z, channel);
+    return labels(channel)[static_cast<std::size_t>(z)];
 }
 
 std::vector<std::string> channelNames(const Volume& volume) {

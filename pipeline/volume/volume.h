@@ -8,6 +8,13 @@
 // Optional companions of the same grid (the volume's channels): RGB colours of RGB sections, and
 // two label channels, the segmented nuclei and the expert's tissue zones, for colouring by
 // material, label meshes and exports.
+//
+// Each slice of each channel is a plane of its own (a continuous, reference-counted cv::Mat), so
+// volumes share planes: copying a Volume copies no voxels, and the live volume's next version
+// references every plane it has in common with the one before (appending a slice costs the slice,
+// not the stack). Planes are written only while a volume is being made (create(), then the
+// writable slice accessors, before it is copied or shared); a volume made of existing planes
+// (fromPlanes) must not be written through.
 
 #include <array>
 #include <cstdint>
@@ -34,10 +41,23 @@ Result<LabelChannel> parseLabelChannel(std::string_view name);
 
 class Volume {
   public:
+    // Every channel's planes, one per slice: density CV_8UC1 or CV_16UC1; colour (empty, or
+    // CV_8UC3 per slice); each label channel (empty, or CV_8UC1 per slice). All of one size,
+    // continuous.
+    struct Planes {
+        std::vector<cv::Mat> density;
+        std::vector<cv::Mat> colour;
+        std::array<std::vector<cv::Mat>, kLabelChannels.size()> labels;  // by LabelChannel
+    };
+
     // Zero-filled volume. bits must be 8 or 16; sizes >= 1; spacings > 0 and finite; one thickness
     // per slice.
     static Result<Volume> create(int width, int height, std::vector<double> thicknessesUm, int bits,
                                  double spacingXUm, double spacingYUm);
+    // A volume of existing planes, shared, not copied; the same rules as create(), and every plane
+    // as Planes says (errors name the slice and the channel).
+    static Result<Volume> fromPlanes(Planes planes, std::vector<double> thicknessesUm,
+                                     double spacingXUm, double spacingYUm);
 
     int width() const { return width_; }
     int height() const { return height_; }
@@ -56,32 +76,32 @@ class Volume {
     std::uint64_t voxelCount() const;
     std::size_t bytesPerSample() const { return bits_ == 16 ? 2 : 1; }
 
-    // Slice z as a Mat sharing the volume's memory (CV_8UC1 or CV_16UC1).
+    // Slice z's plane (CV_8UC1 or CV_16UC1): the volume's memory, not a copy.
     cv::Mat slice(int z);
     cv::Mat slice(int z) const;  // do not write through it
-    const std::uint8_t* data() const { return samples_.data(); }
 
     // Optional RGB colours (CV_8UC3 per slice, R G B order).
-    bool hasColour() const { return !colour_.empty(); }
+    bool hasColour() const { return !planes_.colour.empty(); }
     void enableColour();
     cv::Mat colourSlice(int z);
     cv::Mat colourSlice(int z) const;
-    const std::uint8_t* colourData() const { return colour_.data(); }
 
     // Optional label channels (CV_8UC1 per slice; 0 = no label).
     bool hasLabels(LabelChannel channel) const { return !labels(channel).empty(); }
     void enableLabels(LabelChannel channel);
     cv::Mat labelSlice(int z, LabelChannel channel);
     cv::Mat labelSlice(int z, LabelChannel channel) const;
-    const std::uint8_t* labelData(LabelChannel channel) const { return labels(channel).data(); }
+
+    // Every channel's planes (shared with this volume).
+    const Planes& planes() const { return planes_; }
 
   private:
     Volume() = default;
-    std::vector<std::uint8_t>& labels(LabelChannel channel) {
-        return labels_[static_cast<std::size_t>(channel)];
+    std::vector<cv::Mat>& labels(LabelChannel channel) {
+        return planes_.labels[static_cast<std::size_t>(channel)];
     }
-    const std::vector<std::uint8_t>& labels(LabelChannel channel) const {
-        return labels_[static_cast<std::size_t>(channel)];
+    const std::vector<cv::Mat>& labels(LabelChannel channel) const {
+        return planes_.labels[static_cast<std::size_t>(channel)];
     }
 
     int width_ = 0;
@@ -90,9 +110,7 @@ class Volume {
     double spacingX_ = 1.0;
     double spacingY_ = 1.0;
     std::vector<double> thicknesses_;
-    std::vector<std::uint8_t> samples_;
-    std::vector<std::uint8_t> colour_;
-    std::array<std::vector<std::uint8_t>, kLabelChannels.size()> labels_;
+    Planes planes_;
 };
 
 // The volume's channels by name, in the order exports write them: "density", then "red", "green",

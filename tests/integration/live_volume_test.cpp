@@ -22,6 +22,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <sqlite3.h>
+
 #include "pipeline/export/ome_tiff.h"
 #include "pipeline/export/ome_zarr.h"
 #include "pipeline/io/atomic_file.h"
@@ -1435,6 +1437,153 @@ TEST_F(LiveVolumeTest, KillSoakWithEditsAndLiveExportLosesNothing) {
         return again.stub().GetSession(context().get(), get, &state).ok() &&
                state.volume_slices() == static_cast<std::uint64_t>(stored.slices_size());
     })) << "processing did not finish";
+}
+
+// Purpose: a restart rebuilds the live volume from the stored registrations, not by registering
+// every slice again (issue 18). One stored registration is altered while the daemon is down
+// (x translation + 7 px, in the catalog itself): after the restart that slice's transform to its
+// neighbour is the altered one, which only reusing the stored registration can give, and the
+// others are as before. Example failure: a restart that re-registers (the slice's original
+// transform comes back) or that loses the stored ones.
+TEST_F(LiveVolumeTest, ARestartReusesTheStoredRegistrations) {
+    constexpr int kSlices = 5;
+    std::int64_t session = 0;
+    std::map<int, double> before;  // slice index -> x translation to the slice before it
+    const auto translations = [&](Daemon& daemon) {
+        std::map<int, double> tx;
+        for (int index = 1; index < kSlices; ++index) {
+            v1::GetRegistrationRequest request;
+            request.set_session_id(session);
+            request.set_index(index);
+            v1::Registration registration;
+            EXPECT_TRUE(
+                daemon.stub().GetRegistration(context().get(), request, &registration).ok());
+            const auto json = nlohmann::json::parse(registration.transform_json());
+            tx[index] = json.at("matrix").at(0).at(2).get<double>();
+        }
+        return tx;
+    };
+    {
+        Daemon daemon(dir_.path());
+        ASSERT_TRUE(daemon.ready());
+        session = createSession(daemon);
+        EventLog log(daemon.stub(), session);
+        for (int k = 0; k < kSlices; ++k) {
+            ASSERT_TRUE(capture(daemon, session, 50).ok());
+        }
+        ASSERT_TRUE(log.waitForSlices(kSlices));
+        before = translations(daemon);
+    }
+    // Slice 3's registration to slice 2, moved 7 px in x, in the catalog.
+    sqlite3* db = nullptr;
+    ASSERT_EQ(sqlite3_open((dir_.path() / "catalog.sqlite").c_str(), &db), SQLITE_OK);
+    const std::string where = fmt::format(
+        " WHERE moving_id = (SELECT id FROM slices WHERE session_id = {0} AND "
+        "slice_index = 3) AND reference_id = (SELECT id FROM slices WHERE "
+        "session_id = {0} AND slice_index = 2)",
+        session);
+    sqlite3_stmt* select = nullptr;
+    ASSERT_EQ(sqlite3_prepare_v2(db, ("SELECT transform FROM registrations" + where).c_str(), -1,
+                                 &select, nullptr),
+              SQLITE_OK);
+    ASSERT_EQ(sqlite3_step(select), SQLITE_ROW) << "no stored registration of slice 3 to 2";
+    auto link =
+        nlohmann::json::parse(reinterpret_cast<const char*>(sqlite3_column_text(select, 0)));
+    sqlite3_finalize(select);
+    EXPECT_NEAR(link["matrix"][0][2].get<double>(), before[3], 1e-9)
+        << "the stored registration is the slice's transform to its neighbour";
+    link["matrix"][0][2] = link["matrix"][0][2].get<double>() + 7.0;
+    sqlite3_stmt* update = nullptr;
+    ASSERT_EQ(sqlite3_prepare_v2(db, ("UPDATE registrations SET transform = ?" + where).c_str(), -1,
+                                 &update, nullptr),
+              SQLITE_OK);
+    const std::string altered = link.dump();
+    sqlite3_bind_text(update, 1, altered.c_str(), -1, SQLITE_TRANSIENT);
+    ASSERT_EQ(sqlite3_step(update), SQLITE_DONE);
+    EXPECT_EQ(sqlite3_changes(db), 1);
+    sqlite3_finalize(update);
+    sqlite3_close(db);
+
+    Daemon again(dir_.path());
+    ASSERT_TRUE(again.ready());
+    EventLog log(again.stub(), session);
+    v1::GetSessionRequest get;
+    get.set_id(session);
+    ASSERT_TRUE(log.waitFor([&](const std::vector<v1::Event>&) {
+        v1::Session state;
+        return again.stub().GetSession(context().get(), get, &state).ok() &&
+               state.volume_slices() == kSlices;
+    })) << "the volume was not rebuilt";
+    const auto after = translations(again);
+    for (int index = 1; index < kSlices; ++index) {
+        EXPECT_NEAR(after.at(index), before.at(index) + (index == 3 ? 7.0 : 0.0), 1e-9)
+            << "slice " << index;
+    }
+}
+
+// Purpose: an export over the daemon's mesh-size limit is refused before anything is made, with
+// the estimate and the ways out in the message, and nothing is written; a coarser mesh
+// (decimate) or allow_large goes through, and the estimate was right (issue 18). Example
+// failure: the 8.4 GB STL the issue found, made silently.
+TEST_F(LiveVolumeTest, AnOversizedMeshIsRefusedWithItsEstimateAndNothingWritten) {
+    const fs::path config = dir_.path() / "small-meshes.yaml";
+    std::ofstream(config) << "mesh_max_mbytes: 1\n";
+    Daemon daemon(dir_.path(), config);
+    ASSERT_TRUE(daemon.ready());
+    const std::int64_t session = createSession(daemon);
+    {
+        EventLog log(daemon.stub(), session);
+        for (int k = 0; k < 3; ++k) {
+            ASSERT_TRUE(capture(daemon, session, 50).ok());
+        }
+        ASSERT_TRUE(log.waitForSlices(3));
+    }
+    const auto exportStl = [&](int decimate, bool allowLarge, std::string* bytes) {
+        v1::ExportRequest request;
+        request.set_session_id(session);
+        request.set_format("stl");
+        request.mutable_mesh()->set_level(200);
+        request.mutable_mesh()->set_decimate(decimate);
+        request.set_allow_large(allowLarge);
+        const auto call = context(seconds(120));  // outlives the stream
+        auto reader = daemon.stub().Export(call.get(), request);
+        v1::ExportChunk chunk;
+        while (reader->Read(&chunk)) {
+            bytes->append(chunk.data());
+        }
+        return reader->Finish();
+    };
+    std::string refused;
+    const auto tooLarge = exportStl(1, false, &refused);
+    ASSERT_EQ(tooLarge.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED)
+        << tooLarge.error_message();
+    EXPECT_TRUE(refused.empty());
+    const std::string& message = tooLarge.error_message();
+    for (const char* part :
+         {"stl mesh would be about", "triangles", "mesh_max_mbytes", "decimate 2", "allow_large"}) {
+        EXPECT_NE(message.find(part), std::string::npos) << part << " in: " << message;
+    }
+    // The triangles the refusal announced.
+    const auto announced = std::stoull(message.substr(message.find("MiB (") + 5));
+    for (const auto& entry : fs::recursive_directory_iterator(dir_.path())) {
+        EXPECT_NE(entry.path().extension(), ".stl") << "written: " << entry.path();
+    }
+    std::string whole;
+    ASSERT_TRUE(exportStl(1, true, &whole).ok());
+    ASSERT_GE(whole.size(), 84u);
+    std::uint32_t triangles = 0;
+    std::memcpy(&triangles, whole.data() + 80, sizeof triangles);
+    EXPECT_EQ(triangles, announced);
+    EXPECT_GT(whole.size(), 1u << 20);
+    // Triangles fall with about the square of the factor (the full mesh here: 1.6 M, 77 MiB).
+    std::string coarse;
+    const auto reduced = exportStl(16, false, &coarse);
+    ASSERT_TRUE(reduced.ok()) << reduced.error_message() << " (full: " << announced << ")";
+    EXPECT_LT(coarse.size(), 1u << 20);
+    std::uint32_t coarseTriangles = 0;
+    std::memcpy(&coarseTriangles, coarse.data() + 80, sizeof coarseTriangles);
+    EXPECT_LT(coarseTriangles, announced / 50);
+    EXPECT_GT(coarseTriangles, 100u) << "still a surface";
 }
 
 // Purpose: SIGKILL while slices are being captured and processed. After the restart every slice

@@ -155,6 +155,10 @@ def main():
         c.export(session, ply, format="ply", level=200)
         mesh = meshio.read(ply)
         assert len(mesh.cells_dict["triangle"]) > 100
+        coarse = os.path.join(out, "py-coarse.ply")
+        c.export(session, coarse, format="ply", level=200, decimate=4, allow_large=True)
+        fewer = len(meshio.read(coarse).cells_dict["triangle"])
+        assert 0 < fewer < len(mesh.cells_dict["triangle"]) / 4, fewer
 
         store = os.path.abspath(os.path.join(out, "py.ome.zarr"))
         progress = list(c.export_zarr(session, store))

@@ -82,7 +82,8 @@ TEST(DaemonConfig, StrictAboutKeysTypesAndSyntax) {
     EXPECT_EQ(unknown.error().message(),
               "test.yaml: unknown key 'sokcet' (known: data_dir, socket, log_level, "
               "render_threads, render_backlog, capture_backlog, processing_queue, "
-              "render_max_gigasamples, tcp_listen, tls_cert, tls_key, token_file, web_listen, "
+              "render_max_gigasamples, mesh_max_mbytes, tcp_listen, tls_cert, tls_key, token_file, "
+              "web_listen, "
               "web_public_zarr, export_roots, "
               "replay_roots)");
     auto bound = parseConfig("render_backlog: 0\n", "test.yaml");

@@ -107,7 +107,7 @@ TEST(EmptySpace, SkipDistancesAreChessboardDistancesToTheOtherKind) {
             for (int x = 0; x < g.count[0]; ++x) {
                 const std::size_t i = g.index(x, y, z);
                 const bool isVisible = ranges.hi(Footprint::Value, i) >= 200;
-                ASSERT_EQ(field.visible(i), isVisible);
+                ASSERT_EQ(field.visible(x, y, z), isVisible);
                 ++kinds[isVisible ? 1 : 0];
                 int nearest = SkipField::kMaxDistance;
                 for (int z2 = 0; z2 < g.count[2]; ++z2) {
@@ -122,7 +122,7 @@ TEST(EmptySpace, SkipDistancesAreChessboardDistancesToTheOtherKind) {
                         }
                     }
                 }
-                ASSERT_EQ(field.distance(i), nearest) << x << "," << y << "," << z;
+                ASSERT_EQ(field.distance(x, y, z), nearest) << x << "," << y << "," << z;
             }
         }
     }
@@ -175,6 +175,169 @@ TEST(EmptySpace, SkippingNeverChangesARender) {
             EXPECT_EQ(microvol::testing::countDifferences(*skipped, *full), 0)
                 << classifierName(kind) << " azimuth " << azimuth << " elevation " << elevation;
         }
+    }
+}
+
+// Slice z of a stack that varies along z: noise below the visible level, and a bright square
+// (visible) whose place and presence change with z and with `variant` (a re-placed slice).
+cv::Mat stackPlane(int bits, int z, int variant) {
+    const int type = bits == 16 ? CV_16UC1 : CV_8UC1;
+    const double top = bits == 16 ? 65535 : 255;
+    cv::Mat plane(29, 37, type);
+    cv::RNG rng(static_cast<std::uint64_t>(1000 * variant + z + 1));
+    rng.fill(plane, cv::RNG::UNIFORM, 0, top * 0.6);
+    if ((z + variant) % 17 < 5) {
+        const int x = (3 * z + 7 * variant) % 24;
+        plane(cv::Rect(x, 6 + z % 11, 9, 7)).setTo(cv::Scalar(top));
+    }
+    return plane;
+}
+
+// Two versions of a growing stack as the live volume makes them: the later one shares the
+// earlier one's planes except those from `replacedFrom` on (re-placed by the stack solve) and
+// `edited` (an edit in the middle, or -1), and has `appended` more slices.
+struct Versions {
+    Volume before;
+    Volume after;
+    std::vector<bool> unchanged;  // by z of `before`
+};
+
+Versions grownStack(int bits, double thicknessUm, int depth, int replacedFrom, int appended,
+                    int edited) {
+    Volume::Planes planes;
+    for (int z = 0; z < depth; ++z) {
+        planes.density.push_back(stackPlane(bits, z, 0));
+    }
+    Volume::Planes later = planes;
+    std::vector<bool> unchanged(static_cast<std::size_t>(depth), true);
+    for (int z = 0; z < depth + appended; ++z) {
+        if (z >= replacedFrom || z == edited) {
+            const cv::Mat plane = stackPlane(bits, z, 1);
+            if (z < depth) {
+                later.density[static_cast<std::size_t>(z)] = plane;
+                unchanged[static_cast<std::size_t>(z)] = false;
+            } else {
+                later.density.push_back(plane);
+            }
+        }
+    }
+    auto before = Volume::fromPlanes(
+        planes, std::vector<double>(planes.density.size(), thicknessUm), 0.5, 0.5);
+    auto after =
+        Volume::fromPlanes(later, std::vector<double>(later.density.size(), thicknessUm), 0.5, 0.5);
+    EXPECT_TRUE(before && after);
+    return {*before, *after, unchanged};
+}
+
+RangeVisibility visibleFrom(int level) {
+    RangeVisibility visible(256 * 256, 0);
+    for (int lo = 0; lo < 256; ++lo) {
+        for (int hi = lo; hi < 256; ++hi) {
+            visible[static_cast<std::size_t>(lo * 256 + hi)] = hi >= level ? 1 : 0;
+        }
+    }
+    return visible;
+}
+
+TEST(EmptySpace, RangesOfAGrownStackAreRecomputedOnlyWhereItChanged) {
+    // Thick sections (one-slice block layers) and thin ones (eight-slice layers), 8 and 16 bits,
+    // with and without an edit in the middle.
+    for (const double thickness : {5.0, 0.5}) {
+        for (const int bits : {8, 16}) {
+            for (const int edited : {-1, 20}) {
+                const Versions v = grownStack(bits, thickness, 70, 62, 3, edited);
+                const BlockRanges before(v.before);
+                const BlockRanges incremental(v.after, before, v.unchanged);
+                const BlockRanges fresh(v.after);
+                const auto& g = fresh.grid();
+                ASSERT_EQ(incremental.grid().count, g.count);
+                for (const Footprint f : {Footprint::Value, Footprint::Gradient}) {
+                    for (std::size_t i = 0; i < g.size(); ++i) {
+                        ASSERT_EQ(incremental.lo(f, i), fresh.lo(f, i)) << i;
+                        ASSERT_EQ(incremental.hi(f, i), fresh.hi(f, i)) << i;
+                    }
+                }
+                // The first layer reading a changed slice: its gradient footprint reaches 3
+                // slices past the layer's last (empty_space.h), so layer bz reads slice
+                // bz · size + size + 2.
+                const int changed = edited >= 0 ? edited : 62;
+                const int size = 1 << g.shift[2];
+                EXPECT_EQ(incremental.firstRecomputedLayer(), std::max(0, (changed - 3) / size))
+                    << "thickness " << thickness;
+            }
+        }
+    }
+    // Another grid (a wider slice): nothing to reuse, everything computed.
+    const Versions v = grownStack(8, 5.0, 30, 28, 1, -1);
+    auto wider = Volume::create(45, 29, std::vector<double>(31, 5.0), 8, 0.5, 0.5);
+    ASSERT_TRUE(wider);
+    const BlockRanges before(v.before);
+    EXPECT_FALSE(before.reusableFor(*wider));
+    EXPECT_EQ(BlockRanges(*wider, before, v.unchanged).firstRecomputedLayer(), 0);
+}
+
+TEST(EmptySpace, SkipFieldOfAGrownStackEqualsAFreshOne) {
+    for (const int edited : {-1, 40}) {
+        // 90 one-slice layers: distances far below the change are copied.
+        const Versions v = grownStack(8, 5.0, 90, 84, 4, edited);
+        const RangeVisibility visible = visibleFrom(200);
+        const BlockRanges beforeRanges(v.before);
+        const SkipField beforeField(beforeRanges, Footprint::Value, visible);
+        const BlockRanges ranges(v.after, beforeRanges, v.unchanged);
+        ASSERT_GT(ranges.firstRecomputedLayer(), SkipField::kMaxDistance);
+        const SkipField incremental(ranges, Footprint::Value, visible, beforeField);
+        const SkipField fresh(BlockRanges(v.after), Footprint::Value, visible);
+        int distances[SkipField::kMaxDistance + 1] = {};
+        const auto& g = ranges.grid();
+        for (int z = 0; z < g.count[2]; ++z) {
+            for (int y = 0; y < g.count[1]; ++y) {
+                for (int x = 0; x < g.count[0]; ++x) {
+                    ASSERT_EQ(incremental.visible(x, y, z), fresh.visible(x, y, z)) << z;
+                    ASSERT_EQ(incremental.distance(x, y, z), fresh.distance(x, y, z)) << z;
+                    ++distances[fresh.distance(x, y, z)];
+                }
+            }
+        }
+        // Not a trivial field: both kinds, near and far.
+        EXPECT_GT(distances[1], 100);
+        EXPECT_GT(distances[3], 0);
+    }
+}
+
+TEST(EmptySpace, ARendererPreparedFromTheLastVersionRendersTheSame) {
+    // Three versions: the first rendered (prepared, with a skip field), the second never
+    // rendered, the third prepared from what the first left through the second.
+    const Versions a = grownStack(8, 5.0, 60, 55, 2, -1);
+    Volume::Planes third = a.after.planes();
+    third.density.back() = stackPlane(8, a.after.depth() - 1, 2);
+    third.density.push_back(stackPlane(8, a.after.depth(), 2));
+    auto last = Volume::fromPlanes(third, std::vector<double>(third.density.size(), 5.0), 0.5, 0.5);
+    ASSERT_TRUE(last);
+    std::vector<bool> unchanged(static_cast<std::size_t>(a.after.depth()), true);
+    unchanged.back() = false;
+
+    RenderParams p;
+    p.width = 40;
+    p.height = 36;
+    p.camera.azimuthDeg = 35;
+    p.camera.elevationDeg = 25;
+    p.classifier.density.expConstant = 200;
+    const VolumeRenderer first(a.before);
+    ASSERT_TRUE(first.render(p));
+    const VolumeRenderer second(a.after, first, a.unchanged);
+    const VolumeRenderer third_(*last, second, unchanged);
+    const VolumeRenderer fresh(*last);
+    for (const ClassifierKind kind : {ClassifierKind::Density, ClassifierKind::Levoy}) {
+        p.classifier.kind = kind;
+        p.classifier.levoy.surfaces.front().value = 180;
+        auto incremental = third_.render(p);
+        auto expected = fresh.render(p);
+        ASSERT_TRUE(incremental && expected);
+        cv::Mat alpha;
+        cv::extractChannel(*expected, alpha, 3);
+        EXPECT_GT(cv::countNonZero(alpha), 100) << "nothing rendered";
+        EXPECT_EQ(microvol::testing::countDifferences(*incremental, *expected), 0)
+            << classifierName(kind);
     }
 }
 

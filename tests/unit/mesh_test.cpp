@@ -221,6 +221,73 @@ TEST(Mesh, ValidatesParameters) {
     EXPECT_FALSE(meshFormatOf(*parseExportFormat("ome-tiff")));
 }
 
+// Purpose: the estimate that bounds a daemon export counts exactly the triangles the mesh gets,
+// for iso-surfaces and label boundaries, at full and reduced detail; progress reaches every
+// slab in order. Example failure: an estimate from another traversal than the extraction's.
+TEST(Mesh, TheEstimateCountsTheTrianglesTheMeshGets) {
+    Volume v = sphereVolume(std::vector<double>(13, 1.5), 7.0, {11.8, 10.6, 9.1});
+    v.enableLabels(LabelChannel::Nuclei);
+    v.labelSlice(5, LabelChannel::Nuclei)(cv::Rect(10, 12, 9, 7)).setTo(cv::Scalar(3));
+    v.labelSlice(6, LabelChannel::Nuclei)(cv::Rect(12, 12, 9, 9)).setTo(cv::Scalar(3));
+    for (const MeshSource source : {MeshSource::Density, MeshSource::Labels}) {
+        for (const int decimate : {1, 2, 3}) {
+            MeshParams p;
+            p.source = source;
+            p.inside = MeshInside::Above;
+            p.decimate = decimate;
+            std::vector<int> slabs;
+            auto estimate = estimateSurface(v, p, {}, [&](int done, int total) {
+                slabs.push_back(done);
+                EXPECT_EQ(total, v.depth() + 1);
+            });
+            auto mesh = extractSurface(v, p);
+            ASSERT_TRUE(estimate && mesh) << meshSourceName(source) << " " << decimate;
+            EXPECT_GT(mesh->triangles.size(), 20u);
+            EXPECT_EQ(estimate->triangles, mesh->triangles.size())
+                << meshSourceName(source) << " decimate " << decimate;
+            EXPECT_EQ(estimate->stlBytes(), encodeMesh(*mesh, MeshFormat::Stl).size());
+            // Closed surfaces of genus 0: the vertex estimate is exact for each sphere.
+            EXPECT_NEAR(static_cast<double>(estimate->vertices),
+                        static_cast<double>(mesh->vertices.size()), 2.0);
+            ASSERT_EQ(slabs.size(), static_cast<std::size_t>(v.depth() + 1));
+            for (std::size_t i = 0; i < slabs.size(); ++i) {
+                EXPECT_EQ(slabs[i], static_cast<int>(i) + 1);
+            }
+        }
+    }
+}
+
+// Purpose: decimation keeps the surface where it was (a sphere's radius, within the coarser
+// voxels) with far fewer triangles, and is validated. Example failure: a reduced volume whose
+// spacing was not scaled (a sphere shrunk by the factor).
+TEST(Mesh, DecimationKeepsTheSurfaceWithFewerTriangles) {
+    const double radius = 7.0;
+    const std::array<double, 3> centre{11.8, 10.6, 9.1};
+    const Volume v = sphereVolume(std::vector<double>(13, 1.5), radius, centre);
+    MeshParams p;
+    p.inside = MeshInside::Above;
+    auto full = extractSurface(v, p);
+    p.decimate = 2;
+    auto coarse = extractSurface(v, p);
+    ASSERT_TRUE(full && coarse);
+    EXPECT_LT(coarse->triangles.size(), full->triangles.size() * 6 / 10);
+    double sum = 0;
+    for (const auto& vertex : coarse->vertices) {
+        sum += std::hypot(vertex[0] - centre[0], vertex[1] - centre[1], vertex[2] - centre[2]);
+    }
+    // The 2×2 mean moves the grid by half a fine voxel (0.25 µm) and blurs the ramp slightly.
+    EXPECT_NEAR(sum / static_cast<double>(coarse->vertices.size()), radius, 0.4);
+    EXPECT_TRUE(topology(*coarse).closed);
+    for (const int bad : {0, kMaxMeshDecimate + 1}) {
+        p.decimate = bad;
+        auto refused = estimateSurface(v, p);
+        ASSERT_FALSE(refused);
+        EXPECT_NE(refused.error().message().find("decimate must be within 1..16"),
+                  std::string::npos)
+            << refused.error().message();
+    }
+}
+
 TEST(Mesh, PlyAndStlReadBackWithMeshio) {
     if (testing::runCommand("/usr/bin/python3 -c 'import meshio'").exitCode != 0) {
         GTEST_SKIP() << "python3-meshio is not installed (scripts/setup.sh installs it)";

@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <fstream>
+#include <map>
 #include <thread>
 
 #include <OpenImageIO/imageio.h>
@@ -104,6 +105,57 @@ TEST_F(Store, CommittedSlicesComeBackWithTheirMetadataAndPixels) {
     const auto tags = nlohmann::json::parse(input->spec().get_string_attribute("ImageDescription"));
     EXPECT_DOUBLE_EQ(tags["thickness_um"].get<double>(), metadata(1).thicknessUm);
     EXPECT_EQ(tags["bit_depth"], 12);
+}
+
+// Purpose: the live volume's pairwise registrations are stored with a slice's result, come back
+// for the processing parameters they were made with (after a reopen), not for others, and a
+// pair recorded again is replaced. Example failure: links of another chain reused after the
+// parameters changed.
+TEST_F(Store, RegistrationsComeBackForTheirProcessingOnly) {
+    auto store = SliceStore::open(dir_.path());
+    ASSERT_TRUE(store) << store.error().message();
+    auto s = (*store)->createSession(session());
+    ASSERT_TRUE(s);
+    std::vector<std::int64_t> ids;
+    for (int index = 0; index < 3; ++index) {
+        auto record = (*store)->commitSlice(s->id, metadata(index), frameFor(index));
+        ASSERT_TRUE(record) << record.error().message();
+        ids.push_back(record->id);
+    }
+    ProcessingParameters median;
+    ProcessingParameters clahe;
+    clahe.contrast = "clahe";
+    ProcessingResult result;
+    result.toPreviousJson = R"({"matrix": [[1, 0, 2], [0, 1, 0]]})";
+    result.provenance = "automatic";
+    result.links = {{ids[2], ids[1], "first"}, {ids[2], ids[0], "second"}};
+    result.linksProcessing = median;
+    ASSERT_TRUE((*store)->recordProcessed(ids[2], "processed", result));
+    result.links = {{ids[1], ids[0], "third"}};
+    ASSERT_TRUE((*store)->recordProcessed(ids[1], "processed", result));
+    result.links = {{ids[2], ids[0], "second again"}};
+    ASSERT_TRUE((*store)->recordProcessed(ids[2], "processed", result));
+    store->reset();
+
+    auto reopened = SliceStore::open(dir_.path());
+    ASSERT_TRUE(reopened);
+    auto links = (*reopened)->registrations(s->id, median);
+    ASSERT_TRUE(links) << links.error().message();
+    std::map<std::pair<std::int64_t, std::int64_t>, std::string> found;
+    for (const auto& link : *links) {
+        found[{link.movingId, link.referenceId}] = link.transformJson;
+    }
+    const std::map<std::pair<std::int64_t, std::int64_t>, std::string> expected{
+        {{ids[2], ids[1]}, "first"},
+        {{ids[2], ids[0]}, "second again"},
+        {{ids[1], ids[0]}, "third"}};
+    EXPECT_EQ(found, expected);
+    auto others = (*reopened)->registrations(s->id, clahe);
+    ASSERT_TRUE(others);
+    EXPECT_TRUE(others->empty()) << "links of another chain";
+    auto otherSession = (*reopened)->registrations(s->id + 1, median);
+    ASSERT_TRUE(otherSession);
+    EXPECT_TRUE(otherSession->empty());
 }
 
 // Purpose: commits of one index racing each other leave exactly one slice, whose file holds the

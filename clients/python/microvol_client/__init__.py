@@ -316,11 +316,13 @@ class Client:
         png = self._call("Render", request, timeout=timeout).png
         return _decode(png) if as_array else png
 
-    def export(self, session, path, format="ome-tiff", timeout=600, **mesh):
+    def export(self, session, path, format="ome-tiff", timeout=600, allow_large=False,
+               **mesh):
         """Writes the session's newest volume to `path` on this machine (OME-TIFF, or a PLY/STL
-        mesh: `mesh` holds MeshParameters fields: source, level, inside, label). The file
+        mesh: `mesh` holds MeshParameters fields: source, level, inside, label, decimate; a mesh
+        estimated over the daemon's mesh_max_mbytes is refused unless `allow_large`). The file
         appears complete or not at all. Returns {"bytes", "volume_version"}."""
-        request = v1.ExportRequest(session_id=session, format=format,
+        request = v1.ExportRequest(session_id=session, format=format, allow_large=allow_large,
                                    mesh=v1.MeshParameters(**mesh))
         directory = os.path.dirname(os.path.abspath(path))
         fd, temp = tempfile.mkstemp(dir=directory, prefix=".microvol-export-")

@@ -1,0 +1,85 @@
+#pragma once
+
+// The live volume's slices, placed in the first slice's frame, and the versions published from
+// them (issue 18). Every slice is kept as planes (its density, its colours for RGB sections, its
+// nuclei and zone labels) that published volume versions share: a slice the stack solve moves
+// gets new planes, and no plane is written after it joined the stack (pipeline/volume/volume.h).
+// Publishing a version therefore costs a reference per slice, not the voxels; its renderer is
+// prepared from the previous version's for the slices that changed (VolumeRenderer), and its
+// tissue levels come from a running histogram. Old versions are freed with the last render or
+// export that holds one. Used by the session's one processing worker only (not thread-safe);
+// the snapshots it makes are immutable and may be read from any thread.
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "pipeline/core/error.h"
+#include "pipeline/render/fitted_classifier.h"
+#include "pipeline/render/renderer.h"
+#include "pipeline/volume/volume.h"
+
+namespace microvol::daemon {
+
+struct VolumeSnapshot {
+    std::uint64_t version = 0;  // increases with every snapshot published, rebuilds included
+    std::uint64_t slices = 0;   // slices in this volume
+    // Which build of the stack: it grows by appended slices within one build; a rebuild (an
+    // edit the volume depends on) starts a new one from the first slice.
+    std::uint64_t build = 0;
+    // [z]: the version in which slice z last changed (within this build). The stack solve
+    // re-places the last few slices when one arrives; followers (a live OME-Zarr export)
+    // rewrite the slices changed since the version they hold.
+    std::vector<std::uint64_t> sliceVersions;
+    std::shared_ptr<const pipeline::Volume> volume;
+    // Prepared once per version, from the previous version's renderer for the slices that
+    // changed.
+    std::shared_ptr<const pipeline::VolumeRenderer> renderer;
+    // The volume's tissue and glass levels, for renders that set no classifier (none: no tissue
+    // distinct from glass).
+    std::optional<pipeline::TissueLevels> tissue;
+};
+
+// One slice as it enters the stack, already in the first slice's frame.
+struct PlacedSlice {
+    cv::Mat image;   // the warped slice (Mono8, Mono16 or RGB8; one format per stack)
+    cv::Mat nuclei;  // CV_8UC1 nuclei mask, or empty without segmentation
+    cv::Mat zones;   // CV_8UC1 zone labels, or empty without zones
+};
+
+class LiveStack {
+  public:
+    std::size_t size() const { return density_.size(); }
+    bool empty() const { return density_.empty(); }
+    // The first slice's size (the volume's grid); empty stack: 0×0.
+    cv::Size canvas() const { return empty() ? cv::Size() : density_.front().size(); }
+
+    // Slice `i` (< size()) placed again, changed in version `version`.
+    void replace(std::size_t i, const PlacedSlice& slice, std::uint64_t version);
+    // A new last slice, added in version `version`.
+    void append(const PlacedSlice& slice, double thicknessUm, std::uint64_t version);
+
+    // The stack as version `version` of build `build` (pixelSizeUm: the slices' pixel size).
+    // Its renderer is made from `previous`'s (the newest published snapshot, or null) when that
+    // is of the same build, to be prepared for the changed slices by prepare() or the first
+    // render; otherwise it is prepared whole here. Errors: a stack the volume's limits refuse.
+    Result<std::shared_ptr<VolumeSnapshot>> snapshot(std::uint64_t version, std::uint64_t build,
+                                                     double pixelSizeUm,
+                                                     const VolumeSnapshot* previous) const;
+
+  private:
+    std::vector<cv::Mat> density_;
+    std::vector<cv::Mat> colour_;  // RGB sections only
+    std::vector<cv::Mat> nuclei_;  // empty Mats without segmentation
+    std::vector<cv::Mat> zones_;   // empty Mats without zones
+    std::vector<double> thicknesses_;
+    std::vector<std::uint64_t> sliceVersions_;
+    // Each density plane's gray-level histogram, and their sum (the volume's).
+    std::vector<pipeline::GrayHistogram> histograms_;
+    pipeline::GrayHistogram histogram_{};
+};
+
+}  // namespace microvol::daemon
