@@ -155,9 +155,14 @@ grpc::ServerUnaryReactor* MicrovolService::UpdateSlice(grpc::CallbackServerConte
     if (!updated) {
         return finishWith(context, toGrpcStatus(updated.error()));
     }
-    // Notes alone leave the volume as it is.
-    if (update.thicknessUm || update.excluded) {
+    // Notes alone leave the volume as it is; a thickness alone re-stacks it (nothing is
+    // registered or warped again); an exclusion rebuilds it.
+    if (update.excluded) {
         if (auto ok = parts_.sessions.rebuild(*session); !ok) {
+            return finishWith(context, toGrpcStatus(ok.error()));
+        }
+    } else if (update.thicknessUm) {
+        if (auto ok = parts_.sessions.restack(*session, updated->id, *update.thicknessUm); !ok) {
             return finishWith(context, toGrpcStatus(ok.error()));
         }
     }

@@ -77,6 +77,16 @@ Status LiveSessions::rebuild(const SessionRecord& session) {
     return queueSlices(session, *slices);
 }
 
+Status LiveSessions::restack(const SessionRecord& session, std::int64_t sliceId,
+                             double thicknessUm) {
+    std::lock_guard lock(ingestMutex_);
+    if (!processor(session).enqueueThickness(sliceId, thicknessUm)) {
+        return fail(ErrorCode::ResourceExhausted,
+                    "session {}: the processing queue is full; retry the change later", session.id);
+    }
+    return {};
+}
+
 SessionProcessor& LiveSessions::processor(const SessionRecord& session) {
     std::lock_guard lock(mutex_);
     auto& slot = processors_[session.id];

@@ -32,6 +32,9 @@ class LiveSessions {
     // Builds the session's volume again from its stored slices (after an edit that changes it);
     // the current volume stays the session's until the rebuilt one holds them all.
     Status rebuild(const SessionRecord& session);
+    // A stored slice's new thickness into the session's volume: re-stacked, not rebuilt (its
+    // planes and registrations stay). Errors: ResourceExhausted (the queue is full).
+    Status restack(const SessionRecord& session, std::int64_t sliceId, double thicknessUm);
     // The session's processor (created when needed).
     SessionProcessor& processor(const SessionRecord& session);
     // Null when the session has no processor yet (nothing captured since start).

@@ -23,6 +23,11 @@ void LiveStack::replace(std::size_t i, const PlacedSlice& slice, std::uint64_t v
     sliceVersions_[i] = version;
 }
 
+void LiveStack::setThickness(std::size_t i, double thicknessUm, std::uint64_t version) {
+    thicknesses_[i] = thicknessUm;
+    sliceVersions_[i] = version;
+}
+
 void LiveStack::append(const PlacedSlice& slice, double thicknessUm, std::uint64_t version) {
     const cv::Mat density = pipeline::grayOf(slice.image);
     histograms_.push_back(pipeline::grayHistogram(density));

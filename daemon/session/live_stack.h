@@ -59,6 +59,8 @@ class LiveStack {
 
     // Slice `i` (< size()) placed again, changed in version `version`.
     void replace(std::size_t i, const PlacedSlice& slice, std::uint64_t version);
+    // Slice `i`'s thickness changed in version `version` (the slices above it move along z).
+    void setThickness(std::size_t i, double thicknessUm, std::uint64_t version);
     // A new last slice, added in version `version`.
     void append(const PlacedSlice& slice, double thicknessUm, std::uint64_t version);
 

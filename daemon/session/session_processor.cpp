@@ -1,5 +1,7 @@
 #include "daemon/session/session_processor.h"
 
+#include <algorithm>
+
 #include <fmt/format.h>
 
 #include "daemon/session/zone_labels.h"
@@ -110,11 +112,17 @@ SessionProcessor::~SessionProcessor() {
 }
 
 bool SessionProcessor::enqueueRestart(const SessionRecord& session, std::size_t slices) {
-    return queue_.push(WorkItem{session, slices, {}});
+    return queue_.push(WorkItem{session, slices, {}, std::nullopt});
+}
+
+bool SessionProcessor::enqueueThickness(std::int64_t sliceId, double thicknessUm) {
+    SliceRecord slice;
+    slice.id = sliceId;
+    return queue_.push(WorkItem{std::nullopt, 0, slice, thicknessUm});
 }
 
 bool SessionProcessor::enqueue(const SliceRecord& slice) {
-    const bool queued = queue_.push(WorkItem{std::nullopt, 0, slice});
+    const bool queued = queue_.push(WorkItem{std::nullopt, 0, slice, std::nullopt});
     std::lock_guard lock(mutex_);
     ++(queued ? counters_.queued : counters_.rejected);
     return queued;
@@ -146,6 +154,10 @@ void SessionProcessor::run() {
             if (rebuildPending_ == 0) {
                 snapshot_.reset();  // nothing left to build from
             }
+            continue;
+        }
+        if (item->thicknessUm) {
+            restack(item->slice.id, *item->thicknessUm);
             continue;
         }
         if (!processRetrying(item->slice)) {
@@ -502,6 +514,20 @@ void SessionProcessor::process(const SliceRecord& slice) {
         pixelSizeUm_ = slice.metadata.pixelSizeUm;
     }
     sliceDone(true);
+}
+
+void SessionProcessor::restack(std::int64_t sliceId, double thicknessUm) {
+    const auto at = std::find(sliceIds_.begin(), sliceIds_.end(), sliceId);
+    if (at == sliceIds_.end()) {
+        return;  // not in the volume (failed, excluded, or still to come with its new thickness)
+    }
+    // Every slice above it moves: a new build, so that followers write the stack again.
+    ++build_;
+    stack_.setThickness(static_cast<std::size_t>(at - sliceIds_.begin()), thicknessUm,
+                        nextVersion_);
+    if (rebuildPending_ == 0) {
+        publishVolume();
+    }
 }
 
 void SessionProcessor::publishVolume() {

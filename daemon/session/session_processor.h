@@ -91,6 +91,11 @@ class SessionProcessor {
     // that fails counts): readers never see a partly rebuilt stack. With no slice to rebuild
     // from, the volume is empty (null) afterwards.
     bool enqueueRestart(const SessionRecord& session, std::size_t slices);
+    // Queues a thickness change of slice `sliceId` (already stored): the volume is re-stacked
+    // with it when the worker reaches it — no slice is read, registered or warped again — as a
+    // new build (followers rewrite). A slice not in the volume then changes nothing here (it is
+    // processed, with its stored thickness, when queued). False when the queue is full.
+    bool enqueueThickness(std::int64_t sliceId, double thicknessUm);
     // The newest volume, or null before the first slice is processed.
     std::shared_ptr<const VolumeSnapshot> snapshot() const;
     ProcessingCounters counters() const;
@@ -131,7 +136,10 @@ class SessionProcessor {
         std::optional<SessionRecord> restart;  // set: a restart with these parameters
         std::size_t rebuildSlices = 0;         // with a restart: the slices queued for it
         SliceRecord slice;
+        std::optional<double> thicknessUm;  // set: slice.id's new thickness (enqueueThickness)
     };
+    // A thickness change in the stack (enqueueThickness).
+    void restack(std::int64_t sliceId, double thicknessUm);
     // After a slice of the current build was processed (`added`) or failed: publishes the
     // volume, unless a rebuild is still behind the snapshot it is to replace.
     void sliceDone(bool added);

@@ -1586,6 +1586,51 @@ TEST_F(LiveVolumeTest, AnOversizedMeshIsRefusedWithItsEstimateAndNothingWritten)
     EXPECT_GT(coarseTriangles, 100u) << "still a surface";
 }
 
+// Purpose: a thickness edit re-stacks the live volume without processing a slice again (issue
+// 18): after it, the volume has the new thickness, and between the edit and that version no
+// slice was processed or registered. Example failure: the edit rebuilding the session (every
+// slice read, chained and registered again).
+TEST_F(LiveVolumeTest, AThicknessEditRestacksWithoutProcessingAgain) {
+    Daemon daemon(dir_.path());
+    ASSERT_TRUE(daemon.ready());
+    const std::int64_t session = createSession(daemon);
+    EventLog log(daemon.stub(), session);
+    for (int k = 0; k < 4; ++k) {
+        ASSERT_TRUE(capture(daemon, session, 50).ok());
+    }
+    ASSERT_TRUE(log.waitForSlices(4));
+    const std::size_t before = log.events().size();
+    v1::UpdateSliceRequest update;
+    update.set_session_id(session);
+    update.set_index(1);
+    update.set_thickness_um(20);
+    v1::Slice updated;
+    ASSERT_TRUE(daemon.stub().UpdateSlice(context().get(), update, &updated).ok());
+    ASSERT_TRUE(log.waitFor([&](const std::vector<v1::Event>& events) {
+        return std::any_of(events.begin() + static_cast<std::ptrdiff_t>(before), events.end(),
+                           [](const v1::Event& e) { return e.kind() == "volume"; });
+    })) << "no new volume version after the edit";
+    const auto events = log.events();
+    for (auto e = events.begin() + static_cast<std::ptrdiff_t>(before); e != events.end(); ++e) {
+        EXPECT_NE(e->kind(), "processed") << "slice " << e->slice_index() << " processed again";
+        EXPECT_NE(e->kind(), "registered") << "slice " << e->slice_index() << " registered again";
+    }
+    grpc::ClientContext call;
+    v1::ExportRequest request;
+    request.set_session_id(session);
+    auto reader = daemon.stub().Export(&call, request);
+    std::string bytes;
+    v1::ExportChunk chunk;
+    while (reader->Read(&chunk)) {
+        bytes += chunk.data();
+    }
+    ASSERT_TRUE(reader->Finish().ok());
+    std::ofstream(dir_ / "restacked.ome.tif", std::ios::binary) << bytes;
+    auto volume = pipeline::readOmeTiff(dir_ / "restacked.ome.tif");
+    ASSERT_TRUE(volume) << volume.error().message();
+    EXPECT_EQ(volume->thicknessesUm(), (std::vector<double>{50, 20, 50, 50}));
+}
+
 // Purpose: SIGKILL while slices are being captured and processed. After the restart every slice
 // acknowledged as committed is there and readable, no temporary file is visible, and processing
 // resumes until the volume holds every stored slice.
