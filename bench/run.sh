@@ -9,7 +9,7 @@ results=${RESULTS:-bench/results}
 mkdir -p "$results"
 
 cmake --build "$build_dir" -j "$(nproc)" --target microvol_bench_stages microvol_bench_registration \
-  microvol_bench_render microvol_bench_daemon microvol_bench_export microvol-synth \
+  microvol_bench_render microvol_bench_daemon microvol_bench_export microvol_bench_live microvol-synth \
   microvol-synth-volume >/dev/null
 
 # Identical inputs for both sides: the synthetic sections the C++ benchmark generates (seed 1).
@@ -168,6 +168,31 @@ for b in runs:
         threads = b["threads"]
         latency = b["latency_ms"]
         print(f"| render 512x512 Drebin, mean latency per client | {threads} | {latency:.0f} ms ({threads * 1000 / latency:.1f} renders/s) |")
+for b in runs:
+    if b["name"].startswith("BM_Restart"):
+        reuse = "stored registrations reused" if "reuse:1" in b["name"] else "registrations deleted first"
+        print(f"| restart until the volume is served, 35 sections ({reuse}) | 1 | {b['real_time']:.0f} ms |")
+PY
+
+# The live volume at depth: one more 1280x1024 section at 100 and 1,000 sections.
+"$build_dir/bench/microvol_bench_live" --benchmark_out="$results/live.json" \
+  --benchmark_out_format=json >/dev/null 2>&1
+/usr/bin/python3 - "$results/live.json" <<'PY'
+import json, sys
+runs = {b["name"]: b for b in json.load(open(sys.argv[1]))["benchmarks"]}
+print()
+print("| one more section, 1280x1024 | at 100 sections | at 1,000 sections |")
+print("|---|---:|---:|")
+def row(label, name, field, scale=1.0, unit="ms"):
+    cells = []
+    for depth in (100, 1000):
+        b = next(v for k, v in runs.items() if k.startswith(f"{name}/sections:{depth}/"))
+        cells.append(f"{b[field] * scale:.3g} {unit}")
+    print(f"| {label} | {cells[0]} | {cells[1]} |")
+row("publish the new version", "BM_PublishSlice", "real_time")
+row("its renderer's preparation", "BM_PublishSlice", "prepare_ms")
+row("first 512x512 render of the new version", "BM_FirstRenderAfterSlice", "real_time")
+row("the stack prepared whole and rendered", "BM_FirstRenderAfterSlice", "whole_ms")
 PY
 
 # Exports: OME-Zarr throughput and live append cost (microvol), python3-zarr writing the same
