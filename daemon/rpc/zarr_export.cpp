@@ -145,8 +145,13 @@ class ZarrExportWriter final : public grpc::ServerWriteReactor<v1::ExportZarrPro
         std::lock_guard lock(mutex_);
         writing_ = false;
         if (!ok) {
+            // The stream is broken (cancelled, the client gone, the server shutting down):
+            // nothing more is sent, but the call must still finish once the export's thread has
+            // stopped — if that thread already posted its status while this write was in flight,
+            // finishing is up to here, or the server waits for the call forever at shutdown.
+            broken_ = true;
+            pending_.reset();
             stop();
-            return;
         }
         writeNextLocked();
     }
@@ -232,7 +237,7 @@ class ZarrExportWriter final : public grpc::ServerWriteReactor<v1::ExportZarrPro
         if (writing_ || finished_) {
             return;
         }
-        if (pending_) {
+        if (pending_ && !broken_) {
             current_ = *pending_;
             pending_.reset();
             writing_ = true;
@@ -260,6 +265,7 @@ class ZarrExportWriter final : public grpc::ServerWriteReactor<v1::ExportZarrPro
     // Recursive: a gRPC reaction that ran inline inside StartWrite would lock it again.
     std::recursive_mutex mutex_;
     std::optional<v1::ExportZarrProgress> pending_;
+    bool broken_ = false;  // a write failed: only Finish is left to do
     v1::ExportZarrProgress current_;
     std::optional<grpc::Status> finishing_;
     bool writing_ = false;
