@@ -26,6 +26,8 @@ add_executable(microvol_bench_daemon daemon_bench.cpp)
 find_package(SQLite3 REQUIRED)
 target_link_libraries(microvol_bench_daemon PRIVATE
     microvol_proto
+    microvol_test_support  # BM_RestartDeep's synthetic sections
+    opencv_imgcodecs
     benchmark::benchmark
     SQLite::SQLite3  # BM_Restart/reuse:0 deletes the stored registrations
 )

@@ -10,15 +10,22 @@
 //     volume holds every slice again; /reuse:1 as it is (the stored pairwise registrations
 //     reused), /reuse:0 with them deleted first (every slice registered again, as every restart
 //     did before issue 18).
+//   BM_RestartDeep: the same at depth — a session of synthetic 1280×1024 sections (8-bit PNGs
+//     through ImportSlice; tests/tools/synthetic_volume.h), processed, then microvold restarted
+//     until its volume holds them all again; per_section_ms is the restart's cost per section
+//     (it is linear in the sections), ingest_slices_s the first processing's rate.
 
 #include <benchmark/benchmark.h>
 
+#include <chrono>
 #include <filesystem>
 #include <memory>
 
 #include <sqlite3.h>
+#include <opencv2/imgcodecs.hpp>
 
 #include "tests/support/daemon_process.h"
+#include "tests/tools/synthetic_volume.h"
 
 namespace microvol {
 namespace {
@@ -204,6 +211,60 @@ BENCHMARK(BM_Restart)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->Iterations(3);
+
+void BM_RestartDeep(benchmark::State& state) {
+    const auto sections = static_cast<int>(state.range(0));
+    LiveDaemon d("restart-deep");
+    const std::int64_t id = d.newSession();
+    testing::SyntheticVolumeOptions o;
+    o.width = 1280;
+    o.height = 1024;
+    o.depth = 44;
+    o.nuclei = o.width * o.height / 3000;
+    const pipeline::Volume planes = testing::makeSyntheticVolume(o);
+    const auto start = std::chrono::steady_clock::now();
+    for (int k = 0; k < sections; ++k) {
+        std::vector<std::uint8_t> png;
+        cv::imencode(".png", planes.slice(k % planes.depth()), png);
+        v1::ImportSliceRequest request;
+        request.set_session_id(id);
+        request.set_image(std::string(png.begin(), png.end()));
+        request.set_name("synthetic-" + std::to_string(k) + ".png");
+        v1::Slice slice;
+        if (!d.daemon->stub().ImportSlice(testing::context().get(), request, &slice).ok()) {
+            state.SkipWithError("import failed");
+            return;
+        }
+    }
+    if (!d.waitForVolume(id, static_cast<std::uint64_t>(sections))) {
+        state.SkipWithError("ingest failed");
+        return;
+    }
+    const double ingest =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    double restart = 0;
+    for (auto _ : state) {
+        state.PauseTiming();
+        d.daemon.reset();
+        state.ResumeTiming();
+        const auto begun = std::chrono::steady_clock::now();
+        d.daemon = std::make_unique<testing::Daemon>(d.dir);
+        if (!d.waitForVolume(id, static_cast<std::uint64_t>(sections))) {
+            state.SkipWithError("the volume was not rebuilt");
+            return;
+        }
+        restart += std::chrono::duration<double>(std::chrono::steady_clock::now() - begun).count();
+    }
+    state.counters["per_section_ms"] =
+        1e3 * restart / static_cast<double>(state.iterations()) / sections;
+    state.counters["ingest_slices_s"] = sections / ingest;
+}
+BENCHMARK(BM_RestartDeep)
+    ->ArgName("sections")
+    ->Arg(200)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->Iterations(2);
 
 }  // namespace
 }  // namespace microvol

@@ -32,6 +32,11 @@ render_max_gigasamples: 16
 # --allow-large), MiB, estimated before it is made: a larger one is refused with its estimate
 # and nothing is written: 1..1000000.
 mesh_max_mbytes: 1024
+# Memory every session's live volume may hold together, MiB; 0: a quarter of the machine's
+# memory. A volume whose next slice would not fit goes down a resolution level (each side halved,
+# every section kept; at most 1/32) and renders and exports say which level they come from; full
+# resolution stays in the slice store. 0..100000000.
+volume_memory_mbytes: 0
 
 # Remote access (off while tcp_listen is empty): the same API on a TCP address, only with TLS
 # and bearer tokens; plaintext TCP is refused at startup. See the README, "Remote access".

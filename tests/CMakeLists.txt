@@ -207,6 +207,16 @@ target_link_libraries(microvol_store_tests PRIVATE
 microvol_set_warnings(microvol_store_tests)
 gtest_discover_tests(microvol_store_tests PROPERTIES LABELS unit)
 
+# The live volume's stack within its memory budget (the daemon's session library).
+add_executable(microvol_live_stack_tests unit/live_stack_test.cpp)
+target_link_libraries(microvol_live_stack_tests PRIVATE
+    microvol_session
+    microvol_test_support
+    GTest::gtest_main
+)
+microvol_set_warnings(microvol_live_stack_tests)
+gtest_discover_tests(microvol_live_stack_tests PROPERTIES LABELS unit)
+
 add_executable(microvol_daemon_config_tests unit/daemon_config_test.cpp)
 target_link_libraries(microvol_daemon_config_tests PRIVATE microvol_config fmt::fmt
     GTest::gtest_main)

@@ -127,6 +127,7 @@ int runDaemon(int argc, char** argv) {
                                           {"processing_queue", config.processingQueue},
                                           {"render_max_gigasamples", config.renderMaxGigasamples},
                                           {"mesh_max_mbytes", config.meshMaxMbytes},
+                                          {"volume_memory_mbytes", config.volumeMemoryMbytes},
                                           {"tcp_listen", config.tcpListen},
                                           {"web_listen", config.webListen},
                                           {"web_public_zarr", config.webPublicZarr},
@@ -171,7 +172,14 @@ int runDaemon(int argc, char** argv) {
     // borrows.
     std::error_code ec;
     EventBus events;
-    LiveSessions sessions(**store, events, static_cast<std::size_t>(config.processingQueue));
+    // The live volumes' memory budget: configured, or a quarter of the machine's memory.
+    VolumeMemory volumeMemory(config.volumeMemoryMbytes > 0
+                                  ? static_cast<std::uint64_t>(config.volumeMemoryMbytes) << 20
+                                  : defaultVolumeMemoryBytes());
+    logger->info("live volumes: {} MiB of memory, beyond that a coarser resolution",
+                 volumeMemory.budget() >> 20);
+    LiveSessions sessions(**store, events, static_cast<std::size_t>(config.processingQueue),
+                          &volumeMemory);
     if (auto ok = sessions.resume(); !ok) {
         fmt::print(stderr, "microvold: resuming stored slices: {}\n", ok.error().message());
         return 1;

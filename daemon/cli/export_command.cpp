@@ -172,7 +172,8 @@ int exportZarrOnline(const ExportOptions& o) {
             fmt::print("{}\n", nlohmann::json{{"slices", progress.slices()},
                                               {"volume_version", progress.volume_version()},
                                               {"rewritten", progress.rewritten()},
-                                              {"append_ms", progress.append_ms()}}
+                                              {"append_ms", progress.append_ms()},
+                                              {"volume_level", progress.volume_level()}}
                                    .dump());
             std::fflush(stdout);
         }
@@ -187,7 +188,8 @@ int exportZarrOnline(const ExportOptions& o) {
     fmt::print("{}\n", nlohmann::json{{"output", o.output},
                                       {"format", "ome-zarr"},
                                       {"slices", last.slices()},
-                                      {"volume_version", last.volume_version()}}
+                                      {"volume_version", last.volume_version()},
+                                      {"volume_level", last.volume_level()}}
                            .dump());
     return kExitOk;
 }
@@ -215,12 +217,14 @@ int exportOnline(const ExportOptions& o, pipeline::ExportFormat format,
     std::uint64_t received = 0;
     std::uint64_t total = 0;
     std::uint64_t version = 0;
+    int level = 0;
     const bool showProgress = ::isatty(STDERR_FILENO) != 0;
     while (reader->Read(&chunk)) {
         out.write(chunk.data().data(), static_cast<std::streamsize>(chunk.data().size()));
         received += chunk.data().size();
         total = chunk.total_bytes();
         version = chunk.volume_version();
+        level = chunk.volume_level();
         if (showProgress) {
             fmt::print(stderr, "\rmicrovol export: {:.1f} of {:.1f} MiB",
                        double(received) / 1048576.0, double(total) / 1048576.0);
@@ -248,6 +252,7 @@ int exportOnline(const ExportOptions& o, pipeline::ExportFormat format,
     fmt::print("{}\n", nlohmann::json{{"output", o.output},
                                       {"format", pipeline::exportFormatName(format)},
                                       {"volume_version", version},
+                                      {"volume_level", level},
                                       {"bytes", received}}
                            .dump());
     return kExitOk;

@@ -137,7 +137,8 @@ int renderThroughDaemon(std::int64_t session, const v1::RenderParameters& parame
                               {"height", response.height()},
                               {"classifier",
                                nlohmann::json::parse(response.classifier_json(), nullptr, false)},
-                              {"classifier_fitted", response.classifier_fitted()}}
+                              {"classifier_fitted", response.classifier_fitted()},
+                              {"volume_level", response.volume_level()}}
                    .dump());
     return kExitOk;
 }

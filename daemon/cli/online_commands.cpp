@@ -67,6 +67,8 @@ nlohmann::json sessionJson(const v1::Session& s) {
             {"slices_processed", s.slices_processed()},
             {"slices_failed", s.slices_failed()},
             {"volume_slices", s.volume_slices()},
+            {"volume_level", s.volume_level()},
+            {"volume_bytes", s.volume_bytes()},
             {"processing_paused", s.processing_paused()},
             {"camera_settings",
              {{"format", s.camera_settings().format()},

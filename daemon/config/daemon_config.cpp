@@ -12,8 +12,8 @@ namespace {
 
 constexpr const char* kKnownKeys =
     "data_dir, socket, log_level, render_threads, render_backlog, capture_backlog, "
-    "processing_queue, render_max_gigasamples, mesh_max_mbytes, tcp_listen, tls_cert, tls_key, "
-    "token_file, "
+    "processing_queue, render_max_gigasamples, mesh_max_mbytes, volume_memory_mbytes, tcp_listen, "
+    "tls_cert, tls_key, token_file, "
     "web_listen, web_public_zarr, export_roots, replay_roots";
 
 struct IntegerKey {
@@ -29,6 +29,7 @@ constexpr IntegerKey kIntegerKeys[] = {
     {"processing_queue", &DaemonConfig::processingQueue, 1, 1000000},
     {"render_max_gigasamples", &DaemonConfig::renderMaxGigasamples, 1, 1000000},
     {"mesh_max_mbytes", &DaemonConfig::meshMaxMbytes, 1, 1000000},
+    {"volume_memory_mbytes", &DaemonConfig::volumeMemoryMbytes, 0, 100000000},
 };
 
 Result<int> integerValue(const YAML::Node& node, const IntegerKey& key, const std::string& source) {

@@ -28,6 +28,9 @@ struct DaemonConfig {
     // The mesh-size limit: a PLY/STL export estimated larger than this (MiB) is refused
     // RESOURCE_EXHAUSTED before it is made, unless the request allows it (allow_large).
     int meshMaxMbytes = kDefaultMeshMaxMbytes;
+    // The memory budget of every session's live volume together, MiB (volume_memory.h): a volume
+    // that would exceed it goes down a resolution level. 0: a quarter of the machine's memory.
+    int volumeMemoryMbytes = 0;
     // Remote access (off when tcpListen is empty): the same API on a TCP address, only with TLS
     // and bearer tokens (daemon/rpc/remote_access.h). Plaintext TCP is refused.
     std::string tcpListen;  // "HOST:PORT"

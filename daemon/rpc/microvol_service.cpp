@@ -122,6 +122,8 @@ void MicrovolService::describe(const SessionRecord& s, v1::Session* out) const {
         const auto snapshot = processor->snapshot();
         out->set_volume_version(snapshot ? snapshot->version : 0);
         out->set_volume_slices(snapshot ? snapshot->slices : 0);
+        out->set_volume_level(snapshot ? snapshot->level : 0);
+        out->set_volume_bytes(snapshot ? snapshot->volume->memoryBytes() : 0);
         out->set_slices_queued(counters.queued);
         out->set_slices_processed(counters.processed);
         out->set_slices_failed(counters.failed);

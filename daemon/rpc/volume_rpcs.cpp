@@ -26,19 +26,27 @@ namespace fs = std::filesystem;
 
 constexpr std::size_t kExportChunkBytes = 1 << 20;
 
+// An export file made from one volume version.
+struct ExportedFile {
+    fs::path file;
+    std::uint64_t version = 0;
+    int level = 0;  // the volume's resolution level
+};
+
 // Streams a finished export file, chunk by chunk, and removes it when the call ends.
 class ExportWriter final : public grpc::ServerWriteReactor<v1::ExportChunk> {
   public:
     ExportWriter() = default;
 
     // On a work-pool thread: either a file to stream or an error to finish with.
-    void start(Result<std::pair<fs::path, std::uint64_t>> exported) {
+    void start(Result<ExportedFile> exported) {
         if (!exported) {
             Finish(toGrpcStatus(exported.error()));
             return;
         }
-        file_ = exported->first;
-        version_ = exported->second;
+        file_ = exported->file;
+        version_ = exported->version;
+        level_ = exported->level;
         in_.open(file_, std::ios::binary);
         std::error_code ec;
         total_ = fs::file_size(file_, ec);
@@ -79,6 +87,7 @@ class ExportWriter final : public grpc::ServerWriteReactor<v1::ExportChunk> {
         chunk_.set_data(std::move(buffer));
         chunk_.set_volume_version(version_);
         chunk_.set_total_bytes(total_);
+        chunk_.set_volume_level(level_);
         StartWrite(&chunk_);
     }
 
@@ -86,6 +95,7 @@ class ExportWriter final : public grpc::ServerWriteReactor<v1::ExportChunk> {
     std::ifstream in_;
     std::uint64_t version_ = 0;
     std::uint64_t total_ = 0;
+    int level_ = 0;
     v1::ExportChunk chunk_;
 };
 
@@ -137,6 +147,7 @@ grpc::ServerUnaryReactor* MicrovolService::Render(grpc::CallbackServerContext* c
             response->set_height(image->rows);
             response->set_classifier_json(pipeline::toJson(resolved.params.classifier));
             response->set_classifier_fitted(resolved.fittedClassifier);
+            response->set_volume_level(snapshot->level);
             return {};
         });
 }
@@ -207,7 +218,7 @@ grpc::ServerWriteReactor<v1::ExportChunk>* MicrovolService::Export(
                 writer->start(tl::unexpected(ok.error().withContext("export")));
                 return;
             }
-            writer->start(std::make_pair(file, snapshot->version));
+            writer->start(ExportedFile{file, snapshot->version, snapshot->level});
         });
     if (!queued) {
         writer->start(fail(ErrorCode::ResourceExhausted,

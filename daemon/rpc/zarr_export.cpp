@@ -199,6 +199,7 @@ class ZarrExportWriter final : public grpc::ServerWriteReactor<v1::ExportZarrPro
                 v1::ExportZarrProgress progress;
                 progress.set_slices(follower_.slices());
                 progress.set_volume_version(exportedVersion);
+                progress.set_volume_level((*snapshot)->level);
                 progress.set_rewritten(*rewritten);
                 progress.set_append_ms(std::chrono::duration<double, std::milli>(
                                            std::chrono::steady_clock::now() - start)

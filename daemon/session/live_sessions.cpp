@@ -4,8 +4,9 @@
 
 namespace microvol::daemon {
 
-LiveSessions::LiveSessions(SliceStore& store, EventBus& events, std::size_t queueCapacity)
-    : store_(store), events_(events), queueCapacity_(queueCapacity) {}
+LiveSessions::LiveSessions(SliceStore& store, EventBus& events, std::size_t queueCapacity,
+                           VolumeMemory* memory)
+    : store_(store), events_(events), queueCapacity_(queueCapacity), memory_(memory) {}
 
 Status LiveSessions::resume() {
     auto sessions = store_.sessions();
@@ -18,11 +19,22 @@ Status LiveSessions::resume() {
         if (!slices) {
             return tl::unexpected(slices.error());
         }
-        if (auto ok = queueSlices(session, *slices); !ok) {
+        if (auto ok = queueRebuild(session, *slices); !ok) {
             return ok;
         }
     }
     return {};
+}
+
+Status LiveSessions::queueRebuild(const SessionRecord& session,
+                                  const std::vector<SliceRecord>& slices) {
+    const auto included = static_cast<std::size_t>(std::count_if(
+        slices.begin(), slices.end(), [](const SliceRecord& s) { return !s.excluded; }));
+    if (!processor(session).enqueueRestart(session, included)) {
+        return fail(ErrorCode::ResourceExhausted,
+                    "session {}: the processing queue is full; retry the change later", session.id);
+    }
+    return queueSlices(session, slices);
 }
 
 Status LiveSessions::queueSlices(const SessionRecord& session,
@@ -68,13 +80,7 @@ Status LiveSessions::rebuild(const SessionRecord& session) {
     if (!slices) {
         return tl::unexpected(slices.error());
     }
-    const auto included = static_cast<std::size_t>(std::count_if(
-        slices->begin(), slices->end(), [](const SliceRecord& s) { return !s.excluded; }));
-    if (!processor(session).enqueueRestart(session, included)) {
-        return fail(ErrorCode::ResourceExhausted,
-                    "session {}: the processing queue is full; retry the change later", session.id);
-    }
-    return queueSlices(session, *slices);
+    return queueRebuild(session, *slices);
 }
 
 Status LiveSessions::restack(const SessionRecord& session, std::int64_t sliceId,
@@ -91,7 +97,8 @@ SessionProcessor& LiveSessions::processor(const SessionRecord& session) {
     std::lock_guard lock(mutex_);
     auto& slot = processors_[session.id];
     if (!slot) {
-        slot = std::make_unique<SessionProcessor>(store_, events_, session, queueCapacity_);
+        slot =
+            std::make_unique<SessionProcessor>(store_, events_, session, queueCapacity_, memory_);
     }
     return *slot;
 }

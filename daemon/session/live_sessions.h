@@ -1,8 +1,9 @@
 #pragma once
 
 // Every session's processor, created on first use, and the start-up resume: the live volumes
-// are in memory only, so at start every stored slice of every session is queued again in index
-// order (the chain and registration are deterministic: the same volume comes back).
+// are in memory only, so at start every session's volume is rebuilt from its stored slices, in
+// index order (the chain and registration are deterministic, registrations are reused: the same
+// volume comes back).
 
 #include <functional>
 #include <map>
@@ -17,7 +18,10 @@ namespace microvol::daemon {
 
 class LiveSessions {
   public:
-    LiveSessions(SliceStore& store, EventBus& events, std::size_t queueCapacity);
+    // `memory`: the budget every session's live volume shares (null: unbounded); it must
+    // outlive this.
+    LiveSessions(SliceStore& store, EventBus& events, std::size_t queueCapacity,
+                 VolumeMemory* memory = nullptr);
 
     // Queues every stored slice again. Errors: the store's.
     Status resume();
@@ -44,8 +48,11 @@ class LiveSessions {
     SliceStore& store_;
     EventBus& events_;
     const std::size_t queueCapacity_;
+    VolumeMemory* const memory_;
     // Queues the slices that are not excluded.
     Status queueSlices(const SessionRecord& session, const std::vector<SliceRecord>& slices);
+    // A restart of the session's volume, then its slices.
+    Status queueRebuild(const SessionRecord& session, const std::vector<SliceRecord>& slices);
 
     mutable std::mutex mutex_;  // guards processors_
     std::map<std::int64_t, std::unique_ptr<SessionProcessor>> processors_;

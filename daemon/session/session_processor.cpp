@@ -64,7 +64,8 @@ void SessionProcessor::applyParameters() {
         loadLinks();
     }
     registrar_ = pipeline::SeriesRegistrar(registration_);
-    stack_ = LiveStack();
+    stack_ = LiveStack(memory_);
+    firstStale_ = 0;
     sliceIds_.clear();
     masks_.clear();
     zones_.clear();
@@ -95,8 +96,12 @@ void SessionProcessor::loadLinks() {
 }
 
 SessionProcessor::SessionProcessor(SliceStore& store, EventBus& events, SessionRecord session,
-                                   std::size_t queueCapacity)
-    : store_(store), events_(events), session_(std::move(session)), queue_(queueCapacity) {
+                                   std::size_t queueCapacity, VolumeMemory* memory)
+    : store_(store),
+      events_(events),
+      memory_(memory),
+      session_(std::move(session)),
+      queue_(queueCapacity) {
     applyParameters();
     worker_ = std::thread([this] { run(); });
 }
@@ -148,6 +153,7 @@ void SessionProcessor::run() {
             applyParameters();
             ++build_;
             rebuildPending_ = item->rebuildSlices;
+            growingRebuild_ = snapshot() == nullptr;
             std::lock_guard lock(mutex_);
             counters_.processed = 0;  // "queued" stays cumulative: the re-queued slices count
             counters_.failed = 0;
@@ -229,7 +235,14 @@ void SessionProcessor::sliceDone(bool added) {
     bool rebuilt = false;
     if (rebuildPending_ > 0) {
         if (--rebuildPending_ > 0) {
-            return;  // the rebuild holds fewer slices than it will: the current snapshot stays
+            // The rebuild holds fewer slices than it will: the current snapshot stays. One that
+            // replaces no volume (the rebuild at start-up) is shown as it grows, at most every
+            // kGrowingRebuildPublish, rather than at every slice (each version is prepared).
+            if (added && growingRebuild_ &&
+                std::chrono::steady_clock::now() - lastPublish_ >= kGrowingRebuildPublish) {
+                publishVolume();
+            }
+            return;
         }
         rebuilt = true;
     }
@@ -369,17 +382,6 @@ void SessionProcessor::process(const SliceRecord& slice) {
                                              "{} µm (one volume has one pixel size)",
                                              index, slice.metadata.pixelSizeUm, pixelSizeUm_)));
     }
-    // The volume's limit, checked before the slice joins the stack: a slice that cannot be
-    // published must not be kept, or every later version would fail to assemble with it.
-    const cv::Size grid = stack_.empty() ? image.size() : stack_.canvas();
-    const auto voxels = static_cast<std::uint64_t>(grid.area()) * (stack_.size() + 1);
-    if (voxels > kMaxVoxels) {
-        return fail(slice, Error(ErrorCode::ResourceExhausted,
-                                 fmt::format("slice {}: the live volume is full ({} slices of "
-                                             "{}x{} px: {} voxels would exceed the limit of {})",
-                                             index, stack_.size() + 1, grid.width, grid.height,
-                                             voxels, kMaxVoxels)));
-    }
     events_.publish(makeEvent(EventKind::Processed, session_.id, index));
 
     auto stored = store_.transform(slice.id);
@@ -409,42 +411,40 @@ void SessionProcessor::process(const SliceRecord& slice) {
         return fail(slice, added.error().withContext(fmt::format("slice {}", index)));
     }
     const auto& toFirst = registrar.toFirst();
-    const cv::Size canvas = stack_.empty() ? image.size() : stack_.canvas();
     // Zones (after registration: a slice without outlines of its own takes its predecessor's,
     // carried over through the registration between the two).
     auto zoned = zonedImage(slice, *prepared, image, toFirst);
     if (!zoned) {
         return fail(slice, zoned.error());
     }
-    // The slices the solve moved (within its window), then the new one.
-    std::vector<cv::Mat> rewarped;
-    std::vector<cv::Mat> rewarpedNuclei;
-    std::vector<cv::Mat> rewarpedZones;
-    // Label images move with their slice: nearest neighbour (categories), 0 outside.
-    const auto warpLabels = [&](const cv::Mat& labels, std::size_t i) -> Result<cv::Mat> {
-        if (labels.empty()) {
-            return cv::Mat();
-        }
-        return pipeline::warpToReference(labels, toFirst[i], canvas,
-                                         {pipeline::Interpolation::Nearest, 0.0});
-    };
+    // The slices the solve moved (within its window) and the new one are warped when their
+    // planes are next needed (placeStale): before a version is published, or once the solve can
+    // no longer move them — a rebuild, which publishes once, warps each slice once, not once per
+    // solve that moved it. Their transforms are checked here, so that the slice that made them
+    // fails, not the warp later.
     const std::size_t firstChanged = static_cast<std::size_t>(added->firstChanged);
     for (std::size_t i = firstChanged; i <= n; ++i) {
-        const cv::Mat& source = i == n ? zoned->image : sources_[i];
-        auto warped = pipeline::warpToReference(source, toFirst[i], canvas);
-        if (!warped) {
-            return fail(slice, warped.error());
+        if (auto inverse = toFirst[i].affine().inverse(); !inverse) {
+            return fail(slice, inverse.error().withContext(fmt::format("slice {}: warp", index)));
         }
-        rewarped.push_back(std::move(*warped));
-        auto nuclei = warpLabels(i == n ? processed->mask : masks_[i], i);
-        auto zones = warpLabels(i == n ? zoned->channel : zones_[i], i);
-        for (const auto* labels : {&nuclei, &zones}) {
-            if (!*labels) {
-                return fail(slice, labels->error());
-            }
-        }
-        rewarpedNuclei.push_back(std::move(*nuclei));
-        rewarpedZones.push_back(std::move(*zones));
+    }
+    // Until then the new slice stands in the stack as it is (the size and formats of its
+    // warped planes).
+    const PlacedSlice unplaced{zoned->image, processed->mask, zoned->channel};
+    // Room in the volume (the memory budget, the voxel limit) before the result is stored: a
+    // slice that cannot join the stack must not be recorded as in it. Room may take a coarser
+    // level: every plane changes, a new build (followers rewrite).
+    const int level = stack_.level();
+    if (auto room = stack_.makeRoom(unplaced); !room) {
+        return fail(slice, room.error().withContext(fmt::format("slice {}", index)));
+    }
+    if (stack_.level() != level) {
+        ++build_;
+        log::get("processing")
+            ->info(
+                "session {} slice {}: the live volume goes down to 1/{} resolution to fit the "
+                "volume memory budget ({} MiB for {} slices)",
+                session_.id, index, 1 << stack_.level(), stack_.bytes() >> 20, stack_.size() + 1);
     }
     ProcessingResult result;
     result.provenance = expert ? "manual" : "automatic";
@@ -489,14 +489,12 @@ void SessionProcessor::process(const SliceRecord& slice) {
         }
     }
     registrar_ = std::move(registrar);
-    for (std::size_t i = firstChanged; i < n; ++i) {
-        stack_.replace(i,
-                       {rewarped[i - firstChanged], rewarpedNuclei[i - firstChanged],
-                        rewarpedZones[i - firstChanged]},
-                       nextVersion_);  // the version that will publish them
+    if (auto appended = stack_.append(unplaced, slice.metadata.thicknessUm, nextVersion_);
+        !appended) {
+        // Not expected: the room was made above.
+        return fail(slice, appended.error().withContext(fmt::format("slice {}", index)));
     }
-    stack_.append({rewarped.back(), rewarpedNuclei.back(), rewarpedZones.back()},
-                  slice.metadata.thicknessUm, nextVersion_);
+    firstStale_ = std::min(firstStale_, firstChanged);
     masks_.push_back(processed->mask);
     zones_.push_back(zoned->channel);
     sources_.push_back(zoned->image);
@@ -505,6 +503,7 @@ void SessionProcessor::process(const SliceRecord& slice) {
     // Only the slices the solve may still move are re-warped (SeriesRegistrar): older masks go.
     const auto keep = static_cast<std::size_t>(registration_.stack.window) + 1;
     if (masks_.size() > keep) {
+        placeStale(masks_.size() - keep);  // the slice leaving the window is placed for good
         masks_[masks_.size() - keep - 1].release();
         zones_[zones_.size() - keep - 1].release();
         sources_[sources_.size() - keep - 1].release();
@@ -530,7 +529,38 @@ void SessionProcessor::restack(std::int64_t sliceId, double thicknessUm) {
     }
 }
 
+void SessionProcessor::placeStale(std::size_t end) {
+    const auto& toFirst = registrar_.toFirst();
+    const cv::Size canvas = stack_.canvas();
+    // Label images move with their slice: nearest neighbour (categories), 0 outside.
+    const auto warpLabels = [&](const cv::Mat& labels, std::size_t i) -> Result<cv::Mat> {
+        if (labels.empty()) {
+            return cv::Mat();
+        }
+        return pipeline::warpToReference(labels, toFirst[i], canvas,
+                                         {pipeline::Interpolation::Nearest, 0.0});
+    };
+    for (std::size_t i = firstStale_; i < end; ++i) {
+        auto image = pipeline::warpToReference(sources_[i], toFirst[i], canvas);
+        auto nuclei = warpLabels(masks_[i], i);
+        auto zones = warpLabels(zones_[i], i);
+        for (const auto* warped : {&image, &nuclei, &zones}) {
+            if (!*warped) {
+                // Not expected: process() checked the transform. The slice keeps its planes.
+                log::get("processing")
+                    ->error("session {}: slice {} of the volume not placed: {}", session_.id, i,
+                            warped->error().message());
+            }
+        }
+        if (image && nuclei && zones) {
+            stack_.replace(i, {*image, *nuclei, *zones}, nextVersion_);
+        }
+    }
+    firstStale_ = std::max(firstStale_, end);
+}
+
 void SessionProcessor::publishVolume() {
+    placeStale(stack_.size());
     auto next = stack_.snapshot(nextVersion_, build_, pixelSizeUm_, snapshot().get());
     if (!next) {
         // Not expected (process() checks the limits first); said where a client sees it.
@@ -542,6 +572,7 @@ void SessionProcessor::publishVolume() {
         return;
     }
     ++nextVersion_;
+    lastPublish_ = std::chrono::steady_clock::now();
     const std::shared_ptr<const VolumeSnapshot> published = std::move(*next);
     {
         std::lock_guard lock(mutex_);
@@ -551,6 +582,10 @@ void SessionProcessor::publishVolume() {
         makeEvent(EventKind::VolumeVersion, session_.id, static_cast<int>(stack_.size()) - 1);
     versioned.volumeVersion = published->version;
     versioned.count = published->slices;
+    if (published->level > 0) {
+        versioned.message =
+            fmt::format("1/{} resolution (volume memory budget)", 1 << published->level);
+    }
     events_.publish(std::move(versioned));
     // Prepared here rather than by the first render that asks (which would otherwise wait for
     // it): the slices this version changed, not the stack.

@@ -8,7 +8,10 @@
 // sectioning continues. Each version is an immutable snapshot: renders and exports hold a
 // shared_ptr to the one they started with while the next is built. A rebuild (after an edit)
 // publishes once, when it has been through every slice queued for it, so no reader sees a
-// partly rebuilt stack in place of the complete one.
+// partly rebuilt stack in place of the complete one; the rebuild at start-up, which replaces
+// nothing, publishes what it holds once a second. The slices a solve moves are warped when a
+// version is published or when they leave the solve's window, so a rebuild warps each slice
+// once.
 //
 // The frame is the first slice's (a middle slice would move as the stack grows); a new slice
 // re-solves only the window of the stack solve (the last 8 slices), so its cost is bounded and
@@ -18,12 +21,13 @@
 // slice's result, so a rebuild after an edit, or the rebuild at start-up, re-solves and re-warps
 // without registering the unchanged pairs again. Versions share the slices they have in common
 // (live_stack.h): publishing one costs the slices that changed, not the stack. A slice that cannot
-// be processed (unreadable, another size or format than the first) is marked failed in the store
-// and left out; registration continues from the last good slice. A full file system (NoSpace:
-// the store cannot record the result) is not the slice's fault: processing pauses on that slice
-// and retries it (after 1 s, then doubling up to kNoSpaceRetryMax) until space is freed, with one
-// "error" event when it pauses. Every stored slice is queued again at start-up (the volume is
-// rebuilt from the stored slices and registrations): processing resumes after a crash.
+// be processed (unreadable, another size or format than the first, no room in the volume memory
+// budget even at the coarsest level) is marked failed in the store and left out; registration
+// continues from the last good slice. A full file system (NoSpace: the store cannot record the
+// result) is not the slice's fault: processing pauses on that slice and retries it (after 1 s, then
+// doubling up to kNoSpaceRetryMax) until space is freed, with one "error" event when it pauses.
+// Every stored slice is queued again at start-up (the volume is rebuilt from the stored slices and
+// registrations): processing resumes after a crash.
 
 #include <atomic>
 #include <chrono>
@@ -53,6 +57,8 @@ namespace microvol::daemon {
 
 // The longest wait between two retries of a slice while the disk is full.
 inline constexpr std::chrono::seconds kNoSpaceRetryMax{30};
+// How often a rebuild that replaces no volume (the one at start-up) publishes the part it holds.
+inline constexpr std::chrono::seconds kGrowingRebuildPublish{1};
 
 struct ProcessingCounters {
     std::uint64_t queued = 0;     // accepted into the queue
@@ -73,9 +79,10 @@ pipeline::SeriesRegistrarParams liveRegistrationParams(const ProcessingParameter
 
 class SessionProcessor {
   public:
-    // `store` and `events` must outlive the processor.
+    // `store`, `events` and `memory` (the live volumes' budget; null: unbounded) must outlive
+    // the processor.
     SessionProcessor(SliceStore& store, EventBus& events, SessionRecord session,
-                     std::size_t queueCapacity);
+                     std::size_t queueCapacity, VolumeMemory* memory = nullptr);
     // Finishes the slice in hand, abandons the rest of the queue (they stay "captured" in the
     // store and are processed at the next start), joins the worker.
     ~SessionProcessor();
@@ -125,9 +132,13 @@ class SessionProcessor {
     // processor is stopping meanwhile.
     bool processRetrying(const SliceRecord& slice);
     void publishVolume();
+    // Warps the slices of the stack from firstStale_ up to `end` (exclusive) with their current
+    // transforms into the first slice's frame (their planes as changed in the next version).
+    void placeStale(std::size_t end);
 
     SliceStore& store_;
     EventBus& events_;
+    VolumeMemory* const memory_;
     SessionRecord session_;  // the worker's; replaced by a restart
     pipeline::SliceChainParams chain_;
     pipeline::SeriesRegistrarParams registration_;
@@ -156,6 +167,9 @@ class SessionProcessor {
     pipeline::SeriesRegistrar registrar_{pipeline::SeriesRegistrarParams{}};
     // The slices in the first slice's frame, what every version is published from.
     LiveStack stack_;
+    // The stack's slices from this index on stand as they were when they joined it, or were
+    // placed by an earlier solve: their transforms changed since (placeStale).
+    std::size_t firstStale_ = 0;
     std::vector<std::int64_t> sliceIds_;  // the store's id of each slice of the volume
     // With segmentation: each slice's nuclei mask as processed (kept while the stack solve may
     // still move the slice). Empty Mats without segmentation.
@@ -179,6 +193,8 @@ class SessionProcessor {
     std::uint64_t nextVersion_ = 1;
     std::uint64_t build_ = 0;
     std::size_t rebuildPending_ = 0;  // slices the rebuild in progress has still to go through
+    bool growingRebuild_ = false;     // the rebuild in progress replaces no volume
+    std::chrono::steady_clock::time_point lastPublish_{};
 
     mutable std::mutex mutex_;  // guards snapshot_ and counters_
     std::shared_ptr<const VolumeSnapshot> snapshot_;

@@ -26,6 +26,10 @@ inline constexpr std::size_t kMaxImportBytes = 60u << 20;
 // --- volumes and renders ---
 // Largest volume grid, voxels: 2^31.
 inline constexpr std::uint64_t kMaxVoxels = 1ull << 31;
+// The live volume's coarsest resolution level: each side halved this many times (1/32). A live
+// volume that does not fit the daemon's volume memory budget (microvold.yaml
+// volume_memory_mbytes) even at this level takes no more slices.
+inline constexpr int kMaxVolumeLevel = 5;
 // Largest render side the daemon accepts, px (the renderer itself takes 8192).
 inline constexpr int kMaxRenderSide = 4096;
 // Default for the most samples one daemon render may take (VolumeRenderer::sampleBound: pixels ×

@@ -131,7 +131,6 @@ void BlockRanges::compute(const Volume& volume, const BlockRanges* previous,
                           const std::vector<bool>& recompute) {
     const int n[3] = {volume.width(), volume.height(), volume.depth()};
     const std::size_t nx = static_cast<std::size_t>(n[0]);
-    const std::size_t ny = static_cast<std::size_t>(n[1]);
     const std::size_t bx = static_cast<std::size_t>(grid_.count[0]);
     const std::size_t by = static_cast<std::size_t>(grid_.count[1]);
     const std::size_t layers = static_cast<std::size_t>(grid_.count[2]);
@@ -174,33 +173,37 @@ void BlockRanges::compute(const Volume& volume, const BlockRanges* previous,
     tbb::parallel_for(std::size_t{0}, slices.size(), [&](std::size_t s) {
         const int z = slices[s];
         const T* plane = reinterpret_cast<const T*>(volume.slice(z).data);
-        std::vector<T> rowLo(ny * bx);
-        std::vector<T> rowHi(ny * bx);
+        // The y pass first, over whole rows (contiguous, so the compiler vectorises it), then the
+        // x pass over the one row it leaves per block row: extremes do not depend on the order.
+        std::vector<T> columnLo(nx);
+        std::vector<T> columnHi(nx);
         for (int f = 0; f < 2; ++f) {
-            for (std::size_t y = 0; y < ny; ++y) {
-                const T* row = plane + y * nx;
-                for (std::size_t b = 0; b < bx; ++b) {
-                    std::size_t first = 0;
-                    std::size_t last = 0;
-                    span(0, b, kFootprints[f], first, last);
-                    const auto [lo, hi] = std::minmax_element(row + first, row + last + 1);
-                    rowLo[y * bx + b] = *lo;
-                    rowHi[y * bx + b] = *hi;
-                }
-            }
             for (std::size_t b = 0; b < by; ++b) {
                 std::size_t first = 0;
                 std::size_t last = 0;
                 span(1, b, kFootprints[f], first, last);
+                std::copy_n(plane + first * nx, nx, columnLo.data());
+                std::copy_n(plane + first * nx, nx, columnHi.data());
+                // Locals, not the captures: 8-bit stores may alias anything, and a bound read
+                // through a reference at every step keeps the loop scalar.
+                const std::size_t width = nx;
+                T* __restrict columnLow = columnLo.data();
+                T* __restrict columnHigh = columnHi.data();
+                for (std::size_t y = first + 1; y <= last; ++y) {
+                    const T* __restrict row = plane + y * width;
+                    for (std::size_t x = 0; x < width; ++x) {
+                        columnLow[x] = std::min(columnLow[x], row[x]);
+                        columnHigh[x] = std::max(columnHigh[x], row[x]);
+                    }
+                }
                 T* lo = sliceLo[f].data() + (s * by + b) * bx;
                 T* hi = sliceHi[f].data() + (s * by + b) * bx;
-                std::copy_n(rowLo.data() + first * bx, bx, lo);
-                std::copy_n(rowHi.data() + first * bx, bx, hi);
-                for (std::size_t y = first + 1; y <= last; ++y) {
-                    for (std::size_t i = 0; i < bx; ++i) {
-                        lo[i] = std::min(lo[i], rowLo[y * bx + i]);
-                        hi[i] = std::max(hi[i], rowHi[y * bx + i]);
-                    }
+                for (std::size_t block = 0; block < bx; ++block) {
+                    span(0, block, kFootprints[f], first, last);
+                    lo[block] = *std::min_element(columnLo.begin() + static_cast<long>(first),
+                                                  columnLo.begin() + static_cast<long>(last) + 1);
+                    hi[block] = *std::max_element(columnHi.begin() + static_cast<long>(first),
+                                                  columnHi.begin() + static_cast<long>(last) + 1);
                 }
             }
         }

@@ -1,6 +1,7 @@
 #include "pipeline/render/fitted_classifier.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <numeric>
 
@@ -58,21 +59,25 @@ int otsuSplit(const GrayHistogram& h) {
 }  // namespace
 
 GrayHistogram grayHistogram(const cv::Mat& slice) {
-    GrayHistogram h{};
-    if (slice.depth() == CV_16U) {
+    // Integer counts (a double incremented per pixel serialises on runs of one value: the
+    // glass), in four tables, so that neighbouring pixels of one value do not wait on each other.
+    std::array<std::array<std::uint64_t, 256>, 4> counts{};
+    const auto count = [&]<typename T, unsigned kDivisor>() {
         for (int y = 0; y < slice.rows; ++y) {
-            const auto* row = slice.ptr<std::uint16_t>(y);
+            const auto* row = slice.ptr<T>(y);
             for (int x = 0; x < slice.cols; ++x) {
-                h[row[x] / 257u] += 1;
+                ++counts[static_cast<std::size_t>(x) & 3u][row[x] / kDivisor];
             }
         }
-        return h;
+    };
+    if (slice.depth() == CV_16U) {
+        count.operator()<std::uint16_t, 257u>();  // 0-255 scale
+    } else {
+        count.operator()<std::uint8_t, 1u>();
     }
-    for (int y = 0; y < slice.rows; ++y) {
-        const auto* row = slice.ptr<std::uint8_t>(y);
-        for (int x = 0; x < slice.cols; ++x) {
-            h[row[x]] += 1;
-        }
+    GrayHistogram h{};
+    for (std::size_t i = 0; i < h.size(); ++i) {
+        h[i] = static_cast<double>(counts[0][i] + counts[1][i] + counts[2][i] + counts[3][i]);
     }
     return h;
 }

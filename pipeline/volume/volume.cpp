@@ -176,6 +176,14 @@ std::uint64_t Volume::voxelCount() const {
            thicknesses_.size();
 }
 
+std::uint64_t Volume::memoryBytes() const {
+    std::uint64_t perVoxel = bytesPerSample() + (hasColour() ? 3 : 0);
+    for (const LabelChannel channel : kLabelChannels) {
+        perVoxel += hasLabels(channel) ? 1 : 0;
+    }
+    return voxelCount() * perVoxel;
+}
+
 cv::Mat Volume::slice(int z) {
     return planes_.density[static_cast<std::size_t>(z)];
 }

@@ -75,6 +75,8 @@ class Volume {
     double meanThicknessUm() const;
     std::uint64_t voxelCount() const;
     std::size_t bytesPerSample() const { return bits_ == 16 ? 2 : 1; }
+    // The memory every channel's voxels take, bytes.
+    std::uint64_t memoryBytes() const;
 
     // Slice z's plane (CV_8UC1 or CV_16UC1): the volume's memory, not a copy.
     cv::Mat slice(int z);

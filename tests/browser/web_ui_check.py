@@ -94,7 +94,7 @@ try:
     Select(form.find_element(By.NAME, "format")).select_by_visible_text("Mono8")
     form.find_element(By.NAME, "gain_db").send_keys("2.5")
     by_id("camera-apply").click()
-    wait.until(lambda b: "camera settings stored" in b.find_element(By.ID, "capture-status").text)
+    wait.until(lambda b: "camera settings stored" in b.find_element(By.ID, "camera-note").text)
     settings = api("GetSession", {"id": SESSION})["camera_settings"]
     check(settings["format"] == "Mono8" and settings["gain_db"] == 2.5, f"settings {settings}")
 

@@ -134,6 +134,17 @@ class LiveVolumeTest : public ::testing::Test {
         return daemon.stub().Render(context(seconds(60)).get(), request, response);
     }
 
+    // The first `count` files of the sample series, each after a space: command-line inputs.
+    static std::string sampleInputs(std::size_t count) {
+        auto files = pipeline::expandSliceInputs({fs::path(MICROVOL_SAMPLE_SERIES)});
+        EXPECT_TRUE(files && files->size() >= count) << "the sample series";
+        std::string inputs;
+        for (std::size_t k = 0; files && k < std::min(count, files->size()); ++k) {
+            inputs += " " + (*files)[k].string();
+        }
+        return inputs;
+    }
+
     // The daemon's resident memory (VmRSS), KiB.
     static long residentKb(Daemon& daemon) {
         std::ifstream status("/proc/" + std::to_string(daemon.pid()) + "/status");
@@ -241,16 +252,10 @@ TEST_F(LiveVolumeTest, CaptureProcessRegisterRenderExport) {
     // One implementation of register-and-stack: the offline build of the same six files, in
     // the first slice's frame (the live rule), gives the same volume as the daemon.
     const std::string cli = std::string(MICROVOL_CLI) + " --socket " + daemon.socket();
-    auto files = pipeline::expandSliceInputs({fs::path(MICROVOL_SAMPLE_SERIES)});
-    ASSERT_TRUE(files);
-    std::string inputs;
-    for (std::size_t k = 0; k < thicknesses.size(); ++k) {
-        inputs += " " + (*files)[k].string();
-    }
-    const auto built =
-        testing::runCommand(std::string(MICROVOL_CLI) + " build" + inputs +
-                            " --reference first --thickness 50,50,40,60,50,45 --pixel-size 4 -o " +
-                            (dir_ / "offline.ome.tif"));
+    const auto built = testing::runCommand(
+        std::string(MICROVOL_CLI) + " build" + sampleInputs(thicknesses.size()) +
+        " --reference first --thickness 50,50,40,60,50,45 --pixel-size 4 -o " +
+        (dir_ / "offline.ome.tif"));
     ASSERT_EQ(built.exitCode, 0) << built.output;
     auto offline = pipeline::readOmeTiff(dir_ / "offline.ome.tif");
     ASSERT_TRUE(offline) << offline.error().message();
@@ -352,13 +357,8 @@ TEST_F(LiveVolumeTest, AnElasticSessionStoresFieldsAndMatchesTheOfflineBuild) {
     const auto exported = testing::runCommand(cli + " export --session " + std::to_string(session) +
                                               " -o " + (dir_ / "live.ome.tif"));
     ASSERT_EQ(exported.exitCode, 0) << exported.output;
-    auto files = pipeline::expandSliceInputs({fs::path(MICROVOL_SAMPLE_SERIES)});
-    ASSERT_TRUE(files);
-    std::string inputs;
-    for (int k = 0; k < count; ++k) {
-        inputs += " " + (*files)[static_cast<std::size_t>(k)].string();
-    }
-    const auto built = testing::runCommand(std::string(MICROVOL_CLI) + " build" + inputs +
+    const auto built = testing::runCommand(std::string(MICROVOL_CLI) + " build" +
+                                           sampleInputs(static_cast<std::size_t>(count)) +
                                            " --register elastic --reference first --thickness 50"
                                            " --pixel-size 4 -o " +
                                            (dir_ / "offline.ome.tif"));
@@ -1584,6 +1584,95 @@ TEST_F(LiveVolumeTest, AnOversizedMeshIsRefusedWithItsEstimateAndNothingWritten)
     std::memcpy(&coarseTriangles, coarse.data() + 80, sizeof coarseTriangles);
     EXPECT_LT(coarseTriangles, announced / 50);
     EXPECT_GT(coarseTriangles, 100u) << "still a surface";
+}
+
+// Purpose: bounded memory through the daemon (issue 18). With volume_memory_mbytes 1, ten RGB
+// sections of 512×335 (density and colours, 4 bytes a pixel: 6.9 MB at full resolution) are
+// served at a coarser level: the session, the events, the render and the export say which, the
+// volume's voxels stay within the budget, the export covers the same specimen with every
+// section, and its density is the offline build's at full resolution, halved as often. Example
+// failure: the daemon holding the whole series at full resolution whatever the budget, or a
+// reduced volume exported with the full-resolution pixel size.
+TEST_F(LiveVolumeTest, AVolumeOverTheMemoryBudgetIsServedAtACoarserLevel) {
+    const fs::path config = dir_.path() / "small-volumes.yaml";
+    std::ofstream(config) << "volume_memory_mbytes: 1\n";
+    Daemon daemon(dir_.path(), config);
+    ASSERT_TRUE(daemon.ready());
+    const std::int64_t session = createSession(daemon);
+    constexpr int kSlices = 10;
+    constexpr std::uint64_t kBudget = 1u << 20;
+    // The level the budget allows, counted here: the finest whose halved grid fits.
+    int level = 0;
+    cv::Size grid(512, 335);
+    while (static_cast<std::uint64_t>(grid.area()) * 4 * kSlices > kBudget) {
+        grid = {(grid.width + 1) / 2, (grid.height + 1) / 2};
+        ++level;
+    }
+    ASSERT_EQ(level, 2);
+    {
+        EventLog log(daemon.stub(), session);
+        for (int k = 0; k < kSlices; ++k) {
+            ASSERT_TRUE(capture(daemon, session, 50).ok());
+        }
+        ASSERT_TRUE(log.waitForSlices(kSlices));
+        const auto events = log.events();
+        EXPECT_TRUE(std::any_of(events.begin(), events.end(), [](const v1::Event& e) {
+            return e.kind() == "volume" && e.count() == kSlices &&
+                   e.message().find("1/4 resolution") != std::string::npos;
+        }));
+    }
+    v1::GetSessionRequest get;
+    get.set_id(session);
+    v1::Session state;
+    ASSERT_TRUE(daemon.stub().GetSession(context().get(), get, &state).ok());
+    EXPECT_EQ(state.volume_level(), level);
+    EXPECT_EQ(state.volume_bytes(), static_cast<std::uint64_t>(grid.area()) * 4 * kSlices);
+    EXPECT_LE(state.volume_bytes(), kBudget);
+
+    v1::RenderResponse rendered;
+    ASSERT_TRUE(render(daemon, session, 128, 128, &rendered).ok());
+    EXPECT_EQ(rendered.volume_level(), level);
+
+    v1::ExportRequest request;
+    request.set_session_id(session);
+    const auto call = context(seconds(120));
+    auto reader = daemon.stub().Export(call.get(), request);
+    std::ofstream out(dir_ / "reduced.ome.tif", std::ios::binary);
+    v1::ExportChunk chunk;
+    while (reader->Read(&chunk)) {
+        out << chunk.data();
+        EXPECT_EQ(chunk.volume_level(), level);
+    }
+    ASSERT_TRUE(reader->Finish().ok());
+    out.close();
+    auto volume = pipeline::readOmeTiff(dir_ / "reduced.ome.tif");
+    ASSERT_TRUE(volume) << volume.error().message();
+    ASSERT_EQ(volume->depth(), kSlices);
+    EXPECT_EQ(volume->width(), grid.width);
+    EXPECT_EQ(volume->height(), grid.height);
+    EXPECT_NEAR(volume->width() * volume->spacingXUm(), 512 * kPixelSizeUm, 1e-3);
+    EXPECT_NEAR(volume->height() * volume->spacingYUm(), 335 * kPixelSizeUm, 1e-3);
+
+    // The offline build of the same sections at full resolution, halved twice by OpenCV.
+    const auto built = testing::runCommand(
+        std::string(MICROVOL_CLI) + " build" + sampleInputs(static_cast<std::size_t>(kSlices)) +
+        " --reference first --thickness 50 --pixel-size 4 -o " + (dir_ / "offline.ome.tif"));
+    ASSERT_EQ(built.exitCode, 0) << built.output;
+    auto offline = pipeline::readOmeTiff(dir_ / "offline.ome.tif");
+    ASSERT_TRUE(offline) << offline.error().message();
+    ASSERT_EQ(offline->depth(), kSlices);
+    for (int z = 0; z < kSlices; ++z) {
+        cv::Mat halved = offline->slice(z);
+        for (int l = 0; l < level; ++l) {
+            cv::Mat next;
+            cv::resize(halved, next, cv::Size((halved.cols + 1) / 2, (halved.rows + 1) / 2), 0, 0,
+                       cv::INTER_AREA);
+            halved = next;
+        }
+        cv::Mat difference;
+        cv::absdiff(volume->slice(z), halved, difference);
+        EXPECT_LE(cv::mean(difference)[0], 1.0) << "slice " << z;
+    }
 }
 
 // Purpose: a thickness edit re-stacks the live volume without processing a slice again (issue

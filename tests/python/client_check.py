@@ -148,6 +148,10 @@ def main():
         tiff = os.path.join(out, "py.ome.tif")
         result = c.export(session, tiff)
         assert result["bytes"] == os.path.getsize(tiff), result
+        # Full resolution: the daemon's default memory budget holds these sections.
+        assert result["volume_level"] == 0, result
+        state = c.session(session)
+        assert state["volume_level"] == 0 and state["volume_bytes"] > 0, state
         # C, Z, Y, X: the density and the RGB sections' colours (OME-TIFF channels).
         assert tifffile.imread(tiff).shape[:2] == (4, slices), tifffile.imread(tiff).shape
 

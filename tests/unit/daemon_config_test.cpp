@@ -79,13 +79,15 @@ TEST(DaemonConfig, TcpNeedsTlsAndTokens) {
 TEST(DaemonConfig, StrictAboutKeysTypesAndSyntax) {
     auto unknown = parseConfig("data_dir: /x\nsokcet: /y\n", "test.yaml");
     ASSERT_FALSE(unknown);
-    EXPECT_EQ(unknown.error().message(),
-              "test.yaml: unknown key 'sokcet' (known: data_dir, socket, log_level, "
-              "render_threads, render_backlog, capture_backlog, processing_queue, "
-              "render_max_gigasamples, mesh_max_mbytes, tcp_listen, tls_cert, tls_key, token_file, "
-              "web_listen, "
-              "web_public_zarr, export_roots, "
-              "replay_roots)");
+    EXPECT_EQ(
+        unknown.error().message(),
+        "test.yaml: unknown key 'sokcet' (known: data_dir, socket, log_level, "
+        "render_threads, render_backlog, capture_backlog, processing_queue, "
+        "render_max_gigasamples, mesh_max_mbytes, volume_memory_mbytes, tcp_listen, tls_cert, "
+        "tls_key, token_file, "
+        "web_listen, "
+        "web_public_zarr, export_roots, "
+        "replay_roots)");
     auto bound = parseConfig("render_backlog: 0\n", "test.yaml");
     ASSERT_FALSE(bound);
     EXPECT_EQ(bound.error().message(),

@@ -321,12 +321,13 @@ class Client:
         """Writes the session's newest volume to `path` on this machine (OME-TIFF, or a PLY/STL
         mesh: `mesh` holds MeshParameters fields: source, level, inside, label, decimate; a mesh
         estimated over the daemon's mesh_max_mbytes is refused unless `allow_large`). The file
-        appears complete or not at all. Returns {"bytes", "volume_version"}."""
+        appears complete or not at all. Returns {"bytes", "volume_version", "volume_level"}
+        (volume_level: the volume's resolution level, 0 full; see session()'s)."""
         request = v1.ExportRequest(session_id=session, format=format, allow_large=allow_large,
                                    mesh=v1.MeshParameters(**mesh))
         directory = os.path.dirname(os.path.abspath(path))
         fd, temp = tempfile.mkstemp(dir=directory, prefix=".microvol-export-")
-        received = total = version = 0
+        received = total = version = level = 0
         try:
             with os.fdopen(fd, "wb") as out:
                 for chunk in self._stub.Export(request, metadata=self._metadata,
@@ -334,6 +335,7 @@ class Client:
                     out.write(chunk.data)
                     received += len(chunk.data)
                     total, version = chunk.total_bytes, chunk.volume_version
+                    level = chunk.volume_level
                 out.flush()
                 os.fsync(out.fileno())
             if received != total:
@@ -343,7 +345,7 @@ class Client:
             if os.path.exists(temp):
                 os.unlink(temp)
             raise
-        return {"bytes": received, "volume_version": version}
+        return {"bytes": received, "volume_version": version, "volume_level": level}
 
     def volume_array(self, session, timeout=600):
         """The session's newest volume as a numpy array, as tifffile reads its OME-TIFF: (z, y,
@@ -358,7 +360,8 @@ class Client:
 
     def export_zarr(self, session, path, live=False, until_slices=0, chunk=0):
         """Has microvold write an OME-Zarr store at `path` (absolute, on the daemon's host);
-        yields a progress dict per update (slices, volume_version, rewritten, append_ms)."""
+        yields a progress dict per update (slices, volume_version, rewritten, append_ms,
+        volume_level)."""
         request = v1.ExportZarrRequest(session_id=session, path=path, live=live,
                                        until_slices=until_slices, chunk=chunk)
         for progress in self._stub.ExportZarr(request, metadata=self._metadata):

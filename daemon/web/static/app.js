@@ -206,8 +206,14 @@ async function applyCameraSettings(event) {
   await guarded(async () => {
     state.session = await api('SetCameraSettings', { session_id: sessionId(), settings });
     showCameraSettings(state.session.camera_settings);
-    $('capture-status').textContent = 'camera settings stored: the next capture uses them';
+    // Its own line: the capture status is rewritten whenever a new volume arrives.
+    $('camera-note').textContent = 'camera settings stored: the next capture uses them';
   });
+}
+
+// What a reduced resolution level of the live volume (the daemon's memory budget) means.
+function levelNote(level) {
+  return level > 0 ? ` at 1/${2 ** level} resolution (memory budget)` : '';
 }
 
 async function refreshStatus() {
@@ -217,7 +223,8 @@ async function refreshStatus() {
   const c = s.camera || {};
   $('capture-status').textContent =
     `${s.slices_processed} processed, ${s.slices_queued} queued, ${s.slices_failed} failed · ` +
-    `volume v${s.volume_version} with ${s.volume_slices} slices · camera: ${c.frames_delivered || 0} frames, ` +
+    `volume v${s.volume_version} with ${s.volume_slices} slices${levelNote(s.volume_level)} · ` +
+    `camera: ${c.frames_delivered || 0} frames, ` +
     `${c.sequence_gaps || 0} dropped, ${c.errors || 0} errors` +
     (s.processing_paused ? ` · paused: ${s.processing_paused}` : '');
 }
@@ -591,7 +598,8 @@ async function renderNext() {
     img.dataset.classifier = reply.classifier_json;
     showClassifier(reply.classifier_json, reply.classifier_fitted);
     img.dataset.frames = Number(img.dataset.frames || 0) + 1;
-    $('view-info').textContent = `volume v${reply.volume_version} · ${parameters.preview ? 'preview' : 'full'} ` +
+    $('view-info').textContent = `volume v${reply.volume_version}${levelNote(reply.volume_level)} · ` +
+      `${parameters.preview ? 'preview' : 'full'} ` +
       `${reply.width}×${reply.height} in ${reply.render_ms.toFixed(0)} ms (${(performance.now() - started).toFixed(0)} ms round trip) · ` +
       `azimuth ${view.azimuth.toFixed(0)}°, elevation ${view.elevation.toFixed(0)}°, zoom ${view.zoom.toFixed(2)}`;
   });
