@@ -15,6 +15,7 @@
 #include "daemon/cli/commands.h"
 #include "daemon/cli/daemon_client.h"
 #include "daemon/cli/report.h"
+#include "daemon/cli/terminal_progress.h"
 #include "pipeline/export/export_format.h"
 #include "pipeline/export/mesh.h"
 #include "pipeline/export/ome_tiff.h"
@@ -98,22 +99,9 @@ int exportOffline(const ExportOptions& o, pipeline::ExportFormat format,
     nlohmann::json result{{"output", o.output}, {"format", pipeline::exportFormatName(format)}};
     if (const auto meshFormat = pipeline::meshFormatOf(format)) {
         // On a terminal: the slabs of cubes done, with the time left at the rate so far.
-        const bool showProgress = ::isatty(STDERR_FILENO) != 0;
-        const auto start = std::chrono::steady_clock::now();
-        const auto progress = [&](int done, int total) {
-            if (!showProgress) {
-                return;
-            }
-            const double elapsed =
-                std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-            const double left = elapsed / done * (total - done);
-            fmt::print(stderr, "\rmicrovol export: mesh, slab {} of {}, about {:.0f} s left ", done,
-                       total, left);
-        };
-        auto surface = pipeline::extractSurface(*volume, mesh, {}, progress);
-        if (showProgress) {
-            fmt::print(stderr, "\n");
-        }
+        TerminalProgress progress("export");
+        auto surface = pipeline::extractSurface(*volume, mesh, {}, progress.stage("mesh, slab"));
+        progress.end();
         if (!surface) {
             return reportError(kName, surface.error());
         }
@@ -129,16 +117,10 @@ int exportOffline(const ExportOptions& o, pipeline::ExportFormat format,
     } else {
         pipeline::OmeZarrOptions options;
         options.chunk = o.chunk;
-        const bool showProgress = ::isatty(STDERR_FILENO) != 0;
-        const auto progress = [&](int written, int total) {
-            if (showProgress) {
-                fmt::print(stderr, "\rmicrovol export: {} of {} slices", written, total);
-            }
-        };
-        const auto ok = pipeline::writeOmeZarr(o.output, *volume, options, progress);
-        if (showProgress) {
-            fmt::print(stderr, "\n");
-        }
+        TerminalProgress progress("export");
+        const auto ok =
+            pipeline::writeOmeZarr(o.output, *volume, options, progress.stage("ome-zarr, slice"));
+        progress.end();
         if (!ok) {
             return reportError(kName, ok.error());
         }
@@ -219,7 +201,14 @@ int exportOnline(const ExportOptions& o, pipeline::ExportFormat format,
     std::uint64_t version = 0;
     int level = 0;
     const bool showProgress = ::isatty(STDERR_FILENO) != 0;
+    // The daemon's progress while it makes a mesh, with the time left at the stage's rate so far.
+    TerminalProgress making("export");
     while (reader->Read(&chunk)) {
+        if (!chunk.stage().empty()) {
+            making.update(chunk.stage() + " (microvold), slab", chunk.done(), chunk.total());
+            continue;
+        }
+        making.end();
         out.write(chunk.data().data(), static_cast<std::streamsize>(chunk.data().size()));
         received += chunk.data().size();
         total = chunk.total_bytes();
@@ -230,7 +219,8 @@ int exportOnline(const ExportOptions& o, pipeline::ExportFormat format,
                        double(received) / 1048576.0, double(total) / 1048576.0);
         }
     }
-    if (showProgress) {
+    making.end();
+    if (showProgress && received > 0) {
         fmt::print(stderr, "\n");
     }
     out.close();

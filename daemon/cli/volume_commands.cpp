@@ -20,6 +20,7 @@
 #include "daemon/cli/registration_options.h"
 #include "daemon/cli/report.h"
 #include "daemon/cli/series_zones.h"
+#include "daemon/cli/terminal_progress.h"
 #include "pipeline/export/ome_tiff.h"
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/file_list.h"
@@ -115,17 +116,25 @@ int runBuild(const BuildOptions& o) {
     if (!reference) {
         return reportError(kName, reference.error());
     }
+    // On a terminal: each stage's slices done, with the time left at its rate so far.
+    TerminalProgress progress("build");
+    const auto failed = [&](const Error& error) {
+        progress.end();  // the message on a line of its own
+        return reportError(kName, error);
+    };
+    const auto slices = files->size();
     std::vector<cv::Mat> raw;
     for (const auto& file : *files) {
         auto image = pipeline::readImage(file);
         if (!image) {
-            return reportError(kName, image.error());
+            return failed(image.error());
         }
         raw.push_back(std::move(*image));
+        progress.update("reading, slice", raw.size(), slices);
     }
     auto chain = resolveChain(o.chain, raw.front());
     if (!chain) {
-        return reportError(kName, chain.error());
+        return failed(chain.error());
     }
     if (!o.segment) {
         chain->params.segment.reset();
@@ -141,22 +150,25 @@ int runBuild(const BuildOptions& o) {
         auto slice = half ? pipeline::finishSlice(*half, chain->params, index)
                           : Result<pipeline::ProcessedSlice>(tl::unexpected(half.error()));
         if (!slice) {
-            return reportError(kName, slice.error().withContext((*files)[k].string()));
+            return failed(slice.error().withContext((*files)[k].string()));
         }
         processed.push_back(slice->image);
         stack.push_back({slice->image, slice->mask, {}, (*thicknesses)[k], {}});
         prepared.push_back(std::move(*half));
+        progress.update("2D chain, slice", k + 1, slices);
     }
     nlohmann::json report;
     if (o.registration != "none") {
         pipeline::RegistrationParams params;
         if (auto ok = pipeline::applyModelName(o.registration, params); !ok) {
-            return reportError(kName, ok.error());
+            return failed(ok.error());
         }
         applyRegistrationRules(o.rules, params);
-        auto series = pipeline::registerSeries(processed, params, *reference);
+        auto series = pipeline::registerSeries(processed, params, *reference, {},
+                                               progress.stage("registration, slice"));
+        progress.end();  // the review notes below go on lines of their own
         if (!series) {
-            return reportError(kName, series.error());
+            return failed(series.error());
         }
         for (std::size_t k = 0; k < stack.size(); ++k) {
             stack[k].toReference = series->toReference[k];
@@ -185,17 +197,18 @@ int runBuild(const BuildOptions& o) {
         }
         auto zones = seriesZones(o.zones, processed, toReference);
         if (!zones) {
-            return reportError(kName, zones.error());
+            return failed(zones.error());
         }
         for (std::size_t k = 0; k < stack.size(); ++k) {
             const int index = static_cast<int>(k);
             auto zoned =
                 pipeline::finishSlice(prepared[k], chain->params, index, &zones->inputs[k]);
             if (!zoned) {
-                return reportError(kName, zoned.error().withContext((*files)[k].string()));
+                return failed(zoned.error().withContext((*files)[k].string()));
             }
             stack[k].image = zoned->image;
             stack[k].zones = zones->channels[k];
+            progress.update("zones, slice", k + 1, slices);
             if (o.registration != "none") {
                 report["slices"][k]["zones_source"] = zones->sources[k];
             }
@@ -204,20 +217,21 @@ int runBuild(const BuildOptions& o) {
     pipeline::StackParams stackParams;
     auto r = pipeline::referenceIndex(*reference, static_cast<int>(stack.size()));
     if (!r) {
-        return reportError(kName, r.error());
+        return failed(r.error());
     }
     stackParams.canvas = stack[static_cast<std::size_t>(*r)].image.size();
     stackParams.pixelSizeUm = o.pixelSize;
+    progress.end();
     auto volume = pipeline::assembleVolume(stack, stackParams);
     if (!volume) {
-        return reportError(kName, volume.error());
+        return failed(volume.error());
     }
     if (auto ok = pipeline::writeOmeTiff(o.output, *volume); !ok) {
-        return reportError(kName, ok.error());
+        return failed(ok.error());
     }
     if (!o.transformsOut.empty()) {
         if (auto ok = pipeline::writeTextFile(o.transformsOut, report.dump(2)); !ok) {
-            return reportError(kName, ok.error());
+            return failed(ok.error());
         }
     }
     fmt::print(

@@ -3,8 +3,12 @@
 
 #include <unistd.h>
 
+#include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <memory>
+#include <mutex>
+#include <optional>
 
 #include <fmt/format.h>
 #include "daemon/rpc/convert.h"
@@ -33,15 +37,33 @@ struct ExportedFile {
     int level = 0;  // the volume's resolution level
 };
 
-// Streams a finished export file, chunk by chunk, and removes it when the call ends.
+// Streams progress while the export is made, then the finished file chunk by chunk, and removes
+// the file when the call ends. progress() and start() come from the work-pool thread making the
+// file, OnWriteDone from gRPC's: one write at a time, under mutex_. The call finishes only after
+// start(): the job that made the file may still use this writer until then.
 class ExportWriter final : public grpc::ServerWriteReactor<v1::ExportChunk> {
   public:
     ExportWriter() = default;
 
-    // On a work-pool thread: either a file to stream or an error to finish with.
+    // On the work-pool thread while the file is made: how far it is (sent when no write is in
+    // flight; a newer step replaces one not sent yet).
+    void progress(const std::string& stage, std::uint64_t done, std::uint64_t total) {
+        std::lock_guard lock(mutex_);
+        v1::ExportChunk chunk;
+        chunk.set_stage(stage);
+        chunk.set_done(done);
+        chunk.set_total(total);
+        pending_ = std::move(chunk);
+        writeNextLocked();
+    }
+
+    // On the work-pool thread, once: either a file to stream or an error to finish with.
     void start(Result<ExportedFile> exported) {
+        std::lock_guard lock(mutex_);
+        made_ = true;
         if (!exported) {
-            Finish(toGrpcStatus(exported.error()));
+            status_ = toGrpcStatus(exported.error());
+            writeNextLocked();
             return;
         }
         file_ = exported->file;
@@ -51,18 +73,18 @@ class ExportWriter final : public grpc::ServerWriteReactor<v1::ExportChunk> {
         std::error_code ec;
         total_ = fs::file_size(file_, ec);
         if (!in_ || ec) {
-            Finish(grpc::Status(grpc::StatusCode::INTERNAL, "export: cannot read the file back"));
-            return;
+            status_ = grpc::Status(grpc::StatusCode::INTERNAL, "export: cannot read the file back");
         }
-        next();
+        writeNextLocked();
     }
 
     void OnWriteDone(bool ok) override {
-        if (!ok) {
-            Finish(grpc::Status(grpc::StatusCode::CANCELLED, "export: the client went away"));
-            return;
+        std::lock_guard lock(mutex_);
+        writing_ = false;
+        if (!ok && !status_) {
+            status_ = grpc::Status(grpc::StatusCode::CANCELLED, "export: the client went away");
         }
-        next();
+        writeNextLocked();
     }
 
     void OnDone() override {
@@ -75,29 +97,75 @@ class ExportWriter final : public grpc::ServerWriteReactor<v1::ExportChunk> {
     }
 
   private:
-    void next() {
+    // The next write: progress, then the file's chunks; the end once the file is made and sent
+    // (or failed).
+    void writeNextLocked() {
+        if (writing_ || finished_) {
+            return;
+        }
+        if (!status_ && pending_ && !made_) {
+            current_ = std::move(*pending_);
+            pending_.reset();
+            writing_ = true;
+            StartWrite(&current_);
+            return;
+        }
+        if (!made_) {
+            return;  // the file is still being made
+        }
+        if (!status_ && nextChunkLocked()) {
+            writing_ = true;
+            StartWrite(&current_);
+            return;
+        }
+        finished_ = true;
+        Finish(status_.value_or(grpc::Status::OK));
+    }
+
+    // current_ = the file's next chunk; false at its end.
+    bool nextChunkLocked() {
         std::string buffer(kExportChunkBytes, '\0');
         in_.read(buffer.data(), static_cast<std::streamsize>(buffer.size()));
         const auto got = static_cast<std::size_t>(in_.gcount());
         if (got == 0) {
-            Finish(grpc::Status::OK);
-            return;
+            return false;
         }
         buffer.resize(got);
-        chunk_.set_data(std::move(buffer));
-        chunk_.set_volume_version(version_);
-        chunk_.set_total_bytes(total_);
-        chunk_.set_volume_level(level_);
-        StartWrite(&chunk_);
+        current_ = v1::ExportChunk();
+        current_.set_data(std::move(buffer));
+        current_.set_volume_version(version_);
+        current_.set_total_bytes(total_);
+        current_.set_volume_level(level_);
+        return true;
     }
 
+    std::mutex mutex_;
+    bool made_ = false;                   // start() was called: the job is done with this writer
+    bool writing_ = false;                // a write is in flight
+    bool finished_ = false;               // Finish was called
+    std::optional<grpc::Status> status_;  // set: finish with it (an error) after what is in flight
+    std::optional<v1::ExportChunk> pending_;  // progress not sent yet
     fs::path file_;
     std::ifstream in_;
     std::uint64_t version_ = 0;
     std::uint64_t total_ = 0;
     int level_ = 0;
-    v1::ExportChunk chunk_;
+    v1::ExportChunk current_;
 };
+
+// A mesh pass's progress for `writer`: at most every 200 ms, and at its end.
+pipeline::MeshProgress meshProgress(ExportWriter* writer, std::string stage) {
+    auto last = std::make_shared<std::chrono::steady_clock::time_point>();
+    return [writer, stage = std::move(stage), last](int done, int total) {
+        const auto now = std::chrono::steady_clock::now();
+        if (done < total && now - *last < std::chrono::milliseconds(200)) {
+            return;
+        }
+        *last = now;
+        writer->progress(stage, static_cast<std::uint64_t>(done),
+                         static_cast<std::uint64_t>(total));
+    };
+}
 
 }  // namespace
 
@@ -190,7 +258,8 @@ grpc::ServerWriteReactor<v1::ExportChunk>* MicrovolService::Export(
                 }
                 // Estimated first (a counting pass, no geometry): an oversized mesh is refused
                 // before anything is made or written.
-                auto estimate = pipeline::estimateSurface(*snapshot->volume, job.mesh, cancelled);
+                auto estimate = pipeline::estimateSurface(*snapshot->volume, job.mesh, cancelled,
+                                                          meshProgress(writer, "estimate"));
                 if (!estimate) {
                     return tl::unexpected(estimate.error());
                 }
@@ -207,7 +276,8 @@ grpc::ServerWriteReactor<v1::ExportChunk>* MicrovolService::Export(
                                 estimate->triangles, meshMaxBytes >> 20,
                                 std::min(pipeline::kMaxMeshDecimate, job.mesh.decimate * 2));
                 }
-                auto surface = pipeline::extractSurface(*snapshot->volume, job.mesh, cancelled);
+                auto surface = pipeline::extractSurface(*snapshot->volume, job.mesh, cancelled,
+                                                        meshProgress(writer, "mesh"));
                 if (!surface) {
                     return tl::unexpected(surface.error());
                 }

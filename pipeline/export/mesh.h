@@ -19,6 +19,7 @@
 
 #include "pipeline/core/cancellation.h"
 #include "pipeline/core/error.h"
+#include "pipeline/core/progress.h"
 #include "pipeline/volume/volume.h"
 
 namespace microvol::pipeline {
@@ -69,7 +70,7 @@ struct MeshEstimate {
 };
 
 // Called after each slab of cubes: (slabs done, slabs in all).
-using MeshProgress = std::function<void(int done, int total)>;
+using MeshProgress = StepProgress;
 
 // Errors as extractSurface, without ResourceExhausted.
 Result<MeshEstimate> estimateSurface(const Volume& volume, const MeshParams& params,

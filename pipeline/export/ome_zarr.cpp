@@ -427,7 +427,7 @@ bool isOmeZarrStore(const fs::path& path) {
 }
 
 Status writeOmeZarr(const fs::path& path, const Volume& volume, OmeZarrOptions options,
-                    const std::function<void(int written, int total)>& progress) {
+                    const StepProgress& progress) {
     std::error_code ec;
     // Replacing removes the old store: only ever one, never whatever else the path names.
     if (fs::exists(fs::symlink_status(path, ec)) && !isOmeZarrStore(path)) {

@@ -33,6 +33,7 @@
 #include <opencv2/core.hpp>
 
 #include "pipeline/core/error.h"
+#include "pipeline/core/progress.h"
 #include "pipeline/volume/volume.h"
 
 namespace microvol::pipeline {
@@ -103,16 +104,15 @@ class OmeZarrWriter {
     std::array<std::array<bool, 256>, kLabelChannels.size()> seen_{};
 };
 
-// The whole volume, its label channels included, as a new store at `path` (written in a new
-// private directory beside it and renamed into place). An existing OME-Zarr store at `path` is
-// replaced; anything else there is left alone (AlreadyExists). `progress`, if given, is told each
-// slice written.
 // Whether `path` is a directory (not a symlink) holding an OME-Zarr image: .zgroup and a
 // .zattrs with multiscales.
 bool isOmeZarrStore(const std::filesystem::path& path);
 
+// The whole volume, its label channels included, as a new store at `path` (written in a new
+// private directory beside it and renamed into place). An existing OME-Zarr store at `path` is
+// replaced; anything else there is left alone (AlreadyExists). `progress`, if given, is told each
+// slice written.
 Status writeOmeZarr(const std::filesystem::path& path, const Volume& volume,
-                    OmeZarrOptions options = {},
-                    const std::function<void(int written, int total)>& progress = {});
+                    OmeZarrOptions options = {}, const StepProgress& progress = {});
 
 }  // namespace microvol::pipeline

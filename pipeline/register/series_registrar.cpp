@@ -170,7 +170,8 @@ Status SeriesRegistrar::place(std::size_t first) {
 Result<SeriesRegistration> registerSeries(const std::vector<cv::Mat>& slices,
                                           const RegistrationParams& params,
                                           const ReferenceChoice& reference,
-                                          const StackAlignmentParams& stack) {
+                                          const StackAlignmentParams& stack,
+                                          const StepProgress& progress) {
     if (slices.empty()) {
         return fail(ErrorCode::InvalidArgument, "registration: the series has no slices");
     }
@@ -199,6 +200,9 @@ Result<SeriesRegistration> registerSeries(const std::vector<cv::Mat>& slices,
         }
         out.toPrevious.push_back(std::move(toPrevious));
         out.links.insert(out.links.end(), added->links.begin(), added->links.end());
+        if (progress) {
+            progress(static_cast<int>(out.toPrevious.size()), static_cast<int>(slices.size()));
+        }
     }
     const auto& toFirst = registrar.toFirst();
     auto firstToReference = toFirst[static_cast<std::size_t>(*r)].affine().inverse();

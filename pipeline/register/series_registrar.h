@@ -31,6 +31,7 @@
 #include <opencv2/core.hpp>
 
 #include "pipeline/core/error.h"
+#include "pipeline/core/progress.h"
 #include "pipeline/register/register.h"
 #include "pipeline/register/stack_alignment.h"
 #include "pipeline/register/transform.h"
@@ -99,7 +100,7 @@ class SeriesRegistrar {
 
 // Registers a whole series with a SeriesRegistrar, then expresses the transforms in the frame of
 // `reference` (a change of frame only: the alignment is the same for any choice). The pairwise
-// results (slice i to i − 1) carry the scores and review flags.
+// results (slice i to i − 1) carry the scores and review flags. `progress`: after each slice.
 struct SeriesRegistration {
     // [i] maps slice i into slice i - 1 ([0] identity): the pairwise registration, or with
     // elastic the stack's relation and its field (Added::elasticToPrevious) where one paid.
@@ -110,6 +111,7 @@ struct SeriesRegistration {
 Result<SeriesRegistration> registerSeries(const std::vector<cv::Mat>& slices,
                                           const RegistrationParams& params,
                                           const ReferenceChoice& reference,
-                                          const StackAlignmentParams& stack = {});
+                                          const StackAlignmentParams& stack = {},
+                                          const StepProgress& progress = {});
 
 }  // namespace microvol::pipeline

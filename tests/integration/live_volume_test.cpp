@@ -1538,6 +1538,8 @@ TEST_F(LiveVolumeTest, AnOversizedMeshIsRefusedWithItsEstimateAndNothingWritten)
         }
         ASSERT_TRUE(log.waitForSlices(3));
     }
+    // The progress chunks the last export sent, by stage: the last (done, total) of each.
+    std::map<std::string, std::pair<std::uint64_t, std::uint64_t>> stages;
     const auto exportStl = [&](int decimate, bool allowLarge, std::string* bytes) {
         v1::ExportRequest request;
         request.set_session_id(session);
@@ -1548,7 +1550,15 @@ TEST_F(LiveVolumeTest, AnOversizedMeshIsRefusedWithItsEstimateAndNothingWritten)
         const auto call = context(seconds(120));  // outlives the stream
         auto reader = daemon.stub().Export(call.get(), request);
         v1::ExportChunk chunk;
+        stages.clear();
         while (reader->Read(&chunk)) {
+            if (!chunk.stage().empty()) {
+                EXPECT_TRUE(bytes->empty()) << "progress after the data";
+                EXPECT_TRUE(chunk.data().empty());
+                EXPECT_LE(chunk.done(), chunk.total()) << chunk.stage();
+                stages[chunk.stage()] = {chunk.done(), chunk.total()};
+                continue;
+            }
             bytes->append(chunk.data());
         }
         return reader->Finish();
@@ -1568,8 +1578,18 @@ TEST_F(LiveVolumeTest, AnOversizedMeshIsRefusedWithItsEstimateAndNothingWritten)
     for (const auto& entry : fs::recursive_directory_iterator(dir_.path())) {
         EXPECT_NE(entry.path().extension(), ".stl") << "written: " << entry.path();
     }
+    // The counting pass that found it too large said how far it was, to its end.
+    ASSERT_EQ(stages.count("estimate"), 1u);
+    EXPECT_EQ(stages["estimate"].first, stages["estimate"].second);
+    EXPECT_GT(stages["estimate"].second, 0u);
+    EXPECT_EQ(stages.count("mesh"), 0u) << "no mesh made";
     std::string whole;
     ASSERT_TRUE(exportStl(1, true, &whole).ok());
+    // Both passes, each to its end, before the file's data.
+    for (const char* stage : {"estimate", "mesh"}) {
+        ASSERT_EQ(stages.count(stage), 1u) << stage;
+        EXPECT_EQ(stages[stage].first, stages[stage].second) << stage;
+    }
     ASSERT_GE(whole.size(), 84u);
     std::uint32_t triangles = 0;
     std::memcpy(&triangles, whole.data() + 80, sizeof triangles);

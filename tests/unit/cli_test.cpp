@@ -471,6 +471,36 @@ TEST_F(CliTest, BuildThenRenderASampleSeries) {
     EXPECT_FALSE(fs::exists(path("x.ome.zarr")));
 }
 
+// Purpose: a long build says how far it is on a terminal — each stage's slices, with the time
+// left — and none of it reaches a pipe, whose output stays the result alone (issue 18). Example
+// failure: minutes of registration without a word, or progress lines in a script's JSON.
+TEST_F(CliTest, BuildShowsItsProgressOnATerminalOnly) {
+    if (testing::runCommand("command -v script").exitCode != 0) {
+        GTEST_SKIP() << "no script(1) (Debian's bsdutils) to run the CLI on a pseudo-terminal";
+    }
+    const auto series = testing::sampleSeriesDir();
+    std::string inputs;
+    for (const char* n : {"054", "059", "064", "069"}) {
+        inputs += " " + (series / ("641_2002_2568_NM01_s" + std::string(n) + ".png")).string();
+    }
+    const std::string args = "build" + inputs + " --thickness 50 --pixel-size 4 -o ";
+    // script(1) runs the command on a pseudo-terminal: its standard error is a terminal.
+    const auto onTerminal = testing::runCommand("script -qec '" + std::string(MICROVOL_CLI) + " " +
+                                                args + path("t.ome.tif") + "' /dev/null");
+    ASSERT_EQ(onTerminal.exitCode, 0) << onTerminal.output;
+    for (const char* step : {"microvol build: reading, slice 4 of 4",
+                             "microvol build: 2D chain, slice 4 of 4",
+                             "microvol build: registration, slice 1 of 4",
+                             "microvol build: registration, slice 4 of 4", "s left"}) {
+        EXPECT_NE(onTerminal.output.find(step), std::string::npos)
+            << step << " in: " << onTerminal.output;
+    }
+    const auto piped = runCli(args + path("p.ome.tif"));
+    ASSERT_EQ(piped.exitCode, 0) << piped.output;
+    EXPECT_EQ(piped.output.find(" of 4"), std::string::npos) << piped.output;
+    EXPECT_EQ(piped.output.find("s left"), std::string::npos) << piped.output;
+}
+
 TEST_F(CliTest, CamerasAndSnapFromTheReplayDriver) {
     const auto list = runCli("cameras");
     ASSERT_EQ(list.exitCode, 0) << list.output;

@@ -332,6 +332,8 @@ class Client:
             with os.fdopen(fd, "wb") as out:
                 for chunk in self._stub.Export(request, metadata=self._metadata,
                                                timeout=timeout):
+                    if chunk.stage:
+                        continue  # the daemon's progress while it makes a mesh
                     out.write(chunk.data)
                     received += len(chunk.data)
                     total, version = chunk.total_bytes, chunk.volume_version
