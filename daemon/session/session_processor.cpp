@@ -144,8 +144,12 @@ ProcessingCounters SessionProcessor::counters() const {
 }
 
 void SessionProcessor::run() {
-    while (auto item = queue_.pop()) {
-        if (stopping_) {
+    std::optional<WorkItem> next;  // popped ahead of its turn
+    ChainedAhead nextChained;      // its reading and 2D chain, started early
+    while (true) {
+        std::optional<WorkItem> item = next ? std::exchange(next, std::nullopt) : queue_.pop();
+        ChainedAhead chained = std::move(nextChained);
+        if (!item || stopping_) {
             break;  // the rest stays "captured" and is processed at the next start
         }
         if (item->restart) {
@@ -166,15 +170,44 @@ void SessionProcessor::run() {
             restack(item->slice.id, *item->thicknessUm);
             continue;
         }
-        if (!processRetrying(item->slice)) {
+        // The next slice's reading and 2D chain on another core while this one is registered
+        // and stacked (a rebuild or a backlog: the queue holds it already). Not while this
+        // slice may still fix the segmentation threshold: the chain would change under it.
+        next = queue_.tryPop();
+        const auto& segmentation = session_.processing.segmentation;
+        if (next && !next->restart && !next->thicknessUm &&
+            !(segmentation && !segmentation->threshold)) {
+            nextChained = std::async(
+                std::launch::async,
+                [this, slice = next->slice, chain = chain_] { return chainSlice(slice, chain); });
+        }
+        if (!processRetrying(item->slice, &chained)) {
             break;  // stopping while the disk is full: the slice stays "captured"
         }
     }
 }
 
-bool SessionProcessor::processRetrying(const SliceRecord& slice) {
+Result<SessionProcessor::Chained> SessionProcessor::chainSlice(
+    const SliceRecord& slice, const pipeline::SliceChainParams& chain) const {
+    const int index = slice.metadata.index;
+    auto frame = store_.readSlicePixels(slice);
+    if (!frame) {
+        return tl::unexpected(frame.error());
+    }
+    auto prepared = pipeline::prepareSlice(pipeline::viewOf(*frame), chain, index);
+    if (!prepared) {
+        return tl::unexpected(prepared.error());
+    }
+    auto processed = pipeline::finishSlice(*prepared, chain, index);
+    if (!processed) {
+        return tl::unexpected(processed.error());
+    }
+    return Chained{std::move(*prepared), std::move(*processed)};
+}
+
+bool SessionProcessor::processRetrying(const SliceRecord& slice, ChainedAhead* ahead) {
     auto wait = std::chrono::seconds(1);
-    process(slice);
+    process(slice, ahead);
     if (!pausedBy_) {
         return true;
     }
@@ -352,25 +385,28 @@ Result<SessionProcessor::Zoned> SessionProcessor::zonedImage(
     return out;
 }
 
-void SessionProcessor::process(const SliceRecord& slice) {
+void SessionProcessor::process(const SliceRecord& slice, ChainedAhead* ahead) {
     const int index = slice.metadata.index;
-    auto frame = store_.readSlicePixels(slice);
-    if (!frame) {
-        return fail(slice, frame.error());
-    }
-    if (session_.processing.segmentation && !session_.processing.segmentation->threshold) {
-        if (auto ok = fixThreshold(pipeline::viewOf(*frame), index); !ok) {
-            return fail(slice, ok.error().withContext("segmentation threshold"));
+    std::optional<Result<Chained>> made;
+    if (ahead != nullptr && ahead->valid()) {
+        made = ahead->get();
+    } else {
+        if (session_.processing.segmentation && !session_.processing.segmentation->threshold) {
+            auto frame = store_.readSlicePixels(slice);
+            if (!frame) {
+                return fail(slice, frame.error());
+            }
+            if (auto ok = fixThreshold(pipeline::viewOf(*frame), index); !ok) {
+                return fail(slice, ok.error().withContext("segmentation threshold"));
+            }
         }
+        made = chainSlice(slice, chain_);
     }
-    auto prepared = pipeline::prepareSlice(pipeline::viewOf(*frame), chain_, index);
-    if (!prepared) {
-        return fail(slice, prepared.error());
+    if (!*made) {
+        return fail(slice, made->error());
     }
-    auto processed = pipeline::finishSlice(*prepared, chain_, index);
-    if (!processed) {
-        return fail(slice, processed.error());
-    }
+    const pipeline::PreparedSlice* prepared = &(*made)->prepared;
+    const pipeline::ProcessedSlice* processed = &(*made)->processed;
     const cv::Mat image = processed->image;
     if (auto ok = registrar_.accepts(image); !ok) {
         return fail(slice, ok.error().withContext(fmt::format("slice {}", index)));

@@ -1,11 +1,12 @@
 #pragma once
 
 // The live volume of one session (issue: processing queue). Committed slices are queued in index
-// order; one worker per session runs the 2D chain on each, registers and stacks it with the one
-// register-and-stack implementation (pipeline/register/series_registrar.h: each slice registered
-// to its two predecessors, the last slices solved together in the first slice's frame), warps
-// the slices whose transforms changed and publishes a new volume version. The volume grows while
-// sectioning continues. Each version is an immutable snapshot: renders and exports hold a
+// order; one worker per session runs the 2D chain on each (the next queued slice's read and
+// chained on another thread while the worker stacks the current one), registers and stacks it with
+// the one register-and-stack implementation (pipeline/register/series_registrar.h: each slice
+// registered to its two predecessors, the last slices solved together in the first slice's frame),
+// warps the slices whose transforms changed and publishes a new volume version. The volume grows
+// while sectioning continues. Each version is an immutable snapshot: renders and exports hold a
 // shared_ptr to the one they started with while the next is built. A rebuild (after an edit)
 // publishes once, when it has been through every slice queued for it, so no reader sees a
 // partly rebuilt stack in place of the complete one; the rebuild at start-up, which replaces
@@ -33,6 +34,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
+#include <future>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -108,8 +110,18 @@ class SessionProcessor {
     ProcessingCounters counters() const;
 
   private:
+    // A slice read and through the 2D chain: how process() starts. The worker has the next
+    // queued slice's made on another thread while it registers and stacks the current one.
+    struct Chained {
+        pipeline::PreparedSlice prepared;
+        pipeline::ProcessedSlice processed;
+    };
+    using ChainedAhead = std::future<Result<Chained>>;
+    Result<Chained> chainSlice(const SliceRecord& slice,
+                               const pipeline::SliceChainParams& chain) const;
     void run();
-    void process(const SliceRecord& slice);
+    // `ahead`: the slice's Chained made ahead of its turn (taken; invalid: made here).
+    void process(const SliceRecord& slice, ChainedAhead* ahead = nullptr);
     // The slice's image for the volume, with its tissue zones when the session maps them: its own
     // stored outlines, else the previous slice's zones carried over through the registration
     // (toFirst of both). Without zones: `image` itself.
@@ -130,7 +142,7 @@ class SessionProcessor {
     void fail(const SliceRecord& slice, const Error& error);
     // process() until the slice is through or no longer paused by a full disk; false when the
     // processor is stopping meanwhile.
-    bool processRetrying(const SliceRecord& slice);
+    bool processRetrying(const SliceRecord& slice, ChainedAhead* ahead);
     void publishVolume();
     // Warps the slices of the stack from firstStale_ up to `end` (exclusive) with their current
     // transforms into the first slice's frame (their planes as changed in the next version).

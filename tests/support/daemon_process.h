@@ -4,7 +4,9 @@
 // inside it), ready once its gRPC channel connects, SIGKILLed when the object goes (a crash)
 // unless stop() sent SIGTERM first.
 
+#include <poll.h>
 #include <signal.h>
+#include <sys/syscall.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -93,12 +95,29 @@ class Daemon {
         pid_ = 0;
     }
 
-    // SIGTERM, then the exit status.
-    int stop() {
+    // SIGTERM, then the exit status: -1 when it did not exit normally, kStopTimedOut when it
+    // had not exited after `limit` (then it is SIGKILLed: a daemon that hangs fails its test
+    // instead of stalling the suite).
+    static constexpr int kStopTimedOut = -2;
+    int stop(std::chrono::seconds limit = std::chrono::seconds(60)) {
         ::kill(pid_, SIGTERM);
+        // The process as a file descriptor that becomes readable when it exits (Linux 5.3).
+        const int exited = static_cast<int>(::syscall(SYS_pidfd_open, pid_, 0));
+        bool timedOut = false;
+        if (exited >= 0) {
+            pollfd wait{exited, POLLIN, 0};
+            timedOut = ::poll(&wait, 1, static_cast<int>(limit.count() * 1000)) == 0;
+            ::close(exited);
+        }
+        if (timedOut) {
+            ::kill(pid_, SIGKILL);
+        }
         int status = 0;
         ::waitpid(pid_, &status, 0);
         pid_ = 0;
+        if (timedOut) {
+            return kStopTimedOut;
+        }
         return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
     }
 
