@@ -1,6 +1,6 @@
 # microvol_store: the daemon's SQLite catalog and slice files.
 find_package(SQLite3 REQUIRED)
-add_library(microvol_store STATIC slice_store.cpp export_journal.cpp)
+add_library(microvol_store STATIC catalog.cpp slice_store.cpp export_journal.cpp)
 target_link_libraries(microvol_store
     PUBLIC microvol_core
     PRIVATE microvol_pipeline SQLite::SQLite3 nlohmann_json::nlohmann_json

@@ -1,5 +1,7 @@
 #include "daemon/store/slice_store.h"
 
+#include "daemon/store/catalog.h"
+
 #include <sqlite3.h>
 
 #include <algorithm>
@@ -109,77 +111,6 @@ constexpr const char* kMigrations[] = {
     )sql",
 };
 static_assert(std::size(kMigrations) == SliceStore::kSchemaVersion);
-
-// A prepared statement that finalises itself.
-class Statement {
-  public:
-    Statement(sqlite3* db, const char* sql) { sqlite3_prepare_v2(db, sql, -1, &stmt_, nullptr); }
-    ~Statement() { sqlite3_finalize(stmt_); }
-    Statement(const Statement&) = delete;
-    Statement& operator=(const Statement&) = delete;
-    bool ok() const { return stmt_ != nullptr; }
-    Statement& bind(int i, std::int64_t v) {
-        sqlite3_bind_int64(stmt_, i, v);
-        return *this;
-    }
-    Statement& bind(int i, double v) {
-        sqlite3_bind_double(stmt_, i, v);
-        return *this;
-    }
-    Statement& bind(int i, const std::string& v) {
-        sqlite3_bind_text(stmt_, i, v.c_str(), static_cast<int>(v.size()), SQLITE_TRANSIENT);
-        return *this;
-    }
-    Statement& bindBlob(int i, const std::string& v) {
-        sqlite3_bind_blob(stmt_, i, v.data(), static_cast<int>(v.size()), SQLITE_TRANSIENT);
-        return *this;
-    }
-    int step() { return sqlite3_step(stmt_); }
-    std::int64_t integer(int column) const { return sqlite3_column_int64(stmt_, column); }
-    double real(int column) const { return sqlite3_column_double(stmt_, column); }
-    std::string blob(int column) const {
-        const auto* data = static_cast<const char*>(sqlite3_column_blob(stmt_, column));
-        return data != nullptr
-                   ? std::string(data,
-                                 static_cast<std::size_t>(sqlite3_column_bytes(stmt_, column)))
-                   : std::string();
-    }
-    std::string text(int column) const {
-        const auto* t = sqlite3_column_text(stmt_, column);
-        return t != nullptr ? reinterpret_cast<const char*>(t) : "";
-    }
-
-  private:
-    sqlite3_stmt* stmt_ = nullptr;
-};
-
-// A full disk is NoSpace (the daemon answers RESOURCE_EXHAUSTED; processing retries once space
-// returns), any other catalog failure Io.
-ErrorCode catalogErrorCode(sqlite3* db) {
-    return sqlite3_errcode(db) == SQLITE_FULL ? ErrorCode::NoSpace : ErrorCode::Io;
-}
-
-// SQLite's words for the last failure, a full disk said as the image writers say it.
-std::string catalogMessage(sqlite3* db, const char* text = nullptr) {
-    const std::string words = text != nullptr ? text : sqlite3_errmsg(db);
-    if (sqlite3_errcode(db) != SQLITE_FULL) {
-        return words;
-    }
-    const char* file = sqlite3_db_filename(db, "main");
-    return fmt::format("no space left on the device holding {} ({})",
-                       file != nullptr ? fs::path(file).parent_path().string() : "the catalog",
-                       words);
-}
-
-Status exec(sqlite3* db, const char* sql, std::string_view what) {
-    char* message = nullptr;
-    if (sqlite3_exec(db, sql, nullptr, nullptr, &message) != SQLITE_OK) {
-        const std::string text = catalogMessage(db, message);
-        sqlite3_free(message);
-        return fail(catalogErrorCode(db), "catalog: {}: {}", what, text);
-    }
-    return {};
-}
 
 std::string metadataJson(const SliceMetadata& m) {
     return nlohmann::json{{"microvol_slice", 1},
@@ -334,9 +265,18 @@ Result<std::unique_ptr<SliceStore>> SliceStore::open(const fs::path& dataDir) {
                         catalog.string(), ok.error().message());
         }
     }
-    const int version = store->schemaVersion();
+    auto read = store->schemaVersion();
+    if (!read) {
+        return tl::unexpected(read.error().withContext(catalog.string()));
+    }
+    const int version = *read;
     if (version > kSchemaVersion) {
         return fail(ErrorCode::DataLoss, "{}: schema version {} is newer than this microvol ({})",
+                    catalog.string(), version, kSchemaVersion);
+    }
+    if (version < 0) {
+        return fail(ErrorCode::DataLoss,
+                    "{}: schema version {} is not one microvol writes (0..{}): not its catalog",
                     catalog.string(), version, kSchemaVersion);
     }
     for (int v = version; v < kSchemaVersion; ++v) {
@@ -351,9 +291,12 @@ Result<std::unique_ptr<SliceStore>> SliceStore::open(const fs::path& dataDir) {
     return store;
 }
 
-int SliceStore::schemaVersion() const {
+Result<int> SliceStore::schemaVersion() const {
     Statement s(db_, "PRAGMA user_version;");
-    return s.ok() && s.step() == SQLITE_ROW ? static_cast<int>(s.integer(0)) : -1;
+    if (!s.ok() || s.step() != SQLITE_ROW) {
+        return fail(ErrorCode::DataLoss, "cannot read the schema version: {}", catalogMessage(db_));
+    }
+    return static_cast<int>(s.integer(0));
 }
 
 Result<SessionRecord> SliceStore::createSession(const SessionRecord& r) {

@@ -148,12 +148,14 @@ struct SliceUpdate {
 class SliceStore {
   public:
     // Opens or creates the store (schema migrations applied). Errors: Io, DataLoss (a catalog that
-    // is not a microvol catalog or is newer than this build).
+    // is not a microvol catalog — not SQLite, a negative or unreadable schema version — or is
+    // newer than this build).
     static Result<std::unique_ptr<SliceStore>> open(const std::filesystem::path& dataDir);
     ~SliceStore();
 
     static constexpr int kSchemaVersion = 9;
-    int schemaVersion() const;
+    // The catalog's PRAGMA user_version. Errors: DataLoss (it cannot be read).
+    Result<int> schemaVersion() const;
 
     Result<SessionRecord> createSession(const SessionRecord& session);
     Result<SessionRecord> session(std::int64_t id) const;

@@ -65,7 +65,9 @@ class Store : public ::testing::Test {
 TEST_F(Store, CommittedSlicesComeBackWithTheirMetadataAndPixels) {
     auto store = SliceStore::open(dir_.path());
     ASSERT_TRUE(store) << store.error().message();
-    EXPECT_EQ((*store)->schemaVersion(), SliceStore::kSchemaVersion);
+    const auto version = (*store)->schemaVersion();
+    ASSERT_TRUE(version) << version.error().message();
+    EXPECT_EQ(*version, SliceStore::kSchemaVersion);
     auto s = (*store)->createSession(session());
     ASSERT_TRUE(s);
     const struct {
@@ -234,14 +236,25 @@ TEST_F(Store, ForeignOrNewerCatalogsAreRefused) {
         auto store = SliceStore::open(dir_.path());
         ASSERT_TRUE(store);
     }
-    sqlite3* db = nullptr;
-    ASSERT_EQ(sqlite3_open((dir_.path() / "catalog.sqlite").c_str(), &db), SQLITE_OK);
-    sqlite3_exec(db, "PRAGMA user_version = 99;", nullptr, nullptr, nullptr);
-    sqlite3_close(db);
-    auto newer = SliceStore::open(dir_.path());
+    // The catalog opened with its schema version set to `version`, by SQLite itself.
+    const auto openAtVersion = [&](int version) {
+        sqlite3* db = nullptr;
+        EXPECT_EQ(sqlite3_open((dir_.path() / "catalog.sqlite").c_str(), &db), SQLITE_OK);
+        sqlite3_exec(db, ("PRAGMA user_version = " + std::to_string(version) + ";").c_str(),
+                     nullptr, nullptr, nullptr);
+        sqlite3_close(db);
+        return SliceStore::open(dir_.path());
+    };
+    auto newer = openAtVersion(99);
     ASSERT_FALSE(newer);
     EXPECT_EQ(newer.error().code(), ErrorCode::DataLoss);
     EXPECT_NE(newer.error().message().find("newer"), std::string::npos);
+    // A negative version is no migration's start (it indexed before the migrations once).
+    auto negative = openAtVersion(-1);
+    ASSERT_FALSE(negative);
+    EXPECT_EQ(negative.error().code(), ErrorCode::DataLoss);
+    EXPECT_NE(negative.error().message().find("schema version -1"), std::string::npos)
+        << negative.error().message();
 
     testing::ScratchDir other{"microvol-store-junk"};
     std::ofstream(other.path() / "catalog.sqlite")
