@@ -97,7 +97,9 @@ microvol_set_warnings(microvol_volume_tests)
 gtest_discover_tests(microvol_volume_tests PROPERTIES LABELS unit)
 
 add_executable(microvol_golden_tests unit/golden_test.cpp)
-target_link_libraries(microvol_golden_tests PRIVATE microvol_test_support GTest::gtest_main)
+# imgcodecs: the golden PNGs read with their alpha.
+target_link_libraries(microvol_golden_tests PRIVATE
+    microvol_test_support opencv_imgcodecs GTest::gtest_main)
 target_compile_definitions(microvol_golden_tests PRIVATE
     MICROVOL_GOLDEN_DIR="${CMAKE_CURRENT_SOURCE_DIR}/golden"
     MICROVOL_BINARY_DIR="${CMAKE_CURRENT_BINARY_DIR}")

@@ -9,6 +9,7 @@
 
 #include <memory>
 #include <optional>
+#include <ostream>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -43,6 +44,10 @@ struct DriverCase {
     const char* name;
     Backend* (*backend)();
 };
+// The case as test output names it ("GetParam() = aravis", not its bytes).
+inline void PrintTo(const DriverCase& c, std::ostream* out) {
+    *out << c.name;
+}
 
 class CameraConformance : public ::testing::TestWithParam<DriverCase> {
   protected:

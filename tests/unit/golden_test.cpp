@@ -8,6 +8,7 @@
 #include <filesystem>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "pipeline/io/image_file.h"
@@ -59,6 +60,11 @@ std::string nameOf(const GoldenCase& c) {
            (c.attenuation ? "_attenuated" : "");
 }
 
+// The case as test output names it, not its bytes.
+void PrintTo(const GoldenCase& c, std::ostream* out) {
+    *out << nameOf(c);
+}
+
 class Golden : public ::testing::TestWithParam<GoldenCase> {};
 
 TEST_P(Golden, RenderMatchesTheGoldenImage) {
@@ -86,23 +92,32 @@ TEST_P(Golden, RenderMatchesTheGoldenImage) {
         GTEST_SKIP() << "rewrote " << golden;
     }
     ASSERT_TRUE(fs::exists(golden)) << golden << " is missing; run with MICROVOL_UPDATE_GOLDEN=1";
-    // Golden files hold RGBA; readImage drops alpha, so compare RGB and check alpha separately.
-    auto expected = readImage(golden);
-    ASSERT_TRUE(expected) << expected.error().message();
-    cv::Mat actualRgb;
-    cv::cvtColor(*image, actualRgb, cv::COLOR_RGBA2RGB);
+    // Golden files hold RGBA (PNG): read with alpha, as the renderer makes it.
+    const cv::Mat bgra = cv::imread(golden.string(), cv::IMREAD_UNCHANGED);
+    ASSERT_EQ(bgra.type(), CV_8UC4) << golden << ": not an RGBA PNG";
+    cv::Mat expected;
+    cv::cvtColor(bgra, expected, cv::COLOR_BGRA2RGBA);
+    ASSERT_EQ(expected.size(), image->size()) << golden;
     cv::Mat diff;
-    cv::absdiff(actualRgb, *expected, diff);
-    const int off = cv::countNonZero(diff.reshape(1) > 2);
-    const bool same =
-        expected->size() == actualRgb.size() && off <= static_cast<int>(diff.total() * 3 / 500);
+    cv::absdiff(*image, expected, diff);
+    // As OpenImageIO's testsuite compares: a few samples may differ a little (other compilers,
+    // FMA), none may differ much. Colour and alpha alike.
+    constexpr int kFail = 2;       // gray levels a sample may differ by
+    constexpr int kHardFail = 24;  // gray levels no sample may differ by
+    const int off = cv::countNonZero(diff.reshape(1) > kFail);
+    double worst = 0;
+    cv::minMaxLoc(diff.reshape(1), nullptr, &worst);
+    const bool same = off <= static_cast<int>(diff.total() * 4 / 500) && worst <= kHardFail;
     if (!same) {
         const fs::path actualDir = fs::path(MICROVOL_BINARY_DIR) / "golden-actual";
         fs::create_directories(actualDir);
         (void)writeImage(actualDir / name, *image);
     }
-    EXPECT_TRUE(same) << off << " samples differ by more than 2; actual image written to "
+    EXPECT_TRUE(same) << off << " samples differ by more than " << kFail << ", the worst by "
+                      << worst << " (at most " << kHardFail << "); actual image written to "
                       << MICROVOL_BINARY_DIR << "/golden-actual/" << name;
+    cv::Mat actualRgb;
+    cv::cvtColor(*image, actualRgb, cv::COLOR_RGBA2RGB);
     // Something was drawn.
     double maxValue = 0;
     cv::minMaxLoc(actualRgb.reshape(1), nullptr, &maxValue);

@@ -64,6 +64,10 @@ struct RecoveryCase {
     const char* section;
     std::uint64_t seed;
 };
+// The case as test output names it, not its bytes.
+void PrintTo(const RecoveryCase& c, std::ostream* out) {
+    *out << "section " << c.section << " seed " << c.seed;
+}
 
 class Recovery : public ::testing::TestWithParam<RecoveryCase> {};
 

@@ -348,8 +348,16 @@ TEST(Render, IdenticalBytesForAnyThreadCountAndWithOrWithoutSkipping) {
 
 TEST(Render, BaselineAndAvx2BuildsGiveTheSameImage) {
     // The ray loop is built for the baseline ISA and for AVX2/FMA; on a CPU with AVX2 this
-    // compares the two (elsewhere both calls take the baseline). Fused multiply-adds round
-    // differently, so equal within one gray level.
+    // compares the two. Fused multiply-adds round differently, so equal within one gray level.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+    const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+#else
+    const bool avx2 = false;  // the renderer has no AVX2 build here
+#endif
+    if (!avx2) {
+        GTEST_SKIP() << "no AVX2/FMA on this CPU (or build): both calls would take the baseline "
+                        "build, nothing to compare";
+    }
     const Volume v = texturedVolume();
     const VolumeRenderer renderer(v);
     for (ClassifierKind kind :

@@ -22,6 +22,10 @@ struct Case {
     PixelFormat format;
     std::uint64_t seed;
 };
+// The case as test output names it, not its bytes.
+void PrintTo(const Case& c, std::ostream* out) {
+    *out << pixelFormatName(c.format) << " seed " << c.seed;
+}
 
 class SyntheticSegmentation : public ::testing::TestWithParam<Case> {
   protected:
