@@ -41,6 +41,11 @@ find_package(pugixml CONFIG REQUIRED)
 find_package(glm CONFIG REQUIRED)
 find_package(Threads REQUIRED)
 
+# The version, configured into microvol/version.h (microvol_version: its include directory).
+configure_file(cmake/version.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/microvol/version.h @ONLY)
+add_library(microvol_version INTERFACE)
+target_include_directories(microvol_version INTERFACE ${CMAKE_CURRENT_BINARY_DIR}/generated)
+
 add_subdirectory(proto)
 add_subdirectory(pipeline)
 add_subdirectory(drivers)

@@ -267,6 +267,7 @@ target_link_libraries(microvol_integration_tests PRIVATE
 target_compile_definitions(microvol_integration_tests PRIVATE
     MICROVOLD="$<TARGET_FILE:microvold>"
     MICROVOL_CLI="$<TARGET_FILE:microvol>"
+    MICROVOL_PROJECT_VERSION="${PROJECT_VERSION}"
     MICROVOL_SAMPLE_SERIES="${CMAKE_CURRENT_SOURCE_DIR}/data/deepslice-glta/sections-50pc"
     MICROVOL_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     MICROVOL_PYTHON_PATH="${PROJECT_BINARY_DIR}/clients/python")

@@ -27,6 +27,7 @@
 #include "daemon/session/work_pool.h"
 #include "daemon/store/slice_store.h"
 #include "daemon/web/web_gateway.h"
+#include "microvol/version.h"
 #include "pipeline/core/logging.h"
 
 namespace microvol::daemon {
@@ -47,6 +48,7 @@ constexpr mode_t kDaemonUmask = 0027;
 
 int runDaemon(int argc, char** argv) {
     CLI::App app{"microvold: serial-section capture, processing and rendering service"};
+    app.set_version_flag("--version", fmt::format("microvold {}", kVersion));
     std::string configFile;
     std::optional<std::string> dataDirOption;
     std::optional<std::string> socketOption;

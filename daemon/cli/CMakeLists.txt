@@ -26,6 +26,7 @@ target_link_libraries(microvol PRIVATE
     microvol_drivers
     microvol_proto
     microvol_config
+    microvol_version
     CLI11::CLI11
     nlohmann_json::nlohmann_json
     TBB::tbb

@@ -10,11 +10,12 @@
 #include "daemon/cli/commands.h"
 #include "daemon/cli/daemon_client.h"
 #include "daemon/cli/report.h"
+#include "microvol/version.h"
 
 int main(int argc, char** argv) {
     CLI::App app{"microvol: serial-section microscopy to 3D volumes"};
     app.require_subcommand(1);
-    app.set_version_flag("--version", "microvol 0.1.0");
+    app.set_version_flag("--version", fmt::format("microvol {}", microvol::kVersion));
     // Usage errors as one line, like every other error the CLI reports.
     app.failure_message([](const CLI::App* /*failed*/, const CLI::Error& e) {
         return "microvol: " + std::string(e.what()) + " (see --help)\n";

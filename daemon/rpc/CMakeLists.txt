@@ -19,5 +19,6 @@ add_library(microvol_rpc STATIC
 target_link_libraries(microvol_rpc
     PUBLIC microvol_proto microvol_store microvol_session
     PRIVATE microvol_drivers microvol_pipeline opencv_imgcodecs opencv_imgproc yaml-cpp OpenSSL::Crypto microvol_config
+        microvol_version
 )
 microvol_set_warnings(microvol_rpc)

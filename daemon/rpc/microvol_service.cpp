@@ -5,6 +5,7 @@
 #include "daemon/rpc/convert.h"
 #include "daemon/rpc/status.h"
 #include "drivers/registry.h"
+#include "microvol/version.h"
 
 namespace microvol::daemon {
 
@@ -143,7 +144,7 @@ grpc::ServerUnaryReactor* MicrovolService::GetServerInfo(grpc::CallbackServerCon
                                                          const v1::GetServerInfoRequest*,
                                                          v1::ServerInfo* response) {
     response->set_api_version("v1");
-    response->set_server_version("0.1.0");
+    response->set_server_version(std::string(kVersion));
     for (const auto& driver : drivers::builtInDrivers()) {
         response->add_drivers(std::string(driver->name()));
     }

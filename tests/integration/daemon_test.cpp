@@ -49,6 +49,14 @@ TEST_F(DaemonTest, ServesInfoAndSessionsOverItsUnixSocket) {
     EXPECT_EQ(info.api_version(), "v1");
     EXPECT_NE(std::find(info.drivers().begin(), info.drivers().end(), "replay"),
               info.drivers().end());
+    // The project's version (CMakeLists.txt), as both programs say it too.
+    EXPECT_EQ(info.server_version(), MICROVOL_PROJECT_VERSION);
+    for (const std::string program : {MICROVOLD, MICROVOL_CLI}) {
+        const auto version = testing::runCommand(program + " --version");
+        EXPECT_EQ(version.exitCode, 0) << version.output;
+        EXPECT_EQ(version.output,
+                  fs::path(program).filename().string() + " " + MICROVOL_PROJECT_VERSION + "\n");
+    }
 
     v1::CreateSessionRequest request;
     request.set_specimen("mouse brain");
