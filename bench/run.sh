@@ -169,30 +169,40 @@ for b in runs:
         latency = b["latency_ms"]
         print(f"| render 512x512 Drebin, mean latency per client | {threads} | {latency:.0f} ms ({threads * 1000 / latency:.1f} renders/s) |")
 for b in runs:
-    if b["name"].startswith("BM_Restart"):
+    if b["name"].startswith("BM_Restart/"):
         reuse = "stored registrations reused" if "reuse:1" in b["name"] else "registrations deleted first"
         print(f"| restart until the volume is served, 35 sections ({reuse}) | 1 | {b['real_time']:.0f} ms |")
+for b in runs:
+    if b["name"].startswith("BM_RestartDeep/"):
+        sections = b["name"].split("sections:")[1].split("/")[0]
+        print(f"| restart until the volume is served, {sections} sections 1280x1024 (registrations reused) "
+              f"| 1 | {b['real_time']:.0f} ms ({b['per_section_ms']:.1f} ms a section) |")
 PY
 
-# The live volume at depth: one more 1280x1024 section at 100 and 1,000 sections.
+# The live volume at depth: one more 1280x1024 section at 100, 1,000 and 5,000 sections (2 GiB budget).
 "$build_dir/bench/microvol_bench_live" --benchmark_out="$results/live.json" \
   --benchmark_out_format=json >/dev/null 2>&1
 /usr/bin/python3 - "$results/live.json" <<'PY'
 import json, sys
 runs = {b["name"]: b for b in json.load(open(sys.argv[1]))["benchmarks"]}
 print()
-print("| one more section, 1280x1024 | at 100 sections | at 1,000 sections |")
-print("|---|---:|---:|")
+depths = (100, 1000, 5000)
+print("| one more section, 1280x1024 | " + " | ".join(f"at {d:,} sections" for d in depths) + " |")
+print("|---|" + "---:|" * len(depths))
 def row(label, name, field, scale=1.0, unit="ms"):
     cells = []
-    for depth in (100, 1000):
+    for depth in depths:
         b = next(v for k, v in runs.items() if k.startswith(f"{name}/sections:{depth}/"))
-        cells.append(f"{b[field] * scale:.3g} {unit}")
-    print(f"| {label} | {cells[0]} | {cells[1]} |")
+        value = b[field] * scale
+        cells.append((f"{value:.0f}" if value >= 100 else f"{value:.3g}") + f" {unit}".rstrip())
+    print(f"| {label} | " + " | ".join(cells) + " |")
+row("resolution level held (budget 2 GiB)", "BM_PublishSlice", "level", unit="")
 row("publish the new version", "BM_PublishSlice", "real_time")
 row("its renderer's preparation", "BM_PublishSlice", "prepare_ms")
 row("first 512x512 render of the new version", "BM_FirstRenderAfterSlice", "real_time")
 row("the stack prepared whole and rendered", "BM_FirstRenderAfterSlice", "whole_ms")
+row("the volume's voxels", "BM_PublishSlice", "volume_mb", unit="MB")
+row("resident memory once built, published and rendered", "BM_PublishSlice", "rss_mb", unit="MB")
 PY
 
 # Exports: OME-Zarr throughput and live append cost (microvol), python3-zarr writing the same
