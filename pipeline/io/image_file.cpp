@@ -156,6 +156,26 @@ Result<cv::Mat> decodeImage(std::string_view bytes, const std::string& name, int
                         std::min(maxDecodedBytes, kMaxDecodedBytes));
         }
     }
+    // A stripped TIFF is read strip by strip through a buffer of RowsPerStrip rows, which
+    // OpenImageIO does not clamp to the image's height (found by the fuzzer: 372 bytes, 12x9 px,
+    // RowsPerStrip 385875977, a 4.6 GB buffer): refused like a huge image. A negative value is
+    // the unsigned 2^32 - 1 that some writers use for "one strip".
+    if (spec.tile_width <= 0) {
+        if (const int declared = spec.get_int_attribute("tiff:RowsPerStrip", 0); declared != 0) {
+            const std::uint64_t rows =
+                declared > 0 ? static_cast<std::uint64_t>(declared) : std::uint64_t{0xffffffffu};
+            const std::uint64_t stripBytes = rows * static_cast<std::uint64_t>(spec.width) *
+                                             static_cast<std::uint64_t>(spec.nchannels) *
+                                             (sixteen ? 2u : 1u);
+            if (stripBytes > std::min(maxDecodedBytes, kMaxDecodedBytes)) {
+                return fail(ErrorCode::ResourceExhausted,
+                            "{}: strips of {} rows of {} px would decode to {} bytes each, more "
+                            "than the limit of {} per image",
+                            name, rows, spec.width, stripBytes,
+                            std::min(maxDecodedBytes, kMaxDecodedBytes));
+            }
+        }
+    }
     const int type = CV_MAKETYPE(sixteen ? CV_16U : CV_8U, keep);
     cv::Mat image(spec.height, spec.width, type);
     if (!input->read_image(page, 0, 0, keep,

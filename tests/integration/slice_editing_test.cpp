@@ -276,7 +276,9 @@ TEST_F(SliceEditingTest, ImportPreviewZonesRegistrationBlink) {
              {"half-uncompressed.tif", grpc::StatusCode::INVALID_ARGUMENT, "the file is truncated"},
              {"half.jpg", grpc::StatusCode::INVALID_ARGUMENT, "no end-of-image marker"},
              {"declares-5gb.png", grpc::StatusCode::RESOURCE_EXHAUSTED, "more than the limit"},
-             {"huge-tile.tif", grpc::StatusCode::RESOURCE_EXHAUSTED, "tiles of 16x268435456 px"}}) {
+             {"huge-tile.tif", grpc::StatusCode::RESOURCE_EXHAUSTED, "tiles of 16x268435456 px"},
+             {"huge-strip.tif", grpc::StatusCode::RESOURCE_EXHAUSTED,
+              "strips of 385875977 rows"}}) {
         import.set_name(file);
         import.set_image(fileBytes(fs::path(MICROVOL_SOURCE_DIR) / "tests/data/bad" / file));
         const auto refused = daemon_.stub().ImportSlice(context().get(), import, &slice);

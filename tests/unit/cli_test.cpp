@@ -144,6 +144,9 @@ TEST_F(CliTest, RegressionInputsFromTestsDataBadGiveErrorsNotCrashes) {
         // A tiny image declaring a 4 GiB tile (a fuzzer finding): refused the same way.
         {"segment " + (bad / "huge-tile.tif").string() + " -o " + path("o.png"),
          "tiles of 16x268435456 px would decode to 4294967296 bytes each"},
+        // A 12x9 px TIFF declaring 385875977 rows per strip (a fuzzer finding): the same.
+        {"segment " + (bad / "huge-strip.tif").string() + " -o " + path("o.png"),
+         "strips of 385875977 rows of 12 px would decode to 4630511724 bytes each"},
     };
     for (const auto& c : cases) {
         const auto r = runCli(c.args);
