@@ -12,6 +12,8 @@ add_library(microvol_pipeline STATIC
     io/image.cpp
     io/image_file.cpp
     io/image_integrity.cpp
+    io/section_file.cpp
+    io/whole_slide.cpp
     register/displacement_field.cpp
     register/elastic.cpp
     register/register.cpp
@@ -42,6 +44,8 @@ add_library(microvol_pipeline STATIC
 # Blosc (OME-Zarr chunks) ships only a pkg-config file in Debian.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(BLOSC REQUIRED IMPORTED_TARGET blosc)
+# OpenSlide reads slide scanners' whole-slide images (io/whole_slide.h).
+pkg_check_modules(OPENSLIDE REQUIRED IMPORTED_TARGET openslide)
 # libtiff reads TIFF directories to check that a file is complete (io/image_integrity.h).
 find_package(TIFF REQUIRED)
 
@@ -54,6 +58,8 @@ target_link_libraries(microvol_pipeline
         glm::glm
     PRIVATE
         PkgConfig::BLOSC
+        PkgConfig::OPENSLIDE
+        opencv_imgcodecs
         TIFF::TIFF
         OpenImageIO::OpenImageIO
         nlohmann_json::nlohmann_json

@@ -18,6 +18,9 @@ packages=(
   libsqlite3-dev libyaml-cpp-dev libtiff-dev
   # exports: Blosc (zstd) for OME-Zarr chunks
   libblosc-dev
+  # whole-slide images (OpenSlide); libvips-tools: vips makes the tests' pyramidal TIFFs as a
+  # slide scanner's software would
+  libopenslide-dev libvips-tools
   # the gRPC API (python3-grpcio: the Python client in clients/python)
   libgrpc++-dev libprotobuf-dev protobuf-compiler protobuf-compiler-grpc python3-grpcio
   # the browser interface's HTTP server (with TLS through OpenSSL)

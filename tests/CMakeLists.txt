@@ -45,6 +45,15 @@ endif()
 microvol_set_warnings(microvol_unit_tests)
 gtest_discover_tests(microvol_unit_tests PROPERTIES LABELS unit)
 
+# Whole-slide images through OpenSlide, on pyramids made by vips and by tifffile (a script).
+add_executable(microvol_whole_slide_tests unit/whole_slide_test.cpp)
+target_link_libraries(microvol_whole_slide_tests PRIVATE microvol_test_support GTest::gtest_main)
+target_compile_definitions(microvol_whole_slide_tests PRIVATE
+    MICROVOL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_include_directories(microvol_whole_slide_tests PRIVATE "${PROJECT_SOURCE_DIR}")
+microvol_set_warnings(microvol_whole_slide_tests)
+gtest_discover_tests(microvol_whole_slide_tests PROPERTIES LABELS unit)
+
 # Ground truth: synthetic sections with known masks, and the real ihc.png checked against an
 # independent brute-force implementation.
 add_executable(microvol_segmentation_tests
@@ -251,6 +260,7 @@ add_executable(microvol_integration_tests
     integration/remote_access_test.cpp
     integration/slice_editing_test.cpp
     integration/web_gateway_test.cpp
+    integration/whole_slide_session_test.cpp
 )
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(TEST_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)  # the gateway's HTTP client
@@ -259,6 +269,7 @@ target_link_libraries(microvol_integration_tests PRIVATE
     SQLite::SQLite3  # a test alters the catalog while the daemon is down
     microvol_proto
     microvol_pipeline
+    microvol_test_support  # tests/data's locations; the slides of the whole-slide test
     opencv_imgcodecs
     opencv_imgproc
     nlohmann_json::nlohmann_json

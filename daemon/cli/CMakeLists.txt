@@ -16,6 +16,7 @@ add_executable(microvol
     segment_command.cpp
     series_zones.cpp
     slice_commands.cpp
+    slide_command.cpp
     terminal_progress.cpp
     token_command.cpp
     volume_commands.cpp

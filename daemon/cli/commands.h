@@ -33,6 +33,7 @@ Command addSegmentCommand(CLI::App& app);
 Command addServeGigeCommand(CLI::App& app);
 Command addSessionCommand(CLI::App& app);
 Command addSliceCommand(CLI::App& app);
+Command addSlideCommand(CLI::App& app);
 Command addSlicesCommand(CLI::App& app);
 Command addSnapCommand(CLI::App& app);
 Command addTokenCommand(CLI::App& app);

@@ -31,7 +31,7 @@ int main(int argc, char** argv) {
         microvol::cli::addServeGigeCommand(app), microvol::cli::addWatchCommand(app),
         microvol::cli::addExportCommand(app),    microvol::cli::addSliceCommand(app),
         microvol::cli::addPreviewCommand(app),   microvol::cli::addImportCommand(app),
-        microvol::cli::addTokenCommand(app),
+        microvol::cli::addTokenCommand(app),     microvol::cli::addSlideCommand(app),
     };
     try {
         app.parse(argc, argv);

@@ -29,6 +29,7 @@
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/file_list.h"
 #include "pipeline/io/image_file.h"
+#include "pipeline/io/section_file.h"
 #include "pipeline/register/series_registrar.h"
 
 namespace microvol::cli {
@@ -44,6 +45,7 @@ struct ProcessOptions {
     ZoneOptions zones;
     int threads = 0;
     bool previews = false;
+    double pixelSize = 0;  // to read whole slides at; 0 = each slide's finest level that fits
 };
 
 struct SliceSummary {
@@ -51,6 +53,7 @@ struct SliceSummary {
     int objects = -1;
     int objectPixels = -1;
     std::string error;
+    double pixelSizeUm = 0;  // a whole slide's, as read; 0 for a flat image
 };
 
 // Writes one processed slice (and its mask, zones, preview) and summarises it.
@@ -88,16 +91,18 @@ SliceSummary writeOne(const fs::path& source, const cv::Mat& raw,
 
 // Without zones every slice is independent: read, processed and written on its own.
 SliceSummary processOne(const fs::path& source, int index, const pipeline::SliceChainParams& params,
-                        const fs::path& outDir, bool preview) {
-    auto raw = pipeline::readImage(source);
+                        const fs::path& outDir, bool preview, double pixelSize) {
+    auto raw = pipeline::readSection(source, 0, pixelSize);
     if (!raw) {
         return SliceSummary{source.string(), -1, -1, raw.error().message()};
     }
-    auto processed = pipeline::processSlice(*raw, params, index);
+    auto processed = pipeline::processSlice(raw->image, params, index);
     if (!processed) {
         return SliceSummary{source.string(), -1, -1, processed.error().message()};
     }
-    return writeOne(source, *raw, *processed, index, outDir, preview, nullptr);
+    auto summary = writeOne(source, raw->image, *processed, index, outDir, preview, nullptr);
+    summary.pixelSizeUm = raw->pixelSizeUm;
+    return summary;
 }
 
 // With zones a slice may take its predecessor's (series_zones.h): the whole series is read and
@@ -109,24 +114,26 @@ struct ZonedRun {
 };
 Result<ZonedRun> processZoned(const std::vector<fs::path>& files,
                               const pipeline::SliceChainParams& params, const ZoneOptions& zones,
-                              const fs::path& outDir, bool preview) {
+                              const fs::path& outDir, bool preview, double pixelSize) {
     const std::size_t n = files.size();
     std::vector<cv::Mat> raw(n);
     std::vector<pipeline::PreparedSlice> prepared(n);
     std::vector<cv::Mat> unzoned(n);
     std::vector<std::optional<Error>> errors(n);
+    std::vector<double> pixelSizes(n, 0.0);
     tbb::parallel_for(std::size_t{0}, n, [&](std::size_t k) {
         const int index = static_cast<int>(k);
-        auto image = pipeline::readImage(files[k]);
-        auto half = image ? pipeline::prepareSlice(*image, params, index)
-                          : Result<pipeline::PreparedSlice>(tl::unexpected(image.error()));
+        auto section = pipeline::readSection(files[k], 0, pixelSize);
+        auto half = section ? pipeline::prepareSlice(section->image, params, index)
+                            : Result<pipeline::PreparedSlice>(tl::unexpected(section.error()));
         auto slice = half ? pipeline::finishSlice(*half, params, index)
                           : Result<pipeline::ProcessedSlice>(tl::unexpected(half.error()));
         if (!slice) {
             errors[k] = slice.error().withContext(files[k].string());
             return;
         }
-        raw[k] = std::move(*image);
+        raw[k] = std::move(section->image);
+        pixelSizes[k] = section->pixelSizeUm;
         prepared[k] = std::move(*half);
         unzoned[k] = slice->image;
     });
@@ -152,6 +159,7 @@ Result<ZonedRun> processZoned(const std::vector<fs::path>& files,
         run.summaries[k] =
             slice ? writeOne(files[k], raw[k], *slice, index, outDir, preview, &zoned->channels[k])
                   : SliceSummary{files[k].string(), -1, -1, slice.error().message()};
+        run.summaries[k].pixelSizeUm = pixelSizes[k];
     });
     return run;
 }
@@ -167,11 +175,18 @@ int runProcess(const ProcessOptions& o) {
         return reportError(kName, Error(ErrorCode::InvalidArgument,
                                         fmt::format("threads must be >= 0, got {}", o.threads)));
     }
-    auto first = pipeline::readImage(files->front());
+    if (!(o.pixelSize >= 0) || o.pixelSize > 1000) {
+        return reportError(kName, Error(ErrorCode::InvalidArgument,
+                                        fmt::format("pixel size must be >= 0 µm (0: a slide's "
+                                                    "finest level that fits), got {}",
+                                                    o.pixelSize)));
+    }
+    auto first = pipeline::readSection(files->front(), 0, o.pixelSize);
     if (!first) {
         return reportError(kName, first.error());
     }
-    auto chain = resolveChain(o.chain, *first);
+    auto chain = resolveChain(o.chain, first->image);
+    first->image.release();  // a whole slide's section can be large
     if (!chain) {
         return reportError(kName, chain.error());
     }
@@ -197,8 +212,9 @@ int runProcess(const ProcessOptions& o) {
     tbb::task_arena arena(o.threads == 0 ? tbb::task_arena::automatic : o.threads);
     if (o.zones.enabled()) {
         Result<ZonedRun> run = tl::unexpected(Error(ErrorCode::Internal, "not run"));
-        arena.execute(
-            [&] { run = processZoned(*files, chain->params, o.zones, outDir, o.previews); });
+        arena.execute([&] {
+            run = processZoned(*files, chain->params, o.zones, outDir, o.previews, o.pixelSize);
+        });
         if (!run) {
             return reportError(kName, run.error());
         }
@@ -210,8 +226,8 @@ int runProcess(const ProcessOptions& o) {
         std::atomic<int> done{0};
         arena.execute([&] {
             tbb::parallel_for(std::size_t{0}, files->size(), [&](std::size_t i) {
-                summaries[i] =
-                    processOne((*files)[i], static_cast<int>(i), chain->params, outDir, o.previews);
+                summaries[i] = processOne((*files)[i], static_cast<int>(i), chain->params, outDir,
+                                          o.previews, o.pixelSize);
                 const int finished = ++done;
                 if (showProgress) {
                     std::lock_guard lock(progressMutex);
@@ -233,6 +249,9 @@ int runProcess(const ProcessOptions& o) {
         nlohmann::json entry{{"index", i}, {"source", s.source}};
         if (!zoneSources.empty()) {
             entry["zones_source"] = zoneSources[i];
+        }
+        if (s.pixelSizeUm > 0) {
+            entry["pixel_size_um"] = s.pixelSizeUm;
         }
         if (s.error.empty()) {
             entry["objects"] = s.objects;
@@ -273,6 +292,10 @@ Command addProcessCommand(CLI::App& app) {
     sub->add_option("--threads", options->threads, "Worker threads, 0 = one per core")
         ->capture_default_str();
     sub->add_flag("--previews", options->previews, "Also write previews/NNNN.png overlays");
+    sub->add_option("--pixel-size", options->pixelSize,
+                    "µm per pixel to read whole-slide images at (0 = each slide's finest level "
+                    "that fits the image limits)")
+        ->capture_default_str();
     return Command{sub, [options] { return runProcess(*options); }};
 }
 

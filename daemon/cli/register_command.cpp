@@ -14,6 +14,7 @@
 #include "daemon/cli/report.h"
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/image_file.h"
+#include "pipeline/io/section_file.h"
 #include "pipeline/register/register.h"
 #include "pipeline/register/warp.h"
 
@@ -40,6 +41,15 @@ struct RegisterOptions {
     std::string flicker;
 };
 
+// A section image; a whole slide at its finest level that fits (section_file.h).
+Result<cv::Mat> readSectionImage(const std::string& path) {
+    auto section = pipeline::readSection(path);
+    if (!section) {
+        return tl::unexpected(section.error());
+    }
+    return std::move(section->image);
+}
+
 Result<pipeline::Transform2D> readTransform(const std::string& path) {
     auto text = readInputFile(path);
     if (!text) {
@@ -54,11 +64,11 @@ Result<pipeline::Transform2D> readTransform(const std::string& path) {
 
 int runRegister(const RegisterOptions& o) {
     constexpr std::string_view kName = "register";
-    auto reference = pipeline::readImage(o.reference);
+    auto reference = readSectionImage(o.reference);
     if (!reference) {
         return reportError(kName, reference.error());
     }
-    auto moving = pipeline::readImage(o.moving);
+    auto moving = readSectionImage(o.moving);
     if (!moving) {
         return reportError(kName, moving.error());
     }

@@ -11,6 +11,7 @@
 #include "daemon/cli/commands.h"
 #include "daemon/cli/report.h"
 #include "pipeline/io/image_file.h"
+#include "pipeline/io/section_file.h"
 
 namespace microvol::cli {
 
@@ -27,15 +28,16 @@ struct SegmentOptions {
 
 int runSegment(const SegmentOptions& o) {
     constexpr std::string_view kName = "segment";
-    auto raw = pipeline::readImage(o.input);
-    if (!raw) {
-        return reportError(kName, raw.error());
+    auto section = pipeline::readSection(o.input);  // a whole slide: its finest level that fits
+    if (!section) {
+        return reportError(kName, section.error());
     }
-    auto chain = resolveChain(o.chain, *raw);
+    const cv::Mat& raw = section->image;
+    auto chain = resolveChain(o.chain, raw);
     if (!chain) {
         return reportError(kName, chain.error());
     }
-    auto processed = pipeline::processSlice(*raw, chain->params, o.sliceIndex);
+    auto processed = pipeline::processSlice(raw, chain->params, o.sliceIndex);
     if (!processed) {
         return reportError(kName, processed.error());
     }
@@ -48,7 +50,7 @@ int runSegment(const SegmentOptions& o) {
         }
     }
     if (!o.previewOut.empty()) {
-        auto preview = pipeline::segmentationPreview(*raw, processed->mask, {});
+        auto preview = pipeline::segmentationPreview(raw, processed->mask, {});
         if (!preview) {
             return reportError(kName, preview.error());
         }

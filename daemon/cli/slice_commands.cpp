@@ -16,6 +16,9 @@
 #include "daemon/cli/input_file.h"
 #include "daemon/cli/report.h"
 #include "pipeline/io/atomic_file.h"
+#include "pipeline/io/image_file.h"
+#include "pipeline/io/section_file.h"
+#include "pipeline/io/whole_slide.h"
 
 namespace microvol::cli {
 
@@ -24,6 +27,43 @@ namespace {
 // Writes bytes the daemon sent (atomically: a reader never sees half a file).
 Status writeBytes(const std::string& path, const std::string& bytes) {
     return pipeline::writeTextFile(path, bytes);
+}
+
+// What `import` uploads for one file: its bytes as they are, or for a whole slide (a file of
+// gigabytes) its section read here at the session's pixel size, as PNG — the pixels the daemon
+// would read from the slide itself — named with what it was read from.
+struct Upload {
+    std::string bytes;
+    std::string name;
+};
+Result<Upload> importBytes(v1::Microvol::Stub& stub, std::int64_t sessionId,
+                           const std::string& file) {
+    const std::string name = std::filesystem::path(file).filename().string();
+    if (!pipeline::isWholeSlide(file)) {
+        auto bytes = readInputFile(file);
+        if (!bytes) {
+            return tl::unexpected(bytes.error());
+        }
+        return Upload{std::move(*bytes), name};
+    }
+    v1::GetSessionRequest get;
+    get.set_id(sessionId);
+    v1::Session session;
+    auto context = contextWithDeadline(std::chrono::seconds(30));
+    if (const auto status = stub.GetSession(context.get(), get, &session); !status.ok()) {
+        return fail(status.error_code() == grpc::StatusCode::NOT_FOUND ? ErrorCode::NotFound
+                                                                       : ErrorCode::Unavailable,
+                    "session {}: {}", sessionId, status.error_message());
+    }
+    auto section = pipeline::readSection(file, 0, session.pixel_size_um());
+    if (!section) {
+        return tl::unexpected(section.error());
+    }
+    auto png = pipeline::encodePng(section->image);
+    if (!png) {
+        return tl::unexpected(png.error());
+    }
+    return Upload{std::move(*png), name + " (" + section->origin + ")"};
 }
 
 nlohmann::json registrationJson(const v1::Registration& r) {
@@ -341,20 +381,23 @@ Command addImportCommand(CLI::App& app) {
     CLI::App* sub =
         app.add_subcommand("import", "Add existing image files to a session as its next slices");
     sub->add_option("--session", o->session, "Session id")->required();
-    sub->add_option("FILES", o->files, "TIFF, PNG or JPEG files, in stack order")->required();
+    sub->add_option("FILES", o->files,
+                    "TIFF, PNG, JPEG or whole-slide files (read at the session's pixel size), in "
+                    "stack order")
+        ->required();
     sub->add_option("--thickness", o->thickness, "µm (0 = the session's default)")
         ->capture_default_str();
     return Command{sub, [o] {
                        auto stub = connect();
                        for (const auto& file : o->files) {
-                           auto bytes = readInputFile(file);
+                           auto bytes = importBytes(*stub, o->session, file);
                            if (!bytes) {
                                return reportError("import", bytes.error());
                            }
                            v1::ImportSliceRequest request;
                            request.set_session_id(o->session);
-                           request.set_image(std::move(*bytes));
-                           request.set_name(std::filesystem::path(file).filename().string());
+                           request.set_image(std::move(bytes->bytes));
+                           request.set_name(bytes->name);
                            request.set_thickness_um(o->thickness);
                            v1::Slice slice;
                            auto context = contextWithDeadline(std::chrono::seconds(120));

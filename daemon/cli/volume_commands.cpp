@@ -25,6 +25,7 @@
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/file_list.h"
 #include "pipeline/io/image_file.h"
+#include "pipeline/io/section_file.h"
 #include "pipeline/register/series_registrar.h"
 #include "pipeline/render/classifier_json.h"
 #include "pipeline/render/fitted_classifier.h"
@@ -125,11 +126,11 @@ int runBuild(const BuildOptions& o) {
     const auto slices = files->size();
     std::vector<cv::Mat> raw;
     for (const auto& file : *files) {
-        auto image = pipeline::readImage(file);
-        if (!image) {
-            return failed(image.error());
+        auto section = pipeline::readSection(file, 0, o.pixelSize);  // a slide at --pixel-size
+        if (!section) {
+            return failed(section.error());
         }
-        raw.push_back(std::move(*image));
+        raw.push_back(std::move(section->image));
         progress.update("reading, slice", raw.size(), slices);
     }
     auto chain = resolveChain(o.chain, raw.front());
@@ -492,7 +493,8 @@ Command addBuildCommand(CLI::App& app) {
     sub->add_option("--thickness", o->thickness,
                     "Section thickness in µm: one value, or one per slice separated by commas")
         ->required();
-    sub->add_option("--pixel-size", o->pixelSize, "Pixel size in the specimen plane, µm")
+    sub->add_option("--pixel-size", o->pixelSize,
+                    "Pixel size in the specimen plane, µm (whole-slide files are read at it)")
         ->required();
     sub->add_option("--register", o->registration,
                     "none|translation|rigid|similarity|affine|elastic")

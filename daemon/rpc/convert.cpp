@@ -1,8 +1,6 @@
 #include "daemon/rpc/convert.h"
 
 #include <fmt/format.h>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
 
 #include "daemon/rpc/status.h"
 #include "pipeline/core/logging.h"
@@ -60,20 +58,6 @@ grpc::ServerUnaryReactor* runOnPool(grpc::CallbackServerContext* context, WorkPo
                          fmt::format("the daemon's {} backlog is full; retry later", pool.name())));
     }
     return reactor;
-}
-
-Result<std::string> encodePng(const cv::Mat& image) {
-    cv::Mat ordered = image;  // OpenCV's codec wants BGR
-    if (image.channels() == 3) {
-        cv::cvtColor(image, ordered, cv::COLOR_RGB2BGR);
-    } else if (image.channels() == 4) {
-        cv::cvtColor(image, ordered, cv::COLOR_RGBA2BGRA);
-    }
-    std::vector<std::uint8_t> bytes;
-    if (!cv::imencode(".png", ordered, bytes)) {
-        return fail(ErrorCode::Internal, "PNG encoding failed");
-    }
-    return std::string(bytes.begin(), bytes.end());
 }
 
 }  // namespace microvol::daemon

@@ -27,7 +27,4 @@ grpc::ServerUnaryReactor* finishWith(grpc::CallbackServerContext* context,
 grpc::ServerUnaryReactor* runOnPool(grpc::CallbackServerContext* context, WorkPool& pool,
                                     std::function<Status()> work);
 
-// PNG bytes of a pipeline image (gray, RGB or RGBA in R, G, B order).
-Result<std::string> encodePng(const cv::Mat& image);
-
 }  // namespace microvol::daemon

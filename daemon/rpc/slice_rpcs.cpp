@@ -16,6 +16,7 @@
 #include "pipeline/core/limits.h"
 #include "pipeline/io/image.h"
 #include "pipeline/io/image_file.h"
+#include "pipeline/io/section_file.h"
 #include "pipeline/register/register.h"
 #include "pipeline/register/warp.h"
 #include "pipeline/stages/merge.h"
@@ -27,16 +28,17 @@ namespace microvol::daemon {
 
 namespace {
 
-// A pipeline image from file bytes (the pipeline's one decoder: complete files only, limits
-// checked from the header); RGBA drops its alpha. Errors: InvalidArgument, DataLoss,
-// ResourceExhausted, each naming the upload.
-Result<cv::Mat> decodeImage(const std::string& bytes, std::string_view name) {
-    auto image = pipeline::decodeImage(bytes, fmt::format("import '{}'", name));
-    if (!image && image.error().code() == ErrorCode::DataLoss) {
+// A section from an upload's bytes (the pipeline's one decoder: complete files only, limits
+// checked from the header; a whole slide read at `pixelSizeUm`); RGBA drops its alpha. Errors:
+// InvalidArgument, DataLoss, ResourceExhausted, each naming the upload.
+Result<pipeline::SectionImage> decodeUpload(const std::string& bytes, std::string_view name,
+                                            double pixelSizeUm) {
+    auto section = pipeline::decodeSection(bytes, fmt::format("import '{}'", name), pixelSizeUm);
+    if (!section && section.error().code() == ErrorCode::DataLoss) {
         // A client's bytes that do not decode are a bad argument, not lost data.
-        return fail(ErrorCode::InvalidArgument, "{}", image.error().message());
+        return fail(ErrorCode::InvalidArgument, "{}", section.error().message());
     }
-    return image;
+    return section;
 }
 
 // A slice's catalog record and its stored pixels.
@@ -123,7 +125,7 @@ grpc::ServerUnaryReactor* MicrovolService::GetSlice(grpc::CallbackServerContext*
             response->set_format("tiff");
         } else if (request->image() == v1::GetSliceRequest::PROCESSED) {
             auto image = processedImage(parts_.store, *slice);
-            auto png = image ? encodePng(*image) : tl::unexpected(image.error());
+            auto png = image ? pipeline::encodePng(*image) : tl::unexpected(image.error());
             if (!png) {
                 return tl::unexpected(png.error());
             }
@@ -208,11 +210,12 @@ grpc::ServerUnaryReactor* MicrovolService::ImportSlice(grpc::CallbackServerConte
         if (!session) {
             return tl::unexpected(session.error());
         }
-        auto image = decodeImage(request->image(), request->name());
-        if (!image) {
-            return tl::unexpected(image.error());
+        // A whole slide is read at the session's pixel size.
+        auto section = decodeUpload(request->image(), request->name(), session->pixelSizeUm);
+        if (!section) {
+            return tl::unexpected(section.error());
         }
-        auto frame = pipeline::toFrame(*image);
+        auto frame = pipeline::toFrame(section->image);
         if (!frame) {
             return tl::unexpected(frame.error());
         }
@@ -228,6 +231,9 @@ grpc::ServerUnaryReactor* MicrovolService::ImportSlice(grpc::CallbackServerConte
         m.pixelSizeUm = session->pixelSizeUm;
         m.pixelSizeSource = "session";
         m.cameraId = "import:" + request->name();
+        if (!section->origin.empty()) {
+            m.cameraId += " (" + section->origin + ")";
+        }
         m.captureTime = std::chrono::system_clock::now();
         m.bitDepth = frame->significantBits();
         if (auto ok = validate(m); !ok) {
@@ -287,7 +293,7 @@ grpc::ServerUnaryReactor* MicrovolService::PreviewSegmentation(
             return tl::unexpected(processed.error());
         }
         auto preview = pipeline::segmentationPreview(raw, processed->mask, {});
-        auto png = preview ? encodePng(*preview) : tl::unexpected(preview.error());
+        auto png = preview ? pipeline::encodePng(*preview) : tl::unexpected(preview.error());
         if (!png) {
             return tl::unexpected(png.error());
         }
@@ -339,8 +345,8 @@ grpc::ServerUnaryReactor* MicrovolService::MapZones(grpc::CallbackServerContext*
         if (!zoned) {
             return tl::unexpected(zoned.error().withContext("zones"));
         }
-        auto zonedPng = encodePng(*zoned);
-        auto labelsPng = encodePng(labels);
+        auto zonedPng = pipeline::encodePng(*zoned);
+        auto labelsPng = pipeline::encodePng(labels);
         if (!zonedPng || !labelsPng) {
             return fail(ErrorCode::Internal, "zones: PNG encoding failed");
         }
@@ -503,7 +509,7 @@ grpc::ServerUnaryReactor* MicrovolService::BlinkSlices(grpc::CallbackServerConte
             params.opacity = request->opacity();
         }
         auto blink = pipeline::blinkImage(*reference, *moving, *transform, *mode, params);
-        auto png = blink ? encodePng(*blink) : tl::unexpected(blink.error());
+        auto png = blink ? pipeline::encodePng(*blink) : tl::unexpected(blink.error());
         if (!png) {
             return tl::unexpected(png.error());
         }

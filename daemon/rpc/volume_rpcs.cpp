@@ -20,6 +20,7 @@
 #include "pipeline/core/limits.h"
 #include "pipeline/export/mesh.h"
 #include "pipeline/export/ome_tiff.h"
+#include "pipeline/io/image_file.h"
 #include "pipeline/render/classifier_json.h"
 
 namespace microvol::daemon {
@@ -203,7 +204,7 @@ grpc::ServerUnaryReactor* MicrovolService::Render(grpc::CallbackServerContext* c
             if (!image) {
                 return tl::unexpected(image.error().withContext("render"));
             }
-            auto png = encodePng(*image);
+            auto png = pipeline::encodePng(*image);
             if (!png) {
                 return tl::unexpected(png.error().withContext("render"));
             }

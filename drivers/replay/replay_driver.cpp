@@ -15,7 +15,7 @@
 
 #include "pipeline/io/file_list.h"
 #include "pipeline/io/image.h"
-#include "pipeline/io/image_file.h"
+#include "pipeline/io/section_file.h"
 
 namespace microvol::drivers {
 
@@ -132,7 +132,7 @@ Result<std::vector<Source>> listSources(const fs::path& path) {
     }
     std::vector<Source> sources;
     for (const auto& file : *files) {
-        auto pages = pipeline::countPages(file);
+        auto pages = pipeline::countSections(file);
         if (!pages) {
             return tl::unexpected(pages.error().withContext("replay"));
         }
@@ -326,12 +326,13 @@ class ReplayCamera final : public Camera {
   private:
     // Frame `n` of the stream, read from `source`.
     Result<Frame> frameOf(const Source& source, std::uint64_t n) const {
-        auto image = pipeline::readImage(source.file, source.page);
-        if (!image) {
-            return fail(image.error().code() == ErrorCode::NotFound ? ErrorCode::Unavailable
-                                                                    : ErrorCode::DataLoss,
-                        "{}: frame {}: {}", info().uri, n, image.error().message());
+        auto section = pipeline::readSection(source.file, source.page, source.pixelSizeUm);
+        if (!section) {
+            return fail(section.error().code() == ErrorCode::NotFound ? ErrorCode::Unavailable
+                                                                      : ErrorCode::DataLoss,
+                        "{}: frame {}: {}", info().uri, n, section.error().message());
         }
+        const cv::Mat* image = &section->image;
         if (image->size() != size_) {
             return fail(ErrorCode::DataLoss, "{}: frame {} ({}) is {}x{}, the stream is {}x{}",
                         info().uri, n, source.file.filename().string(), image->cols, image->rows,
@@ -344,7 +345,9 @@ class ReplayCamera final : public Camera {
         frame->sequence = n;
         frame->timestamp = std::chrono::system_clock::now();
         frame->thicknessUm = source.thicknessUm;
-        frame->pixelSizeUm = source.pixelSizeUm;
+        // A whole slide was read at the hint's pixel size, or without one at its finest level
+        // that fits, whose pixel size its metadata gives.
+        frame->pixelSizeUm = source.pixelSizeUm > 0 ? source.pixelSizeUm : section->pixelSizeUm;
         return frame;
     }
 
@@ -379,10 +382,12 @@ class ReplayDriver final : public Driver {
         if (!sources) {
             return tl::unexpected(sources.error());
         }
-        auto first = pipeline::readImage(sources->front().file, sources->front().page);
-        if (!first) {
-            return tl::unexpected(first.error().withContext("replay"));
+        auto section = pipeline::readSection(sources->front().file, sources->front().page,
+                                             sources->front().pixelSizeUm);
+        if (!section) {
+            return tl::unexpected(section.error().withContext("replay"));
         }
+        const cv::Mat* first = &section->image;
         CameraInfo info;
         info.uri = "replay:" + std::string(target);
         info.model = "replay";

@@ -19,6 +19,11 @@
 // Sidecar: a "replay.json" in the directory gives per-file section thickness and pixel size,
 // copied into the frames' hints: {"default": {"thickness_um": 5, "pixel_size_um": 0.65},
 // "files": {"s004.png": {"thickness_um": 7}}}.
+//
+// Whole-slide images (whole_slide.h: SVS, NDPI, pyramidal TIFF, ...) play as one frame each, read
+// at the sidecar's pixel_size_um, or without one at the slide's finest level that fits the image
+// limits, whose pixel size (from the slide's metadata) the frame then carries. Like every replayed
+// stream, all of a directory's sections must have the first's size.
 
 #include <memory>
 

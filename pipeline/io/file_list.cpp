@@ -1,6 +1,7 @@
 #include "pipeline/io/file_list.h"
 
 #include <algorithm>
+#include <array>
 #include <cctype>
 
 namespace microvol::pipeline {
@@ -54,7 +55,11 @@ bool isSliceImageFile(const std::filesystem::path& path) {
     std::string ext = path.extension().string();
     std::transform(ext.begin(), ext.end(), ext.begin(),
                    [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-    return ext == ".png" || ext == ".tif" || ext == ".tiff" || ext == ".jpg" || ext == ".jpeg";
+    // Flat images, then the single-file whole-slide formats (a pyramidal TIFF is a .tif).
+    static constexpr std::array<std::string_view, 12> kExtensions{
+        ".png",  ".tif", ".tiff", ".jpg",  ".jpeg", ".svs",
+        ".ndpi", ".scn", ".bif",  ".mrxs", ".vms",  ".vmu"};
+    return std::find(kExtensions.begin(), kExtensions.end(), ext) != kExtensions.end();
 }
 
 Result<std::vector<std::filesystem::path>> expandSliceInputs(

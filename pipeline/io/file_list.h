@@ -13,7 +13,9 @@ namespace microvol::pipeline {
 // Natural ("human") order: digit runs compare by value, so "s9" < "s10"; otherwise byte order.
 bool naturalLess(std::string_view a, std::string_view b);
 
-// True for the extensions microvol reads as slices: .png .tif .tiff .jpg .jpeg (any case).
+// True for the extensions microvol reads as slices (any case): .png .tif .tiff .jpg .jpeg, and
+// the whole-slide formats OpenSlide reads from one named file (whole_slide.h): .svs .ndpi .scn
+// .bif .mrxs .vms .vmu.
 bool isSliceImageFile(const std::filesystem::path& path);
 
 // Expands each input into slice files, in order: a directory contributes its slice image files

@@ -8,6 +8,8 @@
 
 #include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/image.h"
@@ -240,6 +242,20 @@ Status writeImage(const std::filesystem::path& path, const cv::Mat& image,
         return tl::unexpected(error);
     }
     return commitFile(*temp, path);
+}
+
+Result<std::string> encodePng(const cv::Mat& image) {
+    cv::Mat ordered = image;  // OpenCV's codec wants BGR
+    if (image.channels() == 3) {
+        cv::cvtColor(image, ordered, cv::COLOR_RGB2BGR);
+    } else if (image.channels() == 4) {
+        cv::cvtColor(image, ordered, cv::COLOR_RGBA2BGRA);
+    }
+    std::vector<std::uint8_t> bytes;
+    if (!cv::imencode(".png", ordered, bytes)) {
+        return fail(ErrorCode::Internal, "PNG encoding failed");
+    }
+    return std::string(bytes.begin(), bytes.end());
 }
 
 }  // namespace microvol::pipeline

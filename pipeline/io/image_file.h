@@ -44,4 +44,8 @@ Result<int> countPages(const std::filesystem::path& path);
 Status writeImage(const std::filesystem::path& path, const cv::Mat& image,
                   std::string_view description = {});
 
+// PNG bytes of a pipeline image or an RGBA8 render (R, G, B order), in memory (previews,
+// renders and uploads).
+Result<std::string> encodePng(const cv::Mat& image);
+
 }  // namespace microvol::pipeline

@@ -30,13 +30,7 @@ namespace fs = std::filesystem;
 using testing::context;
 using testing::Daemon;
 
-std::string fileBytes(const fs::path& path) {
-    std::ifstream in(path, std::ios::binary);
-    std::ostringstream bytes;
-    bytes << in.rdbuf();
-    return bytes.str();
-}
-
+using testing::fileBytes;
 cv::Mat decode(const std::string& bytes) {
     return cv::imdecode(
         cv::Mat(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data())),

@@ -18,12 +18,14 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "tests/support/scratch.h"
 #include "tests/support/web_daemon.h"
 
 namespace microvol {
 namespace {
 
 using nlohmann::json;
+using testing::fileBytes;
 using testing::WebDaemon;
 
 constexpr const char* kJson = "application/json";
@@ -395,10 +397,6 @@ class WebZarrTest : public WebGatewayTest {
         ASSERT_NE(written->body.find("event: status\ndata: {\"code\":\"OK\""), std::string::npos)
             << written->body;
         url_ = "/zarr" + store_.string();
-    }
-    static std::string fileBytes(const std::filesystem::path& file) {
-        std::ifstream in(file, std::ios::binary);
-        return {std::istreambuf_iterator<char>(in), {}};
     }
     std::filesystem::path store_;
     std::string url_;

@@ -16,12 +16,14 @@
 #include <nlohmann/json.hpp>
 
 #include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "pipeline/export/ome_tiff.h"
 #include "pipeline/io/file_list.h"
 #include "pipeline/io/image.h"
 #include "pipeline/io/image_file.h"
 #include "tests/support/scratch.h"
+#include "tests/support/slides.h"
 #include "tests/support/test_data.h"
 
 namespace microvol {
@@ -472,6 +474,63 @@ TEST_F(CliTest, BuildThenRenderASampleSeries) {
     EXPECT_FALSE(fs::exists(path("x.png")));
     EXPECT_FALSE(fs::exists(path("x.ply")));
     EXPECT_FALSE(fs::exists(path("x.ome.zarr")));
+}
+
+// Purpose: `slide` describes a whole-slide file; whole-slide files (vips pyramids scanned at
+// 0.5 µm/px) go into `build` at its
+// --pixel-size and into `process` at their finest level that fits, and a pixel size finer than
+// the scan is an error naming the slide. Example failure: a slide's pyramid levels taken as a
+// series, or a volume at the scan's resolution whatever --pixel-size says.
+TEST_F(CliTest, BuildAndProcessReadWholeSlides) {
+    if (!testing::haveVips()) {
+        GTEST_SKIP() << "vips (Debian's libvips-tools, installed by scripts/setup.sh) is missing";
+    }
+    const cv::Mat source = testing::slideSource();
+    ASSERT_TRUE(pipeline::writeImage(path("source.png"), source));
+    cv::Mat flipped;
+    cv::flip(source, flipped, 1);
+    ASSERT_TRUE(pipeline::writeImage(path("flipped.png"), flipped));
+    for (const auto& [from, to] : {std::pair{"source.png", "s1.tif"}, {"flipped.png", "s2.tif"}}) {
+        const auto made = testing::makeVipsPyramid(path(from), path(to), 0.5);
+        ASSERT_EQ(made.exitCode, 0) << made.output;
+    }
+    const auto described = runCli("slide " + path("s1.tif"));
+    ASSERT_EQ(described.exitCode, 0) << described.output;
+    const auto info = nlohmann::json::parse(described.output);
+    EXPECT_EQ(info["vendor"], "generic-tiff");
+    EXPECT_EQ(info["pixel_size_um"], nlohmann::json({0.5, 0.5}));
+    EXPECT_EQ(info["levels"].size(), 4u);
+    EXPECT_EQ(info["levels"][1]["pixel_size_um"], nlohmann::json({1.0, 1.0}));
+    EXPECT_EQ(info["finest_pixel_size_um"], 0.5);  // the whole scan fits
+    EXPECT_TRUE(info["objective"].is_null());
+    const auto notSlide = runCli("slide " + path("source.png"));
+    EXPECT_NE(notSlide.exitCode, 0);
+    EXPECT_NE(notSlide.output.find("not a whole-slide image"), std::string::npos)
+        << notSlide.output;
+
+    const std::string slides = " " + path("s1.tif") + " " + path("s2.tif");
+    const auto built = runCli(
+        "build" + slides + " --thickness 5 --pixel-size 1 --register none -o " + path("v.ome.tif"));
+    ASSERT_EQ(built.exitCode, 0) << built.output;
+    const auto summary = nlohmann::json::parse(built.output.substr(built.output.find('{')));
+    EXPECT_EQ(summary["size"], nlohmann::json({1024, 1024, 2}));
+    EXPECT_DOUBLE_EQ(summary["spacing_um"][0].get<double>(), 1.0);
+
+    const auto processed = runCli("process" + slides + " -o " + path("out"));
+    ASSERT_EQ(processed.exitCode, 0) << processed.output;
+    std::ifstream report(path("out/series.json"));
+    const auto series = nlohmann::json::parse(report);
+    EXPECT_EQ(series["slices"][1]["pixel_size_um"], 0.5);
+    auto image = pipeline::readImage(path("out/processed/0001.png"));
+    ASSERT_TRUE(image) << image.error().message();
+    EXPECT_EQ(image->size(), cv::Size(2048, 2048));
+
+    const auto finer =
+        runCli("build" + slides + " --thickness 5 --pixel-size 0.25 -o " + path("fine.ome.tif"));
+    EXPECT_NE(finer.exitCode, 0);
+    EXPECT_NE(finer.output.find("s1.tif: scanned at 0.5 µm/px, it cannot be read at 0.25 µm/px"),
+              std::string::npos)
+        << finer.output;
 }
 
 // Purpose: a long build says how far it is on a terminal — each stage's slices, with the time
