@@ -18,6 +18,8 @@ packages=(
   libsqlite3-dev libyaml-cpp-dev libtiff-dev
   # exports: Blosc (zstd) for OME-Zarr chunks
   libblosc-dev
+  # batch reconstruction: Slurm's commands, and for the cluster test a one-node Slurm with munge
+  slurm-wlm munge
   # whole-slide images (OpenSlide); libvips-tools: vips makes the tests' pyramidal TIFFs as a
   # slide scanner's software would
   libopenslide-dev libvips-tools

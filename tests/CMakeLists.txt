@@ -305,3 +305,17 @@ gtest_discover_tests(microvol_browser_tests PROPERTIES LABELS browser)
 add_test(NAME SystemdUnit.ExposureAtMost3
     COMMAND sh -c "command -v systemd-analyze >/dev/null || { echo 'systemd-analyze is missing'; exit 77; }; systemd-analyze security --offline=true --threshold=30 \"$0\"" "${PROJECT_BINARY_DIR}/microvold.service")
 set_tests_properties(SystemdUnit.ExposureAtMost3 PROPERTIES LABELS unit SKIP_RETURN_CODE 77)
+
+# Batch reconstruction on a real one-node Slurm that the test starts (slurm-wlm, munge; root).
+add_executable(microvol_cluster_tests cluster/slurm_batch_test.cpp)
+target_link_libraries(microvol_cluster_tests PRIVATE
+    microvol_test_support
+    nlohmann_json::nlohmann_json
+    GTest::gtest_main
+)
+target_compile_definitions(microvol_cluster_tests PRIVATE MICROVOL_CLI="$<TARGET_FILE:microvol>")
+target_include_directories(microvol_cluster_tests PRIVATE "${PROJECT_SOURCE_DIR}")
+add_dependencies(microvol_cluster_tests microvol)
+microvol_set_warnings(microvol_cluster_tests)
+# One cluster at a time (it takes the machine's cores).
+gtest_discover_tests(microvol_cluster_tests PROPERTIES LABELS cluster RESOURCE_LOCK slurm)

@@ -1,6 +1,11 @@
 # microvol: the CLI. Offline subcommands link the pipeline; the online ones use the generated
 # gRPC client.
 add_executable(microvol
+    batch_command.cpp
+    batch_plan.cpp
+    batch_tasks.cpp
+    build_command.cpp
+    build_options.cpp
     camera_commands.cpp
     chain_options.cpp
     daemon_client.cpp
@@ -17,6 +22,7 @@ add_executable(microvol
     series_zones.cpp
     slice_commands.cpp
     slide_command.cpp
+    slurm.cpp
     terminal_progress.cpp
     token_command.cpp
     volume_commands.cpp

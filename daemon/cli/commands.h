@@ -19,6 +19,8 @@ struct Command {
     std::function<int()> run;  // owns the parsed option values
 };
 
+Command addBatchCommand(CLI::App& app);
+Command addBatchTaskCommand(CLI::App& app);
 Command addBuildCommand(CLI::App& app);
 Command addCamerasCommand(CLI::App& app);
 Command addCaptureCommand(CLI::App& app);

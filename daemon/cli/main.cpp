@@ -32,6 +32,7 @@ int main(int argc, char** argv) {
         microvol::cli::addExportCommand(app),    microvol::cli::addSliceCommand(app),
         microvol::cli::addPreviewCommand(app),   microvol::cli::addImportCommand(app),
         microvol::cli::addTokenCommand(app),     microvol::cli::addSlideCommand(app),
+        microvol::cli::addBatchCommand(app),     microvol::cli::addBatchTaskCommand(app),
     };
     try {
         app.parse(argc, argv);

@@ -1,250 +1,28 @@
-// microvol build: slices -> 2D chain -> registration -> volume (OME-TIFF).
 // microvol render: volume -> ray-cast image (PNG), with a timing mode (--repeat).
 
 #include <algorithm>
 #include <array>
 #include <memory>
 #include <set>
-#include <sstream>
 #include <string>
-#include <tuple>
 #include <vector>
 
 #include <fmt/core.h>
 #include <nlohmann/json.hpp>
 
-#include "daemon/cli/chain_options.h"
 #include "daemon/cli/commands.h"
 #include "daemon/cli/input_file.h"
 #include "daemon/cli/live_volume.h"
-#include "daemon/cli/registration_options.h"
 #include "daemon/cli/report.h"
-#include "daemon/cli/series_zones.h"
-#include "daemon/cli/terminal_progress.h"
 #include "pipeline/export/ome_tiff.h"
-#include "pipeline/io/atomic_file.h"
-#include "pipeline/io/file_list.h"
 #include "pipeline/io/image_file.h"
-#include "pipeline/io/section_file.h"
-#include "pipeline/register/series_registrar.h"
 #include "pipeline/render/classifier_json.h"
 #include "pipeline/render/fitted_classifier.h"
 #include "pipeline/render/renderer.h"
-#include "pipeline/volume/slice_stack.h"
 
 namespace microvol::cli {
 
 namespace {
-
-struct BuildOptions {
-    std::vector<std::string> inputs;
-    std::string thickness;
-    double pixelSize = 0;
-    std::string registration = "affine";
-    RegistrationRules rules;
-    std::string reference = "middle";
-    ChainOptions chain;
-    bool segment = false;
-    ZoneOptions zones;
-    std::string output;
-    std::string transformsOut;
-};
-
-Result<std::vector<double>> parseThicknesses(const std::string& text, std::size_t count) {
-    std::vector<double> values;
-    std::stringstream in(text);
-    std::string item;
-    while (std::getline(in, item, ',')) {
-        try {
-            std::size_t used = 0;
-            values.push_back(std::stod(item, &used));
-            if (used != item.size()) {
-                throw std::invalid_argument(item);
-            }
-        } catch (const std::exception&) {
-            return fail(ErrorCode::InvalidArgument, "thickness '{}' is not a number", item);
-        }
-    }
-    if (values.size() == 1) {
-        values.assign(count, values.front());
-    }
-    if (values.size() != count) {
-        return fail(ErrorCode::InvalidArgument,
-                    "give one thickness for all slices or one per slice: {} slices, {} thicknesses",
-                    count, values.size());
-    }
-    for (std::size_t k = 0; k < values.size(); ++k) {
-        if (!(values[k] > 0) || values[k] > 1000) {
-            return fail(ErrorCode::InvalidArgument,
-                        "slice {}: thickness must be > 0 µm (and <= 1000), got {}", k, values[k]);
-        }
-    }
-    return values;
-}
-
-Result<pipeline::ReferenceChoice> parseReference(const std::string& text) {
-    if (text == "first") {
-        return pipeline::ReferenceChoice{pipeline::ReferenceChoice::Kind::First, 0};
-    }
-    if (text == "middle") {
-        return pipeline::ReferenceChoice{pipeline::ReferenceChoice::Kind::Middle, 0};
-    }
-    try {
-        return pipeline::ReferenceChoice{pipeline::ReferenceChoice::Kind::Index, std::stoi(text)};
-    } catch (const std::exception&) {
-        return fail(ErrorCode::InvalidArgument,
-                    "reference '{}' must be first, middle or a slice index", text);
-    }
-}
-
-int runBuild(const BuildOptions& o) {
-    constexpr std::string_view kName = "build";
-    std::vector<std::filesystem::path> inputs(o.inputs.begin(), o.inputs.end());
-    auto files = pipeline::expandSliceInputs(inputs);
-    if (!files) {
-        return reportError(kName, files.error());
-    }
-    auto thicknesses = parseThicknesses(o.thickness, files->size());
-    if (!thicknesses) {
-        return reportError(kName, thicknesses.error());
-    }
-    if (!(o.pixelSize > 0) || o.pixelSize > 1000) {
-        return reportError(kName,
-                           Error(ErrorCode::InvalidArgument,
-                                 fmt::format("pixel size must be > 0 µm, got {}", o.pixelSize)));
-    }
-    auto reference = parseReference(o.reference);
-    if (!reference) {
-        return reportError(kName, reference.error());
-    }
-    // On a terminal: each stage's slices done, with the time left at its rate so far.
-    TerminalProgress progress("build");
-    const auto failed = [&](const Error& error) {
-        progress.end();  // the message on a line of its own
-        return reportError(kName, error);
-    };
-    const auto slices = files->size();
-    std::vector<cv::Mat> raw;
-    for (const auto& file : *files) {
-        auto section = pipeline::readSection(file, 0, o.pixelSize);  // a slide at --pixel-size
-        if (!section) {
-            return failed(section.error());
-        }
-        raw.push_back(std::move(section->image));
-        progress.update("reading, slice", raw.size(), slices);
-    }
-    auto chain = resolveChain(o.chain, raw.front());
-    if (!chain) {
-        return failed(chain.error());
-    }
-    if (!o.segment) {
-        chain->params.segment.reset();
-    }
-    // The chain without zones first: registration sees every slice alike, and zones carried
-    // from one slice to the next need the registration (series_zones.h).
-    std::vector<pipeline::PreparedSlice> prepared;
-    std::vector<pipeline::StackSlice> stack;
-    std::vector<cv::Mat> processed;
-    for (std::size_t k = 0; k < raw.size(); ++k) {
-        const int index = static_cast<int>(k);
-        auto half = pipeline::prepareSlice(raw[k], chain->params, index);
-        auto slice = half ? pipeline::finishSlice(*half, chain->params, index)
-                          : Result<pipeline::ProcessedSlice>(tl::unexpected(half.error()));
-        if (!slice) {
-            return failed(slice.error().withContext((*files)[k].string()));
-        }
-        processed.push_back(slice->image);
-        stack.push_back({slice->image, slice->mask, {}, (*thicknesses)[k], {}});
-        prepared.push_back(std::move(*half));
-        progress.update("2D chain, slice", k + 1, slices);
-    }
-    nlohmann::json report;
-    if (o.registration != "none") {
-        pipeline::RegistrationParams params;
-        if (auto ok = pipeline::applyModelName(o.registration, params); !ok) {
-            return failed(ok.error());
-        }
-        applyRegistrationRules(o.rules, params);
-        auto series = pipeline::registerSeries(processed, params, *reference, {},
-                                               progress.stage("registration, slice"));
-        progress.end();  // the review notes below go on lines of their own
-        if (!series) {
-            return failed(series.error());
-        }
-        for (std::size_t k = 0; k < stack.size(); ++k) {
-            stack[k].toReference = series->toReference[k];
-            const auto& pair = series->toPrevious[k];
-            if (k > 0 && pair.needsReview) {
-                fmt::print(stderr,
-                           "microvol build: slice {} -> {}: score {:.3f}, needs review: {}\n", k,
-                           k - 1, pair.score, pair.review);
-            }
-            if (series->toReference[k].needsReview) {
-                fmt::print(stderr, "microvol build: slice {}: {}\n", k,
-                           series->toReference[k].review);
-            }
-            report["slices"].push_back(
-                {{"source", (*files)[k].string()},
-                 {"thickness_um", (*thicknesses)[k]},
-                 {"to_previous", nlohmann::json::parse(pipeline::toJson(pair))},
-                 {"to_reference",
-                  nlohmann::json::parse(pipeline::toJson(series->toReference[k]))}});
-        }
-    }
-    if (o.zones.enabled()) {
-        std::vector<pipeline::Transform2D> toReference;
-        for (const auto& slice : stack) {
-            toReference.push_back(slice.toReference);
-        }
-        auto zones = seriesZones(o.zones, processed, toReference);
-        if (!zones) {
-            return failed(zones.error());
-        }
-        for (std::size_t k = 0; k < stack.size(); ++k) {
-            const int index = static_cast<int>(k);
-            auto zoned =
-                pipeline::finishSlice(prepared[k], chain->params, index, &zones->inputs[k]);
-            if (!zoned) {
-                return failed(zoned.error().withContext((*files)[k].string()));
-            }
-            stack[k].image = zoned->image;
-            stack[k].zones = zones->channels[k];
-            progress.update("zones, slice", k + 1, slices);
-            if (o.registration != "none") {
-                report["slices"][k]["zones_source"] = zones->sources[k];
-            }
-        }
-    }
-    pipeline::StackParams stackParams;
-    auto r = pipeline::referenceIndex(*reference, static_cast<int>(stack.size()));
-    if (!r) {
-        return failed(r.error());
-    }
-    stackParams.canvas = stack[static_cast<std::size_t>(*r)].image.size();
-    stackParams.pixelSizeUm = o.pixelSize;
-    progress.end();
-    auto volume = pipeline::assembleVolume(stack, stackParams);
-    if (!volume) {
-        return failed(volume.error());
-    }
-    if (auto ok = pipeline::writeOmeTiff(o.output, *volume); !ok) {
-        return failed(ok.error());
-    }
-    if (!o.transformsOut.empty()) {
-        if (auto ok = pipeline::writeTextFile(o.transformsOut, report.dump(2)); !ok) {
-            return failed(ok.error());
-        }
-    }
-    fmt::print(
-        "{}\n",
-        nlohmann::json{
-            {"volume", o.output},
-            {"size", {volume->width(), volume->height(), volume->depth()}},
-            {"channels", pipeline::channelNames(*volume)},
-            {"spacing_um", {volume->spacingXUm(), volume->spacingYUm(), volume->meanThicknessUm()}}}
-            .dump());
-    return kExitOk;
-}
 
 struct RenderOptions {
     std::string input;
@@ -483,37 +261,6 @@ int runRender(RenderOptions o, const CLI::App& command) {
 }
 
 }  // namespace
-
-Command addBuildCommand(CLI::App& app) {
-    auto o = std::make_shared<BuildOptions>();
-    CLI::App* sub =
-        app.add_subcommand("build", "Slices -> 2D processing -> registration -> OME-TIFF volume");
-    sub->add_option("INPUTS", o->inputs, "Slice images in stack order, or directories of them")
-        ->required();
-    sub->add_option("--thickness", o->thickness,
-                    "Section thickness in µm: one value, or one per slice separated by commas")
-        ->required();
-    sub->add_option("--pixel-size", o->pixelSize,
-                    "Pixel size in the specimen plane, µm (whole-slide files are read at it)")
-        ->required();
-    sub->add_option("--register", o->registration,
-                    "none|translation|rigid|similarity|affine|elastic")
-        ->capture_default_str();
-    addRegistrationRules(*sub, o->rules);
-    sub->add_option("--reference", o->reference, "Reference slice: first, middle or an index")
-        ->capture_default_str();
-    addChainOptions(*sub, o->chain);
-    sub->add_flag("--segment", o->segment,
-                  "Segment nuclei, merge them into the slices and keep them as the volume's "
-                  "nuclei channel");
-    addZoneOptions(*sub, o->zones);
-    sub->add_option("-o,--output", o->output,
-                    "Volume file (.ome.tif): density, and the nuclei and zones channels with "
-                    "--segment and --outlines")
-        ->required();
-    sub->add_option("--transforms-out", o->transformsOut, "Write every slice's transforms as JSON");
-    return Command{sub, [o] { return runBuild(*o); }};
-}
 
 Command addRenderCommand(CLI::App& app) {
     auto o = std::make_shared<RenderOptions>();

@@ -428,6 +428,21 @@ bool isOmeZarrStore(const fs::path& path) {
 
 Status writeOmeZarr(const fs::path& path, const Volume& volume, OmeZarrOptions options,
                     const StepProgress& progress) {
+    const ZarrVolumeShape shape{volume.width(),         volume.height(),     volume.bits(),
+                                volume.spacingXUm(),    volume.spacingYUm(), volume.depth(),
+                                labelChannelsOf(volume)};
+    return writeOmeZarr(
+        path, shape,
+        [&](int z) -> Result<ZarrSection> {
+            return ZarrSection{volume.slice(z), volume.thicknessesUm()[static_cast<std::size_t>(z)],
+                               labelPlanesOf(volume, z)};
+        },
+        options, progress);
+}
+
+Status writeOmeZarr(const fs::path& path, const ZarrVolumeShape& shape,
+                    const std::function<Result<ZarrSection>(int z)>& slice, OmeZarrOptions options,
+                    const StepProgress& progress) {
     std::error_code ec;
     // Replacing removes the old store: only ever one, never whatever else the path names.
     if (fs::exists(fs::symlink_status(path, ec)) && !isOmeZarrStore(path)) {
@@ -442,23 +457,26 @@ Status writeOmeZarr(const fs::path& path, const Volume& volume, OmeZarrOptions o
     // The writer creates its store itself: a fresh name inside the new, private directory.
     const fs::path temp = *tempDir / "store";
     const auto discard = [&] { fs::remove_all(*tempDir, ec); };
-    auto writer = OmeZarrWriter::create(temp, volume.width(), volume.height(), volume.bits(),
-                                        volume.spacingXUm(), volume.spacingYUm(),
-                                        path.filename().string(), options, labelChannelsOf(volume));
+    auto writer =
+        OmeZarrWriter::create(temp, shape.width, shape.height, shape.bits, shape.spacingXUm,
+                              shape.spacingYUm, path.filename().string(), options, shape.labels);
     if (!writer) {
         discard();
         return tl::unexpected(writer.error());
     }
-    for (int z = 0; z < volume.depth(); ++z) {
-        if (auto ok =
-                writer->append(volume.slice(z), volume.thicknessesUm()[static_cast<std::size_t>(z)],
-                               labelPlanesOf(volume, z));
+    for (int z = 0; z < shape.depth; ++z) {
+        auto section = slice(z);
+        if (!section) {
+            discard();
+            return tl::unexpected(section.error());
+        }
+        if (auto ok = writer->append(section->density, section->thicknessUm, section->labels);
             !ok) {
             discard();
             return ok;
         }
         if (progress) {
-            progress(z + 1, volume.depth());
+            progress(z + 1, shape.depth);
         }
     }
     // A directory cannot be renamed over another: the old store goes first.

@@ -115,4 +115,25 @@ bool isOmeZarrStore(const std::filesystem::path& path);
 Status writeOmeZarr(const std::filesystem::path& path, const Volume& volume,
                     OmeZarrOptions options = {}, const StepProgress& progress = {});
 
+// The same for a volume made one slice at a time, never held whole: `slice(z)` gives section z
+// (z = 0 .. depth − 1, in order). The store is the one writeOmeZarr(Volume) writes for a volume
+// of these slices, byte for byte.
+struct ZarrVolumeShape {
+    int width = 0;
+    int height = 0;
+    int bits = 8;  // 8 or 16
+    double spacingXUm = 1;
+    double spacingYUm = 1;
+    int depth = 0;
+    std::vector<LabelChannel> labels;  // the label channels every slice gives planes of
+};
+struct ZarrSection {
+    cv::Mat density;  // CV_8UC1 or CV_16UC1 of the shape's size and bits
+    double thicknessUm = 0;
+    LabelPlanes labels;
+};
+Status writeOmeZarr(const std::filesystem::path& path, const ZarrVolumeShape& shape,
+                    const std::function<Result<ZarrSection>(int z)>& slice,
+                    OmeZarrOptions options = {}, const StepProgress& progress = {});
+
 }  // namespace microvol::pipeline

@@ -94,9 +94,7 @@ Result<SeriesRegistrar::Added> SeriesRegistrar::append(
                 continue;
             }
             const cv::Mat& reference = recent_[recent_.size() - static_cast<std::size_t>(k)];
-            RegistrationParams pairwise = params_.registration;
-            pairwise.elastic = false;  // fields are made after the solve, from its relations
-            auto t = registerSlices(reference, image, pairwise);
+            auto t = registerSlices(reference, image, pairwiseRegistration(params_.registration));
             if (!t) {
                 return tl::unexpected(
                     t.error().withContext(fmt::format("slice {} -> {}", n, n - k)));
@@ -167,26 +165,54 @@ Status SeriesRegistrar::place(std::size_t first) {
     return {};
 }
 
+RegistrationParams pairwiseRegistration(const RegistrationParams& params) {
+    RegistrationParams pairwise = params;
+    pairwise.elastic = false;  // fields are made after the solve, from its relations
+    return pairwise;
+}
+
 Result<SeriesRegistration> registerSeries(const std::vector<cv::Mat>& slices,
                                           const RegistrationParams& params,
                                           const ReferenceChoice& reference,
                                           const StackAlignmentParams& stack,
                                           const StepProgress& progress) {
-    if (slices.empty()) {
+    return registerSeries(
+        static_cast<int>(slices.size()),
+        [&](int i) -> Result<cv::Mat> { return slices[static_cast<std::size_t>(i)]; },
+        [](int) -> Result<std::vector<std::optional<Transform2D>>> {
+            return std::vector<std::optional<Transform2D>>{};
+        },
+        params, reference, stack, progress);
+}
+
+Result<SeriesRegistration> registerSeries(int count, const SliceSource& slice,
+                                          const KnownLinks& known, const RegistrationParams& params,
+                                          const ReferenceChoice& reference,
+                                          const StackAlignmentParams& stack,
+                                          const StepProgress& progress) {
+    if (count < 1) {
         return fail(ErrorCode::InvalidArgument, "registration: the series has no slices");
     }
     const SeriesRegistrarParams registrarParams{true, params, stack};
     if (auto ok = validate(registrarParams); !ok) {
         return tl::unexpected(ok.error());
     }
-    auto r = referenceIndex(reference, static_cast<int>(slices.size()));
+    auto r = referenceIndex(reference, count);
     if (!r) {
         return tl::unexpected(r.error());
     }
     SeriesRegistrar registrar(registrarParams);
     SeriesRegistration out;
-    for (const auto& slice : slices) {
-        auto added = registrar.add(slice);
+    for (int i = 0; i < count; ++i) {
+        auto image = slice(i);
+        if (!image) {
+            return tl::unexpected(image.error());
+        }
+        auto links = known(i);
+        if (!links) {
+            return tl::unexpected(links.error());
+        }
+        auto added = registrar.add(*image, std::nullopt, *links);
         if (!added) {
             return tl::unexpected(added.error());
         }
@@ -201,7 +227,7 @@ Result<SeriesRegistration> registerSeries(const std::vector<cv::Mat>& slices,
         out.toPrevious.push_back(std::move(toPrevious));
         out.links.insert(out.links.end(), added->links.begin(), added->links.end());
         if (progress) {
-            progress(static_cast<int>(out.toPrevious.size()), static_cast<int>(slices.size()));
+            progress(i + 1, count);
         }
     }
     const auto& toFirst = registrar.toFirst();

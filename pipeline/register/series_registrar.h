@@ -25,6 +25,7 @@
 // refines moves < 0.25 px.
 
 #include <deque>
+#include <functional>
 #include <optional>
 #include <vector>
 
@@ -113,5 +114,23 @@ Result<SeriesRegistration> registerSeries(const std::vector<cv::Mat>& slices,
                                           const ReferenceChoice& reference,
                                           const StackAlignmentParams& stack = {},
                                           const StepProgress& progress = {});
+
+// The same over `count` slices read one at a time (`slice(i)`, in order), with registrations
+// made before (`known(i)`: SeriesRegistrar::add's `known` for slice i, e.g. by separate jobs of
+// a batch, each with pairwiseRegistration()): only the registrar's window of images is held, and
+// the result is registerSeries' for the same images, bit for bit.
+using SliceSource = std::function<Result<cv::Mat>(int index)>;
+using KnownLinks = std::function<Result<std::vector<std::optional<Transform2D>>>(int index)>;
+Result<SeriesRegistration> registerSeries(int count, const SliceSource& slice,
+                                          const KnownLinks& known, const RegistrationParams& params,
+                                          const ReferenceChoice& reference,
+                                          const StackAlignmentParams& stack = {},
+                                          const StepProgress& progress = {});
+
+// The parameters SeriesRegistrar registers each pair of neighbours with (`params` without its
+// elastic refinement: fields are made after the solve). A registration of slice i to slice i − k
+// by registerSlices(slice i − k, slice i, pairwiseRegistration(params)), for k = 1 up to
+// stack.neighbours (and i − k ≥ 0), is what add() would make.
+RegistrationParams pairwiseRegistration(const RegistrationParams& params);
 
 }  // namespace microvol::pipeline

@@ -50,31 +50,46 @@ Result<Volume> assembleVolume(const std::vector<StackSlice>& slices, const Stack
         }
     }
     for (std::size_t k = 0; k < slices.size(); ++k) {
-        const auto& s = slices[k];
         const int z = static_cast<int>(k);
-        auto warped =
-            warpToReference(s.image, s.toReference, params.canvas, {params.interpolation, -1.0});
-        if (!warped) {
-            return tl::unexpected(warped.error().withContext(fmt::format("slice {}", k)));
+        auto placed = placeOnCanvas(slices[k], params);
+        if (!placed) {
+            return tl::unexpected(placed.error().withContext(fmt::format("slice {}", k)));
         }
-        grayOf(*warped).copyTo(volume->slice(z));
+        grayOf(placed->image).copyTo(volume->slice(z));
         if (colour) {
-            warped->copyTo(volume->colourSlice(z));
+            placed->image.copyTo(volume->colourSlice(z));
         }
         for (const LabelChannel channel : kLabelChannels) {
-            const cv::Mat& labels = labelsOf(s, channel);
-            if (labels.empty()) {
-                continue;
+            const cv::Mat& labels =
+                channel == LabelChannel::Nuclei ? placed->nuclei : placed->zones;
+            if (!labels.empty()) {
+                labels.copyTo(volume->labelSlice(z, channel));
             }
-            auto warpedLabels = warpToReference(labels, s.toReference, params.canvas,
-                                                {Interpolation::Nearest, 0.0});
-            if (!warpedLabels) {
-                return tl::unexpected(warpedLabels.error().withContext(fmt::format("slice {}", k)));
-            }
-            warpedLabels->copyTo(volume->labelSlice(z, channel));
         }
     }
     return volume;
+}
+
+Result<PlacedPlanes> placeOnCanvas(const StackSlice& slice, const StackParams& params) {
+    auto warped = warpToReference(slice.image, slice.toReference, params.canvas,
+                                  {params.interpolation, -1.0});
+    if (!warped) {
+        return tl::unexpected(warped.error());
+    }
+    PlacedPlanes placed{std::move(*warped), {}, {}};
+    for (auto [labels, out] :
+         {std::pair{&slice.nuclei, &placed.nuclei}, {&slice.zones, &placed.zones}}) {
+        if (labels->empty()) {
+            continue;
+        }
+        auto warpedLabels = warpToReference(*labels, slice.toReference, params.canvas,
+                                            {Interpolation::Nearest, 0.0});
+        if (!warpedLabels) {
+            return tl::unexpected(warpedLabels.error());
+        }
+        *out = std::move(*warpedLabels);
+    }
+    return placed;
 }
 
 }  // namespace microvol::pipeline

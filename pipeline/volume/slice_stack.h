@@ -34,4 +34,14 @@ struct StackParams {
 // All slices must share one pixel format. Errors name the slice.
 Result<Volume> assembleVolume(const std::vector<StackSlice>& slices, const StackParams& params);
 
+// One slice as assembleVolume places it on the canvas: its image warped (uncovered canvas white),
+// and its label planes by nearest neighbour (empty where the slice has none). For stacking a
+// series one slice at a time (a batch writing its volume to OME-Zarr) with the same voxels.
+struct PlacedPlanes {
+    cv::Mat image;  // the slice's format; the density is grayOf(image) (image.h)
+    cv::Mat nuclei;
+    cv::Mat zones;
+};
+Result<PlacedPlanes> placeOnCanvas(const StackSlice& slice, const StackParams& params);
+
 }  // namespace microvol::pipeline

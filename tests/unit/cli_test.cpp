@@ -22,6 +22,7 @@
 #include "pipeline/io/file_list.h"
 #include "pipeline/io/image.h"
 #include "pipeline/io/image_file.h"
+#include "tests/support/file_tree.h"
 #include "tests/support/scratch.h"
 #include "tests/support/slides.h"
 #include "tests/support/test_data.h"
@@ -531,6 +532,62 @@ TEST_F(CliTest, BuildAndProcessReadWholeSlides) {
     EXPECT_NE(finer.output.find("s1.tif: scanned at 0.5 µm/px, it cannot be read at 0.25 µm/px"),
               std::string::npos)
         << finer.output;
+}
+
+// Purpose: `batch` runs build as tasks (here, without a cluster) into the OME-Zarr store that
+// `build -o` writes, byte for byte; a task that failed (a truncated section) is the only one a
+// rerun of the same command does again. Example failure: a batch whose slices are registered
+// or stacked differently from build, or a rerun that redoes finished tasks.
+TEST_F(CliTest, ABatchWritesTheBuildsStoreAndARerunRedoesOnlyWhatFailed) {
+    const auto sample = *pipeline::expandSliceInputs({testing::sampleSeriesDir()});
+    const fs::path series = path("series");
+    fs::create_directories(series);
+    for (std::size_t k = 0; k < 6; ++k) {
+        fs::copy_file(sample[k], series / sample[k].filename());
+    }
+    for (const char* dir : {"b", "t"}) {
+        fs::create_directories(path(dir));
+    }
+    const std::string args =
+        " " + series.string() + " --thickness 50,40,50,60,50,50 --pixel-size 4 --segment";
+    const auto built = runCli("build" + args + " -o " + path("b/vol.ome.zarr"));
+    ASSERT_EQ(built.exitCode, 0) << built.output;
+
+    const fs::path victim = series / sample[2].filename();
+    const std::string whole = testing::fileBytes(victim);
+    std::ofstream(victim, std::ios::binary | std::ios::trunc) << whole.substr(0, whole.size() / 2);
+    const std::string batch =
+        "batch" + args + " -o " + path("t/vol.ome.zarr") + " --work " + path("w");
+    const auto failed = runCli(batch);
+    EXPECT_NE(failed.exitCode, 0);
+    EXPECT_NE(failed.output.find(victim.filename().string()), std::string::npos) << failed.output;
+    for (int k = 0; k < 6; ++k) {
+        EXPECT_EQ(fs::exists(fmt::format("{}/slices/{:04}.tif", path("w"), k)), k != 2) << k;
+    }
+    const auto finished = fs::last_write_time(path("w") + "/slices/0000.tif");
+
+    std::ofstream(victim, std::ios::binary | std::ios::trunc) << whole;
+    const auto rerun = runCli(batch);
+    ASSERT_EQ(rerun.exitCode, 0) << rerun.output;
+    const auto report = nlohmann::json::parse(rerun.output);
+    EXPECT_EQ(report["tasks_to_run"], nlohmann::json({{"chain", 1}, {"pairs", 5}, {"stack", 1}}));
+    EXPECT_EQ(fs::last_write_time(path("w") + "/slices/0000.tif"), finished);
+    EXPECT_TRUE(testing::sameTree(path("b/vol.ome.zarr"), path("t/vol.ome.zarr")));
+    const auto again = runCli(batch);
+    ASSERT_EQ(again.exitCode, 0) << again.output;
+    EXPECT_EQ(nlohmann::json::parse(again.output)["tasks_to_run"],
+              nlohmann::json({{"chain", 0}, {"pairs", 0}, {"stack", 0}}));
+
+    const auto other = runCli("batch" + args + " --median 5 -o " + path("t/vol.ome.zarr") +
+                              " --work " + path("w"));
+    EXPECT_NE(other.exitCode, 0);
+    EXPECT_NE(other.output.find("holds the plan of a batch with other arguments"),
+              std::string::npos)
+        << other.output;
+    const auto tiff = runCli("batch" + args + " -o " + path("v.ome.tif") + " --work " + path("w2"));
+    EXPECT_NE(tiff.exitCode, 0);
+    EXPECT_NE(tiff.output.find("a batch writes an OME-Zarr store"), std::string::npos)
+        << tiff.output;
 }
 
 // Purpose: a long build says how far it is on a terminal — each stage's slices, with the time

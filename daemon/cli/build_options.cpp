@@ -1,0 +1,111 @@
+#include "daemon/cli/build_options.h"
+
+#include <sstream>
+
+#include <fmt/core.h>
+
+#include "pipeline/register/series_registrar.h"
+
+namespace microvol::cli {
+
+Result<std::vector<double>> parseThicknesses(const std::string& text, std::size_t count) {
+    std::vector<double> values;
+    std::stringstream in(text);
+    std::string item;
+    while (std::getline(in, item, ',')) {
+        try {
+            std::size_t used = 0;
+            values.push_back(std::stod(item, &used));
+            if (used != item.size()) {
+                throw std::invalid_argument(item);
+            }
+        } catch (const std::exception&) {
+            return fail(ErrorCode::InvalidArgument, "thickness '{}' is not a number", item);
+        }
+    }
+    if (values.size() == 1) {
+        values.assign(count, values.front());
+    }
+    if (values.size() != count) {
+        return fail(ErrorCode::InvalidArgument,
+                    "give one thickness for all slices or one per slice: {} slices, {} thicknesses",
+                    count, values.size());
+    }
+    for (std::size_t k = 0; k < values.size(); ++k) {
+        if (!(values[k] > 0) || values[k] > 1000) {
+            return fail(ErrorCode::InvalidArgument,
+                        "slice {}: thickness must be > 0 µm (and <= 1000), got {}", k, values[k]);
+        }
+    }
+    return values;
+}
+
+Result<pipeline::ReferenceChoice> parseReference(const std::string& text) {
+    if (text == "first") {
+        return pipeline::ReferenceChoice{pipeline::ReferenceChoice::Kind::First, 0};
+    }
+    if (text == "middle") {
+        return pipeline::ReferenceChoice{pipeline::ReferenceChoice::Kind::Middle, 0};
+    }
+    try {
+        return pipeline::ReferenceChoice{pipeline::ReferenceChoice::Kind::Index, std::stoi(text)};
+    } catch (const std::exception&) {
+        return fail(ErrorCode::InvalidArgument,
+                    "reference '{}' must be first, middle or a slice index", text);
+    }
+}
+
+Status checkPixelSize(double um) {
+    if (!(um > 0) || um > 1000) {
+        return fail(ErrorCode::InvalidArgument, "pixel size must be > 0 µm, got {}", um);
+    }
+    return {};
+}
+
+Result<ResolvedChain> buildChain(const BuildOptions& options, const cv::Mat& first) {
+    auto chain = resolveChain(options.chain, first);
+    if (chain && !options.segment) {
+        chain->params.segment.reset();
+    }
+    return chain;
+}
+
+Result<pipeline::RegistrationParams> buildRegistration(const BuildOptions& options) {
+    pipeline::RegistrationParams params;
+    if (auto ok = pipeline::applyModelName(options.registration, params); !ok) {
+        return tl::unexpected(ok.error());
+    }
+    applyRegistrationRules(options.rules, params);
+    return params;
+}
+
+bool writesOmeZarr(const std::string& output) {
+    std::string name = output;
+    while (!name.empty() && name.back() == '/') {
+        name.pop_back();
+    }
+    return name.size() >= 5 && name.compare(name.size() - 5, 5, ".zarr") == 0;
+}
+
+void addBuildOptions(CLI::App& sub, BuildOptions& o) {
+    sub.add_option("INPUTS", o.inputs, "Slice images in stack order, or directories of them")
+        ->required();
+    sub.add_option("--thickness", o.thickness,
+                   "Section thickness in µm: one value, or one per slice separated by commas")
+        ->required();
+    sub.add_option("--pixel-size", o.pixelSize,
+                   "Pixel size in the specimen plane, µm (whole-slide files are read at it)")
+        ->required();
+    sub.add_option("--register", o.registration, "none|translation|rigid|similarity|affine|elastic")
+        ->capture_default_str();
+    addRegistrationRules(sub, o.rules);
+    sub.add_option("--reference", o.reference, "Reference slice: first, middle or an index")
+        ->capture_default_str();
+    addChainOptions(sub, o.chain);
+    sub.add_flag("--segment", o.segment,
+                 "Segment nuclei, merge them into the slices and keep them as the volume's "
+                 "nuclei channel");
+    addZoneOptions(sub, o.zones);
+}
+
+}  // namespace microvol::cli

@@ -1,0 +1,57 @@
+#pragma once
+
+// The options of `microvol build`, shared with `microvol batch`, which runs the same build as
+// jobs: one definition, one set of defaults, and one resolution of them into the pipeline's
+// parameters, so that a batch makes the volume `build` makes.
+
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <opencv2/core.hpp>
+
+#include "daemon/cli/chain_options.h"
+#include "daemon/cli/registration_options.h"
+#include "daemon/cli/series_zones.h"
+#include "pipeline/core/error.h"
+#include "pipeline/register/register.h"
+#include "pipeline/register/stack_alignment.h"
+
+namespace microvol::cli {
+
+struct BuildOptions {
+    std::vector<std::string> inputs;
+    std::string thickness;
+    double pixelSize = 0;
+    std::string registration = "affine";
+    RegistrationRules rules;
+    std::string reference = "middle";
+    ChainOptions chain;
+    bool segment = false;
+    ZoneOptions zones;
+    std::string output;
+    std::string transformsOut;
+};
+
+// Registers the inputs and every option of the build itself: thickness, pixel size,
+// registration, reference, the 2D chain, --segment and the zones (not -o or --transforms-out,
+// which each command words for itself).
+void addBuildOptions(CLI::App& command, BuildOptions& options);
+
+// One thickness for all `count` slices or one per slice ("5" or "5,5,7"), each in (0, 1000] µm.
+Result<std::vector<double>> parseThicknesses(const std::string& text, std::size_t count);
+// "first", "middle" or a slice index.
+Result<pipeline::ReferenceChoice> parseReference(const std::string& text);
+// The pixel size in (0, 1000] µm.
+Status checkPixelSize(double um);
+
+// The series' 2D chain: the options' parameters with the threshold given, or Otsu's suggestion
+// on `first` (the first slice as read); nuclei merged only with --segment.
+Result<ResolvedChain> buildChain(const BuildOptions& options, const cv::Mat& first);
+// The registration's model and rules (for a registration other than "none").
+Result<pipeline::RegistrationParams> buildRegistration(const BuildOptions& options);
+
+// Whether -o names an OME-Zarr store (.zarr) rather than an OME-TIFF file.
+bool writesOmeZarr(const std::string& output);
+
+}  // namespace microvol::cli

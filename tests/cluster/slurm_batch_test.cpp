@@ -1,0 +1,73 @@
+// `microvol batch --slurm` on a real one-node Slurm (slurm-wlm, munge) started by the test:
+// the chain, pairs and stack jobs write the OME-Zarr store that the single-process `microvol
+// build` writes, byte for byte; with one task made to fail (its section truncated), the run
+// reports it and the jobs after it, and the same command run again submits only what is
+// missing and completes.
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "pipeline/io/file_list.h"
+#include "tests/support/file_tree.h"
+#include "tests/support/scratch.h"
+#include "tests/support/slurm_cluster.h"
+#include "tests/support/test_data.h"
+
+namespace microvol {
+namespace {
+
+namespace fs = std::filesystem;
+
+TEST(SlurmBatchTest, TheJobsWriteTheBuildsStoreAndARerunRedoesTheFailedTask) {
+    testing::SlurmCluster cluster;
+    if (!cluster.skipReason().empty()) {
+        GTEST_SKIP() << "no Slurm here: " << cluster.skipReason();
+    }
+    ASSERT_TRUE(cluster.ready()) << "the one-node cluster did not become idle:\n" << cluster.logs();
+    testing::ScratchDir dir("mv-cluster");
+    const auto sample = *pipeline::expandSliceInputs({testing::sampleSeriesDir()});
+    const fs::path series = dir.path() / "series";
+    fs::create_directories(series);
+    for (std::size_t k = 0; k < 6; ++k) {
+        fs::copy_file(sample[k], series / sample[k].filename());
+    }
+    for (const char* sub : {"b", "t"}) {
+        fs::create_directories(dir.path() / sub);
+    }
+    const std::string cli = std::string(MICROVOL_CLI);
+    const std::string args = " " + series.string() + " --thickness 50 --pixel-size 4 --segment";
+    const auto built = testing::runCommand(cli + " build" + args + " -o " + dir / "b/vol.ome.zarr");
+    ASSERT_EQ(built.exitCode, 0) << built.output;
+
+    const fs::path victim = series / sample[2].filename();
+    const std::string whole = testing::fileBytes(victim);
+    std::ofstream(victim, std::ios::binary | std::ios::trunc) << whole.substr(0, whole.size() / 2);
+    const std::string batch = cluster.prefix() + cli + " batch" + args + " -o " +
+                              dir / "t/vol.ome.zarr" + " --work " + dir / "w" + " --slurm";
+    const auto failed = testing::runCommand(batch);
+    EXPECT_NE(failed.exitCode, 0);
+    EXPECT_NE(failed.output.find("chain task 2 failed: microvol batch-task: chain task 2:"),
+              std::string::npos)
+        << failed.output;
+    EXPECT_NE(failed.output.find("stack task 0 did not run"), std::string::npos) << failed.output;
+    EXPECT_TRUE(fs::exists(dir.path() / "w/slices/0005.tif"));  // the other chain tasks ran
+    EXPECT_FALSE(fs::exists(dir.path() / "w/slices/0002.tif"));
+
+    std::ofstream(victim, std::ios::binary | std::ios::trunc) << whole;
+    const auto rerun = testing::runCommand(batch);
+    ASSERT_EQ(rerun.exitCode, 0) << rerun.output << cluster.logs();
+    const auto report = nlohmann::json::parse(rerun.output);
+    EXPECT_EQ(report["tasks_to_run"], nlohmann::json({{"chain", 1}, {"pairs", 5}, {"stack", 1}}));
+    EXPECT_EQ(report["jobs"]["chain"].size(), 1u);
+    // Written by Slurm: the task's output, ending with what it cost.
+    const std::string log = testing::fileBytes(dir.path() / "w/logs/chain-2.log");
+    EXPECT_NE(log.find(R"({"index":2,"peak_rss_mb":)"), std::string::npos) << log;
+    EXPECT_TRUE(testing::sameTree(dir.path() / "b/vol.ome.zarr", dir.path() / "t/vol.ome.zarr"));
+}
+
+}  // namespace
+}  // namespace microvol
