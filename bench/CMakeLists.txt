@@ -53,3 +53,16 @@ target_link_libraries(microvol_bench_live PRIVATE
     benchmark::benchmark
 )
 microvol_set_warnings(microvol_bench_live)
+
+# Batch reconstruction against the single-process build, here and on a one-node Slurm the
+# benchmark starts (batch_bench.cpp; root).
+add_executable(microvol_bench_batch batch_bench.cpp)
+target_link_libraries(microvol_bench_batch PRIVATE
+    microvol_test_support
+    nlohmann_json::nlohmann_json
+    benchmark::benchmark
+)
+target_include_directories(microvol_bench_batch PRIVATE "${PROJECT_SOURCE_DIR}")
+target_compile_definitions(microvol_bench_batch PRIVATE MICROVOL_CLI="$<TARGET_FILE:microvol>")
+add_dependencies(microvol_bench_batch microvol)
+microvol_set_warnings(microvol_bench_batch)

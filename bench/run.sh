@@ -9,7 +9,7 @@ results=${RESULTS:-bench/results}
 mkdir -p "$results"
 
 cmake --build "$build_dir" -j "$(nproc)" --target microvol_bench_stages microvol_bench_registration \
-  microvol_bench_render microvol_bench_daemon microvol_bench_export microvol_bench_live microvol-synth \
+  microvol_bench_render microvol_bench_daemon microvol_bench_export microvol_bench_live microvol_bench_batch microvol-synth \
   microvol-synth-volume >/dev/null
 
 # Identical inputs for both sides: the synthetic sections the C++ benchmark generates (seed 1).
@@ -237,4 +237,24 @@ mesh = runs.get("BM_SurfaceMesh/640/480")
 if mesh:
     print()
     print(f"Surface mesh of the 640x480x44 volume at gray 200: {mesh['real_time']:.0f} ms, {mesh['Mtriangles']:.2f} M triangles.")
+PY
+
+# Batch reconstruction against the single-process build: here, and on a one-node Slurm the
+# benchmark starts (root; skipped otherwise). Minutes: it generates 8 sections of 8192².
+"$build_dir/bench/microvol_bench_batch" --benchmark_out="$results/batch.json" \
+  --benchmark_out_format=json >/dev/null 2>&1
+/usr/bin/python3 - "$results/batch.json" <<'PY'
+import json, sys
+runs = {b["name"].split("/iterations")[0]: b for b in json.load(open(sys.argv[1]))["benchmarks"]}
+print()
+print("| series | build | batch here | batch on Slurm | build peak | batch here peak | Slurm tasks' peak: chain / pairs / stack |")
+print("|---|---:|---:|---:|---:|---:|---:|")
+for sections, side in ((12, 2048), (48, 2048), (8, 8192)):
+    key = f"sections:{sections}/side:{side}"
+    build, here = runs[f"BM_Build/{key}"], runs[f"BM_BatchHere/{key}"]
+    slurm = runs.get(f"BM_BatchSlurm/{key}")
+    ratio = lambda b: f"{b['real_time']:.1f} s ({b['real_time'] / build['real_time']:.1f}x)"
+    tasks = " / ".join(f"{slurm[k + '_task_rss_mb']:.0f}" for k in ("chain", "pairs", "stack")) + " MB" if slurm and "chain_task_rss_mb" in slurm else "skipped"
+    print(f"| {sections} x {side}² | {build['real_time']:.1f} s | {ratio(here)} | {ratio(slurm) if slurm and 'chain_task_rss_mb' in slurm else 'skipped'} "
+          f"| {build['peak_rss_mb']:.0f} MB | {here['peak_rss_mb']:.0f} MB | {tasks} |")
 PY

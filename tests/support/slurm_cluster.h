@@ -110,9 +110,10 @@ class SlurmCluster {
                fileBytes(dir_ / "slurmctld.out") + fileBytes(dir_ / "slurmd.out");
     }
 
-  private:
+    // The configuration file: SLURM_CONF for commands (and their jobs) on this cluster.
     std::string conf() const { return (dir_ / "slurm.conf").string(); }
 
+  private:
     void writeKey() {
         std::random_device random;
         std::string key(1024, '\0');

@@ -1,0 +1,187 @@
+// Batch reconstruction against the single-process build (bench/README.md "Batch"): a synthetic
+// series of RGB sections (tests/tools/synthetic_section.h, one seed per section) through
+// `microvol build -o .ome.zarr`, `microvol batch` here, and `microvol batch --slurm` on a
+// one-node Slurm started for the run (tests/support/slurm_cluster.h; root only, else skipped).
+// Counters: sections per second of wall time, the peak resident memory of the build process
+// and of the local batch process, and the largest of each kind of Slurm task (from the line
+// each task prints into its log) — bounded by a section, not by the series.
+//   Args: sections, side (px).
+
+#include <fcntl.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <benchmark/benchmark.h>
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "pipeline/io/image_file.h"
+#include "tests/support/scratch.h"
+#include "tests/support/slurm_cluster.h"
+#include "tests/tools/synthetic_section.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using microvol::testing::fileBytes;
+
+// The series, made once per size under the temporary directory and kept between runs.
+fs::path series(int sections, int side) {
+    const fs::path dir =
+        fs::temp_directory_path() / fmt::format("microvol-bench-batch-{}x{}", sections, side);
+    for (int k = 0; k < sections; ++k) {
+        const fs::path file = dir / fmt::format("s{:04}.tif", k);
+        if (fs::exists(file)) {
+            continue;
+        }
+        fs::create_directories(dir);
+        microvol::testing::SyntheticOptions options;
+        options.width = options.height = side;
+        options.format = microvol::PixelFormat::RGB8;
+        options.seed = static_cast<std::uint64_t>(k) + 1;
+        options.nucleusCount = side * side / 3000;
+        (void)microvol::pipeline::writeImage(
+            file, microvol::testing::makeSyntheticSection(options).image);
+    }
+    return dir;
+}
+
+struct Run {
+    int exitCode = -1;
+    double seconds = 0;
+    double peakRssMb = 0;
+};
+
+// Runs the CLI with `args` (split at spaces; the paths here have none), `slurmConf` in its
+// environment when given, timing it and taking its peak resident memory.
+Run runCli(const std::string& slurmConf, const std::string& args) {
+    std::vector<std::string> words{MICROVOL_CLI};
+    for (std::size_t from = 0; from < args.size();) {
+        const auto to = std::min(args.find(' ', from), args.size());
+        if (to > from) {
+            words.push_back(args.substr(from, to - from));
+        }
+        from = to + 1;
+    }
+    const auto start = std::chrono::steady_clock::now();
+    const pid_t pid = ::fork();
+    if (pid == 0) {
+        if (!slurmConf.empty()) {
+            ::setenv("SLURM_CONF", slurmConf.c_str(), 1);
+        }
+        const int null = ::open("/dev/null", O_WRONLY);
+        ::dup2(null, STDOUT_FILENO);
+        ::dup2(null, STDERR_FILENO);
+        std::vector<char*> argv;
+        for (auto& word : words) {
+            argv.push_back(word.data());
+        }
+        argv.push_back(nullptr);
+        ::execv(argv[0], argv.data());
+        ::_exit(127);
+    }
+    int status = 0;
+    rusage usage{};
+    ::wait4(pid, &status, 0, &usage);
+    Run run;
+    run.exitCode = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    run.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    run.peakRssMb = static_cast<double>(usage.ru_maxrss) / 1024;
+    return run;
+}
+
+std::string buildArgs(const fs::path& dir) {
+    return dir.string() + " --thickness 5 --pixel-size 1 --segment";
+}
+
+void report(benchmark::State& state, const Run& run, int sections) {
+    if (run.exitCode != 0) {
+        state.SkipWithError("the command failed");
+        return;
+    }
+    state.SetIterationTime(run.seconds);
+    state.counters["sections_per_s"] = sections / run.seconds;
+}
+
+void BM_Build(benchmark::State& state) {
+    const int sections = static_cast<int>(state.range(0));
+    const fs::path dir = series(sections, static_cast<int>(state.range(1)));
+    const fs::path out = dir.parent_path() / (dir.filename().string() + "-build");
+    for (auto _ : state) {
+        fs::remove_all(out);
+        fs::create_directories(out);
+        const Run run =
+            runCli("", "build " + buildArgs(dir) + " -o " + (out / "v.ome.zarr").string());
+        report(state, run, sections);
+        state.counters["peak_rss_mb"] = run.peakRssMb;
+    }
+}
+
+void BM_BatchHere(benchmark::State& state) {
+    const int sections = static_cast<int>(state.range(0));
+    const fs::path dir = series(sections, static_cast<int>(state.range(1)));
+    const fs::path out = dir.parent_path() / (dir.filename().string() + "-here");
+    for (auto _ : state) {
+        fs::remove_all(out);
+        fs::create_directories(out);
+        const Run run =
+            runCli("", "batch " + buildArgs(dir) + " -o " + (out / "v.ome.zarr").string() +
+                           " --work " + (out / "work").string());
+        report(state, run, sections);
+        state.counters["peak_rss_mb"] = run.peakRssMb;
+    }
+}
+
+void BM_BatchSlurm(benchmark::State& state) {
+    static microvol::testing::SlurmCluster cluster;
+    if (!cluster.ready()) {
+        state.SkipWithError(("no one-node Slurm here: " + cluster.skipReason()).c_str());
+        return;
+    }
+    const int sections = static_cast<int>(state.range(0));
+    const fs::path dir = series(sections, static_cast<int>(state.range(1)));
+    const fs::path out = dir.parent_path() / (dir.filename().string() + "-slurm");
+    for (auto _ : state) {
+        fs::remove_all(out);
+        fs::create_directories(out);
+        const Run run = runCli(cluster.conf(), "batch " + buildArgs(dir) + " -o " +
+                                                   (out / "v.ome.zarr").string() + " --work " +
+                                                   (out / "work").string() + " --slurm");
+        report(state, run, sections);
+        // The largest task of each kind, from the line each prints into its log.
+        std::map<std::string, double> peak;
+        for (const auto& entry : fs::directory_iterator(out / "work" / "logs")) {
+            const std::string log = fileBytes(entry.path());
+            const auto line = log.rfind("{\"index\"");
+            if (line == std::string::npos) {
+                continue;
+            }
+            const auto task = nlohmann::json::parse(log.substr(line, log.find('\n', line) - line));
+            double& most = peak[task["task"].get<std::string>()];
+            most = std::max(most, task["peak_rss_mb"].get<double>());
+        }
+        for (const auto& [task, mb] : peak) {
+            state.counters[task + "_task_rss_mb"] = mb;
+        }
+    }
+}
+
+void sizes(benchmark::internal::Benchmark* b) {
+    b->ArgNames({"sections", "side"});
+    b->Args({12, 2048})->Args({48, 2048})->Args({8, 8192});
+    b->Iterations(1)->UseManualTime()->Unit(benchmark::kSecond);
+}
+
+}  // namespace
+
+BENCHMARK(BM_Build)->Apply(sizes);
+BENCHMARK(BM_BatchHere)->Apply(sizes);
+BENCHMARK(BM_BatchSlurm)->Apply(sizes);
+BENCHMARK_MAIN();
