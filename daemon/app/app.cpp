@@ -271,8 +271,10 @@ int runDaemon(int argc, char** argv) {
     // No new connections; in-flight calls get two seconds to finish, then they are cancelled.
     (*local)->stop();
     if (web) {
-        web->stop();  // its streams end first: they are calls on this server
+        web->stop();  // its streams end first (CANCELLED): they are calls on this server
     }
+    // Then the API's streams end and renders stop, so Shutdown's deadline is rarely waited out.
+    service.beginStop();
     server->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(2));
     server->Wait();
     logger->info("stopped");

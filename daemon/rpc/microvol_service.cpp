@@ -80,6 +80,11 @@ ProcessingParameters processingFrom(const v1::ProcessingParameters& p) {
 
 MicrovolService::MicrovolService(ServiceParts parts) : parts_(std::move(parts)) {}
 
+void MicrovolService::beginStop() {
+    stopping_ = true;
+    parts_.events.publish(makeEvent(EventKind::Stopping, 0, -1, "microvold is stopping"));
+}
+
 void MicrovolService::describe(const SessionRecord& s, v1::Session* out) const {
     out->set_id(s.id);
     out->set_specimen(s.specimen);

@@ -5,6 +5,7 @@
 // never block there — camera grabs, renders and exports run on the daemon's work pools, whose
 // bounded backlogs turn overload into RESOURCE_EXHAUSTED instead of unbounded memory.
 
+#include <atomic>
 #include <string>
 
 #include "daemon/config/path_roots.h"
@@ -115,12 +116,19 @@ class MicrovolService final : public microvol::v1::Microvol::CallbackService {
                                           const v1::BlinkSlicesRequest* request,
                                           v1::BlinkImage* response) override;
 
+    // SIGTERM: every stream ends now (watchers get a last "stopping" event, live exports end
+    // with the slices written so far) and running renders and exports stop within a tile, so
+    // that the server's Shutdown need not wait out its deadline. All with UNAVAILABLE.
+    void beginStop();
+    bool stopping() const { return stopping_.load(); }
+
   private:
     // The session as the API shows it, with its live processing state.
     void describe(const SessionRecord& session, v1::Session* out) const;
     // The calling client, for the capture lease (session_capture.h).
     CaptureClient callerOf(const grpc::CallbackServerContext& context) const;
     ServiceParts parts_;
+    std::atomic<bool> stopping_{false};
 };
 
 }  // namespace microvol::daemon

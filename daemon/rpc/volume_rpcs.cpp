@@ -195,12 +195,16 @@ grpc::ServerUnaryReactor* MicrovolService::Render(grpc::CallbackServerContext* c
     }
     return runOnPool(
         context, parts_.renders,
-        [context, response, resolved = *resolved, snapshot = *snapshot]() -> Status {
+        [this, context, response, resolved = *resolved, snapshot = *snapshot]() -> Status {
             pipeline::RenderStats stats;
             // A client that gave up (deadline, cancel, gone) stops its render: the context lives
             // until this job has finished the call.
-            auto image = snapshot->renderer->render(resolved.params, &stats,
-                                                    [context] { return context->IsCancelled(); });
+            auto image = snapshot->renderer->render(resolved.params, &stats, [this, context] {
+                return context->IsCancelled() || stopping();
+            });
+            if (!image && stopping()) {
+                return fail(ErrorCode::Unavailable, "render: microvold is stopping");
+            }
             if (!image) {
                 return tl::unexpected(image.error().withContext("render"));
             }
@@ -241,11 +245,13 @@ grpc::ServerWriteReactor<v1::ExportChunk>* MicrovolService::Export(
     }
     const fs::path dir = *scratch;
     const bool queued = parts_.renders.submit(
-        [writer, context, dir, job = *job, snapshot = *snapshot, session = request->session_id(),
-         meshMaxBytes = parts_.meshMaxBytes] {
+        [this, writer, context, dir, job = *job, snapshot = *snapshot,
+         session = request->session_id(), meshMaxBytes = parts_.meshMaxBytes] {
             // A client that gave up stops the export (the context lives until start() has
             // finished the call).
-            const CancelCheck cancelled = [context] { return context->IsCancelled(); };
+            const CancelCheck cancelled = [this, context] {
+                return context->IsCancelled() || stopping();
+            };
             std::error_code ec;
             // Unique per call: concurrent exports of one session do not share a file.
             static std::atomic<std::uint64_t> counter{0};

@@ -1,6 +1,7 @@
 // WatchEvents: the event bus as a server stream. Events are queued by the bus' publishers (a
 // capture or processing thread) and written one at a time by gRPC; a watcher that reads too
-// slowly loses its oldest queued events, and the next event it gets says how many.
+// slowly loses its oldest queued events, and the next event it gets says how many. The daemon's
+// "stopping" event goes to every watcher as its last; the stream then ends with UNAVAILABLE.
 
 #include <deque>
 #include <mutex>
@@ -53,7 +54,8 @@ class EventWriter final : public grpc::ServerWriteReactor<v1::Event> {
   private:
     // On the publisher's thread, under the bus lock: queue and maybe start a write, nothing more.
     void queue(const DaemonEvent& e) {
-        if (session_ != 0 && e.session != session_) {
+        const bool last = e.kind == EventKind::Stopping;
+        if (!last && session_ != 0 && e.session != session_) {
             return;
         }
         std::lock_guard lock(mutex_);
@@ -77,10 +79,14 @@ class EventWriter final : public grpc::ServerWriteReactor<v1::Event> {
             std::chrono::duration_cast<std::chrono::nanoseconds>(e.time.time_since_epoch())
                 .count());
         pending_.push_back(std::move(out));
+        closing_ = closing_ || last;
         writeNextLocked();
     }
 
     void writeNextLocked() {
+        if (closing_ && !writing_ && pending_.empty()) {
+            finishOnce(grpc::Status(grpc::StatusCode::UNAVAILABLE, "microvold is stopping"));
+        }
         if (writing_ || cancelled_ || finished_ || pending_.empty()) {
             return;
         }
@@ -109,6 +115,7 @@ class EventWriter final : public grpc::ServerWriteReactor<v1::Event> {
     std::uint64_t lost_ = 0;
     bool writing_ = false;
     bool cancelled_ = false;
+    bool closing_ = false;  // the "stopping" event is queued: finish once it is written
     bool finished_ = false;
 };
 

@@ -132,7 +132,11 @@ class ZarrExportWriter final : public grpc::ServerWriteReactor<v1::ExportZarrPro
           record_(std::move(record)),
           follower_(request_.path(), options, [this] { return stopRequested(); }) {
         subscription_ = parts_.events.subscribe([this](const DaemonEvent& e) {
-            if (e.session == request_.session_id() && e.kind == EventKind::VolumeVersion) {
+            if (e.kind == EventKind::Stopping) {
+                std::lock_guard lock(wakeMutex_);
+                daemonStopping_ = stopping_ = true;
+                wake_.notify_one();
+            } else if (e.session == request_.session_id() && e.kind == EventKind::VolumeVersion) {
                 std::lock_guard lock(wakeMutex_);
                 ++volumeEvents_;
                 wake_.notify_one();
@@ -216,7 +220,11 @@ class ZarrExportWriter final : public grpc::ServerWriteReactor<v1::ExportZarrPro
             std::unique_lock lock(wakeMutex_);
             wake_.wait(lock, [&] { return stopping_ || volumeEvents_ != seenEvents; });
             if (stopping_) {
-                status = grpc::Status(grpc::StatusCode::CANCELLED, "export: cancelled");
+                status = daemonStopping_
+                             ? grpc::Status(grpc::StatusCode::UNAVAILABLE,
+                                            "export: microvold is stopping; the store holds the "
+                                            "slices exported so far")
+                             : grpc::Status(grpc::StatusCode::CANCELLED, "export: cancelled");
                 break;
             }
             seenEvents = volumeEvents_;
@@ -259,6 +267,7 @@ class ZarrExportWriter final : public grpc::ServerWriteReactor<v1::ExportZarrPro
     std::thread thread_;
 
     std::mutex wakeMutex_;
+    bool daemonStopping_ = false;  // under wakeMutex_: the stop is the daemon's, not the client's
     std::condition_variable wake_;
     std::uint64_t volumeEvents_ = 0;
     bool stopping_ = false;

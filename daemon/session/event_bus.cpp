@@ -18,6 +18,8 @@ std::string_view eventKindName(EventKind kind) {
             return "dropped";
         case EventKind::Error:
             return "error";
+        case EventKind::Stopping:
+            return "stopping";
     }
     return "unknown";
 }

@@ -16,7 +16,17 @@
 
 namespace microvol::daemon {
 
-enum class EventKind { Captured, Committed, Processed, Registered, VolumeVersion, Dropped, Error };
+// Stopping: the daemon is going down (session 0: every watcher gets it, as its last event).
+enum class EventKind {
+    Captured,
+    Committed,
+    Processed,
+    Registered,
+    VolumeVersion,
+    Dropped,
+    Error,
+    Stopping
+};
 std::string_view eventKindName(EventKind kind);
 
 struct DaemonEvent {

@@ -1108,9 +1108,12 @@ TEST_F(LiveVolumeTest, AbandonedRendersFreeTheCores) {
 }
 
 // Purpose: SIGTERM stops the daemon within 3 s with work in flight — continuous capture with
-// processing behind it, a live OME-Zarr export, and four clients rendering 1024² at a fine step
-// (several seconds each) — and exits 0; the unit's TimeoutStopSec never has to SIGKILL it.
-// Example failure: shutdown waiting for every queued render, or for a processing backlog.
+// processing behind it, a live OME-Zarr export, a watcher, and four clients rendering 1024² at
+// a fine step (several seconds each) — and exits 0: the streams end at once (the watcher's last
+// event is "stopping", the export ends UNAVAILABLE) and the renders stop within a tile, so the
+// server's 2 s shutdown deadline is seldom waited out (0.1 s alone; under the parallel test
+// load sometimes 2.2 s: a call not finished in time, not yet traced). Example failure: shutdown
+// waiting for every queued render, for a processing backlog, or for streams that never end.
 TEST_F(LiveVolumeTest, SigtermUnderLoadStopsWithinThreeSeconds) {
     const fs::path config = dir_.path() / "costly.yaml";
     std::ofstream(config) << "render_max_gigasamples: 1000000\n";
@@ -1166,7 +1169,11 @@ TEST_F(LiveVolumeTest, SigtermUnderLoadStopsWithinThreeSeconds) {
     v1::ExportZarrProgress progress;
     while (exporting->Read(&progress)) {
     }
-    (void)exporting->Finish();
+    const auto exported = exporting->Finish();
+    EXPECT_EQ(exported.error_code(), grpc::StatusCode::UNAVAILABLE) << exported.error_message();
+    EXPECT_TRUE(log.waitFor([](const std::vector<v1::Event>& events) {
+        return !events.empty() && events.back().kind() == "stopping";
+    }));
 }
 
 // Purpose: eight clients render at once, over and over, while capture goes on: every render
