@@ -26,6 +26,7 @@
 #include "tests/support/scratch.h"
 #include "tests/support/slides.h"
 #include "tests/support/test_data.h"
+#include "tests/tools/synthetic_section.h"
 
 namespace microvol {
 namespace {
@@ -588,6 +589,43 @@ TEST_F(CliTest, ABatchWritesTheBuildsStoreAndARerunRedoesOnlyWhatFailed) {
     EXPECT_NE(tiff.exitCode, 0);
     EXPECT_NE(tiff.output.find("a batch writes an OME-Zarr store"), std::string::npos)
         << tiff.output;
+}
+
+// Purpose: the batch's store equals build's for other registrations (none; elastic, whose
+// fields the stack task makes) and for 16-bit gray sections (synthetic, with nuclei). Example
+// failure: a batch that registers pairs with the elastic step build leaves to the solve, or
+// that stacks 16-bit slices as 8-bit.
+TEST_F(CliTest, ABatchMatchesBuildForEachRegistrationAndSixteenBitSections) {
+    const auto sample = *pipeline::expandSliceInputs({testing::sampleSeriesDir()});
+    const fs::path rgb = path("rgb");
+    const fs::path gray = path("gray");
+    fs::create_directories(rgb);
+    fs::create_directories(gray);
+    for (std::size_t k = 0; k < 4; ++k) {
+        fs::copy_file(sample[k], rgb / sample[k].filename());
+        testing::SyntheticOptions options;
+        options.width = 640;
+        options.height = 512;
+        options.format = PixelFormat::Mono16;
+        options.seed = k + 7;
+        ASSERT_TRUE(pipeline::writeImage(gray / fmt::format("s{}.png", k),
+                                         testing::makeSyntheticSection(options).image));
+    }
+    int run = 0;
+    for (const auto& [series, options] : {std::pair{rgb, "--register none"},
+                                          {rgb, "--register elastic --reference first"},
+                                          {gray, "--segment --register rigid"}}) {
+        const std::string dir = path(fmt::format("run{}", run++));
+        fs::create_directories(dir + "/b");
+        fs::create_directories(dir + "/t");
+        const std::string args =
+            " " + series.string() + " --thickness 5 --pixel-size 1 " + options + " -o " + dir;
+        const auto built = runCli("build" + args + "/b/v.ome.zarr");
+        ASSERT_EQ(built.exitCode, 0) << options << ": " << built.output;
+        const auto batch = runCli("batch" + args + "/t/v.ome.zarr --work " + dir + "/w");
+        ASSERT_EQ(batch.exitCode, 0) << options << ": " << batch.output;
+        EXPECT_TRUE(testing::sameTree(dir + "/b/v.ome.zarr", dir + "/t/v.ome.zarr")) << options;
+    }
 }
 
 // Purpose: a long build says how far it is on a terminal — each stage's slices, with the time
