@@ -179,6 +179,15 @@ class ZarrExportWriter final : public grpc::ServerWriteReactor<v1::ExportZarrPro
         std::lock_guard lock(wakeMutex_);
         return stopping_;
     }
+    // How a stopped export ends: UNAVAILABLE when the daemon stops (the client may come back
+    // and export again), CANCELLED when the client cancelled.
+    grpc::Status stoppedStatus() {
+        std::lock_guard lock(wakeMutex_);
+        return daemonStopping_ ? grpc::Status(grpc::StatusCode::UNAVAILABLE,
+                                              "export: microvold is stopping; the store holds the "
+                                              "slices exported so far")
+                               : grpc::Status(grpc::StatusCode::CANCELLED, "export: cancelled");
+    }
 
     // On the export's thread: update the store at every new volume version until done.
     void follow() {
@@ -195,8 +204,11 @@ class ZarrExportWriter final : public grpc::ServerWriteReactor<v1::ExportZarrPro
                 const auto start = std::chrono::steady_clock::now();
                 auto rewritten = follower_.update(**snapshot);
                 if (!rewritten) {
-                    // Cancelled maps to CANCELLED like every other code (status.cpp).
-                    status = toGrpcStatus(rewritten.error().withContext("export"));
+                    // Cancelled (stopped mid-update) maps to CANCELLED like every other code
+                    // (status.cpp), unless the daemon is the one stopping.
+                    status = rewritten.error().code() == ErrorCode::Cancelled
+                                 ? stoppedStatus()
+                                 : toGrpcStatus(rewritten.error().withContext("export"));
                     break;
                 }
                 exportedVersion = (*snapshot)->version;
@@ -220,11 +232,8 @@ class ZarrExportWriter final : public grpc::ServerWriteReactor<v1::ExportZarrPro
             std::unique_lock lock(wakeMutex_);
             wake_.wait(lock, [&] { return stopping_ || volumeEvents_ != seenEvents; });
             if (stopping_) {
-                status = daemonStopping_
-                             ? grpc::Status(grpc::StatusCode::UNAVAILABLE,
-                                            "export: microvold is stopping; the store holds the "
-                                            "slices exported so far")
-                             : grpc::Status(grpc::StatusCode::CANCELLED, "export: cancelled");
+                lock.unlock();
+                status = stoppedStatus();
                 break;
             }
             seenEvents = volumeEvents_;
