@@ -5,6 +5,7 @@
 
 #include <cerrno>
 #include <cstring>
+#include <optional>
 
 #include <fmt/core.h>
 
@@ -29,13 +30,17 @@ SectionImage fromSlide(SlideSection slide) {
     return SectionImage{std::move(slide.image), slide.pixelSizeUm, std::move(origin)};
 }
 
-Result<SectionImage> readSlideSection(const std::filesystem::path& path, double pixelSizeUm,
-                                      const std::string& name) {
-    auto slide = readSlide(path, pixelSizeUm, name);
+// The section of `path` when it is a whole slide (read at `pixelSizeUm`); nullopt otherwise.
+std::optional<Result<SectionImage>> slideSection(const std::filesystem::path& path,
+                                                 double pixelSizeUm, const std::string& name) {
+    auto slide = readIfWholeSlide(path, pixelSizeUm, name);
     if (!slide) {
-        return tl::unexpected(slide.error());
+        return std::nullopt;
     }
-    return fromSlide(std::move(*slide));
+    if (!*slide) {
+        return Result<SectionImage>(tl::unexpected(slide->error()));
+    }
+    return Result<SectionImage>(fromSlide(std::move(**slide)));
 }
 
 // An upload held in an anonymous memory file, so that OpenSlide, which reads only named
@@ -78,8 +83,8 @@ class MemoryFile {
 }  // namespace
 
 Result<SectionImage> readSection(const std::filesystem::path& path, int page, double pixelSizeUm) {
-    if (isWholeSlide(path)) {
-        return readSlideSection(path, pixelSizeUm, path.string());
+    if (auto slide = slideSection(path, pixelSizeUm, path.string())) {
+        return std::move(*slide);
     }
     auto image = readImage(path, page);
     if (!image) {
@@ -95,8 +100,8 @@ Result<SectionImage> decodeSection(std::string_view bytes, const std::string& na
         if (!file) {
             return tl::unexpected(file.error());
         }
-        if (isWholeSlide(file->path())) {
-            return readSlideSection(file->path(), pixelSizeUm, name);
+        if (auto slide = slideSection(file->path(), pixelSizeUm, name)) {
+            return std::move(*slide);
         }
     }
     auto image = decodeImage(bytes, name);

@@ -164,8 +164,9 @@ struct ReadPlan {
 
 Result<ReadPlan> plan(const SlideInfo& info, double pixelSizeUm, const std::string& name) {
     if (!std::isfinite(pixelSizeUm) || pixelSizeUm < 0) {
-        return fail(ErrorCode::InvalidArgument, "{}: pixel size must be > 0 µm, got {}", name,
-                    pixelSizeUm);
+        return fail(ErrorCode::InvalidArgument,
+                    "{}: pixel size must be > 0 µm (or 0: the finest level that fits), got {}",
+                    name, pixelSizeUm);
     }
     const auto& levels = info.levels;
     const auto fitting = std::find_if(levels.begin(), levels.end(),
@@ -234,20 +235,43 @@ Result<ReadPlan> plan(const SlideInfo& info, double pixelSizeUm, const std::stri
 
 }  // namespace
 
+namespace {
+
+// The whole-slide rule (whole_slide.h) for a slide OpenSlide opened.
+bool isPyramid(const SlideInfo& info) {
+    return info.vendor != "generic-tiff" ||
+           (info.levels.size() >= 2 && info.levels[1].width < info.levels[0].width);
+}
+
+// The section from an opened slide (readSlide's contract).
+Result<SlideSection> readOpened(openslide_t* osr, SlideInfo info, double pixelSizeUm,
+                                const std::string& shown);
+
+}  // namespace
+
 bool isWholeSlide(const std::filesystem::path& path) {
-    const char* vendor = openslide_detect_vendor(path.c_str());
-    if (vendor == nullptr) {
+    if (openslide_detect_vendor(path.c_str()) == nullptr) {
         return false;
-    }
-    if (std::string_view(vendor) != "generic-tiff") {
-        return true;
     }
     auto slide = open(path, path.string());
-    if (!slide) {
-        return false;
+    auto info = slide ? describe(slide->get(), path.string())
+                      : Result<SlideInfo>(tl::unexpected(slide.error()));
+    return info && isPyramid(*info);
+}
+
+std::optional<Result<SlideSection>> readIfWholeSlide(const std::filesystem::path& path,
+                                                     double pixelSizeUm, const std::string& name) {
+    if (openslide_detect_vendor(path.c_str()) == nullptr) {
+        return std::nullopt;
     }
-    auto info = describe(slide->get(), path.string());
-    return info && info->levels.size() >= 2 && info->levels[1].width < info->levels[0].width;
+    const std::string shown = name.empty() ? path.string() : name;
+    auto slide = open(path, shown);
+    auto info =
+        slide ? describe(slide->get(), shown) : Result<SlideInfo>(tl::unexpected(slide.error()));
+    if (!info || !isPyramid(*info)) {
+        return std::nullopt;  // for the flat-image reader, which names what is wrong
+    }
+    return readOpened(slide->get(), std::move(*info), pixelSizeUm, shown);
 }
 
 double finestFittingPixelUm(const SlideInfo& info) {
@@ -284,16 +308,22 @@ Result<SlideSection> readSlide(const std::filesystem::path& path, double pixelSi
     if (!slide) {
         return tl::unexpected(slide.error());
     }
-    openslide_t* osr = slide->get();
-    auto info = describe(osr, shown);
+    auto info = describe(slide->get(), shown);
     if (!info) {
         return tl::unexpected(info.error());
     }
-    auto p = plan(*info, pixelSizeUm, shown);
+    return readOpened(slide->get(), std::move(*info), pixelSizeUm, shown);
+}
+
+namespace {
+
+Result<SlideSection> readOpened(openslide_t* osr, SlideInfo slideInfo, double pixelSizeUm,
+                                const std::string& shown) {
+    auto p = plan(slideInfo, pixelSizeUm, shown);
     if (!p) {
         return tl::unexpected(p.error());
     }
-    const SlideLevel& level = info->levels[static_cast<std::size_t>(p->level)];
+    const SlideLevel& level = slideInfo.levels[static_cast<std::size_t>(p->level)];
     const int levelWidth = static_cast<int>(level.width);
     const int levelHeight = static_cast<int>(level.height);
     const int width = static_cast<int>(p->width);  // both within kMaxImageSide (plan())
@@ -352,8 +382,10 @@ Result<SlideSection> readSlide(const std::filesystem::path& path, double pixelSi
     }
     section.pixelSizeUm = p->pixelSizeUm;
     section.level = p->level;
-    section.info = std::move(*info);
+    section.info = std::move(slideInfo);
     return section;
 }
+
+}  // namespace
 
 }  // namespace microvol::pipeline

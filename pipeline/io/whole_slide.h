@@ -8,6 +8,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -67,5 +68,11 @@ struct SlideSection {
 // limits: the message names the finest pixel size that fits).
 Result<SlideSection> readSlide(const std::filesystem::path& path, double pixelSizeUm = 0,
                                const std::string& name = {});
+
+// readSlide when `path` is a whole slide (isWholeSlide), opening it once; nullopt when it is
+// not one (or OpenSlide cannot open it: a flat image's reader then says what is wrong).
+std::optional<Result<SlideSection>> readIfWholeSlide(const std::filesystem::path& path,
+                                                     double pixelSizeUm = 0,
+                                                     const std::string& name = {});
 
 }  // namespace microvol::pipeline
