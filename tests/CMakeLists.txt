@@ -120,6 +120,7 @@ gtest_discover_tests(microvol_golden_tests PROPERTIES LABELS golden)
 add_executable(microvol_conformance_tests
     conformance/camera_conformance.cpp
     conformance/host_cameras_test.cpp
+    support/lossy_gige_link.cpp
 )
 target_link_libraries(microvol_conformance_tests PRIVATE
     microvol_drivers

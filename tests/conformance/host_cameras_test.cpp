@@ -23,6 +23,7 @@
 #include "pipeline/io/image_file.h"
 #include "tests/conformance/camera_conformance.h"
 #include "tests/support/daemon_process.h"
+#include "tests/support/lossy_gige_link.h"
 #include "tests/support/scratch.h"
 #include "tests/support/test_data.h"
 #include "tests/tools/synthetic_section.h"
@@ -268,6 +269,21 @@ bool isIntactFakePattern(const Frame& frame) {
     return true;
 }
 
+bool isIntactFakePattern(const cv::Mat& image) {
+    if (image.type() != CV_8UC1 || image.empty()) {
+        return false;
+    }
+    const int c = image.at<std::uint8_t>(0, 0);
+    for (int y = 0; y < image.rows; ++y) {
+        for (int x = 0; x < image.cols; ++x) {
+            if (image.at<std::uint8_t>(y, x) != (x + y + c) % 255) {
+                return false;
+            }
+        }
+    }
+    return true;
+}
+
 // Purpose: with 2 % of the GVSP packets lost, every delivered frame is intact and every frame
 // that could not be completed is an error (DataLoss) — never a silently corrupt frame — and the
 // packet statistics say what was lost. The stream asks for resends (tuneStream), but Debian's
@@ -316,6 +332,102 @@ TEST(AravisPacketLoss, FramesAreCompleteOrFlaggedAndLossesAreCounted) {
     EXPECT_EQ(counters.errors, static_cast<std::uint64_t>(flagged + timeouts));
 }
 
+// Through a lossy link that answers resends (tests/support/lossy_gige_link.h: a fake link in
+// front of the real camera, since the camera itself answers none): a full 512x512 frame is ~180
+// payload packets, so at 2 % loss nearly every frame loses some and only a resend completes it.
+struct LossyGigE {
+    FakeGigECamera camera;
+    std::optional<testing::LossyGigELink> link;
+
+    // Empty when camera and link run, else why not.
+    std::string start(testing::LossyGigELink::Options options) {
+        if (auto reason = FakeGigECamera::unavailableReason(); !reason.empty()) {
+            return reason;
+        }
+        if (!camera.start()) {
+            return "arv-fake-gv-camera-0.8 did not answer on 127.0.0.1";
+        }
+        link.emplace(std::move(options));
+        return link->unavailableReason();
+    }
+    static constexpr const char* kUri = "aravis:127.0.0.2";
+};
+
+bool configureFullFrame(Camera& camera) {
+    CameraConfig config;
+    config.format = PixelFormat::Mono8;
+    config.width = 512;
+    config.height = 512;
+    return camera.configure(config) && camera.start();
+}
+
+// Purpose: packets lost on the way are asked for again and every frame arrives whole — the
+// stream's resend path (tuneStream) against a camera that answers it. Example failure: resends
+// never requested (frames given up as incomplete), or a resent packet put in the wrong place.
+TEST(AravisPacketResend, LostPacketsAreResentAndEveryFrameArrivesWhole) {
+    LossyGigE gige;
+    if (const auto reason = gige.start({.payloadLossRatio = 0.02, .seed = 7}); !reason.empty()) {
+        GTEST_SKIP() << reason;
+    }
+    auto camera = openCamera(LossyGigE::kUri);
+    ASSERT_TRUE(camera) << camera.error().message();
+    ASSERT_TRUE(configureFullFrame(**camera));
+    constexpr int kWholeFrames = 10;
+    for (int i = 0; i < kWholeFrames; ++i) {
+        auto frame = (*camera)->grab(milliseconds(3000));
+        ASSERT_TRUE(frame) << "frame " << i << ": " << frame.error().message();
+        EXPECT_TRUE(isIntactFakePattern(*frame)) << "frame " << frame->sequence << " is corrupt";
+    }
+    const auto counters = (*camera)->counters();
+    const auto link = gige.link->stats();
+    std::cout << "[ RESEND   ] 2 % of " << link.payloadForwarded + link.payloadDropped
+              << " payload packets lost: " << link.resendRequests << " resend requests, "
+              << counters.packetsResent << " packets resent; " << counters.delivered
+              << " frames delivered, " << counters.errors << " errors\n";
+    EXPECT_GT(link.payloadDropped, 0u);  // the loss did happen
+    EXPECT_GT(counters.packetsResent, 0u);
+    EXPECT_EQ(counters.delivered, static_cast<std::uint64_t>(kWholeFrames));
+    EXPECT_EQ(counters.errors, 0u);
+    EXPECT_EQ(counters.sequenceGaps, 0u);
+}
+
+// Purpose: a frame whose lost packets cannot be resent is reported (DataLoss, counted as missing
+// packets), never delivered with a hole, and the frames after it still arrive. Example failure:
+// a frame with stale bytes where the packets were, or the stream stalling after the first one.
+TEST(AravisPacketResend, FramesThatCannotBeRecoveredAreReportedAndCaptureGoesOn) {
+    LossyGigE gige;
+    if (const auto reason =
+            gige.start({.payloadLossRatio = 0.02, .seed = 11, .refuseResendEvery = 2});
+        !reason.empty()) {
+        GTEST_SKIP() << reason;
+    }
+    auto camera = openCamera(LossyGigE::kUri);
+    ASSERT_TRUE(camera) << camera.error().message();
+    ASSERT_TRUE(configureFullFrame(**camera));
+    int intact = 0;
+    int flagged = 0;
+    for (int grab = 0; grab < 40 && intact < 10; ++grab) {
+        auto frame = (*camera)->grab(milliseconds(3000));
+        if (frame) {
+            EXPECT_TRUE(isIntactFakePattern(*frame))
+                << "frame " << frame->sequence << " is corrupt";
+            ++intact;
+        } else {
+            EXPECT_EQ(frame.error().code(), ErrorCode::DataLoss) << frame.error().message();
+            ++flagged;
+        }
+    }
+    const auto counters = (*camera)->counters();
+    std::cout << "[ RESEND   ] resends of every other frame refused: " << intact << " intact, "
+              << flagged << " reported incomplete, " << counters.packetsResent
+              << " packets resent, " << counters.packetsMissing << " missing\n";
+    EXPECT_EQ(intact, 10);
+    EXPECT_GT(flagged, 0);
+    EXPECT_GT(gige.link->stats().resendsRefused, 0u);
+    EXPECT_GT(counters.packetsMissing, 0u);
+    EXPECT_GT(counters.packetsResent, 0u);
+}
+
 // Purpose: a GigE camera that vanished does not hold up the daemon's shutdown. microvold
 // captures from a real arv-fake-gv-camera-0.8, the camera is killed, and SIGTERM still stops the
 // daemon within 3 s, exit 0 (every control write to the vanished camera waits out Aravis'
@@ -323,12 +435,12 @@ TEST(AravisPacketLoss, FramesAreCompleteOrFlaggedAndLossesAreCounted) {
 // TimeoutStopSec SIGKILLing a daemon stuck closing a camera nobody can reach.
 // A session of the daemon on the fake GigE camera.
 bool createGigESession(testing::Daemon& daemon, const v1::CameraSettings& settings,
-                       v1::Session& session) {
+                       v1::Session& session, const char* uri = FakeGigECamera::kUri) {
     v1::CreateSessionRequest create;
     create.set_specimen("gige");
     create.set_pixel_size_um(4);
     create.set_default_thickness_um(5);
-    create.set_camera_uri(FakeGigECamera::kUri);
+    create.set_camera_uri(uri);
     *create.mutable_camera_settings() = settings;
     return daemon.stub().CreateSession(testing::context().get(), create, &session).ok();
 }
@@ -356,6 +468,50 @@ TEST(AravisShutdown, AVanishedCameraDoesNotHoldUpShutdown) {
     std::cout << "[ SHUTDOWN ] with the camera gone: "
               << std::chrono::duration<double>(took).count() << " s\n";
     EXPECT_LT(took, std::chrono::seconds(3));
+}
+
+// Purpose: through the daemon, a 10-slice capture over the lossy link completes with every slice
+// whole: frames recovered by resends are stored, the unrecoverable ones are discarded and the next
+// frame taken, and the session's camera statistics show both. Example failure: a capture failing
+// on the first incomplete frame, or a slice stored with a hole.
+TEST(AravisPacketResend, ATenSliceCaptureOverALossyLinkCompletes) {
+    LossyGigE gige;
+    if (const auto reason =
+            gige.start({.payloadLossRatio = 0.02, .seed = 13, .refuseResendEvery = 3});
+        !reason.empty()) {
+        GTEST_SKIP() << reason;
+    }
+    testing::ScratchDir dir("microvol-gige-lossy");
+    testing::Daemon daemon(dir.path());
+    ASSERT_TRUE(daemon.ready());
+    v1::Session session;
+    ASSERT_TRUE(createGigESession(daemon, {}, session, LossyGigE::kUri));
+    for (int i = 0; i < 10; ++i) {
+        v1::CaptureSliceRequest capture;
+        capture.set_session_id(session.id());
+        v1::Slice slice;
+        const auto status = daemon.stub().CaptureSlice(testing::context().get(), capture, &slice);
+        ASSERT_TRUE(status.ok()) << "slice " << i << ": " << status.error_message();
+        v1::GetSliceRequest get;
+        get.set_session_id(session.id());
+        get.set_index(slice.index());
+        get.set_image(v1::GetSliceRequest::RAW);
+        v1::SliceImage raw;
+        ASSERT_TRUE(daemon.stub().GetSlice(testing::context().get(), get, &raw).ok());
+        auto image = pipeline::decodeImage(raw.image(), "slice", 0, 64u << 20);
+        ASSERT_TRUE(image) << image.error().message();
+        EXPECT_TRUE(isIntactFakePattern(*image)) << "slice " << i << " has a hole";
+    }
+    v1::GetSessionRequest get;
+    get.set_id(session.id());
+    v1::Session state;
+    ASSERT_TRUE(daemon.stub().GetSession(testing::context().get(), get, &state).ok());
+    std::cout << "[ RESEND   ] daemon: 10 slices, " << state.camera().packets_resent()
+              << " packets resent, " << state.camera().errors() << " frames discarded, "
+              << state.camera().packets_missing() << " packets missing\n";
+    EXPECT_GT(state.camera().packets_resent(), 0u);
+    EXPECT_GT(state.camera().errors(), 0u);  // the refused frames were seen, and passed over
+    EXPECT_GE(state.camera().frames_delivered(), 10u);
 }
 
 #ifdef MICROVOL_HAVE_ARAVIS
