@@ -49,6 +49,11 @@ package=$(apt-cache depends linux-image-amd64 2> /dev/null \
   | awk '/Depends: linux-image-[0-9]/ {print $2; exit}')
 [ -n "$package" ] || skip "apt knows no linux-image-amd64 (run apt-get update)"
 tree=$cache/$package
+# One filler of the cache at a time: the two kernel tests start together on a fresh machine, and
+# each would otherwise remove the other's half-fetched tree (seen: the second failed in 9 s).
+mkdir -p "$cache"
+exec 9> "$cache/.lock"
+flock 9
 if [ ! -f "$tree/vmlinux" ]; then
   echo "kernel: fetching $package into $cache"
   rm -rf "$tree.partial"
@@ -99,6 +104,8 @@ if [ "$camera_module" = vimc ] && [ ! -f "$tree/vimc/vimc.ko" ]; then
   cp "$source_dir/vimc.ko" "$tree/vimc/vimc.ko"
   rm -rf "$build"
 fi
+
+flock -u 9
 
 # --- the initramfs ---
 work=$(mktemp -d)
