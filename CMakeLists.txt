@@ -67,6 +67,7 @@ install(FILES config/microvold.yaml DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/micr
 configure_file(config/systemd/microvold.service.in microvold.service @ONLY)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/microvold.service
         DESTINATION lib/systemd/system)
+install(FILES config/systemd/microvol.sysusers DESTINATION lib/sysusers.d RENAME microvol.conf)
 
 if(MICROVOL_BUILD_TESTS)
     enable_testing()

@@ -314,6 +314,14 @@ add_test(NAME Install.ProgramsConfigUnitAndPythonClient
     COMMAND sh "${CMAKE_CURRENT_SOURCE_DIR}/tools/install_check.sh" "${PROJECT_BINARY_DIR}")
 set_tests_properties(Install.ProgramsConfigUnitAndPythonClient PROPERTIES LABELS unit)
 
+# The installed unit under a real systemd (PID 1 of a systemd-nspawn container; root): started
+# with its sandbox, serving captures, renders and exports, stopped cleanly. 77: cannot run here.
+add_test(NAME Systemd.TheInstalledUnitStartsServesAndStops
+    COMMAND sh "${CMAKE_CURRENT_SOURCE_DIR}/tools/systemd_boot_check.sh" "${PROJECT_BINARY_DIR}"
+            "${CMAKE_CURRENT_SOURCE_DIR}/data/deepslice-glta/sections-50pc")
+set_tests_properties(Systemd.TheInstalledUnitStartsServesAndStops PROPERTIES
+    LABELS systemd SKIP_RETURN_CODE 77 TIMEOUT 400)
+
 # Batch reconstruction on a real one-node Slurm that the test starts (slurm-wlm, munge; root).
 add_executable(microvol_cluster_tests cluster/slurm_batch_test.cpp)
 target_link_libraries(microvol_cluster_tests PRIVATE

@@ -11,11 +11,13 @@
 #include <vector>
 
 #include <fmt/core.h>
+#include <grpc/grpc.h>
 #include <grpcpp/grpcpp.h>
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
 #include "daemon/app/data_dir_lock.h"
+#include "daemon/app/service_manager.h"
 #include "daemon/config/daemon_config.h"
 #include "daemon/config/path_roots.h"
 #include "daemon/rpc/microvol_service.h"
@@ -234,6 +236,11 @@ int runDaemon(int argc, char** argv) {
     }
     builder.RegisterService(&service);
     builder.SetMaxReceiveMessageSize(64 << 20);
+    // One reference to the gRPC library that is never given back, so that destroying the server
+    // at exit does not run grpc_shutdown: that joins gRPC's executor threads, and one of them
+    // may sit in a poll with a deadline up to 10 s away (gRPC 1.51; seen in 2 of 16 stops here),
+    // which broke the 3 s stop. Every call has ended by then; the process exit ends those threads.
+    grpc_init();
     std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
     if (!server) {
         fmt::print(stderr, "microvold: cannot start the gRPC server\n");
@@ -266,10 +273,12 @@ int runDaemon(int argc, char** argv) {
         }
         logger->info("listening on {} with TLS and tokens (port {})", config.tcpListen, tcpPort);
     }
+    notifyServiceManager("READY=1");  // systemd (Type=notify) starts what is ordered after us
 
     int signal = 0;
     sigwait(&stopSignals, &signal);
     logger->info("signal {}: stopping", signal);
+    notifyServiceManager("STOPPING=1");
     // No new connections; in-flight calls get two seconds to finish, then they are cancelled.
     (*local)->stop();
     if (web) {

@@ -11,6 +11,7 @@ trap 'rm -rf "$prefix"' EXIT
 cmake --install "$build" --prefix "$prefix" >/dev/null
 fail() { echo "install check: $*" >&2; exit 1; }
 for f in bin/microvold bin/microvol etc/microvol/microvold.yaml lib/systemd/system/microvold.service \
+         lib/sysusers.d/microvol.conf \
          lib/python3/dist-packages/microvol_client/__init__.py \
          lib/python3/dist-packages/microvol/v1/microvol_pb2.py \
          lib/python3/dist-packages/microvol/v1/microvol_pb2_grpc.py; do
