@@ -98,9 +98,17 @@ Result<cv::Mat> decodeUnguarded(std::string_view bytes, const std::string& name,
     // (PNG) when a configuration is given.
     void* proxy = &memory;
     config.attribute("oiio:ioproxy", OIIO::TypeDesc::PTR, &proxy);
-    auto input = OIIO::ImageInput::open(readerName, &config, &memory);
+    // That reader alone: ImageInput::open would, when it fails, try every other reader on the
+    // bytes (the RAW one's LibRaw clears megabytes per attempt: 90 % of the image_decode fuzz
+    // target's time was that memset), so a bad upload could reach readers it never names.
+    auto input = OIIO::ImageInput::create(readerName, /*do_open=*/false, &config, &memory);
     if (!input) {
         return fail(ErrorCode::DataLoss, "{}: cannot read image: {}", name, OIIO::geterror());
+    }
+    input->set_ioproxy(&memory);
+    OIIO::ImageSpec opened;
+    if (!input->open(readerName, opened, config)) {
+        return fail(ErrorCode::DataLoss, "{}: cannot read image: {}", name, input->geterror());
     }
     if (page < 0 || (page > 0 && !input->seek_subimage(page, 0))) {
         return fail(ErrorCode::OutOfRange, "{}: has no page {}", name, page);
@@ -182,9 +190,13 @@ Result<cv::Mat> decodeUnguarded(std::string_view bytes, const std::string& name,
     }
     const int type = CV_MAKETYPE(sixteen ? CV_16U : CV_8U, keep);
     cv::Mat image(spec.height, spec.width, type);
-    if (!input->read_image(page, 0, 0, keep,
-                           sixteen ? OIIO::TypeDesc::UINT16 : OIIO::TypeDesc::UINT8, image.data) ||
-        input->has_error()) {
+    // The file's own sample type asked for as "native" (UNKNOWN): OpenImageIO then reads straight
+    // into the image. Naming the type, even the same one, sends every read through a conversion
+    // buffer of about 64 MB (OIIO 2.4's read_scanlines) and a copy; under the fuzzer's ASan that
+    // was 80 % of the time. Files with per-channel types still name the common one.
+    const OIIO::TypeDesc asked =
+        !spec.channelformats.empty() ? spec.format : OIIO::TypeDesc::UNKNOWN;
+    if (!input->read_image(page, 0, 0, keep, asked, image.data) || input->has_error()) {
         return fail(ErrorCode::DataLoss, "{}: image data is corrupt or truncated: {}", name,
                     input->geterror());
     }
