@@ -47,6 +47,14 @@ class SlurmCluster {
                 return;
             }
         }
+        // slurmd 22.05 initialises its cgroup plugin whatever the configuration says, and stops
+        // ("cgroup filesystem not mounted") where there is none: a chroot without /sys, say.
+        std::error_code noCgroups;
+        if (std::filesystem::is_empty("/sys/fs/cgroup", noCgroups) || noCgroups) {
+            skip_ =
+                "slurmd needs a mounted cgroup filesystem and /sys/fs/cgroup is empty or missing";
+            return;
+        }
         char dir[] = "/tmp/mv-slurm-XXXXXX";  // short: munge's socket path must fit sun_path
         if (::mkdtemp(dir) == nullptr) {
             skip_ = "cannot make a temporary directory";
