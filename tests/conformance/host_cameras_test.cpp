@@ -256,19 +256,6 @@ TEST(ReplayFaults, FaultsAreReportedAndCounted) {
 
 // A complete frame of the fake camera's Mono8 pattern is a diagonal ramp, value = (x + y + c)
 // mod 255 for one c; a frame with lost or stale packets breaks it.
-bool isIntactFakePattern(const Frame& frame) {
-    const int c = frame.row(0)[0];
-    for (int y = 0; y < frame.height(); ++y) {
-        const std::uint8_t* row = frame.row(y);
-        for (int x = 0; x < frame.width(); ++x) {
-            if (row[x] != (x + y + c) % 255) {
-                return false;
-            }
-        }
-    }
-    return true;
-}
-
 bool isIntactFakePattern(const cv::Mat& image) {
     if (image.type() != CV_8UC1 || image.empty()) {
         return false;
@@ -282,6 +269,13 @@ bool isIntactFakePattern(const cv::Mat& image) {
         }
     }
     return true;
+}
+
+// The same check on a grabbed Mono8 frame, viewed in place.
+bool isIntactFakePattern(const Frame& frame) {
+    const cv::Mat view(frame.height(), frame.width(), CV_8UC1,
+                       const_cast<std::uint8_t*>(frame.row(0)), frame.stride());
+    return isIntactFakePattern(view);
 }
 
 // Purpose: with 2 % of the GVSP packets lost, every delivered frame is intact and every frame
