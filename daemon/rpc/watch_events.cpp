@@ -59,7 +59,9 @@ class EventWriter final : public grpc::ServerWriteReactor<v1::Event> {
             return;
         }
         std::lock_guard lock(mutex_);
-        if (finished_) {
+        // Nothing follows "stopping": capture and processing threads still publish until the
+        // daemon has stopped them, and a watcher must be able to rely on its last event.
+        if (finished_ || closing_) {
             return;
         }
         if (pending_.size() >= kMaxQueuedEvents) {
