@@ -20,6 +20,7 @@
 
 #include <benchmark/benchmark.h>
 #include <fmt/format.h>
+#include <tbb/parallel_for.h>
 #include <nlohmann/json.hpp>
 
 #include "pipeline/io/image_file.h"
@@ -32,24 +33,29 @@ namespace {
 namespace fs = std::filesystem;
 using microvol::testing::fileBytes;
 
-// The series, made once per size under the temporary directory and kept between runs.
+// The series, made once per size under the temporary directory and kept between runs; the
+// sections are generated side by side, each written under a temporary name and renamed, so an
+// interrupted run leaves no half-written section behind to be taken for a whole one.
 fs::path series(int sections, int side) {
     const fs::path dir =
         fs::temp_directory_path() / fmt::format("microvol-bench-batch-{}x{}", sections, side);
-    for (int k = 0; k < sections; ++k) {
+    fs::create_directories(dir);
+    tbb::parallel_for(0, sections, [&](int k) {
         const fs::path file = dir / fmt::format("s{:04}.tif", k);
         if (fs::exists(file)) {
-            continue;
+            return;
         }
-        fs::create_directories(dir);
         microvol::testing::SyntheticOptions options;
         options.width = options.height = side;
         options.format = microvol::PixelFormat::RGB8;
         options.seed = static_cast<std::uint64_t>(k) + 1;
         options.nucleusCount = side * side / 3000;
-        (void)microvol::pipeline::writeImage(
-            file, microvol::testing::makeSyntheticSection(options).image);
-    }
+        const fs::path partial = dir / fmt::format(".s{:04}.partial.tif", k);
+        if (microvol::pipeline::writeImage(
+                partial, microvol::testing::makeSyntheticSection(options).image)) {
+            fs::rename(partial, file);
+        }
+    });
     return dir;
 }
 
@@ -198,6 +204,14 @@ void sizes(benchmark::internal::Benchmark* b) {
 BENCHMARK(BM_Build)->Apply(sizes);
 BENCHMARK(BM_BatchHere)->Apply(sizes);
 BENCHMARK(BM_BatchSlurm)->Apply(sizes);
+// The series: 200 whole 8192² sections (~30 GB of TIFF; the build would need ~200 GB of
+// memory, so only the batch runs it).
+BENCHMARK(BM_BatchSlurm)
+    ->ArgNames({"sections", "side"})
+    ->Args({200, 8192})
+    ->Iterations(1)
+    ->UseManualTime()
+    ->Unit(benchmark::kSecond);
 BENCHMARK(BM_BatchSlurmCpusPerTask)
     ->ArgNames({"sections", "side", "cpus_per_task"})
     ->Args({48, 2048, 1})
