@@ -13,9 +13,6 @@ build_dir=${FUZZ_BUILD_DIR:-build-fuzz}
 jobs=${JOBS:-$(nproc)}
 seconds=${SECONDS_PER_TARGET:-30}
 
-# Only the replay driver: the fuzz targets reach no camera library.
-CXX=clang++ cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMICROVOL_FUZZ=ON \
-  -DMICROVOL_WERROR=OFF -DMICROVOL_DRIVER_ARAVIS=OFF -DMICROVOL_DRIVER_V4L2=OFF \
-  -DMICROVOL_DRIVER_LIBCAMERA=OFF -DMICROVOL_FUZZ_SECONDS="$seconds"
+cmake --preset fuzz -B "$build_dir" -DMICROVOL_FUZZ_SECONDS="$seconds"  # CMakePresets.json
 cmake --build "$build_dir" -j "$jobs"
 ctest --test-dir "$build_dir" -L fuzz --output-on-failure -j "$jobs"

@@ -12,7 +12,7 @@ jobs=${JOBS:-$(nproc)}
 
 bash scripts/setup.sh
 bash scripts/check-format.sh
-cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=Release
+cmake --preset ci -B "$build_dir"  # CMakePresets.json
 cmake --build "$build_dir" -j "$jobs"
 ctest --test-dir "$build_dir" --output-on-failure -j "$jobs"
 bash scripts/fuzz.sh

@@ -1,5 +1,3 @@
-include(GoogleTest)
-
 # Shared by tests and benchmarks: the synthetic-section generator and test-data locations.
 add_library(microvol_test_support STATIC
     support/anhir.cpp
@@ -19,129 +17,93 @@ add_executable(microvol-synth tools/synth_main.cpp)
 target_link_libraries(microvol-synth PRIVATE microvol_test_support CLI11::CLI11)
 microvol_set_warnings(microvol-synth)
 
-add_executable(microvol_unit_tests
-    unit/bounded_queue_test.cpp
-    unit/contrast_test.cpp
-    unit/core_test.cpp
-    unit/image_file_test.cpp
-    unit/median_test.cpp
-    unit/merge_test.cpp
-    unit/segment_test.cpp
-    unit/slice_chain_test.cpp
-    unit/stain_test.cpp
-    unit/zones_geojson_test.cpp
-    unit/zones_test.cpp
-)
-target_link_libraries(microvol_unit_tests PRIVATE
-    microvol_test_support
-    OpenImageIO::OpenImageIO
-    GTest::gtest_main
-)
+microvol_gtest(microvol_unit_tests LABEL unit
+    SOURCES
+        unit/bounded_queue_test.cpp
+        unit/contrast_test.cpp
+        unit/core_test.cpp
+        unit/image_file_test.cpp
+        unit/median_test.cpp
+        unit/merge_test.cpp
+        unit/segment_test.cpp
+        unit/slice_chain_test.cpp
+        unit/stain_test.cpp
+        unit/zones_geojson_test.cpp
+        unit/zones_test.cpp
+    LIBRARIES microvol_test_support OpenImageIO::OpenImageIO)
 if(MICROVOL_HAVE_V4L2)
     target_sources(microvol_unit_tests PRIVATE unit/ycbcr_test.cpp)
     # imgcodecs: OpenCV's JPEG codec, the independent side of the MJPG decoding check.
     target_link_libraries(microvol_unit_tests PRIVATE microvol_drivers opencv_imgcodecs)
 endif()
-microvol_set_warnings(microvol_unit_tests)
-gtest_discover_tests(microvol_unit_tests PROPERTIES LABELS unit)
 
 # Whole-slide images through OpenSlide, on pyramids made by vips and by tifffile (a script).
-add_executable(microvol_whole_slide_tests unit/whole_slide_test.cpp)
-target_link_libraries(microvol_whole_slide_tests PRIVATE microvol_test_support GTest::gtest_main)
-target_compile_definitions(microvol_whole_slide_tests PRIVATE
-    MICROVOL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-target_include_directories(microvol_whole_slide_tests PRIVATE "${PROJECT_SOURCE_DIR}")
-microvol_set_warnings(microvol_whole_slide_tests)
-gtest_discover_tests(microvol_whole_slide_tests PROPERTIES LABELS unit)
+microvol_gtest(microvol_whole_slide_tests LABEL unit
+    SOURCES unit/whole_slide_test.cpp
+    LIBRARIES microvol_test_support
+    DEFINITIONS MICROVOL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # Ground truth: synthetic sections with known masks, and the real ihc.png checked against an
 # independent brute-force implementation.
-add_executable(microvol_segmentation_tests
-    unit/ihc_segmentation_test.cpp
-    unit/synthetic_segmentation_test.cpp
-)
-target_link_libraries(microvol_segmentation_tests PRIVATE microvol_test_support GTest::gtest_main)
-microvol_set_warnings(microvol_segmentation_tests)
-gtest_discover_tests(microvol_segmentation_tests PROPERTIES LABELS unit)
+microvol_gtest(microvol_segmentation_tests LABEL unit
+    SOURCES unit/ihc_segmentation_test.cpp unit/synthetic_segmentation_test.cpp
+    LIBRARIES microvol_test_support)
 
 # Registration: transform model, and automatic registration on real sections and landmarks.
-add_executable(microvol_registration_tests
-    unit/elastic_test.cpp
-    unit/registration_test.cpp
-    unit/series_registrar_test.cpp
-    unit/stack_alignment_test.cpp
-    unit/transform_test.cpp
-    unit/warp_test.cpp
-)
-target_link_libraries(microvol_registration_tests PRIVATE
-    microvol_test_support
-    nlohmann_json::nlohmann_json
-    GTest::gtest_main
-)
-microvol_set_warnings(microvol_registration_tests)
-gtest_discover_tests(microvol_registration_tests PROPERTIES LABELS unit)
+microvol_gtest(microvol_registration_tests LABEL unit
+    SOURCES
+        unit/elastic_test.cpp
+        unit/registration_test.cpp
+        unit/series_registrar_test.cpp
+        unit/stack_alignment_test.cpp
+        unit/transform_test.cpp
+        unit/warp_test.cpp
+    LIBRARIES microvol_test_support nlohmann_json::nlohmann_json)
 
 # Volumes, OME-TIFF files and the renderer (analytic checks, then golden images).
-add_executable(microvol_volume_tests
-    unit/empty_space_test.cpp
-    unit/fitted_classifier_test.cpp
-    unit/mesh_test.cpp
-    unit/ome_zarr_test.cpp
-    unit/ome_zarr_reader_test.cpp
-    unit/phong_test.cpp
-    unit/render_test.cpp
-    unit/volume_test.cpp
-)
-target_link_libraries(microvol_volume_tests PRIVATE
-    microvol_test_support
-    nlohmann_json::nlohmann_json
-    GTest::gtest_main
-)
-# The npm OME-Zarr reader the export test checks with (installed there by scripts/setup.sh).
-target_compile_definitions(microvol_volume_tests PRIVATE
-    MICROVOL_NGFF_TOOL_DIR="${CMAKE_CURRENT_SOURCE_DIR}/tools/ngff")
+microvol_gtest(microvol_volume_tests LABEL unit
+    SOURCES
+        unit/empty_space_test.cpp
+        unit/fitted_classifier_test.cpp
+        unit/mesh_test.cpp
+        unit/ome_zarr_test.cpp
+        unit/ome_zarr_reader_test.cpp
+        unit/phong_test.cpp
+        unit/render_test.cpp
+        unit/volume_test.cpp
+    LIBRARIES microvol_test_support nlohmann_json::nlohmann_json
+    # The npm OME-Zarr reader the export test checks with (installed there by scripts/setup.sh).
+    DEFINITIONS MICROVOL_NGFF_TOOL_DIR="${CMAKE_CURRENT_SOURCE_DIR}/tools/ngff")
 # The Phong test drives the renderer's 8-lane vectors directly (inline, never across an ABI
 # boundary), as pipeline/render/renderer.cpp does.
 set_source_files_properties(unit/phong_test.cpp PROPERTIES COMPILE_OPTIONS "-Wno-psabi")
-microvol_set_warnings(microvol_volume_tests)
-gtest_discover_tests(microvol_volume_tests PROPERTIES LABELS unit)
 
-add_executable(microvol_golden_tests unit/golden_test.cpp)
-# imgcodecs: the golden PNGs read with their alpha.
-target_link_libraries(microvol_golden_tests PRIVATE
-    microvol_test_support opencv_imgcodecs GTest::gtest_main)
-target_compile_definitions(microvol_golden_tests PRIVATE
-    MICROVOL_GOLDEN_DIR="${CMAKE_CURRENT_SOURCE_DIR}/golden"
-    MICROVOL_BINARY_DIR="${CMAKE_CURRENT_BINARY_DIR}")
-microvol_set_warnings(microvol_golden_tests)
-gtest_discover_tests(microvol_golden_tests PROPERTIES LABELS golden)
+microvol_gtest(microvol_golden_tests LABEL golden
+    SOURCES unit/golden_test.cpp
+    # imgcodecs: the golden PNGs read with their alpha.
+    LIBRARIES microvol_test_support opencv_imgcodecs
+    DEFINITIONS
+        MICROVOL_GOLDEN_DIR="${CMAKE_CURRENT_SOURCE_DIR}/golden"
+        MICROVOL_BINARY_DIR="${CMAKE_CURRENT_BINARY_DIR}")
 
 # Every camera driver through one parameterised suite.
-add_executable(microvol_conformance_tests
-    conformance/camera_conformance.cpp
-    conformance/host_cameras_test.cpp
-    support/lossy_gige_link.cpp
-)
-target_link_libraries(microvol_conformance_tests PRIVATE
-    microvol_drivers
-    microvol_proto
-    microvol_test_support
-    GTest::gtest_main
-)
-# The GigE cases through the daemon start the real microvold (with the loopback lock below).
-target_compile_definitions(microvol_conformance_tests PRIVATE
-    MICROVOLD="$<TARGET_FILE:microvold>"
-    MICROVOL_SAMPLE_SERIES="${CMAKE_CURRENT_SOURCE_DIR}/data/deepslice-glta/sections-50pc")
-add_dependencies(microvol_conformance_tests microvold)
+# The Aravis cases each start a fake GigE Vision camera on 127.0.0.1's GVCP port: one at a time;
+# the GigE cases through the daemon start the real microvold.
+microvol_gtest(microvol_conformance_tests LABEL conformance LOCK gige-loopback
+    SOURCES
+        conformance/camera_conformance.cpp
+        conformance/host_cameras_test.cpp
+        support/lossy_gige_link.cpp
+    LIBRARIES microvol_drivers microvol_proto microvol_test_support
+    DEFINITIONS
+        MICROVOLD="$<TARGET_FILE:microvold>"
+        MICROVOL_SAMPLE_SERIES="${CMAKE_CURRENT_SOURCE_DIR}/data/deepslice-glta/sections-50pc"
+    STARTS microvold)
 if(MICROVOL_HAVE_ARAVIS)  # a second, independent reader of a GigE camera's settings
     find_package(PkgConfig REQUIRED)
     pkg_check_modules(TEST_ARAVIS REQUIRED IMPORTED_TARGET aravis-0.8)
     target_link_libraries(microvol_conformance_tests PRIVATE PkgConfig::TEST_ARAVIS)
 endif()
-microvol_set_warnings(microvol_conformance_tests)
-# The Aravis cases each start a fake GigE Vision camera on 127.0.0.1's GVCP port: one at a time.
-gtest_discover_tests(microvol_conformance_tests PROPERTIES LABELS conformance
-    RESOURCE_LOCK gige-loopback)
 
 # The V4L2 driver against a real kernel: the conformance suite linked statically (it runs as the
 # only program of a busybox initramfs) and booted with Debian's kernel and vivid under qemu by
@@ -208,100 +170,78 @@ endif()
 
 # The daemon's slice store: SQLite catalog + slice files, crash safety under SIGKILL.
 find_package(SQLite3 REQUIRED)
-add_executable(microvol_store_tests unit/store_test.cpp unit/export_journal_test.cpp)
-target_link_libraries(microvol_store_tests PRIVATE
-    microvol_store
-    microvol_test_support
-    OpenImageIO::OpenImageIO
-    SQLite::SQLite3
-    nlohmann_json::nlohmann_json
-    GTest::gtest_main
-)
-microvol_set_warnings(microvol_store_tests)
-gtest_discover_tests(microvol_store_tests PROPERTIES LABELS unit)
+microvol_gtest(microvol_store_tests LABEL unit
+    SOURCES unit/store_test.cpp unit/export_journal_test.cpp
+    LIBRARIES
+        microvol_store
+        microvol_test_support
+        OpenImageIO::OpenImageIO
+        SQLite::SQLite3
+        nlohmann_json::nlohmann_json)
 
 # The live volume's stack within its memory budget (the daemon's session library).
-add_executable(microvol_live_stack_tests unit/live_stack_test.cpp)
-target_link_libraries(microvol_live_stack_tests PRIVATE
-    microvol_session
-    microvol_test_support
-    GTest::gtest_main
-)
-microvol_set_warnings(microvol_live_stack_tests)
-gtest_discover_tests(microvol_live_stack_tests PROPERTIES LABELS unit)
+microvol_gtest(microvol_live_stack_tests LABEL unit
+    SOURCES unit/live_stack_test.cpp
+    LIBRARIES microvol_session microvol_test_support)
 
-add_executable(microvol_daemon_config_tests unit/daemon_config_test.cpp)
-target_link_libraries(microvol_daemon_config_tests PRIVATE microvol_config fmt::fmt
-    GTest::gtest_main)
-target_compile_definitions(microvol_daemon_config_tests PRIVATE MICROVOL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-microvol_set_warnings(microvol_daemon_config_tests)
-gtest_discover_tests(microvol_daemon_config_tests PROPERTIES LABELS unit)
+microvol_gtest(microvol_daemon_config_tests LABEL unit
+    SOURCES unit/daemon_config_test.cpp
+    LIBRARIES microvol_config fmt::fmt
+    DEFINITIONS MICROVOL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # The CLI binary as a user runs it.
-add_executable(microvol_cli_tests unit/cli_test.cpp)
-target_link_libraries(microvol_cli_tests PRIVATE
-    microvol_test_support
-    nlohmann_json::nlohmann_json
-    GTest::gtest_main
-)
-target_compile_definitions(microvol_cli_tests PRIVATE
-    MICROVOL_CLI="$<TARGET_FILE:microvol>"
-    MICROVOL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-add_dependencies(microvol_cli_tests microvol)
-microvol_set_warnings(microvol_cli_tests)
+microvol_gtest(microvol_cli_tests LABEL cli NO_DISCOVER
+    SOURCES unit/cli_test.cpp
+    LIBRARIES microvol_test_support nlohmann_json::nlohmann_json
+    DEFINITIONS
+        MICROVOL_CLI="$<TARGET_FILE:microvol>"
+        MICROVOL_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    STARTS microvol)
 # serve-gige listens on 127.0.0.1's GVCP port like the Aravis conformance cases: one at a time.
 gtest_discover_tests(microvol_cli_tests TEST_FILTER "-*Gige*" PROPERTIES LABELS cli)
 gtest_discover_tests(microvol_cli_tests TEST_FILTER "*Gige*" PROPERTIES LABELS cli
     RESOURCE_LOCK gige-loopback)
 
 # The real microvold on a temporary socket, with the real gRPC client and the CLI.
-add_executable(microvol_integration_tests
-    integration/daemon_test.cpp
-    integration/live_volume_test.cpp
-    integration/python_client_test.cpp
-    integration/remote_access_test.cpp
-    integration/slice_editing_test.cpp
-    integration/store_render_test.cpp
-    integration/web_gateway_test.cpp
-    integration/whole_slide_session_test.cpp
-)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(TEST_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)  # the gateway's HTTP client
-target_link_libraries(microvol_integration_tests PRIVATE
-    PkgConfig::TEST_HTTPLIB
-    SQLite::SQLite3  # a test alters the catalog while the daemon is down
-    microvol_proto
-    microvol_pipeline
-    microvol_test_support  # tests/data's locations; the slides of the whole-slide test
-    opencv_imgcodecs
-    opencv_imgproc
-    nlohmann_json::nlohmann_json
-    GTest::gtest_main
-)
-target_compile_definitions(microvol_integration_tests PRIVATE
-    MICROVOLD="$<TARGET_FILE:microvold>"
-    MICROVOL_CLI="$<TARGET_FILE:microvol>"
-    MICROVOL_PROJECT_VERSION="${PROJECT_VERSION}"
-    MICROVOL_SAMPLE_SERIES="${CMAKE_CURRENT_SOURCE_DIR}/data/deepslice-glta/sections-50pc"
-    MICROVOL_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-    MICROVOL_PYTHON_PATH="${PROJECT_BINARY_DIR}/clients/python")
-target_include_directories(microvol_integration_tests PRIVATE "${PROJECT_SOURCE_DIR}")
-add_dependencies(microvol_integration_tests microvold microvol microvol_python_client)
-microvol_set_warnings(microvol_integration_tests)
-gtest_discover_tests(microvol_integration_tests PROPERTIES LABELS integration)
+microvol_gtest(microvol_integration_tests LABEL integration
+    SOURCES
+        integration/daemon_test.cpp
+        integration/live_volume_test.cpp
+        integration/python_client_test.cpp
+        integration/remote_access_test.cpp
+        integration/slice_editing_test.cpp
+        integration/store_render_test.cpp
+        integration/web_gateway_test.cpp
+        integration/whole_slide_session_test.cpp
+    LIBRARIES
+        PkgConfig::TEST_HTTPLIB
+        SQLite::SQLite3  # a test alters the catalog while the daemon is down
+        microvol_proto
+        microvol_pipeline
+        microvol_test_support  # tests/data's locations; the slides of the whole-slide test
+        opencv_imgcodecs
+        opencv_imgproc
+        nlohmann_json::nlohmann_json
+    DEFINITIONS
+        MICROVOLD="$<TARGET_FILE:microvold>"
+        MICROVOL_CLI="$<TARGET_FILE:microvol>"
+        MICROVOL_PROJECT_VERSION="${PROJECT_VERSION}"
+        MICROVOL_SAMPLE_SERIES="${CMAKE_CURRENT_SOURCE_DIR}/data/deepslice-glta/sections-50pc"
+        MICROVOL_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+        MICROVOL_PYTHON_PATH="${PROJECT_BINARY_DIR}/clients/python"
+    STARTS microvold microvol microvol_python_client)
 
 # The browser interface in a real headless Chromium (Selenium), against the real microvold.
-add_executable(microvol_browser_tests browser/web_ui_test.cpp)
-target_link_libraries(microvol_browser_tests PRIVATE microvol_proto PkgConfig::TEST_HTTPLIB
-    GTest::gtest_main)
-target_compile_definitions(microvol_browser_tests PRIVATE
-    MICROVOLD="$<TARGET_FILE:microvold>"
-    MICROVOL_SAMPLE_SERIES="${CMAKE_CURRENT_SOURCE_DIR}/data/deepslice-glta/sections-50pc"
-    MICROVOL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-target_include_directories(microvol_browser_tests PRIVATE "${PROJECT_SOURCE_DIR}")
-add_dependencies(microvol_browser_tests microvold)
-microvol_set_warnings(microvol_browser_tests)
-gtest_discover_tests(microvol_browser_tests PROPERTIES LABELS browser)
+microvol_gtest(microvol_browser_tests LABEL browser
+    SOURCES browser/web_ui_test.cpp
+    LIBRARIES microvol_proto PkgConfig::TEST_HTTPLIB
+    DEFINITIONS
+        MICROVOLD="$<TARGET_FILE:microvold>"
+        MICROVOL_SAMPLE_SERIES="${CMAKE_CURRENT_SOURCE_DIR}/data/deepslice-glta/sections-50pc"
+        MICROVOL_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    STARTS microvold)
 
 # The installed systemd unit's sandbox, rated by systemd itself: at most 3.0 ("OK"). 77: no
 # systemd-analyze here (scripts/setup.sh installs it).
@@ -323,15 +263,9 @@ set_tests_properties(Systemd.TheInstalledUnitStartsServesAndStops PROPERTIES
     LABELS systemd SKIP_RETURN_CODE 77 TIMEOUT 400)
 
 # Batch reconstruction on a real one-node Slurm that the test starts (slurm-wlm, munge; root).
-add_executable(microvol_cluster_tests cluster/slurm_batch_test.cpp)
-target_link_libraries(microvol_cluster_tests PRIVATE
-    microvol_test_support
-    nlohmann_json::nlohmann_json
-    GTest::gtest_main
-)
-target_compile_definitions(microvol_cluster_tests PRIVATE MICROVOL_CLI="$<TARGET_FILE:microvol>")
-target_include_directories(microvol_cluster_tests PRIVATE "${PROJECT_SOURCE_DIR}")
-add_dependencies(microvol_cluster_tests microvol)
-microvol_set_warnings(microvol_cluster_tests)
 # One cluster at a time (it takes the machine's cores).
-gtest_discover_tests(microvol_cluster_tests PROPERTIES LABELS cluster RESOURCE_LOCK slurm)
+microvol_gtest(microvol_cluster_tests LABEL cluster LOCK slurm
+    SOURCES cluster/slurm_batch_test.cpp
+    LIBRARIES microvol_test_support nlohmann_json::nlohmann_json
+    DEFINITIONS MICROVOL_CLI="$<TARGET_FILE:microvol>"
+    STARTS microvol)
