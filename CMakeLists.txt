@@ -19,6 +19,7 @@ option(MICROVOL_FUZZ "Build the libFuzzer targets instead of the service" OFF)
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 include(MicrovolWarnings)
 include(MicrovolTest)
+include(MicrovolHeaders)
 
 if(MICROVOL_FUZZ)
     if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")

@@ -1,5 +1,6 @@
 # microvol_drivers: the camera interface, the explicit driver table and the backends. The replay
-# backend reads image files with the pipeline's reader (pipeline/io), hence microvol_pipeline.
+# backend (and the GigE replay server) read image files with the pipeline's reader: of the
+# pipeline, drivers link microvol_io alone.
 add_library(microvol_drivers STATIC
     camera.cpp
     registry.cpp
@@ -10,9 +11,10 @@ target_link_libraries(microvol_drivers
     PUBLIC
         microvol_core
     PRIVATE
-        microvol_pipeline
+        microvol_io
         nlohmann_json::nlohmann_json
 )
+microvol_headers(microvol_drivers PUBLIC drivers)
 microvol_set_warnings(microvol_drivers)
 
 # Optional backends: AUTO builds one when its library is installed, ON requires it, OFF skips it.

@@ -8,10 +8,16 @@ set(MICROVOL_FUZZ_SECONDS 30 CACHE STRING "Seconds each fuzz target runs under C
 # OpenImageIO would fail a run whenever the fuzzer reaches it (seen on a minimal Debian).
 find_program(MICROVOL_LLVM_SYMBOLIZER NAMES llvm-symbolizer llvm-symbolizer-14 REQUIRED)
 
+# Each pipeline parser's target links the one library that holds it.
 set(fuzz_pipeline_targets geojson transform_json zone_table classifier_json image_decode)
+set(geojson_library microvol_stages)
+set(transform_json_library microvol_register)
+set(zone_table_library microvol_stages)
+set(classifier_json_library microvol_render)
+set(image_decode_library microvol_io)
 foreach(name IN LISTS fuzz_pipeline_targets)
     add_executable(${name}_fuzz ${name}_fuzz.cpp)
-    target_link_libraries(${name}_fuzz PRIVATE microvol_pipeline opencv_core)
+    target_link_libraries(${name}_fuzz PRIVATE ${${name}_library} opencv_core)
 endforeach()
 add_executable(replay_json_fuzz replay_json_fuzz.cpp)
 target_link_libraries(replay_json_fuzz PRIVATE microvol_drivers nlohmann_json::nlohmann_json)
@@ -23,7 +29,7 @@ target_link_libraries(token_file_fuzz PRIVATE microvol_config)
 add_executable(rpc_request_fuzz rpc_request_fuzz.cpp
     ${PROJECT_SOURCE_DIR}/daemon/rpc/render_parameters.cpp
     ${PROJECT_SOURCE_DIR}/daemon/rpc/export_parameters.cpp)
-target_link_libraries(rpc_request_fuzz PRIVATE microvol_proto microvol_pipeline)
+target_link_libraries(rpc_request_fuzz PRIVATE microvol_proto microvol_export microvol_render)
 
 set(fuzz_targets ${fuzz_pipeline_targets} replay_json config_yaml token_file rpc_request)
 foreach(name IN LISTS fuzz_targets)

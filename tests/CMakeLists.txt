@@ -4,7 +4,10 @@ add_library(microvol_test_support STATIC
     tools/synthetic_section.cpp
     tools/synthetic_volume.cpp
 )
-target_link_libraries(microvol_test_support PUBLIC microvol_pipeline)
+# Tests and benchmarks are white-box: they include from the project root, whatever they link.
+target_include_directories(microvol_test_support PUBLIC "${PROJECT_SOURCE_DIR}")
+target_link_libraries(microvol_test_support PUBLIC
+    microvol_export microvol_io microvol_register microvol_render microvol_stages microvol_volume)
 target_compile_definitions(microvol_test_support
     PUBLIC MICROVOL_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
 microvol_set_warnings(microvol_test_support)
@@ -219,7 +222,6 @@ microvol_gtest(microvol_integration_tests LABEL integration
         PkgConfig::TEST_HTTPLIB
         SQLite::SQLite3  # a test alters the catalog while the daemon is down
         microvol_proto
-        microvol_pipeline
         microvol_test_support  # tests/data's locations; the slides of the whole-slide test
         opencv_imgcodecs
         opencv_imgproc
@@ -269,3 +271,13 @@ microvol_gtest(microvol_cluster_tests LABEL cluster LOCK slurm
     LIBRARIES microvol_test_support nlohmann_json::nlohmann_json
     DEFINITIONS MICROVOL_CLI="$<TARGET_FILE:microvol>"
     STARTS microvol)
+
+# The layering is enforced by the build: probes compiled against microvol_stages and microvol_io
+# only (built by the test, not by default).
+add_library(layering_allowed OBJECT EXCLUDE_FROM_ALL layering/allowed.cpp)
+target_link_libraries(layering_allowed PRIVATE microvol_stages microvol_io)
+add_library(layering_forbidden OBJECT EXCLUDE_FROM_ALL layering/forbidden.cpp)
+target_link_libraries(layering_forbidden PRIVATE microvol_stages microvol_io)
+add_test(NAME Layering.ALibraryReachesOnlyTheHeadersOfWhatItLinks
+    COMMAND sh "${CMAKE_CURRENT_SOURCE_DIR}/tools/layering_check.sh" "${PROJECT_BINARY_DIR}")
+set_tests_properties(Layering.ALibraryReachesOnlyTheHeadersOfWhatItLinks PROPERTIES LABELS unit)

@@ -31,13 +31,19 @@ add_executable(microvol
     zones_command.cpp
 )
 target_link_libraries(microvol PRIVATE
-    microvol_pipeline
-    microvol_drivers
-    microvol_proto
     microvol_config
+    microvol_drivers
+    microvol_export
+    microvol_io
+    microvol_proto
+    microvol_register
+    microvol_render
+    microvol_stages
     microvol_version
+    microvol_volume
     CLI11::CLI11
     nlohmann_json::nlohmann_json
     TBB::tbb
 )
+microvol_headers(microvol PRIVATE daemon/cli)
 microvol_set_warnings(microvol)

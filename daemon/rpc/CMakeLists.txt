@@ -17,8 +17,23 @@ add_library(microvol_rpc STATIC
     zarr_export.cpp
 )
 target_link_libraries(microvol_rpc
-    PUBLIC microvol_proto microvol_store microvol_session
-    PRIVATE microvol_drivers microvol_pipeline opencv_imgcodecs opencv_imgproc yaml-cpp OpenSSL::Crypto microvol_config
+    PUBLIC
+        microvol_config
+        microvol_export
+        microvol_proto
+        microvol_render
+        microvol_session
+        microvol_store
+    PRIVATE
+        microvol_drivers
+        microvol_io
+        microvol_register
+        microvol_stages
         microvol_version
+        opencv_imgcodecs
+        opencv_imgproc
+        yaml-cpp
+        OpenSSL::Crypto
 )
+microvol_headers(microvol_rpc PUBLIC daemon/rpc)
 microvol_set_warnings(microvol_rpc)

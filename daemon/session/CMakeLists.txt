@@ -13,5 +13,16 @@ add_library(microvol_session STATIC
     zone_labels.cpp
 )
 target_link_libraries(microvol_session
-    PUBLIC microvol_drivers microvol_core microvol_pipeline microvol_store microvol_config)
+    PUBLIC
+        microvol_config
+        microvol_core
+        microvol_drivers
+        microvol_register
+        microvol_render
+        microvol_stages
+        microvol_store
+        microvol_volume
+    PRIVATE microvol_export microvol_io
+)
+microvol_headers(microvol_session PUBLIC daemon/session)
 microvol_set_warnings(microvol_session)

@@ -18,6 +18,7 @@ add_custom_command(
 add_library(microvol_web STATIC grpc_transcoder.cpp web_gateway.cpp zarr_files.cpp
     "${CMAKE_CURRENT_BINARY_DIR}/web_assets.cpp")
 target_link_libraries(microvol_web
-    PUBLIC microvol_proto microvol_rpc
-    PRIVATE PkgConfig::CPP_HTTPLIB microvol_config OpenSSL::Crypto nlohmann_json::nlohmann_json)
+    PUBLIC microvol_config microvol_proto microvol_rpc
+    PRIVATE PkgConfig::CPP_HTTPLIB microvol_io OpenSSL::Crypto nlohmann_json::nlohmann_json)
+microvol_headers(microvol_web PUBLIC daemon/web)
 microvol_set_warnings(microvol_web)

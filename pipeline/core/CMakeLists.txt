@@ -9,7 +9,7 @@ add_library(microvol_core STATIC
     pixel_format.cpp
     slice_metadata.cpp
 )
-target_include_directories(microvol_core PUBLIC "${PROJECT_SOURCE_DIR}")
+microvol_headers(microvol_core PUBLIC pipeline/core)
 target_link_libraries(microvol_core
     PUBLIC
         tl::expected
