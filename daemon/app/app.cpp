@@ -4,9 +4,11 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <filesystem>
 #include <optional>
 #include <string>
+#include <thread>
 #include <tuple>
 #include <vector>
 
@@ -20,6 +22,7 @@
 #include "daemon/app/service_manager.h"
 #include "daemon/config/daemon_config.h"
 #include "daemon/config/path_roots.h"
+#include "daemon/rpc/calls_in_flight.h"
 #include "daemon/rpc/microvol_service.h"
 #include "daemon/rpc/remote_access.h"
 #include "daemon/rpc/unix_listener.h"
@@ -224,7 +227,14 @@ int runDaemon(int argc, char** argv) {
                              static_cast<std::uint64_t>(config.meshMaxMbytes) << 20, capture,
                              journal, **local, tokens, fs::absolute(dataDir).string(), exportRoots,
                              stores, replayRoots});
+    CallsInFlight calls;          // before the server: its interceptors count into it
     grpc::ServerBuilder builder;  // the Unix socket's connections come from UnixListener
+    {
+        std::vector<std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>>
+            counting;
+        counting.push_back(calls.interceptorFactory());
+        builder.experimental().SetInterceptorCreators(std::move(counting));
+    }
     int tcpPort = 0;
     if (!config.tcpListen.empty()) {
         auto credentials = remoteCredentials(config.tlsCert, config.tlsKey, tokens);
@@ -280,13 +290,20 @@ int runDaemon(int argc, char** argv) {
     logger->info("signal {}: stopping", signal);
     notifyServiceManager("STOPPING=1");
     // No new connections; in-flight calls get two seconds to finish, then they are cancelled.
+    constexpr auto kGrace = std::chrono::seconds(2);
     (*local)->stop();
     if (web) {
         web->stop();  // its streams end first (CANCELLED): they are calls on this server
     }
     // Then the API's streams end and renders stop, so Shutdown's deadline is rarely waited out.
     service.beginStop();
-    server->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(2));
+    std::thread shutdown([&] { server->Shutdown(std::chrono::system_clock::now() + kGrace); });
+    // Shutdown would also wait its deadline out for connections that carry no call (a client
+    // that stays connected): once no call is left, they are closed.
+    if (calls.waitUntilNone(std::chrono::steady_clock::now() + kGrace)) {
+        grpc_server_cancel_all_calls(server->c_server());
+    }
+    shutdown.join();
     server->Wait();
     logger->info("stopped");
     return 0;

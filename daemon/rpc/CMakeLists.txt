@@ -2,6 +2,7 @@
 # client calls).
 find_package(OpenSSL REQUIRED)  # constant-time comparison of token hashes
 add_library(microvol_rpc STATIC
+    calls_in_flight.cpp
     camera_preview.cpp
     convert.cpp
     microvol_service.cpp

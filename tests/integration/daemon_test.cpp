@@ -94,6 +94,23 @@ TEST_F(DaemonTest, ServesInfoAndSessionsOverItsUnixSocket) {
     EXPECT_FALSE(fs::exists(daemon.socket()));
 }
 
+// Purpose: a client that stays connected without a call does not hold up SIGTERM — the stop
+// waits for calls, not for connections. gRPC's Shutdown alone waited its whole 2 s grace for such
+// a connection (every stop of a daemon with a client attached took 2.0-2.1 s); microvold closes
+// it as soon as no call is left (0.1 s measured). Example failure: the stop taking the grace.
+TEST_F(DaemonTest, AClientThatStaysConnectedDoesNotHoldUpTheStop) {
+    Daemon daemon(dir_.path());
+    ASSERT_TRUE(daemon.ready());
+    v1::ServerInfo info;
+    ASSERT_TRUE(daemon.stub().GetServerInfo(context().get(), {}, &info).ok());
+    // The channel is connected and carries no call.
+    const auto before = std::chrono::steady_clock::now();
+    EXPECT_EQ(daemon.stop(), 0);
+    const double took =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - before).count();
+    EXPECT_LT(took, 1.5) << "SIGTERM took " << took << " s: it waited for the idle connection";
+}
+
 TEST_F(DaemonTest, SessionsSurviveARestartAndAKill) {
     {
         Daemon daemon(dir_.path());
