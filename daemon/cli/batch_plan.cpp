@@ -3,6 +3,7 @@
 #include <fmt/core.h>
 #include <nlohmann/json.hpp>
 
+#include "daemon/cli/commands.h"
 #include "daemon/cli/input_file.h"
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/file_list.h"
@@ -21,8 +22,8 @@ struct BuildParser {
     BuildOptions options;
     BuildParser() {
         addBuildOptions(app, options);
-        app.add_option("-o,--output", options.output)->required();
-        app.add_option("--transforms-out", options.transformsOut);
+        app.add_option("-o,--output", options.output)->check(outputPath())->required();
+        app.add_option("--transforms-out", options.transformsOut)->check(outputPath());
     }
 };
 

@@ -180,8 +180,10 @@ Command addBuildCommand(CLI::App& app) {
     sub->add_option("-o,--output", o->output,
                     "Volume (.ome.tif, or an .ome.zarr store): density, and the nuclei and zones "
                     "channels with --segment and --outlines")
+        ->check(outputPath())
         ->required();
-    sub->add_option("--transforms-out", o->transformsOut, "Write every slice's transforms as JSON");
+    sub->add_option("--transforms-out", o->transformsOut, "Write every slice's transforms as JSON")
+        ->check(outputPath());
     return Command{sub, [o] { return runBuild(*o); }};
 }
 

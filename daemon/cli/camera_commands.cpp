@@ -187,7 +187,9 @@ Command addSnapCommand(CLI::App& app) {
     auto o = std::make_shared<SnapOptions>();
     CLI::App* sub = app.add_subcommand("snap", "Grab one frame from a camera into an image file");
     sub->add_option("URI", o->uri, "Camera URI, e.g. replay:DIR")->required();
-    sub->add_option("-o,--output", o->output, "Image file (.tif keeps 16-bit)")->required();
+    sub->add_option("-o,--output", o->output, "Image file (.tif keeps 16-bit)")
+        ->check(outputPath())
+        ->required();
     sub->add_option("--exposure", o->exposureUs, "µs");
     sub->add_option("--gain", o->gainDb, "dB");
     sub->add_option("--format", o->format, "Mono8|Mono16|RGB8")->capture_default_str();

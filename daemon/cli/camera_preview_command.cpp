@@ -75,7 +75,9 @@ Command addCameraPreviewCommand(CLI::App& app) {
     CLI::App* sub = app.add_subcommand(
         "camera-preview", "Show the session's camera live (each frame replaces the JPEG -o names)");
     sub->add_option("--session", o->session, "The session whose camera to preview")->required();
-    sub->add_option("-o,--output", o->output, "JPEG file each frame replaces")->required();
+    sub->add_option("-o,--output", o->output, "JPEG file each frame replaces")
+        ->check(outputPath())
+        ->required();
     sub->add_option("--frames", o->frames, "Frames to take, 0 = until interrupted")
         ->capture_default_str();
     sub->add_option("--max-side", o->maxSide, "Longer side at most, px (0: microvold's 640)");

@@ -5,11 +5,29 @@
 // status 0 on success; on failure one line "microvol <command>: <message>" on stderr and a
 // non-zero status.
 
+#include <filesystem>
 #include <functional>
+#include <string>
 
 #include <CLI/CLI.hpp>
 
 namespace microvol::cli {
+
+// For every option naming a file a command writes: the file's folder must exist. Checked when the
+// command line is parsed, so a mistyped folder is reported before any work, not after it
+// ("--output: folder out/vols does not exist").
+inline const CLI::Validator& outputPath() {
+    static const CLI::Validator check(
+        [](std::string& path) -> std::string {
+            const std::filesystem::path folder = std::filesystem::path(path).parent_path();
+            if (!folder.empty() && !std::filesystem::is_directory(folder)) {
+                return "folder " + folder.string() + " does not exist";
+            }
+            return {};
+        },
+        "PATH");
+    return check;
+}
 
 // --socket PATH: where the online commands find microvold.
 void addSocketOption(CLI::App& app);

@@ -291,6 +291,7 @@ Command addExportCommand(CLI::App& app) {
     addVolumeInputOptions(*sub, o->volume);
     sub->add_option("--session", o->session, "Session whose live volume microvold exports");
     sub->add_option("-o,--output", o->output, "Output (.ome.tif, .ome.zarr, .ply, .stl)")
+        ->check(outputPath())
         ->required();
     sub->add_option("--format", o->format,
                     "ome-tiff|ome-zarr|ply|stl (default: from the output's name)");

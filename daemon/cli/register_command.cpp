@@ -175,10 +175,12 @@ Command addRegisterCommand(CLI::App& app) {
            "translation|rigid|similarity|affine|elastic (affine, then a displacement field)")
         ->capture_default_str();
     sub->add_option("-o,--output", options->output,
-                    "Write the transform JSON here (default: stdout)");
-    sub->add_option("--warped", options->warped,
-                    "Write the moving slice warped onto the reference");
-    sub->add_option("--overlay", options->overlay, "Write a blink-comparator image");
+                    "Write the transform JSON here (default: stdout)")
+        ->check(outputPath());
+    sub->add_option("--warped", options->warped, "Write the moving slice warped onto the reference")
+        ->check(outputPath());
+    sub->add_option("--overlay", options->overlay, "Write a blink-comparator image")
+        ->check(outputPath());
     sub->add_option("--blink-mode", options->blinkMode, "blend|checkerboard|difference")
         ->capture_default_str();
     sub->add_option("--opacity", options->opacity, "Blend: opacity of the moving slice")

@@ -76,11 +76,15 @@ Command addSegmentCommand(CLI::App& app) {
         "segment", "Segment nuclei in one slice image and merge the mask into it");
     sub->add_option("IN", options->input, "Input image (8/16-bit gray or RGB TIFF/PNG/JPEG)")
         ->required();
-    sub->add_option("-o,--output", options->output, "Merged output image")->required();
+    sub->add_option("-o,--output", options->output, "Merged output image")
+        ->check(outputPath())
+        ->required();
     addChainOptions(*sub, options->chain);
-    sub->add_option("--mask-out", options->maskOut, "Also write the 0/255 mask here");
+    sub->add_option("--mask-out", options->maskOut, "Also write the 0/255 mask here")
+        ->check(outputPath());
     sub->add_option("--preview-out", options->previewOut,
-                    "Also write the mask overlaid on the slice here");
+                    "Also write the mask overlaid on the slice here")
+        ->check(outputPath());
     sub->add_option("--slice-index", options->sliceIndex,
                     "Slice index (RGB marks: red on odd, yellow on even)")
         ->capture_default_str();

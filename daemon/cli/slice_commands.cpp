@@ -114,8 +114,10 @@ Command addSliceCommand(CLI::App& app) {
     auto o = std::make_shared<Options>();
     CLI::App* show = sub->add_subcommand("show", "Print a slice; optionally save its images");
     addTarget(show, o->target);
-    show->add_option("--raw-out", o->rawOut, "Save the raw pixels as captured (.tif)");
-    show->add_option("--processed-out", o->processedOut, "Save the processed slice (.png)");
+    show->add_option("--raw-out", o->rawOut, "Save the raw pixels as captured (.tif)")
+        ->check(outputPath());
+    show->add_option("--processed-out", o->processedOut, "Save the processed slice (.png)")
+        ->check(outputPath());
     CLI::App* update = sub->add_subcommand("update", "Correct thickness or notes, exclude");
     addTarget(update, o->target);
     update->add_option("--thickness", o->thickness, "µm (rebuilds the volume)");
@@ -132,8 +134,11 @@ Command addSliceCommand(CLI::App& app) {
     zones->add_option("--geojson", o->geojson, "QuPath GeoJSON export of the outlines");
     zones->add_option("--labels", o->labels, "Label image (PNG) instead of GeoJSON");
     zones->add_option("--table", o->table, "Zone table JSON (default: the paper's Table 1)");
-    zones->add_option("-o,--output", o->output, "Zoned slice (.png)")->required();
-    zones->add_option("--labels-out", o->labelsOut, "Also save the label image");
+    zones->add_option("-o,--output", o->output, "Zoned slice (.png)")
+        ->check(outputPath())
+        ->required();
+    zones->add_option("--labels-out", o->labelsOut, "Also save the label image")
+        ->check(outputPath());
     zones->add_flag("--store", o->store, "Keep the outlines with the slice in the catalog");
     CLI::App* registration =
         sub->add_subcommand("registration", "Print a slice's transform to its neighbour");
@@ -151,7 +156,9 @@ Command addSliceCommand(CLI::App& app) {
     blink->add_option("--mode", o->mode, "blend|checkerboard|difference")->capture_default_str();
     blink->add_option("--opacity", o->opacity, "blend: opacity of the slice")
         ->capture_default_str();
-    blink->add_option("-o,--output", o->output, "Blink image (.png)")->required();
+    blink->add_option("-o,--output", o->output, "Blink image (.png)")
+        ->check(outputPath())
+        ->required();
     return Command{
         sub, [=]() -> int {
             auto stub = connect();
@@ -338,7 +345,9 @@ Command addPreviewCommand(CLI::App& app) {
         ->capture_default_str();
     sub->add_option("--disk-diameter", o->diskDiameter)->capture_default_str();
     sub->add_option("--min-size", o->minSize, "px")->capture_default_str();
-    sub->add_option("-o,--output", o->output, "Mask over the slice (.png)")->required();
+    sub->add_option("-o,--output", o->output, "Mask over the slice (.png)")
+        ->check(outputPath())
+        ->required();
     return Command{
         sub, [o] {
             v1::PreviewSegmentationRequest request;

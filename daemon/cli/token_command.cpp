@@ -54,7 +54,8 @@ Command addTokenCommand(CLI::App& app) {
     sub->add_option("--role", o->role, "viewer (list, render, export) or operator")
         ->capture_default_str();
     sub->add_option("-o,--output", o->output,
-                    "Write the token to this file (mode 0600) and print only the entry");
+                    "Write the token to this file (mode 0600) and print only the entry")
+        ->check(outputPath());
     return Command{sub, [o] { return runToken(*o); }};
 }
 

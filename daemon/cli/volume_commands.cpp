@@ -308,7 +308,9 @@ Command addRenderCommand(CLI::App& app) {
     sub->add_option("--store", o->store,
                     "Render this OME-Zarr store on microvold (a path on its host beneath its "
                     "export roots), at the finest level its volume memory budget has room for");
-    sub->add_option("-o,--output", o->output, "Output image (.png)")->required();
+    sub->add_option("-o,--output", o->output, "Output image (.png)")
+        ->check(outputPath())
+        ->required();
     sub->add_option("--width", p.width)->capture_default_str();
     sub->add_option("--height", p.height)->capture_default_str();
     sub->add_option("--azimuth", p.camera.azimuthDeg, "degrees")->capture_default_str();

@@ -108,7 +108,9 @@ Command addZonesCommand(CLI::App& app) {
     CLI::App* sub = app.add_subcommand(
         "zones", "Map expert-outlined tissue regions of a slice into their gray-level zones");
     sub->add_option("IN", options->input, "Input slice image")->required();
-    sub->add_option("-o,--output", options->output, "Zone-mapped output image")->required();
+    sub->add_option("-o,--output", options->output, "Zone-mapped output image")
+        ->check(outputPath())
+        ->required();
     sub->add_option("--labels", options->labels, "Label image: 0 = no region, k = region k");
     sub->add_option("--geojson", options->geojson, "QuPath GeoJSON export of the outlines");
     sub->add_option("--geojson-scale", options->geojsonScale,
@@ -116,7 +118,8 @@ Command addZonesCommand(CLI::App& app) {
         ->capture_default_str();
     sub->add_option("--preset", options->preset, "table1 (default) or table3 (the paper's)");
     sub->add_option("--table", options->table, "JSON zone table instead of a preset");
-    sub->add_option("--labels-out", options->labelsOut, "Also write the label image used");
+    sub->add_option("--labels-out", options->labelsOut, "Also write the label image used")
+        ->check(outputPath());
     return Command{sub, [options] { return runZones(*options); }};
 }
 

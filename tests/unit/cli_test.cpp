@@ -91,6 +91,14 @@ TEST_F(CliTest, BadInputGivesOneLineErrorsAndNonZeroExit) {
         {"segment " + ihc + " -o " + path("o.png") + " --contrast gamma",
          "method 'gamma' is unknown"},
         {"zones " + ihc + " -o " + path("o.png"), "exactly one of --labels and --geojson"},
+        // Outputs into a folder that is not there: refused while parsing, before any work (the
+        // build once processed and registered the whole series first).
+        {"build " + ihc + " " + ihc + " --thickness 5 --pixel-size 1 -o " + path("no/v.ome.tif"),
+         "--output: folder " + path("no") + " does not exist"},
+        {"segment " + ihc + " -o " + path("o.png") + " --mask-out " + path("no/m.png"),
+         "--mask-out: folder " + path("no") + " does not exist"},
+        {"render " + path("v.ome.tif") + " -o " + path("no/r.png"),
+         "--output: folder " + path("no") + " does not exist"},
     };
     for (const auto& c : cases) {
         const auto r = runCli(c.args);
