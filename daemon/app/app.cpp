@@ -44,6 +44,9 @@ namespace fs = std::filesystem;
 constexpr std::size_t kMaxUnixPath = 107;  // sockaddr_un.sun_path less the terminator
 // Capture threads: one grab per camera at a time anyway; two let two sessions capture at once.
 constexpr int kCaptureThreads = 2;
+// Edits waiting for the edit thread: beyond, RESOURCE_EXHAUSTED (a client retries); each is a
+// catalog write and at most the start of a rebuild, so a queue this long is seconds of work.
+constexpr std::size_t kEditBacklog = 64;
 
 // Files and directories the daemon creates: never world-readable, whatever umask it was started
 // with (slices are patients' tissue). The socket is 0660 (UnixListener).
@@ -207,6 +210,8 @@ int runDaemon(int argc, char** argv) {
     WorkPool captures("capture", kCaptureThreads, static_cast<std::size_t>(config.captureBacklog));
     WorkPool renders("render", config.renderThreads,
                      static_cast<std::size_t>(config.renderBacklog));
+    // Edits on their own thread: never queued behind renders, applied one after another.
+    WorkPool edits("edit", 1, kEditBacklog);
     // The socket before the service (which asks it who its callers are); created with mode 0660.
     auto local = UnixListener::bind(socketPath);
     if (!local) {
@@ -222,7 +227,7 @@ int runDaemon(int argc, char** argv) {
         }
         tokens = std::make_shared<const TokenTable>(std::move(*entries));
     }
-    MicrovolService service({**store, sessions, events, captures, renders,
+    MicrovolService service({**store, sessions, events, captures, renders, edits,
                              static_cast<std::uint64_t>(config.renderMaxGigasamples) * 1000000000u,
                              static_cast<std::uint64_t>(config.meshMaxMbytes) << 20, capture,
                              journal, **local, tokens, fs::absolute(dataDir).string(), exportRoots,

@@ -78,7 +78,8 @@ ProcessingParameters processingFrom(const v1::ProcessingParameters& p) {
 
 }  // namespace
 
-MicrovolService::MicrovolService(ServiceParts parts) : parts_(std::move(parts)) {}
+MicrovolService::MicrovolService(ServiceParts parts)
+    : parts_(std::move(parts)), editor_(parts_.store, parts_.sessions) {}
 
 void MicrovolService::beginStop() {
     stopping_ = true;
@@ -179,12 +180,15 @@ grpc::ServerUnaryReactor* MicrovolService::CreateSession(grpc::CallbackServerCon
     }
     record.processing = processingFrom(request->processing());
     record.camera = cameraSettingsFrom(request->camera_settings());
-    auto created = parts_.store.createSession(record);
-    if (!created) {
-        return finishWith(context, toGrpcStatus(created.error()));
-    }
-    describe(*created, response);
-    return finishWith(context, grpc::Status::OK);
+    // A catalog write (synced): on the edit thread.
+    return runOnPool(context, parts_.edits, [this, response, record]() -> Status {
+        auto created = parts_.store.createSession(record);
+        if (!created) {
+            return tl::unexpected(created.error());
+        }
+        describe(*created, response);
+        return {};
+    });
 }
 
 grpc::ServerUnaryReactor* MicrovolService::ListSessions(grpc::CallbackServerContext* context,
@@ -214,29 +218,33 @@ grpc::ServerUnaryReactor* MicrovolService::GetSession(grpc::CallbackServerContex
 grpc::ServerUnaryReactor* MicrovolService::SetProcessing(grpc::CallbackServerContext* context,
                                                          const v1::SetProcessingRequest* request,
                                                          v1::Session* response) {
-    auto updated =
-        parts_.store.setProcessing(request->session_id(), processingFrom(request->processing()));
-    if (!updated) {
-        return finishWith(context, toGrpcStatus(updated.error()));
-    }
-    if (auto ok = parts_.sessions.rebuild(*updated); !ok) {
-        return finishWith(context, toGrpcStatus(ok.error()));
-    }
-    describe(*updated, response);
-    return finishWith(context, grpc::Status::OK);
+    return runOnPool(context, parts_.edits,
+                     [this, response, session = request->session_id(),
+                      parameters = processingFrom(request->processing())]() -> Status {
+                         auto updated = editor_.setProcessing(session, parameters);
+                         if (!updated) {
+                             return tl::unexpected(updated.error());
+                         }
+                         describe(*updated, response);
+                         return {};
+                     });
 }
 
 grpc::ServerUnaryReactor* MicrovolService::SetCameraSettings(
     grpc::CallbackServerContext* context, const v1::SetCameraSettingsRequest* request,
     v1::Session* response) {
-    // Stored first; the session's camera takes them at its next grab (session_cameras.h).
-    auto updated = parts_.store.setCameraSettings(request->session_id(),
-                                                  cameraSettingsFrom(request->settings()));
-    if (!updated) {
-        return finishWith(context, toGrpcStatus(updated.error()));
-    }
-    describe(*updated, response);
-    return finishWith(context, grpc::Status::OK);
+    // Stored first (a synced catalog write, on the edit thread); the session's camera takes them
+    // at its next grab (session_cameras.h).
+    return runOnPool(context, parts_.edits,
+                     [this, response, session = request->session_id(),
+                      settings = cameraSettingsFrom(request->settings())]() -> Status {
+                         auto updated = parts_.store.setCameraSettings(session, settings);
+                         if (!updated) {
+                             return tl::unexpected(updated.error());
+                         }
+                         describe(*updated, response);
+                         return {};
+                     });
 }
 
 grpc::ServerUnaryReactor* MicrovolService::ListCameras(grpc::CallbackServerContext* context,

@@ -2,8 +2,11 @@
 
 // The gRPC adapter: translates requests into calls on the daemon's components and their results
 // back; the only code that sees gRPC types. Callback API: handlers run on gRPC's threads and
-// never block there — camera grabs, renders and exports run on the daemon's work pools, whose
-// bounded backlogs turn overload into RESOURCE_EXHAUSTED instead of unbounded memory.
+// never block there — camera grabs, renders, exports and every catalog write (the edits, which
+// SessionEditor follows with what they rebuild; new sessions; camera settings) run on the
+// daemon's work pools, whose bounded backlogs turn overload into RESOURCE_EXHAUSTED instead of
+// unbounded memory. Catalog reads (a session, the slice list, a registration) stay on gRPC's
+// threads: the store's one connection holds them for at most one write's sync.
 
 #include <atomic>
 #include <string>
@@ -14,6 +17,7 @@
 #include "daemon/session/event_bus.h"
 #include "daemon/session/live_sessions.h"
 #include "daemon/session/session_capture.h"
+#include "daemon/session/session_editor.h"
 #include "daemon/session/store_volumes.h"
 #include "daemon/session/work_pool.h"
 #include "daemon/store/export_journal.h"
@@ -29,6 +33,7 @@ struct ServiceParts {
     EventBus& events;
     WorkPool& captures;              // camera grabs (they wait for the camera)
     WorkPool& renders;               // renders and exports
+    WorkPool& edits;                 // catalog edits and the rebuilds they start (SessionEditor)
     std::uint64_t renderMaxSamples;  // the render-cost limit (VolumeRenderer::sampleBound)
     std::uint64_t meshMaxBytes;      // the mesh-size limit (pipeline::estimateSurface)
     SessionCapture& capture;
@@ -130,6 +135,7 @@ class MicrovolService final : public microvol::v1::Microvol::CallbackService {
     // The calling client, for the capture lease (session_capture.h).
     CaptureClient callerOf(const grpc::CallbackServerContext& context) const;
     ServiceParts parts_;
+    SessionEditor editor_;  // UpdateSlice, ReorderSlices, SetProcessing
     std::atomic<bool> stopping_{false};
 };
 

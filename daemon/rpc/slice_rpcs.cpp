@@ -1,8 +1,8 @@
 // The RPCs about individual slices: reading one (raw or processed), an expert's edits (thickness,
-// notes, exclusion, order, manual transforms), importing files, and the interactive views
-// (segmentation preview, zones, blink comparator). Pixel work runs on the render pool.
+// notes, exclusion, order, manual transforms: translated for the SessionEditor, on the edit
+// thread), importing files, and the interactive views (segmentation preview, zones, blink
+// comparator). Pixel work runs on the render pool.
 
-#include <cmath>
 #include <fstream>
 #include <sstream>
 
@@ -12,6 +12,7 @@
 #include "daemon/rpc/convert.h"
 #include "daemon/rpc/microvol_service.h"
 #include "daemon/rpc/status.h"
+#include "daemon/session/stored_slices.h"
 #include "daemon/session/zone_labels.h"
 #include "pipeline/core/limits.h"
 #include "pipeline/io/image.h"
@@ -39,59 +40,6 @@ Result<pipeline::SectionImage> decodeUpload(const std::string& bytes, std::strin
         return fail(ErrorCode::InvalidArgument, "{}", section.error().message());
     }
     return section;
-}
-
-// A slice's catalog record and its stored pixels.
-struct StoredSlice {
-    SliceRecord record;
-    Frame frame;
-};
-
-Result<StoredSlice> loadSlice(const SliceStore& store, std::int64_t session, int index) {
-    auto record = store.slice(session, index);
-    if (!record) {
-        return tl::unexpected(record.error());
-    }
-    auto frame = store.readSlicePixels(*record);
-    if (!frame) {
-        return tl::unexpected(frame.error());
-    }
-    return StoredSlice{std::move(*record), std::move(*frame)};
-}
-
-// The slice the live volume stacks slice `index` onto, and whose frame its stored transform maps
-// into: the nearest earlier slice in the volume (not excluded, not failed).
-Result<SliceRecord> volumeNeighbour(const SliceStore& store, std::int64_t session, int index) {
-    auto slices = store.slices(session);
-    if (!slices) {
-        return tl::unexpected(slices.error());
-    }
-    const SliceRecord* neighbour = nullptr;
-    for (const auto& s : *slices) {
-        if (s.metadata.index < index && !s.excluded && !s.status.starts_with("failed")) {
-            neighbour = &s;  // listed by index: the last one below wins
-        }
-    }
-    if (neighbour == nullptr) {
-        return fail(ErrorCode::FailedPrecondition,
-                    "slice {}: no earlier slice in the volume to compare it with", index);
-    }
-    return *neighbour;
-}
-
-// The slice's processed image (the live volume's 2D chain).
-Result<cv::Mat> processedImage(const SliceStore& store, const SliceRecord& slice) {
-    auto frame = store.readSlicePixels(slice);
-    auto session = store.session(slice.session);
-    if (!frame || !session) {
-        return tl::unexpected(!frame ? frame.error() : session.error());
-    }
-    auto processed = pipeline::processSlice(
-        pipeline::viewOf(*frame), liveChainParams(session->processing), slice.metadata.index);
-    if (!processed) {
-        return tl::unexpected(processed.error());
-    }
-    return processed->image;
 }
 
 void toProto(int index, const ProcessingResult& r, v1::Registration* out) {
@@ -139,10 +87,6 @@ grpc::ServerUnaryReactor* MicrovolService::GetSlice(grpc::CallbackServerContext*
 grpc::ServerUnaryReactor* MicrovolService::UpdateSlice(grpc::CallbackServerContext* context,
                                                        const v1::UpdateSliceRequest* request,
                                                        v1::Slice* response) {
-    auto session = parts_.store.session(request->session_id());
-    if (!session) {
-        return finishWith(context, toGrpcStatus(session.error()));
-    }
     SliceUpdate update;
     if (request->has_thickness_um()) {
         update.thicknessUm = request->thickness_um();
@@ -153,47 +97,31 @@ grpc::ServerUnaryReactor* MicrovolService::UpdateSlice(grpc::CallbackServerConte
     if (request->has_excluded()) {
         update.excluded = request->excluded();
     }
-    auto updated = parts_.store.updateSlice(session->id, request->index(), update);
-    if (!updated) {
-        return finishWith(context, toGrpcStatus(updated.error()));
-    }
-    // Notes alone leave the volume as it is; a thickness alone re-stacks it (nothing is
-    // registered or warped again); an exclusion rebuilds it.
-    if (update.excluded) {
-        if (auto ok = parts_.sessions.rebuild(*session); !ok) {
-            return finishWith(context, toGrpcStatus(ok.error()));
+    return runOnPool(context, parts_.edits, [this, request, response, update]() -> Status {
+        auto updated = editor_.updateSlice(request->session_id(), request->index(), update);
+        if (!updated) {
+            return tl::unexpected(updated.error());
         }
-    } else if (update.thicknessUm) {
-        if (auto ok = parts_.sessions.restack(*session, updated->id, *update.thicknessUm); !ok) {
-            return finishWith(context, toGrpcStatus(ok.error()));
-        }
-    }
-    toProto(*updated, response);
-    return finishWith(context, grpc::Status::OK);
+        toProto(*updated, response);
+        return {};
+    });
 }
 
 grpc::ServerUnaryReactor* MicrovolService::ReorderSlices(grpc::CallbackServerContext* context,
                                                          const v1::ReorderSlicesRequest* request,
                                                          v1::ListSlicesResponse* response) {
-    auto session = parts_.store.session(request->session_id());
-    if (!session) {
-        return finishWith(context, toGrpcStatus(session.error()));
-    }
-    const std::vector<std::int64_t> order(request->slice_ids().begin(), request->slice_ids().end());
-    if (auto ok = parts_.store.reorderSlices(session->id, order); !ok) {
-        return finishWith(context, toGrpcStatus(ok.error()));
-    }
-    if (auto ok = parts_.sessions.rebuild(*session); !ok) {
-        return finishWith(context, toGrpcStatus(ok.error()));
-    }
-    auto slices = parts_.store.slices(session->id);
-    if (!slices) {
-        return finishWith(context, toGrpcStatus(slices.error()));
-    }
-    for (const auto& r : *slices) {
-        toProto(r, response->add_slices());
-    }
-    return finishWith(context, grpc::Status::OK);
+    return runOnPool(context, parts_.edits, [this, request, response]() -> Status {
+        const std::vector<std::int64_t> order(request->slice_ids().begin(),
+                                              request->slice_ids().end());
+        auto slices = editor_.reorderSlices(request->session_id(), order);
+        if (!slices) {
+            return tl::unexpected(slices.error());
+        }
+        for (const auto& r : *slices) {
+            toProto(r, response->add_slices());
+        }
+        return {};
+    });
 }
 
 grpc::ServerUnaryReactor* MicrovolService::ImportSlice(grpc::CallbackServerContext* context,
@@ -395,80 +323,26 @@ grpc::ServerUnaryReactor* MicrovolService::GetRegistration(
 grpc::ServerUnaryReactor* MicrovolService::SetTransform(grpc::CallbackServerContext* context,
                                                         const v1::SetTransformRequest* request,
                                                         v1::Registration* response) {
-    return runOnPool(context, parts_.renders, [this, request, response]() -> Status {
-        auto session = parts_.store.session(request->session_id());
-        if (!session) {
-            return tl::unexpected(session.error());
+    TransformEdit edit;
+    if (request->has_transform_json()) {
+        edit = request->transform_json();
+    } else if (request->has_nudge()) {
+        const auto& n = request->nudge();
+        edit = pipeline::TransformNudge{n.scale_x(), n.scale_y(), n.rotation_deg(),
+                                        n.skew(),    n.tx(),      n.ty()};
+    } else {
+        return finishWith(context,
+                          grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
+                                       fmt::format("slice {}: give a transform (matrix JSON) or "
+                                                   "a nudge",
+                                                   request->index())));
+    }
+    return runOnPool(context, parts_.edits, [this, request, response, edit]() -> Status {
+        auto result = editor_.setTransform(request->session_id(), request->index(), edit);
+        if (!result) {
+            return tl::unexpected(result.error());
         }
-        if (request->index() < 1) {
-            return fail(ErrorCode::InvalidArgument,
-                        "slice {}: only slices after the first have a transform to their "
-                        "neighbour",
-                        request->index());
-        }
-        auto slice = parts_.store.slice(session->id, request->index());
-        auto previous = volumeNeighbour(parts_.store, session->id, request->index());
-        if (!slice || !previous) {
-            return tl::unexpected(!slice ? slice.error() : previous.error());
-        }
-        Result<pipeline::Transform2D> transform = pipeline::Transform2D{};
-        if (request->has_transform_json()) {
-            transform = pipeline::transformFromJson(request->transform_json());
-        } else if (request->has_nudge()) {
-            auto stored = parts_.store.transform(slice->id);
-            if (!stored) {
-                return tl::unexpected(stored.error());
-            }
-            auto current = *stored ? pipeline::transformFromJson((*stored)->toPreviousJson)
-                                   : Result<pipeline::Transform2D>(pipeline::Transform2D{});
-            if (!current) {
-                return tl::unexpected(current.error());
-            }
-            const auto& n = request->nudge();
-            for (const auto& [name, value] :
-                 {std::pair{"scale_x", n.scale_x()}, std::pair{"scale_y", n.scale_y()},
-                  std::pair{"rotation_deg", n.rotation_deg()}, std::pair{"skew", n.skew()},
-                  std::pair{"tx", n.tx()}, std::pair{"ty", n.ty()}}) {
-                if (!std::isfinite(value)) {
-                    return fail(ErrorCode::InvalidArgument,
-                                "slice {}: nudge {} must be a finite number, got {}",
-                                request->index(), name, value);
-                }
-            }
-            transform = pipeline::nudge(
-                *current, {n.scale_x(), n.scale_y(), n.rotation_deg(), n.skew(), n.tx(), n.ty()});
-        } else {
-            return fail(ErrorCode::InvalidArgument,
-                        "slice {}: give a transform (matrix JSON) or a nudge", request->index());
-        }
-        if (!transform) {
-            return tl::unexpected(
-                transform.error().withContext(fmt::format("slice {}", request->index())));
-        }
-        transform->provenance = pipeline::Provenance::Manual;
-        if (auto inverse = transform->affine().inverse(); !inverse) {  // e.g. a scale nudged to 0
-            return tl::unexpected(
-                inverse.error().withContext(fmt::format("slice {}", request->index())));
-        }
-        auto reference = processedImage(parts_.store, *previous);
-        auto moving = processedImage(parts_.store, *slice);
-        if (!reference || !moving) {
-            return tl::unexpected(!reference ? reference.error() : moving.error());
-        }
-        auto score = pipeline::alignmentScore(*reference, *moving, *transform);
-        if (!score) {
-            return tl::unexpected(score.error());
-        }
-        transform->score = *score;
-        const ProcessingResult result{pipeline::toJson(*transform), "manual", *score, false,
-                                      slice->zonesSource};
-        if (auto ok = parts_.store.storeTransform(slice->id, result); !ok) {
-            return ok;
-        }
-        if (auto ok = parts_.sessions.rebuild(*session); !ok) {
-            return ok;
-        }
-        toProto(request->index(), result, response);
+        toProto(request->index(), *result, response);
         return {};
     });
 }

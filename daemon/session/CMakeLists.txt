@@ -5,6 +5,8 @@ add_library(microvol_session STATIC
     live_sessions.cpp
     session_capture.cpp
     session_cameras.cpp
+    session_editor.cpp
+    stored_slices.cpp
     live_stack.cpp
     session_processor.cpp
     store_volumes.cpp

@@ -96,6 +96,30 @@ class EventLog {
 
 class LiveVolumeTest : public ::testing::Test {
   protected:
+    // A configuration allowing renders far beyond the default render-cost limit
+    // (render_max_gigasamples), for the tests that need renders to take long.
+    fs::path costlyConfig() {
+        const fs::path config = dir_.path() / "costly.yaml";
+        std::ofstream(config) << "render_max_gigasamples: 1000000\n";
+        return config;
+    }
+    // A 4096x4096 render at step 0.05: about 40 s of both cores on a one-slice volume (measured
+    // offline).
+    static v1::RenderRequest heavyRender(std::int64_t session) {
+        v1::RenderRequest request = smallRender(session);
+        request.mutable_parameters()->set_width(4096);
+        request.mutable_parameters()->set_height(4096);
+        request.mutable_parameters()->set_step_voxels(0.05);
+        request.mutable_parameters()->set_zoom(4);
+        return request;
+    }
+    static v1::RenderRequest smallRender(std::int64_t session) {
+        v1::RenderRequest request;
+        request.set_session_id(session);
+        request.mutable_parameters()->set_width(64);
+        request.mutable_parameters()->set_height(64);
+        return request;
+    }
     // A session whose volume holds its first slice.
     std::int64_t sessionWithOneSlice(Daemon& daemon) {
         const std::int64_t session = createSession(daemon);
@@ -1067,23 +1091,16 @@ TEST_F(LiveVolumeTest, BadRequestsGetTheirStatusAndTheDaemonKeepsServing) {
 TEST_F(LiveVolumeTest, AbandonedRendersFreeTheCores) {
     // The renders are far beyond the default render-cost limit (render_max_gigasamples): this
     // daemon allows them, so that cancellation is what frees the cores.
-    const fs::path config = dir_.path() / "costly.yaml";
-    std::ofstream(config) << "render_max_gigasamples: 1000000\n";
-    Daemon daemon(dir_.path(), config);
+    Daemon daemon(dir_.path(), costlyConfig());
     ASSERT_TRUE(daemon.ready());
     const std::int64_t session = sessionWithOneSlice(daemon);
     std::vector<std::thread> heavy;
     std::atomic<int> abandoned{0};
     for (int k = 0; k < 2; ++k) {
         heavy.emplace_back([&] {
-            v1::RenderRequest request;
-            request.set_session_id(session);
-            request.mutable_parameters()->set_width(4096);
-            request.mutable_parameters()->set_height(4096);
-            request.mutable_parameters()->set_step_voxels(0.05);
-            request.mutable_parameters()->set_zoom(4);
             v1::RenderResponse response;
-            const auto status = daemon.stub().Render(context(seconds(1)).get(), request, &response);
+            const auto status =
+                daemon.stub().Render(context(seconds(1)).get(), heavyRender(session), &response);
             abandoned += status.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED ? 1 : 0;
         });
     }
@@ -1091,19 +1108,72 @@ TEST_F(LiveVolumeTest, AbandonedRendersFreeTheCores) {
         t.join();
     }
     EXPECT_EQ(abandoned, 2);
-    v1::RenderRequest small;
-    small.set_session_id(session);
-    small.mutable_parameters()->set_width(64);
-    small.mutable_parameters()->set_height(64);
     v1::RenderResponse response;
     const auto sent = std::chrono::steady_clock::now();
-    const auto quick = daemon.stub().Render(context(seconds(20)).get(), small, &response);
+    const auto quick =
+        daemon.stub().Render(context(seconds(20)).get(), smallRender(session), &response);
     const auto took = std::chrono::steady_clock::now() - sent;
     EXPECT_TRUE(quick.ok()) << quick.error_message() << " (the abandoned renders kept running)";
     // The cores are free within a tile of the cancellation: the small render does not wait.
     std::cout << "[ CANCEL   ] the render after the abandoned ones took "
               << std::chrono::duration<double>(took).count() << " s\n";
     EXPECT_LT(took, seconds(1));
+    EXPECT_EQ(daemon.stop(), 0);
+}
+
+// Purpose: an edit is never queued behind renders. Both render threads busy with 4096x4096
+// renders at step 0.05 (about 40 s each, as above) and their backlog holding more — a small
+// render then times out, which shows it — an exclusion (UpdateSlice, which rebuilds) and new
+// processing parameters (SetProcessing) are answered within 2 s, from the edit thread.
+// Example failure: edits on the render pool, waiting minutes behind the renders.
+TEST_F(LiveVolumeTest, EditsAreNotQueuedBehindRenders) {
+    Daemon daemon(dir_.path(), costlyConfig());
+    ASSERT_TRUE(daemon.ready());
+    const std::int64_t session = sessionWithOneSlice(daemon);
+    constexpr int kHeavy = 6;  // two running, four waiting
+    std::vector<std::unique_ptr<grpc::ClientContext>> heavyContexts;
+    for (int k = 0; k < kHeavy; ++k) {
+        heavyContexts.push_back(context(seconds(120)));
+    }
+    std::vector<std::thread> heavy;
+    for (int k = 0; k < kHeavy; ++k) {
+        heavy.emplace_back([&, k] {
+            v1::RenderResponse response;
+            (void)daemon.stub().Render(heavyContexts[k].get(), heavyRender(session), &response);
+        });
+    }
+    // The render pool is taken once a small render cannot get through within a second.
+    bool congested = false;
+    for (int attempt = 0; attempt < 20 && !congested; ++attempt) {
+        v1::RenderResponse response;
+        congested = daemon.stub()
+                        .Render(context(seconds(1)).get(), smallRender(session), &response)
+                        .error_code() == grpc::StatusCode::DEADLINE_EXCEEDED;
+    }
+    ASSERT_TRUE(congested) << "the renders never filled the render pool";
+
+    v1::UpdateSliceRequest exclude;
+    exclude.set_session_id(session);
+    exclude.set_index(0);
+    exclude.set_excluded(true);
+    v1::Slice slice;
+    const auto excluded = daemon.stub().UpdateSlice(context(seconds(2)).get(), exclude, &slice);
+    EXPECT_TRUE(excluded.ok()) << excluded.error_message();
+    EXPECT_TRUE(slice.excluded());
+    v1::SetProcessingRequest processing;
+    processing.set_session_id(session);
+    processing.mutable_processing()->set_median(5);
+    v1::Session updated;
+    const auto set = daemon.stub().SetProcessing(context(seconds(2)).get(), processing, &updated);
+    EXPECT_TRUE(set.ok()) << set.error_message();
+    EXPECT_EQ(updated.processing().median(), 5);
+
+    for (auto& c : heavyContexts) {
+        c->TryCancel();
+    }
+    for (auto& t : heavy) {
+        t.join();
+    }
     EXPECT_EQ(daemon.stop(), 0);
 }
 
@@ -1115,9 +1185,7 @@ TEST_F(LiveVolumeTest, AbandonedRendersFreeTheCores) {
 // load sometimes 2.2 s: a call not finished in time, not yet traced). Example failure: shutdown
 // waiting for every queued render, for a processing backlog, or for streams that never end.
 TEST_F(LiveVolumeTest, SigtermUnderLoadStopsWithinThreeSeconds) {
-    const fs::path config = dir_.path() / "costly.yaml";
-    std::ofstream(config) << "render_max_gigasamples: 1000000\n";
-    Daemon daemon(dir_.path(), config);
+    Daemon daemon(dir_.path(), costlyConfig());
     ASSERT_TRUE(daemon.ready());
     const std::int64_t session = sessionWithOneSlice(daemon);
     EventLog log(daemon.stub(), session);
