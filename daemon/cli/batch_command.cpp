@@ -3,8 +3,8 @@
 //     machine, or with --slurm as Slurm jobs — an array of chain tasks, an array of pairs tasks
 //     after it, the stack task after that. Run again, it redoes only the tasks whose results
 //     are missing; the volume is the one `build` makes from the same arguments, byte for byte.
-// microvol batch-task --work DIR --stage chain|pairs|stack [--index N]
-//     One task of a plan, what each Slurm job runs (N from SLURM_ARRAY_TASK_ID).
+// microvol batch-task --work DIR --stage chain|pairs|stack [--index N | --index-offset B]
+//     One task of a plan, what each Slurm job runs (N: B + SLURM_ARRAY_TASK_ID).
 
 #include <sys/resource.h>
 #include <unistd.h>
@@ -40,8 +40,30 @@ namespace {
 
 namespace fs = std::filesystem;
 constexpr std::string_view kName = "batch";
-// Slurm's default MaxArraySize is 1001: larger stages go in several arrays.
-constexpr std::size_t kMaxArrayTasks = 1000;
+// Slurm refuses array task indices from its MaxArraySize up (1001 by default), so a stage's
+// tasks go in arrays of at most that many: task N in the array of base B = N - N % size, as
+// its array index N - B (batch-task adds B back). Each array's tasks log to
+// logs/<stage>-<N>.log in the first array and logs/<stage>-<B>+<N - B>.log in the others
+// (Slurm's --output knows only the array index).
+struct TaskArrays {
+    int size = 1001;  // MaxArraySize
+    int base(int index) const { return index - index % size; }
+    fs::path log(const fs::path& work, BatchStage stage, int index) const {
+        if (stage == BatchStage::Stack) {
+            return work / "logs" / "stack.log";
+        }
+        const int b = base(index);
+        return work / "logs" /
+               (b == 0 ? fmt::format("{}-{}.log", batchStageName(stage), index)
+                       : fmt::format("{}-{}+{}.log", batchStageName(stage), b, index - b));
+    }
+    // What sbatch --output is given for the array of base `b`.
+    fs::path logPattern(const fs::path& work, BatchStage stage, int b) const {
+        return work / "logs" /
+               (b == 0 ? fmt::format("{}-%a.log", batchStageName(stage))
+                       : fmt::format("{}-{}+%a.log", batchStageName(stage), b));
+    }
+};
 
 struct BatchOptions {
     std::string work;
@@ -137,14 +159,11 @@ std::string lastLine(const fs::path& log) {
 }
 
 // What is still missing after the jobs ended, each task with the last line of its log.
-Error unfinished(const BatchPlan& plan) {
+Error unfinished(const BatchPlan& plan, const TaskArrays& arrays) {
     std::string what;
     for (const BatchStage stage : {BatchStage::Chain, BatchStage::Pairs, BatchStage::Stack}) {
         for (const int index : plan.missing(stage)) {
-            const fs::path log =
-                stage == BatchStage::Stack
-                    ? plan.work / "logs" / "stack.log"
-                    : plan.work / "logs" / fmt::format("{}-{}.log", batchStageName(stage), index);
+            const fs::path log = arrays.log(plan.work, stage, index);
             std::error_code ec;
             const std::string said = fs::exists(log, ec) ? lastLine(log) : "";
             what += fmt::format("; {} task {} {}", batchStageName(stage), index,
@@ -171,7 +190,8 @@ struct Submitted {
     std::vector<std::string> chain, pairs, stack;
 };
 
-Result<Submitted> submitToSlurm(const BatchPlan& plan, const BatchOptions& o) {
+Result<Submitted> submitToSlurm(const BatchPlan& plan, const BatchOptions& o,
+                                const TaskArrays& arrays) {
     const std::string self = fs::read_symlink("/proc/self/exe").string();
     Submitted jobs;
     std::vector<std::string> before;  // the jobs the next stage waits for
@@ -180,7 +200,7 @@ Result<Submitted> submitToSlurm(const BatchPlan& plan, const BatchOptions& o) {
         std::vector<std::string>& ids = stage == BatchStage::Chain   ? jobs.chain
                                         : stage == BatchStage::Pairs ? jobs.pairs
                                                                      : jobs.stack;
-        for (std::size_t from = 0; from < missing.size(); from += kMaxArrayTasks) {
+        for (std::size_t from = 0; from < missing.size();) {
             SlurmSubmission job;
             job.name = fmt::format("microvol-{}", batchStageName(stage));
             job.chdir = plan.work;
@@ -189,13 +209,16 @@ Result<Submitted> submitToSlurm(const BatchPlan& plan, const BatchOptions& o) {
             job.command = {self,      "batch-task",         "--work", plan.work.string(),
                            "--stage", batchStageName(stage)};
             if (stage == BatchStage::Stack) {
-                job.log = plan.work / "logs" / "stack.log";
+                job.log = arrays.log(plan.work, stage, 0);
                 job.command.insert(job.command.end(), {"--index", "0"});
+                from = missing.size();
             } else {
-                job.log = plan.work / "logs" / fmt::format("{}-%a.log", batchStageName(stage));
-                const auto to = std::min(missing.size(), from + kMaxArrayTasks);
-                job.array.assign(missing.begin() + static_cast<std::ptrdiff_t>(from),
-                                 missing.begin() + static_cast<std::ptrdiff_t>(to));
+                const int base = arrays.base(missing[from]);
+                for (; from < missing.size() && arrays.base(missing[from]) == base; ++from) {
+                    job.array.push_back(missing[from] - base);
+                }
+                job.log = arrays.logPattern(plan.work, stage, base);
+                job.command.insert(job.command.end(), {"--index-offset", std::to_string(base)});
             }
             auto id = submitSlurmJob(job);
             if (!id) {
@@ -256,7 +279,8 @@ int runBatch(const BatchOptions& o, const std::vector<std::string>& buildArgs) {
                                       plan->work.string(), fmt::join(*active, ", "))));
             }
         }
-        auto jobs = submitToSlurm(*plan, o);
+        const TaskArrays arrays{slurmMaxArraySize()};
+        auto jobs = submitToSlurm(*plan, o, arrays);
         if (!jobs) {
             return reportError(kName, jobs.error());
         }
@@ -275,7 +299,7 @@ int runBatch(const BatchOptions& o, const std::vector<std::string>& buildArgs) {
             return reportError(kName, ok.error());
         }
         if (!plan->done(BatchStage::Stack)) {
-            return reportError(kName, unfinished(*plan));
+            return reportError(kName, unfinished(*plan, arrays));
         }
     }
     fmt::print("{}\n", result.dump());
@@ -283,7 +307,7 @@ int runBatch(const BatchOptions& o, const std::vector<std::string>& buildArgs) {
 }
 
 int runBatchTaskCommand(const std::string& work, const std::string& stageName,
-                        std::optional<int> index) {
+                        std::optional<int> index, int indexOffset) {
     constexpr std::string_view kTask = "batch-task";
     auto stage = parseBatchStage(stageName);
     if (!stage) {
@@ -295,7 +319,7 @@ int runBatchTaskCommand(const std::string& work, const std::string& stageName,
             return reportError(kTask, Error(ErrorCode::InvalidArgument,
                                             "give --index, or run as a Slurm array task"));
         }
-        index = arrayIndex == nullptr ? 0 : std::atoi(arrayIndex);
+        index = arrayIndex == nullptr ? 0 : indexOffset + std::atoi(arrayIndex);
     }
     // The cores Slurm gave the task, not the node's.
     std::optional<tbb::global_control> cores;
@@ -352,13 +376,20 @@ Command addBatchTaskCommand(CLI::App& app) {
         std::string work;
         std::string stage;
         std::optional<int> index;
+        int indexOffset = 0;
     };
     auto o = std::make_shared<Options>();
     CLI::App* sub = app.add_subcommand("batch-task", "One task of a batch (what its jobs run)");
     sub->add_option("--work", o->work, "The batch's work directory")->required();
     sub->add_option("--stage", o->stage, "chain, pairs or stack")->required();
-    sub->add_option("--index", o->index, "The slice (default: SLURM_ARRAY_TASK_ID)");
-    return Command{sub, [o] { return runBatchTaskCommand(o->work, o->stage, o->index); }};
+    auto* index =
+        sub->add_option("--index", o->index, "The slice (default: SLURM_ARRAY_TASK_ID + offset)");
+    sub->add_option("--index-offset", o->indexOffset,
+                    "Added to SLURM_ARRAY_TASK_ID (an array of a stage's later tasks)")
+        ->check(CLI::NonNegativeNumber)
+        ->excludes(index);
+    return Command{
+        sub, [o] { return runBatchTaskCommand(o->work, o->stage, o->index, o->indexOffset); }};
 }
 
 }  // namespace microvol::cli

@@ -9,6 +9,7 @@
 #include <array>
 #include <cerrno>
 #include <chrono>
+#include <cstdlib>
 #include <cstring>
 #include <sstream>
 #include <thread>
@@ -77,7 +78,43 @@ std::string quoted(const std::string& word) {
     return out + "'";
 }
 
+// "0-3,7,9-10": the indices (ascending) as sbatch's --array takes them, runs as ranges.
+std::string arraySpec(const std::vector<int>& indices) {
+    std::string spec;
+    for (std::size_t k = 0; k < indices.size();) {
+        std::size_t end = k;
+        while (end + 1 < indices.size() && indices[end + 1] == indices[end] + 1) {
+            ++end;
+        }
+        spec += (spec.empty() ? "" : ",") + std::to_string(indices[k]);
+        if (end > k) {
+            spec += "-" + std::to_string(indices[end]);
+        }
+        k = end + 1;
+    }
+    return spec;
+}
+
 }  // namespace
+
+int slurmMaxArraySize() {
+    constexpr int kSlurmDefault = 1001;
+    auto ran = run({"scontrol", "show", "config"});
+    if (!ran || ran->status != 0) {
+        return kSlurmDefault;
+    }
+    // A line "MaxArraySize            = 1001".
+    std::istringstream lines(ran->output);
+    for (std::string line; std::getline(lines, line);) {
+        if (line.rfind("MaxArraySize", 0) == 0) {
+            const auto equals = line.find('=');
+            const int value =
+                equals == std::string::npos ? 0 : std::atoi(line.c_str() + equals + 1);
+            return value > 0 ? value : kSlurmDefault;
+        }
+    }
+    return kSlurmDefault;
+}
 
 bool haveSbatch() {
     auto ran = run({"sbatch", "--version"});
@@ -88,11 +125,7 @@ Result<std::string> submitSlurmJob(const SlurmSubmission& job) {
     std::vector<std::string> args{"sbatch", "--parsable", "--job-name=" + job.name,
                                   "--output=" + job.log.string(), "--chdir=" + job.chdir.string()};
     if (!job.array.empty()) {
-        std::string list;
-        for (const int index : job.array) {
-            list += (list.empty() ? "" : ",") + std::to_string(index);
-        }
-        args.push_back("--array=" + list);
+        args.push_back("--array=" + arraySpec(job.array));
     }
     if (!job.afterOk.empty()) {
         std::string ids;

@@ -13,7 +13,7 @@ namespace microvol::cli {
 
 struct SlurmSubmission {
     std::string name;                  // the job's name
-    std::vector<int> array;            // array task indices; empty: one task
+    std::vector<int> array;            // array task indices (each < MaxArraySize); empty: one task
     std::vector<std::string> afterOk;  // jobs that must all succeed first (cancelled otherwise)
     std::filesystem::path log;         // output of every task (%a: the array index)
     std::filesystem::path chdir;
@@ -31,6 +31,10 @@ Result<std::vector<std::string>> activeSlurmJobs(const std::vector<std::string>&
 // Returns once squeue lists none of `ids`, checking every second (not sbatch --wait, which
 // checks at ever longer intervals: up to half a minute after the job has ended).
 Status waitForSlurmJobs(const std::vector<std::string>& ids);
+
+// The cluster's MaxArraySize (scontrol show config): array task indices must be below it.
+// Slurm's default, 1001, where scontrol is missing or does not say.
+int slurmMaxArraySize();
 
 // Whether sbatch is on PATH.
 bool haveSbatch();

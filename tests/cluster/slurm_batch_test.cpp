@@ -2,7 +2,8 @@
 // the chain, pairs and stack jobs write the OME-Zarr store that the single-process `microvol
 // build` writes, byte for byte; with one task made to fail (its section truncated), the run
 // reports it and the jobs after it, and the same command run again submits only what is
-// missing and completes.
+// missing and completes. The cluster's MaxArraySize is 4, so the six sections' stages are split
+// into arrays of task indices below it.
 
 #include <filesystem>
 #include <fstream>
@@ -23,7 +24,7 @@ namespace {
 namespace fs = std::filesystem;
 
 TEST(SlurmBatchTest, TheJobsWriteTheBuildsStoreAndARerunRedoesTheFailedTask) {
-    testing::SlurmCluster cluster;
+    testing::SlurmCluster cluster(/*maxArraySize=*/4);
     if (!cluster.skipReason().empty()) {
         GTEST_SKIP() << "no Slurm here: " << cluster.skipReason();
     }
@@ -43,19 +44,21 @@ TEST(SlurmBatchTest, TheJobsWriteTheBuildsStoreAndARerunRedoesTheFailedTask) {
     const auto built = testing::runCommand(cli + " build" + args + " -o " + dir / "b/vol.ome.zarr");
     ASSERT_EQ(built.exitCode, 0) << built.output;
 
-    const fs::path victim = series / sample[2].filename();
+    // Slice 4: the first task of the chain's second array (array index 0, offset 4).
+    const fs::path victim = series / sample[4].filename();
     const std::string whole = testing::fileBytes(victim);
     std::ofstream(victim, std::ios::binary | std::ios::trunc) << whole.substr(0, whole.size() / 2);
     const std::string batch = cluster.prefix() + cli + " batch" + args + " -o " +
                               dir / "t/vol.ome.zarr" + " --work " + dir / "w" + " --slurm";
     const auto failed = testing::runCommand(batch);
     EXPECT_NE(failed.exitCode, 0);
-    EXPECT_NE(failed.output.find("chain task 2 failed: microvol batch-task: chain task 2:"),
+    EXPECT_NE(failed.output.find("chain task 4 failed: microvol batch-task: chain task 4:"),
               std::string::npos)
         << failed.output;
     EXPECT_NE(failed.output.find("stack task 0 did not run"), std::string::npos) << failed.output;
     EXPECT_TRUE(fs::exists(dir.path() / "w/slices/0005.tif"));  // the other chain tasks ran
-    EXPECT_FALSE(fs::exists(dir.path() / "w/slices/0002.tif"));
+    EXPECT_TRUE(fs::exists(dir.path() / "w/slices/0003.tif"));
+    EXPECT_FALSE(fs::exists(dir.path() / "w/slices/0004.tif"));
 
     std::ofstream(victim, std::ios::binary | std::ios::trunc) << whole;
     const auto rerun = testing::runCommand(batch);
@@ -63,9 +66,12 @@ TEST(SlurmBatchTest, TheJobsWriteTheBuildsStoreAndARerunRedoesTheFailedTask) {
     const auto report = nlohmann::json::parse(rerun.output);
     EXPECT_EQ(report["tasks_to_run"], nlohmann::json({{"chain", 1}, {"pairs", 5}, {"stack", 1}}));
     EXPECT_EQ(report["jobs"]["chain"].size(), 1u);
+    EXPECT_EQ(report["jobs"]["pairs"].size(), 2u);  // pairs 1-3, then 4-5 as array indices 0-1
     // Written by Slurm: the task's output, ending with what it cost.
-    const std::string log = testing::fileBytes(dir.path() / "w/logs/chain-2.log");
-    EXPECT_NE(log.find(R"({"index":2,"peak_rss_mb":)"), std::string::npos) << log;
+    const std::string log = testing::fileBytes(dir.path() / "w/logs/chain-4+0.log");
+    EXPECT_NE(log.find(R"({"index":4,"peak_rss_mb":)"), std::string::npos) << log;
+    const std::string pairLog = testing::fileBytes(dir.path() / "w/logs/pairs-4+1.log");
+    EXPECT_NE(pairLog.find(R"({"index":5,"peak_rss_mb":)"), std::string::npos) << pairLog;
     EXPECT_TRUE(testing::sameTree(dir.path() / "b/vol.ome.zarr", dir.path() / "t/vol.ome.zarr"));
 }
 

@@ -33,7 +33,9 @@ namespace microvol::testing {
 
 class SlurmCluster {
   public:
-    SlurmCluster() {
+    // maxArraySize > 0: the cluster's MaxArraySize (array task indices below it), else Slurm's
+    // default.
+    explicit SlurmCluster(int maxArraySize = 0) : maxArraySize_(maxArraySize) {
         if (::geteuid() != 0) {
             skip_ = "slurmd must run as root to start jobs; this test runs as uid " +
                     std::to_string(::geteuid());
@@ -161,10 +163,11 @@ class SlurmCluster {
             // Dependent jobs start within a second of their predecessors, not a minute.
             "SchedulerType=sched/builtin\nSchedulerParameters=sched_interval=1\n"
             "JobAcctGatherType=jobacct_gather/none\nAccountingStorageType=accounting_storage/none\n"
-            "MpiDefault=none\nReturnToService=2\nSlurmdParameters=config_overrides\n"
+            "MpiDefault=none\nReturnToService=2\nSlurmdParameters=config_overrides\n{}"
             "NodeName=localhost NodeAddr=127.0.0.1 CPUs={} State=UNKNOWN\n"
             "PartitionName=batch Nodes=localhost Default=YES MaxTime=INFINITE State=UP\n",
             freePort(), freePort(), d, d, d, d, d, d, d,
+            maxArraySize_ > 0 ? fmt::format("MaxArraySize={}\n", maxArraySize_) : "",
             std::max(1u, std::thread::hardware_concurrency()));
     }
 
@@ -200,6 +203,7 @@ class SlurmCluster {
         return true;
     }
 
+    int maxArraySize_ = 0;
     std::filesystem::path dir_;
     std::vector<pid_t> pids_;
     std::string skip_;
