@@ -79,7 +79,9 @@ ProcessingParameters processingFrom(const v1::ProcessingParameters& p) {
 }  // namespace
 
 MicrovolService::MicrovolService(ServiceParts parts)
-    : parts_(std::move(parts)), editor_(parts_.store, parts_.sessions) {}
+    : parts_(std::move(parts)),
+      editor_(parts_.store, parts_.sessions),
+      views_(parts_.store, parts_.sessions) {}
 
 void MicrovolService::beginStop() {
     stopping_ = true;

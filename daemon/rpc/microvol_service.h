@@ -5,7 +5,7 @@
 // never block there — camera grabs, renders, exports and every catalog write (the edits, which
 // SessionEditor follows with what they rebuild; new sessions; camera settings) run on the
 // daemon's work pools, whose bounded backlogs turn overload into RESOURCE_EXHAUSTED instead of
-// unbounded memory. Catalog reads (a session, the slice list, a registration) stay on gRPC's
+// unbounded memory. Catalog reads of one row or list (a session, the slice list) stay on gRPC's
 // threads: the store's one connection holds them for at most one write's sync.
 
 #include <atomic>
@@ -18,6 +18,7 @@
 #include "daemon/session/live_sessions.h"
 #include "daemon/session/session_capture.h"
 #include "daemon/session/session_editor.h"
+#include "daemon/session/slice_views.h"
 #include "daemon/session/store_volumes.h"
 #include "daemon/session/work_pool.h"
 #include "daemon/store/export_journal.h"
@@ -135,7 +136,8 @@ class MicrovolService final : public microvol::v1::Microvol::CallbackService {
     // The calling client, for the capture lease (session_capture.h).
     CaptureClient callerOf(const grpc::CallbackServerContext& context) const;
     ServiceParts parts_;
-    SessionEditor editor_;  // UpdateSlice, ReorderSlices, SetProcessing
+    SessionEditor editor_;  // UpdateSlice, ReorderSlices, SetProcessing, SetTransform, zones
+    SliceViews views_;      // GetSlice, ImportSlice, previews, zones, registrations, blink
     std::atomic<bool> stopping_{false};
 };
 

@@ -6,6 +6,7 @@ add_library(microvol_session STATIC
     session_capture.cpp
     session_cameras.cpp
     session_editor.cpp
+    slice_views.cpp
     stored_slices.cpp
     live_stack.cpp
     session_processor.cpp

@@ -141,4 +141,19 @@ Result<ProcessingResult> SessionEditor::setTransform(std::int64_t session, int i
     return result;
 }
 
+Status SessionEditor::storeZones(std::int64_t session, int index, const ZoneRecord& outlines) {
+    auto slice = store_.slice(session, index);
+    if (!slice) {
+        return tl::unexpected(slice.error());
+    }
+    if (auto ok = store_.storeZones(slice->id, outlines); !ok) {
+        return ok;
+    }
+    auto record = store_.session(session);
+    if (!record) {
+        return tl::unexpected(record.error());
+    }
+    return record->processing.zones ? sessions_.rebuild(*record) : Status{};
+}
+
 }  // namespace microvol::daemon

@@ -1,12 +1,12 @@
 #pragma once
 
 // SessionEditor: the edits an expert makes to a stored session — a slice's thickness, notes or
-// exclusion, the slices' order, the processing parameters, a slice's transform — each stored and
-// followed by what it invalidates in the live volume, no more: notes change nothing, a thickness
-// re-stacks, an exclusion, a new order, new processing parameters or a transform rebuild. The RPC
-// handlers only translate to and from it. Blocking (catalog writes are synced; a rebuild takes the
-// ingest lock): callers run it on a work pool, never on gRPC's threads. Thread-safe as the store
-// and LiveSessions are.
+// exclusion, the slices' order, the processing parameters, a slice's transform or tissue
+// outlines — each stored and followed by what it invalidates in the live volume, no more: notes
+// change nothing, a thickness re-stacks, an exclusion, a new order, new processing parameters, a
+// transform or outlines in a session mapping zones live rebuild. The RPC handlers only translate
+// to and from it. Blocking (catalog writes are synced; a rebuild takes the ingest lock): callers
+// run it on a work pool, never on gRPC's threads. Thread-safe as the store and LiveSessions are.
 
 #include <cstdint>
 #include <string>
@@ -43,6 +43,9 @@ class SessionEditor {
     // earlier slice is in the volume.
     Result<ProcessingResult> setTransform(std::int64_t session, int index,
                                           const TransformEdit& edit);
+    // Stores outlines for the slice (map them first: the catalog never keeps outlines that do
+    // not map) and, in a session that maps zones live, rebuilds to carry them on from there.
+    Status storeZones(std::int64_t session, int index, const ZoneRecord& outlines);
 
   private:
     SliceStore& store_;
