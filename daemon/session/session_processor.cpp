@@ -16,14 +16,9 @@ namespace microvol::daemon {
 pipeline::SliceChainParams liveChainParams(const ProcessingParameters& parameters) {
     pipeline::SliceChainParams params;
     params.median.size = parameters.medianSize;
-    static const std::map<std::string, pipeline::ContrastMethod> methods{
-        {"none", pipeline::ContrastMethod::None},
-        {"stretch", pipeline::ContrastMethod::Stretch},
-        {"equalize", pipeline::ContrastMethod::Equalize},
-        {"clahe", pipeline::ContrastMethod::Clahe}};
-    const auto method = methods.find(parameters.contrast);
+    // Validated when the session's processing was set (slice_store.cpp), with the same names.
     params.contrast.method =
-        method != methods.end() ? method->second : pipeline::ContrastMethod::None;
+        pipeline::parseContrastMethod(parameters.contrast).value_or(pipeline::ContrastMethod::None);
     params.segment.reset();
     if (const auto& g = parameters.segmentation; g && g->threshold) {
         pipeline::SegmentParams segment;

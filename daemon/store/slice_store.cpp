@@ -6,10 +6,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <tuple>
 
 #include <fmt/format.h>
-#include <fmt/ranges.h>
 #include <nlohmann/json.hpp>
 
 #include "pipeline/core/limits.h"
@@ -17,6 +15,7 @@
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/image.h"
 #include "pipeline/io/image_file.h"
+#include "pipeline/stages/contrast.h"
 #include "pipeline/stages/stain.h"
 #include "pipeline/stages/zones.h"
 
@@ -349,20 +348,17 @@ Status validate(const ProcessingParameters& p) {
                     "session parameters: median must be 0, 1 or odd (3..255), got {}",
                     p.medianSize);
     }
-    for (const auto& [value, valid, name] :
-         {std::tuple{p.contrast, std::vector<std::string>{"none", "stretch", "equalize", "clahe"},
-                     "contrast"},
-          std::tuple{p.registration,
-                     std::vector<std::string>{"none", "translation", "rigid", "similarity",
-                                              "affine", "elastic"},
-                     "registration"}}) {
-        if (std::find(valid.begin(), valid.end(), value) == valid.end()) {
-            return fail(ErrorCode::InvalidArgument,
-                        "session parameters: {} '{}' is unknown (valid: {})", name, value,
-                        fmt::join(valid, ", "));
-        }
+    // The pipeline's own names: the live chain parses them with the same tables.
+    if (auto contrast = pipeline::parseContrastMethod(p.contrast); !contrast) {
+        return tl::unexpected(contrast.error().withContext("session parameters"));
     }
     pipeline::RegistrationParams rules;
+    if (p.registration != "none") {
+        if (auto ok = pipeline::applyModelName(p.registration, rules); !ok) {
+            return fail(ErrorCode::InvalidArgument, "session parameters: {}, or none",
+                        ok.error().message());
+        }
+    }
     rules.bounds = p.bounds;
     rules.acceptScore = p.acceptScore;
     if (auto ok = pipeline::validate(rules); !ok) {

@@ -610,9 +610,17 @@ TEST_F(SliceEditingTest, ProcessingParametersRebuildTheVolume) {
     v1::Session session;
     const auto bad = daemon_.stub().CreateSession(context().get(), create, &session);
     EXPECT_EQ(bad.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
-    EXPECT_NE(bad.error_message().find("contrast 'sharpen' is unknown"), std::string::npos)
+    EXPECT_NE(bad.error_message().find("contrast: method 'sharpen' is unknown"), std::string::npos)
         << bad.error_message();
     create.mutable_processing()->set_contrast("none");
+    create.mutable_processing()->set_registration("bspline");
+    const auto badModel = daemon_.stub().CreateSession(context().get(), create, &session);
+    EXPECT_EQ(badModel.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(badModel.error_message().find("model 'bspline' is unknown (valid: translation, "
+                                            "rigid, similarity, affine, elastic), or none"),
+              std::string::npos)
+        << badModel.error_message();
+    create.mutable_processing()->clear_registration();
     ASSERT_TRUE(daemon_.stub().CreateSession(context().get(), create, &session).ok());
     EXPECT_EQ(session.processing().registration(), "affine");
     capture(session.id(), 3);
