@@ -60,8 +60,8 @@ endif()
 add_subdirectory(daemon)
 add_subdirectory(clients/python)
 
-# `cmake --install build`: the two programs, the configuration (every key with its default) and
-# the hardened systemd unit, which names the installed paths — so the prefix is chosen when
+# `cmake --install build`: the two programs, the configuration (every key with its default), the
+# udev rules for USB3 Vision cameras and the hardened systemd unit, which names the installed paths — so the prefix is chosen when
 # configuring (-DCMAKE_INSTALL_PREFIX=/usr puts the configuration in /etc), not at install time.
 include(GNUInstallDirs)
 install(TARGETS microvold microvol RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
@@ -70,6 +70,8 @@ configure_file(config/systemd/microvold.service.in microvold.service @ONLY)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/microvold.service
         DESTINATION lib/systemd/system)
 install(FILES config/systemd/microvol.sysusers DESTINATION lib/sysusers.d RENAME microvol.conf)
+# udev reads /usr/local/lib/udev/rules.d as well as /usr/lib/udev/rules.d.
+install(FILES config/udev/70-microvol.rules DESTINATION lib/udev/rules.d)
 
 if(MICROVOL_BUILD_TESTS)
     enable_testing()

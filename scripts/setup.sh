@@ -36,8 +36,8 @@ packages=(
   qemu-system-x86 busybox-static cpio xz-utils
   # tests and benchmarks (openssl: certificates for the remote access test; systemd: its
   # systemd-analyze rates the service unit's sandbox, and systemd-container's systemd-nspawn
-  # boots it to run the installed unit)
-  libgtest-dev libgmock-dev libbenchmark-dev openssl systemd systemd-container
+  # boots it to run the installed unit; udev: udevadm reads the installed rules file)
+  libgtest-dev libgmock-dev libbenchmark-dev openssl systemd systemd-container udev
   # peer comparison in bench/peers and independent checks in tests (tifffile: OME-TIFF interop;
   # zarr and numcodecs: OME-Zarr; meshio: PLY/STL meshes)
   python3 python3-numpy python3-opencv python3-tifffile python3-zarr python3-numcodecs

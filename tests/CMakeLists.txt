@@ -256,6 +256,12 @@ add_test(NAME Install.ProgramsConfigUnitAndPythonClient
     COMMAND sh "${CMAKE_CURRENT_SOURCE_DIR}/tools/install_check.sh" "${PROJECT_BINARY_DIR}")
 set_tests_properties(Install.ProgramsConfigUnitAndPythonClient PROPERTIES LABELS unit)
 
+# The udev rules file as udev reads it (a private mount namespace; root). 77: cannot run here.
+add_test(NAME Udev.TheRulesParse
+    COMMAND sh "${CMAKE_CURRENT_SOURCE_DIR}/tools/udev_rules_check.sh"
+            "${PROJECT_SOURCE_DIR}/config/udev/70-microvol.rules")
+set_tests_properties(Udev.TheRulesParse PROPERTIES LABELS unit SKIP_RETURN_CODE 77)
+
 # The installed unit under a real systemd (PID 1 of a systemd-nspawn container; root): started
 # with its sandbox, serving captures, renders and exports, stopped cleanly. 77: cannot run here.
 add_test(NAME Systemd.TheInstalledUnitStartsServesAndStops

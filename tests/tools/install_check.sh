@@ -1,6 +1,6 @@
 #!/bin/sh
 # Test Install.ProgramsConfigUnitAndPythonClient: `cmake --install BUILD --prefix TMP` puts the two
-# programs, the configuration, the systemd unit and the Python client (with its generated stubs)
+# programs, the configuration, the systemd unit, the udev rules and the Python client (with its generated stubs)
 # where the README says, and what it installed runs: both programs print the configured version,
 # the configuration is the one microvold checks, the client imports with its stubs from the
 # installed tree alone. Usage: install_check.sh BUILD_DIR
@@ -11,7 +11,7 @@ trap 'rm -rf "$prefix"' EXIT
 cmake --install "$build" --prefix "$prefix" >/dev/null
 fail() { echo "install check: $*" >&2; exit 1; }
 for f in bin/microvold bin/microvol etc/microvol/microvold.yaml lib/systemd/system/microvold.service \
-         lib/sysusers.d/microvol.conf \
+         lib/sysusers.d/microvol.conf lib/udev/rules.d/70-microvol.rules \
          lib/python3/dist-packages/microvol_client/__init__.py \
          lib/python3/dist-packages/microvol/v1/microvol_pb2.py \
          lib/python3/dist-packages/microvol/v1/microvol_pb2_grpc.py; do
