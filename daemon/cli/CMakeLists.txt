@@ -1,49 +1,74 @@
-# microvol: the CLI. Offline subcommands link the pipeline; the online ones use the generated
-# gRPC client.
+# microvol: the CLI, in libraries that keep its two halves apart (each reaches only the headers
+# of what it links, cmake/MicrovolHeaders.cmake):
+#   common   what every command uses: the command table, error reports, input files, progress
+#   params   parameter families shared by the offline and the online commands (registration
+#            rules, the 2D chain): one definition, one set of defaults, the same option names
+#   online   commands that only talk to microvold: the gRPC client and the generated API, no
+#            image pipeline (files received are written as they come)
+#   offline  commands that never talk to microvold: the pipeline, here, on files
+# The program itself: main and the commands that do either (render, export, snap, import,
+# token), linking both halves.
+add_library(microvol_cli_common STATIC common/input_file.cpp common/report.cpp
+                                       common/terminal_progress.cpp)
+target_link_libraries(microvol_cli_common PUBLIC microvol_core CLI11::CLI11)
+microvol_headers(microvol_cli_common PUBLIC daemon/cli/common)
+microvol_set_warnings(microvol_cli_common)
+
+add_library(microvol_cli_params STATIC params/chain_options.cpp params/registration_options.cpp)
+target_link_libraries(microvol_cli_params PUBLIC microvol_cli_common microvol_register microvol_stages)
+microvol_headers(microvol_cli_params PUBLIC daemon/cli/params)
+microvol_set_warnings(microvol_cli_params)
+
+add_library(microvol_cli_online STATIC
+    online/camera_preview_command.cpp
+    online/daemon_client.cpp
+    online/live_volume_commands.cpp
+    online/online_commands.cpp
+)
+target_link_libraries(microvol_cli_online
+    PUBLIC microvol_cli_common microvol_proto nlohmann_json::nlohmann_json
+    PRIVATE microvol_cli_params microvol_io
+)
+microvol_headers(microvol_cli_online PUBLIC daemon/cli/online)
+microvol_set_warnings(microvol_cli_online)
+
+add_library(microvol_cli_offline STATIC
+    offline/batch_command.cpp
+    offline/batch_plan.cpp
+    offline/batch_tasks.cpp
+    offline/build_command.cpp
+    offline/build_options.cpp
+    offline/process_command.cpp
+    offline/register_command.cpp
+    offline/segment_command.cpp
+    offline/series_zones.cpp
+    offline/slide_command.cpp
+    offline/slurm.cpp
+    offline/volume_input.cpp
+    offline/zones_command.cpp
+)
+target_link_libraries(microvol_cli_offline
+    PUBLIC microvol_cli_common microvol_cli_params microvol_io microvol_render microvol_volume
+           nlohmann_json::nlohmann_json
+    PRIVATE microvol_export TBB::tbb
+)
+microvol_headers(microvol_cli_offline PUBLIC daemon/cli/offline)
+microvol_set_warnings(microvol_cli_offline)
+
 add_executable(microvol
-    batch_command.cpp
-    batch_plan.cpp
-    batch_tasks.cpp
-    build_command.cpp
-    build_options.cpp
     camera_commands.cpp
-    camera_preview_command.cpp
-    chain_options.cpp
-    daemon_client.cpp
     export_command.cpp
-    input_file.cpp
-    live_volume_commands.cpp
     main.cpp
-    online_commands.cpp
-    process_command.cpp
-    register_command.cpp
-    registration_options.cpp
-    report.cpp
-    segment_command.cpp
-    series_zones.cpp
     slice_commands.cpp
-    slide_command.cpp
-    slurm.cpp
-    terminal_progress.cpp
     token_command.cpp
     volume_commands.cpp
-    volume_input.cpp
-    zones_command.cpp
 )
 target_link_libraries(microvol PRIVATE
+    microvol_cli_offline
+    microvol_cli_online
     microvol_config
     microvol_drivers
     microvol_export
-    microvol_io
-    microvol_proto
-    microvol_register
-    microvol_render
-    microvol_stages
     microvol_version
-    microvol_volume
-    CLI11::CLI11
-    nlohmann_json::nlohmann_json
-    TBB::tbb
 )
-microvol_headers(microvol PRIVATE daemon/cli)
 microvol_set_warnings(microvol)

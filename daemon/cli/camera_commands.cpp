@@ -11,9 +11,9 @@
 
 #include <fmt/core.h>
 
-#include "daemon/cli/commands.h"
-#include "daemon/cli/daemon_client.h"
-#include "daemon/cli/report.h"
+#include "daemon/cli/common/commands.h"
+#include "daemon/cli/common/report.h"
+#include "daemon/cli/online/daemon_client.h"
 #include "drivers/registry.h"
 #ifdef MICROVOL_HAVE_ARAVIS
 #include "drivers/aravis/gige_replay_server.h"

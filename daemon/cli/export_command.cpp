@@ -12,11 +12,11 @@
 #include <fmt/core.h>
 #include <nlohmann/json.hpp>
 
-#include "daemon/cli/commands.h"
-#include "daemon/cli/daemon_client.h"
-#include "daemon/cli/report.h"
-#include "daemon/cli/terminal_progress.h"
-#include "daemon/cli/volume_input.h"
+#include "daemon/cli/common/commands.h"
+#include "daemon/cli/common/report.h"
+#include "daemon/cli/common/terminal_progress.h"
+#include "daemon/cli/offline/volume_input.h"
+#include "daemon/cli/online/daemon_client.h"
 #include "pipeline/export/export_format.h"
 #include "pipeline/export/mesh.h"
 #include "pipeline/export/ome_tiff.h"

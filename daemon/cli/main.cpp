@@ -7,9 +7,9 @@
 
 #include <fmt/core.h>
 
-#include "daemon/cli/commands.h"
-#include "daemon/cli/daemon_client.h"
-#include "daemon/cli/report.h"
+#include "daemon/cli/common/commands.h"
+#include "daemon/cli/common/report.h"
+#include "daemon/cli/online/daemon_client.h"
 #include "microvol/version.h"
 
 int main(int argc, char** argv) {

@@ -11,10 +11,10 @@
 #include <fmt/core.h>
 #include <nlohmann/json.hpp>
 
-#include "daemon/cli/commands.h"
-#include "daemon/cli/daemon_client.h"
-#include "daemon/cli/input_file.h"
-#include "daemon/cli/report.h"
+#include "daemon/cli/common/commands.h"
+#include "daemon/cli/common/input_file.h"
+#include "daemon/cli/common/report.h"
+#include "daemon/cli/online/daemon_client.h"
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/image_file.h"
 #include "pipeline/io/section_file.h"

@@ -5,8 +5,8 @@
 
 #include <fmt/core.h>
 
-#include "daemon/cli/commands.h"
-#include "daemon/cli/report.h"
+#include "daemon/cli/common/commands.h"
+#include "daemon/cli/common/report.h"
 #include "daemon/config/token_hash.h"
 #include "pipeline/io/atomic_file.h"
 

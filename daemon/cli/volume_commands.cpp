@@ -11,11 +11,11 @@
 #include <fmt/core.h>
 #include <nlohmann/json.hpp>
 
-#include "daemon/cli/commands.h"
-#include "daemon/cli/input_file.h"
-#include "daemon/cli/live_volume.h"
-#include "daemon/cli/report.h"
-#include "daemon/cli/volume_input.h"
+#include "daemon/cli/common/commands.h"
+#include "daemon/cli/common/input_file.h"
+#include "daemon/cli/common/report.h"
+#include "daemon/cli/offline/volume_input.h"
+#include "daemon/cli/online/live_volume.h"
 #include "pipeline/io/image_file.h"
 #include "pipeline/render/classifier_json.h"
 #include "pipeline/render/fitted_classifier.h"

@@ -1,4 +1,4 @@
-#include "daemon/cli/batch_tasks.h"
+#include "daemon/cli/offline/batch_tasks.h"
 
 #include <optional>
 #include <vector>
@@ -6,7 +6,7 @@
 #include <fmt/core.h>
 #include <nlohmann/json.hpp>
 
-#include "daemon/cli/input_file.h"
+#include "daemon/cli/common/input_file.h"
 #include "pipeline/export/ome_zarr.h"
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/image.h"

@@ -1,10 +1,10 @@
-#include "daemon/cli/batch_plan.h"
+#include "daemon/cli/offline/batch_plan.h"
 
 #include <fmt/core.h>
 #include <nlohmann/json.hpp>
 
-#include "daemon/cli/commands.h"
-#include "daemon/cli/input_file.h"
+#include "daemon/cli/common/commands.h"
+#include "daemon/cli/common/input_file.h"
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/file_list.h"
 

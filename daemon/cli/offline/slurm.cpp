@@ -1,4 +1,4 @@
-#include "daemon/cli/slurm.h"
+#include "daemon/cli/offline/slurm.h"
 
 #include <fcntl.h>
 #include <spawn.h>

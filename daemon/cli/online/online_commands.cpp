@@ -7,11 +7,11 @@
 #include <fmt/core.h>
 #include <nlohmann/json.hpp>
 
-#include "daemon/cli/commands.h"
-#include "daemon/cli/daemon_client.h"
-#include "daemon/cli/input_file.h"
-#include "daemon/cli/registration_options.h"
-#include "daemon/cli/report.h"
+#include "daemon/cli/common/commands.h"
+#include "daemon/cli/common/input_file.h"
+#include "daemon/cli/common/report.h"
+#include "daemon/cli/online/daemon_client.h"
+#include "daemon/cli/params/registration_options.h"
 
 namespace microvol::cli {
 

@@ -1,4 +1,4 @@
-#include "daemon/cli/terminal_progress.h"
+#include "daemon/cli/common/terminal_progress.h"
 
 #include <unistd.h>
 

@@ -6,9 +6,9 @@
 
 #include <fmt/core.h>
 
-#include "daemon/cli/commands.h"
-#include "daemon/cli/input_file.h"
-#include "daemon/cli/report.h"
+#include "daemon/cli/common/commands.h"
+#include "daemon/cli/common/input_file.h"
+#include "daemon/cli/common/report.h"
 #include "pipeline/io/image.h"
 #include "pipeline/io/image_file.h"
 #include "pipeline/stages/zones.h"

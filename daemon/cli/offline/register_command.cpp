@@ -8,10 +8,10 @@
 
 #include <fmt/core.h>
 
-#include "daemon/cli/commands.h"
-#include "daemon/cli/input_file.h"
-#include "daemon/cli/registration_options.h"
-#include "daemon/cli/report.h"
+#include "daemon/cli/common/commands.h"
+#include "daemon/cli/common/input_file.h"
+#include "daemon/cli/common/report.h"
+#include "daemon/cli/params/registration_options.h"
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/image_file.h"
 #include "pipeline/io/section_file.h"

@@ -1,4 +1,4 @@
-#include "daemon/cli/build_options.h"
+#include "daemon/cli/offline/build_options.h"
 
 #include <sstream>
 

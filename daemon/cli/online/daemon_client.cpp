@@ -1,4 +1,4 @@
-#include "daemon/cli/daemon_client.h"
+#include "daemon/cli/online/daemon_client.h"
 
 #include <unistd.h>
 
@@ -9,8 +9,8 @@
 
 #include <fmt/core.h>
 
-#include "daemon/cli/commands.h"
-#include "daemon/cli/report.h"
+#include "daemon/cli/common/commands.h"
+#include "daemon/cli/common/report.h"
 
 namespace microvol::cli {
 

@@ -1,4 +1,4 @@
-#include "daemon/cli/report.h"
+#include "daemon/cli/common/report.h"
 
 #include <fmt/core.h>
 

@@ -11,7 +11,7 @@
 //   stack     the stack solve over every slice, from the pairs, and the volume written slice by
 //             slice into the OME-Zarr store: the store `microvol build -o` writes, byte for byte
 
-#include "daemon/cli/batch_plan.h"
+#include "daemon/cli/offline/batch_plan.h"
 #include "pipeline/core/error.h"
 
 namespace microvol::cli {

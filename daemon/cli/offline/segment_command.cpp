@@ -7,9 +7,9 @@
 #include <fmt/core.h>
 #include <opencv2/imgproc.hpp>
 
-#include "daemon/cli/chain_options.h"
-#include "daemon/cli/commands.h"
-#include "daemon/cli/report.h"
+#include "daemon/cli/common/commands.h"
+#include "daemon/cli/common/report.h"
+#include "daemon/cli/params/chain_options.h"
 #include "pipeline/io/image_file.h"
 #include "pipeline/io/section_file.h"
 

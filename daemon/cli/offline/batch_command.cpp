@@ -25,12 +25,12 @@
 #include <tbb/parallel_for.h>
 #include <nlohmann/json.hpp>
 
-#include "daemon/cli/batch_plan.h"
-#include "daemon/cli/batch_tasks.h"
-#include "daemon/cli/commands.h"
-#include "daemon/cli/report.h"
-#include "daemon/cli/slurm.h"
-#include "daemon/cli/terminal_progress.h"
+#include "daemon/cli/common/commands.h"
+#include "daemon/cli/common/report.h"
+#include "daemon/cli/common/terminal_progress.h"
+#include "daemon/cli/offline/batch_plan.h"
+#include "daemon/cli/offline/batch_tasks.h"
+#include "daemon/cli/offline/slurm.h"
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/section_file.h"
 

@@ -22,10 +22,10 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "daemon/cli/chain_options.h"
-#include "daemon/cli/commands.h"
-#include "daemon/cli/report.h"
-#include "daemon/cli/series_zones.h"
+#include "daemon/cli/common/commands.h"
+#include "daemon/cli/common/report.h"
+#include "daemon/cli/offline/series_zones.h"
+#include "daemon/cli/params/chain_options.h"
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/file_list.h"
 #include "pipeline/io/image_file.h"

@@ -1,4 +1,4 @@
-#include "daemon/cli/volume_input.h"
+#include "daemon/cli/offline/volume_input.h"
 
 #include <cmath>
 

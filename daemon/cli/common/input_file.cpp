@@ -1,4 +1,4 @@
-#include "daemon/cli/input_file.h"
+#include "daemon/cli/common/input_file.h"
 
 #include <filesystem>
 #include <fstream>

@@ -1,10 +1,10 @@
-#include "daemon/cli/series_zones.h"
+#include "daemon/cli/offline/series_zones.h"
 
 #include <map>
 
 #include <fmt/core.h>
 
-#include "daemon/cli/input_file.h"
+#include "daemon/cli/common/input_file.h"
 #include "pipeline/io/image_file.h"
 #include "pipeline/register/warp.h"
 #include "pipeline/stages/zones.h"

@@ -15,7 +15,7 @@
 #include <string>
 #include <vector>
 
-#include "daemon/cli/build_options.h"
+#include "daemon/cli/offline/build_options.h"
 #include "pipeline/core/error.h"
 
 namespace microvol::cli {

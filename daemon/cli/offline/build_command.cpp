@@ -9,10 +9,10 @@
 #include <fmt/core.h>
 #include <nlohmann/json.hpp>
 
-#include "daemon/cli/build_options.h"
-#include "daemon/cli/commands.h"
-#include "daemon/cli/report.h"
-#include "daemon/cli/terminal_progress.h"
+#include "daemon/cli/common/commands.h"
+#include "daemon/cli/common/report.h"
+#include "daemon/cli/common/terminal_progress.h"
+#include "daemon/cli/offline/build_options.h"
 #include "pipeline/export/ome_tiff.h"
 #include "pipeline/export/ome_zarr.h"
 #include "pipeline/io/atomic_file.h"

@@ -10,10 +10,10 @@
 #include <fmt/core.h>
 #include <nlohmann/json.hpp>
 
-#include "daemon/cli/commands.h"
-#include "daemon/cli/daemon_client.h"
-#include "daemon/cli/live_volume.h"
-#include "daemon/cli/report.h"
+#include "daemon/cli/common/commands.h"
+#include "daemon/cli/common/report.h"
+#include "daemon/cli/online/daemon_client.h"
+#include "daemon/cli/online/live_volume.h"
 #include "pipeline/io/atomic_file.h"
 
 namespace microvol::cli {
