@@ -168,7 +168,7 @@ grpc::ServerUnaryReactor* MicrovolService::MapZones(grpc::CallbackServerContext*
         }
         if (request->store()) {
             auto stored =
-                editor_.storeZones(request->session_id(), request->index(), zoned->outlines);
+                editor_.storeZones(request->session_id(), zoned->sliceId, zoned->outlines);
             if (!stored) {
                 return stored;
             }

@@ -141,17 +141,14 @@ Result<ProcessingResult> SessionEditor::setTransform(std::int64_t session, int i
     return result;
 }
 
-Status SessionEditor::storeZones(std::int64_t session, int index, const ZoneRecord& outlines) {
-    auto slice = store_.slice(session, index);
-    if (!slice) {
-        return tl::unexpected(slice.error());
-    }
-    if (auto ok = store_.storeZones(slice->id, outlines); !ok) {
-        return ok;
-    }
+Status SessionEditor::storeZones(std::int64_t session, std::int64_t sliceId,
+                                 const ZoneRecord& outlines) {
     auto record = store_.session(session);
     if (!record) {
         return tl::unexpected(record.error());
+    }
+    if (auto ok = store_.storeZones(sliceId, outlines); !ok) {
+        return ok;
     }
     return record->processing.zones ? sessions_.rebuild(*record) : Status{};
 }

@@ -43,9 +43,10 @@ class SessionEditor {
     // earlier slice is in the volume.
     Result<ProcessingResult> setTransform(std::int64_t session, int index,
                                           const TransformEdit& edit);
-    // Stores outlines for the slice (map them first: the catalog never keeps outlines that do
-    // not map) and, in a session that maps zones live, rebuilds to carry them on from there.
-    Status storeZones(std::int64_t session, int index, const ZoneRecord& outlines);
+    // Stores outlines for slice `sliceId` of the session (map them first: the catalog never keeps
+    // outlines that do not map; by id, so that a reorder in between cannot move them onto another
+    // slice) and, in a session that maps zones live, rebuilds to carry them on from there.
+    Status storeZones(std::int64_t session, std::int64_t sliceId, const ZoneRecord& outlines);
 
   private:
     SliceStore& store_;

@@ -188,7 +188,7 @@ Result<ZoneMap> SliceViews::mapZones(std::int64_t session, int index,
     if (!zonedPng || !labelsPng) {
         return fail(ErrorCode::Internal, "zones: PNG encoding failed");
     }
-    return ZoneMap{std::move(*zonedPng), std::move(*labelsPng), std::move(given)};
+    return ZoneMap{std::move(*zonedPng), std::move(*labelsPng), std::move(given), slice->record.id};
 }
 
 Result<std::string> SliceViews::blink(std::int64_t session, int index, pipeline::BlinkMode mode,

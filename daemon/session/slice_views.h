@@ -51,9 +51,10 @@ struct SegmentationPreview {
 };
 
 struct ZoneMap {
-    std::string zonedPng;   // the slice with every zone compressed into its gray range
-    std::string labelsPng;  // the region label of every pixel
-    ZoneRecord outlines;    // what was mapped (given, or the slice's stored outlines)
+    std::string zonedPng;      // the slice with every zone compressed into its gray range
+    std::string labelsPng;     // the region label of every pixel
+    ZoneRecord outlines;       // what was mapped (given, or the slice's stored outlines)
+    std::int64_t sliceId = 0;  // the slice they were mapped on
 };
 
 class SliceViews {
