@@ -1,11 +1,99 @@
 #include "daemon/rpc/convert.h"
 
+#include <type_traits>
+
 #include <fmt/format.h>
 
 #include "daemon/rpc/status.h"
+#include "daemon/store/processing_fields.h"
 #include "pipeline/core/logging.h"
 
 namespace microvol::daemon {
+
+ProcessingParameters processingFrom(const v1::ProcessingParameters& message) {
+    ProcessingParameters out;
+    const auto* descriptor = message.GetDescriptor();
+    const auto* reflection = message.GetReflection();
+    for (const ProcessingField& field : processingFields()) {
+        const auto* f = descriptor->FindFieldByName(std::string(field.name));
+        if (f == nullptr || !reflection->HasField(message, f)) {
+            continue;  // unset (a string: empty): the default stays
+        }
+        std::visit(
+            [&](auto ref) {
+                auto& value = ref(out);
+                using T = std::remove_reference_t<decltype(value)>;
+                if constexpr (std::is_same_v<T, int>) {
+                    value = reflection->GetInt32(message, f);
+                } else if constexpr (std::is_same_v<T, double>) {
+                    value = reflection->GetDouble(message, f);
+                } else if constexpr (std::is_same_v<T, bool>) {
+                    value = reflection->GetBool(message, f);
+                } else {
+                    value = reflection->GetString(message, f);
+                }
+            },
+            field.ref);
+    }
+    if (message.has_zones()) {
+        out.zones = ZoneParameters{message.zones().table_json()};
+    }
+    if (message.has_segmentation()) {
+        const auto& g = message.segmentation();
+        SegmentationParameters s;
+        if (g.has_threshold()) {
+            s.threshold = g.threshold();
+        }
+        s.channel = g.channel().empty() ? s.channel : g.channel();
+        s.invert = g.invert();
+        s.diskDiameter = g.disk_diameter() == 0 ? s.diskDiameter : g.disk_diameter();
+        s.minSize = g.min_size();
+        s.markValue = g.mark_value();
+        out.segmentation = s;
+    }
+    return out;
+}
+
+void toProto(const ProcessingParameters& parameters, v1::ProcessingParameters* out) {
+    ProcessingParameters p = parameters;  // the table's references are to a mutable record
+    const auto* descriptor = out->GetDescriptor();
+    const auto* reflection = out->GetReflection();
+    for (const ProcessingField& field : processingFields()) {
+        const auto* f = descriptor->FindFieldByName(std::string(field.name));
+        if (f == nullptr) {
+            continue;  // ProcessingFields.EveryOneIsInTheApiWithItsType keeps this from happening
+        }
+        std::visit(
+            [&](auto ref) {
+                const auto& value = ref(p);
+                using T = std::remove_cvref_t<decltype(value)>;
+                if constexpr (std::is_same_v<T, int>) {
+                    reflection->SetInt32(out, f, value);
+                } else if constexpr (std::is_same_v<T, double>) {
+                    reflection->SetDouble(out, f, value);
+                } else if constexpr (std::is_same_v<T, bool>) {
+                    reflection->SetBool(out, f, value);
+                } else {
+                    reflection->SetString(out, f, value);
+                }
+            },
+            field.ref);
+    }
+    if (p.zones) {
+        out->mutable_zones()->set_table_json(p.zones->tableJson);
+    }
+    if (const auto& g = p.segmentation) {
+        auto* segmentation = out->mutable_segmentation();
+        if (g->threshold) {
+            segmentation->set_threshold(*g->threshold);
+        }
+        segmentation->set_channel(g->channel);
+        segmentation->set_invert(g->invert);
+        segmentation->set_disk_diameter(g->diskDiameter);
+        segmentation->set_min_size(g->minSize);
+        segmentation->set_mark_value(g->markValue);
+    }
+}
 
 void toProto(const SliceRecord& r, v1::Slice* out) {
     out->set_id(r.id);

@@ -1,7 +1,7 @@
 #pragma once
 
-// What every RPC file of the service shares: store records -> API messages, PNG bytes of an
-// image, and the two ways a unary call ends (at once, or after work on a pool).
+// What every RPC file of the service shares: store records <-> API messages, and the two ways a
+// unary call ends (at once, or after work on a pool).
 
 #include <functional>
 #include <string>
@@ -17,6 +17,12 @@
 namespace microvol::daemon {
 
 void toProto(const SliceRecord& record, v1::Slice* out);
+
+// The session's processing parameters to and from the API's message, the scalars by the names
+// of processingFields() (daemon/store/processing_fields.h) through protobuf reflection; a field
+// the message leaves unset (or a string left empty) keeps its default.
+ProcessingParameters processingFrom(const v1::ProcessingParameters& message);
+void toProto(const ProcessingParameters& parameters, v1::ProcessingParameters* out);
 
 // Finishes a unary call at once with `status` and returns its reactor.
 grpc::ServerUnaryReactor* finishWith(grpc::CallbackServerContext* context,

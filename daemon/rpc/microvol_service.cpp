@@ -45,37 +45,6 @@ CameraSettings cameraSettingsFrom(const v1::CameraSettings& c) {
     return {c.format(), c.width(), c.height(), c.frame_rate(), c.exposure_us(), c.gain_db()};
 }
 
-ProcessingParameters processingFrom(const v1::ProcessingParameters& p) {
-    ProcessingParameters out;
-    out.medianSize = p.has_median() ? p.median() : out.medianSize;
-    out.contrast = p.contrast().empty() ? out.contrast : p.contrast();
-    out.registration = p.registration().empty() ? out.registration : p.registration();
-    out.bounds.minScale = p.has_min_scale() ? p.min_scale() : out.bounds.minScale;
-    out.bounds.maxScale = p.has_max_scale() ? p.max_scale() : out.bounds.maxScale;
-    out.bounds.maxAnisotropy =
-        p.has_max_anisotropy() ? p.max_anisotropy() : out.bounds.maxAnisotropy;
-    out.bounds.maxSkew = p.has_max_skew() ? p.max_skew() : out.bounds.maxSkew;
-    out.considerMirror = p.has_mirror() ? p.mirror() : out.considerMirror;
-    out.acceptScore = p.has_accept_score() ? p.accept_score() : out.acceptScore;
-    if (p.has_zones()) {
-        out.zones = ZoneParameters{p.zones().table_json()};
-    }
-    if (p.has_segmentation()) {
-        const auto& g = p.segmentation();
-        SegmentationParameters s;
-        if (g.has_threshold()) {
-            s.threshold = g.threshold();
-        }
-        s.channel = g.channel().empty() ? s.channel : g.channel();
-        s.invert = g.invert();
-        s.diskDiameter = g.disk_diameter() == 0 ? s.diskDiameter : g.disk_diameter();
-        s.minSize = g.min_size();
-        s.markValue = g.mark_value();
-        out.segmentation = s;
-    }
-    return out;
-}
-
 }  // namespace
 
 MicrovolService::MicrovolService(ServiceParts parts)
@@ -103,29 +72,7 @@ void MicrovolService::describe(const SessionRecord& s, v1::Session* out) const {
     settings->set_frame_rate(s.camera.frameRate);
     settings->set_exposure_us(s.camera.exposureUs);
     settings->set_gain_db(s.camera.gainDb);
-    out->mutable_processing()->set_median(s.processing.medianSize);
-    out->mutable_processing()->set_contrast(s.processing.contrast);
-    out->mutable_processing()->set_registration(s.processing.registration);
-    out->mutable_processing()->set_min_scale(s.processing.bounds.minScale);
-    out->mutable_processing()->set_max_scale(s.processing.bounds.maxScale);
-    out->mutable_processing()->set_max_anisotropy(s.processing.bounds.maxAnisotropy);
-    out->mutable_processing()->set_max_skew(s.processing.bounds.maxSkew);
-    out->mutable_processing()->set_mirror(s.processing.considerMirror);
-    out->mutable_processing()->set_accept_score(s.processing.acceptScore);
-    if (s.processing.zones) {
-        out->mutable_processing()->mutable_zones()->set_table_json(s.processing.zones->tableJson);
-    }
-    if (const auto& g = s.processing.segmentation) {
-        auto* segmentation = out->mutable_processing()->mutable_segmentation();
-        if (g->threshold) {
-            segmentation->set_threshold(*g->threshold);
-        }
-        segmentation->set_channel(g->channel);
-        segmentation->set_invert(g->invert);
-        segmentation->set_disk_diameter(g->diskDiameter);
-        segmentation->set_min_size(g->minSize);
-        segmentation->set_mark_value(g->markValue);
-    }
+    toProto(s.processing, out->mutable_processing());
     if (const SessionProcessor* processor = parts_.sessions.find(s.id)) {
         const auto counters = processor->counters();
         const auto snapshot = processor->snapshot();

@@ -1,6 +1,7 @@
 #include "daemon/store/slice_store.h"
 
 #include "daemon/store/catalog.h"
+#include "daemon/store/processing_fields.h"
 
 #include <sqlite3.h>
 
@@ -129,65 +130,6 @@ std::string metadataJson(const SliceMetadata& m) {
         .dump();
 }
 
-std::string processingJson(const ProcessingParameters& p) {
-    nlohmann::json j{{"median", p.medianSize},         {"contrast", p.contrast},
-                     {"registration", p.registration}, {"min_scale", p.bounds.minScale},
-                     {"max_scale", p.bounds.maxScale}, {"max_anisotropy", p.bounds.maxAnisotropy},
-                     {"max_skew", p.bounds.maxSkew},   {"mirror", p.considerMirror},
-                     {"accept_score", p.acceptScore}};
-    if (p.zones) {
-        j["zones"] = {{"table", p.zones->tableJson}};
-    }
-    if (p.segmentation) {
-        const auto& g = *p.segmentation;
-        j["segmentation"] = {{"channel", g.channel},
-                             {"invert", g.invert},
-                             {"disk", g.diskDiameter},
-                             {"min_size", g.minSize},
-                             {"mark_value", g.markValue}};
-        if (g.threshold) {
-            j["segmentation"]["threshold"] = *g.threshold;
-        }
-    }
-    return j.dump();
-}
-
-ProcessingParameters processingFrom(const std::string& text) {
-    ProcessingParameters p;
-    const auto j = nlohmann::json::parse(text, nullptr, false);
-    if (j.is_object()) {
-        p.medianSize = j.value("median", p.medianSize);
-        p.contrast = j.value("contrast", p.contrast);
-        p.registration = j.value("registration", p.registration);
-        // Catalogs written before these keys existed get the defaults.
-        p.bounds.minScale = j.value("min_scale", p.bounds.minScale);
-        p.bounds.maxScale = j.value("max_scale", p.bounds.maxScale);
-        p.bounds.maxAnisotropy = j.value("max_anisotropy", p.bounds.maxAnisotropy);
-        p.bounds.maxSkew = j.value("max_skew", p.bounds.maxSkew);
-        p.considerMirror = j.value("mirror", p.considerMirror);
-        p.acceptScore = j.value("accept_score", p.acceptScore);
-        if (j.contains("zones") && j["zones"].is_object()) {
-            ZoneParameters z;
-            z.tableJson = j["zones"].value("table", "");
-            p.zones = z;
-        }
-        if (j.contains("segmentation") && j["segmentation"].is_object()) {
-            const auto& g = j["segmentation"];
-            SegmentationParameters s;
-            if (g.contains("threshold") && g["threshold"].is_number_integer()) {
-                s.threshold = g["threshold"].get<int>();
-            }
-            s.channel = g.value("channel", s.channel);
-            s.invert = g.value("invert", s.invert);
-            s.diskDiameter = g.value("disk", s.diskDiameter);
-            s.minSize = g.value("min_size", s.minSize);
-            s.markValue = g.value("mark_value", s.markValue);
-            p.segmentation = s;
-        }
-    }
-    return p;
-}
-
 std::string cameraSettingsJson(const CameraSettings& c) {
     return nlohmann::json{{"format", c.format},          {"width", c.width},
                           {"height", c.height},          {"frame_rate", c.frameRate},
@@ -217,7 +159,7 @@ constexpr const char* kSessionColumns =
 SessionRecord sessionFrom(const Statement& s) {
     SessionRecord r{s.integer(0), s.text(1), s.text(2), s.real(3), s.real(4),
                     s.real(5),    s.text(6), {},        {}};
-    r.processing = processingFrom(s.text(7));
+    r.processing = processingFromJson(s.text(7));
     r.camera = cameraSettingsFrom(s.text(8));
     return r;
 }
