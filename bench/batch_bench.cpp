@@ -15,6 +15,7 @@
 #include <chrono>
 #include <filesystem>
 #include <map>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -168,12 +169,16 @@ void batchOnSlurm(benchmark::State& state, int cpusPerTask) {
         // The largest task of each kind, from the line each prints into its log.
         std::map<std::string, double> peak;
         for (const auto& entry : fs::directory_iterator(out / "work" / "logs")) {
-            const std::string log = fileBytes(entry.path());
-            const auto line = log.rfind("{\"index\"");
-            if (line == std::string::npos) {
+            // A finished task's last line: the JSON object it prints when it ends.
+            std::istringstream lines(fileBytes(entry.path()));
+            std::string last;
+            for (std::string line; std::getline(lines, line);) {
+                last = line.empty() ? last : line;
+            }
+            if (last.empty() || last.front() != '{') {
                 continue;
             }
-            const auto task = nlohmann::json::parse(log.substr(line, log.find('\n', line) - line));
+            const auto task = nlohmann::json::parse(last);
             double& most = peak[task["task"].get<std::string>()];
             most = std::max(most, task["peak_rss_mb"].get<double>());
         }

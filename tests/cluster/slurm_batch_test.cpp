@@ -5,9 +5,13 @@
 // missing and completes. The cluster's MaxArraySize is 4, so the six sections' stages are split
 // into arrays of task indices below it.
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <thread>
+
+#include <fmt/format.h>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -61,7 +65,12 @@ TEST(SlurmBatchTest, TheJobsWriteTheBuildsStoreAndARerunRedoesTheFailedTask) {
     EXPECT_FALSE(fs::exists(dir.path() / "w/slices/0004.tif"));
 
     std::ofstream(victim, std::ios::binary | std::ios::trunc) << whole;
-    const auto rerun = testing::runCommand(batch);
+    // The rerun sizes the jobs: one CPU for each array task, more for the stack job alone (its
+    // option after the common one). The node has the machine's CPUs.
+    const unsigned stackCpus = std::min(2u, std::max(1u, std::thread::hardware_concurrency()));
+    const auto rerun =
+        testing::runCommand(batch + " --sbatch=--cpus-per-task=1" +
+                            fmt::format(" --stack-sbatch=--cpus-per-task={}", stackCpus));
     ASSERT_EQ(rerun.exitCode, 0) << rerun.output << cluster.logs();
     const auto report = nlohmann::json::parse(rerun.output);
     EXPECT_EQ(report["tasks_to_run"], nlohmann::json({{"chain", 1}, {"pairs", 5}, {"stack", 1}}));
@@ -69,9 +78,14 @@ TEST(SlurmBatchTest, TheJobsWriteTheBuildsStoreAndARerunRedoesTheFailedTask) {
     EXPECT_EQ(report["jobs"]["pairs"].size(), 2u);  // pairs 1-3, then 4-5 as array indices 0-1
     // Written by Slurm: the task's output, ending with what it cost.
     const std::string log = testing::fileBytes(dir.path() / "w/logs/chain-4+0.log");
-    EXPECT_NE(log.find(R"({"index":4,"peak_rss_mb":)"), std::string::npos) << log;
+    EXPECT_NE(log.find(R"("index":4,"peak_rss_mb":)"), std::string::npos) << log;
     const std::string pairLog = testing::fileBytes(dir.path() / "w/logs/pairs-4+1.log");
-    EXPECT_NE(pairLog.find(R"({"index":5,"peak_rss_mb":)"), std::string::npos) << pairLog;
+    EXPECT_NE(pairLog.find(R"("index":5,"peak_rss_mb":)"), std::string::npos) << pairLog;
+    // The cores each task used (SLURM_CPUS_PER_TASK from its job's --cpus-per-task).
+    EXPECT_NE(log.find(R"({"cpus":1,"index":4,)"), std::string::npos) << log;
+    const std::string stackLog = testing::fileBytes(dir.path() / "w/logs/stack.log");
+    EXPECT_NE(stackLog.find(fmt::format(R"({{"cpus":{},"index":0,)", stackCpus)), std::string::npos)
+        << stackLog;
     EXPECT_TRUE(testing::sameTree(dir.path() / "b/vol.ome.zarr", dir.path() / "t/vol.ome.zarr"));
 }
 

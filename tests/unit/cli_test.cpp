@@ -600,6 +600,12 @@ TEST_F(CliTest, ABatchWritesTheBuildsStoreAndARerunRedoesOnlyWhatFailed) {
     EXPECT_NE(tiff.exitCode, 0);
     EXPECT_NE(tiff.output.find("a batch writes an OME-Zarr store"), std::string::npos)
         << tiff.output;
+    const auto sbatchHere = runCli(batch + " --stack-sbatch=--cpus-per-task=4");
+    EXPECT_NE(sbatchHere.exitCode, 0);
+    EXPECT_NE(sbatchHere.output.find("--sbatch and --stack-sbatch are options for Slurm's jobs: "
+                                     "give --slurm as well"),
+              std::string::npos)
+        << sbatchHere.output;
 }
 
 // Purpose: the batch's store equals build's for other registrations (none; elastic, whose

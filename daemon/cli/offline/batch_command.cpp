@@ -1,4 +1,5 @@
-// microvol batch BUILD-ARGS... --work DIR [--slurm [--sbatch=OPTION]... [--no-wait]]
+// microvol batch BUILD-ARGS... --work DIR [--slurm [--sbatch=OPTION]... [--stack-sbatch=OPTION]...
+//                                         [--no-wait]]
 //     `microvol build` as separate tasks (batch_tasks.h) with their results in DIR: on this
 //     machine, or with --slurm as Slurm jobs — an array of chain tasks, an array of pairs tasks
 //     after it, the stack task after that. Run again, it redoes only the tasks whose results
@@ -68,7 +69,8 @@ struct TaskArrays {
 struct BatchOptions {
     std::string work;
     bool slurm = false;
-    std::vector<std::string> sbatch;
+    std::vector<std::string> sbatch;       // every job
+    std::vector<std::string> stackSbatch;  // the stack job too, after those
     bool noWait = false;
 };
 
@@ -211,6 +213,7 @@ Result<Submitted> submitToSlurm(const BatchPlan& plan, const BatchOptions& o,
             if (stage == BatchStage::Stack) {
                 job.log = arrays.log(plan.work, stage, 0);
                 job.command.insert(job.command.end(), {"--index", "0"});
+                job.options.insert(job.options.end(), o.stackSbatch.begin(), o.stackSbatch.end());
                 from = missing.size();
             } else {
                 const int base = arrays.base(missing[from]);
@@ -236,6 +239,11 @@ Result<Submitted> submitToSlurm(const BatchPlan& plan, const BatchOptions& o,
 int runBatch(const BatchOptions& o, const std::vector<std::string>& buildArgs) {
     if (o.work.empty()) {
         return reportError(kName, Error(ErrorCode::InvalidArgument, "--work DIR is required"));
+    }
+    if (!o.slurm && (!o.sbatch.empty() || !o.stackSbatch.empty())) {
+        return reportError(kName, Error(ErrorCode::InvalidArgument,
+                                        "--sbatch and --stack-sbatch are options for Slurm's "
+                                        "jobs: give --slurm as well, or leave them out"));
     }
     auto plan = planFor(o.work, buildArgs);
     if (!plan) {
@@ -346,7 +354,9 @@ int runBatchTaskCommand(const std::string& work, const std::string& stageName,
             {"index", *index},
             {"seconds",
              std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count()},
-            {"peak_rss_mb", static_cast<double>(usage.ru_maxrss) / 1024}}
+            {"peak_rss_mb", static_cast<double>(usage.ru_maxrss) / 1024},
+            {"cpus",
+             tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism)}}
             .dump());
     return kExitOk;
 }
@@ -366,6 +376,9 @@ Command addBatchCommand(CLI::App& app) {
                   "Submit the tasks to Slurm (sbatch) instead of running them");
     sub->add_option("--sbatch", o->sbatch,
                     "An sbatch option for every job, e.g. --sbatch=--partition=short (repeatable)");
+    sub->add_option("--stack-sbatch", o->stackSbatch,
+                    "An sbatch option for the stack job only, after the --sbatch ones, e.g. "
+                    "--stack-sbatch=--cpus-per-task=8 (repeatable)");
     sub->add_flag("--no-wait", o->noWait, "With --slurm: return once the jobs are submitted");
     sub->allow_extras();  // the build's arguments
     return Command{sub, [o, sub] { return runBatch(*o, sub->remaining()); }};
