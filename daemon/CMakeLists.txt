@@ -1,5 +1,6 @@
 add_subdirectory(config)
 add_subdirectory(store)
+add_subdirectory(api)
 add_subdirectory(session)
 add_subdirectory(rpc)
 add_subdirectory(web)

@@ -182,10 +182,11 @@ microvol_gtest(microvol_store_tests LABEL unit
         SQLite::SQLite3
         nlohmann_json::nlohmann_json)
 
-# The session's processing parameters: one field table for the API message and the catalog.
+# The parameter tables: processing (the API message and the catalog), render (the CLI's options
+# and the API message both ways, with the daemon's rules on top).
 microvol_gtest(microvol_rpc_tests LABEL unit
-    SOURCES unit/processing_fields_test.cpp
-    LIBRARIES microvol_rpc microvol_store)
+    SOURCES unit/processing_fields_test.cpp unit/render_fields_test.cpp
+    LIBRARIES microvol_api microvol_rpc microvol_store)
 
 # The live volume's stack within its memory budget (the daemon's session library).
 microvol_gtest(microvol_live_stack_tests LABEL unit

@@ -40,6 +40,7 @@ add_library(microvol_cli_offline STATIC
     offline/build_options.cpp
     offline/process_command.cpp
     offline/register_command.cpp
+    offline/render_file.cpp
     offline/segment_command.cpp
     offline/series_zones.cpp
     offline/slide_command.cpp
@@ -60,10 +61,11 @@ add_executable(microvol
     export_command.cpp
     main.cpp
     slice_commands.cpp
+    render_command.cpp
     token_command.cpp
-    volume_commands.cpp
 )
 target_link_libraries(microvol PRIVATE
+    microvol_api
     microvol_cli_offline
     microvol_cli_online
     microvol_config

@@ -19,6 +19,7 @@ add_library(microvol_rpc STATIC
 )
 target_link_libraries(microvol_rpc
     PUBLIC
+        microvol_api
         microvol_config
         microvol_export
         microvol_proto

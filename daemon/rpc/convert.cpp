@@ -1,9 +1,8 @@
 #include "daemon/rpc/convert.h"
 
-#include <type_traits>
-
 #include <fmt/format.h>
 
+#include "daemon/api/message_fields.h"
 #include "daemon/rpc/status.h"
 #include "daemon/store/processing_fields.h"
 #include "pipeline/core/logging.h"
@@ -19,21 +18,7 @@ ProcessingParameters processingFrom(const v1::ProcessingParameters& message) {
         if (f == nullptr || !reflection->HasField(message, f)) {
             continue;  // unset (a string: empty): the default stays
         }
-        std::visit(
-            [&](auto ref) {
-                auto& value = ref(out);
-                using T = std::remove_reference_t<decltype(value)>;
-                if constexpr (std::is_same_v<T, int>) {
-                    value = reflection->GetInt32(message, f);
-                } else if constexpr (std::is_same_v<T, double>) {
-                    value = reflection->GetDouble(message, f);
-                } else if constexpr (std::is_same_v<T, bool>) {
-                    value = reflection->GetBool(message, f);
-                } else {
-                    value = reflection->GetString(message, f);
-                }
-            },
-            field.ref);
+        std::visit([&](auto ref) { api::readField(message, f, ref(out)); }, field.ref);
     }
     if (message.has_zones()) {
         out.zones = ZoneParameters{message.zones().table_json()};
@@ -57,27 +42,12 @@ ProcessingParameters processingFrom(const v1::ProcessingParameters& message) {
 void toProto(const ProcessingParameters& parameters, v1::ProcessingParameters* out) {
     ProcessingParameters p = parameters;  // the table's references are to a mutable record
     const auto* descriptor = out->GetDescriptor();
-    const auto* reflection = out->GetReflection();
     for (const ProcessingField& field : processingFields()) {
         const auto* f = descriptor->FindFieldByName(std::string(field.name));
         if (f == nullptr) {
             continue;  // ProcessingFields.EveryOneIsInTheApiWithItsType keeps this from happening
         }
-        std::visit(
-            [&](auto ref) {
-                const auto& value = ref(p);
-                using T = std::remove_cvref_t<decltype(value)>;
-                if constexpr (std::is_same_v<T, int>) {
-                    reflection->SetInt32(out, f, value);
-                } else if constexpr (std::is_same_v<T, double>) {
-                    reflection->SetDouble(out, f, value);
-                } else if constexpr (std::is_same_v<T, bool>) {
-                    reflection->SetBool(out, f, value);
-                } else {
-                    reflection->SetString(out, f, value);
-                }
-            },
-            field.ref);
+        std::visit([&](auto ref) { api::writeField(out, f, ref(p)); }, field.ref);
     }
     if (p.zones) {
         out->mutable_zones()->set_table_json(p.zones->tableJson);

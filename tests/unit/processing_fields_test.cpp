@@ -9,6 +9,7 @@
 
 #include <gtest/gtest.h>
 
+#include "daemon/api/message_fields.h"
 #include "daemon/rpc/convert.h"
 #include "daemon/store/processing_fields.h"
 
@@ -20,16 +21,8 @@ using google::protobuf::FieldDescriptor;
 FieldDescriptor::CppType cppTypeOf(const ProcessingField& field) {
     return std::visit(
         [](auto ref) {
-            using T = std::remove_reference_t<decltype(ref(std::declval<ProcessingParameters&>()))>;
-            if constexpr (std::is_same_v<T, int>) {
-                return FieldDescriptor::CPPTYPE_INT32;
-            } else if constexpr (std::is_same_v<T, double>) {
-                return FieldDescriptor::CPPTYPE_DOUBLE;
-            } else if constexpr (std::is_same_v<T, bool>) {
-                return FieldDescriptor::CPPTYPE_BOOL;
-            } else {
-                return FieldDescriptor::CPPTYPE_STRING;
-            }
+            return api::cppTypeOf<
+                std::remove_reference_t<decltype(ref(std::declval<ProcessingParameters&>()))>>();
         },
         field.ref);
 }
