@@ -182,10 +182,10 @@ microvol_gtest(microvol_store_tests LABEL unit
         SQLite::SQLite3
         nlohmann_json::nlohmann_json)
 
-# The parameter tables: processing (the API message and the catalog), render (the CLI's options
-# and the API message both ways, with the daemon's rules on top).
+# The parameter tables: processing (the API message and the catalog), render and mesh (the CLI's
+# options and the API message both ways, with the daemon's rules on top).
 microvol_gtest(microvol_rpc_tests LABEL unit
-    SOURCES unit/processing_fields_test.cpp unit/render_fields_test.cpp
+    SOURCES unit/parameter_tables_test.cpp unit/processing_fields_test.cpp
     LIBRARIES microvol_api microvol_rpc microvol_store)
 
 # The live volume's stack within its memory budget (the daemon's session library).

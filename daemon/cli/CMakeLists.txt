@@ -6,6 +6,8 @@
 #   online   commands that only talk to microvold: the gRPC client and the generated API, no
 #            image pipeline (files received are written as they come)
 #   offline  commands that never talk to microvold: the pipeline, here, on files
+#   tables   a parameter table's options on a command (daemon/api: render, mesh), for the
+#            commands that go either way
 # The program itself: main and the commands that do either (render, export, snap, import,
 # token), linking both halves.
 add_library(microvol_cli_common STATIC common/input_file.cpp common/report.cpp
@@ -19,9 +21,14 @@ target_link_libraries(microvol_cli_params PUBLIC microvol_cli_common microvol_re
 microvol_headers(microvol_cli_params PUBLIC daemon/cli/params)
 microvol_set_warnings(microvol_cli_params)
 
+add_library(microvol_cli_tables INTERFACE)
+target_link_libraries(microvol_cli_tables INTERFACE microvol_api CLI11::CLI11)
+microvol_headers(microvol_cli_tables INTERFACE daemon/cli/tables)
+
 add_library(microvol_cli_online STATIC
     online/camera_preview_command.cpp
     online/daemon_client.cpp
+    online/live_export.cpp
     online/live_volume_commands.cpp
     online/online_commands.cpp
 )
@@ -38,6 +45,7 @@ add_library(microvol_cli_offline STATIC
     offline/batch_tasks.cpp
     offline/build_command.cpp
     offline/build_options.cpp
+    offline/export_file.cpp
     offline/process_command.cpp
     offline/register_command.cpp
     offline/render_file.cpp
@@ -65,9 +73,9 @@ add_executable(microvol
     token_command.cpp
 )
 target_link_libraries(microvol PRIVATE
-    microvol_api
     microvol_cli_offline
     microvol_cli_online
+    microvol_cli_tables
     microvol_config
     microvol_drivers
     microvol_export

@@ -6,10 +6,10 @@
 
 #include <algorithm>
 #include <filesystem>
-#include <map>
 #include <memory>
 #include <set>
 #include <string>
+#include <vector>
 
 #include <fmt/core.h>
 
@@ -19,6 +19,7 @@
 #include "daemon/cli/common/report.h"
 #include "daemon/cli/offline/render_file.h"
 #include "daemon/cli/online/live_volume.h"
+#include "daemon/cli/tables/parameter_options.h"
 
 namespace microvol::cli {
 
@@ -29,11 +30,11 @@ struct RenderOptions {
     std::int64_t session = 0;  // > 0: render the session's live volume on microvold
     std::string store;         // an OME-Zarr store on microvold's host, rendered there
     std::string output;
-    std::string classifierFile;                     // the classifier as JSON (classifier_json.h)
-    pipeline::RenderParams params;                  // the table's numbers and flags, bound
-    std::map<std::string_view, std::string> texts;  // its switches and choices, as typed
-    pipeline::RenderSchedule schedule;              // --threads (offline)
-    int repeat = 1;                                 // offline
+    std::string classifierFile;         // the classifier as JSON (classifier_json.h)
+    pipeline::RenderParams params;      // the table's fields (daemon/api/render_fields.h)
+    ParameterTexts texts;               // its switches and choices, as typed
+    pipeline::RenderSchedule schedule;  // --threads (offline)
+    int repeat = 1;                     // offline
 };
 
 // The options of the request itself, beside the table's API fields.
@@ -48,7 +49,7 @@ bool reachesDaemon(const std::string& option) {
 }
 
 int renderOnline(const RenderOptions& o, const CLI::App& command, const std::string& classifierJson,
-                 const std::function<bool(const api::RenderField&)>& given) {
+                 const std::vector<const api::RenderField*>& given) {
     for (const CLI::Option* option : command.get_options()) {
         if (option->count() > 0 && !option->get_lnames().empty() &&
             !reachesDaemon(option->get_lnames().front())) {
@@ -72,25 +73,20 @@ int renderOnline(const RenderOptions& o, const CLI::App& command, const std::str
         o.store.empty() ? "" : std::filesystem::absolute(o.store).lexically_normal().string());
     // Only what was given: the daemon's defaults are the same, and a classifier parameter sent
     // would stop the daemon fitting the classifier to the volume.
-    api::toApi(o.params, given, request.mutable_parameters());
+    api::toApi(given, o.params, request.mutable_parameters());
     request.mutable_parameters()->set_classifier_json(classifierJson);
     return renderThroughDaemon(request, o.output);
 }
 
 int renderOffline(const RenderOptions& o, std::string classifierJson,
-                  const std::function<bool(const api::RenderField&)>& given) {
+                  const std::vector<const api::RenderField*>& given) {
     if (o.input.path.empty()) {
         return reportError("render", Error(ErrorCode::InvalidArgument,
                                            "give a VOLUME file, or --session for microvold's "
                                            "live volume"));
     }
-    const auto& fields = api::renderFields();
-    const auto givenAs = [&](api::RenderRole role) {
-        return std::any_of(fields.begin(), fields.end(),
-                           [&](const api::RenderField& f) { return f.role == role && given(f); });
-    };
-    const bool parameterGiven = givenAs(api::RenderRole::ClassifierParameter);
-    if (!classifierJson.empty() && (parameterGiven || givenAs(api::RenderRole::ClassifierKind))) {
+    const auto classifierGiven = api::classifierFieldsAmong(given);
+    if (!classifierJson.empty() && (classifierGiven.kind || classifierGiven.parameter)) {
         return reportError("render", Error(ErrorCode::InvalidArgument,
                                            "give --classifier-file or --classifier and its "
                                            "options, not both"));
@@ -101,17 +97,13 @@ int renderOffline(const RenderOptions& o, std::string classifierJson,
                                        .schedule = o.schedule,
                                        .classifierJson = std::move(classifierJson),
                                        .classifierFile = o.classifierFile,
-                                       .fitClassifier = !parameterGiven,
+                                       .fitClassifier = !classifierGiven.parameter,
                                        .repeat = o.repeat});
 }
 
 int runRender(RenderOptions& o, const CLI::App& command) {
-    for (const api::RenderField& field : api::renderFields()) {
-        if (auto text = o.texts.find(field.option); text != o.texts.end()) {
-            if (auto ok = api::setFromText(field, o.params, text->second); !ok) {
-                return reportError("render", ok.error());
-            }
-        }
+    if (auto ok = readParameterTexts(api::renderFields(), o.texts, o.params); !ok) {
+        return reportError("render", ok.error());
     }
     std::string classifierJson;
     if (!o.classifierFile.empty()) {
@@ -122,39 +114,9 @@ int runRender(RenderOptions& o, const CLI::App& command) {
         }
         classifierJson = *text;
     }
-    const auto given = [&](const api::RenderField& field) {
-        return command.get_option("--" + std::string(field.option))->count() > 0;
-    };
+    const auto given = givenFields(api::renderFields(), command);
     return o.session > 0 || !o.store.empty() ? renderOnline(o, command, classifierJson, given)
                                              : renderOffline(o, std::move(classifierJson), given);
-}
-
-// Declares the table's options, bound to `o`: numbers and flags to their place in o.params,
-// switches and choices to their text in o.texts (read into o.params by runRender).
-void addRenderFieldOptions(CLI::App& command, RenderOptions& o) {
-    for (const api::RenderField& field : api::renderFields()) {
-        const std::string name = "--" + std::string(field.option);
-        const std::string help(field.help);
-        std::visit(
-            [&](const auto& value) {
-                using V = std::remove_cvref_t<decltype(value)>;
-                if constexpr (std::is_same_v<V, api::RenderSwitch>) {
-                    if (value.flag) {
-                        command.add_flag(name, value.ref(o.params), help);
-                        return;
-                    }
-                }
-                if constexpr (std::is_same_v<V, api::RenderSwitch> ||
-                              std::is_same_v<V, api::RenderChoice>) {
-                    auto& text = o.texts[field.option];
-                    text = api::textOf(field, o.params);
-                    command.add_option(name, text, help)->capture_default_str();
-                } else {
-                    command.add_option(name, value(o.params), help)->capture_default_str();
-                }
-            },
-            field.value);
-    }
 }
 
 }  // namespace
@@ -172,7 +134,7 @@ Command addRenderCommand(CLI::App& app) {
     sub->add_option("-o,--output", o->output, "Output image (.png)")
         ->check(outputPath())
         ->required();
-    addRenderFieldOptions(*sub, *o);
+    addParameterOptions(*sub, api::renderFields(), o->params, o->texts);
     sub->add_option("--classifier-file", o->classifierFile,
                     "The classifier as JSON (several Levoy surfaces, Drebin materials; the form "
                     "a render reports); instead of --classifier and its options");

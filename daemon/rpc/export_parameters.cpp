@@ -1,5 +1,7 @@
 #include "daemon/rpc/export_parameters.h"
 
+#include "daemon/api/mesh_fields.h"
+
 namespace microvol::daemon {
 
 Result<ExportJob> exportJobFrom(const v1::ExportRequest& request) {
@@ -16,26 +18,9 @@ Result<ExportJob> exportJobFrom(const v1::ExportRequest& request) {
                     "export: ome-zarr is not streamed; use ExportZarr, which writes it on the "
                     "daemon's host");
     }
-    const v1::MeshParameters& m = request.mesh();
-    if (!m.source().empty()) {
-        auto source = pipeline::parseMeshSource(m.source());
-        if (!source) {
-            return tl::unexpected(source.error());
-        }
-        job.mesh.source = *source;
+    if (auto fields = api::fromApi(api::meshFields(), request.mesh(), job.mesh); !fields) {
+        return tl::unexpected(fields.error());
     }
-    if (m.has_level()) {
-        job.mesh.level = m.level();
-    }
-    if (!m.inside().empty()) {
-        auto inside = pipeline::parseMeshInside(m.inside());
-        if (!inside) {
-            return tl::unexpected(inside.error());
-        }
-        job.mesh.inside = *inside;
-    }
-    job.mesh.label = m.label();
-    job.mesh.decimate = m.decimate() == 0 ? 1 : m.decimate();
     job.allowLarge = request.allow_large();
     if (auto ok = pipeline::validate(job.mesh); !ok) {
         return tl::unexpected(ok.error());

@@ -8,10 +8,11 @@ namespace microvol::daemon {
 Result<ResolvedRender> renderParamsFrom(const v1::RenderParameters& r,
                                         const std::optional<pipeline::TissueLevels>& levels) {
     pipeline::RenderParams p;
-    auto set = api::fromApi(r, p);
-    if (!set) {
-        return tl::unexpected(set.error());
+    auto fields = api::fromApi(api::renderFields(), r, p);
+    if (!fields) {
+        return tl::unexpected(fields.error());
     }
+    const auto set = api::classifierFieldsAmong(*fields);
     if (p.width > kMaxRenderSide || p.height > kMaxRenderSide) {
         return fail(ErrorCode::ResourceExhausted,
                     "render: {}x{} exceeds the daemon's limit of {} px per side", p.width, p.height,
@@ -19,7 +20,7 @@ Result<ResolvedRender> renderParamsFrom(const v1::RenderParameters& r,
     }
     bool fitted = false;
     if (!r.classifier_json().empty()) {
-        if (set->kind || set->parameter) {
+        if (set.kind || set.parameter) {
             return fail(ErrorCode::InvalidArgument,
                         "render: give classifier_json or the classifier and its single fields, "
                         "not both");
@@ -29,7 +30,7 @@ Result<ResolvedRender> renderParamsFrom(const v1::RenderParameters& r,
             return tl::unexpected(classifier.error().withContext("render"));
         }
         p.classifier = *classifier;
-    } else if (!set->parameter && levels) {
+    } else if (!set.parameter && levels) {
         p.classifier = pipeline::fittedClassifier(p.classifier.kind, *levels);
         fitted = true;
     }
