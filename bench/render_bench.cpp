@@ -5,6 +5,7 @@
 
 #include <benchmark/benchmark.h>
 
+#include "pipeline/render/fitted_classifier.h"
 #include "pipeline/render/renderer.h"
 #include "tests/tools/synthetic_volume.h"
 
@@ -38,7 +39,7 @@ RenderParams benchParams() {
     return p;
 }
 
-void BM_Render(benchmark::State& state) {
+Volume benchVolume(const benchmark::State& state) {
     testing::SyntheticVolumeOptions o;
     o.width = static_cast<int>(state.range(0));
     o.height = static_cast<int>(state.range(1));
@@ -46,7 +47,11 @@ void BM_Render(benchmark::State& state) {
     o.pixelSizeUm = 0.5;
     o.thicknessUm = 5.0;
     o.nuclei = o.width * o.height / 3000;
-    const Volume volume = testing::makeSyntheticVolume(o);
+    return testing::makeSyntheticVolume(o);
+}
+
+void BM_Render(benchmark::State& state) {
+    const Volume volume = benchVolume(state);
     const VolumeRenderer renderer(volume);
     RenderParams p = benchParams();
     RenderStats stats;
@@ -59,6 +64,37 @@ void BM_Render(benchmark::State& state) {
 BENCHMARK(BM_Render)
     ->Args({1280, 1024})
     ->Args({640, 480})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+
+// What a user gets (the daemon's Render with no classifier parameter, the browser's 3D view):
+// 512×512, the density classifier fitted to the volume, shading on, step 1, the default ray
+// termination, all cores; range(2) = 1: the preview the view shows while it is dragged (half
+// resolution, double step, scaled up). Frames per second are the interactive figure.
+void BM_RenderAsUsers(benchmark::State& state) {
+    const Volume volume = benchVolume(state);
+    const VolumeRenderer renderer(volume);
+    RenderParams p;
+    p.camera.azimuthDeg = 30;
+    p.camera.elevationDeg = 20;
+    if (auto levels = tissueLevels(grayHistogram(volume))) {
+        p.classifier = fittedClassifier(p.classifier.kind, *levels);
+    }
+    p.preview = state.range(2) != 0;
+    RenderStats stats;
+    for (auto _ : state) {
+        benchmark::DoNotOptimize(renderer.render(p, &stats));
+        p.camera.azimuthDeg += 1.0;
+    }
+    state.counters["Msamples"] = static_cast<double>(stats.samples) / 1e6;
+    state.counters["frames/s"] =
+        benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_RenderAsUsers)
+    ->Args({1280, 1024, 0})
+    ->Args({1280, 1024, 1})
+    ->Args({640, 480, 0})
+    ->Args({640, 480, 1})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 

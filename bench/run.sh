@@ -117,14 +117,27 @@ if /usr/bin/python3 -c 'import vtk' 2>/dev/null && command -v xvfb-run >/dev/nul
 else
   echo "(python3-vtk9 or xvfb missing: apt-get install python3-vtk9 xvfb for the render peer)" >&2
 fi
+# At the defaults too (BM_RenderAsUsers): the density classifier fitted to the volume, which VTK
+# is given as microvol's own render reports it.
+fitted_args() {
+  "$build_dir/daemon/cli/microvol" render "$1" -o "$results/fitted.png" --width 16 --height 16 |
+    /usr/bin/python3 -c 'import json, sys; d = json.load(sys.stdin)["classifier"]["density"]
+print("--l-inf", d["l_inf"], "--l-sup", d["l_sup"], "--l", d["l"], "--exp-constant",
+      d["exp_constant"], "--opacity-scale", d["opacity_scale"])'
+}
 for pair in $(seq 1 $pairs); do
   "$build_dir/bench/microvol_bench_render" --benchmark_out="$results/render-$pair.json" \
     --benchmark_out_format=json >/dev/null 2>&1
   if [ $have_vtk = 1 ]; then
     for shape in 1280x1024 640x480; do
-      xvfb-run -a /usr/bin/python3 bench/peers/vtk_render_peer.py "$results/inputs/volume-$shape.ome.tif" \
+      volume="$results/inputs/volume-$shape.ome.tif"
+      xvfb-run -a /usr/bin/python3 bench/peers/vtk_render_peer.py "$volume" \
         --size 512 --threads 2 --step 1 --exp-constant 200 --opacity-scale 0.5 --repeat 5 \
         > "$results/vtk-$shape-$pair.json"
+      # shellcheck disable=SC2046  # the classifier's options, split into words
+      xvfb-run -a /usr/bin/python3 bench/peers/vtk_render_peer.py "$volume" \
+        --size 512 --threads 2 --step 1 --repeat 5 $(fitted_args "$volume") \
+        > "$results/vtk-defaults-$shape-$pair.json"
     done
   fi
 done
@@ -136,19 +149,35 @@ ours = [{b["name"]: b["real_time"] for b in json.load(open(f"{results}/render-{i
 print()
 print(f"| render 512x512, shading on, step 1 voxel, 2 threads ({pairs} pairs) | microvol ms | VTK fixed-point ms | VTK / microvol, median of pairs | fastest / fastest |")
 print("|---|---:|---:|---:|---:|")
+def rows(prefix, peer):
+    for name in ours[0]:
+        parts = name.split("/")
+        if parts[0] != prefix or (prefix == "BM_RenderAsUsers" and parts[3] == "1"):
+            continue  # the previews have a table of their own
+        shape = f"{parts[1]}x{parts[2]}"
+        mine = [run[name] for run in ours]
+        line = f"| {shape}x44 8-bit | {statistics.median(mine):.0f} |"
+        if have_vtk:
+            vtk = [json.load(open(f"{results}/{peer}{shape}-{i}.json"))["median_ms"] for i in range(1, pairs + 1)]
+            ratios = [v / m for v, m in zip(vtk, mine)]
+            line += (f" {statistics.median(vtk):.0f} | {statistics.median(ratios):.2f}x"
+                     f" ({min(ratios):.2f}-{max(ratios):.2f}) | {min(vtk) / min(mine):.2f}x |")
+        else:
+            line += " | | |"
+        print(line)
+rows("BM_Render", "vtk-")
+print()
+print(f"| render 512x512 at the defaults (fitted density classifier, shading on, step 1, all cores; {pairs} pairs) | microvol ms | VTK fixed-point ms | VTK / microvol, median of pairs | fastest / fastest |")
+print("|---|---:|---:|---:|---:|")
+rows("BM_RenderAsUsers", "vtk-defaults-")
+print()
+print("| interactive preview at the defaults (512x512 shown, half resolution, double step) | microvol ms | frames/s |")
+print("|---|---:|---:|")
 for name in ours[0]:
-    _, w, h, _ = name.split("/")
-    shape = f"{w}x{h}"
-    mine = [run[name] for run in ours]
-    line = f"| {shape}x44 8-bit | {statistics.median(mine):.0f} |"
-    if have_vtk:
-        vtk = [json.load(open(f"{results}/vtk-{shape}-{i}.json"))["median_ms"] for i in range(1, pairs + 1)]
-        ratios = [v / m for v, m in zip(vtk, mine)]
-        line += (f" {statistics.median(vtk):.0f} | {statistics.median(ratios):.2f}x"
-                 f" ({min(ratios):.2f}-{max(ratios):.2f}) | {min(vtk) / min(mine):.2f}x |")
-    else:
-        line += " | | |"
-    print(line)
+    parts = name.split("/")
+    if parts[0] == "BM_RenderAsUsers" and parts[3] == "1":
+        ms = statistics.median(run[name] for run in ours)
+        print(f"| {parts[1]}x{parts[2]}x44 8-bit | {ms:.1f} | {1000 / ms:.0f} |")
 PY
 
 # The daemon end to end: ingest through a replay camera, render latency under 1/4/16 clients.

@@ -10,6 +10,7 @@ render (VTK computes its gradient cache there, as microvol prepares its block gr
 
 usage: xvfb-run -a python3 vtk_render_peer.py VOLUME.ome.tif [--size 512] [--threads 2]
        [--repeat 5] [--step 1] [--exp-constant 200] [--opacity-scale 0.5]
+       [--l-inf 20 --l-sup 200 --l 120]   (a fitted classifier: microvol render's report)
 """
 import argparse
 import json
@@ -42,6 +43,9 @@ def main():
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--step", type=float, default=1.0)
+    ap.add_argument("--l-inf", type=float, default=20.0)
+    ap.add_argument("--l-sup", type=float, default=200.0)
+    ap.add_argument("--l", type=float, default=120.0)
     ap.add_argument("--exp-constant", type=float, default=10.0)
     ap.add_argument("--opacity-scale", type=float, default=1.0)
     ap.add_argument("--azimuth", type=float, default=30.0)
@@ -63,7 +67,8 @@ def main():
     opacity = vtk.vtkPiecewiseFunction()
     colour = vtk.vtkColorTransferFunction()
     for level in range(256):
-        d, a = density(level, constant=args.exp_constant, scale=args.opacity_scale)
+        d, a = density(level, l_inf=args.l_inf, l_sup=args.l_sup, l=args.l,
+                       constant=args.exp_constant, scale=args.opacity_scale)
         opacity.AddPoint(level, a)
         g = d * 0.25 + (1 - d) * 0.85
         colour.AddRGBPoint(level, g, g, g)
