@@ -9,59 +9,70 @@
 
 namespace microvol::daemon {
 
-ProcessingParameters processingFrom(const v1::ProcessingParameters& message) {
-    ProcessingParameters out;
+namespace {
+
+// The fields of `table` that `message` sets (unset, a string empty: the record's value stays).
+template <typename Record>
+void readMessage(const std::vector<RecordField<Record>>& table,
+                 const google::protobuf::Message& message, Record& record) {
     const auto* descriptor = message.GetDescriptor();
     const auto* reflection = message.GetReflection();
-    for (const ProcessingField& field : processingFields()) {
-        const auto* f = descriptor->FindFieldByName(std::string(field.name));
-        if (f == nullptr || !reflection->HasField(message, f)) {
-            continue;  // unset (a string: empty): the default stays
+    for (const auto& field : table) {
+        const auto* f = descriptor->FindFieldByName(std::string(field.api));
+        if (f != nullptr && reflection->HasField(message, f)) {
+            std::visit([&](auto ref) { api::readField(message, f, ref(record)); }, field.ref);
         }
-        std::visit([&](auto ref) { api::readField(message, f, ref(out)); }, field.ref);
     }
+}
+
+// Every field of `table` into `message`.
+template <typename Record>
+void writeMessage(const std::vector<RecordField<Record>>& table, const Record& record,
+                  google::protobuf::Message* message) {
+    Record r = record;  // the table's references are to a mutable record
+    const auto* descriptor = message->GetDescriptor();
+    for (const auto& field : table) {
+        // Never null: ProcessingFields.EveryOneIsInTheApiWithItsType holds the tables.
+        if (const auto* f = descriptor->FindFieldByName(std::string(field.api))) {
+            std::visit([&](auto ref) { api::writeField(message, f, ref(r)); }, field.ref);
+        }
+    }
+}
+
+}  // namespace
+
+ProcessingParameters processingFrom(const v1::ProcessingParameters& message) {
+    ProcessingParameters out;
+    readMessage(processingFields(), message, out);
     if (message.has_zones()) {
         out.zones = ZoneParameters{message.zones().table_json()};
     }
     if (message.has_segmentation()) {
-        const auto& g = message.segmentation();
-        SegmentationParameters s;
-        if (g.has_threshold()) {
-            s.threshold = g.threshold();
-        }
-        s.channel = g.channel().empty() ? s.channel : g.channel();
-        s.invert = g.invert();
-        s.diskDiameter = g.disk_diameter() == 0 ? s.diskDiameter : g.disk_diameter();
-        s.minSize = g.min_size();
-        s.markValue = g.mark_value();
-        out.segmentation = s;
+        out.segmentation = segmentationFrom(message.segmentation());
     }
     return out;
 }
 
-void toProto(const ProcessingParameters& parameters, v1::ProcessingParameters* out) {
-    ProcessingParameters p = parameters;  // the table's references are to a mutable record
-    const auto* descriptor = out->GetDescriptor();
-    for (const ProcessingField& field : processingFields()) {
-        const auto* f = descriptor->FindFieldByName(std::string(field.name));
-        if (f == nullptr) {
-            continue;  // ProcessingFields.EveryOneIsInTheApiWithItsType keeps this from happening
-        }
-        std::visit([&](auto ref) { api::writeField(out, f, ref(p)); }, field.ref);
+SegmentationParameters segmentationFrom(const v1::SegmentationParameters& message) {
+    SegmentationParameters s;
+    readMessage(segmentationFields(), message, s);
+    if (message.has_threshold()) {
+        s.threshold = message.threshold();
     }
+    return s;
+}
+
+void toProto(const ProcessingParameters& p, v1::ProcessingParameters* out) {
+    writeMessage(processingFields(), p, out);
     if (p.zones) {
         out->mutable_zones()->set_table_json(p.zones->tableJson);
     }
-    if (const auto& g = p.segmentation) {
+    if (p.segmentation) {
         auto* segmentation = out->mutable_segmentation();
-        if (g->threshold) {
-            segmentation->set_threshold(*g->threshold);
+        writeMessage(segmentationFields(), *p.segmentation, segmentation);
+        if (p.segmentation->threshold) {
+            segmentation->set_threshold(*p.segmentation->threshold);
         }
-        segmentation->set_channel(g->channel);
-        segmentation->set_invert(g->invert);
-        segmentation->set_disk_diameter(g->diskDiameter);
-        segmentation->set_min_size(g->minSize);
-        segmentation->set_mark_value(g->markValue);
     }
 }
 

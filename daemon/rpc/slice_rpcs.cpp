@@ -122,21 +122,7 @@ grpc::ServerUnaryReactor* MicrovolService::ImportSlice(grpc::CallbackServerConte
 grpc::ServerUnaryReactor* MicrovolService::PreviewSegmentation(
     grpc::CallbackServerContext* context, const v1::PreviewSegmentationRequest* request,
     v1::SegmentationPreview* response) {
-    const auto& p = request->parameters();
-    SegmentationPreviewRequest preview;
-    if (!p.channel().empty()) {
-        auto channel = pipeline::parseGrayChannel(p.channel());
-        if (!channel) {
-            return finishWith(context, toGrpcStatus(channel.error()));
-        }
-        preview.segment.channel = *channel;
-    }
-    preview.segment.invert = p.invert();
-    preview.segment.diskDiameter = p.disk_diameter() == 0 ? 3 : p.disk_diameter();
-    preview.segment.minSize = p.min_size();
-    if (p.has_threshold()) {
-        preview.threshold = p.threshold();
-    }
+    const SegmentationPreviewRequest preview{segmentationFrom(request->parameters())};
     return runOnPool(context, parts_.renders, [this, request, response, preview]() -> Status {
         auto shown = views_.previewSegmentation(request->session_id(), request->index(), preview);
         if (!shown) {

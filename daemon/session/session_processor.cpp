@@ -21,18 +21,27 @@ pipeline::SliceChainParams liveChainParams(const ProcessingParameters& parameter
         pipeline::parseContrastMethod(parameters.contrast).value_or(pipeline::ContrastMethod::None);
     params.segment.reset();
     if (const auto& g = parameters.segmentation; g && g->threshold) {
-        pipeline::SegmentParams segment;
-        segment.threshold = *g->threshold;
-        segment.invert = g->invert;
-        segment.diskDiameter = g->diskDiameter;
-        segment.minSize = g->minSize;
-        // Validated when the session's processing was set (slice_store.cpp).
-        segment.channel =
-            pipeline::parseGrayChannel(g->channel).value_or(pipeline::GrayChannel::Luma);
-        params.segment = segment;
+        // Validated when the session's processing was set (slice_store.cpp): never an error.
+        if (auto segment = segmentParams(*g)) {
+            params.segment = *segment;
+        }
         params.merge.markValue = g->markValue;
     }
     return params;
+}
+
+Result<pipeline::SegmentParams> segmentParams(const SegmentationParameters& g) {
+    auto channel = pipeline::parseGrayChannel(g.channel);
+    if (!channel) {
+        return tl::unexpected(channel.error());
+    }
+    pipeline::SegmentParams segment;
+    segment.threshold = g.threshold.value_or(0);
+    segment.invert = g.invert;
+    segment.diskDiameter = g.diskDiameter;
+    segment.minSize = g.minSize;
+    segment.channel = *channel;
+    return segment;
 }
 
 pipeline::SeriesRegistrarParams liveRegistrationParams(const ProcessingParameters& parameters) {

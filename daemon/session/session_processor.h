@@ -74,6 +74,9 @@ struct ProcessingCounters {
 // previews start from): its median and contrast; never segmentation (a previewed, separate
 // step). The default, no per-slice contrast stretch, keeps the slices comparable.
 pipeline::SliceChainParams liveChainParams(const ProcessingParameters& parameters);
+// A session's segmentation as the pipeline's stage takes it (threshold 0 when unset); an unknown
+// channel is InvalidArgument. The live chain's and the interactive preview's.
+Result<pipeline::SegmentParams> segmentParams(const SegmentationParameters& segmentation);
 // How the live volume registers and stacks: the session's model ("none": stacked as captured,
 // except slices an expert placed), bounds, mirror rule and acceptance score; the stack solve's
 // defaults.

@@ -120,10 +120,12 @@ Result<SegmentationPreview> SliceViews::previewSegmentation(
     }
     const cv::Mat raw = pipeline::viewOf(slice->frame);
     pipeline::SliceChainParams chain = liveChainParams(session->processing);
-    pipeline::SegmentParams segment = request.segment;
-    if (request.threshold) {
-        segment.threshold = *request.threshold;
-    } else {
+    auto parameters = segmentParams(request.parameters);
+    if (!parameters) {
+        return tl::unexpected(parameters.error());
+    }
+    pipeline::SegmentParams segment = *parameters;
+    if (!request.parameters.threshold) {
         // Otsu's suggestion on the slice as the threshold sees it (after the median).
         auto enhanced = pipeline::processSlice(raw, chain, index);
         auto threshold = enhanced ? pipeline::suggestThreshold(enhanced->image, segment.channel)
@@ -147,7 +149,7 @@ Result<SegmentationPreview> SliceViews::previewSegmentation(
     SegmentationPreview out;
     out.png = std::move(*png);
     out.threshold = segment.threshold;
-    out.thresholdSuggested = !request.threshold;
+    out.thresholdSuggested = !request.parameters.threshold;
     out.objects = cv::connectedComponents(processed->mask, labels, 8, CV_32S) - 1;
     out.objectPixels = cv::countNonZero(processed->mask);
     return out;

@@ -36,11 +36,10 @@ struct SliceUpload {
     std::string notes;
 };
 
-// The interactive threshold: parameters as the expert sets them, threshold unset for Otsu's
-// suggestion on the slice after the session's median.
+// The interactive threshold: the segmentation as the expert sets it (a session's parameters, which
+// it may become), threshold unset for Otsu's suggestion on the slice after the session's median.
 struct SegmentationPreviewRequest {
-    pipeline::SegmentParams segment;  // its threshold is ignored when `threshold` is unset
-    std::optional<int> threshold;
+    SegmentationParameters parameters;  // markValue aside: the preview outlines, merges nothing
 };
 struct SegmentationPreview {
     std::string png;  // the slice with the segmented nuclei outlined

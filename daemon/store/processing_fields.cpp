@@ -4,40 +4,74 @@
 
 namespace microvol::daemon {
 
+namespace {
+
+// Every field of `table` into `j` under its catalog key.
+template <typename Record>
+void writeJson(const std::vector<RecordField<Record>>& table, const Record& record,
+               nlohmann::json& j) {
+    Record r = record;  // the table's references are to a mutable record
+    for (const auto& field : table) {
+        std::visit([&](auto ref) { j[std::string(field.catalog)] = ref(r); }, field.ref);
+    }
+}
+
+// The fields of `table` that `j` holds (a key missing: the record's value stays).
+template <typename Record>
+void readJson(const std::vector<RecordField<Record>>& table, const nlohmann::json& j,
+              Record& record) {
+    for (const auto& field : table) {
+        std::visit(
+            [&](auto ref) {
+                auto& value = ref(record);
+                value = j.value(std::string(field.catalog), value);
+            },
+            field.ref);
+    }
+}
+
+}  // namespace
+
 const std::vector<ProcessingField>& processingFields() {
     using P = ProcessingParameters;
     static const std::vector<ProcessingField> fields{
-        {"median", +[](P& p) -> int& { return p.medianSize; }},
-        {"contrast", +[](P& p) -> std::string& { return p.contrast; }},
-        {"registration", +[](P& p) -> std::string& { return p.registration; }},
-        {"min_scale", +[](P& p) -> double& { return p.bounds.minScale; }},
-        {"max_scale", +[](P& p) -> double& { return p.bounds.maxScale; }},
-        {"max_anisotropy", +[](P& p) -> double& { return p.bounds.maxAnisotropy; }},
-        {"max_skew", +[](P& p) -> double& { return p.bounds.maxSkew; }},
-        {"mirror", +[](P& p) -> bool& { return p.considerMirror; }},
-        {"accept_score", +[](P& p) -> double& { return p.acceptScore; }},
+        {"median", "median", +[](P& p) -> int& { return p.medianSize; }},
+        {"contrast", "contrast", +[](P& p) -> std::string& { return p.contrast; }},
+        {"registration", "registration", +[](P& p) -> std::string& { return p.registration; }},
+        {"min_scale", "min_scale", +[](P& p) -> double& { return p.bounds.minScale; }},
+        {"max_scale", "max_scale", +[](P& p) -> double& { return p.bounds.maxScale; }},
+        {"max_anisotropy", "max_anisotropy",
+         +[](P& p) -> double& { return p.bounds.maxAnisotropy; }},
+        {"max_skew", "max_skew", +[](P& p) -> double& { return p.bounds.maxSkew; }},
+        {"mirror", "mirror", +[](P& p) -> bool& { return p.considerMirror; }},
+        {"accept_score", "accept_score", +[](P& p) -> double& { return p.acceptScore; }},
     };
     return fields;
 }
 
-std::string processingJson(const ProcessingParameters& parameters) {
-    ProcessingParameters p = parameters;  // the table's references are to a mutable record
+const std::vector<SegmentationField>& segmentationFields() {
+    using S = SegmentationParameters;
+    static const std::vector<SegmentationField> fields{
+        {"channel", "channel", +[](S& s) -> std::string& { return s.channel; }},
+        {"invert", "invert", +[](S& s) -> bool& { return s.invert; }},
+        {"disk_diameter", "disk", +[](S& s) -> int& { return s.diskDiameter; }},
+        {"min_size", "min_size", +[](S& s) -> int& { return s.minSize; }},
+        {"mark_value", "mark_value", +[](S& s) -> int& { return s.markValue; }},
+    };
+    return fields;
+}
+
+std::string processingJson(const ProcessingParameters& p) {
     nlohmann::json j = nlohmann::json::object();
-    for (const ProcessingField& field : processingFields()) {
-        std::visit([&](auto ref) { j[std::string(field.name)] = ref(p); }, field.ref);
-    }
+    writeJson(processingFields(), p, j);
     if (p.zones) {
         j["zones"] = {{"table", p.zones->tableJson}};
     }
     if (p.segmentation) {
-        const auto& g = *p.segmentation;
-        j["segmentation"] = {{"channel", g.channel},
-                             {"invert", g.invert},
-                             {"disk", g.diskDiameter},
-                             {"min_size", g.minSize},
-                             {"mark_value", g.markValue}};
-        if (g.threshold) {
-            j["segmentation"]["threshold"] = *g.threshold;
+        auto& g = j["segmentation"] = nlohmann::json::object();
+        writeJson(segmentationFields(), *p.segmentation, g);
+        if (p.segmentation->threshold) {
+            g["threshold"] = *p.segmentation->threshold;
         }
     }
     return j.dump();
@@ -49,28 +83,17 @@ ProcessingParameters processingFromJson(const std::string& text) {
     if (!j.is_object()) {
         return p;
     }
-    for (const ProcessingField& field : processingFields()) {
-        std::visit(
-            [&](auto ref) {
-                auto& value = ref(p);
-                value = j.value(std::string(field.name), value);
-            },
-            field.ref);
-    }
+    readJson(processingFields(), j, p);
     if (j.contains("zones") && j["zones"].is_object()) {
         p.zones = ZoneParameters{j["zones"].value("table", "")};
     }
     if (j.contains("segmentation") && j["segmentation"].is_object()) {
         const auto& g = j["segmentation"];
         SegmentationParameters s;
+        readJson(segmentationFields(), g, s);
         if (g.contains("threshold") && g["threshold"].is_number_integer()) {
             s.threshold = g["threshold"].get<int>();
         }
-        s.channel = g.value("channel", s.channel);
-        s.invert = g.value("invert", s.invert);
-        s.diskDiameter = g.value("disk", s.diskDiameter);
-        s.minSize = g.value("min_size", s.minSize);
-        s.markValue = g.value("mark_value", s.markValue);
         p.segmentation = s;
     }
     return p;

@@ -1,11 +1,12 @@
 #pragma once
 
-// The session's processing parameters, each scalar once: its name — the same in the API's
-// ProcessingParameters message and in the catalog's JSON — and where it lives. The catalog's
-// JSON (processingJson / processingFromJson below) and the API's message (daemon/rpc/convert.h,
-// through protobuf reflection by these names) are both converted by walking this table, so a
-// field added here reaches both at once; the two nested groups (segmentation, zones) are
-// messages of their own, converted beside it. Defaults are ProcessingParameters' own.
+// The session's processing parameters, each scalar once: its name in the API's message, its key
+// in the catalog's JSON, and where it lives. The catalog's JSON (processingJson /
+// processingFromJson below) and the API's messages (daemon/rpc/convert.h, through protobuf
+// reflection by these names) are both converted by walking these tables, so a field added here
+// reaches both at once. Two tables: the scalars of ProcessingParameters, and those of its
+// segmentation group (whose optional threshold and presence are converted beside it, as is the
+// zones group's one table). Defaults are the records' own.
 
 #include <string>
 #include <string_view>
@@ -16,19 +17,23 @@
 
 namespace microvol::daemon {
 
-template <typename T>
-using ProcessingFieldRef = T& (*)(ProcessingParameters&);
-
-struct ProcessingField {
-    std::string_view name;  // the API field and the catalog key
-    std::variant<ProcessingFieldRef<int>, ProcessingFieldRef<double>, ProcessingFieldRef<bool>,
-                 ProcessingFieldRef<std::string>>
-        ref;
+template <typename Record>
+struct RecordField {
+    template <typename T>
+    using Ref = T& (*)(Record&);
+    std::string_view api;      // the field in the API's message
+    std::string_view catalog;  // the key in the catalog's JSON
+    std::variant<Ref<int>, Ref<double>, Ref<bool>, Ref<std::string>> ref;
 };
 
+using ProcessingField = RecordField<ProcessingParameters>;
+using SegmentationField = RecordField<SegmentationParameters>;
+
 // median, contrast, registration, min_scale, max_scale, max_anisotropy, max_skew, mirror,
-// accept_score.
+// accept_score (the same names in both).
 const std::vector<ProcessingField>& processingFields();
+// channel, invert, disk_diameter ("disk" in the catalog), min_size, mark_value.
+const std::vector<SegmentationField>& segmentationFields();
 
 // The catalog's form: every field (defaults included), then segmentation and zones when set.
 std::string processingJson(const ProcessingParameters& parameters);
