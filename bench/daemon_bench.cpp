@@ -10,10 +10,11 @@
 //     volume holds every slice again; /reuse:1 as it is (the stored pairwise registrations
 //     reused), /reuse:0 with them deleted first (every slice registered again, as every restart
 //     did before issue 18).
-//   BM_RestartDeep: the same at depth — a session of synthetic 1280×1024 sections (8-bit PNGs
-//     through ImportSlice; tests/tools/synthetic_volume.h), processed, then microvold restarted
-//     until its volume holds them all again; per_section_ms is the restart's cost per section
-//     (it is linear in the sections), ingest_slices_s the first processing's rate.
+//   BM_RestartDeep: the same at depth — a session of 200 and 1,000 synthetic 1280×1024 sections
+//     (8-bit PNGs through ImportSlice; tests/tools/synthetic_volume.h), processed, then
+//     microvold restarted until its volume holds them all again (the placed planes kept on disk
+//     read back, daemon/session/plane_cache.h); per_section_ms is the restart's cost per
+//     section, ingest_slices_s the first processing's rate.
 
 #include <benchmark/benchmark.h>
 
@@ -262,6 +263,7 @@ void BM_RestartDeep(benchmark::State& state) {
 BENCHMARK(BM_RestartDeep)
     ->ArgName("sections")
     ->Arg(200)
+    ->Arg(1000)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->Iterations(2);

@@ -16,8 +16,9 @@ packages=(
   libexpected-dev libspdlog-dev libfmt-dev nlohmann-json3-dev libcli11-dev
   libopencv-dev libopenimageio-dev openimageio-tools libtbb-dev libglm-dev libpugixml-dev
   libsqlite3-dev libyaml-cpp-dev libtiff-dev
-  # exports: Blosc (zstd) for OME-Zarr chunks
-  libblosc-dev
+  # exports: Blosc (zstd) for OME-Zarr chunks; the live volume's placed planes kept on disk:
+  # xxHash checksums them
+  libblosc-dev libxxhash-dev
   # batch reconstruction: Slurm's commands, and for the cluster test a one-node Slurm with munge
   slurm-wlm munge
   # whole-slide images (OpenSlide); libvips-tools: vips makes the tests' pyramidal TIFFs as a

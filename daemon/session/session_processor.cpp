@@ -1,10 +1,13 @@
 #include "daemon/session/session_processor.h"
 
 #include <algorithm>
+#include <filesystem>
 
 #include <fmt/format.h>
 
 #include "daemon/session/zone_labels.h"
+#include "daemon/store/processing_fields.h"
+#include "microvol/version.h"
 #include "pipeline/core/limits.h"
 #include "pipeline/core/logging.h"
 #include "pipeline/io/image.h"
@@ -74,6 +77,11 @@ void SessionProcessor::applyParameters() {
     masks_.clear();
     zones_.clear();
     sources_.clear();
+    records_.clear();
+    placedWith_.clear();
+    lastPlaced_.clear();
+    onDisk_.clear();
+    fromDisk_.clear();
     zoneLabels_.release();
     zoneOrigin_ = -1;
     pixelSizeUm_ = 0;
@@ -105,7 +113,8 @@ SessionProcessor::SessionProcessor(SliceStore& store, EventBus& events, SessionR
       events_(events),
       memory_(memory),
       session_(std::move(session)),
-      queue_(queueCapacity) {
+      queue_(queueCapacity),
+      planeCache_(store_.dataDir() / "sessions" / std::to_string(session_.id) / "placed") {
     applyParameters();
     worker_ = std::thread([this] { run(); });
 }
@@ -149,10 +158,10 @@ ProcessingCounters SessionProcessor::counters() const {
 
 void SessionProcessor::run() {
     std::optional<WorkItem> next;  // popped ahead of its turn
-    ChainedAhead nextChained;      // its reading and 2D chain, started early
+    Ahead nextAhead;               // its reading and 2D chain (or planes), started early
     while (true) {
         std::optional<WorkItem> item = next ? std::exchange(next, std::nullopt) : queue_.pop();
-        ChainedAhead chained = std::move(nextChained);
+        Ahead ahead = std::move(nextAhead);
         if (!item || stopping_) {
             break;  // the rest stays "captured" and is processed at the next start
         }
@@ -165,6 +174,7 @@ void SessionProcessor::run() {
             std::lock_guard lock(mutex_);
             counters_.processed = 0;  // "queued" stays cumulative: the re-queued slices count
             counters_.failed = 0;
+            counters_.placedFromDisk = 0;
             if (rebuildPending_ == 0) {
                 snapshot_.reset();  // nothing left to build from
             }
@@ -175,17 +185,27 @@ void SessionProcessor::run() {
             continue;
         }
         // The next slice's reading and 2D chain on another core while this one is registered
-        // and stacked (a rebuild or a backlog: the queue holds it already). Not while this
-        // slice may still fix the segmentation threshold: the chain would change under it.
+        // and stacked (a rebuild or a backlog: the queue holds it already), or its placed planes
+        // read from disk where they are likely there. Not while this slice may still fix the
+        // segmentation threshold: the chain would change under it.
         next = queue_.tryPop();
         const auto& segmentation = session_.processing.segmentation;
         if (next && !next->restart && !next->thicknessUm &&
             !(segmentation && !segmentation->threshold)) {
-            nextChained = std::async(
-                std::launch::async,
-                [this, slice = next->slice, chain = chain_] { return chainSlice(slice, chain); });
+            if (mayReadPlanes(rebuildPending_ > 1 ? rebuildPending_ - 2 : 0) &&
+                std::filesystem::exists(planeCache_.fileOf(next->slice.id))) {
+                nextAhead.planes =
+                    std::async(std::launch::async, [this, id = next->slice.id, key = planeKey()] {
+                        return planeCache_.read(id, key);
+                    });
+            } else {
+                nextAhead.chained =
+                    std::async(std::launch::async, [this, slice = next->slice, chain = chain_] {
+                        return chainSlice(slice, chain);
+                    });
+            }
         }
-        if (!processRetrying(item->slice, &chained)) {
+        if (!processRetrying(item->slice, &ahead)) {
             break;  // stopping while the disk is full: the slice stays "captured"
         }
     }
@@ -209,7 +229,7 @@ Result<SessionProcessor::Chained> SessionProcessor::chainSlice(
     return Chained{std::move(*prepared), std::move(*processed)};
 }
 
-bool SessionProcessor::processRetrying(const SliceRecord& slice, ChainedAhead* ahead) {
+bool SessionProcessor::processRetrying(const SliceRecord& slice, Ahead* ahead) {
     auto wait = std::chrono::seconds(1);
     process(slice, ahead);
     if (!pausedBy_) {
@@ -389,41 +409,28 @@ Result<SessionProcessor::Zoned> SessionProcessor::zonedImage(
     return out;
 }
 
-void SessionProcessor::process(const SliceRecord& slice, ChainedAhead* ahead) {
-    const int index = slice.metadata.index;
-    std::optional<Result<Chained>> made;
-    if (ahead != nullptr && ahead->valid()) {
-        made = ahead->get();
-    } else {
-        if (session_.processing.segmentation && !session_.processing.segmentation->threshold) {
-            auto frame = store_.readSlicePixels(slice);
-            if (!frame) {
-                return fail(slice, frame.error());
-            }
-            if (auto ok = fixThreshold(pipeline::viewOf(*frame), index); !ok) {
-                return fail(slice, ok.error().withContext("segmentation threshold"));
-            }
-        }
-        made = chainSlice(slice, chain_);
-    }
-    if (!*made) {
-        return fail(slice, made->error());
-    }
-    const pipeline::PreparedSlice* prepared = &(*made)->prepared;
-    const pipeline::ProcessedSlice* processed = &(*made)->processed;
-    const cv::Mat image = processed->image;
-    if (auto ok = registrar_.accepts(image); !ok) {
-        return fail(slice, ok.error().withContext(fmt::format("slice {}", index)));
-    }
-    if (!stack_.empty() &&
-        std::abs(slice.metadata.pixelSizeUm - pixelSizeUm_) > 1e-6 * pixelSizeUm_) {
-        return fail(slice, Error(ErrorCode::InvalidArgument,
-                                 fmt::format("slice {}: pixel size {} µm differs from the stack's "
-                                             "{} µm (one volume has one pixel size)",
-                                             index, slice.metadata.pixelSizeUm, pixelSizeUm_)));
-    }
-    events_.publish(makeEvent(EventKind::Processed, session_.id, index));
+bool SessionProcessor::mayReadPlanes(std::size_t pendingAfter) const {
+    // A slice whose planes are read must leave the solve's window before the rebuild ends (the
+    // registrar then no longer needs its image), be placed by known registrations only (not
+    // elastic: fields are refined from images) and have no zones (carried through the images).
+    const auto& g = session_.processing.segmentation;
+    return planeCache_.enabled() && pendingAfter >= windowKeep() &&
+           !registration_.registration.elastic && !session_.processing.zones &&
+           !(g && !g->threshold);
+}
 
+std::size_t SessionProcessor::windowKeep() const {
+    return static_cast<std::size_t>(registration_.stack.window) + 1;
+}
+
+std::string SessionProcessor::planeKey() const {
+    // What a slice's placed planes depend on besides its pixels and its transform: the program
+    // (the chain's and the warp's code) and the session's processing.
+    return fmt::format("microvol {} | {}", kVersion, processingJson(session_.processing));
+}
+
+void SessionProcessor::process(const SliceRecord& slice, Ahead* ahead) {
+    const int index = slice.metadata.index;
     auto stored = store_.transform(slice.id);
     if (!stored) {
         return fail(slice, stored.error());
@@ -438,24 +445,94 @@ void SessionProcessor::process(const SliceRecord& slice, ChainedAhead* ahead) {
     }
     const std::size_t n = stack_.size();
     std::vector<std::optional<pipeline::Transform2D>> known;
+    bool allKnown = true;
     for (std::size_t k = 1; k <= n && k <= static_cast<std::size_t>(registration_.stack.neighbours);
          ++k) {
         const auto it = links_.find({slice.id, sliceIds_[n - k]});
         known.push_back(it == links_.end() ? std::nullopt : std::optional(it->second));
+        allKnown = allKnown && known.back().has_value();
     }
+    // A rebuild's slice whose placed planes are on disk (plane_cache.h) is not read, chained or
+    // warped again: its planes stand in the stack as they were placed, and stay unless the
+    // solve now gives it another transform (placeStale).
+    std::optional<PlaneCache::Entry> kept;
+    const bool placedByKnown = expert || !registration_.automatic || allKnown;
+    const bool mayRead =
+        placedByKnown && mayReadPlanes(rebuildPending_ > 0 ? rebuildPending_ - 1 : 0);
+    if (ahead != nullptr && ahead->planes.valid()) {
+        auto read = ahead->planes.get();
+        if (mayRead) {
+            kept = std::move(read);
+        }
+    } else if ((ahead == nullptr || !ahead->chained.valid()) && mayRead) {
+        kept = planeCache_.read(slice.id, planeKey());
+    }
+    if (kept && !stack_.empty() && kept->planes.image.size() != stack_.canvas()) {
+        kept.reset();  // made for another first slice's frame
+    }
+    std::optional<Result<Chained>> made;
+    if (kept) {
+        // Nothing to make.
+    } else if (ahead != nullptr && ahead->chained.valid()) {
+        made = ahead->chained.get();
+    } else {
+        if (session_.processing.segmentation && !session_.processing.segmentation->threshold) {
+            auto frame = store_.readSlicePixels(slice);
+            if (!frame) {
+                return fail(slice, frame.error());
+            }
+            if (auto ok = fixThreshold(pipeline::viewOf(*frame), index); !ok) {
+                return fail(slice, ok.error().withContext("segmentation threshold"));
+            }
+        }
+        made = chainSlice(slice, chain_);
+    }
+    if (made && !*made) {
+        return fail(slice, made->error());
+    }
+    const pipeline::PreparedSlice* prepared = made ? &(*made)->prepared : nullptr;
+    const pipeline::ProcessedSlice* processed = made ? &(*made)->processed : nullptr;
+    const cv::Mat image = processed != nullptr ? processed->image : cv::Mat();
+    if (processed != nullptr) {
+        if (auto ok = registrar_.accepts(image); !ok) {
+            return fail(slice, ok.error().withContext(fmt::format("slice {}", index)));
+        }
+        // Slices read from disk before it may be this slice's neighbours: registering it to
+        // them needs their images back.
+        if (!placedByKnown) {
+            if (auto ok = holdNeighbourImages(); !ok) {
+                return fail(slice, ok.error());
+            }
+        }
+    }
+    if (!stack_.empty() &&
+        std::abs(slice.metadata.pixelSizeUm - pixelSizeUm_) > 1e-6 * pixelSizeUm_) {
+        return fail(slice, Error(ErrorCode::InvalidArgument,
+                                 fmt::format("slice {}: pixel size {} µm differs from the stack's "
+                                             "{} µm (one volume has one pixel size)",
+                                             index, slice.metadata.pixelSizeUm, pixelSizeUm_)));
+    }
+    events_.publish(makeEvent(EventKind::Processed, session_.id, index));
+
     // Registered on a copy, kept only when the slice is in the volume: a slice that fails later
     // leaves the stack as it was.
     pipeline::SeriesRegistrar registrar = registrar_;
-    auto added = registrar.add(image, expert, known);
+    auto added = kept ? registrar.addWithoutImage(kept->planes.image.size(),
+                                                  kept->planes.image.type(), expert, known)
+                      : registrar.add(image, expert, known);
     if (!added) {
         return fail(slice, added.error().withContext(fmt::format("slice {}", index)));
     }
     const auto& toFirst = registrar.toFirst();
     // Zones (after registration: a slice without outlines of its own takes its predecessor's,
-    // carried over through the registration between the two).
-    auto zoned = zonedImage(slice, *prepared, image, toFirst);
-    if (!zoned) {
-        return fail(slice, zoned.error());
+    // carried over through the registration between the two). Never with planes from disk.
+    Zoned zoned;
+    if (prepared != nullptr) {
+        auto z = zonedImage(slice, *prepared, image, toFirst);
+        if (!z) {
+            return fail(slice, z.error());
+        }
+        zoned = std::move(*z);
     }
     // The slices the solve moved (within its window) and the new one are warped when their
     // planes are next needed (placeStale): before a version is published, or once the solve can
@@ -469,8 +546,9 @@ void SessionProcessor::process(const SliceRecord& slice, ChainedAhead* ahead) {
         }
     }
     // Until then the new slice stands in the stack as it is (the size and formats of its
-    // warped planes).
-    const PlacedSlice unplaced{zoned->image, processed->mask, zoned->channel};
+    // warped planes), or as its planes from disk were placed.
+    const PlacedSlice unplaced =
+        kept ? kept->planes : PlacedSlice{zoned.image, processed->mask, zoned.channel};
     // Room in the volume (the memory budget, the voxel limit) before the result is stored: a
     // slice that cannot join the stack must not be recorded as in it. Room may take a coarser
     // level: every plane changes, a new build (followers rewrite).
@@ -488,7 +566,7 @@ void SessionProcessor::process(const SliceRecord& slice, ChainedAhead* ahead) {
     }
     ProcessingResult result;
     result.provenance = expert ? "manual" : "automatic";
-    result.zonesSource = zoned->source;
+    result.zonesSource = zoned.source;
     if (added->links.empty()) {
         result.toPreviousJson = pipeline::toJson(pipeline::Transform2D{});
         result.score = 1.0;
@@ -535,24 +613,67 @@ void SessionProcessor::process(const SliceRecord& slice, ChainedAhead* ahead) {
         return fail(slice, appended.error().withContext(fmt::format("slice {}", index)));
     }
     firstStale_ = std::min(firstStale_, firstChanged);
-    masks_.push_back(processed->mask);
-    zones_.push_back(zoned->channel);
-    sources_.push_back(zoned->image);
-    zoneLabels_ = zoned->labels;
-    zoneOrigin_ = zoned->origin;
+    masks_.push_back(processed != nullptr ? processed->mask : cv::Mat());
+    zones_.push_back(zoned.channel);
+    sources_.push_back(zoned.image);
+    records_.push_back(slice);
+    placedWith_.push_back(kept ? kept->toFirstJson : std::string());
+    lastPlaced_.emplace_back();
+    onDisk_.push_back(kept.has_value());
+    fromDisk_.push_back(kept.has_value());
+    if (prepared != nullptr) {
+        zoneLabels_ = zoned.labels;
+        zoneOrigin_ = zoned.origin;
+    }
     // Only the slices the solve may still move are re-warped (SeriesRegistrar): older masks go.
-    const auto keep = static_cast<std::size_t>(registration_.stack.window) + 1;
+    const auto keep = windowKeep();
     if (masks_.size() > keep) {
         placeStale(masks_.size() - keep);  // the slice leaving the window is placed for good
-        masks_[masks_.size() - keep - 1].release();
-        zones_[zones_.size() - keep - 1].release();
-        sources_[sources_.size() - keep - 1].release();
+        const std::size_t leaving = masks_.size() - keep - 1;
+        keepPlanes(leaving);
+        if (fromDisk_[leaving]) {
+            std::lock_guard lock(mutex_);
+            ++counters_.placedFromDisk;  // placed for good with its planes from disk
+        }
+        masks_[leaving].release();
+        zones_[leaving].release();
+        sources_[leaving].release();
+        lastPlaced_[leaving] = {};
     }
     sliceIds_.push_back(slice.id);
     if (pixelSizeUm_ == 0) {
         pixelSizeUm_ = slice.metadata.pixelSizeUm;
     }
     sliceDone(true);
+}
+
+void SessionProcessor::keepPlanes(std::size_t i) {
+    // Worth keeping where a rebuild could read them (mayReadPlanes' rules but the rebuild's).
+    if (onDisk_[i] || lastPlaced_[i].image.empty() || !planeCache_.enabled() ||
+        registration_.registration.elastic || session_.processing.zones) {
+        return;
+    }
+    planeCache_.write(sliceIds_[i], planeKey(), {lastPlaced_[i], placedWith_[i]});
+    onDisk_[i] = true;
+}
+
+Status SessionProcessor::holdNeighbourImages() {
+    const std::size_t n = stack_.size();
+    const auto reach = static_cast<std::size_t>(registration_.stack.neighbours);
+    for (std::size_t i = n > reach ? n - reach : 0; i < n; ++i) {
+        if (registrar_.holdsImage(i)) {
+            continue;
+        }
+        auto chained = chainSlice(records_[i], chain_);
+        if (!chained) {
+            return tl::unexpected(chained.error().withContext(
+                fmt::format("slice {} (its planes were read from disk)", i)));
+        }
+        if (auto ok = registrar_.restoreImage(i, chained->processed.image); !ok) {
+            return ok;
+        }
+    }
+    return {};
 }
 
 void SessionProcessor::restack(std::int64_t sliceId, double thicknessUm) {
@@ -581,6 +702,29 @@ void SessionProcessor::placeStale(std::size_t end) {
                                          {pipeline::Interpolation::Nearest, 0.0});
     };
     for (std::size_t i = firstStale_; i < end; ++i) {
+        std::string placement = pipeline::toJson(toFirst[i]);
+        if (placement == placedWith_[i]) {
+            continue;  // read from disk, and the solve gives the transform they were placed by
+        }
+        if (sources_[i].empty()) {
+            // Read from disk, and the solve gives another transform: while the slice may still
+            // move and a rebuild is under way, its planes from disk stand (the placement it had,
+            // which a partial version of the rebuild may show); once it can no longer move, or
+            // the rebuild ends, it is made again from the store.
+            if (rebuildPending_ > 0 && i + windowKeep() >= stack_.size()) {
+                continue;
+            }
+            auto chained = chainSlice(records_[i], chain_);
+            if (!chained) {
+                log::get("processing")
+                    ->error("session {}: slice {} of the volume not placed: {}", session_.id, i,
+                            chained.error().message());
+                continue;
+            }
+            sources_[i] = chained->processed.image;
+            masks_[i] = chained->processed.mask;
+            fromDisk_[i] = false;
+        }
         auto image = pipeline::warpToReference(sources_[i], toFirst[i], canvas);
         auto nuclei = warpLabels(masks_[i], i);
         auto zones = warpLabels(zones_[i], i);
@@ -593,7 +737,10 @@ void SessionProcessor::placeStale(std::size_t end) {
             }
         }
         if (image && nuclei && zones) {
-            stack_.replace(i, {*image, *nuclei, *zones}, nextVersion_);
+            lastPlaced_[i] = {*image, *nuclei, *zones};
+            placedWith_[i] = std::move(placement);
+            onDisk_[i] = false;
+            stack_.replace(i, lastPlaced_[i], nextVersion_);
         }
     }
     firstStale_ = std::max(firstStale_, end);

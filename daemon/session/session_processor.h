@@ -47,6 +47,7 @@
 
 #include "daemon/session/event_bus.h"
 #include "daemon/session/live_stack.h"
+#include "daemon/session/plane_cache.h"
 #include "daemon/store/slice_store.h"
 #include "pipeline/core/bounded_queue.h"
 #include "pipeline/register/series_registrar.h"
@@ -67,7 +68,9 @@ struct ProcessingCounters {
     std::uint64_t processed = 0;  // in the volume
     std::uint64_t failed = 0;     // left out (see the slice's status)
     std::uint64_t rejected = 0;   // not queued: the queue was full (processed at next start)
-    std::string paused;           // why processing waits (a full disk); empty while it runs
+    // Of `processed`: placed for good with planes read from disk (plane_cache.h).
+    std::uint64_t placedFromDisk = 0;
+    std::string paused;  // why processing waits (a full disk); empty while it runs
 };
 
 // The 2D chain a session's live volume uses (also what GetSlice's processed image and the
@@ -119,12 +122,17 @@ class SessionProcessor {
         pipeline::PreparedSlice prepared;
         pipeline::ProcessedSlice processed;
     };
-    using ChainedAhead = std::future<Result<Chained>>;
+    // The next slice made ahead of its turn on another thread: read and through the 2D chain,
+    // or its placed planes read from disk (plane_cache.h).
+    struct Ahead {
+        std::future<Result<Chained>> chained;
+        std::future<std::optional<PlaneCache::Entry>> planes;
+    };
     Result<Chained> chainSlice(const SliceRecord& slice,
                                const pipeline::SliceChainParams& chain) const;
     void run();
     // `ahead`: the slice's Chained made ahead of its turn (taken; invalid: made here).
-    void process(const SliceRecord& slice, ChainedAhead* ahead = nullptr);
+    void process(const SliceRecord& slice, Ahead* ahead = nullptr);
     // The slice's image for the volume, with its tissue zones when the session maps them: its own
     // stored outlines, else the previous slice's zones carried over through the registration
     // (toFirst of both). Without zones: `image` itself.
@@ -145,8 +153,20 @@ class SessionProcessor {
     void fail(const SliceRecord& slice, const Error& error);
     // process() until the slice is through or no longer paused by a full disk; false when the
     // processor is stopping meanwhile.
-    bool processRetrying(const SliceRecord& slice, ChainedAhead* ahead);
+    bool processRetrying(const SliceRecord& slice, Ahead* ahead);
     void publishVolume();
+    // Whether a slice with `pendingAfter` more slices of the rebuild after it may take its
+    // placed planes from disk (plane_cache.h).
+    bool mayReadPlanes(std::size_t pendingAfter) const;
+    // The slices the solve may still move, the newest included: the window and one.
+    std::size_t windowKeep() const;
+    // The plane cache's key for the current processing.
+    std::string planeKey() const;
+    // Slice i leaves the window: its placed planes are written to disk (where worth it).
+    void keepPlanes(std::size_t i);
+    // The registrar's images of the new slice's neighbours, chained again where their planes
+    // were read from disk.
+    Status holdNeighbourImages();
     // Warps the slices of the stack from firstStale_ up to `end` (exclusive) with their current
     // transforms into the first slice's frame (their planes as changed in the next version).
     void placeStale(std::size_t end);
@@ -194,6 +214,17 @@ class SessionProcessor {
     std::vector<cv::Mat> zones_;
     // Each slice's image as it enters the volume (zoned when zones are on), kept like masks_.
     std::vector<cv::Mat> sources_;
+    // Placed planes on disk (plane_cache.h), and per slice: its store record (to make it again),
+    // the transform its planes in the stack were placed by (JSON; empty: not placed yet), its
+    // full-resolution placed planes while it is within the window (written to disk as it
+    // leaves), whether its planes on disk are the ones it stands with, and whether it stands
+    // with planes read from disk (not made again).
+    PlaneCache planeCache_;
+    std::vector<SliceRecord> records_;
+    std::vector<std::string> placedWith_;
+    std::vector<PlacedSlice> lastPlaced_;
+    std::vector<bool> onDisk_;
+    std::vector<bool> fromDisk_;
     // The newest slice's zone labels (its frame), their table and the slice they come from: what
     // the next slice without outlines of its own carries over.
     cv::Mat zoneLabels_;

@@ -151,6 +151,8 @@ class SliceStore {
     // is not a microvol catalog — not SQLite, a negative or unreadable schema version — or is
     // newer than this build).
     static Result<std::unique_ptr<SliceStore>> open(const std::filesystem::path& dataDir);
+    // The data directory the store was opened in.
+    const std::filesystem::path& dataDir() const { return dataDir_; }
     ~SliceStore();
 
     static constexpr int kSchemaVersion = 9;

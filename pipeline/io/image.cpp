@@ -25,7 +25,11 @@ Status checkImage(const cv::Mat& image, std::string_view what) {
 }
 
 PixelFormat pixelFormatOf(const cv::Mat& image) {
-    switch (image.type()) {
+    return pixelFormatOfType(image.type());
+}
+
+PixelFormat pixelFormatOfType(int type) {
+    switch (type) {
         case CV_16UC1:
             return PixelFormat::Mono16;
         case CV_8UC3:

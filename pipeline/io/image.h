@@ -17,8 +17,9 @@ namespace microvol::pipeline {
 // the image in the message ("median: input image must be ...").
 Status checkImage(const cv::Mat& image, std::string_view what);
 
-// The PixelFormat of a Mat that passed checkImage.
+// The PixelFormat of a Mat that passed checkImage (of its OpenCV type).
 PixelFormat pixelFormatOf(const cv::Mat& image);
+PixelFormat pixelFormatOfType(int type);
 int matTypeOf(PixelFormat format);
 
 // Largest sample value of the image's depth: 255 or 65535.

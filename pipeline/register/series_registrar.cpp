@@ -1,5 +1,7 @@
 #include "pipeline/register/series_registrar.h"
 
+#include <algorithm>
+
 #include <fmt/format.h>
 
 #include "pipeline/io/image.h"
@@ -48,21 +50,74 @@ Status SeriesRegistrar::accepts(const cv::Mat& image) const {
     if (image.empty()) {
         return fail(ErrorCode::InvalidArgument, "the image is empty");
     }
-    if (!recent_.empty() &&
-        (image.size() != recent_.front().size() || image.type() != recent_.front().type())) {
-        const cv::Mat& first = recent_.front();
+    return accepts(image.size(), image.type());
+}
+
+Status SeriesRegistrar::accepts(cv::Size size, int type) const {
+    if (firstType_ >= 0 && (size != firstSize_ || type != firstType_)) {
         return fail(ErrorCode::InvalidArgument, "{}x{} {} does not match the stack's {}x{} {}",
-                    image.cols, image.rows, pixelFormatName(pixelFormatOf(image)), first.cols,
-                    first.rows, pixelFormatName(pixelFormatOf(first)));
+                    size.width, size.height, pixelFormatName(pixelFormatOfType(type)),
+                    firstSize_.width, firstSize_.height,
+                    pixelFormatName(pixelFormatOfType(firstType_)));
     }
+    return {};
+}
+
+bool SeriesRegistrar::holdsImage(std::size_t i) const {
+    return i < size() && size() - i <= recent_.size() && !image(i).empty();
+}
+
+Status SeriesRegistrar::restoreImage(std::size_t i, const cv::Mat& image) {
+    if (i >= size() || size() - i > recent_.size()) {
+        return fail(ErrorCode::InvalidArgument,
+                    "slice {}: not within the registrar's window (slices {} to {})", i,
+                    size() - recent_.size(), size() - 1);
+    }
+    if (auto ok = accepts(image); !ok) {
+        return tl::unexpected(ok.error().withContext(fmt::format("slice {}", i)));
+    }
+    recent_[recent_.size() - (size() - i)] = image;
     return {};
 }
 
 Result<SeriesRegistrar::Added> SeriesRegistrar::add(
     const cv::Mat& image, const std::optional<Transform2D>& expertToPrevious,
     const std::vector<std::optional<Transform2D>>& known) {
+    if (auto ok = accepts(image); !ok) {
+        return tl::unexpected(ok.error().withContext(fmt::format("slice {}", size())));
+    }
     SeriesRegistrar next = *this;  // nothing changes on error, wherever it happens
-    auto added = next.append(image, expertToPrevious, known);
+    auto added = next.append(image, image.size(), image.type(), expertToPrevious, known);
+    if (added) {
+        *this = std::move(next);
+    }
+    return added;
+}
+
+Result<SeriesRegistrar::Added> SeriesRegistrar::addWithoutImage(
+    cv::Size size, int type, const std::optional<Transform2D>& expertToPrevious,
+    const std::vector<std::optional<Transform2D>>& known) {
+    const int n = static_cast<int>(this->size());
+    if (auto ok = accepts(size, type); !ok) {
+        return tl::unexpected(ok.error().withContext(fmt::format("slice {}", n)));
+    }
+    if (params_.registration.elastic) {
+        return fail(ErrorCode::InvalidArgument,
+                    "slice {}: an elastic registration needs the slice's image", n);
+    }
+    const auto reach = static_cast<std::size_t>(
+        std::min(params_.stack.neighbours, static_cast<int>(recent_.size())));
+    const bool allKnown =
+        known.size() >= reach && std::all_of(known.begin(), known.begin() + reach,
+                                             [](const auto& link) { return link.has_value(); });
+    if (!expertToPrevious && params_.automatic && !allKnown) {
+        return fail(ErrorCode::InvalidArgument,
+                    "slice {}: without its image every registration to its {} neighbours must be "
+                    "given",
+                    n, reach);
+    }
+    SeriesRegistrar next = *this;  // nothing changes on error, wherever it happens
+    auto added = next.append(cv::Mat(), size, type, expertToPrevious, known);
     if (added) {
         *this = std::move(next);
     }
@@ -70,12 +125,10 @@ Result<SeriesRegistrar::Added> SeriesRegistrar::add(
 }
 
 Result<SeriesRegistrar::Added> SeriesRegistrar::append(
-    const cv::Mat& image, const std::optional<Transform2D>& expertToPrevious,
+    const cv::Mat& image, cv::Size size, int type,
+    const std::optional<Transform2D>& expertToPrevious,
     const std::vector<std::optional<Transform2D>>& known) {
-    const int n = static_cast<int>(size());
-    if (auto ok = accepts(image); !ok) {
-        return tl::unexpected(ok.error().withContext(fmt::format("slice {}", n)));
-    }
+    const int n = static_cast<int>(this->size());
     if (expertToPrevious && n == 0) {
         return fail(ErrorCode::InvalidArgument,
                     "slice 0: an expert's transform needs a previous slice");
@@ -94,6 +147,12 @@ Result<SeriesRegistrar::Added> SeriesRegistrar::append(
                 continue;
             }
             const cv::Mat& reference = recent_[recent_.size() - static_cast<std::size_t>(k)];
+            if (reference.empty()) {
+                return fail(ErrorCode::FailedPrecondition,
+                            "slice {} -> {}: slice {}'s image is not held (it was added without "
+                            "it)",
+                            n, n - k, n - k);
+            }
             auto t = registerSlices(reference, image, pairwiseRegistration(params_.registration));
             if (!t) {
                 return tl::unexpected(
@@ -103,7 +162,9 @@ Result<SeriesRegistrar::Added> SeriesRegistrar::append(
         }
     }
     if (!aligner_) {
-        aligner_.emplace(image.size(), params_.stack);
+        aligner_.emplace(size, params_.stack);
+        firstSize_ = size;
+        firstType_ = type;
     }
     auto changed = aligner_->add(added.links);
     if (!changed) {

@@ -77,6 +77,21 @@ class SeriesRegistrar {
                       const std::optional<Transform2D>& expertToPrevious = std::nullopt,
                       const std::vector<std::optional<Transform2D>>& known = {});
 
+    // Adds the next slice without its image, for a caller that holds the slice's placement
+    // already (a restart's placed planes kept on disk): of `size` and `type` (as accepts()
+    // checks an image), every registration it needs given — the expert's, or all of `known` —
+    // and the registration not elastic (fields are refined from images), else InvalidArgument.
+    // The transforms are add()'s for the same slices. The window then lacks its image:
+    // registering a later slice against it, or re-placing it elastically, needs restoreImage().
+    Result<Added> addWithoutImage(cv::Size size, int type,
+                                  const std::optional<Transform2D>& expertToPrevious,
+                                  const std::vector<std::optional<Transform2D>>& known);
+    // Whether slice i's image is held (i within the window: i >= size() - the images kept).
+    bool holdsImage(std::size_t i) const;
+    // Gives back slice i's image (within the window) where it was added without one; an image
+    // of another size or type than the stack's is InvalidArgument.
+    Status restoreImage(std::size_t i, const cv::Mat& image);
+
     std::size_t size() const { return placed_.size(); }
     // [i] maps slice i into slice 0's frame, with its displacement field when elastic (review
     // flags: StackAligner::unsupported).
@@ -86,15 +101,21 @@ class SeriesRegistrar {
     const cv::Mat& image(std::size_t i) const;
 
   private:
-    Result<Added> append(const cv::Mat& image, const std::optional<Transform2D>& expertToPrevious,
+    // `image` empty: added without it (addWithoutImage), of `size` and `type`.
+    Result<Added> append(const cv::Mat& image, cv::Size size, int type,
+                         const std::optional<Transform2D>& expertToPrevious,
                          const std::vector<std::optional<Transform2D>>& known);
+    Status accepts(cv::Size size, int type) const;
     // Re-places slices first..size()-1 from the solve, refining them when elastic.
     Status place(std::size_t first);
 
     SeriesRegistrarParams params_;
     std::optional<StackAligner> aligner_;  // made with the first slice's size
-    std::deque<cv::Mat> recent_;       // the last max(neighbours, window + 1) images, newest last
-    std::vector<Transform2D> placed_;  // toFirst()
+    // The last max(neighbours, window + 1) images, newest last (empty: added without it).
+    std::deque<cv::Mat> recent_;
+    cv::Size firstSize_;  // every slice's size and type: the first slice's
+    int firstType_ = -1;
+    std::vector<Transform2D> placed_;                  // toFirst()
     std::vector<std::optional<Transform2D>> expert_;   // [i]: the expert's transform of slice i
     std::vector<std::optional<Transform2D>> refined_;  // [i]: its last elastic refinement
 };

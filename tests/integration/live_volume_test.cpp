@@ -24,6 +24,7 @@
 
 #include <sqlite3.h>
 
+#include "daemon/session/plane_cache.h"
 #include "pipeline/export/ome_tiff.h"
 #include "pipeline/export/ome_zarr.h"
 #include "pipeline/io/atomic_file.h"
@@ -127,6 +128,17 @@ class LiveVolumeTest : public ::testing::Test {
         EXPECT_TRUE(capture(daemon, session, 50).ok());
         EXPECT_TRUE(log.waitForSlices(1));
         return session;
+    }
+    // A new session with `count` slices captured and in its volume (0 when that failed).
+    std::int64_t sessionWithSlices(Daemon& daemon, int count) {
+        const std::int64_t session = createSession(daemon);
+        EventLog log(daemon.stub(), session);
+        for (int k = 0; k < count; ++k) {
+            if (!capture(daemon, session, 50).ok()) {
+                return 0;
+            }
+        }
+        return log.waitForSlices(static_cast<std::uint64_t>(count)) ? session : 0;
     }
     std::int64_t createSession(Daemon& daemon) {
         v1::CreateSessionRequest request;
@@ -1541,12 +1553,8 @@ TEST_F(LiveVolumeTest, ARestartReusesTheStoredRegistrations) {
     {
         Daemon daemon(dir_.path());
         ASSERT_TRUE(daemon.ready());
-        session = createSession(daemon);
-        EventLog log(daemon.stub(), session);
-        for (int k = 0; k < kSlices; ++k) {
-            ASSERT_TRUE(capture(daemon, session, 50).ok());
-        }
-        ASSERT_TRUE(log.waitForSlices(kSlices));
+        session = sessionWithSlices(daemon, kSlices);
+        ASSERT_NE(session, 0);
         before = translations(daemon);
     }
     // Slice 3's registration to slice 2, moved 7 px in x, in the catalog.
@@ -1594,6 +1602,135 @@ TEST_F(LiveVolumeTest, ARestartReusesTheStoredRegistrations) {
         EXPECT_NEAR(after.at(index), before.at(index) + (index == 3 ? 7.0 : 0.0), 1e-9)
             << "slice " << index;
     }
+}
+
+// Purpose: a rebuild reads the placed planes kept on disk instead of making them again, and the
+// volume is the same to the byte (issue 18: a restart within seconds). Slices that left the stack
+// solve's window have their planes on disk; a restart reads them (the session counts them); a
+// damaged file is found by its checksum and that slice made again; after an expert's transform
+// (an edit: a rebuild with the daemon running) the slices the solve moves are made again and the
+// others read, and the volume equals one rebuilt with no planes on disk at all. Example failure:
+// planes read though the transform that placed them changed (the volume differs from the one
+// made without them), or a damaged file served.
+TEST_F(LiveVolumeTest, RebuildsReadThePlacedPlanesKeptOnDiskAndGiveTheSameVolume) {
+    constexpr int kSlices = 16;
+    constexpr int kWindow = 9;  // the stack solve's window and the newest slice: may still move
+    if (fs::space(dir_.path()).available < 2 * daemon::kPlaneCacheFreeSpace) {
+        GTEST_SKIP() << "under 2 GiB free where the test's data directory is: no planes are kept";
+    }
+    // The session's volume as exported (OME-TIFF), as text that differs where any voxel, size,
+    // spacing or channel does (the file's own bytes carry the time it was written).
+    int exports = 0;
+    const auto exported = [&](Daemon& daemon, std::int64_t session) {
+        v1::ExportRequest request;
+        request.set_session_id(session);
+        const auto call = context(seconds(120));
+        auto reader = daemon.stub().Export(call.get(), request);
+        const fs::path file = dir_ / fmt::format("export-{}.ome.tif", exports++);
+        std::ofstream out(file, std::ios::binary);
+        v1::ExportChunk chunk;
+        while (reader->Read(&chunk)) {
+            out << chunk.data();
+        }
+        EXPECT_TRUE(reader->Finish().ok());
+        out.close();
+        auto volume = pipeline::readOmeTiff(file);
+        EXPECT_TRUE(volume) << volume.error().message();
+        if (!volume) {
+            return std::string();
+        }
+        std::string voxels = fmt::format("{}x{}x{} {} {} colour {}", volume->width(),
+                                         volume->height(), volume->depth(), volume->spacingXUm(),
+                                         volume->meanThicknessUm(), volume->hasColour());
+        for (int z = 0; z < volume->depth(); ++z) {
+            for (const cv::Mat& plane :
+                 {volume->slice(z), volume->hasColour() ? volume->colourSlice(z) : cv::Mat()}) {
+                const cv::Mat c = plane.clone();
+                voxels.append(reinterpret_cast<const char*>(c.data), c.total() * c.elemSize());
+            }
+        }
+        return voxels;
+    };
+    const auto rebuilt = [&](Daemon& daemon, std::int64_t session, std::uint64_t version) {
+        EventLog log(daemon.stub(), session);
+        v1::GetSessionRequest get;
+        get.set_id(session);
+        v1::Session state;
+        EXPECT_TRUE(log.waitFor([&](const std::vector<v1::Event>&) {
+            return daemon.stub().GetSession(context().get(), get, &state).ok() &&
+                   state.volume_slices() == kSlices && state.slices_processed() == kSlices &&
+                   state.volume_version() > version;
+        })) << "the volume was not rebuilt";
+        return state;
+    };
+    std::int64_t session = 0;
+    std::string before;
+    {
+        Daemon daemon(dir_.path());
+        ASSERT_TRUE(daemon.ready());
+        session = sessionWithSlices(daemon, kSlices);
+        ASSERT_NE(session, 0);
+        before = exported(daemon, session);
+    }
+    const fs::path placed = dir_.path() / "sessions" / std::to_string(session) / "placed";
+    std::vector<fs::path> files;
+    for (const auto& entry : fs::directory_iterator(placed)) {
+        files.push_back(entry.path());
+    }
+    EXPECT_EQ(files.size(), static_cast<std::size_t>(kSlices - kWindow))
+        << "the slices that left the window have their planes on disk";
+
+    {
+        Daemon daemon(dir_.path());
+        ASSERT_TRUE(daemon.ready());
+        const auto state = rebuilt(daemon, session, 0);
+        EXPECT_EQ(state.slices_placed_from_disk(), static_cast<std::uint64_t>(kSlices - kWindow));
+        EXPECT_EQ(exported(daemon, session), before) << "the restarted volume differs";
+    }
+    // One file damaged in its pixels: found, that slice made again, the volume the same.
+    {
+        std::fstream damaged(files.front(), std::ios::in | std::ios::out | std::ios::binary);
+        damaged.seekp(static_cast<std::streamoff>(fs::file_size(files.front()) / 2));
+        damaged.put('\x5a');
+    }
+    {
+        Daemon daemon(dir_.path());
+        ASSERT_TRUE(daemon.ready());
+        const auto state = rebuilt(daemon, session, 0);
+        EXPECT_EQ(state.slices_placed_from_disk(),
+                  static_cast<std::uint64_t>(kSlices - kWindow - 1));
+        EXPECT_EQ(exported(daemon, session), before) << "a damaged file changed the volume";
+
+        // An expert places slice 4 (its transform to slice 3 moved 3 px): the rebuild reads the
+        // planes of the slices before it and makes the moved ones again.
+        v1::GetRegistrationRequest get;
+        get.set_session_id(session);
+        get.set_index(4);
+        v1::Registration registration;
+        ASSERT_TRUE(daemon.stub().GetRegistration(context().get(), get, &registration).ok());
+        auto moved = nlohmann::json::parse(registration.transform_json());
+        moved["matrix"][0][2] = moved["matrix"][0][2].get<double>() + 3.0;
+        v1::SetTransformRequest set;
+        set.set_session_id(session);
+        set.set_index(4);
+        set.set_transform_json(moved.dump());
+        v1::Registration approved;
+        ASSERT_TRUE(daemon.stub().SetTransform(context().get(), set, &approved).ok());
+        const auto edited = rebuilt(daemon, session, state.volume_version());
+        EXPECT_GT(edited.slices_placed_from_disk(), 0u) << "the slices before the edit";
+        EXPECT_LT(edited.slices_placed_from_disk(), static_cast<std::uint64_t>(kSlices - kWindow))
+            << "the slices the edit moved are made again";
+        before = exported(daemon, session);
+        EXPECT_NE(before.size(), 0u);
+    }
+    // The same session with no planes on disk: made from the store alone, the same volume.
+    fs::remove_all(placed);
+    Daemon daemon(dir_.path());
+    ASSERT_TRUE(daemon.ready());
+    const auto state = rebuilt(daemon, session, 0);
+    EXPECT_EQ(state.slices_placed_from_disk(), 0u);
+    EXPECT_EQ(exported(daemon, session), before)
+        << "the edited volume made with planes from disk differs from the one made without";
 }
 
 // Purpose: an export over the daemon's mesh-size limit is refused before anything is made, with

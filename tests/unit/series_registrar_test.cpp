@@ -3,7 +3,8 @@
 // shows the section's pixel G_i p), with its own camera noise, so slice i's transform into
 // slice 0 is G_0^-1 G_i. Checks: an aligned stack stays put, small random motions plus one torn
 // section are recovered without drift, reused registrations give the same transforms, an
-// expert's transform replaces the automatic ones, bad input is an error that changes nothing, and
+// expert's transform replaces the automatic ones, slices added without their images (registrations
+// given) stack the same, bad input is an error that changes nothing, and
 // elastic fields refine each slice onto its neighbour without accumulating along the stack.
 
 #include <gtest/gtest.h>
@@ -51,6 +52,25 @@ Transform2D motion(cv::RNG& rng, cv::Size size) {
     p.tx = centre.x - moved.x + rng.uniform(-12.0, 12.0);
     p.ty = centre.y - moved.y + rng.uniform(-12.0, 12.0);
     return Transform2D::fromParams(p);
+}
+
+// Adds `images` to `registrar`; each slice's registrations as add() made them, in the form its
+// `known` takes (fewer entries than images: an add failed).
+std::vector<std::vector<std::optional<Transform2D>>> addAll(SeriesRegistrar& registrar,
+                                                            const std::vector<cv::Mat>& images) {
+    std::vector<std::vector<std::optional<Transform2D>>> links;
+    for (const auto& image : images) {
+        auto added = registrar.add(image);
+        if (!added) {
+            break;
+        }
+        std::vector<std::optional<Transform2D>> known;
+        for (const auto& link : added->links) {
+            known.emplace_back(link.transform);
+        }
+        links.push_back(known);
+    }
+    return links;
 }
 
 TEST(SeriesRegistrar, AnAlignedStackStaysPut) {
@@ -117,16 +137,8 @@ TEST(SeriesRegistrar, ReusedRegistrationsGiveTheSameStack) {
                               static_cast<unsigned>(i)));
     }
     SeriesRegistrar first({});
-    std::vector<std::vector<std::optional<Transform2D>>> cached;
-    for (const auto& image : images) {
-        auto added = first.add(image);
-        ASSERT_TRUE(added);
-        std::vector<std::optional<Transform2D>> known;
-        for (const auto& link : added->links) {
-            known.emplace_back(link.transform);
-        }
-        cached.push_back(known);
-    }
+    const auto cached = addAll(first, images);
+    ASSERT_EQ(cached.size(), images.size());
     // A rebuild from the cached links: nothing registered again, the same transforms. The
     // images given are blank, so a registration, had one run, could not give the same result.
     SeriesRegistrar again({});
@@ -143,6 +155,59 @@ TEST(SeriesRegistrar, ReusedRegistrationsGiveTheSameStack) {
     for (std::size_t i = 0; i < images.size(); ++i) {
         EXPECT_LT(cornerError(series->toReference[i], first.toFirst()[i], base.size()), 1e-6);
     }
+}
+
+// Slices added without their images (a restart whose placed planes are on disk) with the
+// registrations made before: the same transforms bit for bit; what needs an image is refused
+// with its reason until the image is given back.
+TEST(SeriesRegistrar, SlicesAddedWithoutTheirImagesGiveTheSameStack) {
+    const cv::Mat base = microvol::testing::sampleSection("139");
+    cv::RNG rng(11);
+    std::vector<cv::Mat> images;
+    for (int i = 0; i < 12; ++i) {
+        images.push_back(shot(base, i == 0 ? Transform2D() : motion(rng, base.size()),
+                              300 + static_cast<unsigned>(i)));
+    }
+    SeriesRegistrar first({});
+    const auto cached = addAll(first, images);
+    ASSERT_EQ(cached.size(), images.size());
+    SeriesRegistrar again({});
+    for (std::size_t i = 0; i < images.size(); ++i) {
+        auto added = again.addWithoutImage(base.size(), base.type(), std::nullopt, cached[i]);
+        ASSERT_TRUE(added) << added.error().message();
+        EXPECT_FALSE(again.holdsImage(i));
+    }
+    for (std::size_t i = 0; i < images.size(); ++i) {
+        EXPECT_EQ(again.toFirst()[i].matrix(), first.toFirst()[i].matrix()) << "slice " << i;
+    }
+    // Without every registration given, another size, or elastic: refused, nothing changed.
+    const auto size = again.size();
+    auto unknown = again.addWithoutImage(base.size(), base.type(), std::nullopt, {});
+    ASSERT_FALSE(unknown);
+    EXPECT_EQ(unknown.error().code(), ErrorCode::InvalidArgument);
+    EXPECT_FALSE(again.addWithoutImage({base.cols + 1, base.rows}, base.type(), std::nullopt,
+                                       cached.back()));
+    SeriesRegistrarParams elastic;
+    elastic.registration.elastic = true;
+    EXPECT_FALSE(
+        SeriesRegistrar(elastic).addWithoutImage(base.size(), base.type(), std::nullopt, {}));
+    EXPECT_EQ(again.size(), size);
+    // A new slice registered against neighbours whose images are not held: refused with the
+    // reason; once they are given back it registers as the first registrar did.
+    const cv::Mat next = shot(base, motion(rng, base.size()), 400);
+    auto blind = again.add(next);
+    ASSERT_FALSE(blind);
+    EXPECT_EQ(blind.error().code(), ErrorCode::FailedPrecondition);
+    EXPECT_NE(blind.error().message().find("not held"), std::string::npos)
+        << blind.error().message();
+    for (std::size_t i = images.size() - 2; i < images.size(); ++i) {
+        ASSERT_TRUE(again.restoreImage(i, images[i]));
+    }
+    EXPECT_FALSE(again.restoreImage(0, images[0])) << "slice 0 is out of the window";
+    auto seen = again.add(next);
+    ASSERT_TRUE(seen) << seen.error().message();
+    ASSERT_TRUE(first.add(next));
+    EXPECT_EQ(again.toFirst().back().matrix(), first.toFirst().back().matrix());
 }
 
 TEST(SeriesRegistrar, AnExpertsTransformReplacesTheAutomaticOnes) {

@@ -66,6 +66,7 @@ nlohmann::json sessionJson(const v1::Session& s) {
             {"slices_queued", s.slices_queued()},
             {"slices_processed", s.slices_processed()},
             {"slices_failed", s.slices_failed()},
+            {"slices_placed_from_disk", s.slices_placed_from_disk()},
             {"volume_slices", s.volume_slices()},
             {"volume_level", s.volume_level()},
             {"volume_bytes", s.volume_bytes()},
