@@ -13,8 +13,10 @@
 //   BM_RestartDeep: the same at depth — a session of 200 and 1,000 synthetic 1280×1024 sections
 //     (8-bit PNGs through ImportSlice; tests/tools/synthetic_volume.h), processed, then
 //     microvold restarted until its volume holds them all again (the placed planes kept on disk
-//     read back, daemon/session/plane_cache.h); per_section_ms is the restart's cost per
-//     section, ingest_slices_s the first processing's rate.
+//     read back, daemon/session/plane_cache.h, or deleted first: planes:0); per_section_ms is
+//     the restart's cost per section, ingest_slices_s the first processing's rate.
+//   BM_EditDeep: an expert's transform in the middle of 200 such sections, until the rebuilt
+//     volume is served (planes as BM_RestartDeep's).
 
 #include <benchmark/benchmark.h>
 
@@ -68,8 +70,8 @@ struct LiveDaemon {
         (void)daemon->stub().CreateSession(testing::context().get(), request, &created);
         return created.id();
     }
-    // Waits until session `id`'s volume holds `slices` slices.
-    bool waitForVolume(std::int64_t id, std::uint64_t slices) {
+    // Waits until session `id` serves a volume of `slices` slices newer than version `after`.
+    bool waitForVolume(std::int64_t id, std::uint64_t slices, std::uint64_t after = 0) {
         grpc::ClientContext context;
         v1::WatchEventsRequest watch;
         watch.set_session_id(id);
@@ -80,9 +82,10 @@ struct LiveDaemon {
         get.set_id(id);
         v1::Session state;
         bool done = daemon->stub().GetSession(testing::context().get(), get, &state).ok() &&
-                    state.volume_slices() == slices;
+                    state.volume_version() > after && state.volume_slices() == slices;
         while (!done && reader->Read(&event)) {
-            done = event.kind() == "volume" && event.count() == slices;
+            done = event.kind() == "volume" && event.volume_version() > after &&
+                   event.count() == slices;
         }
         context.TryCancel();
         (void)reader->Finish();
@@ -213,10 +216,9 @@ BENCHMARK(BM_Restart)
     ->UseRealTime()
     ->Iterations(3);
 
-void BM_RestartDeep(benchmark::State& state) {
-    const auto sections = static_cast<int>(state.range(0));
-    LiveDaemon d("restart-deep");
-    const std::int64_t id = d.newSession();
+// Imports `sections` synthetic 1280×1024 sections into session `id` and waits until they are
+// processed; the seconds it took (0: failed).
+double importSynthetic(LiveDaemon& d, std::int64_t id, int sections) {
     testing::SyntheticVolumeOptions o;
     o.width = 1280;
     o.height = 1024;
@@ -233,20 +235,39 @@ void BM_RestartDeep(benchmark::State& state) {
         request.set_name("synthetic-" + std::to_string(k) + ".png");
         v1::Slice slice;
         if (!d.daemon->stub().ImportSlice(testing::context().get(), request, &slice).ok()) {
-            state.SkipWithError("import failed");
-            return;
+            return 0;
         }
     }
     if (!d.waitForVolume(id, static_cast<std::uint64_t>(sections))) {
+        return 0;
+    }
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+// Session `id`'s placed planes on disk (daemon/session/plane_cache.h), removed: the next rebuild
+// makes every slice from the store, as before they were kept.
+void forgetPlacedPlanes(LiveDaemon& d, std::int64_t id) {
+    std::filesystem::remove_all(d.dir / "sessions" / std::to_string(id) / "placed");
+}
+
+// range(0) sections; range(1) = 0: the placed planes on disk deleted before each restart (the
+// restart as it was before they were kept, in the same run).
+void BM_RestartDeep(benchmark::State& state) {
+    const auto sections = static_cast<int>(state.range(0));
+    LiveDaemon d("restart-deep");
+    const std::int64_t id = d.newSession();
+    const double ingest = importSynthetic(d, id, sections);
+    if (ingest == 0) {
         state.SkipWithError("ingest failed");
         return;
     }
-    const double ingest =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     double restart = 0;
     for (auto _ : state) {
         state.PauseTiming();
         d.daemon.reset();
+        if (state.range(1) == 0) {
+            forgetPlacedPlanes(d, id);
+        }
         state.ResumeTiming();
         const auto begun = std::chrono::steady_clock::now();
         d.daemon = std::make_unique<testing::Daemon>(d.dir);
@@ -261,9 +282,53 @@ void BM_RestartDeep(benchmark::State& state) {
     state.counters["ingest_slices_s"] = sections / ingest;
 }
 BENCHMARK(BM_RestartDeep)
-    ->ArgName("sections")
-    ->Arg(200)
-    ->Arg(1000)
+    ->ArgNames({"sections", "planes"})
+    ->Args({200, 1})
+    ->Args({200, 0})
+    ->Args({1000, 1})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->Iterations(2);
+
+// An expert's correction in the middle of a deep series (issue 18: edits rebuild what depends on
+// them): slice sections/2's transform nudged by half a pixel, until the rebuilt volume is served.
+// range(1) as BM_RestartDeep's.
+void BM_EditDeep(benchmark::State& state) {
+    const auto sections = static_cast<int>(state.range(0));
+    LiveDaemon d("edit-deep");
+    const std::int64_t id = d.newSession();
+    if (importSynthetic(d, id, sections) == 0) {
+        state.SkipWithError("ingest failed");
+        return;
+    }
+    double sign = 1;
+    for (auto _ : state) {
+        state.PauseTiming();
+        if (state.range(1) == 0) {
+            forgetPlacedPlanes(d, id);
+        }
+        v1::GetSessionRequest get;
+        get.set_id(id);
+        v1::Session before;
+        (void)d.daemon->stub().GetSession(testing::context().get(), get, &before);
+        state.ResumeTiming();
+        v1::SetTransformRequest edit;
+        edit.set_session_id(id);
+        edit.set_index(sections / 2);
+        edit.mutable_nudge()->set_tx(0.5 * sign);
+        sign = -sign;
+        v1::Registration registration;
+        if (!d.daemon->stub().SetTransform(testing::context().get(), edit, &registration).ok() ||
+            !d.waitForVolume(id, static_cast<std::uint64_t>(sections), before.volume_version())) {
+            state.SkipWithError("the edit was not rebuilt");
+            return;
+        }
+    }
+}
+BENCHMARK(BM_EditDeep)
+    ->ArgNames({"sections", "planes"})
+    ->Args({200, 1})
+    ->Args({200, 0})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->Iterations(2);

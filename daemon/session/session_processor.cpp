@@ -82,6 +82,7 @@ void SessionProcessor::applyParameters() {
     lastPlaced_.clear();
     onDisk_.clear();
     fromDisk_.clear();
+    planesMoved_ = false;
     zoneLabels_.release();
     zoneOrigin_ = -1;
     pixelSizeUm_ = 0;
@@ -414,7 +415,7 @@ bool SessionProcessor::mayReadPlanes(std::size_t pendingAfter) const {
     // registrar then no longer needs its image), be placed by known registrations only (not
     // elastic: fields are refined from images) and have no zones (carried through the images).
     const auto& g = session_.processing.segmentation;
-    return planeCache_.enabled() && pendingAfter >= windowKeep() &&
+    return planeCache_.enabled() && !planesMoved_ && pendingAfter >= windowKeep() &&
            !registration_.registration.elastic && !session_.processing.zones &&
            !(g && !g->threshold);
 }
@@ -724,6 +725,9 @@ void SessionProcessor::placeStale(std::size_t end) {
             sources_[i] = chained->processed.image;
             masks_[i] = chained->processed.mask;
             fromDisk_[i] = false;
+            // The slices after it are most likely moved too (an edit moves the stack above it):
+            // for the rest of this rebuild they are made ahead on the second core, not read.
+            planesMoved_ = true;
         }
         auto image = pipeline::warpToReference(sources_[i], toFirst[i], canvas);
         auto nuclei = warpLabels(masks_[i], i);

@@ -225,6 +225,7 @@ class SessionProcessor {
     std::vector<PlacedSlice> lastPlaced_;
     std::vector<bool> onDisk_;
     std::vector<bool> fromDisk_;
+    bool planesMoved_ = false;  // this build found planes on disk placed by another transform
     // The newest slice's zone labels (its frame), their table and the slice they come from: what
     // the next slice without outlines of its own carries over.
     cv::Mat zoneLabels_;
