@@ -28,7 +28,9 @@
 // result) is not the slice's fault: processing pauses on that slice and retries it (after 1 s, then
 // doubling up to kNoSpaceRetryMax) until space is freed, with one "error" event when it pauses.
 // Every stored slice is queued again at start-up (the volume is rebuilt from the stored slices and
-// registrations): processing resumes after a crash.
+// registrations): processing resumes after a crash. A rebuild reads a slice's placed planes from
+// disk where they were kept with the same parameters (plane_cache.h) instead of making them
+// again, as long as the solve gives the transform they were placed by.
 
 #include <atomic>
 #include <chrono>
