@@ -1,6 +1,8 @@
 add_subdirectory(config)
+add_subdirectory(parameters)
 add_subdirectory(store)
 add_subdirectory(api)
+add_subdirectory(volume_parameters)
 add_subdirectory(session)
 add_subdirectory(rpc)
 add_subdirectory(web)

@@ -29,7 +29,7 @@ target_link_libraries(token_file_fuzz PRIVATE microvol_config)
 add_executable(rpc_request_fuzz rpc_request_fuzz.cpp
     ${PROJECT_SOURCE_DIR}/daemon/rpc/render_parameters.cpp
     ${PROJECT_SOURCE_DIR}/daemon/rpc/export_parameters.cpp)
-target_link_libraries(rpc_request_fuzz PRIVATE microvol_api microvol_proto microvol_export microvol_render)
+target_link_libraries(rpc_request_fuzz PRIVATE microvol_api microvol_volume_parameters)
 
 set(fuzz_targets ${fuzz_pipeline_targets} replay_json config_yaml token_file rpc_request)
 foreach(name IN LISTS fuzz_targets)

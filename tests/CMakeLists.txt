@@ -186,7 +186,7 @@ microvol_gtest(microvol_store_tests LABEL unit
 # options and the API message both ways, with the daemon's rules on top).
 microvol_gtest(microvol_rpc_tests LABEL unit
     SOURCES unit/parameter_tables_test.cpp unit/processing_fields_test.cpp
-    LIBRARIES microvol_api microvol_rpc microvol_store)
+    LIBRARIES microvol_api microvol_rpc microvol_store microvol_volume_parameters)
 
 # The live volume's stack within its memory budget (the daemon's session library).
 microvol_gtest(microvol_live_stack_tests LABEL unit

@@ -1,8 +1,7 @@
-# microvol_api: the API's parameter messages <-> the pipeline's parameters, one table per family
-# (parameter_table.h: render_fields.h, mesh_fields.h), shared by the daemon (reading requests)
-# and the CLI (declaring its options, writing requests): the generated messages and protobuf
-# reflection, no calls.
-add_library(microvol_api STATIC message_fields.cpp mesh_fields.cpp render_fields.cpp)
-target_link_libraries(microvol_api PUBLIC microvol_export microvol_proto microvol_render)
+# microvol_api: the API's parameter messages read and written by the parameter tables
+# (parameter_table.h, through protobuf reflection), shared by the daemon (reading requests) and
+# the online CLI (writing them): the generated messages and protobuf, no pipeline.
+add_library(microvol_api STATIC message_fields.cpp session_messages.cpp)
+target_link_libraries(microvol_api PUBLIC microvol_parameters microvol_proto)
 microvol_headers(microvol_api PUBLIC daemon/api)
 microvol_set_warnings(microvol_api)

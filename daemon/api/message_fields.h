@@ -2,7 +2,7 @@
 
 // Reading and writing one scalar field of a protobuf message by its descriptor, for the tables
 // that name each parameter once and convert the API's messages by walking them
-// (processing_fields.h, render_fields.h). The C++ type picks the accessor; cppTypeOf says which
+// (parameter_table.h). The C++ type picks the accessor; cppTypeOf says which
 // protobuf type a C++ type is read as, so that a table's tests can hold it to the message.
 
 #include <string>

@@ -1,89 +1,18 @@
 #pragma once
 
-// A parameter family described once: each field's command-line option, its field in the API's
-// message (none: offline only), its help, and where it lives in the pipeline's parameter record.
-// The CLI declares its options from such a table (daemon/cli/tables/parameter_options.h), the
-// online CLI writes the API message and the daemon reads it by walking the same table with
-// protobuf reflection, so a field added to a table reaches all three at once. The record's
-// defaults are the defaults everywhere: a field the message leaves unset (one without presence:
-// zero or empty) keeps them. The tables: render_fields.h, mesh_fields.h.
+// A parameter table (daemon/parameters/parameter_field.h) to and from the API's message: the
+// online CLI writes a request and the daemon reads it by walking the table with protobuf
+// reflection, by each field's API name.
 
 #include <string>
-#include <string_view>
 #include <type_traits>
 #include <variant>
 #include <vector>
 
 #include "daemon/api/message_fields.h"
-#include "pipeline/core/error.h"
+#include "daemon/parameters/parameter_field.h"
 
 namespace microvol::api {
-
-template <typename Params, typename Role = std::monostate>
-struct ParameterField {
-    template <typename T>
-    using Ref = T& (*)(Params&);
-    // A switch: on|off on the command line, or, as a flag, given or not.
-    struct Switch {
-        Ref<bool> ref;
-        bool flag = false;
-    };
-    // An enumeration, written by the names the pipeline parses (e.g. parseProjection).
-    struct Choice {
-        std::string_view (*name)(const Params&);
-        Status (*set)(Params&, std::string_view name);
-    };
-
-    std::string_view option;  // the command line's long option, without "--"
-    std::string_view api;     // the message's field; empty: offline only
-    std::string_view help;
-    std::variant<Ref<int>, Ref<double>, Switch, Choice> value;
-    Role role{};
-};
-
-// Sets a choice from its parsed name (for a table's Choice::set).
-template <typename T>
-Status assignParsed(Result<T> parsed, T& into) {
-    if (!parsed) {
-        return tl::unexpected(parsed.error());
-    }
-    into = *parsed;
-    return {};
-}
-
-// Sets a switch or a choice from its command-line text (numbers are bound directly):
-// "shading must be on or off, got 'x'", or the pipeline's message for an unknown name.
-template <typename Params, typename Role>
-Status setFromText(const ParameterField<Params, Role>& field, Params& params,
-                   std::string_view text) {
-    using Field = ParameterField<Params, Role>;
-    if (const auto* choice = std::get_if<typename Field::Choice>(&field.value)) {
-        return choice->set(params, text);
-    }
-    if (const auto* onOff = std::get_if<typename Field::Switch>(&field.value)) {
-        if (text != "on" && text != "off") {
-            return fail(ErrorCode::InvalidArgument, "{} must be on or off, got '{}'", field.option,
-                        text);
-        }
-        onOff->ref(params) = text == "on";
-        return {};
-    }
-    return fail(ErrorCode::Internal, "--{} is a number, not text", field.option);
-}
-
-// The command-line text of a switch or a choice (its default, for the help); empty for numbers.
-template <typename Params, typename Role>
-std::string textOf(const ParameterField<Params, Role>& field, const Params& params) {
-    using Field = ParameterField<Params, Role>;
-    if (const auto* choice = std::get_if<typename Field::Choice>(&field.value)) {
-        return std::string(choice->name(params));
-    }
-    if (const auto* onOff = std::get_if<typename Field::Switch>(&field.value)) {
-        Params copy = params;  // the table's references are to a mutable record
-        return onOff->ref(copy) ? "on" : "off";
-    }
-    return {};
-}
 
 // Writes `fields` (of a table; those the message carries) into `message`.
 template <typename Params, typename Role>
@@ -111,17 +40,6 @@ void toApi(const std::vector<const ParameterField<Params, Role>*>& fields, const
             },
             field->value);
     }
-}
-
-// Every field of a table, for toApi.
-template <typename Params, typename Role>
-std::vector<const ParameterField<Params, Role>*> allOf(
-    const std::vector<ParameterField<Params, Role>>& table) {
-    std::vector<const ParameterField<Params, Role>*> fields;
-    for (const auto& field : table) {
-        fields.push_back(&field);
-    }
-    return fields;
 }
 
 // Reads every field of the table that `message` sets into `params` (the rest keep their values)

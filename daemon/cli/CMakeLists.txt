@@ -1,13 +1,12 @@
 # microvol: the CLI, in libraries that keep its two halves apart (each reaches only the headers
 # of what it links, cmake/MicrovolHeaders.cmake):
 #   common   what every command uses: the command table, error reports, input files, progress
-#   params   parameter families shared by the offline and the online commands (registration
-#            rules, the 2D chain): one definition, one set of defaults, the same option names
 #   online   commands that only talk to microvold: the gRPC client and the generated API, no
 #            image pipeline (files received are written as they come)
-#   offline  commands that never talk to microvold: the pipeline, here, on files
-#   tables   a parameter table's options on a command (daemon/api: render, mesh), for the
-#            commands that go either way
+#   offline  commands that never talk to microvold: the pipeline, here, on files (with the
+#            registration rules and 2D chain options its commands share)
+#   tables   a parameter table's options on a command (daemon/parameters/parameter_field.h:
+#            processing, render, mesh)
 # The program itself: main and the commands that do either (render, export, snap, import,
 # token), linking both halves.
 add_library(microvol_cli_common STATIC common/input_file.cpp common/report.cpp
@@ -16,13 +15,8 @@ target_link_libraries(microvol_cli_common PUBLIC microvol_core CLI11::CLI11)
 microvol_headers(microvol_cli_common PUBLIC daemon/cli/common)
 microvol_set_warnings(microvol_cli_common)
 
-add_library(microvol_cli_params STATIC params/chain_options.cpp params/registration_options.cpp)
-target_link_libraries(microvol_cli_params PUBLIC microvol_cli_common microvol_register microvol_stages)
-microvol_headers(microvol_cli_params PUBLIC daemon/cli/params)
-microvol_set_warnings(microvol_cli_params)
-
 add_library(microvol_cli_tables INTERFACE)
-target_link_libraries(microvol_cli_tables INTERFACE microvol_api CLI11::CLI11)
+target_link_libraries(microvol_cli_tables INTERFACE microvol_parameters CLI11::CLI11)
 microvol_headers(microvol_cli_tables INTERFACE daemon/cli/tables)
 
 add_library(microvol_cli_online STATIC
@@ -31,10 +25,11 @@ add_library(microvol_cli_online STATIC
     online/live_export.cpp
     online/live_volume_commands.cpp
     online/online_commands.cpp
+    online/session_options.cpp
 )
 target_link_libraries(microvol_cli_online
     PUBLIC microvol_cli_common microvol_proto nlohmann_json::nlohmann_json
-    PRIVATE microvol_cli_params microvol_io
+    PRIVATE microvol_api microvol_cli_tables microvol_io microvol_parameters
 )
 microvol_headers(microvol_cli_online PUBLIC daemon/cli/online)
 microvol_set_warnings(microvol_cli_online)
@@ -45,9 +40,11 @@ add_library(microvol_cli_offline STATIC
     offline/batch_tasks.cpp
     offline/build_command.cpp
     offline/build_options.cpp
+    offline/chain_options.cpp
     offline/export_file.cpp
     offline/process_command.cpp
     offline/register_command.cpp
+    offline/registration_options.cpp
     offline/render_file.cpp
     offline/segment_command.cpp
     offline/series_zones.cpp
@@ -57,7 +54,8 @@ add_library(microvol_cli_offline STATIC
     offline/zones_command.cpp
 )
 target_link_libraries(microvol_cli_offline
-    PUBLIC microvol_cli_common microvol_cli_params microvol_io microvol_render microvol_volume
+    PUBLIC microvol_cli_common microvol_io microvol_register microvol_render microvol_stages
+           microvol_volume
            nlohmann_json::nlohmann_json
     PRIVATE microvol_export TBB::tbb
 )
@@ -73,6 +71,7 @@ add_executable(microvol
     token_command.cpp
 )
 target_link_libraries(microvol PRIVATE
+    microvol_api
     microvol_cli_offline
     microvol_cli_online
     microvol_cli_tables
@@ -80,5 +79,6 @@ target_link_libraries(microvol PRIVATE
     microvol_drivers
     microvol_export
     microvol_version
+    microvol_volume_parameters
 )
 microvol_set_warnings(microvol)

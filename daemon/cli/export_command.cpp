@@ -1,19 +1,20 @@
 // `microvol export`: a volume file converted here (offline/export_file.h) or a session's live
 // volume exported by microvold (online/live_export.h), as OME-TIFF, OME-Zarr (from a session
 // optionally live: growing while capture goes on), or a PLY/STL surface mesh in µm. The mesh
-// options are declared from the mesh parameter table (daemon/api/mesh_fields.h), so both ways
-// take the same names, help and defaults.
+// options are declared from the mesh parameter table (daemon/volume_parameters/mesh_fields.h), so
+// both ways take the same names, help and defaults.
 
 #include <filesystem>
 #include <memory>
 #include <string>
 
-#include "daemon/api/mesh_fields.h"
+#include "daemon/api/parameter_table.h"
 #include "daemon/cli/common/commands.h"
 #include "daemon/cli/common/report.h"
 #include "daemon/cli/offline/export_file.h"
 #include "daemon/cli/online/live_export.h"
 #include "daemon/cli/tables/parameter_options.h"
+#include "daemon/volume_parameters/mesh_fields.h"
 #include "pipeline/export/export_format.h"
 
 namespace microvol::cli {

@@ -1,8 +1,8 @@
 // microvol render: a volume file or store ray-cast here (offline/render_file.h), or a session's
 // live volume or a store on microvold (online/live_volume.h). The options are declared from the
-// render parameter table (daemon/api/render_fields.h), so both ways take the same names, help and
-// defaults, and an option the API does not carry is refused with --session/--store instead of
-// being dropped on the way.
+// render parameter table (daemon/volume_parameters/render_fields.h), so both ways take the same
+// names, help and defaults, and an option the API does not carry is refused with --session/--store
+// instead of being dropped on the way.
 
 #include <algorithm>
 #include <filesystem>
@@ -13,13 +13,14 @@
 
 #include <fmt/core.h>
 
-#include "daemon/api/render_fields.h"
+#include "daemon/api/parameter_table.h"
 #include "daemon/cli/common/commands.h"
 #include "daemon/cli/common/input_file.h"
 #include "daemon/cli/common/report.h"
 #include "daemon/cli/offline/render_file.h"
 #include "daemon/cli/online/live_volume.h"
 #include "daemon/cli/tables/parameter_options.h"
+#include "daemon/volume_parameters/render_fields.h"
 
 namespace microvol::cli {
 
@@ -30,9 +31,9 @@ struct RenderOptions {
     std::int64_t session = 0;  // > 0: render the session's live volume on microvold
     std::string store;         // an OME-Zarr store on microvold's host, rendered there
     std::string output;
-    std::string classifierFile;         // the classifier as JSON (classifier_json.h)
-    pipeline::RenderParams params;      // the table's fields (daemon/api/render_fields.h)
-    ParameterTexts texts;               // its switches and choices, as typed
+    std::string classifierFile;     // the classifier as JSON (classifier_json.h)
+    pipeline::RenderParams params;  // the table's fields (daemon/volume_parameters/render_fields.h)
+    ParameterTexts texts;           // its switches and choices, as typed
     pipeline::RenderSchedule schedule;  // --threads (offline)
     int repeat = 1;                     // offline
 };

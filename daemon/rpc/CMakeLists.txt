@@ -26,6 +26,7 @@ target_link_libraries(microvol_rpc
         microvol_render
         microvol_session
         microvol_store
+        microvol_volume_parameters
     PRIVATE
         microvol_drivers
         microvol_io

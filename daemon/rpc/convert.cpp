@@ -2,79 +2,10 @@
 
 #include <fmt/format.h>
 
-#include "daemon/api/message_fields.h"
 #include "daemon/rpc/status.h"
-#include "daemon/store/processing_fields.h"
 #include "pipeline/core/logging.h"
 
 namespace microvol::daemon {
-
-namespace {
-
-// The fields of `table` that `message` sets (unset, a string empty: the record's value stays).
-template <typename Record>
-void readMessage(const std::vector<RecordField<Record>>& table,
-                 const google::protobuf::Message& message, Record& record) {
-    const auto* descriptor = message.GetDescriptor();
-    const auto* reflection = message.GetReflection();
-    for (const auto& field : table) {
-        const auto* f = descriptor->FindFieldByName(std::string(field.api));
-        if (f != nullptr && reflection->HasField(message, f)) {
-            std::visit([&](auto ref) { api::readField(message, f, ref(record)); }, field.ref);
-        }
-    }
-}
-
-// Every field of `table` into `message`.
-template <typename Record>
-void writeMessage(const std::vector<RecordField<Record>>& table, const Record& record,
-                  google::protobuf::Message* message) {
-    Record r = record;  // the table's references are to a mutable record
-    const auto* descriptor = message->GetDescriptor();
-    for (const auto& field : table) {
-        // Never null: ProcessingFields.EveryOneIsInTheApiWithItsType holds the tables.
-        if (const auto* f = descriptor->FindFieldByName(std::string(field.api))) {
-            std::visit([&](auto ref) { api::writeField(message, f, ref(r)); }, field.ref);
-        }
-    }
-}
-
-}  // namespace
-
-ProcessingParameters processingFrom(const v1::ProcessingParameters& message) {
-    ProcessingParameters out;
-    readMessage(processingFields(), message, out);
-    if (message.has_zones()) {
-        out.zones = ZoneParameters{message.zones().table_json()};
-    }
-    if (message.has_segmentation()) {
-        out.segmentation = segmentationFrom(message.segmentation());
-    }
-    return out;
-}
-
-SegmentationParameters segmentationFrom(const v1::SegmentationParameters& message) {
-    SegmentationParameters s;
-    readMessage(segmentationFields(), message, s);
-    if (message.has_threshold()) {
-        s.threshold = message.threshold();
-    }
-    return s;
-}
-
-void toProto(const ProcessingParameters& p, v1::ProcessingParameters* out) {
-    writeMessage(processingFields(), p, out);
-    if (p.zones) {
-        out->mutable_zones()->set_table_json(p.zones->tableJson);
-    }
-    if (p.segmentation) {
-        auto* segmentation = out->mutable_segmentation();
-        writeMessage(segmentationFields(), *p.segmentation, segmentation);
-        if (p.segmentation->threshold) {
-            segmentation->set_threshold(*p.segmentation->threshold);
-        }
-    }
-}
 
 void toProto(const SliceRecord& r, v1::Slice* out) {
     out->set_id(r.id);

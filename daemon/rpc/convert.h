@@ -11,20 +11,13 @@
 
 #include "daemon/session/work_pool.h"
 
+#include "daemon/api/session_messages.h"
 #include "daemon/store/slice_store.h"
 #include "microvol/v1/microvol.pb.h"
 
 namespace microvol::daemon {
 
 void toProto(const SliceRecord& record, v1::Slice* out);
-
-// The session's processing parameters to and from the API's message, the scalars by the names
-// of processingFields() and segmentationFields() (daemon/store/processing_fields.h) through
-// protobuf reflection; a field the message leaves unset (or a string left empty) keeps its
-// default, an unset threshold stays unset (Otsu's suggestion).
-ProcessingParameters processingFrom(const v1::ProcessingParameters& message);
-SegmentationParameters segmentationFrom(const v1::SegmentationParameters& message);
-void toProto(const ProcessingParameters& parameters, v1::ProcessingParameters* out);
 
 // Finishes a unary call at once with `status` and returns its reactor.
 grpc::ServerUnaryReactor* finishWith(grpc::CallbackServerContext* context,

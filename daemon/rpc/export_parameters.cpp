@@ -1,6 +1,7 @@
 #include "daemon/rpc/export_parameters.h"
 
-#include "daemon/api/mesh_fields.h"
+#include "daemon/api/parameter_table.h"
+#include "daemon/volume_parameters/mesh_fields.h"
 
 namespace microvol::daemon {
 

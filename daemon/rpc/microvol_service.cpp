@@ -39,14 +39,6 @@ CaptureClient MicrovolService::callerOf(const grpc::CallbackServerContext& conte
     return caller;
 }
 
-namespace {
-
-CameraSettings cameraSettingsFrom(const v1::CameraSettings& c) {
-    return {c.format(), c.width(), c.height(), c.frame_rate(), c.exposure_us(), c.gain_db()};
-}
-
-}  // namespace
-
 MicrovolService::MicrovolService(ServiceParts parts)
     : parts_(std::move(parts)),
       editor_(parts_.store, parts_.sessions),
@@ -65,13 +57,7 @@ void MicrovolService::describe(const SessionRecord& s, v1::Session* out) const {
     out->set_pixel_size_um(s.pixelSizeUm);
     out->set_default_thickness_um(s.defaultThicknessUm);
     out->set_camera_uri(s.cameraUri);
-    auto* settings = out->mutable_camera_settings();
-    settings->set_format(s.camera.format);
-    settings->set_width(s.camera.width);
-    settings->set_height(s.camera.height);
-    settings->set_frame_rate(s.camera.frameRate);
-    settings->set_exposure_us(s.camera.exposureUs);
-    settings->set_gain_db(s.camera.gainDb);
+    toProto(s.camera, out->mutable_camera_settings());
     toProto(s.processing, out->mutable_processing());
     if (const SessionProcessor* processor = parts_.sessions.find(s.id)) {
         const auto counters = processor->counters();
@@ -128,8 +114,16 @@ grpc::ServerUnaryReactor* MicrovolService::CreateSession(grpc::CallbackServerCon
             return finishWith(context, toGrpcStatus(ok.error()));
         }
     }
-    record.processing = processingFrom(request->processing());
-    record.camera = cameraSettingsFrom(request->camera_settings());
+    auto processing = processingFrom(request->processing());
+    if (!processing) {
+        return finishWith(context, toGrpcStatus(processing.error()));
+    }
+    record.processing = *processing;
+    auto camera = cameraSettingsFrom(request->camera_settings());
+    if (!camera) {
+        return finishWith(context, toGrpcStatus(camera.error()));
+    }
+    record.camera = *camera;
     // A catalog write (synced): on the edit thread.
     return runOnPool(context, parts_.edits, [this, response, record]() -> Status {
         auto created = parts_.store.createSession(record);
@@ -168,16 +162,20 @@ grpc::ServerUnaryReactor* MicrovolService::GetSession(grpc::CallbackServerContex
 grpc::ServerUnaryReactor* MicrovolService::SetProcessing(grpc::CallbackServerContext* context,
                                                          const v1::SetProcessingRequest* request,
                                                          v1::Session* response) {
-    return runOnPool(context, parts_.edits,
-                     [this, response, session = request->session_id(),
-                      parameters = processingFrom(request->processing())]() -> Status {
-                         auto updated = editor_.setProcessing(session, parameters);
-                         if (!updated) {
-                             return tl::unexpected(updated.error());
-                         }
-                         describe(*updated, response);
-                         return {};
-                     });
+    auto parameters = processingFrom(request->processing());
+    if (!parameters) {
+        return finishWith(context, toGrpcStatus(parameters.error()));
+    }
+    return runOnPool(
+        context, parts_.edits,
+        [this, response, session = request->session_id(), parameters = *parameters]() -> Status {
+            auto updated = editor_.setProcessing(session, parameters);
+            if (!updated) {
+                return tl::unexpected(updated.error());
+            }
+            describe(*updated, response);
+            return {};
+        });
 }
 
 grpc::ServerUnaryReactor* MicrovolService::SetCameraSettings(
@@ -185,16 +183,20 @@ grpc::ServerUnaryReactor* MicrovolService::SetCameraSettings(
     v1::Session* response) {
     // Stored first (a synced catalog write, on the edit thread); the session's camera takes them
     // at its next grab (session_cameras.h).
-    return runOnPool(context, parts_.edits,
-                     [this, response, session = request->session_id(),
-                      settings = cameraSettingsFrom(request->settings())]() -> Status {
-                         auto updated = parts_.store.setCameraSettings(session, settings);
-                         if (!updated) {
-                             return tl::unexpected(updated.error());
-                         }
-                         describe(*updated, response);
-                         return {};
-                     });
+    auto settings = cameraSettingsFrom(request->settings());
+    if (!settings) {
+        return finishWith(context, toGrpcStatus(settings.error()));
+    }
+    return runOnPool(
+        context, parts_.edits,
+        [this, response, session = request->session_id(), settings = *settings]() -> Status {
+            auto updated = parts_.store.setCameraSettings(session, settings);
+            if (!updated) {
+                return tl::unexpected(updated.error());
+            }
+            describe(*updated, response);
+            return {};
+        });
 }
 
 grpc::ServerUnaryReactor* MicrovolService::ListCameras(grpc::CallbackServerContext* context,

@@ -1,6 +1,7 @@
 #include "daemon/rpc/render_parameters.h"
 
-#include "daemon/api/render_fields.h"
+#include "daemon/api/parameter_table.h"
+#include "daemon/volume_parameters/render_fields.h"
 #include "pipeline/render/classifier_json.h"
 
 namespace microvol::daemon {

@@ -122,7 +122,11 @@ grpc::ServerUnaryReactor* MicrovolService::ImportSlice(grpc::CallbackServerConte
 grpc::ServerUnaryReactor* MicrovolService::PreviewSegmentation(
     grpc::CallbackServerContext* context, const v1::PreviewSegmentationRequest* request,
     v1::SegmentationPreview* response) {
-    const SegmentationPreviewRequest preview{segmentationFrom(request->parameters())};
+    auto parameters = segmentationFrom(request->parameters());
+    if (!parameters) {
+        return finishWith(context, toGrpcStatus(parameters.error()));
+    }
+    const SegmentationPreviewRequest preview{*parameters};
     return runOnPool(context, parts_.renders, [this, request, response, preview]() -> Status {
         auto shown = views_.previewSegmentation(request->session_id(), request->index(), preview);
         if (!shown) {

@@ -5,8 +5,8 @@
 
 #include <fmt/format.h>
 
+#include "daemon/parameters/processing_json.h"
 #include "daemon/session/zone_labels.h"
-#include "daemon/store/processing_fields.h"
 #include "microvol/version.h"
 #include "pipeline/core/limits.h"
 #include "pipeline/core/logging.h"

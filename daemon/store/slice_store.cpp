@@ -1,7 +1,7 @@
 #include "daemon/store/slice_store.h"
 
+#include "daemon/parameters/processing_json.h"
 #include "daemon/store/catalog.h"
-#include "daemon/store/processing_fields.h"
 
 #include <sqlite3.h>
 
@@ -16,9 +16,6 @@
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/image.h"
 #include "pipeline/io/image_file.h"
-#include "pipeline/stages/contrast.h"
-#include "pipeline/stages/stain.h"
-#include "pipeline/stages/zones.h"
 
 namespace microvol::daemon {
 
@@ -130,27 +127,6 @@ std::string metadataJson(const SliceMetadata& m) {
         .dump();
 }
 
-std::string cameraSettingsJson(const CameraSettings& c) {
-    return nlohmann::json{{"format", c.format},          {"width", c.width},
-                          {"height", c.height},          {"frame_rate", c.frameRate},
-                          {"exposure_us", c.exposureUs}, {"gain_db", c.gainDb}}
-        .dump();
-}
-
-CameraSettings cameraSettingsFrom(const std::string& text) {
-    CameraSettings c;
-    const auto j = nlohmann::json::parse(text, nullptr, false);
-    if (j.is_object()) {  // written by cameraSettingsJson: each key of its type
-        c.format = j.value("format", c.format);
-        c.width = j.value("width", c.width);
-        c.height = j.value("height", c.height);
-        c.frameRate = j.value("frame_rate", c.frameRate);
-        c.exposureUs = j.value("exposure_us", c.exposureUs);
-        c.gainDb = j.value("gain_db", c.gainDb);
-    }
-    return c;
-}
-
 // The columns sessionFrom reads, in its order.
 constexpr const char* kSessionColumns =
     "id, specimen, stain, magnification, pixel_size_um, default_thickness_um, camera_uri, "
@@ -160,7 +136,7 @@ SessionRecord sessionFrom(const Statement& s) {
     SessionRecord r{s.integer(0), s.text(1), s.text(2), s.real(3), s.real(4),
                     s.real(5),    s.text(6), {},        {}};
     r.processing = processingFromJson(s.text(7));
-    r.camera = cameraSettingsFrom(s.text(8));
+    r.camera = cameraSettingsFromJson(s.text(8));
     return r;
 }
 
@@ -284,102 +260,12 @@ Result<SessionRecord> SliceStore::createSession(const SessionRecord& r) {
     return out;
 }
 
-Status validate(const ProcessingParameters& p) {
-    if (p.medianSize < 0 || p.medianSize > 255 || (p.medianSize > 1 && p.medianSize % 2 == 0)) {
-        return fail(ErrorCode::InvalidArgument,
-                    "session parameters: median must be 0, 1 or odd (3..255), got {}",
-                    p.medianSize);
-    }
-    // The pipeline's own names: the live chain parses them with the same tables.
-    if (auto contrast = pipeline::parseContrastMethod(p.contrast); !contrast) {
-        return tl::unexpected(contrast.error().withContext("session parameters"));
-    }
-    pipeline::RegistrationParams rules;
-    if (p.registration != "none") {
-        if (auto ok = pipeline::applyModelName(p.registration, rules); !ok) {
-            return fail(ErrorCode::InvalidArgument, "session parameters: {}, or none",
-                        ok.error().message());
-        }
-    }
-    rules.bounds = p.bounds;
-    rules.acceptScore = p.acceptScore;
-    if (auto ok = pipeline::validate(rules); !ok) {
-        return tl::unexpected(ok.error().withContext("session parameters"));
-    }
-    if (p.zones && !p.zones->tableJson.empty()) {
-        auto table = pipeline::parseZoneTable(p.zones->tableJson);
-        if (!table) {
-            return tl::unexpected(table.error().withContext("session parameters: zones"));
-        }
-        if (auto ok = pipeline::validate(*table, 65535); !ok) {
-            return tl::unexpected(ok.error().withContext("session parameters: zones"));
-        }
-    }
-    if (const auto& g = p.segmentation) {
-        if (g->threshold && (*g->threshold < 0 || *g->threshold > 65535)) {
-            return fail(ErrorCode::InvalidArgument,
-                        "session parameters: segmentation threshold must be within 0..65535, "
-                        "got {}",
-                        *g->threshold);
-        }
-        if (auto channel = pipeline::parseGrayChannel(g->channel); !channel) {
-            return tl::unexpected(channel.error().withContext("session parameters"));
-        }
-        if (g->diskDiameter < 0 || g->diskDiameter > 255) {
-            return fail(ErrorCode::InvalidArgument,
-                        "session parameters: segmentation disk must be within 0..255 px, got {}",
-                        g->diskDiameter);
-        }
-        if (g->minSize < 0) {
-            return fail(ErrorCode::InvalidArgument,
-                        "session parameters: segmentation min size must be >= 0 px, got {}",
-                        g->minSize);
-        }
-        if (g->markValue < 0 || g->markValue > 65535) {
-            return fail(ErrorCode::InvalidArgument,
-                        "session parameters: segmentation mark value must be within 0..65535, "
-                        "got {}",
-                        g->markValue);
-        }
-    }
-    return {};
-}
-
 Result<SessionRecord> SliceStore::setProcessing(std::int64_t id,
                                                 const ProcessingParameters& parameters) {
     if (auto ok = validate(parameters); !ok) {
         return tl::unexpected(ok.error());
     }
     return updateSessionJson(id, "processing", processingJson(parameters));
-}
-
-Status validate(const CameraSettings& c) {
-    if (!c.format.empty()) {
-        if (auto format = parsePixelFormat(c.format); !format) {
-            return tl::unexpected(format.error().withContext("camera settings"));
-        }
-    }
-    for (const auto& [value, name] : {std::pair{c.width, "width"}, std::pair{c.height, "height"}}) {
-        if (value < 0 || value > kMaxImageSide) {
-            return fail(ErrorCode::InvalidArgument,
-                        "camera settings: {} must be within 0..{} px, got {}", name, kMaxImageSide,
-                        value);
-        }
-    }
-    struct Range {
-        double value;
-        double low;
-        double high;
-        const char* what;
-    };
-    for (const Range& r : {Range{c.frameRate, 0, 1000, "frame rate must be within 0..1000 /s"},
-                           Range{c.exposureUs, 0, 60e6, "exposure must be within 0..60000000 µs"},
-                           Range{c.gainDb, -100, 100, "gain must be within -100..100 dB"}}) {
-        if (!std::isfinite(r.value) || r.value < r.low || r.value > r.high) {
-            return fail(ErrorCode::InvalidArgument, "camera settings: {}, got {}", r.what, r.value);
-        }
-    }
-    return {};
 }
 
 Result<SessionRecord> SliceStore::setCameraSettings(std::int64_t id,

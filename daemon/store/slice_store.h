@@ -15,74 +15,16 @@
 #include <string>
 #include <vector>
 
+#include "daemon/parameters/camera_settings.h"
+#include "daemon/parameters/processing_parameters.h"
 #include "pipeline/core/error.h"
 #include "pipeline/core/frame.h"
 #include "pipeline/core/limits.h"
 #include "pipeline/core/slice_metadata.h"
-#include "pipeline/register/register.h"
 
 struct sqlite3;
 
 namespace microvol::daemon {
-
-// How a session's slices are processed into its live volume.
-// The paper's nuclei segmentation in the live chain (segment.h, merge.h).
-struct SegmentationParameters {
-    // Gray level (the image's scale); unset: Otsu's suggestion on the first slice of the series,
-    // then recorded here so that every slice of the series uses the same one.
-    std::optional<int> threshold;
-    std::string channel = "luma";  // luma | red | green | blue | hematoxylin | dab
-    bool invert = false;           // true: nuclei brighter than the threshold
-    int diskDiameter = 3;          // open/close disk, px (0/1 = none)
-    int minSize = 0;               // smaller components removed, px
-    int markValue = 0;             // gray slices: value merged into nuclei pixels
-
-    bool operator==(const SegmentationParameters&) const = default;
-};
-
-struct ZoneParameters {
-    std::string tableJson;  // the session's zone table (zones.h JSON); empty: each outline's own
-                            // table, else the paper's Table 1
-
-    bool operator==(const ZoneParameters&) const = default;
-};
-
-struct ProcessingParameters {
-    int medianSize = 3;             // 0/1 = off, else odd
-    std::string contrast = "none";  // none | stretch | equalize | clahe
-    // none | translation | rigid | similarity | affine | elastic (affine + displacement field)
-    std::string registration = "affine";
-    // The registration's rules for each pair (register.h): plausibility bounds, whether a
-    // section may have been turned over, the score below which a pair needs review.
-    pipeline::PlausibilityBounds bounds;
-    bool considerMirror = true;
-    double acceptScore = pipeline::RegistrationParams{}.acceptScore;
-    std::optional<SegmentationParameters> segmentation;  // unset: no segmentation
-    // Tissue zones in the live chain: each slice's own stored outlines, else the previous slice's
-    // carried over through their registration; unset: no zones.
-    std::optional<ZoneParameters> zones;
-
-    bool operator==(const ProcessingParameters&) const = default;
-};
-
-// Errors name the parameter: "session parameters: median must be 0, 1 or odd (3..255), got 4".
-Status validate(const ProcessingParameters& parameters);
-
-// What a session asks of its camera (drivers::CameraConfig's user-facing part); 0 and "" leave
-// each to the camera.
-struct CameraSettings {
-    std::string format;  // a pixel format name (pixel_format.h); "": the camera's native one
-    int width = 0;       // 0: full size
-    int height = 0;
-    double frameRate = 0;   // frames/s
-    double exposureUs = 0;  // 0: automatic or the camera's default
-    double gainDb = 0;
-
-    bool operator==(const CameraSettings&) const = default;
-};
-
-// Errors name the setting: "camera settings: exposure must be within 0..60000000 µs, got -5".
-Status validate(const CameraSettings& settings);
 
 struct SessionRecord {
     std::int64_t id = 0;

@@ -94,6 +94,99 @@ TEST_F(DaemonTest, ServesInfoAndSessionsOverItsUnixSocket) {
     EXPECT_FALSE(fs::exists(daemon.socket()));
 }
 
+// Purpose: `session set` and `session camera` change the parameters they name and keep the rest —
+// SetProcessing and SetCameraSettings take the whole set, so the CLI writes the options given
+// over the session's current parameters (it used to send its own defaults for the rest: a new
+// exposure reset the format, a new contrast dropped segmentation and zones unless repeated).
+// The groups are switched off by name (--no-segment, --no-zones), a segmentation option without
+// segmentation is refused naming it, and a refused change leaves the session as it was.
+TEST_F(DaemonTest, SessionSetAndCameraChangeOnlyTheOptionsGiven) {
+    Daemon daemon(dir_.path());
+    ASSERT_TRUE(daemon.ready());
+    const std::string cli = std::string(MICROVOL_CLI) + " --socket " + daemon.socket() + " ";
+    const auto run = [&](const std::string& args) { return testing::runCommand(cli + args); };
+    const auto processing = [](const testing::CommandResult& r) {
+        return nlohmann::json::parse(r.output)["processing"];
+    };
+
+    const auto refusedCreate =
+        run("session create --specimen x --pixel-size 1 --thickness 5 --threshold 100");
+    EXPECT_NE(refusedCreate.exitCode, 0);
+    EXPECT_NE(refusedCreate.output.find("--threshold is a segmentation option: add --segment"),
+              std::string::npos)
+        << refusedCreate.output;
+    const auto created =
+        run("session create --specimen x --pixel-size 1 --thickness 5 --median 5 --no-mirror "
+            "--segment --min-size 20 --zones --format Mono16 --exposure 12000");
+    ASSERT_EQ(created.exitCode, 0) << created.output;
+    const std::string id = std::to_string(nlohmann::json::parse(created.output)["id"].get<int>());
+    EXPECT_EQ(processing(created)["median"], 5);
+    EXPECT_EQ(processing(created)["mirror"], false);
+    EXPECT_EQ(processing(created)["segmentation"]["min_size"], 20);
+    EXPECT_FALSE(processing(created)["segmentation"].contains("threshold"));  // Otsu, pending
+    EXPECT_TRUE(processing(created).contains("zones"));
+    const auto gain = run("session camera " + id + " --gain 3");
+    ASSERT_EQ(gain.exitCode, 0) << gain.output;
+    const auto camera = nlohmann::json::parse(gain.output)["camera_settings"];
+    EXPECT_EQ(camera["gain_db"], 3.0);
+    EXPECT_EQ(camera["format"], "Mono16");
+    EXPECT_EQ(camera["exposure_us"], 12000.0);
+    const auto noCamera = run("session camera " + id);
+    EXPECT_NE(noCamera.exitCode, 0);
+    EXPECT_NE(noCamera.output.find("session " + id + ": nothing to change"), std::string::npos)
+        << noCamera.output;
+    const auto badGain = run("session camera " + id + " --gain 300");
+    EXPECT_NE(badGain.exitCode, 0);
+    EXPECT_NE(badGain.output.find("gain must be within -100..100 dB, got 300"), std::string::npos)
+        << badGain.output;
+
+    const auto contrast = run("session set " + id + " --contrast clahe");
+    ASSERT_EQ(contrast.exitCode, 0) << contrast.output;
+    auto p = processing(contrast);
+    EXPECT_EQ(p["contrast"], "clahe");
+    EXPECT_EQ(p["median"], 5);
+    EXPECT_EQ(p["mirror"], false);
+    EXPECT_EQ(p["segmentation"]["min_size"], 20);
+    EXPECT_TRUE(p.contains("zones"));
+
+    const auto threshold = run("session set " + id + " --threshold 90 --invert --mirror");
+    ASSERT_EQ(threshold.exitCode, 0) << threshold.output;
+    p = processing(threshold);
+    EXPECT_EQ(p["segmentation"]["threshold"], 90);
+    EXPECT_EQ(p["segmentation"]["invert"], true);
+    EXPECT_EQ(p["segmentation"]["min_size"], 20);
+    EXPECT_EQ(p["mirror"], true);
+    const auto otsu = run("session set " + id + " --threshold otsu --no-invert");
+    ASSERT_EQ(otsu.exitCode, 0) << otsu.output;
+    EXPECT_FALSE(processing(otsu)["segmentation"].contains("threshold"));
+    EXPECT_EQ(processing(otsu)["segmentation"]["invert"], false);
+
+    const auto off = run("session set " + id + " --no-segment --no-zones");
+    ASSERT_EQ(off.exitCode, 0) << off.output;
+    p = processing(off);
+    EXPECT_FALSE(p.contains("segmentation"));
+    EXPECT_FALSE(p.contains("zones"));
+    EXPECT_EQ(p["contrast"], "clahe");
+
+    // Refused, each naming its rule; the session keeps what it had.
+    const std::vector<std::pair<std::string, std::string>> refused{
+        {"--min-size 3", "--min-size is a segmentation option: add --segment"},
+        {"--segment --threshold dark", "--threshold must be a gray level or otsu, got 'dark'"},
+        {"--median 4", "median must be 0, 1 or odd (3..255), got 4"},
+        {"", "session " + id + ": nothing to change"},
+        {"--no-zones --zone-table t.json", "--no-zones stops mapping zones"},
+    };
+    for (const auto& [args, message] : refused) {
+        const auto r = run("session set " + id + " " + args);
+        EXPECT_NE(r.exitCode, 0) << args;
+        EXPECT_NE(r.output.find(message), std::string::npos) << args << ": " << r.output;
+    }
+    const auto shown = run("session show " + id);
+    ASSERT_EQ(shown.exitCode, 0) << shown.output;
+    EXPECT_EQ(processing(shown), processing(off));
+    EXPECT_EQ(nlohmann::json::parse(shown.output)["camera_settings"], camera);
+}
+
 // Purpose: a client that stays connected without a call does not hold up SIGTERM — the stop
 // waits for calls, not for connections. gRPC's Shutdown alone waited its whole 2 s grace for such
 // a connection (every stop of a daemon with a client attached took 2.0-2.1 s); microvold closes

@@ -1,103 +1,60 @@
-// The session's processing parameters: one table of fields (daemon/store/processing_fields.h)
-// converts them to and from the API's message (by name, through protobuf reflection) and the
-// catalog's JSON. These tests hold the table to the message — every scalar of the message is in
-// it, with its type — and check that no value is lost or changed on either way.
-
-#include <set>
-#include <string>
-#include <type_traits>
-#include <variant>
+// The session's parameters: one table of fields per group (daemon/parameters/: processing, its
+// segmentation, the camera settings) gives the CLI's options and converts the record to and from
+// the API's message (by name, through protobuf reflection) and the catalog's JSON (by its keys).
+// These tests hold the tables to the message — every scalar of the message is in them, with its
+// type — and check that no value is lost or changed on any way.
 
 #include <gtest/gtest.h>
 
-#include "daemon/api/message_fields.h"
-#include "daemon/rpc/convert.h"
-#include "daemon/store/processing_fields.h"
+#include "daemon/api/session_messages.h"
+#include "daemon/parameters/processing_json.h"
+#include "tests/unit/parameter_table_checks.h"
 
 namespace microvol::daemon {
 namespace {
 
-using google::protobuf::FieldDescriptor;
-
-template <typename Record>
-FieldDescriptor::CppType cppTypeOf(const RecordField<Record>& field) {
-    return std::visit(
-        [](auto ref) {
-            return api::cppTypeOf<
-                std::remove_reference_t<decltype(ref(std::declval<Record&>()))>>();
-        },
-        field.ref);
-}
-
-// Every field of `table` is a field of `message` with its type, and every scalar of `message`
-// but those in `besides` is in `table`.
-template <typename Record>
-void expectTableMatches(const std::vector<RecordField<Record>>& table,
-                        const google::protobuf::Descriptor* message,
-                        const std::set<std::string>& besides) {
-    for (const auto& field : table) {
-        const auto* f = message->FindFieldByName(std::string(field.api));
-        ASSERT_NE(f, nullptr) << field.api << " is not a field of " << message->name();
-        EXPECT_EQ(f->cpp_type(), cppTypeOf(field)) << field.api;
-    }
-    for (int k = 0; k < message->field_count(); ++k) {
-        const auto* f = message->field(k);
-        if (f->cpp_type() == FieldDescriptor::CPPTYPE_MESSAGE || besides.contains(f->name())) {
-            continue;  // nested groups and optional fields: converted beside the table
-        }
-        bool listed = false;
-        for (const auto& field : table) {
-            listed = listed || field.api == f->name();
-        }
-        EXPECT_TRUE(listed) << f->name() << " of " << message->name()
-                            << " is missing from its table";
-    }
-}
+using namespace api::table_checks;
 
 // Every value moved off its default (and both nested groups set), so that a field dropped or
 // swapped on the way shows.
-ProcessingParameters everyValueChanged() {
-    ProcessingParameters p;
-    int step = 1;
-    for (const ProcessingField& field : processingFields()) {
-        std::visit(
-            [&](auto ref) {
-                auto& value = ref(p);
-                using T = std::remove_reference_t<decltype(value)>;
-                if constexpr (std::is_same_v<T, bool>) {
-                    value = !value;
-                } else if constexpr (std::is_same_v<T, std::string>) {
-                    value += "-" + std::to_string(step);
-                } else {
-                    value += static_cast<T>(step) + static_cast<T>(0.25);  // unlike any other
-                }
-            },
-            field.ref);
-        ++step;
-    }
-    p.segmentation = SegmentationParameters{77, "dab", true, 5, 9, 200};
+ProcessingParameters everyProcessingValueChanged() {
+    ProcessingParameters p = everyValueChanged(processingFields(), {});
+    p.segmentation = everyValueChanged(segmentationFields(), {});
+    p.segmentation->threshold = 77;
     p.zones = ZoneParameters{R"({"zones":[]})"};
     return p;
 }
 
-TEST(ProcessingFields, EveryOneIsInTheApiWithItsType) {
-    expectTableMatches(processingFields(), v1::ProcessingParameters::descriptor(), {});
-    expectTableMatches(segmentationFields(), v1::SegmentationParameters::descriptor(),
-                       {"threshold"});  // optional: unset is Otsu's suggestion
+TEST(ProcessingFields, MatchTheMessage) {
+    expectTableMatchesMessage(processingFields(), v1::ProcessingParameters::descriptor(),
+                              {"segmentation", "zones"});  // the groups, converted beside
+    expectTableMatchesMessage(segmentationFields(), v1::SegmentationParameters::descriptor(),
+                              {"threshold"});  // optional: unset is Otsu's suggestion
 }
 
-TEST(ProcessingFields, EveryValueSurvivesTheApiAndTheCatalog) {
-    const ProcessingParameters original = everyValueChanged();
+TEST(ProcessingFields, EveryValueSurvivesTheApi) {
+    expectEveryValueSurvives<ProcessingParameters, api::CatalogKey, v1::ProcessingParameters>(
+        processingFields(), {});
+    expectEveryValueSurvives<SegmentationParameters, api::CatalogKey, v1::SegmentationParameters>(
+        segmentationFields(), {});
+}
+
+TEST(ProcessingFields, TheWholeRecordSurvivesTheApiAndTheCatalog) {
+    const ProcessingParameters original = everyProcessingValueChanged();
     ASSERT_FALSE(original == ProcessingParameters{});
     v1::ProcessingParameters message;
     toProto(original, &message);
     EXPECT_EQ(message.median(), ProcessingParameters{}.medianSize + 1);  // independent of the table
     EXPECT_EQ(message.contrast(), ProcessingParameters{}.contrast + "-2");
-    EXPECT_EQ(message.segmentation().channel(), "dab");
-    EXPECT_TRUE(processingFrom(message) == original);
+    EXPECT_EQ(message.segmentation().channel(), SegmentationParameters{}.channel + "-1");
+    EXPECT_EQ(message.segmentation().threshold(), 77);
+    auto read = processingFrom(message);
+    ASSERT_TRUE(read) << read.error().message();
+    EXPECT_TRUE(*read == original);
     EXPECT_TRUE(processingFromJson(processingJson(original)) == original);
     // The catalog keeps its own key where the API's name differs (older catalogs stay readable).
-    EXPECT_NE(processingJson(original).find(R"("disk":5)"), std::string::npos)
+    const int disk = original.segmentation->diskDiameter;
+    EXPECT_NE(processingJson(original).find(R"("disk":)" + std::to_string(disk)), std::string::npos)
         << processingJson(original);
 }
 
@@ -113,7 +70,9 @@ TEST(ProcessingFields, ReadsTheCatalogsStoredForm) {
 }
 
 TEST(ProcessingFields, WhatIsNotGivenKeepsItsDefault) {
-    EXPECT_TRUE(processingFrom(v1::ProcessingParameters{}) == ProcessingParameters{});
+    auto empty = processingFrom(v1::ProcessingParameters{});
+    ASSERT_TRUE(empty);
+    EXPECT_TRUE(*empty == ProcessingParameters{});
     // A catalog written before most keys existed.
     const auto old = processingFromJson(R"({"median":5,"contrast":"clahe"})");
     ProcessingParameters expected;
@@ -121,6 +80,26 @@ TEST(ProcessingFields, WhatIsNotGivenKeepsItsDefault) {
     expected.contrast = "clahe";
     EXPECT_TRUE(old == expected);
     EXPECT_TRUE(processingFromJson("not json") == ProcessingParameters{});
+}
+
+TEST(CameraSettingsFields, MatchTheMessageAndSurviveTheApiAndTheCatalog) {
+    expectTableMatchesMessage(cameraSettingsFields(), v1::CameraSettings::descriptor(), {});
+    expectEveryValueSurvives<CameraSettings, api::CatalogKey, v1::CameraSettings>(
+        cameraSettingsFields(), {});
+    const CameraSettings original = everyValueChanged(cameraSettingsFields(), {});
+    v1::CameraSettings message;
+    toProto(original, &message);
+    EXPECT_EQ(message.exposure_us(), original.exposureUs);  // independent of the table
+    auto read = cameraSettingsFrom(message);
+    ASSERT_TRUE(read);
+    EXPECT_TRUE(*read == original);
+    EXPECT_TRUE(cameraSettingsFromJson(cameraSettingsJson(original)) == original);
+    // The stored form (a catalog written by an earlier version), and what is not JSON.
+    const auto stored = cameraSettingsFromJson(
+        R"({"format":"Mono16","width":640,"height":480,"frame_rate":5,"exposure_us":12000,)"
+        R"("gain_db":3})");
+    EXPECT_TRUE(stored == (CameraSettings{"Mono16", 640, 480, 5, 12000, 3}));
+    EXPECT_TRUE(cameraSettingsFromJson("[]") == CameraSettings{});
 }
 
 }  // namespace

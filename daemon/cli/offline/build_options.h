@@ -10,9 +10,9 @@
 #include <CLI/CLI.hpp>
 #include <opencv2/core.hpp>
 
+#include "daemon/cli/offline/chain_options.h"
+#include "daemon/cli/offline/registration_options.h"
 #include "daemon/cli/offline/series_zones.h"
-#include "daemon/cli/params/chain_options.h"
-#include "daemon/cli/params/registration_options.h"
 #include "pipeline/core/error.h"
 #include "pipeline/register/register.h"
 #include "pipeline/register/stack_alignment.h"

@@ -2,7 +2,8 @@
 
 // `microvol export VOLUME`: a volume file or store converted here — OME-TIFF, OME-Zarr, or a
 // PLY/STL surface mesh in µm. The options are parsed by the export command (the mesh's by
-// daemon/api/mesh_fields.h); this is what it does with them when no daemon is involved.
+// daemon/volume_parameters/mesh_fields.h); this is what it does with them when no daemon is
+// involved.
 
 #include <string>
 

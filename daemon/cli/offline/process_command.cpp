@@ -24,8 +24,8 @@
 
 #include "daemon/cli/common/commands.h"
 #include "daemon/cli/common/report.h"
+#include "daemon/cli/offline/chain_options.h"
 #include "daemon/cli/offline/series_zones.h"
-#include "daemon/cli/params/chain_options.h"
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/file_list.h"
 #include "pipeline/io/image_file.h"

@@ -11,7 +11,7 @@
 #include "daemon/cli/common/commands.h"
 #include "daemon/cli/common/input_file.h"
 #include "daemon/cli/common/report.h"
-#include "daemon/cli/params/registration_options.h"
+#include "daemon/cli/offline/registration_options.h"
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/image_file.h"
 #include "pipeline/io/section_file.h"

@@ -9,7 +9,7 @@
 
 #include "daemon/cli/common/commands.h"
 #include "daemon/cli/common/report.h"
-#include "daemon/cli/params/chain_options.h"
+#include "daemon/cli/offline/chain_options.h"
 #include "pipeline/io/image_file.h"
 #include "pipeline/io/section_file.h"
 

@@ -1,7 +1,8 @@
 #pragma once
 
 // `microvol export --session N`: a session's live volume exported by microvold. The options are
-// parsed by the export command (the mesh's by daemon/api/mesh_fields.h) into the request.
+// parsed by the export command (the mesh's by daemon/volume_parameters/mesh_fields.h) into the
+// request.
 
 #include <string>
 

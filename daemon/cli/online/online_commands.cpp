@@ -1,5 +1,6 @@
 // The online subcommands: talk to microvold over its socket (--socket, before the subcommand).
 
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -8,51 +9,13 @@
 #include <nlohmann/json.hpp>
 
 #include "daemon/cli/common/commands.h"
-#include "daemon/cli/common/input_file.h"
 #include "daemon/cli/common/report.h"
 #include "daemon/cli/online/daemon_client.h"
-#include "daemon/cli/params/registration_options.h"
+#include "daemon/cli/online/session_options.h"
 
 namespace microvol::cli {
 
 namespace {
-
-nlohmann::json segmentationJson(const v1::ProcessingParameters& p) {
-    if (!p.has_segmentation()) {
-        return nullptr;
-    }
-    const auto& g = p.segmentation();
-    return {{"threshold", g.has_threshold() ? nlohmann::json(g.threshold()) : nullptr},
-            {"channel", g.channel()},
-            {"invert", g.invert()},
-            {"disk", g.disk_diameter()},
-            {"min_size", g.min_size()},
-            {"mark_value", g.mark_value()}};
-}
-
-// The segmentation options of `session create|set` (the paper's chain; docs/daemon.md).
-struct SegmentationOptions {
-    bool enabled = false;
-    std::optional<int> threshold;
-    std::string channel = "luma";
-    bool invert = false;
-    int disk = 3;
-    int minSize = 0;
-    int mark = 0;
-};
-
-void addSegmentationOptions(CLI::App& command, SegmentationOptions& o) {
-    command.add_flag("--segment", o.enabled, "segment nuclei and merge them into the slices");
-    command.add_option("--threshold", o.threshold,
-                       "segmentation gray level (default: Otsu on the first slice, recorded)");
-    command.add_option("--channel", o.channel,
-                       "luma (default)|red|green|blue|hematoxylin|dab: what RGB slices are "
-                       "thresholded on");
-    command.add_flag("--invert", o.invert, "nuclei brighter than the threshold");
-    command.add_option("--disk", o.disk, "open/close disk diameter, px (default 3; 1 = none)");
-    command.add_option("--min-size", o.minSize, "remove smaller components, px (default 0)");
-    command.add_option("--mark", o.mark, "gray value merged into nuclei (default 0)");
-}
 
 nlohmann::json sessionJson(const v1::Session& s) {
     return {{"id", s.id()},
@@ -71,33 +34,55 @@ nlohmann::json sessionJson(const v1::Session& s) {
             {"volume_level", s.volume_level()},
             {"volume_bytes", s.volume_bytes()},
             {"processing_paused", s.processing_paused()},
-            {"camera_settings",
-             {{"format", s.camera_settings().format()},
-              {"width", s.camera_settings().width()},
-              {"height", s.camera_settings().height()},
-              {"frame_rate", s.camera_settings().frame_rate()},
-              {"exposure_us", s.camera_settings().exposure_us()},
-              {"gain_db", s.camera_settings().gain_db()}}},
+            {"camera_settings", cameraSettingsJson(s.camera_settings())},
             {"camera",
              {{"frames_delivered", s.camera().frames_delivered()},
               {"sequence_gaps", s.camera().sequence_gaps()},
               {"errors", s.camera().errors()},
               {"packets_resent", s.camera().packets_resent()},
               {"packets_missing", s.camera().packets_missing()}}},
-            {"processing",
-             {{"median", s.processing().median()},
-              {"contrast", s.processing().contrast()},
-              {"registration", s.processing().registration()},
-              {"min_scale", s.processing().min_scale()},
-              {"max_scale", s.processing().max_scale()},
-              {"max_anisotropy", s.processing().max_anisotropy()},
-              {"max_skew", s.processing().max_skew()},
-              {"mirror", s.processing().mirror()},
-              {"accept_score", s.processing().accept_score()},
-              {"segmentation", segmentationJson(s.processing())},
-              {"zones", s.processing().has_zones()
-                            ? nlohmann::json{{"table_json", s.processing().zones().table_json()}}
-                            : nlohmann::json(nullptr)}}}};
+            {"processing", processingJson(s.processing())}};
+}
+
+// `set` and `camera` change what they are given: the daemon's calls take the whole set, so the
+// options go over what the session has now.
+constexpr const char* kChangesOnlyWhatIsGiven =
+    "The values shown are a new session's defaults; this changes only the options given, the "
+    "others stay as the session has them (session show lists them).";
+
+// `set` and `camera`: reads the session, lets `write` put the options given over its current
+// parameters in `Request`, and sends it with `call` (refused when nothing was given).
+template <typename Request>
+int changeSession(std::string_view command, v1::Microvol::Stub& stub, std::int64_t id,
+                  grpc::Status (v1::Microvol::Stub::*call)(grpc::ClientContext*, const Request&,
+                                                           v1::Session*),
+                  const std::function<Result<bool>(const v1::Session&, Request&)>& write) {
+    v1::GetSessionRequest get;
+    get.set_id(id);
+    v1::Session session;
+    auto context = contextWithDeadline();
+    if (auto status = stub.GetSession(context.get(), get, &session); !status.ok()) {
+        return reportStatus(command, status);
+    }
+    Request change;
+    change.set_session_id(id);
+    auto given = write(session, change);
+    if (!given) {
+        return reportError(command, given.error());
+    }
+    if (!*given) {
+        return reportError(command,
+                           Error{ErrorCode::InvalidArgument,
+                                 fmt::format("session {}: nothing to change: give the parameters "
+                                             "to change (session show lists them)",
+                                             id)});
+    }
+    context = contextWithDeadline();
+    if (auto status = (stub.*call)(context.get(), change, &session); !status.ok()) {
+        return reportStatus(command, status);
+    }
+    fmt::print("{}\n", sessionJson(session).dump());
+    return kExitOk;
 }
 
 }  // namespace
@@ -139,93 +124,22 @@ Command addSessionCommand(CLI::App& app) {
     create->add_option("--pixel-size", *pixelSize, "µm in the specimen plane")->required();
     create->add_option("--thickness", *thickness, "default section thickness, µm")->required();
     create->add_option("--camera", *camera, "camera URI");
-    auto median = std::make_shared<std::optional<int>>();
-    auto contrast = std::make_shared<std::string>();
-    auto registration = std::make_shared<std::string>();
-    auto rules = std::make_shared<RegistrationRules>();
-    auto segmentation = std::make_shared<SegmentationOptions>();
-    auto zones = std::make_shared<bool>(false);
-    auto zoneTable = std::make_shared<std::string>();
-    const auto addProcessingOptions = [&](CLI::App* command) {
-        command->add_option("--median", *median, "median window side (0 = off; default 3)");
-        command->add_option("--contrast", *contrast, "none (default)|stretch|equalize|clahe");
-        command->add_option("--registration", *registration,
-                            "affine (default)|elastic|similarity|rigid|translation|none");
-        addRegistrationRules(*command, *rules);
-        addSegmentationOptions(*command, *segmentation);
-        command->add_flag("--zones", *zones,
-                          "map tissue zones live: stored outlines, carried to the next slices");
-        command->add_option("--zone-table", *zoneTable,
-                            "the session's zone table (JSON file; default: each outline's own, "
-                            "else the paper's Table 1)");
-    };
-    addProcessingOptions(create);
+    auto processing = std::make_shared<ProcessingOptions>();
+    addProcessingOptions(*create, *processing);
     // What the session asks of its camera (the daemon checks each value).
-    auto cameraSettings = std::make_shared<v1::CameraSettings>();
-    const auto addCameraOptions = [&](CLI::App* command) {
-        auto& c = *cameraSettings;
-        command->add_option_function<std::string>(
-            "--format", [&c](const std::string& v) { c.set_format(v); },
-            "pixel format: Mono8, Mono16 or RGB8 (default: the camera's own)");
-        command->add_option_function<int>(
-            "--width", [&c](int v) { c.set_width(v); }, "frame width, px (default: full)");
-        command->add_option_function<int>(
-            "--height", [&c](int v) { c.set_height(v); }, "frame height, px (default: full)");
-        command->add_option_function<double>(
-            "--frame-rate", [&c](double v) { c.set_frame_rate(v); },
-            "frames/s (default: as fast as it goes)");
-        command->add_option_function<double>(
-            "--exposure", [&c](double v) { c.set_exposure_us(v); },
-            "exposure, µs (default: automatic or the camera's own)");
-        command->add_option_function<double>(
-            "--gain", [&c](double v) { c.set_gain_db(v); }, "gain, dB (default 0)");
-    };
-    addCameraOptions(create);
+    auto cameraSettings = std::make_shared<CameraOptions>();
+    addCameraOptions(*create, *cameraSettings);
     CLI::App* cameraCommand = sub->add_subcommand(
         "camera", "Change what a session asks of its camera (from its next capture on)");
     cameraCommand->add_option("ID", *id)->required();
-    addCameraOptions(cameraCommand);
+    addCameraOptions(*cameraCommand, *cameraSettings);
+    cameraCommand->footer(kChangesOnlyWhatIsGiven);
     CLI::App* set = sub->add_subcommand(
-        "set", "Change a session's processing parameters (rebuilds its volume)");
+        "set",
+        "Change the processing parameters given, the others as they are (rebuilds the volume)");
     set->add_option("ID", *id)->required();
-    addProcessingOptions(set);
-    const auto processingGiven = [=]() -> Result<v1::ProcessingParameters> {
-        v1::ProcessingParameters p;
-        if (*median) {
-            p.set_median(**median);
-        }
-        p.set_contrast(*contrast);
-        p.set_registration(*registration);
-        p.set_min_scale(rules->bounds.minScale);
-        p.set_max_scale(rules->bounds.maxScale);
-        p.set_max_anisotropy(rules->bounds.maxAnisotropy);
-        p.set_max_skew(rules->bounds.maxSkew);
-        p.set_mirror(!rules->noMirror);
-        p.set_accept_score(rules->acceptScore);
-        if (*zones || !zoneTable->empty()) {
-            std::string table;
-            if (!zoneTable->empty()) {
-                auto text = readInputFile(*zoneTable);
-                if (!text) {
-                    return tl::unexpected(text.error());
-                }
-                table = *text;
-            }
-            p.mutable_zones()->set_table_json(table);
-        }
-        if (segmentation->enabled) {
-            auto* g = p.mutable_segmentation();
-            if (segmentation->threshold) {
-                g->set_threshold(*segmentation->threshold);
-            }
-            g->set_channel(segmentation->channel);
-            g->set_invert(segmentation->invert);
-            g->set_disk_diameter(segmentation->disk);
-            g->set_min_size(segmentation->minSize);
-            g->set_mark_value(segmentation->mark);
-        }
-        return p;
-    };
+    addProcessingOptions(*set, *processing);
+    set->footer(kChangesOnlyWhatIsGiven);
     CLI::App* list = sub->add_subcommand("list", "List sessions");
     CLI::App* show = sub->add_subcommand("show", "Show one session");
     show->add_option("ID", *id)->required();
@@ -240,12 +154,16 @@ Command addSessionCommand(CLI::App& app) {
                 request->set_pixel_size_um(*pixelSize);
                 request->set_default_thickness_um(*thickness);
                 request->set_camera_uri(*camera);
-                auto processing = processingGiven();
-                if (!processing) {
-                    return reportError("session create", processing.error());
+                auto given =
+                    writeGivenProcessing(*processing, *create, *request->mutable_processing());
+                if (!given) {
+                    return reportError("session create", given.error());
                 }
-                *request->mutable_processing() = *processing;
-                *request->mutable_camera_settings() = *cameraSettings;
+                auto cameraGiven =
+                    writeGivenCamera(*cameraSettings, *create, *request->mutable_camera_settings());
+                if (!cameraGiven) {
+                    return reportError("session create", cameraGiven.error());
+                }
                 v1::Session session;
                 const auto status = stub->CreateSession(context.get(), *request, &session);
                 if (!status.ok()) {
@@ -253,29 +171,21 @@ Command addSessionCommand(CLI::App& app) {
                 }
                 fmt::print("{}\n", sessionJson(session).dump());
             } else if (cameraCommand->parsed()) {
-                v1::SetCameraSettingsRequest change;
-                change.set_session_id(*id);
-                *change.mutable_settings() = *cameraSettings;
-                v1::Session session;
-                const auto status = stub->SetCameraSettings(context.get(), change, &session);
-                if (!status.ok()) {
-                    return reportStatus("session camera", status);
-                }
-                fmt::print("{}\n", sessionJson(session).dump());
+                return changeSession<v1::SetCameraSettingsRequest>(
+                    "session camera", *stub, *id, &v1::Microvol::Stub::SetCameraSettings,
+                    [&](const v1::Session& current, v1::SetCameraSettingsRequest& change) {
+                        *change.mutable_settings() = current.camera_settings();
+                        return writeGivenCamera(*cameraSettings, *cameraCommand,
+                                                *change.mutable_settings());
+                    });
             } else if (set->parsed()) {
-                v1::SetProcessingRequest change;
-                change.set_session_id(*id);
-                auto processing = processingGiven();
-                if (!processing) {
-                    return reportError("session set", processing.error());
-                }
-                *change.mutable_processing() = *processing;
-                v1::Session session;
-                const auto status = stub->SetProcessing(context.get(), change, &session);
-                if (!status.ok()) {
-                    return reportStatus("session set", status);
-                }
-                fmt::print("{}\n", sessionJson(session).dump());
+                return changeSession<v1::SetProcessingRequest>(
+                    "session set", *stub, *id, &v1::Microvol::Stub::SetProcessing,
+                    [&](const v1::Session& current, v1::SetProcessingRequest& change) {
+                        *change.mutable_processing() = current.processing();
+                        return writeGivenProcessing(*processing, *set,
+                                                    *change.mutable_processing());
+                    });
             } else if (list->parsed()) {
                 v1::ListSessionsResponse response;
                 const auto status = stub->ListSessions(context.get(), {}, &response);

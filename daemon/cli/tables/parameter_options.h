@@ -1,9 +1,9 @@
 #pragma once
 
-// A parameter table's options on a command (daemon/api/parameter_table.h): numbers and flags
-// bound in place in the record, switches and choices kept as typed and read into the record
-// through the table (readParameterTexts), so a wrong word gets the pipeline's message, not
-// CLI11's. `given` says which of a table's options an invocation named.
+// A parameter table's options on a command (daemon/parameters/parameter_field.h): numbers, text
+// and flags (--name / --no-name) bound in place in the record, switches and choices kept as typed
+// and read into the record through the table (readParameterTexts), so a wrong word gets the
+// pipeline's message, not CLI11's. `given` says which of a table's options an invocation named.
 
 #include <map>
 #include <string>
@@ -13,7 +13,7 @@
 
 #include <CLI/CLI.hpp>
 
-#include "daemon/api/parameter_table.h"
+#include "daemon/parameters/parameter_field.h"
 
 namespace microvol::cli {
 
@@ -33,7 +33,8 @@ void addParameterOptions(CLI::App& command,
                 using V = std::remove_cvref_t<decltype(value)>;
                 if constexpr (std::is_same_v<V, typename Field::Switch>) {
                     if (value.flag) {
-                        command.add_flag(name, value.ref(params), help);
+                        command.add_flag(name + ",!--no-" + std::string(field.option),
+                                         value.ref(params), help);
                         return;
                     }
                 }

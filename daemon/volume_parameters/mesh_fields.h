@@ -1,12 +1,11 @@
 #pragma once
 
-// Every mesh export parameter once (parameter_table.h): the export command's mesh options, the
-// API's MeshParameters, and pipeline::MeshParams.
+// Every mesh export parameter once (daemon/parameters/parameter_field.h): the export command's mesh
+// options, the API's MeshParameters, and pipeline::MeshParams.
 
 #include <vector>
 
-#include "daemon/api/parameter_table.h"
-#include "microvol/v1/microvol.pb.h"
+#include "daemon/parameters/parameter_field.h"
 #include "pipeline/export/mesh.h"
 
 namespace microvol::api {

@@ -1,4 +1,4 @@
-#include "daemon/cli/params/registration_options.h"
+#include "daemon/cli/offline/registration_options.h"
 
 namespace microvol::cli {
 

@@ -1,4 +1,4 @@
-#include "daemon/api/mesh_fields.h"
+#include "daemon/volume_parameters/mesh_fields.h"
 
 namespace microvol::api {
 

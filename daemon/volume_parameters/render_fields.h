@@ -1,14 +1,13 @@
 #pragma once
 
-// Every render parameter once (parameter_table.h): the render command's options, the API's
-// RenderParameters, and pipeline::RenderParams. What the message carries besides
+// Every render parameter once (daemon/parameters/parameter_field.h): the render command's options,
+// the API's RenderParameters, and pipeline::RenderParams. What the message carries besides
 // (classifier_json: the whole classifier) and how a render runs (RenderSchedule: threads) are
 // not parameters of the picture and are not here.
 
 #include <vector>
 
-#include "daemon/api/parameter_table.h"
-#include "microvol/v1/microvol.pb.h"
+#include "daemon/parameters/parameter_field.h"
 #include "pipeline/render/renderer.h"
 
 namespace microvol::api {

@@ -1,7 +1,9 @@
 #pragma once
 
-// The registration rules shared by `register`, `build` and `session create|set` (one definition,
-// one set of defaults, the same option names everywhere).
+// The registration rules of `register` and `build` (one definition, one set of defaults). A
+// session's rules are fields of its processing table (daemon/parameters/processing_parameters.h)
+// under the same option names, with the same defaults (pipeline::PlausibilityBounds,
+// RegistrationParams).
 
 #include <CLI/CLI.hpp>
 

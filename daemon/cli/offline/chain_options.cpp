@@ -1,4 +1,4 @@
-#include "daemon/cli/params/chain_options.h"
+#include "daemon/cli/offline/chain_options.h"
 
 namespace microvol::cli {
 

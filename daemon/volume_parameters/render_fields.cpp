@@ -1,4 +1,4 @@
-#include "daemon/api/render_fields.h"
+#include "daemon/volume_parameters/render_fields.h"
 
 namespace microvol::api {
 

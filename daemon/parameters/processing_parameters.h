@@ -1,0 +1,70 @@
+#pragma once
+
+// How a session's slices are processed into its live volume: the record the store keeps, the
+// daemon runs and the online CLI edits, and its fields described once (parameter_field.h), each
+// with its option, its name in the API's ProcessingParameters and its key in the catalog's JSON.
+// Two tables: the scalars of ProcessingParameters, and those of its segmentation group; the
+// optional threshold and the zones group (one text) are converted beside them.
+
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "daemon/parameters/parameter_field.h"
+#include "pipeline/core/error.h"
+#include "pipeline/register/register.h"
+
+namespace microvol::daemon {
+
+// The paper's nuclei segmentation in the live chain (segment.h, merge.h).
+struct SegmentationParameters {
+    // Gray level (the image's scale); unset: Otsu's suggestion on the first slice of the series,
+    // then recorded here so that every slice of the series uses the same one.
+    std::optional<int> threshold;
+    std::string channel = "luma";  // luma | red | green | blue | hematoxylin | dab
+    bool invert = false;           // true: nuclei brighter than the threshold
+    int diskDiameter = 3;          // open/close disk, px (0/1 = none)
+    int minSize = 0;               // smaller components removed, px
+    int markValue = 0;             // gray slices: value merged into nuclei pixels
+
+    bool operator==(const SegmentationParameters&) const = default;
+};
+
+struct ZoneParameters {
+    std::string tableJson;  // the session's zone table (zones.h JSON); empty: each outline's own
+                            // table, else the paper's Table 1
+
+    bool operator==(const ZoneParameters&) const = default;
+};
+
+struct ProcessingParameters {
+    int medianSize = 3;             // 0/1 = off, else odd
+    std::string contrast = "none";  // none | stretch | equalize | clahe
+    // none | translation | rigid | similarity | affine | elastic (affine + displacement field)
+    std::string registration = "affine";
+    // The registration's rules for each pair (register.h): plausibility bounds, whether a
+    // section may have been turned over, the score below which a pair needs review.
+    pipeline::PlausibilityBounds bounds;
+    bool considerMirror = true;
+    double acceptScore = pipeline::RegistrationParams{}.acceptScore;
+    std::optional<SegmentationParameters> segmentation;  // unset: no segmentation
+    // Tissue zones in the live chain: each slice's own stored outlines, else the previous slice's
+    // carried over through their registration; unset: no zones.
+    std::optional<ZoneParameters> zones;
+
+    bool operator==(const ProcessingParameters&) const = default;
+};
+
+// Errors name the parameter: "session parameters: median must be 0, 1 or odd (3..255), got 4".
+Status validate(const ProcessingParameters& parameters);
+
+using ProcessingField = api::ParameterField<ProcessingParameters, api::CatalogKey>;
+using SegmentationField = api::ParameterField<SegmentationParameters, api::CatalogKey>;
+
+// median, contrast, registration, the plausibility bounds, mirror, accept_score.
+const std::vector<ProcessingField>& processingFields();
+// channel, invert, disk_diameter ("disk" in the catalog), min_size, mark_value.
+const std::vector<SegmentationField>& segmentationFields();
+
+}  // namespace microvol::daemon
