@@ -316,17 +316,10 @@ void SessionProcessor::sliceDone(bool added) {
 }
 
 Status SessionProcessor::fixThreshold(const cv::Mat& raw, int index) {
-    // The enhanced slice (the chain without segmentation) is what the threshold applies to.
-    pipeline::SliceChainParams enhance = chain_;
-    enhance.segment.reset();
-    auto enhanced = pipeline::prepareSlice(raw, enhance, index);
-    if (!enhanced) {
-        return tl::unexpected(enhanced.error());
-    }
     ProcessingParameters processing = session_.processing;
     auto& segmentation = *processing.segmentation;
     auto channel = pipeline::parseGrayChannel(segmentation.channel);
-    auto otsu = channel ? pipeline::suggestThreshold(enhanced->enhanced, *channel)
+    auto otsu = channel ? pipeline::suggestSliceThreshold(raw, chain_, *channel, index)
                         : Result<int>(tl::unexpected(channel.error()));
     if (!otsu) {
         return tl::unexpected(otsu.error());

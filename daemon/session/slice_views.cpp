@@ -126,10 +126,7 @@ Result<SegmentationPreview> SliceViews::previewSegmentation(
     }
     pipeline::SegmentParams segment = *parameters;
     if (!request.parameters.threshold) {
-        // Otsu's suggestion on the slice as the threshold sees it (after the median).
-        auto enhanced = pipeline::processSlice(raw, chain, index);
-        auto threshold = enhanced ? pipeline::suggestThreshold(enhanced->image, segment.channel)
-                                  : tl::unexpected(enhanced.error());
+        auto threshold = pipeline::suggestSliceThreshold(raw, chain, segment.channel, index);
         if (!threshold) {
             return tl::unexpected(threshold.error());
         }

@@ -33,6 +33,21 @@ Result<PreparedSlice> prepareSlice(const cv::Mat& raw, const SliceChainParams& p
     return prepared;
 }
 
+Result<int> suggestSliceThreshold(const cv::Mat& raw, const SliceChainParams& params,
+                                  GrayChannel channel, int sliceIndex) {
+    SliceChainParams enhance = params;
+    enhance.segment.reset();
+    auto prepared = prepareSlice(raw, enhance, sliceIndex);
+    if (!prepared) {
+        return tl::unexpected(prepared.error());
+    }
+    auto threshold = suggestThreshold(prepared->enhanced, channel);
+    if (!threshold) {
+        return tl::unexpected(inSlice(threshold.error(), sliceIndex));
+    }
+    return threshold;
+}
+
 Result<ProcessedSlice> finishSlice(const PreparedSlice& prepared, const SliceChainParams& params,
                                    int sliceIndex, const ZoneInput* zones) {
     ProcessedSlice result;

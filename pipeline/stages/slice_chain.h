@@ -52,4 +52,10 @@ Result<PreparedSlice> prepareSlice(const cv::Mat& raw, const SliceChainParams& p
 Result<ProcessedSlice> finishSlice(const PreparedSlice& prepared, const SliceChainParams& params,
                                    int sliceIndex, const ZoneInput* zones = nullptr);
 
+// Otsu's threshold (suggestThreshold) on `channel` of `raw` as the chain's segmentation sees it:
+// after its median and contrast, whatever `params.segment` says. The one suggestion of the
+// offline commands, the live chain and the daemon's segmentation preview.
+Result<int> suggestSliceThreshold(const cv::Mat& raw, const SliceChainParams& params,
+                                  GrayChannel channel, int sliceIndex);
+
 }  // namespace microvol::pipeline

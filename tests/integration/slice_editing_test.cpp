@@ -292,6 +292,22 @@ TEST_F(SliceEditingTest, ImportPreviewZonesRegistrationBlink) {
     v1::SegmentationPreview shown;
     ASSERT_TRUE(daemon_.stub().PreviewSegmentation(context().get(), preview, &shown).ok());
     EXPECT_TRUE(shown.threshold_suggested());
+    const int suggested = shown.threshold();
+    {
+        // Otsu's suggestion is made on the slice as the threshold sees it (after median and
+        // contrast), whatever the session segments with: not on its nuclei-merged image.
+        v1::SetProcessingRequest segmenting;
+        segmenting.set_session_id(session);
+        segmenting.mutable_processing()->mutable_segmentation()->set_threshold(200);
+        segmenting.mutable_processing()->mutable_segmentation()->set_mark_value(255);
+        v1::Session changed;
+        ASSERT_TRUE(daemon_.stub().SetProcessing(context().get(), segmenting, &changed).ok());
+        ASSERT_TRUE(daemon_.stub().PreviewSegmentation(context().get(), preview, &shown).ok());
+        EXPECT_TRUE(shown.threshold_suggested());
+        EXPECT_EQ(shown.threshold(), suggested);
+        segmenting.clear_processing();
+        ASSERT_TRUE(daemon_.stub().SetProcessing(context().get(), segmenting, &changed).ok());
+    }
     preview.mutable_parameters()->set_threshold(60);
     preview.mutable_parameters()->set_min_size(20);
     ASSERT_TRUE(daemon_.stub().PreviewSegmentation(context().get(), preview, &shown).ok());

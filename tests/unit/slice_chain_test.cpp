@@ -54,5 +54,31 @@ TEST(SliceChain, ErrorsNameTheSlice) {
     EXPECT_EQ(processSlice(mono8({{1}}), p, 9).error().message().rfind("slice 9: median:", 0), 0u);
 }
 
+// Otsu's suggestion is made on the slice as the threshold sees it — after the chain's contrast —
+// and a segmentation already in the parameters (a session's own threshold) does not change it.
+TEST(SliceChain, SuggestsTheThresholdOnTheEnhancedSlice) {
+    auto p = simpleParams();
+    p.contrast.method = ContrastMethod::Stretch;
+    p.contrast.lowPercentile = 0;
+    p.contrast.highPercentile = 100;
+    const cv::Mat raw = mono8({{10, 20}, {10, 20}});
+    const cv::Mat stretched = mono8({{0, 255}, {0, 255}});  // what the stretch makes of it
+    auto expected = suggestThreshold(stretched);
+    ASSERT_TRUE(expected);
+    ASSERT_NE(*expected, *suggestThreshold(raw));  // the contrast matters here
+    auto suggested = suggestSliceThreshold(raw, p, GrayChannel::Luma, 3);
+    ASSERT_TRUE(suggested) << suggested.error().message();
+    EXPECT_EQ(*suggested, *expected);
+    p.segment->threshold = 250;
+    p.merge.markValue = 255;
+    EXPECT_EQ(*suggestSliceThreshold(raw, p, GrayChannel::Luma, 3), *expected);
+    p.median.size = 2;
+    EXPECT_EQ(suggestSliceThreshold(raw, p, GrayChannel::Luma, 3)
+                  .error()
+                  .message()
+                  .rfind("slice 3: median:", 0),
+              0u);
+}
+
 }  // namespace
 }  // namespace microvol::pipeline

@@ -40,15 +40,7 @@ Result<ResolvedChain> resolveChain(const ChainOptions& o, const cv::Mat& thresho
     if (o.threshold) {
         segment.threshold = *o.threshold;
     } else {
-        auto filtered = pipeline::median(thresholdSlice, chain.params.median);
-        if (!filtered) {
-            return tl::unexpected(filtered.error());
-        }
-        auto enhanced = pipeline::contrast(*filtered, chain.params.contrast);
-        if (!enhanced) {
-            return tl::unexpected(enhanced.error());
-        }
-        auto suggested = pipeline::suggestThreshold(*enhanced, *channel);
+        auto suggested = pipeline::suggestSliceThreshold(thresholdSlice, chain.params, *channel, 0);
         if (!suggested) {
             return tl::unexpected(suggested.error());
         }
