@@ -30,12 +30,12 @@ mapfile -t slices < <(for f in "$series_dir"/*.png; do
 echo "demo: processing ${#slices[@]} sections of the sample series"
 # Densely stained tissue is dark after the contrast stretch: threshold 60 marks it.
 "$microvol" process "${slices[@]}" -o "$out_dir/series" --median 3 --contrast stretch \
-  --threshold 60 --disk-diameter 3 --min-size 20 --previews
+  --threshold 60 --disk 3 --min-size 20 --previews
 
 # 2. A real IHC section with hematoxylin nuclei: segmentation with mask and preview.
 echo "demo: segmenting nuclei in tests/data/ihc-colon/ihc.png"
 "$microvol" segment tests/data/ihc-colon/ihc.png -o "$out_dir/ihc/merged.png" --median 3 \
-  --channel hematoxylin --threshold 170 --disk-diameter 3 --min-size 20 --mask-out "$out_dir/ihc/mask.png" \
+  --channel hematoxylin --threshold 170 --disk 3 --min-size 20 --mask-out "$out_dir/ihc/mask.png" \
   --preview-out "$out_dir/ihc/preview.png" --slice-index 1
 
 # 3. Tissue zones from QuPath-style outlines (GeoJSON), compressed into gray ranges.

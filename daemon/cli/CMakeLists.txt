@@ -3,8 +3,8 @@
 #   common   what every command uses: the command table, error reports, input files, progress
 #   online   commands that only talk to microvold: the gRPC client and the generated API, no
 #            image pipeline (files received are written as they come)
-#   offline  commands that never talk to microvold: the pipeline, here, on files (with the
-#            registration rules and 2D chain options its commands share)
+#   offline  commands that never talk to microvold: the pipeline, here, on files (their 2D
+#            chain and registration rules from the session's processing tables)
 #   tables   a parameter table's options on a command (daemon/parameters/parameter_field.h:
 #            processing, render, mesh)
 # The program itself: main and the commands that do either (render, export, snap, import,
@@ -44,7 +44,6 @@ add_library(microvol_cli_offline STATIC
     offline/export_file.cpp
     offline/process_command.cpp
     offline/register_command.cpp
-    offline/registration_options.cpp
     offline/render_file.cpp
     offline/segment_command.cpp
     offline/series_zones.cpp
@@ -54,8 +53,8 @@ add_library(microvol_cli_offline STATIC
     offline/zones_command.cpp
 )
 target_link_libraries(microvol_cli_offline
-    PUBLIC microvol_cli_common microvol_io microvol_register microvol_render microvol_stages
-           microvol_volume
+    PUBLIC microvol_cli_common microvol_cli_tables microvol_io microvol_parameters microvol_register
+           microvol_render microvol_stages microvol_volume
            nlohmann_json::nlohmann_json
     PRIVATE microvol_export TBB::tbb
 )

@@ -6,9 +6,21 @@
 
 namespace microvol::daemon {
 
-const std::vector<ProcessingField>& processingFields() {
-    using P = ProcessingParameters;
-    using Switch = ProcessingField::Switch;
+namespace {
+
+using P = ProcessingParameters;
+
+ProcessingField registrationModelField() {
+    return {"registration",
+            "registration",
+            "affine|elastic|similarity|rigid|translation|none",
+            +[](P& p) -> std::string& { return p.registration; },
+            {"registration"}};
+}
+
+}  // namespace
+
+const std::vector<ProcessingField>& chainFields() {
     static const std::vector<ProcessingField> fields{
         {"median",
          "median",
@@ -20,11 +32,13 @@ const std::vector<ProcessingField>& processingFields() {
          "none|stretch|equalize|clahe",
          +[](P& p) -> std::string& { return p.contrast; },
          {"contrast"}},
-        {"registration",
-         "registration",
-         "affine|elastic|similarity|rigid|translation|none",
-         +[](P& p) -> std::string& { return p.registration; },
-         {"registration"}},
+    };
+    return fields;
+}
+
+const std::vector<ProcessingField>& registrationRuleFields() {
+    using Switch = ProcessingField::Switch;
+    static const std::vector<ProcessingField> fields{
         {"min-scale",
          "min_scale",
          "registration: plausible minimum of each scale",
@@ -56,6 +70,16 @@ const std::vector<ProcessingField>& processingFields() {
          +[](P& p) -> double& { return p.acceptScore; },
          {"accept_score"}},
     };
+    return fields;
+}
+
+const std::vector<ProcessingField>& processingFields() {
+    static const std::vector<ProcessingField> fields = [] {
+        std::vector<ProcessingField> all = chainFields();
+        all.push_back(registrationModelField());
+        all.insert(all.end(), registrationRuleFields().begin(), registrationRuleFields().end());
+        return all;
+    }();
     return fields;
 }
 

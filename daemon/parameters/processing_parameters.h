@@ -62,8 +62,13 @@ Status validate(const ProcessingParameters& parameters);
 using ProcessingField = api::ParameterField<ProcessingParameters, api::CatalogKey>;
 using SegmentationField = api::ParameterField<SegmentationParameters, api::CatalogKey>;
 
-// median, contrast, registration, the plausibility bounds, mirror, accept_score.
+// Every scalar of the record: chainFields(), the registration model, registrationRuleFields().
 const std::vector<ProcessingField>& processingFields();
+// Parts of it, for the offline commands that take only those options: median, contrast (the
+// 2D chain's; `segment`, `process`, `build`); the plausibility bounds, mirror and accept_score
+// (`register`, `build`, whose model options are their own: --model, --register).
+const std::vector<ProcessingField>& chainFields();
+const std::vector<ProcessingField>& registrationRuleFields();
 // channel, invert, disk_diameter ("disk" in the catalog), min_size, mark_value.
 const std::vector<SegmentationField>& segmentationFields();
 

@@ -6,6 +6,7 @@
 #include <fmt/format.h>
 
 #include "daemon/parameters/processing_json.h"
+#include "daemon/parameters/processing_pipeline.h"
 #include "daemon/session/zone_labels.h"
 #include "microvol/version.h"
 #include "pipeline/core/limits.h"
@@ -16,53 +17,27 @@
 
 namespace microvol::daemon {
 
-pipeline::SliceChainParams liveChainParams(const ProcessingParameters& parameters) {
-    pipeline::SliceChainParams params;
-    params.median.size = parameters.medianSize;
-    // Validated when the session's processing was set (slice_store.cpp), with the same names.
-    params.contrast.method =
-        pipeline::parseContrastMethod(parameters.contrast).value_or(pipeline::ContrastMethod::None);
-    params.segment.reset();
-    if (const auto& g = parameters.segmentation; g && g->threshold) {
-        // Validated when the session's processing was set (slice_store.cpp): never an error.
-        if (auto segment = segmentParams(*g)) {
-            params.segment = *segment;
-        }
-        params.merge.markValue = g->markValue;
+namespace {
+
+// A stored record passed validate() with the pipeline's parsers, so this holds a value; should
+// a catalog hold a name this program no longer knows, the session is processed with the
+// defaults and the log says why.
+template <typename Params>
+Params resolvedOrDefaults(Result<Params> resolved, std::int64_t session) {
+    if (!resolved) {
+        log::get("processing")
+            ->error("session {}: {}; processing with the defaults", session,
+                    resolved.error().message());
+        return Params{};
     }
-    return params;
+    return *resolved;
 }
 
-Result<pipeline::SegmentParams> segmentParams(const SegmentationParameters& g) {
-    auto channel = pipeline::parseGrayChannel(g.channel);
-    if (!channel) {
-        return tl::unexpected(channel.error());
-    }
-    pipeline::SegmentParams segment;
-    segment.threshold = g.threshold.value_or(0);
-    segment.invert = g.invert;
-    segment.diskDiameter = g.diskDiameter;
-    segment.minSize = g.minSize;
-    segment.channel = *channel;
-    return segment;
-}
-
-pipeline::SeriesRegistrarParams liveRegistrationParams(const ProcessingParameters& parameters) {
-    pipeline::SeriesRegistrarParams params;
-    params.automatic = parameters.registration != "none";
-    if (params.automatic) {
-        // Validated when the session's processing was set (slice_store.cpp).
-        (void)pipeline::applyModelName(parameters.registration, params.registration);
-    }
-    params.registration.bounds = parameters.bounds;
-    params.registration.considerMirror = parameters.considerMirror;
-    params.registration.acceptScore = parameters.acceptScore;
-    return params;
-}
+}  // namespace
 
 void SessionProcessor::applyParameters() {
-    chain_ = liveChainParams(session_.processing);
-    registration_ = liveRegistrationParams(session_.processing);
+    chain_ = resolvedOrDefaults(chainParamsOf(session_.processing), session_.id);
+    registration_ = resolvedOrDefaults(registrarParamsOf(session_.processing), session_.id);
     if (!linksFor_ || !(session_.processing == *linksFor_)) {
         // Made with another chain or other registration rules: those stored for these
         // parameters instead (a restart, or parameters set back).
@@ -334,7 +309,7 @@ Status SessionProcessor::fixThreshold(const cv::Mat& raw, int index) {
     log::get("processing")
         ->info("session {}: segmentation threshold fixed at Otsu's {} (slice {})", session_.id,
                *otsu, index);
-    chain_ = liveChainParams(session_.processing);
+    chain_ = resolvedOrDefaults(chainParamsOf(session_.processing), session_.id);
     linksFor_ = session_.processing;  // the registrations made so far stay valid: none yet
     return {};
 }

@@ -75,18 +75,6 @@ struct ProcessingCounters {
     std::string paused;  // why processing waits (a full disk); empty while it runs
 };
 
-// The 2D chain a session's live volume uses (also what GetSlice's processed image and the
-// previews start from): its median and contrast; never segmentation (a previewed, separate
-// step). The default, no per-slice contrast stretch, keeps the slices comparable.
-pipeline::SliceChainParams liveChainParams(const ProcessingParameters& parameters);
-// A session's segmentation as the pipeline's stage takes it (threshold 0 when unset); an unknown
-// channel is InvalidArgument. The live chain's and the interactive preview's.
-Result<pipeline::SegmentParams> segmentParams(const SegmentationParameters& segmentation);
-// How the live volume registers and stacks: the session's model ("none": stacked as captured,
-// except slices an expert placed), bounds, mirror rule and acceptance score; the stack solve's
-// defaults.
-pipeline::SeriesRegistrarParams liveRegistrationParams(const ProcessingParameters& parameters);
-
 class SessionProcessor {
   public:
     // `store`, `events` and `memory` (the live volumes' budget; null: unbounded) must outlive

@@ -8,6 +8,7 @@
 #include <fmt/format.h>
 #include <opencv2/imgproc.hpp>
 
+#include "daemon/parameters/processing_pipeline.h"
 #include "daemon/session/session_processor.h"
 #include "daemon/session/stored_slices.h"
 #include "daemon/session/zone_labels.h"
@@ -119,8 +120,12 @@ Result<SegmentationPreview> SliceViews::previewSegmentation(
         return tl::unexpected(session.error());
     }
     const cv::Mat raw = pipeline::viewOf(slice->frame);
-    pipeline::SliceChainParams chain = liveChainParams(session->processing);
-    auto parameters = segmentParams(request.parameters);
+    auto sessionChain = chainParamsOf(session->processing);
+    if (!sessionChain) {
+        return tl::unexpected(sessionChain.error());
+    }
+    pipeline::SliceChainParams chain = *sessionChain;
+    auto parameters = segmentParamsOf(request.parameters);
     if (!parameters) {
         return tl::unexpected(parameters.error());
     }

@@ -1,5 +1,6 @@
 #include "daemon/session/stored_slices.h"
 
+#include "daemon/parameters/processing_pipeline.h"
 #include "daemon/session/session_processor.h"
 #include "pipeline/io/image.h"
 #include "pipeline/stages/slice_chain.h"
@@ -42,8 +43,11 @@ Result<cv::Mat> processedImage(const SliceStore& store, const SliceRecord& slice
     if (!frame || !session) {
         return tl::unexpected(!frame ? frame.error() : session.error());
     }
-    auto processed = pipeline::processSlice(
-        pipeline::viewOf(*frame), liveChainParams(session->processing), slice.metadata.index);
+    auto chain = chainParamsOf(session->processing);
+    if (!chain) {
+        return tl::unexpected(chain.error());
+    }
+    auto processed = pipeline::processSlice(pipeline::viewOf(*frame), *chain, slice.metadata.index);
     if (!processed) {
         return tl::unexpected(processed.error());
     }

@@ -66,6 +66,22 @@ TEST_F(CliTest, SegmentWritesMergedMaskAndPreview) {
     EXPECT_EQ(pipeline::readImage(path("p.png"))->type(), CV_8UC3);
 }
 
+// The chain's options are the session's (`session create|set`: --disk, --invert/--no-invert);
+// the name `segment` had before, --disk-diameter, still means the same.
+TEST_F(CliTest, SegmentTakesTheSessionsOptionNames) {
+    const auto objects = [&](const std::string& options) {
+        const auto r = runCli("segment " + testing::ihcImagePath().string() + " -o " +
+                              path("m.png") + " --channel hematoxylin --threshold 170 " + options);
+        EXPECT_EQ(r.exitCode, 0) << options << ": " << r.output;
+        return r.exitCode == 0 ? nlohmann::json::parse(r.output)["object_pixels"].get<int>() : -1;
+    };
+    const int disk5 = objects("--disk 5 --no-invert");
+    EXPECT_GT(disk5, 0);
+    EXPECT_EQ(objects("--disk-diameter 5"), disk5);
+    EXPECT_NE(objects("--disk 1"), disk5);  // the option reaches the chain
+    EXPECT_NE(objects("--disk 5 --invert"), disk5);
+}
+
 TEST_F(CliTest, SegmentSuggestsOtsuWithoutAThreshold) {
     const auto r = runCli("segment " + testing::ihcImagePath().string() + " -o " + path("m.tif"));
     ASSERT_EQ(r.exitCode, 0) << r.output;

@@ -33,7 +33,7 @@ struct BatchPlan {
     std::vector<double> thicknesses;
 
     int slices() const { return static_cast<int>(inputs.size()); }
-    bool registers() const { return options.registration != "none"; }
+    bool registers() const { return cli::registers(options); }
     std::filesystem::path processedPath(int index) const;
     std::filesystem::path nucleiPath(int index) const;
     std::filesystem::path pairsPath(int index) const;

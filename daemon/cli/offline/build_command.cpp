@@ -82,7 +82,7 @@ int runBuild(const BuildOptions& o) {
         progress.update("2D chain, slice", k + 1, slices);
     }
     nlohmann::json report;
-    if (o.registration != "none") {
+    if (registers(o)) {
         auto params = buildRegistration(o);
         if (!params) {
             return failed(params.error());
@@ -132,7 +132,7 @@ int runBuild(const BuildOptions& o) {
             stack[k].image = zoned->image;
             stack[k].zones = zones->channels[k];
             progress.update("zones, slice", k + 1, slices);
-            if (o.registration != "none") {
+            if (registers(o)) {
                 report["slices"][k]["zones_source"] = zones->sources[k];
             }
         }

@@ -4,6 +4,7 @@
 
 #include <fmt/core.h>
 
+#include "daemon/parameters/processing_pipeline.h"
 #include "pipeline/register/series_registrar.h"
 
 namespace microvol::cli {
@@ -70,13 +71,20 @@ Result<ResolvedChain> buildChain(const BuildOptions& options, const cv::Mat& fir
     return chain;
 }
 
+bool registers(const BuildOptions& options) {
+    return options.chain.processing.registration != "none";
+}
+
 Result<pipeline::RegistrationParams> buildRegistration(const BuildOptions& options) {
-    pipeline::RegistrationParams params;
-    if (auto ok = pipeline::applyModelName(options.registration, params); !ok) {
+    ChainOptions record = options.chain;
+    if (auto ok = record.readTexts(); !ok) {
         return tl::unexpected(ok.error());
     }
-    applyRegistrationRules(options.rules, params);
-    return params;
+    auto params = daemon::registrarParamsOf(record.processing);
+    if (!params) {
+        return tl::unexpected(params.error());
+    }
+    return params->registration;
 }
 
 bool writesOmeZarr(const std::string& output) {
@@ -96,9 +104,10 @@ void addBuildOptions(CLI::App& sub, BuildOptions& o) {
     sub.add_option("--pixel-size", o.pixelSize,
                    "Pixel size in the specimen plane, µm (whole-slide files are read at it)")
         ->required();
-    sub.add_option("--register", o.registration, "none|translation|rigid|similarity|affine|elastic")
+    sub.add_option("--register", o.chain.processing.registration,
+                   "none|translation|rigid|similarity|affine|elastic")
         ->capture_default_str();
-    addRegistrationRules(sub, o.rules);
+    addParameterOptions(sub, daemon::registrationRuleFields(), o.chain.processing, o.chain.texts);
     sub.add_option("--reference", o.reference, "Reference slice: first, middle or an index")
         ->capture_default_str();
     addChainOptions(sub, o.chain);

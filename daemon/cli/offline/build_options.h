@@ -11,7 +11,6 @@
 #include <opencv2/core.hpp>
 
 #include "daemon/cli/offline/chain_options.h"
-#include "daemon/cli/offline/registration_options.h"
 #include "daemon/cli/offline/series_zones.h"
 #include "pipeline/core/error.h"
 #include "pipeline/register/register.h"
@@ -23,9 +22,8 @@ struct BuildOptions {
     std::vector<std::string> inputs;
     std::string thickness;
     double pixelSize = 0;
-    std::string registration = "affine";
-    RegistrationRules rules;
     std::string reference = "middle";
+    // The 2D chain, and in its record the registration's model (--register) and rules.
     ChainOptions chain;
     bool segment = false;
     ZoneOptions zones;
@@ -48,6 +46,8 @@ Status checkPixelSize(double um);
 // The series' 2D chain: the options' parameters with the threshold given, or Otsu's suggestion
 // on `first` (the first slice as read); nuclei merged only with --segment.
 Result<ResolvedChain> buildChain(const BuildOptions& options, const cv::Mat& first);
+// Whether the slices are registered (--register other than none).
+bool registers(const BuildOptions& options);
 // The registration's model and rules (for a registration other than "none").
 Result<pipeline::RegistrationParams> buildRegistration(const BuildOptions& options);
 

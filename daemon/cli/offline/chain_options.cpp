@@ -1,53 +1,46 @@
 #include "daemon/cli/offline/chain_options.h"
 
+#include "daemon/parameters/processing_pipeline.h"
+
 namespace microvol::cli {
 
 void addChainOptions(CLI::App& command, ChainOptions& o) {
-    command.add_option("--median", o.median, "Median window side, 0 = off")->capture_default_str();
-    command.add_option("--contrast", o.contrast, "none|stretch|equalize|clahe")
-        ->capture_default_str();
+    addParameterOptions(command, daemon::chainFields(), o.processing, o.texts);
     command.add_option("--threshold", o.threshold,
                        "Objects are gray <= T (>= T with --invert); default: Otsu's suggestion");
-    command.add_flag("--invert", o.invert, "Segment bright objects instead of dark ones");
-    command
-        .add_option("--channel", o.channel,
-                    "What RGB slices are thresholded on: luma|red|green|blue|hematoxylin|dab")
-        ->capture_default_str();
-    command
-        .add_option("--disk-diameter", o.diskDiameter,
-                    "Disk for opening then closing, px; 0 = no morphology")
-        ->capture_default_str();
-    command.add_option("--min-size", o.minSize, "Remove components smaller than N px")
-        ->capture_default_str();
-    command.add_option("--mark", o.mark, "Value of segmented pixels on gray slices")
-        ->capture_default_str();
+    addParameterOptions(command, daemon::segmentationFields(), o.segmentation, o.segmentationTexts);
+    // The name these commands had before they took the session's (--disk).
+    command.add_option("--disk-diameter", o.segmentation.diskDiameter)->group("");
 }
 
-Result<ResolvedChain> resolveChain(const ChainOptions& o, const cv::Mat& thresholdSlice) {
-    auto method = pipeline::parseContrastMethod(o.contrast);
-    if (!method) {
-        return tl::unexpected(method.error());
+Result<ResolvedChain> resolveChain(const ChainOptions& options, const cv::Mat& thresholdSlice) {
+    ChainOptions o = options;
+    if (auto ok = o.readTexts(); !ok) {
+        return tl::unexpected(ok.error());
     }
-    auto channel = pipeline::parseGrayChannel(o.channel);
-    if (!channel) {
-        return tl::unexpected(channel.error());
-    }
+    daemon::ProcessingParameters parameters = o.processing;
+    parameters.segmentation = o.segmentation;
+    parameters.segmentation->threshold = o.threshold;
     ResolvedChain chain;
-    chain.params.median.size = o.median;
-    chain.params.contrast.method = *method;
-    chain.params.merge.markValue = o.mark;
-    pipeline::SegmentParams segment{0, o.invert, o.diskDiameter, o.minSize, *channel};
-    if (o.threshold) {
-        segment.threshold = *o.threshold;
-    } else {
-        auto suggested = pipeline::suggestSliceThreshold(thresholdSlice, chain.params, *channel, 0);
+    if (!o.threshold) {
+        auto enhance = daemon::chainParamsOf(parameters);  // without a threshold: no segmentation
+        auto segment = daemon::segmentParamsOf(o.segmentation);
+        if (!enhance || !segment) {
+            return tl::unexpected(!enhance ? enhance.error() : segment.error());
+        }
+        auto suggested =
+            pipeline::suggestSliceThreshold(thresholdSlice, *enhance, segment->channel, 0);
         if (!suggested) {
             return tl::unexpected(suggested.error());
         }
-        segment.threshold = *suggested;
+        parameters.segmentation->threshold = *suggested;
         chain.thresholdSuggested = true;
     }
-    chain.params.segment = segment;
+    auto params = daemon::chainParamsOf(parameters);
+    if (!params) {
+        return tl::unexpected(params.error());
+    }
+    chain.params = *params;
     return chain;
 }
 

@@ -1,32 +1,33 @@
 #pragma once
 
-// The 2D-chain options shared by `segment` and `process` (one definition, one set of defaults).
+// The 2D-chain options of `segment`, `process` and `build` (`batch` through build's): the
+// session's processing fields of the chain and of its segmentation
+// (daemon/parameters/processing_parameters.h — one definition, the names and defaults of
+// `session create|set`), and --threshold; resolved into the pipeline's parameters as the live
+// chain resolves a session's (daemon/parameters/processing_pipeline.h).
 
 #include <optional>
-#include <string>
 
 #include <CLI/CLI.hpp>
+#include <opencv2/core.hpp>
 
+#include "daemon/cli/tables/processing_options.h"
 #include "pipeline/core/error.h"
 #include "pipeline/stages/slice_chain.h"
 
 namespace microvol::cli {
 
-struct ChainOptions {
-    int median = 3;
-    std::string contrast = "none";
+// The record's chain fields (median, contrast) and segmentation; `build` binds its registration
+// options to the record too.
+struct ChainOptions : ProcessingRecordOptions {
     std::optional<int> threshold;  // nullopt: Otsu's suggestion on the (first) slice
-    bool invert = false;
-    std::string channel = "luma";
-    int diskDiameter = 3;
-    int minSize = 0;
-    int mark = 0;
 };
 
 void addChainOptions(CLI::App& command, ChainOptions& options);
 
-// Parameters for the chain; the threshold comes from the options or, when absent, from Otsu's
-// method on `thresholdSlice` as the threshold will see it (after median and contrast).
+// Parameters for the chain, always with the segmentation; the threshold comes from the options
+// or, when absent, from Otsu's method on `thresholdSlice` as the threshold will see it
+// (pipeline::suggestSliceThreshold).
 struct ResolvedChain {
     pipeline::SliceChainParams params;
     bool thresholdSuggested = false;

@@ -11,7 +11,8 @@
 #include "daemon/cli/common/commands.h"
 #include "daemon/cli/common/input_file.h"
 #include "daemon/cli/common/report.h"
-#include "daemon/cli/offline/registration_options.h"
+#include "daemon/cli/tables/parameter_options.h"
+#include "daemon/parameters/processing_pipeline.h"
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/image_file.h"
 #include "pipeline/io/section_file.h"
@@ -35,7 +36,8 @@ struct RegisterOptions {
     std::string init;
     int workingSide = 384;
     double maxRotation = 180;
-    RegistrationRules rules;
+    daemon::ProcessingParameters rules;  // its registration rules
+    ParameterTexts ruleTexts;
     bool manual = false;
     pipeline::TransformNudge nudge;
     std::string flicker;
@@ -78,7 +80,11 @@ int runRegister(const RegisterOptions& o) {
     }
     params.workingSide = o.workingSide;
     params.maxRotationDeg = o.maxRotation;
-    applyRegistrationRules(o.rules, params);
+    daemon::ProcessingParameters rules = o.rules;
+    if (auto ok = readParameterTexts(daemon::registrationRuleFields(), o.ruleTexts, rules); !ok) {
+        return reportError(kName, ok.error());
+    }
+    daemon::applyRegistrationRules(rules, params);
     std::optional<pipeline::Transform2D> initial;
     if (!o.init.empty()) {
         auto t = readTransform(o.init);
@@ -195,7 +201,7 @@ Command addRegisterCommand(CLI::App& app) {
     sub->add_option("--max-rotation", options->maxRotation,
                     "Global search range, +- degrees (0 = none)")
         ->capture_default_str();
-    addRegistrationRules(*sub, options->rules);
+    addParameterOptions(*sub, daemon::registrationRuleFields(), options->rules, options->ruleTexts);
     sub->add_flag("--manual", options->manual,
                   "Expert correction: take --init (or the identity), apply the --nudge-* "
                   "increments, re-score; no automatic registration");

@@ -48,12 +48,7 @@ void addProcessingOptions(CLI::App& command, ProcessingOptions& o) {
 
 Result<bool> writeGivenProcessing(ProcessingOptions& o, const CLI::App& command,
                                   v1::ProcessingParameters& message) {
-    if (auto ok = readParameterTexts(daemon::processingFields(), o.texts, o.processing); !ok) {
-        return tl::unexpected(ok.error());
-    }
-    if (auto ok =
-            readParameterTexts(daemon::segmentationFields(), o.segmentationTexts, o.segmentation);
-        !ok) {
+    if (auto ok = o.readTexts(); !ok) {
         return tl::unexpected(ok.error());
     }
     const auto processing = givenFields(daemon::processingFields(), command);

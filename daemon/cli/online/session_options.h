@@ -12,7 +12,7 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
-#include "daemon/cli/tables/parameter_options.h"
+#include "daemon/cli/tables/processing_options.h"
 #include "daemon/parameters/camera_settings.h"
 #include "daemon/parameters/processing_parameters.h"
 #include "microvol/v1/microvol.pb.h"
@@ -21,11 +21,7 @@
 namespace microvol::cli {
 
 // Where the options are bound (stable addresses: CLI11 binds to them).
-struct ProcessingOptions {
-    daemon::ProcessingParameters processing;
-    daemon::SegmentationParameters segmentation;
-    ParameterTexts texts;
-    ParameterTexts segmentationTexts;
+struct ProcessingOptions : ProcessingRecordOptions {
     bool segment = false;
     std::string threshold;
     bool zones = false;
