@@ -151,7 +151,10 @@ grpc::ServerUnaryReactor* MicrovolService::MapZones(grpc::CallbackServerContext*
     } else if (request->has_labels_png()) {
         outlines = ZoneRecord{"labels", request->labels_png(), request->table_json()};
     }
-    return runOnPool(context, parts_.renders, [this, request, response, outlines]() -> Status {
+    // Storing the outlines is an edit (a catalog write and a rebuild): on the edit thread, in
+    // order with the others; a look only, on the render pool.
+    WorkPool& pool = request->store() ? parts_.edits : parts_.renders;
+    return runOnPool(context, pool, [this, request, response, outlines]() -> Status {
         auto zoned = views_.mapZones(request->session_id(), request->index(), outlines);
         if (!zoned) {
             return tl::unexpected(zoned.error());

@@ -3,9 +3,12 @@
 #include <xxhash.h>
 
 #include <array>
+#include <charconv>
 #include <cstring>
 #include <fstream>
 #include <memory>
+#include <set>
+#include <string_view>
 #include <system_error>
 
 #include <fmt/format.h>
@@ -149,6 +152,24 @@ std::optional<PlaneCache::Entry> PlaneCache::read(std::int64_t sliceId,
         return std::nullopt;
     }
     return entry;
+}
+
+void PlaneCache::removeAllBut(const std::vector<std::int64_t>& kept) const {
+    if (!enabled()) {
+        return;
+    }
+    const std::set<std::int64_t> keep(kept.begin(), kept.end());
+    std::error_code ec;
+    for (const auto& file : std::filesystem::directory_iterator(dir_, ec)) {
+        // "<slice id>.planes"; anything else (a temporary file a write left) is not ours to judge.
+        const std::string name = file.path().filename().string();
+        std::int64_t id = 0;
+        const auto [end, error] = std::from_chars(name.data(), name.data() + name.size(), id);
+        if (error == std::errc{} && std::string_view(end) == ".planes" && !keep.contains(id)) {
+            std::error_code removed;
+            std::filesystem::remove(file.path(), removed);
+        }
+    }
 }
 
 void PlaneCache::write(std::int64_t sliceId, const std::string& key, const Entry& entry) const {

@@ -21,6 +21,7 @@
 #include <filesystem>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "daemon/session/live_stack.h"
 
@@ -47,6 +48,9 @@ class PlaneCache {
     // Best effort: a failure (a full disk) is logged and leaves no file; nothing is written
     // while less than kPlaneCacheFreeSpace is left.
     void write(std::int64_t sliceId, const std::string& key, const Entry& entry) const;
+    // Removes the files of every slice but `kept` (the slices a finished rebuild stacked): those
+    // of excluded, failed or removed slices, which no rebuild reads. Best effort, like write.
+    void removeAllBut(const std::vector<std::int64_t>& kept) const;
     // The file of slice `sliceId` (for tests).
     std::filesystem::path fileOf(std::int64_t sliceId) const;
 

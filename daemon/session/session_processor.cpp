@@ -278,6 +278,9 @@ void SessionProcessor::sliceDone(bool added) {
             return;
         }
         rebuilt = true;
+        // The whole session went through: the planes of slices it did not stack (excluded,
+        // failed, removed) are read by no rebuild.
+        planeCache_.removeAllBut(sliceIds_);
     }
     if (!added && !rebuilt) {
         return;  // a failed slice changes nothing

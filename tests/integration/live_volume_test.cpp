@@ -1651,16 +1651,18 @@ TEST_F(LiveVolumeTest, RebuildsReadThePlacedPlanesKeptOnDiskAndGiveTheSameVolume
         }
         return voxels;
     };
-    const auto rebuilt = [&](Daemon& daemon, std::int64_t session, std::uint64_t version) {
+    const auto rebuilt = [&](Daemon& daemon, std::int64_t session, std::uint64_t version,
+                             std::uint64_t slices) {
         EventLog log(daemon.stub(), session);
         v1::GetSessionRequest get;
         get.set_id(session);
         v1::Session state;
         EXPECT_TRUE(log.waitFor([&](const std::vector<v1::Event>&) {
             return daemon.stub().GetSession(context().get(), get, &state).ok() &&
-                   state.volume_slices() == kSlices && state.slices_processed() == kSlices &&
+                   state.volume_slices() == slices && state.slices_processed() == slices &&
                    state.volume_version() > version;
-        })) << "the volume was not rebuilt";
+        })) << "the volume was not rebuilt with "
+            << slices << " slices";
         return state;
     };
     std::int64_t session = 0;
@@ -1683,7 +1685,7 @@ TEST_F(LiveVolumeTest, RebuildsReadThePlacedPlanesKeptOnDiskAndGiveTheSameVolume
     {
         Daemon daemon(dir_.path());
         ASSERT_TRUE(daemon.ready());
-        const auto state = rebuilt(daemon, session, 0);
+        const auto state = rebuilt(daemon, session, 0, kSlices);
         EXPECT_EQ(state.slices_placed_from_disk(), static_cast<std::uint64_t>(kSlices - kWindow));
         EXPECT_EQ(exported(daemon, session), before) << "the restarted volume differs";
     }
@@ -1696,7 +1698,7 @@ TEST_F(LiveVolumeTest, RebuildsReadThePlacedPlanesKeptOnDiskAndGiveTheSameVolume
     {
         Daemon daemon(dir_.path());
         ASSERT_TRUE(daemon.ready());
-        const auto state = rebuilt(daemon, session, 0);
+        const auto state = rebuilt(daemon, session, 0, kSlices);
         EXPECT_EQ(state.slices_placed_from_disk(),
                   static_cast<std::uint64_t>(kSlices - kWindow - 1));
         EXPECT_EQ(exported(daemon, session), before) << "a damaged file changed the volume";
@@ -1716,7 +1718,7 @@ TEST_F(LiveVolumeTest, RebuildsReadThePlacedPlanesKeptOnDiskAndGiveTheSameVolume
         set.set_transform_json(moved.dump());
         v1::Registration approved;
         ASSERT_TRUE(daemon.stub().SetTransform(context().get(), set, &approved).ok());
-        const auto edited = rebuilt(daemon, session, state.volume_version());
+        const auto edited = rebuilt(daemon, session, state.volume_version(), kSlices);
         EXPECT_GT(edited.slices_placed_from_disk(), 0u) << "the slices before the edit";
         EXPECT_LT(edited.slices_placed_from_disk(), static_cast<std::uint64_t>(kSlices - kWindow))
             << "the slices the edit moved are made again";
@@ -1727,10 +1729,28 @@ TEST_F(LiveVolumeTest, RebuildsReadThePlacedPlanesKeptOnDiskAndGiveTheSameVolume
     fs::remove_all(placed);
     Daemon daemon(dir_.path());
     ASSERT_TRUE(daemon.ready());
-    const auto state = rebuilt(daemon, session, 0);
+    const auto state = rebuilt(daemon, session, 0, kSlices);
     EXPECT_EQ(state.slices_placed_from_disk(), 0u);
     EXPECT_EQ(exported(daemon, session), before)
         << "the edited volume made with planes from disk differs from the one made without";
+
+    // An excluded slice's planes are removed once the rebuild has been through the session;
+    // the others stay.
+    v1::UpdateSliceRequest exclude;
+    exclude.set_session_id(session);
+    exclude.set_index(1);
+    exclude.set_excluded(true);
+    v1::Slice excluded;
+    ASSERT_TRUE(daemon.stub().UpdateSlice(context().get(), exclude, &excluded).ok());
+    ASSERT_TRUE(fs::exists(placed / fmt::format("{}.planes", excluded.id())))
+        << "slice 1's planes were on disk before";
+    rebuilt(daemon, session, state.volume_version(), kSlices - 1);
+    EXPECT_FALSE(fs::exists(placed / fmt::format("{}.planes", excluded.id())));
+    std::size_t left = 0;
+    for ([[maybe_unused]] const auto& entry : fs::directory_iterator(placed)) {
+        ++left;
+    }
+    EXPECT_EQ(left, static_cast<std::size_t>(kSlices - 1 - kWindow));
 }
 
 // Purpose: an export over the daemon's mesh-size limit is refused before anything is made, with
