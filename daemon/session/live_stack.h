@@ -29,6 +29,7 @@
 #include "pipeline/core/error.h"
 #include "pipeline/render/fitted_classifier.h"
 #include "pipeline/render/renderer.h"
+#include "pipeline/volume/slice_stack.h"
 #include "pipeline/volume/volume.h"
 
 namespace microvol::daemon {
@@ -55,12 +56,10 @@ struct VolumeSnapshot {
     int level = 0;
 };
 
-// One slice as it enters the stack, already in the first slice's frame.
-struct PlacedSlice {
-    cv::Mat image;   // the warped slice (Mono8, Mono16 or RGB8; one format per stack)
-    cv::Mat nuclei;  // CV_8UC1 nuclei mask, or empty without segmentation
-    cv::Mat zones;   // CV_8UC1 zone labels, or empty without zones
-};
+// One slice as it enters the stack, already in the first slice's frame: the planes
+// pipeline::placeOnCanvas makes (the offline build's placement too), the image in the stack's
+// one format (Mono8, Mono16 or RGB8), nuclei and zones empty when the session has none.
+using PlacedSlice = pipeline::PlacedPlanes;
 
 class LiveStack {
   public:

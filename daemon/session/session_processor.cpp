@@ -664,15 +664,9 @@ void SessionProcessor::restack(std::int64_t sliceId, double thicknessUm) {
 
 void SessionProcessor::placeStale(std::size_t end) {
     const auto& toFirst = registrar_.toFirst();
-    const cv::Size canvas = stack_.canvas();
-    // Label images move with their slice: nearest neighbour (categories), 0 outside.
-    const auto warpLabels = [&](const cv::Mat& labels, std::size_t i) -> Result<cv::Mat> {
-        if (labels.empty()) {
-            return cv::Mat();
-        }
-        return pipeline::warpToReference(labels, toFirst[i], canvas,
-                                         {pipeline::Interpolation::Nearest, 0.0});
-    };
+    // The offline build's placement: the image warped (uncovered canvas white), its labels by
+    // nearest neighbour (0 outside).
+    const pipeline::StackParams canvas{stack_.canvas(), session_.pixelSizeUm};
     for (std::size_t i = firstStale_; i < end; ++i) {
         std::string placement = pipeline::toJson(toFirst[i]);
         if (placement == placedWith_[i]) {
@@ -700,23 +694,20 @@ void SessionProcessor::placeStale(std::size_t end) {
             // for the rest of this rebuild they are made ahead on the second core, not read.
             planesMoved_ = true;
         }
-        auto image = pipeline::warpToReference(sources_[i], toFirst[i], canvas);
-        auto nuclei = warpLabels(masks_[i], i);
-        auto zones = warpLabels(zones_[i], i);
-        for (const auto* warped : {&image, &nuclei, &zones}) {
-            if (!*warped) {
-                // Not expected: process() checked the transform. The slice keeps its planes.
-                log::get("processing")
-                    ->error("session {}: slice {} of the volume not placed: {}", session_.id, i,
-                            warped->error().message());
-            }
+        // (placeOnCanvas does not read the thickness: the stack keeps it.)
+        auto placed =
+            pipeline::placeOnCanvas({sources_[i], masks_[i], zones_[i], 0, toFirst[i]}, canvas);
+        if (!placed) {
+            // Not expected: process() checked the transform. The slice keeps its planes.
+            log::get("processing")
+                ->error("session {}: slice {} of the volume not placed: {}", session_.id, i,
+                        placed.error().message());
+            continue;
         }
-        if (image && nuclei && zones) {
-            lastPlaced_[i] = {*image, *nuclei, *zones};
-            placedWith_[i] = std::move(placement);
-            onDisk_[i] = false;
-            stack_.replace(i, lastPlaced_[i], nextVersion_);
-        }
+        lastPlaced_[i] = std::move(*placed);
+        placedWith_[i] = std::move(placement);
+        onDisk_[i] = false;
+        stack_.replace(i, lastPlaced_[i], nextVersion_);
     }
     firstStale_ = std::max(firstStale_, end);
 }
