@@ -58,6 +58,55 @@ class SliceEditingTest : public ::testing::Test {
         EXPECT_TRUE(daemon_.stub().CreateSession(context().get(), request, &session).ok());
         return session.id();
     }
+    // Four captured slices, slice 1 corrected to 20 µm with a note, slice 2 excluded; the volume
+    // rebuilt with them (3 slices).
+    std::int64_t correctedSession() {
+        const std::int64_t session = createSession();
+        capture(session, 4);
+        EXPECT_TRUE(
+            waitUntil(session, [](const v1::Session& s) { return s.volume_slices() == 4; }));
+        v1::UpdateSliceRequest update;
+        update.set_session_id(session);
+        update.set_index(1);
+        update.set_thickness_um(-1);
+        v1::Slice slice;
+        const auto bad = daemon_.stub().UpdateSlice(context().get(), update, &slice);
+        EXPECT_EQ(bad.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+        EXPECT_NE(bad.error_message().find("slice 1: thickness must be > 0"), std::string::npos);
+        update.set_thickness_um(20);
+        update.set_notes("fold at the top edge");
+        EXPECT_TRUE(daemon_.stub().UpdateSlice(context().get(), update, &slice).ok());
+        EXPECT_EQ(slice.notes(), "fold at the top edge");
+        v1::UpdateSliceRequest exclude;
+        exclude.set_session_id(session);
+        exclude.set_index(2);
+        exclude.set_excluded(true);
+        EXPECT_TRUE(daemon_.stub().UpdateSlice(context().get(), exclude, &slice).ok());
+        EXPECT_TRUE(
+            waitUntil(session, [](const v1::Session& s) { return s.volume_slices() == 3; }));
+        return session;
+    }
+    static std::vector<fs::path> sampleFiles() {
+        return *pipeline::expandSliceInputs({fs::path(MICROVOL_SAMPLE_SERIES)});
+    }
+    // A session with the first two sample sections imported (indices 0 and 1), both in the
+    // volume.
+    std::int64_t sessionWithTwoImports() {
+        const std::int64_t session = createSession();
+        const auto files = sampleFiles();
+        for (int k = 0; k < 2; ++k) {
+            v1::ImportSliceRequest import;
+            import.set_session_id(session);
+            import.set_name(files[k].filename().string());
+            import.set_image(fileBytes(files[k]));
+            v1::Slice slice;
+            EXPECT_TRUE(daemon_.stub().ImportSlice(context().get(), import, &slice).ok());
+            EXPECT_EQ(slice.index(), k);
+        }
+        EXPECT_TRUE(
+            waitUntil(session, [](const v1::Session& s) { return s.volume_slices() == 2; }));
+        return session;
+    }
     void capture(std::int64_t session, int count) {
         for (int k = 0; k < count; ++k) {
             v1::CaptureSliceRequest request;
@@ -120,14 +169,12 @@ class SliceEditingTest : public ::testing::Test {
     std::vector<v1::Event> events_;
 };
 
-// Purpose: slices read back as stored; thickness, exclusion and order corrections rebuild the
-// volume with them; bad edits are refused naming the slice. Example failure: an excluded slice
-// still in the export, or a reorder that breaks the unique index.
-TEST_F(SliceEditingTest, ReadCorrectExcludeReorder) {
+// Purpose: a slice reads back as stored: its raw pixels as captured, its processed image at
+// their size; a slice that is not there is NOT_FOUND naming it.
+TEST_F(SliceEditingTest, SlicesReadBackAsCaptured) {
     const std::int64_t session = createSession();
     capture(session, 4);
     ASSERT_TRUE(waitUntil(session, [](const v1::Session& s) { return s.volume_slices() == 4; }));
-
     v1::GetSliceRequest get;
     get.set_session_id(session);
     get.set_index(0);
@@ -143,27 +190,20 @@ TEST_F(SliceEditingTest, ReadCorrectExcludeReorder) {
     ASSERT_TRUE(daemon_.stub().GetSlice(context().get(), get, &processed).ok());
     EXPECT_EQ(decode(processed.image()).size(), source.size());
 
-    v1::UpdateSliceRequest update;
-    update.set_session_id(session);
-    update.set_index(1);
-    update.set_thickness_um(-1);
-    v1::Slice slice;
-    const auto bad = daemon_.stub().UpdateSlice(context().get(), update, &slice);
-    EXPECT_EQ(bad.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
-    EXPECT_NE(bad.error_message().find("slice 1: thickness must be > 0"), std::string::npos);
-    update.set_thickness_um(20);
-    update.set_notes("fold at the top edge");
-    ASSERT_TRUE(daemon_.stub().UpdateSlice(context().get(), update, &slice).ok());
-    EXPECT_EQ(slice.notes(), "fold at the top edge");
-    v1::UpdateSliceRequest exclude;
-    exclude.set_session_id(session);
-    exclude.set_index(2);
-    exclude.set_excluded(true);
-    ASSERT_TRUE(daemon_.stub().UpdateSlice(context().get(), exclude, &slice).ok());
-    ASSERT_TRUE(waitUntil(session, [](const v1::Session& s) { return s.volume_slices() == 3; }));
+    get.set_index(9);
+    get.set_image(v1::GetSliceRequest::NONE);
+    const auto missing = daemon_.stub().GetSlice(context().get(), get, &raw);
+    EXPECT_EQ(missing.error_code(), grpc::StatusCode::NOT_FOUND);
+    EXPECT_NE(missing.error_message().find("has no slice 9"), std::string::npos);
+}
+
+// Purpose: a thickness correction and an exclusion rebuild the volume with them, and a bad
+// thickness is refused naming the slice; after the exclusion slice 3 sits on slice 1: its
+// registration maps into slice 1 and the blink comparator shows it over slice 1, not over the
+// excluded slice 2. Example failure: an excluded slice still in the export.
+TEST_F(SliceEditingTest, AThicknessCorrectionAndAnExclusionRebuildTheVolume) {
+    const std::int64_t session = correctedSession();
     EXPECT_EQ(exportVolume(session).thicknessesUm(), (std::vector<double>{50, 20, 50}));
-    // Slice 3 now sits on slice 1 in the volume: its registration maps into slice 1, and the
-    // blink comparator shows it over slice 1, not over the excluded slice 2.
     const auto processedOf = [&](int index) {
         v1::GetSliceRequest request;
         request.set_session_id(session);
@@ -199,7 +239,13 @@ TEST_F(SliceEditingTest, ReadCorrectExcludeReorder) {
     ASSERT_TRUE(overOne && overTwo);
     EXPECT_LE(cv::norm(decode(shown.png()), *overOne, cv::NORM_INF), 1.0);
     EXPECT_GT(cv::norm(decode(shown.png()), *overTwo, cv::NORM_INF), 1.0);
+}
 
+// Purpose: a reorder takes every slice id once (a partial one is refused) and rebuilds the volume
+// in the new order, exclusions and corrections kept. Example failure: a reorder that breaks the
+// catalog's unique index.
+TEST_F(SliceEditingTest, AReorderRebuildsTheVolumeInTheNewOrder) {
+    const std::int64_t session = correctedSession();
     v1::ListSlicesRequest list;
     list.set_session_id(session);
     v1::ListSlicesResponse before;
@@ -229,20 +275,14 @@ TEST_F(SliceEditingTest, ReadCorrectExcludeReorder) {
     }));
     ASSERT_TRUE(waitUntil(session, [](const v1::Session& s) { return s.volume_slices() == 3; }));
     EXPECT_EQ(exportVolume(session).thicknessesUm(), (std::vector<double>{50, 20, 50}));
-
-    get.set_index(9);
-    get.set_image(v1::GetSliceRequest::NONE);
-    const auto missing = daemon_.stub().GetSlice(context().get(), get, &raw);
-    EXPECT_EQ(missing.error_code(), grpc::StatusCode::NOT_FOUND);
-    EXPECT_NE(missing.error_message().find("has no slice 9"), std::string::npos);
 }
 
-// Purpose: an imported file becomes a slice like a captured one, a corrupt one is refused with
-// nothing stored; the preview, zones, registration and blink views answer, and malformed input
-// to them is INVALID_ARGUMENT. A manual transform replaces the automatic one.
-TEST_F(SliceEditingTest, ImportPreviewZonesRegistrationBlink) {
+// Purpose: an imported file becomes a slice like a captured one (the next index, in the volume);
+// a corrupt or oversized one is refused naming it, with nothing stored and no index taken.
+// Example failure: a truncated file decoded with its missing half filled in.
+TEST_F(SliceEditingTest, ImportedFilesBecomeSlicesAndCorruptOnesAreRefused) {
     const std::int64_t session = createSession();
-    const auto files = *pipeline::expandSliceInputs({fs::path(MICROVOL_SAMPLE_SERIES)});
+    const auto files = sampleFiles();
     v1::ImportSliceRequest import;
     import.set_session_id(session);
     import.set_name(files[0].filename().string());
@@ -285,7 +325,18 @@ TEST_F(SliceEditingTest, ImportPreviewZonesRegistrationBlink) {
     ASSERT_TRUE(daemon_.stub().ImportSlice(context().get(), import, &slice).ok());
     EXPECT_EQ(slice.index(), 1);  // the refused ones took no index
     ASSERT_TRUE(waitUntil(session, [](const v1::Session& s) { return s.volume_slices() == 2; }));
+    v1::ListSlicesRequest list;
+    list.set_session_id(session);
+    v1::ListSlicesResponse listed;
+    ASSERT_TRUE(daemon_.stub().ListSlices(context().get(), list, &listed).ok());
+    EXPECT_EQ(listed.slices_size(), 2);  // nothing of the refused ones stored
+}
 
+// Purpose: the segmentation preview suggests Otsu's threshold on the slice as the threshold sees
+// it — whatever the session segments with — and takes a given one. Example failure: the
+// suggestion made on the session's nuclei-merged image.
+TEST_F(SliceEditingTest, TheSegmentationPreviewSuggestsAndTakesAThreshold) {
+    const std::int64_t session = sessionWithTwoImports();
     v1::PreviewSegmentationRequest preview;
     preview.set_session_id(session);
     preview.set_index(0);
@@ -314,7 +365,12 @@ TEST_F(SliceEditingTest, ImportPreviewZonesRegistrationBlink) {
     EXPECT_EQ(shown.threshold(), 60);
     EXPECT_GT(shown.objects(), 0);
     EXPECT_EQ(decode(shown.png()).cols, 512);
+}
 
+// Purpose: zone outlines are mapped onto a slice, malformed ones refused, stored ones mapped
+// again from the catalog to the same image; a slice without stored outlines has none to map.
+TEST_F(SliceEditingTest, ZonesAreMappedStoredAndMappedAgainFromTheCatalog) {
+    const std::int64_t session = sessionWithTwoImports();
     v1::MapZonesRequest zones;
     zones.set_session_id(session);
     zones.set_index(0);
@@ -340,7 +396,13 @@ TEST_F(SliceEditingTest, ImportPreviewZonesRegistrationBlink) {
     again.set_index(1);
     EXPECT_EQ(daemon_.stub().MapZones(context().get(), again, &fromStore).error_code(),
               grpc::StatusCode::INVALID_ARGUMENT);  // slice 1 has none stored
+}
 
+// Purpose: an expert's transform replaces the automatic one (provenance "manual", stored as
+// given); nudges add up, and a NaN or singular one is refused naming the slice; slice 0, the
+// first, has no transform to set.
+TEST_F(SliceEditingTest, AnExpertTransformReplacesTheAutomaticOneAndNudgesAddUp) {
+    const std::int64_t session = sessionWithTwoImports();
     v1::GetRegistrationRequest getRegistration;
     getRegistration.set_session_id(session);
     getRegistration.set_index(1);
@@ -381,15 +443,31 @@ TEST_F(SliceEditingTest, ImportPreviewZonesRegistrationBlink) {
     nudge.mutable_nudge()->set_tx(1);
     ASSERT_TRUE(daemon_.stub().SetTransform(context().get(), nudge, &registration).ok());
     EXPECT_DOUBLE_EQ(nlohmann::json::parse(registration.transform_json())["tx"].get<double>(), 4.0);
+}
 
+// Purpose: the blink comparator draws a slice over the one it is registered to.
+TEST_F(SliceEditingTest, TheBlinkComparatorIsDrawnOnTheReferenceSlicesCanvas) {
+    const std::int64_t session = sessionWithTwoImports();
     v1::BlinkSlicesRequest blink;
     blink.set_session_id(session);
     blink.set_index(1);
     blink.set_mode("checkerboard");
     v1::BlinkImage image;
     ASSERT_TRUE(daemon_.stub().BlinkSlices(context().get(), blink, &image).ok());
-    EXPECT_EQ(decode(image.png()).rows, 335);
+    // Drawn on the canvas of the slice it is registered to (slice 0).
+    const cv::Mat reference = decode(fileBytes(sampleFiles()[0]));
+    EXPECT_EQ(decode(image.png()).size(), reference.size());
+}
 
+// Purpose: a slice of another size cannot join the stack: it is marked failed with the reason,
+// the volume keeps the slices it had, and the next section joins it. Example failure: one odd
+// file stopping the series.
+TEST_F(SliceEditingTest, ASliceOfAnotherSizeFailsAndHoldsUpNoneAfterIt) {
+    const std::int64_t session = sessionWithTwoImports();
+    const auto files = sampleFiles();
+    v1::ImportSliceRequest import;
+    import.set_session_id(session);
+    v1::Slice slice;
     // A slice of another size cannot join the stack: it is marked failed with the reason, and
     // the volume keeps the slices it had.
     cv::Mat half;
@@ -407,7 +485,9 @@ TEST_F(SliceEditingTest, ImportPreviewZonesRegistrationBlink) {
     ASSERT_EQ(listed.slices_size(), 3);
     EXPECT_NE(listed.slices(2).status().find("slice 2: 256x168"), std::string::npos)
         << listed.slices(2).status();
-    EXPECT_NE(listed.slices(2).status().find("does not match the stack's 512x335"),
+    const cv::Mat first = decode(fileBytes(files[0]));
+    EXPECT_NE(listed.slices(2).status().find(
+                  fmt::format("does not match the stack's {}x{}", first.cols, first.rows)),
               std::string::npos)
         << listed.slices(2).status();
     v1::GetSessionRequest get;
