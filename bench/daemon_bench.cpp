@@ -14,11 +14,18 @@
 //     (8-bit PNGs through ImportSlice; tests/tools/synthetic_volume.h), processed, then
 //     microvold restarted until its volume holds them all again (the placed planes kept on disk
 //     read back, daemon/session/plane_cache.h, or deleted first: planes:0); per_section_ms is
-//     the restart's cost per section, ingest_slices_s the first processing's rate.
+//     the restart's cost per section, ingest_slices_s the first processing's rate; cold:1 with
+//     every file of the data directory evicted from the page cache before each restart (synced,
+//     then posix_fadvise DONTNEED, as vmtouch -e does), so that it is read from the disk —
+//     resident_after_eviction is the share of those bytes mincore still found cached.
 //   BM_EditDeep: an expert's transform in the middle of 200 such sections, until the rebuilt
 //     volume is served (planes as BM_RestartDeep's).
 
 #include <benchmark/benchmark.h>
+
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <filesystem>
@@ -250,8 +257,55 @@ void forgetPlacedPlanes(LiveDaemon& d, std::int64_t id) {
     std::filesystem::remove_all(d.dir / "sessions" / std::to_string(id) / "placed");
 }
 
+// The share of the bytes of `dir`'s files in the page cache (mincore on each file mapped).
+double residentShare(const std::filesystem::path& dir) {
+    const long page = sysconf(_SC_PAGESIZE);
+    std::uintmax_t resident = 0;
+    std::uintmax_t total = 0;
+    for (const auto& entry : std::filesystem::recursive_directory_iterator(dir)) {
+        if (!entry.is_regular_file() || entry.file_size() == 0) {
+            continue;
+        }
+        const int fd = ::open(entry.path().c_str(), O_RDONLY | O_CLOEXEC);
+        if (fd < 0) {
+            continue;
+        }
+        const auto size = static_cast<std::size_t>(entry.file_size());
+        void* mapped = ::mmap(nullptr, size, PROT_READ, MAP_SHARED, fd, 0);
+        if (mapped != MAP_FAILED) {
+            std::vector<unsigned char> pages((size + page - 1) / page);
+            if (::mincore(mapped, size, pages.data()) == 0) {
+                for (const unsigned char p : pages) {
+                    resident += (p & 1) != 0 ? static_cast<std::uintmax_t>(page) : 0;
+                }
+                total += pages.size() * static_cast<std::uintmax_t>(page);
+            }
+            ::munmap(mapped, size);
+        }
+        ::close(fd);
+    }
+    return total == 0 ? 0.0 : static_cast<double>(resident) / static_cast<double>(total);
+}
+
+// Every file of `dir` out of the page cache, as far as the kernel lets: synced first (only
+// clean pages can be dropped), then POSIX_FADV_DONTNEED.
+void evictFromPageCache(const std::filesystem::path& dir) {
+    for (const auto& entry : std::filesystem::recursive_directory_iterator(dir)) {
+        if (!entry.is_regular_file()) {
+            continue;
+        }
+        const int fd = ::open(entry.path().c_str(), O_RDONLY | O_CLOEXEC);
+        if (fd >= 0) {
+            (void)::fdatasync(fd);
+            (void)::posix_fadvise(fd, 0, 0, POSIX_FADV_DONTNEED);
+            ::close(fd);
+        }
+    }
+}
+
 // range(0) sections; range(1) = 0: the placed planes on disk deleted before each restart (the
-// restart as it was before they were kept, in the same run).
+// restart as it was before they were kept, in the same run); range(2) = 1: the data directory
+// evicted from the page cache before each restart (a cold start: after a reboot).
 void BM_RestartDeep(benchmark::State& state) {
     const auto sections = static_cast<int>(state.range(0));
     LiveDaemon d("restart-deep");
@@ -262,11 +316,16 @@ void BM_RestartDeep(benchmark::State& state) {
         return;
     }
     double restart = 0;
+    double resident = 0;
     for (auto _ : state) {
         state.PauseTiming();
         d.daemon.reset();
         if (state.range(1) == 0) {
             forgetPlacedPlanes(d, id);
+        }
+        if (state.range(2) == 1) {
+            evictFromPageCache(d.dir);
+            resident += residentShare(d.dir);
         }
         state.ResumeTiming();
         const auto begun = std::chrono::steady_clock::now();
@@ -280,12 +339,19 @@ void BM_RestartDeep(benchmark::State& state) {
     state.counters["per_section_ms"] =
         1e3 * restart / static_cast<double>(state.iterations()) / sections;
     state.counters["ingest_slices_s"] = sections / ingest;
+    if (state.range(2) == 1) {
+        state.counters["resident_after_eviction"] =
+            resident / static_cast<double>(state.iterations());
+    }
 }
 BENCHMARK(BM_RestartDeep)
-    ->ArgNames({"sections", "planes"})
-    ->Args({200, 1})
-    ->Args({200, 0})
-    ->Args({1000, 1})
+    ->ArgNames({"sections", "planes", "cold"})
+    ->Args({200, 1, 0})
+    ->Args({200, 0, 0})
+    ->Args({200, 1, 1})
+    ->Args({200, 0, 1})
+    ->Args({1000, 1, 0})
+    ->Args({1000, 1, 1})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->Iterations(2);
