@@ -38,6 +38,28 @@
 namespace microvol {
 namespace {
 
+// A binary STL file's bytes (80-byte header, triangle count, 50 bytes a triangle) and its
+// triangle count; the count is 0 when the file is shorter than its header or its size does not
+// match the count.
+struct Stl {
+    std::string bytes;
+    std::uint32_t triangles = 0;
+};
+Stl stlOf(std::string bytes) {
+    Stl stl{std::move(bytes), 0};
+    if (stl.bytes.size() >= 84) {
+        std::memcpy(&stl.triangles, stl.bytes.data() + 80, sizeof stl.triangles);
+        if (stl.bytes.size() != 84u + 50u * stl.triangles) {
+            stl.triangles = 0;
+        }
+    }
+    return stl;
+}
+Stl readStl(const std::filesystem::path& file) {
+    std::ifstream in(file, std::ios::binary);
+    return stlOf(std::string((std::istreambuf_iterator<char>(in)), {}));
+}
+
 namespace fs = std::filesystem;
 using std::chrono::seconds;
 using testing::context;
@@ -262,21 +284,18 @@ TEST_F(LiveVolumeTest, CaptureProcessRegisterRenderExport) {
     EXPECT_EQ(both.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
     EXPECT_NE(both.error_message().find("not both"), std::string::npos) << both.error_message();
 
-    grpc::ClientContext exportContext;
     v1::ExportRequest exportRequest;
     exportRequest.set_session_id(session);
-    auto reader = daemon.stub().Export(&exportContext, exportRequest);
-    std::ofstream out(dir_ / "volume.ome.tif", std::ios::binary);
-    v1::ExportChunk chunk;
     std::uint64_t bytes = 0;
-    while (reader->Read(&chunk)) {
-        out << chunk.data();
-        bytes += chunk.data().size();
-        EXPECT_EQ(chunk.volume_version(), thicknesses.size());
-    }
-    ASSERT_TRUE(reader->Finish().ok());
-    out.close();
-    EXPECT_EQ(bytes, chunk.total_bytes());
+    std::uint64_t announced = 0;  // what the last chunk says the whole file is
+    ASSERT_TRUE(testing::exportToFile(daemon.stub(), exportRequest, dir_ / "volume.ome.tif",
+                                      [&](const v1::ExportChunk& chunk) {
+                                          bytes += chunk.data().size();
+                                          announced = chunk.total_bytes();
+                                          EXPECT_EQ(chunk.volume_version(), thicknesses.size());
+                                      })
+                    .ok());
+    EXPECT_EQ(bytes, announced);
     auto volume = pipeline::readOmeTiff(dir_ / "volume.ome.tif");
     ASSERT_TRUE(volume) << volume.error().message();
     EXPECT_EQ(volume->depth(), static_cast<int>(thicknesses.size()));
@@ -314,19 +333,15 @@ TEST_F(LiveVolumeTest, CaptureProcessRegisterRenderExport) {
     const auto meshed = testing::runCommand(cli + " export --session " + std::to_string(session) +
                                             " -o " + (dir_ / "tissue.stl") + " --iso 200");
     ASSERT_EQ(meshed.exitCode, 0) << meshed.output;
-    std::ifstream stl(dir_ / "tissue.stl", std::ios::binary);
-    std::vector<char> stlBytes((std::istreambuf_iterator<char>(stl)), {});
-    ASSERT_GT(stlBytes.size(), 84u);
-    std::uint32_t triangles = 0;
-    std::memcpy(&triangles, stlBytes.data() + 80, sizeof triangles);
-    EXPECT_GT(triangles, 100u);
-    ASSERT_EQ(stlBytes.size(), 84u + 50u * triangles);
+    const Stl tissue = readStl(dir_ / "tissue.stl");
+    const std::uint32_t triangles = tissue.triangles;
+    ASSERT_GT(triangles, 100u) << "a binary STL of its size, " << tissue.bytes.size() << " bytes";
     float lo[3] = {1e9f, 1e9f, 1e9f};
     float hi[3] = {-1e9f, -1e9f, -1e9f};
     for (std::uint32_t t = 0; t < triangles; ++t) {
         for (int corner = 0; corner < 3; ++corner) {
             float v[3];
-            std::memcpy(v, stlBytes.data() + 84 + 50 * t + 12 + 12 * corner, sizeof v);
+            std::memcpy(v, tissue.bytes.data() + 84 + 50 * t + 12 + 12 * corner, sizeof v);
             for (int a = 0; a < 3; ++a) {
                 lo[a] = std::min(lo[a], v[a]);
                 hi[a] = std::max(hi[a], v[a]);
@@ -603,13 +618,8 @@ TEST_F(LiveVolumeTest, ASegmentedSessionHasNucleiLabelsAndOneRecordedThreshold) 
         testing::runCommand(cli + " export --session " + std::to_string(session.id()) + " -o " +
                             (dir_ / "nuclei.stl") + " --source labels");
     ASSERT_EQ(meshed.exitCode, 0) << meshed.output;
-    std::ifstream stl(dir_ / "nuclei.stl", std::ios::binary);
-    std::vector<char> stlBytes((std::istreambuf_iterator<char>(stl)), {});
-    ASSERT_GT(stlBytes.size(), 84u);
-    std::uint32_t triangles = 0;
-    std::memcpy(&triangles, stlBytes.data() + 80, sizeof triangles);
-    EXPECT_GT(triangles, 100u);
-    EXPECT_EQ(stlBytes.size(), 84u + 50u * triangles);
+    EXPECT_GT(readStl(dir_ / "nuclei.stl").triangles, 100u)
+        << "a binary STL, its size matching its count";
 
     // A bad segmentation rule is refused with its name.
     v1::SetProcessingRequest bad;
@@ -950,17 +960,7 @@ TEST_F(LiveVolumeTest, LiveOmeZarrExportGrowsWhileCapturing) {
     EXPECT_EQ(seen.back(), kSlices);
 
     // The finished store holds what the OME-TIFF export holds.
-    grpc::ClientContext tiffContext;
-    v1::ExportRequest tiffRequest;
-    tiffRequest.set_session_id(session);
-    auto tiffReader = daemon.stub().Export(&tiffContext, tiffRequest);
-    std::ofstream out(dir_ / "live.ome.tif", std::ios::binary);
-    v1::ExportChunk chunk;
-    while (tiffReader->Read(&chunk)) {
-        out << chunk.data();
-    }
-    ASSERT_TRUE(tiffReader->Finish().ok());
-    out.close();
+    ASSERT_TRUE(testing::exportToFile(daemon.stub(), session, dir_ / "live.ome.tif").ok());
     // The OME-TIFF's channel 0 is the density (then the RGB sections' colours: C, Z, Y, X).
     const auto same = testing::runCommand(
         "/usr/bin/python3 -c \"import numpy, tifffile, zarr; g = zarr.open_group('" +
@@ -1622,18 +1622,8 @@ TEST_F(LiveVolumeTest, RebuildsReadThePlacedPlanesKeptOnDiskAndGiveTheSameVolume
     // spacing or channel does (the file's own bytes carry the time it was written).
     int exports = 0;
     const auto exported = [&](Daemon& daemon, std::int64_t session) {
-        v1::ExportRequest request;
-        request.set_session_id(session);
-        const auto call = context(seconds(120));
-        auto reader = daemon.stub().Export(call.get(), request);
         const fs::path file = dir_ / fmt::format("export-{}.ome.tif", exports++);
-        std::ofstream out(file, std::ios::binary);
-        v1::ExportChunk chunk;
-        while (reader->Read(&chunk)) {
-            out << chunk.data();
-        }
-        EXPECT_TRUE(reader->Finish().ok());
-        out.close();
+        EXPECT_TRUE(testing::exportToFile(daemon.stub(), session, file).ok());
         auto volume = pipeline::readOmeTiff(file);
         EXPECT_TRUE(volume) << volume.error().message();
         if (!volume) {
@@ -1822,10 +1812,7 @@ TEST_F(LiveVolumeTest, AnOversizedMeshIsRefusedWithItsEstimateAndNothingWritten)
         ASSERT_EQ(stages.count(stage), 1u) << stage;
         EXPECT_EQ(stages[stage].first, stages[stage].second) << stage;
     }
-    ASSERT_GE(whole.size(), 84u);
-    std::uint32_t triangles = 0;
-    std::memcpy(&triangles, whole.data() + 80, sizeof triangles);
-    EXPECT_EQ(triangles, announced);
+    EXPECT_EQ(stlOf(whole).triangles, announced);
     EXPECT_GT(whole.size(), 1u << 20);
     // Triangles fall with about the square of the factor (the full mesh here: 1.6 M, 77 MiB).
     std::string coarse;
@@ -1887,16 +1874,10 @@ TEST_F(LiveVolumeTest, AVolumeOverTheMemoryBudgetIsServedAtACoarserLevel) {
 
     v1::ExportRequest request;
     request.set_session_id(session);
-    const auto call = context(seconds(120));
-    auto reader = daemon.stub().Export(call.get(), request);
-    std::ofstream out(dir_ / "reduced.ome.tif", std::ios::binary);
-    v1::ExportChunk chunk;
-    while (reader->Read(&chunk)) {
-        out << chunk.data();
-        EXPECT_EQ(chunk.volume_level(), level);
-    }
-    ASSERT_TRUE(reader->Finish().ok());
-    out.close();
+    ASSERT_TRUE(testing::exportToFile(
+                    daemon.stub(), request, dir_ / "reduced.ome.tif",
+                    [&](const v1::ExportChunk& chunk) { EXPECT_EQ(chunk.volume_level(), level); })
+                    .ok());
     auto volume = pipeline::readOmeTiff(dir_ / "reduced.ome.tif");
     ASSERT_TRUE(volume) << volume.error().message();
     ASSERT_EQ(volume->depth(), kSlices);
@@ -1956,17 +1937,7 @@ TEST_F(LiveVolumeTest, AThicknessEditRestacksWithoutProcessingAgain) {
         EXPECT_NE(e->kind(), "processed") << "slice " << e->slice_index() << " processed again";
         EXPECT_NE(e->kind(), "registered") << "slice " << e->slice_index() << " registered again";
     }
-    grpc::ClientContext call;
-    v1::ExportRequest request;
-    request.set_session_id(session);
-    auto reader = daemon.stub().Export(&call, request);
-    std::string bytes;
-    v1::ExportChunk chunk;
-    while (reader->Read(&chunk)) {
-        bytes += chunk.data();
-    }
-    ASSERT_TRUE(reader->Finish().ok());
-    std::ofstream(dir_ / "restacked.ome.tif", std::ios::binary) << bytes;
+    ASSERT_TRUE(testing::exportToFile(daemon.stub(), session, dir_ / "restacked.ome.tif").ok());
     auto volume = pipeline::readOmeTiff(dir_ / "restacked.ome.tif");
     ASSERT_TRUE(volume) << volume.error().message();
     EXPECT_EQ(volume->thicknessesUm(), (std::vector<double>{50, 20, 50, 50}));

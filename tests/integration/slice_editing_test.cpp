@@ -150,17 +150,7 @@ class SliceEditingTest : public ::testing::Test {
         return reached;
     }
     pipeline::Volume exportVolume(std::int64_t session) {
-        grpc::ClientContext c;
-        v1::ExportRequest request;
-        request.set_session_id(session);
-        auto reader = daemon_.stub().Export(&c, request);
-        std::ofstream out(dir_ / "v.ome.tif", std::ios::binary);
-        v1::ExportChunk chunk;
-        while (reader->Read(&chunk)) {
-            out << chunk.data();
-        }
-        EXPECT_TRUE(reader->Finish().ok());
-        out.close();
+        EXPECT_TRUE(testing::exportToFile(daemon_.stub(), session, dir_ / "v.ome.tif").ok());
         return *pipeline::readOmeTiff(dir_ / "v.ome.tif");
     }
 

@@ -12,6 +12,8 @@
 
 #include <chrono>
 #include <filesystem>
+#include <fstream>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -135,6 +137,32 @@ inline std::unique_ptr<grpc::ClientContext> context(
     auto c = std::make_unique<grpc::ClientContext>();
     c->set_deadline(std::chrono::system_clock::now() + timeout);
     return c;
+}
+
+// Streams an Export from the daemon into `file` (within 120 s), showing each chunk to `onChunk`
+// (a test's checks on its version or level); the call's status, with the file closed.
+inline grpc::Status exportToFile(v1::Microvol::Stub& stub, const v1::ExportRequest& request,
+                                 const std::filesystem::path& file,
+                                 const std::function<void(const v1::ExportChunk&)>& onChunk = {}) {
+    const auto call = context(std::chrono::seconds(120));  // outlives the stream
+    auto reader = stub.Export(call.get(), request);
+    std::ofstream out(file, std::ios::binary);
+    v1::ExportChunk chunk;
+    while (reader->Read(&chunk)) {
+        out << chunk.data();
+        if (onChunk) {
+            onChunk(chunk);
+        }
+    }
+    return reader->Finish();
+}
+
+// The OME-TIFF export of a session into `file`.
+inline grpc::Status exportToFile(v1::Microvol::Stub& stub, std::int64_t session,
+                                 const std::filesystem::path& file) {
+    v1::ExportRequest request;
+    request.set_session_id(session);
+    return exportToFile(stub, request, file);
 }
 
 }  // namespace microvol::testing
