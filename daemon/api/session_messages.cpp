@@ -7,7 +7,7 @@ namespace microvol::daemon {
 Result<ProcessingParameters> processingFrom(const v1::ProcessingParameters& message) {
     ProcessingParameters out;
     if (auto read = api::fromApi(processingFields(), message, out); !read) {
-        return tl::unexpected(read.error());
+        return tl::unexpected(read.error().withContext("session parameters"));
     }
     if (message.has_zones()) {
         out.zones = ZoneParameters{message.zones().table_json()};
@@ -25,7 +25,7 @@ Result<ProcessingParameters> processingFrom(const v1::ProcessingParameters& mess
 Result<SegmentationParameters> segmentationFrom(const v1::SegmentationParameters& message) {
     SegmentationParameters s;
     if (auto read = api::fromApi(segmentationFields(), message, s); !read) {
-        return tl::unexpected(read.error());
+        return tl::unexpected(read.error().withContext("segmentation"));
     }
     if (message.has_threshold()) {
         s.threshold = message.threshold();

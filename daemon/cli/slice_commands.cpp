@@ -11,10 +11,13 @@
 #include <fmt/core.h>
 #include <nlohmann/json.hpp>
 
+#include "daemon/api/parameter_table.h"
 #include "daemon/cli/common/commands.h"
 #include "daemon/cli/common/input_file.h"
 #include "daemon/cli/common/report.h"
 #include "daemon/cli/online/daemon_client.h"
+#include "daemon/cli/tables/parameter_options.h"
+#include "daemon/parameters/processing_parameters.h"
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/image_file.h"
 #include "pipeline/io/section_file.h"
@@ -326,13 +329,22 @@ Command addSliceCommand(CLI::App& app) {
 }
 
 Command addPreviewCommand(CLI::App& app) {
+    // The session's segmentation options (daemon/parameters/processing_parameters.h) but the
+    // mark value, which a mask does not show.
+    static const std::vector<daemon::SegmentationField> fields = [] {
+        std::vector<daemon::SegmentationField> shown;
+        for (const auto& field : daemon::segmentationFields()) {
+            if (field.api != "mark_value") {
+                shown.push_back(field);
+            }
+        }
+        return shown;
+    }();
     struct Options {
         SliceTarget target;
         std::optional<int> threshold;
-        bool invert = false;
-        std::string channel = "luma";
-        int diskDiameter = 3;
-        int minSize = 0;
+        daemon::SegmentationParameters segmentation;
+        ParameterTexts texts;
         std::string output;
     };
     auto o = std::make_shared<Options>();
@@ -340,11 +352,8 @@ Command addPreviewCommand(CLI::App& app) {
         "preview", "Segmentation preview of a session's slice with given parameters");
     addTarget(sub, o->target);
     sub->add_option("--threshold", o->threshold, "Gray level (default: Otsu's suggestion)");
-    sub->add_flag("--invert", o->invert, "Objects are gray >= threshold");
-    sub->add_option("--channel", o->channel, "luma|red|green|blue|hematoxylin|dab")
-        ->capture_default_str();
-    sub->add_option("--disk-diameter", o->diskDiameter)->capture_default_str();
-    sub->add_option("--min-size", o->minSize, "px")->capture_default_str();
+    addParameterOptions(*sub, fields, o->segmentation, o->texts);
+    sub->add_option("--disk-diameter", o->segmentation.diskDiameter)->group("");  // its old name
     sub->add_option("-o,--output", o->output, "Mask over the slice (.png)")
         ->check(outputPath())
         ->required();
@@ -353,14 +362,14 @@ Command addPreviewCommand(CLI::App& app) {
             v1::PreviewSegmentationRequest request;
             request.set_session_id(o->target.session);
             request.set_index(o->target.index);
+            if (auto ok = readParameterTexts(fields, o->texts, o->segmentation); !ok) {
+                return reportError("preview", ok.error());
+            }
             auto* p = request.mutable_parameters();
+            api::toApi(api::allOf(fields), o->segmentation, p);
             if (o->threshold) {
                 p->set_threshold(*o->threshold);
             }
-            p->set_invert(o->invert);
-            p->set_channel(o->channel);
-            p->set_disk_diameter(o->diskDiameter);
-            p->set_min_size(o->minSize);
             v1::SegmentationPreview preview;
             auto context = contextWithDeadline(std::chrono::seconds(120));
             const auto status = connect()->PreviewSegmentation(context.get(), request, &preview);

@@ -1,7 +1,6 @@
 #include "daemon/parameters/processing_parameters.h"
 
-#include "pipeline/stages/contrast.h"
-#include "pipeline/stages/stain.h"
+#include "pipeline/core/enum_names.h"
 #include "pipeline/stages/zones.h"
 
 namespace microvol::daemon {
@@ -9,16 +8,38 @@ namespace microvol::daemon {
 namespace {
 
 using P = ProcessingParameters;
+using S = SegmentationParameters;
+
+constexpr EnumNames<Registration, 6> kRegistrationNames{{{
+    {Registration::None, "none"},
+    {Registration::Translation, "translation"},
+    {Registration::Rigid, "rigid"},
+    {Registration::Similarity, "similarity"},
+    {Registration::Affine, "affine"},
+    {Registration::Elastic, "elastic"},
+}}};
 
 ProcessingField registrationModelField() {
     return {"registration",
             "registration",
             "affine|elastic|similarity|rigid|translation|none",
-            +[](P& p) -> std::string& { return p.registration; },
+            ProcessingField::Choice{+[](const P& p) { return registrationName(p.registration); },
+                                    +[](P& p, std::string_view name) {
+                                        return api::assignParsed(parseRegistration(name),
+                                                                 p.registration);
+                                    }},
             {"registration"}};
 }
 
 }  // namespace
+
+std::string_view registrationName(Registration registration) {
+    return kRegistrationNames.name(registration);
+}
+
+Result<Registration> parseRegistration(std::string_view name) {
+    return kRegistrationNames.parse(name, "registration");
+}
 
 const std::vector<ProcessingField>& chainFields() {
     static const std::vector<ProcessingField> fields{
@@ -30,7 +51,11 @@ const std::vector<ProcessingField>& chainFields() {
         {"contrast",
          "contrast",
          "none|stretch|equalize|clahe",
-         +[](P& p) -> std::string& { return p.contrast; },
+         ProcessingField::Choice{
+             +[](const P& p) { return pipeline::contrastMethodName(p.contrast); },
+             +[](P& p, std::string_view name) {
+                 return api::assignParsed(pipeline::parseContrastMethod(name), p.contrast);
+             }},
          {"contrast"}},
     };
     return fields;
@@ -84,13 +109,16 @@ const std::vector<ProcessingField>& processingFields() {
 }
 
 const std::vector<SegmentationField>& segmentationFields() {
-    using S = SegmentationParameters;
     using Switch = SegmentationField::Switch;
     static const std::vector<SegmentationField> fields{
         {"channel",
          "channel",
          "segmentation: what RGB slices are thresholded on, luma|red|green|blue|hematoxylin|dab",
-         +[](S& s) -> std::string& { return s.channel; },
+         SegmentationField::Choice{+[](const S& s) { return pipeline::grayChannelName(s.channel); },
+                                   +[](S& s, std::string_view name) {
+                                       return api::assignParsed(pipeline::parseGrayChannel(name),
+                                                                s.channel);
+                                   }},
          {"channel"}},
         {"invert",
          "invert",
@@ -122,17 +150,7 @@ Status validate(const ProcessingParameters& p) {
                     "session parameters: median must be 0, 1 or odd (3..255), got {}",
                     p.medianSize);
     }
-    // The pipeline's own names: the live chain parses them with the same tables.
-    if (auto contrast = pipeline::parseContrastMethod(p.contrast); !contrast) {
-        return tl::unexpected(contrast.error().withContext("session parameters"));
-    }
     pipeline::RegistrationParams rules;
-    if (p.registration != "none") {
-        if (auto ok = pipeline::applyModelName(p.registration, rules); !ok) {
-            return fail(ErrorCode::InvalidArgument, "session parameters: {}, or none",
-                        ok.error().message());
-        }
-    }
     rules.bounds = p.bounds;
     rules.acceptScore = p.acceptScore;
     if (auto ok = pipeline::validate(rules); !ok) {
@@ -153,9 +171,6 @@ Status validate(const ProcessingParameters& p) {
                         "session parameters: segmentation threshold must be within 0..65535, "
                         "got {}",
                         *g->threshold);
-        }
-        if (auto channel = pipeline::parseGrayChannel(g->channel); !channel) {
-            return tl::unexpected(channel.error().withContext("session parameters"));
         }
         if (g->diskDiameter < 0 || g->diskDiameter > 255) {
             return fail(ErrorCode::InvalidArgument,

@@ -14,19 +14,30 @@
 #include "daemon/parameters/parameter_field.h"
 #include "pipeline/core/error.h"
 #include "pipeline/register/register.h"
+#include "pipeline/stages/contrast.h"
+#include "pipeline/stages/stain.h"
 
 namespace microvol::daemon {
+
+// How a session's slices are registered: not at all (stacked as captured, except where an expert
+// placed them), by one transform model (the most the fit may use), or elastic (affine, then a
+// displacement field per slice).
+enum class Registration { None, Translation, Rigid, Similarity, Affine, Elastic };
+std::string_view registrationName(Registration registration);
+// "registration 'x' is unknown (valid: none, translation, rigid, similarity, affine, elastic)".
+Result<Registration> parseRegistration(std::string_view name);
 
 // The paper's nuclei segmentation in the live chain (segment.h, merge.h).
 struct SegmentationParameters {
     // Gray level (the image's scale); unset: Otsu's suggestion on the first slice of the series,
     // then recorded here so that every slice of the series uses the same one.
     std::optional<int> threshold;
-    std::string channel = "luma";  // luma | red | green | blue | hematoxylin | dab
-    bool invert = false;           // true: nuclei brighter than the threshold
-    int diskDiameter = 3;          // open/close disk, px (0/1 = none)
-    int minSize = 0;               // smaller components removed, px
-    int markValue = 0;             // gray slices: value merged into nuclei pixels
+    pipeline::GrayChannel channel = pipeline::GrayChannel::Luma;  // what RGB slices are
+                                                                  // thresholded on
+    bool invert = false;   // true: nuclei brighter than the threshold
+    int diskDiameter = 3;  // open/close disk, px (0/1 = none)
+    int minSize = 0;       // smaller components removed, px
+    int markValue = 0;     // gray slices: value merged into nuclei pixels
 
     bool operator==(const SegmentationParameters&) const = default;
 };
@@ -39,10 +50,9 @@ struct ZoneParameters {
 };
 
 struct ProcessingParameters {
-    int medianSize = 3;             // 0/1 = off, else odd
-    std::string contrast = "none";  // none | stretch | equalize | clahe
-    // none | translation | rigid | similarity | affine | elastic (affine + displacement field)
-    std::string registration = "affine";
+    int medianSize = 3;  // 0/1 = off, else odd
+    pipeline::ContrastMethod contrast = pipeline::ContrastMethod::None;
+    Registration registration = Registration::Affine;
     // The registration's rules for each pair (register.h): plausibility bounds, whether a
     // section may have been turned over, the score below which a pair needs review.
     pipeline::PlausibilityBounds bounds;

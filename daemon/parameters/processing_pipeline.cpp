@@ -1,41 +1,26 @@
 #include "daemon/parameters/processing_pipeline.h"
 
-#include "pipeline/stages/contrast.h"
-#include "pipeline/stages/stain.h"
-
 namespace microvol::daemon {
 
-Result<pipeline::SliceChainParams> chainParamsOf(const ProcessingParameters& parameters) {
-    auto contrast = pipeline::parseContrastMethod(parameters.contrast);
-    if (!contrast) {
-        return tl::unexpected(contrast.error());
-    }
+pipeline::SliceChainParams chainParamsOf(const ProcessingParameters& parameters) {
     pipeline::SliceChainParams params;
     params.median.size = parameters.medianSize;
-    params.contrast.method = *contrast;
+    params.contrast.method = parameters.contrast;
     params.segment.reset();
     if (const auto& g = parameters.segmentation; g && g->threshold) {
-        auto segment = segmentParamsOf(*g);
-        if (!segment) {
-            return tl::unexpected(segment.error());
-        }
-        params.segment = *segment;
+        params.segment = segmentParamsOf(*g);
         params.merge.markValue = g->markValue;
     }
     return params;
 }
 
-Result<pipeline::SegmentParams> segmentParamsOf(const SegmentationParameters& g) {
-    auto channel = pipeline::parseGrayChannel(g.channel);
-    if (!channel) {
-        return tl::unexpected(channel.error());
-    }
+pipeline::SegmentParams segmentParamsOf(const SegmentationParameters& g) {
     pipeline::SegmentParams segment;
     segment.threshold = g.threshold.value_or(0);
     segment.invert = g.invert;
     segment.diskDiameter = g.diskDiameter;
     segment.minSize = g.minSize;
-    segment.channel = *channel;
+    segment.channel = g.channel;
     return segment;
 }
 
@@ -46,15 +31,29 @@ void applyRegistrationRules(const ProcessingParameters& parameters,
     params.acceptScore = parameters.acceptScore;
 }
 
-Result<pipeline::SeriesRegistrarParams> registrarParamsOf(const ProcessingParameters& parameters) {
+pipeline::SeriesRegistrarParams registrarParamsOf(const ProcessingParameters& parameters) {
+    using pipeline::TransformModel;
     pipeline::SeriesRegistrarParams params;
-    params.automatic = parameters.registration != "none";
-    if (params.automatic) {
-        if (auto ok = pipeline::applyModelName(parameters.registration, params.registration); !ok) {
-            return tl::unexpected(ok.error());
-        }
+    params.automatic = parameters.registration != Registration::None;
+    auto& registration = params.registration;
+    registration.elastic = parameters.registration == Registration::Elastic;
+    switch (parameters.registration) {
+        case Registration::Translation:
+            registration.model = TransformModel::Translation;
+            break;
+        case Registration::Rigid:
+            registration.model = TransformModel::Rigid;
+            break;
+        case Registration::Similarity:
+            registration.model = TransformModel::Similarity;
+            break;
+        case Registration::None:  // the model is not used
+        case Registration::Affine:
+        case Registration::Elastic:
+            registration.model = TransformModel::Affine;
+            break;
     }
-    applyRegistrationRules(parameters, params.registration);
+    applyRegistrationRules(parameters, registration);
     return params;
 }
 

@@ -17,27 +17,9 @@
 
 namespace microvol::daemon {
 
-namespace {
-
-// A stored record passed validate() with the pipeline's parsers, so this holds a value; should
-// a catalog hold a name this program no longer knows, the session is processed with the
-// defaults and the log says why.
-template <typename Params>
-Params resolvedOrDefaults(Result<Params> resolved, std::int64_t session) {
-    if (!resolved) {
-        log::get("processing")
-            ->error("session {}: {}; processing with the defaults", session,
-                    resolved.error().message());
-        return Params{};
-    }
-    return *resolved;
-}
-
-}  // namespace
-
 void SessionProcessor::applyParameters() {
-    chain_ = resolvedOrDefaults(chainParamsOf(session_.processing), session_.id);
-    registration_ = resolvedOrDefaults(registrarParamsOf(session_.processing), session_.id);
+    chain_ = chainParamsOf(session_.processing);
+    registration_ = registrarParamsOf(session_.processing);
     if (!linksFor_ || !(session_.processing == *linksFor_)) {
         // Made with another chain or other registration rules: those stored for these
         // parameters instead (a restart, or parameters set back).
@@ -296,9 +278,7 @@ void SessionProcessor::sliceDone(bool added) {
 Status SessionProcessor::fixThreshold(const cv::Mat& raw, int index) {
     ProcessingParameters processing = session_.processing;
     auto& segmentation = *processing.segmentation;
-    auto channel = pipeline::parseGrayChannel(segmentation.channel);
-    auto otsu = channel ? pipeline::suggestSliceThreshold(raw, chain_, *channel, index)
-                        : Result<int>(tl::unexpected(channel.error()));
+    auto otsu = pipeline::suggestSliceThreshold(raw, chain_, segmentation.channel, index);
     if (!otsu) {
         return tl::unexpected(otsu.error());
     }
@@ -312,7 +292,7 @@ Status SessionProcessor::fixThreshold(const cv::Mat& raw, int index) {
     log::get("processing")
         ->info("session {}: segmentation threshold fixed at Otsu's {} (slice {})", session_.id,
                *otsu, index);
-    chain_ = resolvedOrDefaults(chainParamsOf(session_.processing), session_.id);
+    chain_ = chainParamsOf(session_.processing);
     linksFor_ = session_.processing;  // the registrations made so far stay valid: none yet
     return {};
 }

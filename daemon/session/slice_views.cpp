@@ -120,16 +120,8 @@ Result<SegmentationPreview> SliceViews::previewSegmentation(
         return tl::unexpected(session.error());
     }
     const cv::Mat raw = pipeline::viewOf(slice->frame);
-    auto sessionChain = chainParamsOf(session->processing);
-    if (!sessionChain) {
-        return tl::unexpected(sessionChain.error());
-    }
-    pipeline::SliceChainParams chain = *sessionChain;
-    auto parameters = segmentParamsOf(request.parameters);
-    if (!parameters) {
-        return tl::unexpected(parameters.error());
-    }
-    pipeline::SegmentParams segment = *parameters;
+    pipeline::SliceChainParams chain = chainParamsOf(session->processing);
+    pipeline::SegmentParams segment = segmentParamsOf(request.parameters);
     if (!request.parameters.threshold) {
         auto threshold = pipeline::suggestSliceThreshold(raw, chain, segment.channel, index);
         if (!threshold) {

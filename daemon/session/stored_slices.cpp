@@ -43,11 +43,8 @@ Result<cv::Mat> processedImage(const SliceStore& store, const SliceRecord& slice
     if (!frame || !session) {
         return tl::unexpected(!frame ? frame.error() : session.error());
     }
-    auto chain = chainParamsOf(session->processing);
-    if (!chain) {
-        return tl::unexpected(chain.error());
-    }
-    auto processed = pipeline::processSlice(pipeline::viewOf(*frame), *chain, slice.metadata.index);
+    auto processed = pipeline::processSlice(
+        pipeline::viewOf(*frame), chainParamsOf(session->processing), slice.metadata.index);
     if (!processed) {
         return tl::unexpected(processed.error());
     }

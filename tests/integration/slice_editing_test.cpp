@@ -357,6 +357,39 @@ TEST_F(SliceEditingTest, TheSegmentationPreviewSuggestsAndTakesAThreshold) {
     EXPECT_EQ(decode(shown.png()).cols, 512);
 }
 
+// Purpose: `microvol preview` sends the session's segmentation options (the table's names; the
+// old --disk-diameter still means --disk) and reports what the daemon used; a wrong channel is
+// refused with the valid ones. Example failure: an option dropped on the way (the same mask
+// for another disk).
+TEST_F(SliceEditingTest, ThePreviewCommandTakesTheSessionsSegmentationOptions) {
+    const std::int64_t session = sessionWithTwoImports();
+    const std::string cli = std::string(MICROVOL_CLI) + " --socket " + daemon_.socket() +
+                            " preview --session " + std::to_string(session) + " --index 0 -o " +
+                            (dir_ / "preview.png") + " ";
+    const auto summary = [&](const std::string& options) {
+        const auto r = testing::runCommand(cli + options);
+        EXPECT_EQ(r.exitCode, 0) << options << ": " << r.output;
+        return r.exitCode == 0 ? nlohmann::json::parse(r.output) : nlohmann::json();
+    };
+    const auto given = summary("--threshold 60 --min-size 20 --disk 5");
+    EXPECT_EQ(given["threshold"], 60);
+    EXPECT_EQ(given["threshold_source"], "given");
+    EXPECT_GT(given["objects"].get<int>(), 0);
+    EXPECT_EQ(decode(fileBytes(dir_ / "preview.png")).size(),
+              decode(fileBytes(sampleFiles()[0])).size());
+    EXPECT_EQ(summary("--threshold 60 --min-size 20 --disk-diameter 5")["object_pixels"],
+              given["object_pixels"]);
+    EXPECT_NE(summary("--threshold 60 --min-size 20 --disk 1")["object_pixels"],
+              given["object_pixels"]);
+    EXPECT_EQ(summary("")["threshold_source"], "otsu");
+    const auto wrong = testing::runCommand(cli + "--channel eosin");
+    EXPECT_NE(wrong.exitCode, 0);
+    EXPECT_NE(wrong.output.find("channel 'eosin' is unknown (valid: luma, red, green, blue, "
+                                "hematoxylin, dab)"),
+              std::string::npos)
+        << wrong.output;
+}
+
 // Purpose: zone outlines are mapped onto a slice, malformed ones refused, stored ones mapped
 // again from the catalog to the same image; a slice without stored outlines has none to map.
 TEST_F(SliceEditingTest, ZonesAreMappedStoredAndMappedAgainFromTheCatalog) {
@@ -702,8 +735,8 @@ TEST_F(SliceEditingTest, ProcessingParametersRebuildTheVolume) {
     create.mutable_processing()->set_registration("bspline");
     const auto badModel = daemon_.stub().CreateSession(context().get(), create, &session);
     EXPECT_EQ(badModel.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
-    EXPECT_NE(badModel.error_message().find("model 'bspline' is unknown (valid: translation, "
-                                            "rigid, similarity, affine, elastic), or none"),
+    EXPECT_NE(badModel.error_message().find("registration 'bspline' is unknown (valid: none, "
+                                            "translation, rigid, similarity, affine, elastic)"),
               std::string::npos)
         << badModel.error_message();
     create.mutable_processing()->clear_registration();

@@ -15,11 +15,15 @@ namespace {
 
 using namespace api::table_checks;
 
+// Names for the choices, each off its default: contrast and registration; the channel.
+constexpr std::initializer_list<const char*> kProcessingNames{"clahe", "rigid"};
+constexpr std::initializer_list<const char*> kSegmentationNames{"dab"};
+
 // Every value moved off its default (and both nested groups set), so that a field dropped or
 // swapped on the way shows.
 ProcessingParameters everyProcessingValueChanged() {
-    ProcessingParameters p = everyValueChanged(processingFields(), {});
-    p.segmentation = everyValueChanged(segmentationFields(), {});
+    ProcessingParameters p = everyValueChanged(processingFields(), kProcessingNames);
+    p.segmentation = everyValueChanged(segmentationFields(), kSegmentationNames);
     p.segmentation->threshold = 77;
     p.zones = ZoneParameters{R"({"zones":[]})"};
     return p;
@@ -34,9 +38,9 @@ TEST(ProcessingFields, MatchTheMessage) {
 
 TEST(ProcessingFields, EveryValueSurvivesTheApi) {
     expectEveryValueSurvives<ProcessingParameters, api::CatalogKey, v1::ProcessingParameters>(
-        processingFields(), {});
+        processingFields(), kProcessingNames);
     expectEveryValueSurvives<SegmentationParameters, api::CatalogKey, v1::SegmentationParameters>(
-        segmentationFields(), {});
+        segmentationFields(), kSegmentationNames);
 }
 
 TEST(ProcessingFields, TheWholeRecordSurvivesTheApiAndTheCatalog) {
@@ -45,8 +49,9 @@ TEST(ProcessingFields, TheWholeRecordSurvivesTheApiAndTheCatalog) {
     v1::ProcessingParameters message;
     toProto(original, &message);
     EXPECT_EQ(message.median(), ProcessingParameters{}.medianSize + 1);  // independent of the table
-    EXPECT_EQ(message.contrast(), ProcessingParameters{}.contrast + "-2");
-    EXPECT_EQ(message.segmentation().channel(), SegmentationParameters{}.channel + "-1");
+    EXPECT_EQ(message.contrast(), "clahe");
+    EXPECT_EQ(message.registration(), "rigid");
+    EXPECT_EQ(message.segmentation().channel(), "dab");
     EXPECT_EQ(message.segmentation().threshold(), 77);
     auto read = processingFrom(message);
     ASSERT_TRUE(read) << read.error().message();
@@ -66,7 +71,27 @@ TEST(ProcessingFields, ReadsTheCatalogsStoredForm) {
     EXPECT_EQ(p.medianSize, 5);
     EXPECT_FALSE(p.considerMirror);
     ASSERT_TRUE(p.segmentation);
-    EXPECT_TRUE(*p.segmentation == (SegmentationParameters{77, "dab", true, 5, 9, 200}));
+    EXPECT_TRUE(*p.segmentation ==
+                (SegmentationParameters{77, pipeline::GrayChannel::Dab, true, 5, 9, 200}));
+}
+
+// A name the pipeline does not know is refused where the message is read, with the valid ones.
+TEST(ProcessingFields, UnknownNamesAreRefusedWithTheValidOnes) {
+    v1::ProcessingParameters message;
+    message.set_registration("bspline");
+    auto read = processingFrom(message);
+    ASSERT_FALSE(read);
+    EXPECT_EQ(read.error().code(), ErrorCode::InvalidArgument);
+    EXPECT_EQ(read.error().message(),
+              "session parameters: registration 'bspline' is unknown (valid: none, translation, "
+              "rigid, similarity, affine, elastic)");
+    message.clear_registration();
+    message.mutable_segmentation()->set_channel("eosin");
+    read = processingFrom(message);
+    ASSERT_FALSE(read);
+    EXPECT_NE(read.error().message().find("segmentation: channel 'eosin' is unknown"),
+              std::string::npos)
+        << read.error().message();
 }
 
 TEST(ProcessingFields, WhatIsNotGivenKeepsItsDefault) {
@@ -77,7 +102,7 @@ TEST(ProcessingFields, WhatIsNotGivenKeepsItsDefault) {
     const auto old = processingFromJson(R"({"median":5,"contrast":"clahe"})");
     ProcessingParameters expected;
     expected.medianSize = 5;
-    expected.contrast = "clahe";
+    expected.contrast = pipeline::ContrastMethod::Clahe;
     EXPECT_TRUE(old == expected);
     EXPECT_TRUE(processingFromJson("not json") == ProcessingParameters{});
 }

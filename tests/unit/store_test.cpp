@@ -126,7 +126,7 @@ TEST_F(Store, RegistrationsComeBackForTheirProcessingOnly) {
     }
     ProcessingParameters median;
     ProcessingParameters clahe;
-    clahe.contrast = "clahe";
+    clahe.contrast = pipeline::ContrastMethod::Clahe;
     ProcessingResult result;
     result.toPreviousJson = R"({"matrix": [[1, 0, 2], [0, 1, 0]]})";
     result.provenance = "automatic";

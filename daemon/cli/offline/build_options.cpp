@@ -72,7 +72,8 @@ Result<ResolvedChain> buildChain(const BuildOptions& options, const cv::Mat& fir
 }
 
 bool registers(const BuildOptions& options) {
-    return options.chain.processing.registration != "none";
+    auto registration = daemon::parseRegistration(options.registration);
+    return !registration || *registration != daemon::Registration::None;
 }
 
 Result<pipeline::RegistrationParams> buildRegistration(const BuildOptions& options) {
@@ -80,11 +81,12 @@ Result<pipeline::RegistrationParams> buildRegistration(const BuildOptions& optio
     if (auto ok = record.readTexts(); !ok) {
         return tl::unexpected(ok.error());
     }
-    auto params = daemon::registrarParamsOf(record.processing);
-    if (!params) {
-        return tl::unexpected(params.error());
+    auto registration = daemon::parseRegistration(options.registration);
+    if (!registration) {
+        return tl::unexpected(registration.error());
     }
-    return params->registration;
+    record.processing.registration = *registration;
+    return daemon::registrarParamsOf(record.processing).registration;
 }
 
 bool writesOmeZarr(const std::string& output) {
@@ -104,8 +106,7 @@ void addBuildOptions(CLI::App& sub, BuildOptions& o) {
     sub.add_option("--pixel-size", o.pixelSize,
                    "Pixel size in the specimen plane, µm (whole-slide files are read at it)")
         ->required();
-    sub.add_option("--register", o.chain.processing.registration,
-                   "none|translation|rigid|similarity|affine|elastic")
+    sub.add_option("--register", o.registration, "none|translation|rigid|similarity|affine|elastic")
         ->capture_default_str();
     addParameterOptions(sub, daemon::registrationRuleFields(), o.chain.processing, o.chain.texts);
     sub.add_option("--reference", o.reference, "Reference slice: first, middle or an index")

@@ -22,8 +22,10 @@ struct BuildOptions {
     std::vector<std::string> inputs;
     std::string thickness;
     double pixelSize = 0;
+    // --register: the session's registration names (daemon::parseRegistration).
+    std::string registration{daemon::registrationName(daemon::ProcessingParameters{}.registration)};
     std::string reference = "middle";
-    // The 2D chain, and in its record the registration's model (--register) and rules.
+    // The 2D chain, and in its record the registration's rules.
     ChainOptions chain;
     bool segment = false;
     ZoneOptions zones;

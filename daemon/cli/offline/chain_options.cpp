@@ -23,24 +23,16 @@ Result<ResolvedChain> resolveChain(const ChainOptions& options, const cv::Mat& t
     parameters.segmentation->threshold = o.threshold;
     ResolvedChain chain;
     if (!o.threshold) {
-        auto enhance = daemon::chainParamsOf(parameters);  // without a threshold: no segmentation
-        auto segment = daemon::segmentParamsOf(o.segmentation);
-        if (!enhance || !segment) {
-            return tl::unexpected(!enhance ? enhance.error() : segment.error());
-        }
-        auto suggested =
-            pipeline::suggestSliceThreshold(thresholdSlice, *enhance, segment->channel, 0);
+        // Without a threshold the chain has no segmentation yet: Otsu's suggestion on it.
+        auto suggested = pipeline::suggestSliceThreshold(
+            thresholdSlice, daemon::chainParamsOf(parameters), o.segmentation.channel, 0);
         if (!suggested) {
             return tl::unexpected(suggested.error());
         }
         parameters.segmentation->threshold = *suggested;
         chain.thresholdSuggested = true;
     }
-    auto params = daemon::chainParamsOf(parameters);
-    if (!params) {
-        return tl::unexpected(params.error());
-    }
-    chain.params = *params;
+    chain.params = daemon::chainParamsOf(parameters);
     return chain;
 }
 
