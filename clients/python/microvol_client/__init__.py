@@ -151,10 +151,11 @@ class Client:
         return to_python(self._call("GetSession", v1.GetSessionRequest(id=session)))
 
     def set_processing(self, session, **parameters):
-        """Replaces a session's processing parameters and rebuilds its volume; `parameters` are
-        ProcessingParameters fields (median, contrast, registration, min_scale, max_scale,
-        max_anisotropy, max_skew, mirror, accept_score, segmentation, zones); those not given
-        get their defaults. segmentation and zones take dicts of their fields, e.g.
+        """Replaces a session's processing parameters (all of them, as SetProcessing does;
+        `microvol session set` instead changes only those it names) and rebuilds its volume;
+        `parameters` are ProcessingParameters fields (median, contrast, registration,
+        min_scale, max_scale, max_anisotropy, max_skew, mirror, accept_score, segmentation,
+        zones); those not given get their defaults. segmentation and zones take dicts of their fields, e.g.
         segmentation={"min_size": 20} (threshold unset: Otsu on the first slice, recorded),
         zones={"table_json": open("zones.json").read()} or zones={} (each outline's table).
         Returns the session."""
@@ -164,9 +165,10 @@ class Client:
 
     def set_camera(self, session, format="", width=0, height=0, frame_rate=0, exposure=0,
                    gain=0):
-        """What the session asks of its camera from its next capture on (`microvol session
-        camera`): pixel format (Mono8, Mono16, RGB8; "" the camera's own), size (0 = full),
-        frame rate (/s), exposure (µs; 0 = automatic), gain (dB). Returns the session."""
+        """Replaces what the session asks of its camera from its next capture on: pixel format
+        (Mono8, Mono16, RGB8; "" the camera's own), size (0 = full), frame rate (/s), exposure
+        (µs; 0 = automatic), gain (dB) — all of them, as SetCameraSettings does (`microvol
+        session camera` instead changes only the settings it names). Returns the session."""
         settings = v1.CameraSettings(format=format, width=width, height=height,
                                      frame_rate=frame_rate, exposure_us=exposure, gain_db=gain)
         return to_python(self._call("SetCameraSettings",
