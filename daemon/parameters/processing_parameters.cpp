@@ -127,7 +127,7 @@ const std::vector<SegmentationField>& segmentationFields() {
          {"invert"}},
         {"disk",
          "disk_diameter",
-         "segmentation: open/close disk diameter, px (1 = none)",
+         "segmentation: open/close disk diameter, px (0 or 1 = none)",
          +[](S& s) -> int& { return s.diskDiameter; },
          {"disk"}},
         {"min-size",

@@ -156,6 +156,11 @@ TEST_F(DaemonTest, SessionSetAndCameraChangeOnlyTheOptionsGiven) {
     EXPECT_EQ(p["segmentation"]["invert"], true);
     EXPECT_EQ(p["segmentation"]["min_size"], 20);
     EXPECT_EQ(p["mirror"], true);
+    // --disk 0 means no open/close here as in the offline commands (the API's field has
+    // presence: only an unset one is the default, 3).
+    const auto noDisk = run("session set " + id + " --disk 0");
+    ASSERT_EQ(noDisk.exitCode, 0) << noDisk.output;
+    EXPECT_EQ(processing(noDisk)["segmentation"]["disk"], 0);
     const auto otsu = run("session set " + id + " --threshold otsu --no-invert");
     ASSERT_EQ(otsu.exitCode, 0) << otsu.output;
     EXPECT_FALSE(processing(otsu)["segmentation"].contains("threshold"));

@@ -94,6 +94,28 @@ TEST(ProcessingFields, UnknownNamesAreRefusedWithTheValidOnes) {
         << read.error().message();
 }
 
+// The disk has presence in the API: 0 means no open/close there as on the command line and in
+// the record, and only an unset one takes the default.
+TEST(ProcessingFields, AGivenZeroDiskIsNoMorphologyAndAnUnsetOneTheDefault) {
+    v1::SegmentationParameters message;
+    auto unset = segmentationFrom(message);
+    ASSERT_TRUE(unset);
+    EXPECT_EQ(unset->diskDiameter, SegmentationParameters{}.diskDiameter);
+    message.set_disk_diameter(0);
+    auto zero = segmentationFrom(message);
+    ASSERT_TRUE(zero);
+    EXPECT_EQ(zero->diskDiameter, 0);
+    ProcessingParameters none;
+    none.segmentation = SegmentationParameters{};
+    none.segmentation->diskDiameter = 0;
+    v1::ProcessingParameters written;
+    toProto(none, &written);
+    ASSERT_TRUE(written.segmentation().has_disk_diameter());
+    auto back = processingFrom(written);
+    ASSERT_TRUE(back);
+    EXPECT_TRUE(*back == none);
+}
+
 TEST(ProcessingFields, WhatIsNotGivenKeepsItsDefault) {
     auto empty = processingFrom(v1::ProcessingParameters{});
     ASSERT_TRUE(empty);

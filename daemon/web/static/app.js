@@ -308,7 +308,7 @@ function stopPreview() {
 function segmentationParameters(withThreshold) {
   const p = {
     invert: $('seg-invert').checked, channel: $('seg-channel').value,
-    disk_diameter: Number($('seg-disk').value) || 0, min_size: Number($('seg-min').value) || 0,
+    disk_diameter: $('seg-disk').value === '' ? undefined : Number($('seg-disk').value), min_size: Number($('seg-min').value) || 0,
   };
   if (withThreshold) p.threshold = Number($('seg-threshold').value);
   return p;
