@@ -16,7 +16,7 @@
 #include "daemon/cli/common/input_file.h"
 #include "daemon/cli/common/report.h"
 #include "daemon/cli/online/daemon_client.h"
-#include "daemon/cli/tables/parameter_options.h"
+#include "daemon/cli/tables/processing_options.h"
 #include "daemon/parameters/processing_parameters.h"
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/image_file.h"
@@ -353,7 +353,7 @@ Command addPreviewCommand(CLI::App& app) {
     addTarget(sub, o->target);
     sub->add_option("--threshold", o->threshold, "Gray level (default: Otsu's suggestion)");
     addParameterOptions(*sub, fields, o->segmentation, o->texts);
-    sub->add_option("--disk-diameter", o->segmentation.diskDiameter)->group("");  // its old name
+    addFormerDiskOption(*sub, o->segmentation);
     sub->add_option("-o,--output", o->output, "Mask over the slice (.png)")
         ->check(outputPath())
         ->required();

@@ -9,8 +9,7 @@ void addChainOptions(CLI::App& command, ChainOptions& o) {
     command.add_option("--threshold", o.threshold,
                        "Objects are gray <= T (>= T with --invert); default: Otsu's suggestion");
     addParameterOptions(command, daemon::segmentationFields(), o.segmentation, o.segmentationTexts);
-    // The name these commands had before they took the session's (--disk).
-    command.add_option("--disk-diameter", o.segmentation.diskDiameter)->group("");
+    addFormerDiskOption(command, o.segmentation);
 }
 
 Result<ResolvedChain> resolveChain(const ChainOptions& options, const cv::Mat& thresholdSlice) {

@@ -11,10 +11,6 @@ namespace microvol::cli {
 
 namespace {
 
-bool given(const CLI::App& command, const std::string& option) {
-    return command.get_option(option)->count() > 0;
-}
-
 // "otsu": unset (Otsu's suggestion on the series' first slice, then recorded); else a gray level.
 Result<std::optional<int>> parseThreshold(const std::string& text) {
     if (text == "otsu") {
@@ -54,8 +50,8 @@ Result<bool> writeGivenProcessing(ProcessingOptions& o, const CLI::App& command,
     const auto processing = givenFields(daemon::processingFields(), command);
     api::toApi(processing, o.processing, &message);
 
-    const bool segmentGiven = given(command, "--segment");
-    const bool thresholdGiven = given(command, "--threshold");
+    const bool segmentGiven = optionGiven(command, "--segment");
+    const bool thresholdGiven = optionGiven(command, "--threshold");
     const auto segmentation = givenFields(daemon::segmentationFields(), command);
     if (segmentGiven && !o.segment) {
         if (thresholdGiven || !segmentation.empty()) {
@@ -87,8 +83,8 @@ Result<bool> writeGivenProcessing(ProcessingOptions& o, const CLI::App& command,
         }
     }
 
-    const bool zonesGiven = given(command, "--zones");
-    const bool tableGiven = given(command, "--zone-table");
+    const bool zonesGiven = optionGiven(command, "--zones");
+    const bool tableGiven = optionGiven(command, "--zone-table");
     if (zonesGiven && !o.zones) {
         if (tableGiven) {
             return fail(ErrorCode::InvalidArgument,

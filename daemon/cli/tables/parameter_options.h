@@ -65,13 +65,18 @@ Status readParameterTexts(const std::vector<api::ParameterField<Params, Role>>& 
     return {};
 }
 
+// Whether `command`'s invocation named `option` ("--name", any of its names).
+inline bool optionGiven(const CLI::App& command, const std::string& option) {
+    return command.get_option(option)->count() > 0;
+}
+
 // The fields of `table` that `command`'s invocation named.
 template <typename Params, typename Role>
 std::vector<const api::ParameterField<Params, Role>*> givenFields(
     const std::vector<api::ParameterField<Params, Role>>& table, const CLI::App& command) {
     std::vector<const api::ParameterField<Params, Role>*> given;
     for (const auto& field : table) {
-        if (command.get_option("--" + std::string(field.option))->count() > 0) {
+        if (optionGiven(command, "--" + std::string(field.option))) {
             given.push_back(&field);
         }
     }

@@ -10,6 +10,12 @@
 
 namespace microvol::cli {
 
+// --disk-diameter, the name the offline commands and `preview` had for the session's --disk:
+// still accepted, not shown in the help.
+inline void addFormerDiskOption(CLI::App& command, daemon::SegmentationParameters& segmentation) {
+    command.add_option("--disk-diameter", segmentation.diskDiameter)->group("");
+}
+
 struct ProcessingRecordOptions {
     daemon::ProcessingParameters processing;
     daemon::SegmentationParameters segmentation;
