@@ -39,6 +39,22 @@ def wait_for_volume(c, session, slices):
     events.close()
 
 
+def edit_and_wait(c, session, edit):
+    """Runs `edit` (a call that makes the daemon publish one new volume: a processed import, a
+    re-stack, a rebuild) and returns its result once that volume is out. Subscribed and read
+    before the edit, with nothing else in flight: the first newer version is the edit's."""
+    events = c.watch(session)
+    assert next(events)["kind"] == "watching"
+    before = c.session(session)["volume_version"]
+    result = edit()
+    while True:
+        e = next(events)
+        if e["kind"] == "volume" and e["volume_version"] > before:
+            break
+    events.close()
+    return result
+
+
 def check_every_rpc(c, camera):
     """Each RPC the first part does not call, through the client, with plain Python values
     (ints as ints) and numpy arrays checked against tifffile's reading of the same bytes."""
@@ -59,6 +75,7 @@ def check_every_rpc(c, camera):
     assert first["index"] == 0 and first["thickness_um"] == 7 and first["notes"] == "first", first
     assert isinstance(first["capture_time_ns"], int) and isinstance(first["sequence"], int)
     c.capture(sid)
+    wait_for_volume(c, sid, 2)  # each edit below then waits for its own volume
     raw = c.get_slice(sid, 0, image="raw")
     assert raw["slice"]["id"] == first["id"] and isinstance(raw["image"], bytes)
     reference = tifffile.imread(io.BytesIO(raw["image"]))  # an independent decoder
@@ -66,15 +83,16 @@ def check_every_rpc(c, camera):
     assert pixels.shape == reference.shape and (pixels == reference).all(), pixels.shape
     assert pixels.shape[2] == 3  # RGB8, as set
 
-    imported = c.import_slice(sid, raw["image"], thickness=9, name="again.tif")
+    imported = edit_and_wait(
+        c, sid, lambda: c.import_slice(sid, raw["image"], thickness=9, name="again.tif"))
     assert imported["index"] == 2 and imported["thickness_um"] == 9, imported
-    updated = c.update_slice(sid, 1, thickness=8, notes="edited")
+    updated = edit_and_wait(c, sid, lambda: c.update_slice(sid, 1, thickness=8, notes="edited"))
     assert updated["thickness_um"] == 8 and updated["notes"] == "edited", updated
     assert c.update_slice(sid, 1)["thickness_um"] == 8  # nothing given: nothing changes
     ids = [x["id"] for x in c.slices(sid)]
     order = [ids[1], ids[0], ids[2]]
-    assert [x["id"] for x in c.reorder_slices(sid, order)] == order
-    assert [x["id"] for x in c.reorder_slices(sid, ids)] == ids
+    assert [x["id"] for x in edit_and_wait(c, sid, lambda: c.reorder_slices(sid, order))] == order
+    assert [x["id"] for x in edit_and_wait(c, sid, lambda: c.reorder_slices(sid, ids))] == ids
 
     h, w = reference.shape[:2]
     preview = c.preview_segmentation(sid, 0, min_size=5, as_array=True)
@@ -90,7 +108,7 @@ def check_every_rpc(c, camera):
     labels = zoned["labels_png"]
     assert labels.shape[:2] == (h, w) and labels[h // 2, w // 2] == 1 and labels[0, 0] == 0
 
-    wait_for_volume(c, sid, 3)
+    # The second reorder's rebuild is out: slice 1's stored transform is final until the nudge.
     registration = c.registration(sid, 1)
     assert registration["index"] == 1 and registration["provenance"] in ("automatic", "manual")
     tx = json.loads(registration["transform_json"])["matrix"][0][2]
