@@ -155,12 +155,17 @@ class LiveVolumeTest : public ::testing::Test {
     std::int64_t sessionWithSlices(Daemon& daemon, int count) {
         const std::int64_t session = createSession(daemon);
         EventLog log(daemon.stub(), session);
+        return captureAndWait(daemon, log, session, count) ? session : 0;
+    }
+    // Captures `count` slices of 50 µm into an empty `session` and waits (on `log`, watching it)
+    // until its volume holds them all; whether both happened.
+    static bool captureAndWait(Daemon& daemon, EventLog& log, std::int64_t session, int count) {
         for (int k = 0; k < count; ++k) {
             if (!capture(daemon, session, 50).ok()) {
-                return 0;
+                return false;
             }
         }
-        return log.waitForSlices(static_cast<std::uint64_t>(count)) ? session : 0;
+        return log.waitForSlices(static_cast<std::uint64_t>(count));
     }
     std::int64_t createSession(Daemon& daemon) {
         v1::CreateSessionRequest request;
@@ -388,10 +393,7 @@ TEST_F(LiveVolumeTest, AnElasticSessionStoresFieldsAndMatchesTheOfflineBuild) {
     EXPECT_EQ(changed.processing().registration(), "elastic");
     EventLog log(daemon.stub(), session);
     const int count = 4;
-    for (int k = 0; k < count; ++k) {
-        ASSERT_TRUE(capture(daemon, session, 50).ok());
-    }
-    ASSERT_TRUE(log.waitForSlices(count));
+    ASSERT_TRUE(captureAndWait(daemon, log, session, count));
 
     v1::GetRegistrationRequest get;
     get.set_session_id(session);
@@ -563,10 +565,7 @@ TEST_F(LiveVolumeTest, ASegmentedSessionHasNucleiLabelsAndOneRecordedThreshold) 
     EXPECT_FALSE(session.processing().segmentation().has_threshold());
     EventLog log(daemon.stub(), session.id());
     const int count = 3;
-    for (int k = 0; k < count; ++k) {
-        ASSERT_TRUE(capture(daemon, session.id(), 50).ok());
-    }
-    ASSERT_TRUE(log.waitForSlices(count));
+    ASSERT_TRUE(captureAndWait(daemon, log, session.id(), count));
 
     v1::GetSessionRequest get;
     get.set_id(session.id());
@@ -665,10 +664,7 @@ TEST_F(LiveVolumeTest, ZonesReachLaterSlices) {
     v1::Session session;
     ASSERT_TRUE(daemon.stub().CreateSession(context().get(), create, &session).ok());
     EventLog log(daemon.stub(), session.id());
-    for (int k = 0; k < 4; ++k) {
-        ASSERT_TRUE(capture(daemon, session.id(), 50).ok());
-    }
-    ASSERT_TRUE(log.waitForSlices(4));
+    ASSERT_TRUE(captureAndWait(daemon, log, session.id(), 4));
     // The expert outlines a region on slice 3 (in slice 3's pixels) and stores it.
     const auto rectangle = [](cv::Point o) {
         return fmt::format(
@@ -1755,10 +1751,7 @@ TEST_F(LiveVolumeTest, AnOversizedMeshIsRefusedWithItsEstimateAndNothingWritten)
     const std::int64_t session = createSession(daemon);
     {
         EventLog log(daemon.stub(), session);
-        for (int k = 0; k < 3; ++k) {
-            ASSERT_TRUE(capture(daemon, session, 50).ok());
-        }
-        ASSERT_TRUE(log.waitForSlices(3));
+        ASSERT_TRUE(captureAndWait(daemon, log, session, 3));
     }
     // The progress chunks the last export sent, by stage: the last (done, total) of each.
     std::map<std::string, std::pair<std::uint64_t, std::uint64_t>> stages;
@@ -1850,10 +1843,7 @@ TEST_F(LiveVolumeTest, AVolumeOverTheMemoryBudgetIsServedAtACoarserLevel) {
     ASSERT_EQ(level, 2);
     {
         EventLog log(daemon.stub(), session);
-        for (int k = 0; k < kSlices; ++k) {
-            ASSERT_TRUE(capture(daemon, session, 50).ok());
-        }
-        ASSERT_TRUE(log.waitForSlices(kSlices));
+        ASSERT_TRUE(captureAndWait(daemon, log, session, kSlices));
         const auto events = log.events();
         EXPECT_TRUE(std::any_of(events.begin(), events.end(), [](const v1::Event& e) {
             return e.kind() == "volume" && e.count() == kSlices &&
@@ -1917,10 +1907,7 @@ TEST_F(LiveVolumeTest, AThicknessEditRestacksWithoutProcessingAgain) {
     ASSERT_TRUE(daemon.ready());
     const std::int64_t session = createSession(daemon);
     EventLog log(daemon.stub(), session);
-    for (int k = 0; k < 4; ++k) {
-        ASSERT_TRUE(capture(daemon, session, 50).ok());
-    }
-    ASSERT_TRUE(log.waitForSlices(4));
+    ASSERT_TRUE(captureAndWait(daemon, log, session, 4));
     const std::size_t before = log.events().size();
     v1::UpdateSliceRequest update;
     update.set_session_id(session);
