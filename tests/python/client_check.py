@@ -216,6 +216,22 @@ def main():
         chain = c.set_processing(session, segmentation={"min_size": 20}, zones={})
         assert chain["processing"]["segmentation"]["min_size"] == 20, chain
         assert "zones" in chain["processing"], chain
+        # An update changes only what it names: the chain above stays, then so does the update.
+        kept = c.update_processing(session, median=5, registration="rigid",
+                                   segmentation={"disk_diameter": 5})
+        p = kept["processing"]
+        assert p["median"] == 5 and p["registration"] == "rigid", p
+        assert p["segmentation"]["min_size"] == 20 and p["segmentation"]["disk_diameter"] == 5, p
+        assert "zones" in p, p
+        off = c.update_processing(session, zones=None)["processing"]
+        assert "zones" not in off and off["segmentation"]["min_size"] == 20, off
+        assert off["median"] == 5 and off["registration"] == "rigid", off
+        try:
+            c.update_processing(session, median=4)
+            raise AssertionError("an even median was accepted")
+        except grpc.RpcError as e:
+            assert e.code() == grpc.StatusCode.INVALID_ARGUMENT, e.code()
+        assert c.session(session)["processing"]["median"] == 5  # the refused update changed nothing
 
         check_every_rpc(c, camera)
     print("ok")

@@ -152,7 +152,8 @@ class Client:
 
     def set_processing(self, session, **parameters):
         """Replaces a session's processing parameters (all of them, as SetProcessing does;
-        `microvol session set` instead changes only those it names) and rebuilds its volume;
+        update_processing and `microvol session set` change only those named) and rebuilds its
+        volume;
         `parameters` are ProcessingParameters fields (median, contrast, registration,
         min_scale, max_scale, max_anisotropy, max_skew, mirror, accept_score, segmentation,
         zones); those not given get their defaults. segmentation and zones take dicts of their fields, e.g.
@@ -161,6 +162,31 @@ class Client:
         Returns the session."""
         request = v1.SetProcessingRequest(session_id=session,
                                           processing=v1.ProcessingParameters(**parameters))
+        return to_python(self._call("SetProcessing", request))
+
+    def update_processing(self, session, **changes):
+        """Changes only the processing parameters named, as `microvol session set` does, and
+        rebuilds the volume: the session's parameters are read and the changes written over
+        them (another client's change in between is replaced). Fields as set_processing's;
+        segmentation and zones take dicts of the fields to change, merged into the group (which
+        is switched on); None clears a field: a group switched off, a field back to its default
+        (threshold: Otsu). Returns the session."""
+        processing = v1.ProcessingParameters()
+        processing.CopyFrom(self._call("GetSession", v1.GetSessionRequest(id=session)).processing)
+        for name, value in changes.items():
+            if value is None:
+                processing.ClearField(name)
+            elif name in ("segmentation", "zones"):
+                group = getattr(processing, name)
+                group.SetInParent()
+                for field, v in value.items():
+                    if v is None:
+                        group.ClearField(field)
+                    else:
+                        setattr(group, field, v)
+            else:
+                setattr(processing, name, value)
+        request = v1.SetProcessingRequest(session_id=session, processing=processing)
         return to_python(self._call("SetProcessing", request))
 
     def set_camera(self, session, format="", width=0, height=0, frame_rate=0, exposure=0,
