@@ -6,7 +6,8 @@
 // SessionEditor follows with what they rebuild; new sessions; camera settings) run on the
 // daemon's work pools, whose bounded backlogs turn overload into RESOURCE_EXHAUSTED instead of
 // unbounded memory. Catalog reads of one row or list (a session, the slice list) stay on gRPC's
-// threads: the store's one connection holds them for at most one write's sync.
+// threads: the store reads on a connection of its own, which never waits for a write or its
+// sync (slice_store.h).
 
 #include <atomic>
 #include <string>

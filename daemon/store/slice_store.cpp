@@ -145,7 +145,12 @@ SessionRecord sessionFrom(const Statement& s) {
 SliceStore::SliceStore(fs::path dataDir, sqlite3* db) : dataDir_(std::move(dataDir)), db_(db) {}
 
 SliceStore::~SliceStore() {
+    sqlite3_close(reader_);
     sqlite3_close(db_);
+}
+
+std::pair<std::unique_lock<std::mutex>, sqlite3*> SliceStore::reading() const {
+    return {std::unique_lock(readMutex_), reader_};
 }
 
 Result<std::unique_ptr<SliceStore>> SliceStore::open(const fs::path& dataDir) {
@@ -205,6 +210,14 @@ Result<std::unique_ptr<SliceStore>> SliceStore::open(const fs::path& dataDir) {
             return tl::unexpected(ok.error());
         }
     }
+    // Reads on a connection of their own: in WAL mode a reader sees the last commit and never
+    // waits for a writer, so a gRPC thread listing sessions is not held up by a commit's sync.
+    if (sqlite3_open_v2(catalog.c_str(), &store->reader_,
+                        SQLITE_OPEN_READONLY | SQLITE_OPEN_FULLMUTEX, nullptr) != SQLITE_OK) {
+        return fail(ErrorCode::Io, "{}: cannot open for reading: {}", catalog.string(),
+                    store->reader_ != nullptr ? sqlite3_errmsg(store->reader_) : "out of memory");
+    }
+    sqlite3_busy_timeout(store->reader_, 5000);
     return store;
 }
 
@@ -294,8 +307,8 @@ Result<SessionRecord> SliceStore::updateSessionJson(std::int64_t id, const char*
 }
 
 Result<SessionRecord> SliceStore::session(std::int64_t id) const {
-    std::lock_guard lock(mutex_);
-    Statement s(db_, fmt::format("SELECT {} FROM sessions WHERE id = ?;", kSessionColumns).c_str());
+    const auto [lock, db] = reading();
+    Statement s(db, fmt::format("SELECT {} FROM sessions WHERE id = ?;", kSessionColumns).c_str());
     s.bind(1, id);
     if (s.step() != SQLITE_ROW) {
         return fail(ErrorCode::NotFound, "session {}: not found", id);
@@ -304,8 +317,8 @@ Result<SessionRecord> SliceStore::session(std::int64_t id) const {
 }
 
 Result<std::vector<SessionRecord>> SliceStore::sessions() const {
-    std::lock_guard lock(mutex_);
-    Statement s(db_, fmt::format("SELECT {} FROM sessions ORDER BY id;", kSessionColumns).c_str());
+    const auto [lock, db] = reading();
+    Statement s(db, fmt::format("SELECT {} FROM sessions ORDER BY id;", kSessionColumns).c_str());
     std::vector<SessionRecord> out;
     while (s.step() == SQLITE_ROW) {
         out.push_back(sessionFrom(s));
@@ -379,19 +392,19 @@ Result<SliceRecord> SliceStore::commitSlice(std::int64_t sessionId, const SliceM
 }
 
 Result<int> SliceStore::nextIndex(std::int64_t sessionId) const {
-    std::lock_guard lock(mutex_);
-    Statement s(db_, "SELECT COALESCE(MAX(slice_index) + 1, 0) FROM slices WHERE session_id = ?;");
+    const auto [lock, db] = reading();
+    Statement s(db, "SELECT COALESCE(MAX(slice_index) + 1, 0) FROM slices WHERE session_id = ?;");
     s.bind(1, sessionId);
     if (s.step() != SQLITE_ROW) {
-        return fail(catalogErrorCode(db_), "session {}: cannot read its slices: {}", sessionId,
-                    catalogMessage(db_));
+        return fail(catalogErrorCode(db), "session {}: cannot read its slices: {}", sessionId,
+                    catalogMessage(db));
     }
     return static_cast<int>(s.integer(0));
 }
 
 Result<std::vector<SliceRecord>> SliceStore::slices(std::int64_t sessionId) const {
-    std::lock_guard lock(mutex_);
-    Statement s(db_,
+    const auto [lock, db] = reading();
+    Statement s(db,
                 "SELECT id, slice_index, thickness_um, pixel_size_um, capture_time_ns, camera_id, "
                 "exposure_us, gain_db, bit_depth, sequence, file, status, notes, excluded, "
                 "thickness_source, pixel_size_source, zones_source "
@@ -535,8 +548,8 @@ Status SliceStore::storeZones(std::int64_t sliceId, const ZoneRecord& zones) {
 }
 
 Result<std::optional<ZoneRecord>> SliceStore::zones(std::int64_t sliceId) const {
-    std::lock_guard lock(mutex_);
-    Statement s(db_, "SELECT kind, regions, table_json FROM zones WHERE slice_id = ?;");
+    const auto [lock, db] = reading();
+    Statement s(db, "SELECT kind, regions, table_json FROM zones WHERE slice_id = ?;");
     s.bind(1, sliceId);
     if (s.step() != SQLITE_ROW) {
         return std::optional<ZoneRecord>{};
@@ -545,8 +558,8 @@ Result<std::optional<ZoneRecord>> SliceStore::zones(std::int64_t sliceId) const 
 }
 
 Result<std::optional<ProcessingResult>> SliceStore::transform(std::int64_t sliceId) const {
-    std::lock_guard lock(mutex_);
-    Statement s(db_,
+    const auto [lock, db] = reading();
+    Statement s(db,
                 "SELECT to_previous, provenance, score, needs_review FROM transforms "
                 "WHERE slice_id = ?;");
     s.bind(1, sliceId);
@@ -624,8 +637,8 @@ Status SliceStore::recordProcessed(std::int64_t sliceId, const std::string& stat
 
 Result<std::vector<RegistrationLink>> SliceStore::registrations(
     std::int64_t session, const ProcessingParameters& processing) const {
-    std::lock_guard lock(mutex_);
-    Statement s(db_,
+    const auto [lock, db] = reading();
+    Statement s(db,
                 "SELECT r.moving_id, r.reference_id, r.transform FROM registrations r JOIN slices "
                 "m ON m.id = r.moving_id WHERE m.session_id = ? AND r.processing = ?;");
     s.bind(1, session).bind(2, processingJson(processing));
@@ -635,8 +648,8 @@ Result<std::vector<RegistrationLink>> SliceStore::registrations(
         links.push_back({s.integer(0), s.integer(1), s.text(2)});
     }
     if (rc != SQLITE_DONE) {
-        return fail(catalogErrorCode(db_), "session {}: cannot read registrations: {}", session,
-                    catalogMessage(db_));
+        return fail(catalogErrorCode(db), "session {}: cannot read registrations: {}", session,
+                    catalogMessage(db));
     }
     return links;
 }

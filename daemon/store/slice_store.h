@@ -6,13 +6,16 @@
 // ImageDescription as JSON). A slice is committed by writing its file first (temporary file,
 // fsync, rename) and then inserting its row in one transaction: a crash at any point leaves
 // either no slice or a complete one, and a committed slice is never lost. Temporary files a crash
-// left behind are removed when the store opens. Thread-safe: one connection behind a mutex.
+// left behind are removed when the store opens. Thread-safe: writes go through one connection
+// behind a mutex, reads through a second (read-only) one behind its own, so that a read never
+// waits for a write or its sync (WAL: it sees the last committed state).
 
 #include <filesystem>
 #include <memory>
 #include <mutex>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "daemon/parameters/camera_settings.h"
@@ -151,9 +154,14 @@ class SliceStore {
                                             const std::string& json);
     SliceStore(std::filesystem::path dataDir, sqlite3* db);
 
+    // The read connection, locked for as long as the pair lives.
+    std::pair<std::unique_lock<std::mutex>, sqlite3*> reading() const;
+
     std::filesystem::path dataDir_;
-    sqlite3* db_;
-    mutable std::mutex mutex_;
+    sqlite3* db_;                   // writes (and the commit's index check)
+    mutable std::mutex mutex_;      // db_
+    sqlite3* reader_ = nullptr;     // reads
+    mutable std::mutex readMutex_;  // reader_
     // Held across a commit's index check, file write and insert (mutex_ is released during the
     // file write, so that reads are not held up by it).
     std::mutex commitMutex_;

@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <fstream>
+#include <future>
 #include <map>
 #include <thread>
 
@@ -192,6 +193,45 @@ TEST_F(Store, RacingCommitsOfOneIndexKeepTheWinnersFile) {
     ASSERT_TRUE(fs::exists(kept->front().file));
     EXPECT_TRUE(samePixels(*(*store)->readSlicePixels(kept->front()), frameFor(20 + winner)));
     EXPECT_EQ(*(*store)->nextIndex(s->id), 6);
+}
+
+// Purpose: a read never waits for a write: while another connection holds the catalog's write
+// lock, a write waits inside the store and the store's reads still answer, with the last
+// committed state; the write lands once the lock is free. Example failure: one connection behind
+// one mutex, where the reads wait for the write (here up to the 5 s busy timeout, in the daemon
+// a commit's sync) as a gRPC thread listing sessions would.
+TEST_F(Store, ReadsAnswerWhileAWriteWaits) {
+    auto store = SliceStore::open(dir_.path());
+    ASSERT_TRUE(store);
+    auto s = (*store)->createSession(session());
+    ASSERT_TRUE(s);
+    const int medianBefore = s->processing.medianSize;
+    sqlite3* other = nullptr;
+    ASSERT_EQ(sqlite3_open((dir_.path() / "catalog.sqlite").c_str(), &other), SQLITE_OK);
+    ASSERT_EQ(sqlite3_exec(other, "BEGIN IMMEDIATE;", nullptr, nullptr, nullptr), SQLITE_OK);
+    std::promise<void> started;
+    auto write = std::async(std::launch::async, [&] {
+        started.set_value();
+        ProcessingParameters p = s->processing;
+        p.medianSize = medianBefore == 5 ? 7 : 5;
+        return (*store)->setProcessing(s->id, p);
+    });
+    started.get_future().wait();
+    for (int k = 0; k < 200; ++k) {
+        auto listed = (*store)->sessions();
+        ASSERT_TRUE(listed);
+        ASSERT_EQ(listed->size(), 1u);
+        EXPECT_EQ(listed->front().processing.medianSize, medianBefore);  // the last commit's
+        ASSERT_TRUE((*store)->slices(s->id));
+    }
+    // Still waiting for the lock: the reads above did not wait for it.
+    EXPECT_EQ(write.wait_for(std::chrono::seconds(0)), std::future_status::timeout);
+    ASSERT_EQ(sqlite3_exec(other, "COMMIT;", nullptr, nullptr, nullptr), SQLITE_OK);
+    sqlite3_close(other);
+    auto written = write.get();
+    ASSERT_TRUE(written) << written.error().message();
+    EXPECT_NE(written->processing.medianSize, medianBefore);
+    EXPECT_EQ((*store)->session(s->id)->processing.medianSize, written->processing.medianSize);
 }
 
 TEST_F(Store, BadInputIsRefusedAndLeavesNothingBehind) {
