@@ -70,6 +70,7 @@ void MicrovolService::describe(const SessionRecord& s, v1::Session* out) const {
         out->set_slices_processed(counters.processed);
         out->set_slices_failed(counters.failed);
         out->set_slices_placed_from_disk(counters.placedFromDisk);
+        out->set_slices_placed_from_memory(counters.placedFromMemory);
         out->set_processing_paused(counters.paused);
     }
     if (const auto camera = parts_.capture.cameraCounters(s.id)) {

@@ -109,6 +109,15 @@ void LiveStack::replace(std::size_t i, const PlacedSlice& slice, std::uint64_t v
     sliceVersions_[i] = version;
 }
 
+std::optional<PlacedSlice> LiveStack::fullResolution(std::size_t i) const {
+    if (level_ != 0) {
+        return std::nullopt;
+    }
+    // At full resolution reduced() keeps the planes given, and the density of a gray slice is
+    // its image.
+    return PlacedSlice{colour_.empty() ? density_[i] : colour_[i], nuclei_[i], zones_[i]};
+}
+
 void LiveStack::setThickness(std::size_t i, double thicknessUm, std::uint64_t version) {
     thicknesses_[i] = thicknessUm;
     sliceVersions_[i] = version;

@@ -87,6 +87,9 @@ class LiveStack {
     void replace(std::size_t i, const PlacedSlice& slice, std::uint64_t version);
     // Slice `i`'s thickness changed in version `version` (the slices above it move along z).
     void setThickness(std::size_t i, double thicknessUm, std::uint64_t version);
+    // Slice `i`'s planes as they were given to append() or replace() (full resolution; shared,
+    // not copied), while the stack holds full resolution; none at a coarser level.
+    std::optional<PlacedSlice> fullResolution(std::size_t i) const;
     // A new last slice (full resolution), added in version `version`; makes room for it first
     // unless makeRoom() did (its errors).
     Status append(const PlacedSlice& slice, double thicknessUm, std::uint64_t version);

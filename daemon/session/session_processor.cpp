@@ -38,7 +38,7 @@ void SessionProcessor::applyParameters() {
     placedWith_.clear();
     lastPlaced_.clear();
     onDisk_.clear();
-    fromDisk_.clear();
+    planesFrom_.clear();
     planesMoved_ = false;
     zoneLabels_.release();
     zoneOrigin_ = -1;
@@ -124,8 +124,14 @@ void SessionProcessor::run() {
             break;  // the rest stays "captured" and is processed at the next start
         }
         if (item->restart) {
+            const std::string madeUnder = planeKey();
+            holdPlanes();
             session_ = *item->restart;
             applyParameters();
+            if (planeKey() != madeUnder || !mayReadPlanes(windowKeep()) ||
+                item->rebuildSlices == 0) {
+                held_.clear();  // other planes now, none to be read, or nothing to rebuild
+            }
             ++build_;
             rebuildPending_ = item->rebuildSlices;
             growingRebuild_ = snapshot() == nullptr;
@@ -133,6 +139,7 @@ void SessionProcessor::run() {
             counters_.processed = 0;  // "queued" stays cumulative: the re-queued slices count
             counters_.failed = 0;
             counters_.placedFromDisk = 0;
+            counters_.placedFromMemory = 0;
             if (rebuildPending_ == 0) {
                 snapshot_.reset();  // nothing left to build from
             }
@@ -150,8 +157,10 @@ void SessionProcessor::run() {
         const auto& segmentation = session_.processing.segmentation;
         if (next && !next->restart && !next->thicknessUm &&
             !(segmentation && !segmentation->threshold)) {
-            if (mayReadPlanes(rebuildPending_ > 1 ? rebuildPending_ - 2 : 0) &&
-                std::filesystem::exists(planeCache_.fileOf(next->slice.id))) {
+            const bool mayRead = mayReadPlanes(rebuildPending_ > 1 ? rebuildPending_ - 2 : 0);
+            if (mayRead && held_.count(next->slice.id) != 0) {
+                // Taken from the stack the rebuild replaces, when its turn comes.
+            } else if (mayRead && std::filesystem::exists(planeCache_.fileOf(next->slice.id))) {
                 nextAhead.planes =
                     std::async(std::launch::async, [this, id = next->slice.id, key = planeKey()] {
                         return planeCache_.read(id, key);
@@ -261,8 +270,9 @@ void SessionProcessor::sliceDone(bool added) {
         }
         rebuilt = true;
         // The whole session went through: the planes of slices it did not stack (excluded,
-        // failed, removed) are read by no rebuild.
+        // failed, removed) are read by no rebuild, and those still held are not taken.
         planeCache_.removeAllBut(sliceIds_);
+        held_.clear();
     }
     if (!added && !rebuilt) {
         return;  // a failed slice changes nothing
@@ -408,6 +418,8 @@ void SessionProcessor::process(const SliceRecord& slice, Ahead* ahead) {
     // warped again: its planes stand in the stack as they were placed, and stay unless the
     // solve now gives it another transform (placeStale).
     std::optional<PlaneCache::Entry> kept;
+    PlanesFrom keptFrom = PlanesFrom::Disk;
+    bool keptOnDisk = true;
     const bool placedByKnown = expert || !registration_.automatic || allKnown;
     const bool mayRead =
         placedByKnown && mayReadPlanes(rebuildPending_ > 0 ? rebuildPending_ - 1 : 0);
@@ -417,7 +429,13 @@ void SessionProcessor::process(const SliceRecord& slice, Ahead* ahead) {
             kept = std::move(read);
         }
     } else if ((ahead == nullptr || !ahead->chained.valid()) && mayRead) {
-        kept = planeCache_.read(slice.id, planeKey());
+        kept = takeHeld(slice.id, keptOnDisk);
+        if (kept) {
+            keptFrom = PlanesFrom::Memory;
+        } else {
+            kept = planeCache_.read(slice.id, planeKey());
+            keptOnDisk = true;
+        }
     }
     if (kept && !stack_.empty() && kept->planes.image.size() != stack_.canvas()) {
         kept.reset();  // made for another first slice's frame
@@ -570,9 +588,12 @@ void SessionProcessor::process(const SliceRecord& slice, Ahead* ahead) {
     sources_.push_back(zoned.image);
     records_.push_back(slice);
     placedWith_.push_back(kept ? kept->toFirstJson : std::string());
-    lastPlaced_.emplace_back();
-    onDisk_.push_back(kept.has_value());
-    fromDisk_.push_back(kept.has_value());
+    // Planes taken from memory that are not on disk yet are written as the slice leaves the
+    // window (keepPlanes), like planes made here.
+    lastPlaced_.push_back(kept && keptFrom == PlanesFrom::Memory && !keptOnDisk ? kept->planes
+                                                                                : PlacedSlice{});
+    onDisk_.push_back(kept && keptOnDisk);
+    planesFrom_.push_back(kept ? keptFrom : PlanesFrom::Made);
     if (prepared != nullptr) {
         zoneLabels_ = zoned.labels;
         zoneOrigin_ = zoned.origin;
@@ -583,9 +604,11 @@ void SessionProcessor::process(const SliceRecord& slice, Ahead* ahead) {
         placeStale(masks_.size() - keep);  // the slice leaving the window is placed for good
         const std::size_t leaving = masks_.size() - keep - 1;
         keepPlanes(leaving);
-        if (fromDisk_[leaving]) {
+        if (planesFrom_[leaving] != PlanesFrom::Made) {
+            // Placed for good with its planes from disk or from the stack before the rebuild.
             std::lock_guard lock(mutex_);
-            ++counters_.placedFromDisk;  // placed for good with its planes from disk
+            ++(planesFrom_[leaving] == PlanesFrom::Disk ? counters_.placedFromDisk
+                                                        : counters_.placedFromMemory);
         }
         masks_[leaving].release();
         zones_[leaving].release();
@@ -607,6 +630,28 @@ void SessionProcessor::keepPlanes(std::size_t i) {
     }
     planeCache_.write(sliceIds_[i], planeKey(), {lastPlaced_[i], placedWith_[i]});
     onDisk_[i] = true;
+}
+
+void SessionProcessor::holdPlanes() {
+    held_.clear();
+    for (std::size_t i = 0; i < stack_.size(); ++i) {
+        // Placed (not standing unplaced since it joined), at full resolution.
+        auto planes = stack_.fullResolution(i);
+        if (planes && !placedWith_[i].empty()) {
+            held_[sliceIds_[i]] = Held{{std::move(*planes), placedWith_[i]}, onDisk_[i]};
+        }
+    }
+}
+
+std::optional<PlaneCache::Entry> SessionProcessor::takeHeld(std::int64_t sliceId, bool& onDisk) {
+    const auto it = held_.find(sliceId);
+    if (it == held_.end()) {
+        return std::nullopt;
+    }
+    Held held = std::move(it->second);
+    held_.erase(it);
+    onDisk = held.onDisk;
+    return std::move(held.entry);
 }
 
 Status SessionProcessor::holdNeighbourImages() {
@@ -669,7 +714,7 @@ void SessionProcessor::placeStale(std::size_t end) {
             }
             sources_[i] = chained->processed.image;
             masks_[i] = chained->processed.mask;
-            fromDisk_[i] = false;
+            planesFrom_[i] = PlanesFrom::Made;
             // The slices after it are most likely moved too (an edit moves the stack above it):
             // for the rest of this rebuild they are made ahead on the second core, not read.
             planesMoved_ = true;

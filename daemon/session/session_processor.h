@@ -30,7 +30,9 @@
 // Every stored slice is queued again at start-up (the volume is rebuilt from the stored slices and
 // registrations): processing resumes after a crash. A rebuild reads a slice's placed planes from
 // disk where they were kept with the same parameters (plane_cache.h) instead of making them
-// again, as long as the solve gives the transform they were placed by.
+// again, as long as the solve gives the transform they were placed by — or, after an edit, takes
+// them from the volume it replaces (held in memory, shared, not copied), so that an edit reads
+// nothing it did not change.
 
 #include <atomic>
 #include <chrono>
@@ -70,8 +72,10 @@ struct ProcessingCounters {
     std::uint64_t processed = 0;  // in the volume
     std::uint64_t failed = 0;     // left out (see the slice's status)
     std::uint64_t rejected = 0;   // not queued: the queue was full (processed at next start)
-    // Of `processed`: placed for good with planes read from disk (plane_cache.h).
+    // Of `processed`: placed for good with planes read from disk (plane_cache.h), and with the
+    // planes the volume held before a rebuild (an edit's: nothing unchanged is read again).
     std::uint64_t placedFromDisk = 0;
+    std::uint64_t placedFromMemory = 0;
     std::string paused;  // why processing waits (a full disk); empty while it runs
 };
 
@@ -154,6 +158,12 @@ class SessionProcessor {
     std::string planeKey() const;
     // Slice i leaves the window: its placed planes are written to disk (where worth it).
     void keepPlanes(std::size_t i);
+    // Before a restart replaces the stack: its placed slices' planes, to be taken by the rebuild
+    // instead of reading them from disk (held_).
+    void holdPlanes();
+    // Slice `sliceId`'s held planes, if held (taken: a slice is stacked once per rebuild).
+    // `onDisk`: whether its file holds the same planes.
+    std::optional<PlaneCache::Entry> takeHeld(std::int64_t sliceId, bool& onDisk);
     // The registrar's images of the new slice's neighbours, chained again where their planes
     // were read from disk.
     Status holdNeighbourImages();
@@ -214,7 +224,16 @@ class SessionProcessor {
     std::vector<std::string> placedWith_;
     std::vector<PlacedSlice> lastPlaced_;
     std::vector<bool> onDisk_;
-    std::vector<bool> fromDisk_;
+    enum class PlanesFrom { Made, Disk, Memory };
+    std::vector<PlanesFrom> planesFrom_;
+    // The placed planes of the stack a restart replaced, by slice id (holdPlanes), while the
+    // rebuild has the same plane key: it takes them where it would read the same from disk.
+    // Shared with the versions published before (no copy); let go when the rebuild ends.
+    struct Held {
+        PlaneCache::Entry entry;
+        bool onDisk = false;
+    };
+    std::map<std::int64_t, Held> held_;
     bool planesMoved_ = false;  // this build found planes on disk placed by another transform
     // The newest slice's zone labels (its frame), their table and the slice they come from: what
     // the next slice without outlines of its own carries over.

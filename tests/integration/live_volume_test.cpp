@@ -1605,7 +1605,8 @@ TEST_F(LiveVolumeTest, ARestartReusesTheStoredRegistrations) {
 // solve's window have their planes on disk; a restart reads them (the session counts them); a
 // damaged file is found by its checksum and that slice made again; after an expert's transform
 // (an edit: a rebuild with the daemon running) the slices the solve moves are made again and the
-// others read, and the volume equals one rebuilt with no planes on disk at all. Example failure:
+// others taken from the volume before (nothing read from disk), and the volume equals one
+// rebuilt with no planes on disk at all. Example failure:
 // planes read though the transform that placed them changed (the volume differs from the one
 // made without them), or a damaged file served.
 TEST_F(LiveVolumeTest, RebuildsReadThePlacedPlanesKeptOnDiskAndGiveTheSameVolume) {
@@ -1689,8 +1690,9 @@ TEST_F(LiveVolumeTest, RebuildsReadThePlacedPlanesKeptOnDiskAndGiveTheSameVolume
                   static_cast<std::uint64_t>(kSlices - kWindow - 1));
         EXPECT_EQ(exported(daemon, session), before) << "a damaged file changed the volume";
 
-        // An expert places slice 4 (its transform to slice 3 moved 3 px): the rebuild reads the
-        // planes of the slices before it and makes the moved ones again.
+        // An expert places slice 4 (its transform to slice 3 moved 3 px): the rebuild takes the
+        // planes of the slices before it from the volume it replaces (reading nothing from
+        // disk) and makes the moved ones again.
         v1::GetRegistrationRequest get;
         get.set_session_id(session);
         get.set_index(4);
@@ -1705,9 +1707,10 @@ TEST_F(LiveVolumeTest, RebuildsReadThePlacedPlanesKeptOnDiskAndGiveTheSameVolume
         v1::Registration approved;
         ASSERT_TRUE(daemon.stub().SetTransform(context().get(), set, &approved).ok());
         const auto edited = rebuilt(daemon, session, state.volume_version(), kSlices);
-        EXPECT_GT(edited.slices_placed_from_disk(), 0u) << "the slices before the edit";
-        EXPECT_LT(edited.slices_placed_from_disk(), static_cast<std::uint64_t>(kSlices - kWindow))
+        EXPECT_GT(edited.slices_placed_from_memory(), 0u) << "the slices before the edit";
+        EXPECT_LT(edited.slices_placed_from_memory(), static_cast<std::uint64_t>(kSlices - kWindow))
             << "the slices the edit moved are made again";
+        EXPECT_EQ(edited.slices_placed_from_disk(), 0u) << "an edit reads nothing it kept";
         before = exported(daemon, session);
         EXPECT_NE(before.size(), 0u);
     }

@@ -30,6 +30,7 @@ nlohmann::json sessionJson(const v1::Session& s) {
             {"slices_processed", s.slices_processed()},
             {"slices_failed", s.slices_failed()},
             {"slices_placed_from_disk", s.slices_placed_from_disk()},
+            {"slices_placed_from_memory", s.slices_placed_from_memory()},
             {"volume_slices", s.volume_slices()},
             {"volume_level", s.volume_level()},
             {"volume_bytes", s.volume_bytes()},
