@@ -633,12 +633,14 @@ void SessionProcessor::keepPlanes(std::size_t i) {
 }
 
 void SessionProcessor::holdPlanes() {
-    held_.clear();
+    // Added to what an unfinished rebuild has not taken yet (an edit during a rebuild): those
+    // planes are still the ones their slices were placed with.
     for (std::size_t i = 0; i < stack_.size(); ++i) {
         // Placed (not standing unplaced since it joined), at full resolution.
         auto planes = stack_.fullResolution(i);
         if (planes && !placedWith_[i].empty()) {
-            held_[sliceIds_[i]] = Held{{std::move(*planes), placedWith_[i]}, onDisk_[i]};
+            held_.insert_or_assign(sliceIds_[i],
+                                   Held{{std::move(*planes), placedWith_[i]}, onDisk_[i]});
         }
     }
 }

@@ -158,8 +158,8 @@ class SessionProcessor {
     std::string planeKey() const;
     // Slice i leaves the window: its placed planes are written to disk (where worth it).
     void keepPlanes(std::size_t i);
-    // Before a restart replaces the stack: its placed slices' planes, to be taken by the rebuild
-    // instead of reading them from disk (held_).
+    // Before a restart replaces the stack: its placed slices' planes join held_, to be taken by
+    // the rebuild instead of reading them from disk.
     void holdPlanes();
     // Slice `sliceId`'s held planes, if held (taken: a slice is stacked once per rebuild).
     // `onDisk`: whether its file holds the same planes.
