@@ -65,6 +65,14 @@ def check_every_rpc(c, camera):
     assert isinstance(sid, int) and s["camera_settings"]["format"] == "Mono8", s
     assert c.session(sid)["specimen"] == "python series"
     assert c.set_camera(sid, format="RGB8")["camera_settings"]["format"] == "RGB8"
+    updated = c.update_camera(sid, exposure=5000)["camera_settings"]  # only the exposure
+    assert updated["format"] == "RGB8" and updated["exposure_us"] == 5000, updated
+    assert c.update_camera(sid, exposure=None)["camera_settings"]["exposure_us"] == 0
+    try:
+        c.update_camera(sid, shutter=1)
+        raise AssertionError("an unknown camera setting was accepted")
+    except TypeError as e:
+        assert "shutter" in str(e), e
 
     frames = c.preview(sid, max_side=200, as_array=True)
     look = next(frames)

@@ -193,13 +193,35 @@ class Client:
                    gain=0):
         """Replaces what the session asks of its camera from its next capture on: pixel format
         (Mono8, Mono16, RGB8; "" the camera's own), size (0 = full), frame rate (/s), exposure
-        (µs; 0 = automatic), gain (dB) — all of them, as SetCameraSettings does (`microvol
-        session camera` instead changes only the settings it names). Returns the session."""
+        (µs; 0 = automatic), gain (dB) — all of them, as SetCameraSettings does (update_camera and
+        `microvol session camera` change only the settings named). Returns the session."""
         settings = v1.CameraSettings(format=format, width=width, height=height,
                                      frame_rate=frame_rate, exposure_us=exposure, gain_db=gain)
         return to_python(self._call("SetCameraSettings",
                                     v1.SetCameraSettingsRequest(session_id=session,
                                                                 settings=settings)))
+
+    def update_camera(self, session, **changes):
+        """Changes only the camera settings named (set_camera's names: format, width, height,
+        frame_rate, exposure, gain), as `microvol session camera` does: the session's settings
+        are read and the changes written over them; None sets one back to the camera's own.
+        Returns the session."""
+        fields = {"format": "format", "width": "width", "height": "height",
+                  "frame_rate": "frame_rate", "exposure": "exposure_us", "gain": "gain_db"}
+        unknown = sorted(set(changes) - set(fields))
+        if unknown:
+            raise TypeError(f"update_camera: unknown settings {unknown} (valid: "
+                            f"{', '.join(fields)})")
+        settings = v1.CameraSettings()
+        settings.CopyFrom(
+            self._call("GetSession", v1.GetSessionRequest(id=session)).camera_settings)
+        for name, value in changes.items():
+            if value is None:
+                settings.ClearField(fields[name])
+            else:
+                setattr(settings, fields[name], value)
+        request = v1.SetCameraSettingsRequest(session_id=session, settings=settings)
+        return to_python(self._call("SetCameraSettings", request))
 
     # ---- capture ---------------------------------------------------------------------------
 
