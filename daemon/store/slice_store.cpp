@@ -222,6 +222,7 @@ Result<std::unique_ptr<SliceStore>> SliceStore::open(const fs::path& dataDir) {
 }
 
 Result<int> SliceStore::schemaVersion() const {
+    std::lock_guard lock(mutex_);  // the writer's connection: open() asks before the reader's
     Statement s(db_, "PRAGMA user_version;");
     if (!s.ok() || s.step() != SQLITE_ROW) {
         return fail(ErrorCode::DataLoss, "cannot read the schema version: {}", catalogMessage(db_));
