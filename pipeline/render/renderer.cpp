@@ -439,7 +439,10 @@ std::uint64_t renderTile(const Frame& f, const PreparedVolume& prepared, const S
             const auto& bg = p.background;
             const float bgWeight = colour.transmittance * static_cast<float>(bg[3]);
             const auto toByte = [](float v) {
-                return static_cast<std::uint8_t>(std::lround(std::clamp(v, 0.0f, 1.0f) * 255.0f));
+                // std::lround of a value in [0, 255] (half away from zero), without the libm call:
+                // the float plus 0.5 is exact in double, and truncation is the floor here.
+                const float scaled = std::clamp(v, 0.0f, 1.0f) * 255.0f;
+                return static_cast<std::uint8_t>(static_cast<double>(scaled) + 0.5);
             };
             row[px] = cv::Vec4b(toByte(colour.red() + bgWeight * static_cast<float>(bg[0])),
                                 toByte(colour.green() + bgWeight * static_cast<float>(bg[1])),
