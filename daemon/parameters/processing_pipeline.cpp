@@ -1,5 +1,7 @@
 #include "daemon/parameters/processing_pipeline.h"
 
+#include <cassert>
+
 namespace microvol::daemon {
 
 pipeline::SliceChainParams chainParamsOf(const ProcessingParameters& parameters) {
@@ -32,28 +34,16 @@ void applyRegistrationRules(const ProcessingParameters& parameters,
 }
 
 pipeline::SeriesRegistrarParams registrarParamsOf(const ProcessingParameters& parameters) {
-    using pipeline::TransformModel;
     pipeline::SeriesRegistrarParams params;
     params.automatic = parameters.registration != Registration::None;
-    auto& registration = params.registration;
-    registration.elastic = parameters.registration == Registration::Elastic;
-    switch (parameters.registration) {
-        case Registration::Translation:
-            registration.model = TransformModel::Translation;
-            break;
-        case Registration::Rigid:
-            registration.model = TransformModel::Rigid;
-            break;
-        case Registration::Similarity:
-            registration.model = TransformModel::Similarity;
-            break;
-        case Registration::None:  // the model is not used
-        case Registration::Affine:
-        case Registration::Elastic:
-            registration.model = TransformModel::Affine;
-            break;
+    if (params.automatic) {
+        // The session's names are the registrar's model names: one rule for what each means
+        // ("elastic": affine, then refined). A name from the enum cannot be refused.
+        [[maybe_unused]] const Status named = pipeline::applyModelName(
+            registrationName(parameters.registration), params.registration);
+        assert(named);
     }
-    applyRegistrationRules(parameters, registration);
+    applyRegistrationRules(parameters, params.registration);
     return params;
 }
 
