@@ -1,12 +1,13 @@
 add_subdirectory(core)
 
-# The pipeline as six libraries, each reaching only the headers of what it links (DESIGN.md's
+# The pipeline as seven libraries, each reaching only the headers of what it links (DESIGN.md's
 # layers; microvol_headers enforces them). Headers depend on:
 #
 #   io       -> core
 #   stages   -> core                (sources also io)
 #   register -> core                (sources also io)
 #   volume   -> register, core      (sources also io)
+#   build    -> volume, stages, register, core
 #   render   -> volume
 #   export   -> volume              (sources also io)
 #
@@ -90,6 +91,14 @@ target_link_libraries(microvol_volume
     PRIVATE microvol_io opencv_imgproc
 )
 
+# microvol_build: the one builder of a volume from a series (the offline build and the live
+# volume): registration, the series' zones, placement on the first slice's canvas.
+add_library(microvol_build STATIC build/series_builder.cpp)
+microvol_headers(microvol_build PUBLIC pipeline/build)
+target_link_libraries(microvol_build
+    PUBLIC microvol_core microvol_register microvol_stages microvol_volume opencv_core
+)
+
 # microvol_render: the ray caster, its classifiers and camera.
 add_library(microvol_render STATIC
     render/camera.cpp
@@ -132,6 +141,6 @@ target_link_libraries(microvol_export
         pugixml::pugixml
 )
 
-foreach(library io stages register volume render export)
+foreach(library io stages register volume build render export)
     microvol_set_warnings(microvol_${library})
 endforeach()

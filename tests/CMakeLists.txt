@@ -52,16 +52,18 @@ microvol_gtest(microvol_segmentation_tests LABEL unit
     SOURCES unit/ihc_segmentation_test.cpp unit/synthetic_segmentation_test.cpp
     LIBRARIES microvol_test_support)
 
-# Registration: transform model, and automatic registration on real sections and landmarks.
+# Registration: transform model, automatic registration on real sections and landmarks, and the
+# series builder that registers, zones and places a series.
 microvol_gtest(microvol_registration_tests LABEL unit
     SOURCES
         unit/elastic_test.cpp
         unit/registration_test.cpp
+        unit/series_builder_test.cpp
         unit/series_registrar_test.cpp
         unit/stack_alignment_test.cpp
         unit/transform_test.cpp
         unit/warp_test.cpp
-    LIBRARIES microvol_test_support nlohmann_json::nlohmann_json)
+    LIBRARIES microvol_build microvol_test_support nlohmann_json::nlohmann_json)
 
 # Volumes, OME-TIFF files and the renderer (analytic checks, then golden images).
 microvol_gtest(microvol_volume_tests LABEL unit

@@ -56,7 +56,7 @@ target_link_libraries(microvol_cli_offline
     PUBLIC microvol_cli_common microvol_cli_tables microvol_io microvol_parameters microvol_register
            microvol_render microvol_stages microvol_volume
            nlohmann_json::nlohmann_json
-    PRIVATE microvol_export TBB::tbb
+    PRIVATE microvol_build microvol_export TBB::tbb
 )
 microvol_headers(microvol_cli_offline PUBLIC daemon/cli/offline)
 microvol_set_warnings(microvol_cli_offline)

@@ -20,6 +20,7 @@ add_library(microvol_session STATIC
 )
 target_link_libraries(microvol_session
     PUBLIC
+        microvol_build
         microvol_config
         microvol_core
         microvol_drivers

@@ -27,21 +27,20 @@ void SessionProcessor::applyParameters() {
         linksFor_ = session_.processing;
         loadLinks();
     }
-    registrar_ = pipeline::SeriesRegistrar(registration_);
+    pipeline::SeriesBuilder::Params builder;
+    builder.registration = registration_;
+    if (session_.processing.zones) {
+        builder.zones = true;
+        builder.zoneTableJson = session_.processing.zones->tableJson;
+    }
+    builder_ = pipeline::SeriesBuilder(builder);
     stack_ = LiveStack(memory_);
-    firstStale_ = 0;
     sliceIds_.clear();
-    masks_.clear();
-    zones_.clear();
-    sources_.clear();
     records_.clear();
-    placedWith_.clear();
     lastPlaced_.clear();
     onDisk_.clear();
     planesFrom_.clear();
     planesMoved_ = false;
-    zoneLabels_.release();
-    zoneOrigin_ = -1;
     pixelSizeUm_ = 0;
 }
 
@@ -307,70 +306,6 @@ Status SessionProcessor::fixThreshold(const cv::Mat& raw, int index) {
     return {};
 }
 
-Result<SessionProcessor::Zoned> SessionProcessor::zonedImage(
-    const SliceRecord& slice, const pipeline::PreparedSlice& prepared, const cv::Mat& image,
-    const std::vector<pipeline::Transform2D>& toFirst) {
-    Zoned out;
-    out.image = image;
-    if (!session_.processing.zones) {
-        return out;
-    }
-    const int index = slice.metadata.index;
-    const std::size_t n = stack_.size();  // the new slice's place in the stack
-    auto own = store_.zones(slice.id);
-    if (!own) {
-        return tl::unexpected(own.error());
-    }
-    std::optional<ZoneLabels> labels;
-    if (*own) {
-        auto mapped = zoneLabelsOf(**own, prepared.enhanced, session_.processing.zones->tableJson);
-        if (!mapped) {
-            return tl::unexpected(mapped.error().withContext(fmt::format("slice {}", index)));
-        }
-        labels = std::move(*mapped);
-        out.source = "own";
-        out.origin = index;
-    } else if (n > 0 && !zoneLabels_.empty()) {
-        // Slice n-1's zones in slice n's frame, through the first slice's.
-        auto carried = pipeline::carryLabels(zoneLabels_, toFirst[n - 1], toFirst[n], image.size());
-        if (!carried) {
-            return tl::unexpected(carried.error().withContext(fmt::format("slice {}", index)));
-        }
-        labels = ZoneLabels{std::move(*carried), zoneTable_};
-        out.source = fmt::format("slice {}", zoneOrigin_);
-        out.origin = zoneOrigin_;
-    }
-    const bool none = !labels;
-    if (none) {
-        // No zones yet: the chain through an empty zone map all the same, so that every slice
-        // of a zoned session is gray with its nuclei marked alike (zones map gray levels; one
-        // volume has one pixel format).
-        auto table = zoneTableFor(session_.processing.zones->tableJson, prepared.enhanced);
-        if (!table) {
-            return tl::unexpected(table.error());
-        }
-        labels = ZoneLabels{cv::Mat::zeros(image.size(), CV_8UC1), *table};
-    }
-    // The slice finished again, with the zones: they come before the merge of the nuclei
-    // (slice_chain.h); median, contrast and segmentation are not run again.
-    const pipeline::ZoneInput input{labels->labels, labels->table};
-    auto processed = pipeline::finishSlice(prepared, chain_, index, &input);
-    if (!processed) {
-        return tl::unexpected(processed.error());
-    }
-    out.image = processed->image;
-    auto channel = pipeline::zoneChannel(labels->labels);
-    if (!channel) {
-        return tl::unexpected(channel.error().withContext(fmt::format("slice {}", index)));
-    }
-    out.channel = std::move(*channel);
-    if (!none) {
-        out.labels = labels->labels;
-        zoneTable_ = labels->table;
-    }
-    return out;
-}
-
 bool SessionProcessor::mayReadPlanes(std::size_t pendingAfter) const {
     // A slice whose planes are read must leave the solve's window before the rebuild ends (the
     // registrar then no longer needs its image), be placed by known registrations only (not
@@ -382,7 +317,7 @@ bool SessionProcessor::mayReadPlanes(std::size_t pendingAfter) const {
 }
 
 std::size_t SessionProcessor::windowKeep() const {
-    return static_cast<std::size_t>(registration_.stack.window) + 1;
+    return builder_.windowKeep();
 }
 
 std::string SessionProcessor::planeKey() const {
@@ -462,9 +397,8 @@ void SessionProcessor::process(const SliceRecord& slice, Ahead* ahead) {
     }
     const pipeline::PreparedSlice* prepared = made ? &(*made)->prepared : nullptr;
     const pipeline::ProcessedSlice* processed = made ? &(*made)->processed : nullptr;
-    const cv::Mat image = processed != nullptr ? processed->image : cv::Mat();
     if (processed != nullptr) {
-        if (auto ok = registrar_.accepts(image); !ok) {
+        if (auto ok = builder_.accepts(processed->image); !ok) {
             return fail(slice, ok.error().withContext(fmt::format("slice {}", index)));
         }
         // Slices read from disk before it may be this slice's neighbours: registering it to
@@ -482,43 +416,38 @@ void SessionProcessor::process(const SliceRecord& slice, Ahead* ahead) {
                                              "{} µm (one volume has one pixel size)",
                                              index, slice.metadata.pixelSizeUm, pixelSizeUm_)));
     }
+    // The slice for the series builder: made here (with its own outlines, when the session
+    // maps zones), or its planes kept.
+    pipeline::SeriesBuilder::Slice next;
+    next.index = index;
+    next.expertToPrevious = expert;
+    next.known = known;
+    if (kept) {
+        next.placed = &kept->planes;
+        next.placedWith = kept->toFirstJson;
+    } else {
+        next.prepared = prepared;
+        next.processed = processed;
+        next.chain = &chain_;
+        if (session_.processing.zones) {
+            auto own = ownZones(slice, *prepared);
+            if (!own) {
+                return fail(slice, own.error());
+            }
+            next.ownZones = std::move(*own);
+        }
+    }
     events_.publish(makeEvent(EventKind::Processed, session_.id, index));
 
-    // Registered on a copy, kept only when the slice is in the volume: a slice that fails later
-    // leaves the stack as it was.
-    pipeline::SeriesRegistrar registrar = registrar_;
-    auto added = kept ? registrar.addWithoutImage(kept->planes.image.size(),
-                                                  kept->planes.image.type(), expert, known)
-                      : registrar.add(image, expert, known);
+    // Registered, zoned and checked (SeriesBuilder::add), part of the series only when the slice
+    // is in the volume: a slice that fails later leaves the stack as it was.
+    auto added = builder_.add(next);
     if (!added) {
-        return fail(slice, added.error().withContext(fmt::format("slice {}", index)));
+        return fail(slice, added.error());
     }
-    const auto& toFirst = registrar.toFirst();
-    // Zones (after registration: a slice without outlines of its own takes its predecessor's,
-    // carried over through the registration between the two). Never with planes from disk.
-    Zoned zoned;
-    if (prepared != nullptr) {
-        auto z = zonedImage(slice, *prepared, image, toFirst);
-        if (!z) {
-            return fail(slice, z.error());
-        }
-        zoned = std::move(*z);
-    }
-    // The slices the solve moved (within its window) and the new one are warped when their
-    // planes are next needed (placeStale): before a version is published, or once the solve can
-    // no longer move them — a rebuild, which publishes once, warps each slice once, not once per
-    // solve that moved it. Their transforms are checked here, so that the slice that made them
-    // fails, not the warp later.
-    const std::size_t firstChanged = static_cast<std::size_t>(added->firstChanged);
-    for (std::size_t i = firstChanged; i <= n; ++i) {
-        if (auto inverse = toFirst[i].affine().inverse(); !inverse) {
-            return fail(slice, inverse.error().withContext(fmt::format("slice {}: warp", index)));
-        }
-    }
-    // Until then the new slice stands in the stack as it is (the size and formats of its
-    // warped planes), or as its planes from disk were placed.
-    const PlacedSlice unplaced =
-        kept ? kept->planes : PlacedSlice{zoned.image, processed->mask, zoned.channel};
+    // Until placed (SeriesBuilder::placeStale) the new slice stands in the stack as it is (the
+    // size and formats of its warped planes), or as its planes from disk were placed.
+    const PlacedSlice& unplaced = added->unplaced;
     // Room in the volume (the memory budget, the voxel limit) before the result is stored: a
     // slice that cannot join the stack must not be recorded as in it. Room may take a coarser
     // level: every plane changes, a new build (followers rewrite).
@@ -534,33 +463,27 @@ void SessionProcessor::process(const SliceRecord& slice, Ahead* ahead) {
                 "volume memory budget ({} MiB for {} slices)",
                 session_.id, index, 1 << stack_.level(), stack_.bytes() >> 20, stack_.size() + 1);
     }
+    const auto& links = added->added.links;
     ProcessingResult result;
     result.provenance = expert ? "manual" : "automatic";
-    result.zonesSource = zoned.source;
-    if (added->links.empty()) {
+    result.zonesSource = added->zonesSource;
+    if (links.empty()) {
         result.toPreviousJson = pipeline::toJson(pipeline::Transform2D{});
         result.score = 1.0;
     } else {
-        const pipeline::Transform2D& toPrevious = added->links.front().transform;
-        if (added->elasticToPrevious) {
-            // The volume's relation to the previous slice and its field (what the blink
-            // comparator shows), with the pairwise registration's review.
-            pipeline::Transform2D elastic = *added->elasticToPrevious;
-            elastic.needsReview = toPrevious.needsReview;
-            elastic.review = toPrevious.review;
-            result.toPreviousJson = pipeline::toJson(elastic);
-        } else {
-            result.toPreviousJson = pipeline::toJson(toPrevious);
-        }
-        result.score = toPrevious.score;
-        result.needsReview = toPrevious.needsReview;
+        // The volume's relation to the previous slice (with elastic, and its field: what the
+        // blink comparator shows), with the pairwise registration's review.
+        const pipeline::Transform2D& pairwise = links.front().transform;
+        result.toPreviousJson = pipeline::toJson(pipeline::toPreviousOf(added->added));
+        result.score = pairwise.score;
+        result.needsReview = pairwise.needsReview;
         auto registered = makeEvent(EventKind::Registered, session_.id, index,
-                                    toPrevious.needsReview ? "needs review" : "");
-        registered.score = toPrevious.score;
+                                    pairwise.needsReview ? "needs review" : "");
+        registered.score = pairwise.score;
         events_.publish(std::move(registered));
     }
     // The pairwise registrations, stored with the slice's result: a restart reuses them.
-    for (const auto& link : added->links) {
+    for (const auto& link : links) {
         if (link.transform.provenance != pipeline::Provenance::Manual) {
             result.links.push_back({slice.id, sliceIds_[static_cast<std::size_t>(link.reference)],
                                     pipeline::toJson(link.transform)});
@@ -570,39 +493,32 @@ void SessionProcessor::process(const SliceRecord& slice, Ahead* ahead) {
     if (auto ok = store_.recordProcessed(slice.id, "processed", result); !ok) {
         return fail(slice, ok.error());
     }
-    for (const auto& link : added->links) {
+    for (const auto& link : links) {
         if (link.transform.provenance != pipeline::Provenance::Manual) {
             links_[{slice.id, sliceIds_[static_cast<std::size_t>(link.reference)]}] =
                 link.transform;
         }
     }
-    registrar_ = std::move(registrar);
     if (auto appended = stack_.append(unplaced, slice.metadata.thicknessUm, nextVersion_);
         !appended) {
         // Not expected: the room was made above.
         return fail(slice, appended.error().withContext(fmt::format("slice {}", index)));
     }
-    firstStale_ = std::min(firstStale_, firstChanged);
-    masks_.push_back(processed != nullptr ? processed->mask : cv::Mat());
-    zones_.push_back(zoned.channel);
-    sources_.push_back(zoned.image);
+    builder_.commit(std::move(*added));
     records_.push_back(slice);
-    placedWith_.push_back(kept ? kept->toFirstJson : std::string());
     // Planes taken from memory that are not on disk yet are written as the slice leaves the
     // window (keepPlanes), like planes made here.
     lastPlaced_.push_back(kept && keptFrom == PlanesFrom::Memory && !keptOnDisk ? kept->planes
                                                                                 : PlacedSlice{});
     onDisk_.push_back(kept && keptOnDisk);
     planesFrom_.push_back(kept ? keptFrom : PlanesFrom::Made);
-    if (prepared != nullptr) {
-        zoneLabels_ = zoned.labels;
-        zoneOrigin_ = zoned.origin;
-    }
-    // Only the slices the solve may still move are re-warped (SeriesRegistrar): older masks go.
+    sliceIds_.push_back(slice.id);
+    // Only the slices the solve may still move are re-warped: the one leaving the window is
+    // placed for good, and what it was made from let go.
     const auto keep = windowKeep();
-    if (masks_.size() > keep) {
-        placeStale(masks_.size() - keep);  // the slice leaving the window is placed for good
-        const std::size_t leaving = masks_.size() - keep - 1;
+    if (builder_.size() > keep) {
+        placeStale(builder_.size() - keep);
+        const std::size_t leaving = builder_.size() - keep - 1;
         keepPlanes(leaving);
         if (planesFrom_[leaving] != PlanesFrom::Made) {
             // Placed for good with its planes from disk or from the stack before the rebuild.
@@ -610,16 +526,30 @@ void SessionProcessor::process(const SliceRecord& slice, Ahead* ahead) {
             ++(planesFrom_[leaving] == PlanesFrom::Disk ? counters_.placedFromDisk
                                                         : counters_.placedFromMemory);
         }
-        masks_[leaving].release();
-        zones_[leaving].release();
-        sources_[leaving].release();
+        builder_.release(leaving);
         lastPlaced_[leaving] = {};
     }
-    sliceIds_.push_back(slice.id);
     if (pixelSizeUm_ == 0) {
         pixelSizeUm_ = slice.metadata.pixelSizeUm;
     }
     sliceDone(true);
+}
+
+Result<std::optional<pipeline::ZoneInput>> SessionProcessor::ownZones(
+    const SliceRecord& slice, const pipeline::PreparedSlice& prepared) const {
+    auto own = store_.zones(slice.id);
+    if (!own) {
+        return tl::unexpected(own.error());
+    }
+    if (!*own) {
+        return std::nullopt;
+    }
+    auto mapped = zoneLabelsOf(**own, prepared.enhanced, session_.processing.zones->tableJson);
+    if (!mapped) {
+        return tl::unexpected(
+            mapped.error().withContext(fmt::format("slice {}", slice.metadata.index)));
+    }
+    return pipeline::ZoneInput{std::move(mapped->labels), std::move(mapped->table)};
 }
 
 void SessionProcessor::keepPlanes(std::size_t i) {
@@ -628,7 +558,7 @@ void SessionProcessor::keepPlanes(std::size_t i) {
         registration_.registration.elastic || session_.processing.zones) {
         return;
     }
-    planeCache_.write(sliceIds_[i], planeKey(), {lastPlaced_[i], placedWith_[i]});
+    planeCache_.write(sliceIds_[i], planeKey(), {lastPlaced_[i], builder_.placedWith(i)});
     onDisk_[i] = true;
 }
 
@@ -638,9 +568,9 @@ void SessionProcessor::holdPlanes() {
     for (std::size_t i = 0; i < stack_.size(); ++i) {
         // Placed (not standing unplaced since it joined), at full resolution.
         auto planes = stack_.fullResolution(i);
-        if (planes && !placedWith_[i].empty()) {
+        if (planes && !builder_.placedWith(i).empty()) {
             held_.insert_or_assign(sliceIds_[i],
-                                   Held{{std::move(*planes), placedWith_[i]}, onDisk_[i]});
+                                   Held{{std::move(*planes), builder_.placedWith(i)}, onDisk_[i]});
         }
     }
 }
@@ -660,7 +590,7 @@ Status SessionProcessor::holdNeighbourImages() {
     const std::size_t n = stack_.size();
     const auto reach = static_cast<std::size_t>(registration_.stack.neighbours);
     for (std::size_t i = n > reach ? n - reach : 0; i < n; ++i) {
-        if (registrar_.holdsImage(i)) {
+        if (builder_.holdsImage(i)) {
             continue;
         }
         auto chained = chainSlice(records_[i], chain_);
@@ -668,7 +598,7 @@ Status SessionProcessor::holdNeighbourImages() {
             return tl::unexpected(chained.error().withContext(
                 fmt::format("slice {} (its planes were read from disk)", i)));
         }
-        if (auto ok = registrar_.restoreImage(i, chained->processed.image); !ok) {
+        if (auto ok = builder_.restoreImage(i, chained->processed.image); !ok) {
             return ok;
         }
     }
@@ -690,53 +620,40 @@ void SessionProcessor::restack(std::int64_t sliceId, double thicknessUm) {
 }
 
 void SessionProcessor::placeStale(std::size_t end) {
-    const auto& toFirst = registrar_.toFirst();
-    // The offline build's placement: the image warped (uncovered canvas white), its labels by
-    // nearest neighbour (0 outside).
-    const pipeline::StackParams canvas{stack_.canvas(), session_.pixelSizeUm};
-    for (std::size_t i = firstStale_; i < end; ++i) {
-        std::string placement = pipeline::toJson(toFirst[i]);
-        if (placement == placedWith_[i]) {
-            continue;  // read from disk, and the solve gives the transform they were placed by
+    const auto remake = [this](std::size_t i) -> std::optional<pipeline::ProcessedSlice> {
+        // Read from disk, and the solve gives another transform: while the slice may still move
+        // and a rebuild is under way, its planes from disk stand (the placement it had, which a
+        // partial version of the rebuild may show); once it can no longer move, or the rebuild
+        // ends, it is made again from the store.
+        if (rebuildPending_ > 0 && i + windowKeep() >= stack_.size()) {
+            return std::nullopt;
         }
-        if (sources_[i].empty()) {
-            // Read from disk, and the solve gives another transform: while the slice may still
-            // move and a rebuild is under way, its planes from disk stand (the placement it had,
-            // which a partial version of the rebuild may show); once it can no longer move, or
-            // the rebuild ends, it is made again from the store.
-            if (rebuildPending_ > 0 && i + windowKeep() >= stack_.size()) {
-                continue;
-            }
-            auto chained = chainSlice(records_[i], chain_);
-            if (!chained) {
-                log::get("processing")
-                    ->error("session {}: slice {} of the volume not placed: {}", session_.id, i,
-                            chained.error().message());
-                continue;
-            }
-            sources_[i] = chained->processed.image;
-            masks_[i] = chained->processed.mask;
-            planesFrom_[i] = PlanesFrom::Made;
-            // The slices after it are most likely moved too (an edit moves the stack above it):
-            // for the rest of this rebuild they are made ahead on the second core, not read.
-            planesMoved_ = true;
-        }
-        // (placeOnCanvas does not read the thickness: the stack keeps it.)
-        auto placed =
-            pipeline::placeOnCanvas({sources_[i], masks_[i], zones_[i], 0, toFirst[i]}, canvas);
-        if (!placed) {
-            // Not expected: process() checked the transform. The slice keeps its planes.
+        auto chained = chainSlice(records_[i], chain_);
+        if (!chained) {
             log::get("processing")
                 ->error("session {}: slice {} of the volume not placed: {}", session_.id, i,
-                        placed.error().message());
-            continue;
+                        chained.error().message());
+            return std::nullopt;
         }
-        lastPlaced_[i] = std::move(*placed);
-        placedWith_[i] = std::move(placement);
+        planesFrom_[i] = PlanesFrom::Made;
+        // The slices after it are most likely moved too (an edit moves the stack above it): for
+        // the rest of this rebuild they are made ahead on the second core, not read.
+        planesMoved_ = true;
+        return std::move(chained->processed);
+    };
+    const auto placed = [this](std::size_t i, Result<PlacedSlice> planes) {
+        if (!planes) {
+            // Not expected: the builder checked the transform. The slice keeps its planes.
+            log::get("processing")
+                ->error("session {}: slice {} of the volume not placed: {}", session_.id, i,
+                        planes.error().message());
+            return;
+        }
+        lastPlaced_[i] = std::move(*planes);
         onDisk_[i] = false;
         stack_.replace(i, lastPlaced_[i], nextVersion_);
-    }
-    firstStale_ = std::max(firstStale_, end);
+    };
+    builder_.placeStale(end, remake, placed);
 }
 
 void SessionProcessor::publishVolume() {

@@ -2,12 +2,12 @@
 
 // The live volume of one session (issue: processing queue). Committed slices are queued in index
 // order; one worker per session runs the 2D chain on each (the next queued slice's read and
-// chained on another thread while the worker stacks the current one), registers and stacks it with
-// the one register-and-stack implementation (pipeline/register/series_registrar.h: each slice
-// registered to its two predecessors, the last slices solved together in the first slice's frame),
-// warps the slices whose transforms changed and publishes a new volume version. The volume grows
-// while sectioning continues. Each version is an immutable snapshot: renders and exports hold a
-// shared_ptr to the one they started with while the next is built. A rebuild (after an edit)
+// chained on another thread while the worker stacks the current one), registers, zones and stacks
+// it with the series builder the offline build uses too (pipeline/build/series_builder.h: each
+// slice registered to its two predecessors, the last slices solved together in the first slice's
+// frame), warps the slices whose transforms changed and publishes a new volume version. The volume
+// grows while sectioning continues. Each version is an immutable snapshot: renders and exports hold
+// a shared_ptr to the one they started with while the next is built. A rebuild (after an edit)
 // publishes once, when it has been through every slice queued for it, so no reader sees a
 // partly rebuilt stack in place of the complete one; the rebuild at start-up, which replaces
 // nothing, publishes what it holds once a second. The slices a solve moves are warped when a
@@ -53,8 +53,8 @@
 #include "daemon/session/live_stack.h"
 #include "daemon/session/plane_cache.h"
 #include "daemon/store/slice_store.h"
+#include "pipeline/build/series_builder.h"
 #include "pipeline/core/bounded_queue.h"
-#include "pipeline/register/series_registrar.h"
 #include "pipeline/render/fitted_classifier.h"
 #include "pipeline/render/renderer.h"
 #include "pipeline/stages/slice_chain.h"
@@ -127,19 +127,9 @@ class SessionProcessor {
     void run();
     // `ahead`: the slice's Chained made ahead of its turn (taken; invalid: made here).
     void process(const SliceRecord& slice, Ahead* ahead = nullptr);
-    // The slice's image for the volume, with its tissue zones when the session maps them: its own
-    // stored outlines, else the previous slice's zones carried over through the registration
-    // (toFirst of both). Without zones: `image` itself.
-    struct Zoned {
-        cv::Mat image;
-        cv::Mat labels;      // the zone labels in the slice's frame; empty: none
-        cv::Mat channel;     // the labels for the zones channel: 8-bit, zeros when none
-        std::string source;  // ProcessingResult::zonesSource
-        int origin = -1;     // the index of the slice whose outlines they are
-    };
-    Result<Zoned> zonedImage(const SliceRecord& slice, const pipeline::PreparedSlice& prepared,
-                             const cv::Mat& image,
-                             const std::vector<pipeline::Transform2D>& toFirst);
+    // The slice's own zone outlines as the session maps them, if it has any.
+    Result<std::optional<pipeline::ZoneInput>> ownZones(
+        const SliceRecord& slice, const pipeline::PreparedSlice& prepared) const;
     // Segmentation without a threshold: Otsu's suggestion on this (the series' first) slice,
     // recorded in the session's processing and used from now on.
     Status fixThreshold(const cv::Mat& raw, int index);
@@ -167,8 +157,9 @@ class SessionProcessor {
     // The registrar's images of the new slice's neighbours, chained again where their planes
     // were read from disk.
     Status holdNeighbourImages();
-    // Warps the slices of the stack from firstStale_ up to `end` (exclusive) with their current
-    // transforms into the first slice's frame (their planes as changed in the next version).
+    // Warps the slices of the stack the solve moved, up to `end` (exclusive), with their current
+    // transforms into the first slice's frame (SeriesBuilder::placeStale; their planes as
+    // changed in the next version).
     void placeStale(std::size_t end);
 
     SliceStore& store_;
@@ -199,29 +190,20 @@ class SessionProcessor {
     std::optional<Error> pausedBy_;  // the worker's: the full disk the current slice waits for
 
     // The worker's own state.
-    pipeline::SeriesRegistrar registrar_{pipeline::SeriesRegistrarParams{}};
+    // The series as registered, zoned and placed: the one builder of the offline build too
+    // (pipeline/build/series_builder.h). It keeps what the slices the solve may still move are
+    // placed from.
+    pipeline::SeriesBuilder builder_{pipeline::SeriesBuilder::Params{}};
     // The slices in the first slice's frame, what every version is published from.
     LiveStack stack_;
-    // The stack's slices from this index on stand as they were when they joined it, or were
-    // placed by an earlier solve: their transforms changed since (placeStale).
-    std::size_t firstStale_ = 0;
     std::vector<std::int64_t> sliceIds_;  // the store's id of each slice of the volume
-    // With segmentation: each slice's nuclei mask as processed (kept while the stack solve may
-    // still move the slice). Empty Mats without segmentation.
-    std::vector<cv::Mat> masks_;
-    // With zones: each slice's zone labels (8-bit, its frame; zeros before any outlines), kept
-    // like masks_. Empty Mats without zones.
-    std::vector<cv::Mat> zones_;
-    // Each slice's image as it enters the volume (zoned when zones are on), kept like masks_.
-    std::vector<cv::Mat> sources_;
     // Placed planes on disk (plane_cache.h), and per slice: its store record (to make it again),
-    // the transform its planes in the stack were placed by (JSON; empty: not placed yet), its
-    // full-resolution placed planes while it is within the window (written to disk as it
-    // leaves), whether its planes on disk are the ones it stands with, and whether it stands
-    // with planes read from disk (not made again).
+    // its full-resolution placed planes while it is within the window (written to disk as it
+    // leaves, with the transform they were placed by: SeriesBuilder::placedWith), whether its
+    // planes on disk are the ones it stands with, and whether it stands with planes read from
+    // disk (not made again).
     PlaneCache planeCache_;
     std::vector<SliceRecord> records_;
-    std::vector<std::string> placedWith_;
     std::vector<PlacedSlice> lastPlaced_;
     std::vector<bool> onDisk_;
     enum class PlanesFrom { Made, Disk, Memory };
@@ -235,12 +217,7 @@ class SessionProcessor {
     };
     std::map<std::int64_t, Held> held_;
     bool planesMoved_ = false;  // this build found planes on disk placed by another transform
-    // The newest slice's zone labels (its frame), their table and the slice they come from: what
-    // the next slice without outlines of its own carries over.
-    cv::Mat zoneLabels_;
-    pipeline::ZoneTable zoneTable_;
-    int zoneOrigin_ = -1;
-    double pixelSizeUm_ = 0;  // the first slice's: every slice of the volume must share it
+    double pixelSizeUm_ = 0;    // the first slice's: every slice of the volume must share it
     // Pairwise registrations made so far, by (moving, reference) slice id, valid for the
     // processing parameters `linksFor_`: a rebuild with the same parameters reuses them, and
     // they are stored with each slice's result, so that a restart does too.

@@ -232,6 +232,38 @@ RegistrationParams pairwiseRegistration(const RegistrationParams& params) {
     return pairwise;
 }
 
+Transform2D toPreviousOf(const SeriesRegistrar::Added& added) {
+    if (added.links.empty()) {
+        return Transform2D::translation(0, 0);
+    }
+    const Transform2D& pairwise = added.links.front().transform;
+    if (!added.elasticToPrevious) {
+        return pairwise;
+    }
+    Transform2D toPrevious = *added.elasticToPrevious;
+    toPrevious.needsReview = pairwise.needsReview;
+    toPrevious.review = pairwise.review;
+    return toPrevious;
+}
+
+Result<std::vector<Transform2D>> inFrameOf(const std::vector<Transform2D>& toFirst,
+                                           std::size_t reference) {
+    auto firstToReference = toFirst.at(reference).affine().inverse();
+    if (!firstToReference) {
+        return tl::unexpected(firstToReference.error().withContext("stack"));
+    }
+    std::vector<Transform2D> out;
+    out.reserve(toFirst.size());
+    for (const auto& t : toFirst) {
+        Transform2D toReference = firstToReference->compose(t);
+        toReference.needsReview = t.needsReview;
+        toReference.review = t.review;
+        toReference.provenance = t.provenance;
+        out.push_back(std::move(toReference));
+    }
+    return out;
+}
+
 Result<SeriesRegistration> registerSeries(const std::vector<cv::Mat>& slices,
                                           const RegistrationParams& params,
                                           const ReferenceChoice& reference,
@@ -277,32 +309,17 @@ Result<SeriesRegistration> registerSeries(int count, const SliceSource& slice,
         if (!added) {
             return tl::unexpected(added.error());
         }
-        Transform2D toPrevious =
-            added->links.empty() ? Transform2D::translation(0, 0) : added->links.front().transform;
-        if (added->elasticToPrevious) {
-            const Transform2D pairwise = toPrevious;
-            toPrevious = *added->elasticToPrevious;
-            toPrevious.needsReview = pairwise.needsReview;
-            toPrevious.review = pairwise.review;
-        }
-        out.toPrevious.push_back(std::move(toPrevious));
+        out.toPrevious.push_back(toPreviousOf(*added));
         out.links.insert(out.links.end(), added->links.begin(), added->links.end());
         if (progress) {
             progress(i + 1, count);
         }
     }
-    const auto& toFirst = registrar.toFirst();
-    auto firstToReference = toFirst[static_cast<std::size_t>(*r)].affine().inverse();
-    if (!firstToReference) {
-        return tl::unexpected(firstToReference.error().withContext("stack"));
+    auto toReference = inFrameOf(registrar.toFirst(), static_cast<std::size_t>(*r));
+    if (!toReference) {
+        return tl::unexpected(toReference.error());
     }
-    for (const auto& t : toFirst) {
-        Transform2D toReference = firstToReference->compose(t);
-        toReference.needsReview = t.needsReview;
-        toReference.review = t.review;
-        toReference.provenance = t.provenance;
-        out.toReference.push_back(toReference);
-    }
+    out.toReference = std::move(*toReference);
     return out;
 }
 

@@ -120,6 +120,18 @@ class SeriesRegistrar {
     std::vector<std::optional<Transform2D>> refined_;  // [i]: its last elastic refinement
 };
 
+// The slice's relation to the previous as the stack places it (what a build reports as
+// `to_previous` and the blink comparator shows): the pairwise registration, or with elastic the
+// stack's relation and its field (Added::elasticToPrevious), with the pairwise registration's
+// score and review; identity for the first slice.
+Transform2D toPreviousOf(const SeriesRegistrar::Added& added);
+
+// `toFirst` re-expressed in slice `reference`'s frame (a change of frame only: the alignment is
+// the same for any choice), each keeping its review flags and provenance. Errors: a reference
+// transform that cannot be inverted.
+Result<std::vector<Transform2D>> inFrameOf(const std::vector<Transform2D>& toFirst,
+                                           std::size_t reference);
+
 // Registers a whole series with a SeriesRegistrar, then expresses the transforms in the frame of
 // `reference` (a change of frame only: the alignment is the same for any choice). The pairwise
 // results (slice i to i − 1) carry the scores and review flags. `progress`: after each slice.

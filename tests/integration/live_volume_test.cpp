@@ -737,6 +737,34 @@ TEST_F(LiveVolumeTest, ZonesReachLaterSlices) {
         cv::bitwise_xor(zone, expected, differ);
         EXPECT_LE(cv::countNonZero(differ), perimeter) << "slice " << z;
     }
+
+    // The offline build of the same files with the same outlines makes the same volume: one
+    // series builder (pipeline/build/series_builder.h) registers and zones both.
+    ASSERT_TRUE(pipeline::writeTextFile(dir_ / "s3.geojson", rectangle({0, 0})));
+    ASSERT_TRUE(pipeline::writeTextFile(dir_ / "table.json", table));
+    std::string inputs;
+    for (int k = 0; k < 7; ++k) {
+        inputs += " " + (camera / fmt::format("s{}.png", k)).string();
+    }
+    const auto built = testing::runCommand(
+        std::string(MICROVOL_CLI) + " build" + inputs +
+        fmt::format(" --register rigid --reference first --thickness 50 --pixel-size {}",
+                    kPixelSizeUm) +
+        " --outlines 3=" + (dir_ / "s3.geojson") + " --zone-table " + (dir_ / "table.json") +
+        " -o " + (dir_ / "offline.ome.tif"));
+    ASSERT_EQ(built.exitCode, 0) << built.output;
+    auto offline = pipeline::readOmeTiff(dir_ / "offline.ome.tif");
+    ASSERT_TRUE(offline) << offline.error().message();
+    ASSERT_EQ(offline->depth(), 7);
+    ASSERT_TRUE(offline->hasLabels(pipeline::LabelChannel::Zones));
+    for (int z = 0; z < 7; ++z) {
+        const cv::Mat zonesDiffer = volume->labelSlice(z, pipeline::LabelChannel::Zones) !=
+                                    offline->labelSlice(z, pipeline::LabelChannel::Zones);
+        EXPECT_EQ(cv::countNonZero(zonesDiffer), 0) << "slice " << z;
+        cv::Mat difference;
+        cv::absdiff(volume->slice(z), offline->slice(z), difference);
+        EXPECT_LE(cv::mean(difference)[0], 0.5) << "slice " << z;
+    }
 }
 
 // A binary PLY (pipeline/export/mesh.h) as its triangles; closed when every edge has exactly two.

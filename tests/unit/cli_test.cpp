@@ -748,10 +748,9 @@ TEST_F(CliTest, BuildShowsItsProgressOnATerminalOnly) {
     const auto onTerminal = testing::runCommand("script -qec '" + std::string(MICROVOL_CLI) + " " +
                                                 args + path("t.ome.tif") + "' /dev/null");
     ASSERT_EQ(onTerminal.exitCode, 0) << onTerminal.output;
-    for (const char* step :
-         {"microvol build: reading, slice 4 of 4", "microvol build: 2D chain, slice 4 of 4",
-          "microvol build: registration, slice 1 of 4",
-          "microvol build: registration, slice 4 of 4", "s left"}) {
+    // Each slice is read, chained and added to the series builder in turn: one count.
+    for (const char* step : {"microvol build: building, slice 1 of 4",
+                             "microvol build: building, slice 4 of 4", "s left"}) {
         EXPECT_NE(onTerminal.output.find(step), std::string::npos)
             << step << " in: " << onTerminal.output;
     }

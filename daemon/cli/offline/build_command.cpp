@@ -1,8 +1,10 @@
-// microvol build: slices -> 2D chain -> registration -> volume (OME-TIFF or OME-Zarr), in one
-// process with the whole series in memory (`microvol batch` runs the same as jobs).
+// microvol build: slices -> 2D chain -> the series builder (registration, zones; the daemon's
+// live volume uses the same) -> volume (OME-TIFF or OME-Zarr) in the reference slice's frame, in
+// one process with the whole series in memory (`microvol batch` runs the same as jobs).
 
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -13,12 +15,12 @@
 #include "daemon/cli/common/report.h"
 #include "daemon/cli/common/terminal_progress.h"
 #include "daemon/cli/offline/build_options.h"
+#include "pipeline/build/series_builder.h"
 #include "pipeline/export/ome_tiff.h"
 #include "pipeline/export/ome_zarr.h"
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/file_list.h"
 #include "pipeline/io/section_file.h"
-#include "pipeline/register/series_registrar.h"
 #include "pipeline/volume/slice_stack.h"
 
 namespace microvol::cli {
@@ -50,101 +52,118 @@ int runBuild(const BuildOptions& o) {
         return reportError(kName, error);
     };
     const auto slices = files->size();
-    std::vector<cv::Mat> raw;
-    for (const auto& file : *files) {
-        auto section = pipeline::readSection(file, 0, o.pixelSize);  // a slide at --pixel-size
-        if (!section) {
-            return failed(section.error());
-        }
-        raw.push_back(std::move(section->image));
-        progress.update("reading, slice", raw.size(), slices);
-    }
-    auto chain = buildChain(o, raw.front());
-    if (!chain) {
-        return failed(chain.error());
-    }
-    // The chain without zones first: registration sees every slice alike, and zones carried
-    // from one slice to the next need the registration (series_zones.h).
-    std::vector<pipeline::PreparedSlice> prepared;
-    std::vector<pipeline::StackSlice> stack;
-    std::vector<cv::Mat> processed;
-    for (std::size_t k = 0; k < raw.size(); ++k) {
-        const int index = static_cast<int>(k);
-        auto half = pipeline::prepareSlice(raw[k], chain->params, index);
-        auto slice = half ? pipeline::finishSlice(*half, chain->params, index)
-                          : Result<pipeline::ProcessedSlice>(tl::unexpected(half.error()));
-        if (!slice) {
-            return failed(slice.error().withContext((*files)[k].string()));
-        }
-        processed.push_back(slice->image);
-        stack.push_back({slice->image, slice->mask, {}, (*thicknesses)[k], {}});
-        prepared.push_back(std::move(*half));
-        progress.update("2D chain, slice", k + 1, slices);
-    }
-    nlohmann::json report;
-    if (registers(o)) {
-        auto params = buildRegistration(o);
-        if (!params) {
-            return failed(params.error());
-        }
-        auto series = pipeline::registerSeries(processed, *params, *reference, {},
-                                               progress.stage("registration, slice"));
-        progress.end();  // the review notes below go on lines of their own
-        if (!series) {
-            return failed(series.error());
-        }
-        for (std::size_t k = 0; k < stack.size(); ++k) {
-            stack[k].toReference = series->toReference[k];
-            const auto& pair = series->toPrevious[k];
-            if (k > 0 && pair.needsReview) {
-                fmt::print(stderr,
-                           "microvol build: slice {} -> {}: score {:.3f}, needs review: {}\n", k,
-                           k - 1, pair.score, pair.review);
-            }
-            if (series->toReference[k].needsReview) {
-                fmt::print(stderr, "microvol build: slice {}: {}\n", k,
-                           series->toReference[k].review);
-            }
-            report["slices"].push_back(
-                {{"source", (*files)[k].string()},
-                 {"thickness_um", (*thicknesses)[k]},
-                 {"to_previous", nlohmann::json::parse(pipeline::toJson(pair))},
-                 {"to_reference",
-                  nlohmann::json::parse(pipeline::toJson(series->toReference[k]))}});
-        }
-    }
-    if (o.zones.enabled()) {
-        std::vector<pipeline::Transform2D> toReference;
-        for (const auto& slice : stack) {
-            toReference.push_back(slice.toReference);
-        }
-        auto zones = seriesZones(o.zones, processed, toReference);
-        if (!zones) {
-            return failed(zones.error());
-        }
-        for (std::size_t k = 0; k < stack.size(); ++k) {
-            const int index = static_cast<int>(k);
-            auto zoned =
-                pipeline::finishSlice(prepared[k], chain->params, index, &zones->inputs[k]);
-            if (!zoned) {
-                return failed(zoned.error().withContext((*files)[k].string()));
-            }
-            stack[k].image = zoned->image;
-            stack[k].zones = zones->channels[k];
-            progress.update("zones, slice", k + 1, slices);
-            if (registers(o)) {
-                report["slices"][k]["zones_source"] = zones->sources[k];
-            }
-        }
-    }
-    pipeline::StackParams stackParams;
-    auto r = pipeline::referenceIndex(*reference, static_cast<int>(stack.size()));
+    auto r = pipeline::referenceIndex(*reference, static_cast<int>(slices));
     if (!r) {
         return failed(r.error());
     }
+    pipeline::SeriesBuilder::Params params;
+    params.registration.automatic = registers(o);
+    if (params.registration.automatic) {
+        auto registration = buildRegistration(o);
+        if (!registration) {
+            return failed(registration.error());
+        }
+        params.registration.registration = *registration;
+    }
+    // Every slice is kept to the end: the frame is the reference slice's, known once the series
+    // is registered.
+    params.keepAll = true;
+    std::optional<ResolvedChain> chain;
+    std::optional<SeriesOutlines> outlines;
+    std::optional<pipeline::SeriesBuilder> builder;
+    std::vector<pipeline::Transform2D> toPrevious;  // [k]: slice k's, as the series places it
+    std::vector<std::string> zonesSources;
+    // One slice at a time: read, the 2D chain, then the builder (registration, zones).
+    for (std::size_t k = 0; k < slices; ++k) {
+        const int index = static_cast<int>(k);
+        const std::string file = (*files)[k].string();
+        auto section =
+            pipeline::readSection((*files)[k], 0, o.pixelSize);  // a slide at --pixel-size
+        if (!section) {
+            return failed(section.error());
+        }
+        if (!chain) {  // the series' chain, its threshold suggested on the first slice
+            auto resolved = buildChain(o, section->image);
+            if (!resolved) {
+                return failed(resolved.error());
+            }
+            chain = std::move(*resolved);
+        }
+        auto half = pipeline::prepareSlice(section->image, chain->params, index);
+        auto processed = half ? pipeline::finishSlice(*half, chain->params, index)
+                              : Result<pipeline::ProcessedSlice>(tl::unexpected(half.error()));
+        if (!processed) {
+            return failed(processed.error().withContext(file));
+        }
+        if (!builder) {
+            if (o.zones.enabled()) {
+                auto read = seriesOutlines(o.zones, slices, processed->image);
+                if (!read) {
+                    return failed(read.error());
+                }
+                outlines = std::move(*read);
+                params.zones = true;
+                params.zoneTableJson = outlines->tableJson;
+            }
+            if (auto ok = pipeline::validate(params.registration); !ok) {
+                return failed(ok.error());
+            }
+            builder.emplace(params);
+        }
+        pipeline::SeriesBuilder::Slice slice;
+        slice.index = index;
+        slice.prepared = &*half;
+        slice.processed = &*processed;
+        slice.chain = &chain->params;
+        if (outlines) {
+            auto own = outlinesOf(*outlines, index, processed->image);
+            if (!own) {
+                return failed(own.error());
+            }
+            slice.ownZones = std::move(*own);
+        }
+        auto added = builder->add(slice);
+        if (!added) {
+            return failed(added.error().withContext(file));
+        }
+        toPrevious.push_back(pipeline::toPreviousOf(added->added));
+        zonesSources.push_back(added->zonesSource);
+        builder->commit(std::move(*added));
+        progress.update("building, slice", k + 1, slices);
+    }
+    progress.end();  // the review notes below go on lines of their own
+    auto toReference = pipeline::inFrameOf(builder->toFirst(), static_cast<std::size_t>(*r));
+    if (!toReference) {
+        return failed(toReference.error());
+    }
+    std::vector<pipeline::StackSlice> stack;
+    for (std::size_t k = 0; k < slices; ++k) {
+        stack.push_back(builder->stackSlice(k));
+        stack[k].thicknessUm = (*thicknesses)[k];
+        stack[k].toReference = (*toReference)[k];
+    }
+    nlohmann::json report;
+    for (std::size_t k = 0; params.registration.automatic && k < slices; ++k) {
+        const pipeline::Transform2D& pair = toPrevious[k];
+        if (k > 0 && pair.needsReview) {
+            fmt::print(stderr, "microvol build: slice {} -> {}: score {:.3f}, needs review: {}\n",
+                       k, k - 1, pair.score, pair.review);
+        }
+        if ((*toReference)[k].needsReview) {
+            fmt::print(stderr, "microvol build: slice {}: {}\n", k, (*toReference)[k].review);
+        }
+        report["slices"].push_back(
+            {{"source", (*files)[k].string()},
+             {"thickness_um", (*thicknesses)[k]},
+             {"to_previous", nlohmann::json::parse(pipeline::toJson(pair))},
+             {"to_reference", nlohmann::json::parse(pipeline::toJson((*toReference)[k]))}});
+        if (outlines) {
+            report["slices"][k]["zones_source"] = zonesSources[k];
+        }
+    }
+    pipeline::StackParams stackParams;
     stackParams.canvas = stack[static_cast<std::size_t>(*r)].image.size();
     stackParams.pixelSizeUm = o.pixelSize;
-    progress.end();
     auto volume = pipeline::assembleVolume(stack, stackParams);
     if (!volume) {
         return failed(volume.error());

@@ -26,11 +26,11 @@
 #include "daemon/cli/common/report.h"
 #include "daemon/cli/offline/chain_options.h"
 #include "daemon/cli/offline/series_zones.h"
+#include "pipeline/build/series_builder.h"
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/file_list.h"
 #include "pipeline/io/image_file.h"
 #include "pipeline/io/section_file.h"
-#include "pipeline/register/series_registrar.h"
 
 namespace microvol::cli {
 
@@ -118,7 +118,7 @@ Result<ZonedRun> processZoned(const std::vector<fs::path>& files,
     const std::size_t n = files.size();
     std::vector<cv::Mat> raw(n);
     std::vector<pipeline::PreparedSlice> prepared(n);
-    std::vector<cv::Mat> unzoned(n);
+    std::vector<pipeline::ProcessedSlice> unzoned(n);
     std::vector<std::optional<Error>> errors(n);
     std::vector<double> pixelSizes(n, 0.0);
     tbb::parallel_for(std::size_t{0}, n, [&](std::size_t k) {
@@ -135,30 +135,48 @@ Result<ZonedRun> processZoned(const std::vector<fs::path>& files,
         raw[k] = std::move(section->image);
         pixelSizes[k] = section->pixelSizeUm;
         prepared[k] = std::move(*half);
-        unzoned[k] = slice->image;
+        unzoned[k] = std::move(*slice);
     });
     for (const auto& error : errors) {
         if (error) {  // a slice missing from the series would break the chain of zones
             return tl::unexpected(*error);
         }
     }
-    pipeline::RegistrationParams registration;
-    auto series = pipeline::registerSeries(unzoned, registration,
-                                           {pipeline::ReferenceChoice::Kind::First, 0});
-    if (!series) {
-        return tl::unexpected(series.error().withContext("zones: registration"));
+    // Registered (affine, to the first slice) and zoned by the series builder, as `build` does.
+    auto outlines = seriesOutlines(zones, n, unzoned.front().image);
+    if (!outlines) {
+        return tl::unexpected(outlines.error());
     }
-    auto zoned = seriesZones(zones, unzoned, series->toReference);
-    if (!zoned) {
-        return tl::unexpected(zoned.error());
+    pipeline::SeriesBuilder::Params builderParams;
+    builderParams.zones = true;
+    builderParams.zoneTableJson = outlines->tableJson;
+    builderParams.keepAll = true;
+    pipeline::SeriesBuilder builder(builderParams);
+    ZonedRun run{std::vector<SliceSummary>(n), std::vector<std::string>(n)};
+    for (std::size_t k = 0; k < n; ++k) {
+        const int index = static_cast<int>(k);
+        pipeline::SeriesBuilder::Slice slice;
+        slice.index = index;
+        slice.prepared = &prepared[k];
+        slice.processed = &unzoned[k];
+        slice.chain = &params;
+        auto own = outlinesOf(*outlines, index, unzoned[k].image);
+        if (!own) {
+            return tl::unexpected(own.error());
+        }
+        slice.ownZones = std::move(*own);
+        auto added = builder.add(slice);
+        if (!added) {
+            return tl::unexpected(added.error().withContext("zones: registration"));
+        }
+        run.sources[k] = added->zonesSource;
+        builder.commit(std::move(*added));
     }
-    ZonedRun run{std::vector<SliceSummary>(n), zoned->sources};
     tbb::parallel_for(std::size_t{0}, n, [&](std::size_t k) {
         const int index = static_cast<int>(k);
-        auto slice = pipeline::finishSlice(prepared[k], params, index, &zoned->inputs[k]);
-        run.summaries[k] =
-            slice ? writeOne(files[k], raw[k], *slice, index, outDir, preview, &zoned->channels[k])
-                  : SliceSummary{files[k].string(), -1, -1, slice.error().message()};
+        const pipeline::StackSlice zoned = builder.stackSlice(k);
+        const pipeline::ProcessedSlice slice{zoned.image, zoned.nuclei};
+        run.summaries[k] = writeOne(files[k], raw[k], slice, index, outDir, preview, &zoned.zones);
         run.summaries[k].pixelSizeUm = pixelSizes[k];
     });
     return run;

@@ -6,7 +6,6 @@
 
 #include "daemon/cli/common/input_file.h"
 #include "pipeline/io/image_file.h"
-#include "pipeline/register/warp.h"
 #include "pipeline/stages/zones.h"
 #include "pipeline/stages/zones_geojson.h"
 
@@ -82,13 +81,14 @@ void addZoneOptions(CLI::App& command, ZoneOptions& o) {
                        "JSON zone table for the outlines (default: the paper's Table 1)");
 }
 
-Result<SeriesZones> seriesZones(const ZoneOptions& o, const std::vector<cv::Mat>& images,
-                                const std::vector<pipeline::Transform2D>& toCommon) {
-    auto files = outlineFiles(o, images.size());
+Result<SeriesOutlines> seriesOutlines(const ZoneOptions& o, std::size_t slices,
+                                      const cv::Mat& first) {
+    auto files = outlineFiles(o, slices);
     if (!files) {
         return tl::unexpected(files.error());
     }
-    std::string tableJson;
+    SeriesOutlines out;
+    out.files = std::move(*files);
     if (!o.table.empty()) {
         auto text = readInputFile(o.table);
         if (!text) {
@@ -97,50 +97,27 @@ Result<SeriesZones> seriesZones(const ZoneOptions& o, const std::vector<cv::Mat>
         if (text->empty()) {  // a file given is a table, never "use the default"
             return fail(ErrorCode::InvalidArgument, "{}: the zone table file is empty", o.table);
         }
-        tableJson = *text;
+        out.tableJson = *text;
     }
-    auto table = pipeline::zoneTableOrTable1(tableJson, images.front().depth() == CV_16U ? 16 : 8);
+    auto table = pipeline::zoneTableOrTable1(out.tableJson, first.depth() == CV_16U ? 16 : 8);
     if (!table) {
         return tl::unexpected(o.table.empty() ? table.error() : table.error().withContext(o.table));
     }
-    SeriesZones out;
-    cv::Mat previous;  // the zones of the slice before, in its frame; empty: none yet
-    std::string previousSource;
-    for (std::size_t k = 0; k < images.size(); ++k) {
-        const cv::Mat& image = images[k];
-        cv::Mat labels;
-        std::string source;
-        if (const auto file = files->find(static_cast<int>(k)); file != files->end()) {
-            auto own = loadOutlines(file->second, image, *table);
-            if (!own) {
-                return tl::unexpected(own.error().withContext(fmt::format("slice {}", k)));
-            }
-            labels = *own;
-            source = "own";
-            previousSource = fmt::format("slice {}", k);
-        } else if (!previous.empty()) {
-            auto carried =
-                pipeline::carryLabels(previous, toCommon[k - 1], toCommon[k], image.size());
-            if (!carried) {
-                return tl::unexpected(carried.error().withContext(fmt::format("slice {}", k)));
-            }
-            labels = *carried;
-            source = previousSource;
-        } else {
-            labels = cv::Mat::zeros(image.size(), CV_8UC1);
-        }
-        auto channel = pipeline::zoneChannel(labels);
-        if (!channel) {
-            return tl::unexpected(channel.error().withContext(fmt::format("slice {}", k)));
-        }
-        if (!source.empty()) {
-            previous = labels;
-        }
-        out.inputs.push_back({labels, *table});
-        out.channels.push_back(*channel);
-        out.sources.push_back(source);
-    }
+    out.table = std::move(*table);
     return out;
+}
+
+Result<std::optional<pipeline::ZoneInput>> outlinesOf(const SeriesOutlines& outlines, int index,
+                                                      const cv::Mat& image) {
+    const auto file = outlines.files.find(index);
+    if (file == outlines.files.end()) {
+        return std::nullopt;
+    }
+    auto own = loadOutlines(file->second, image, outlines.table);
+    if (!own) {
+        return tl::unexpected(own.error().withContext(fmt::format("slice {}", index)));
+    }
+    return pipeline::ZoneInput{std::move(*own), outlines.table};
 }
 
 }  // namespace microvol::cli

@@ -1,9 +1,12 @@
 #pragma once
 
-// Tissue zones over a series offline (`build`, `process`): an expert outlines a few slices, and
-// every slice takes its zones by the rule the live volume follows (session_processor.h): its own
-// outlines, else its predecessor's zones carried through their registration, else none.
+// Tissue zones over a series offline (`build`, `process`): an expert outlines a few slices (the
+// options read here), and every slice takes its zones by the series builder's one rule, the live
+// volume's too (pipeline/build/series_builder.h): its own outlines, else its predecessor's zones
+// carried through their registration, else none.
 
+#include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -11,7 +14,6 @@
 #include <opencv2/core.hpp>
 
 #include "pipeline/core/error.h"
-#include "pipeline/register/transform.h"
 #include "pipeline/stages/slice_chain.h"
 
 namespace microvol::cli {
@@ -26,15 +28,22 @@ struct ZoneOptions {
 
 void addZoneOptions(CLI::App& command, ZoneOptions& options);
 
-struct SeriesZones {
-    std::vector<pipeline::ZoneInput> inputs;  // [k] slice k's zones (labels all 0 when none)
-    std::vector<cv::Mat> channels;            // [k] the same labels as the zones channel (8-bit)
-    std::vector<std::string> sources;         // [k] "own", "slice J" (carried from J) or ""
+// The outlines of a series as the options give them: the zone table, and which slices have
+// outlines of their own (the builder carries them on: pipeline/build/series_builder.h).
+struct SeriesOutlines {
+    std::string tableJson;             // the --zone-table file's text; empty: the paper's Table 1
+    pipeline::ZoneTable table;         // the table the outlines are read with
+    std::map<int, std::string> files;  // slice index -> its outlines file
 };
 
-// `images`: the slices as registered (the labels take their sizes and depth); `toCommon`: each
-// slice into one common frame (the series' registration). Errors name the option or the slice.
-Result<SeriesZones> seriesZones(const ZoneOptions& options, const std::vector<cv::Mat>& images,
-                                const std::vector<pipeline::Transform2D>& toCommon);
+// `slices`: the series' length (an outline's index must be within it); `first`: the first slice
+// as processed (the default table takes its depth). Errors name the option.
+Result<SeriesOutlines> seriesOutlines(const ZoneOptions& options, std::size_t slices,
+                                      const cv::Mat& first);
+
+// Slice `index`'s own outlines as zones for `image` (the slice as processed), if it has any.
+// Errors name the file and the slice.
+Result<std::optional<pipeline::ZoneInput>> outlinesOf(const SeriesOutlines& outlines, int index,
+                                                      const cv::Mat& image);
 
 }  // namespace microvol::cli
