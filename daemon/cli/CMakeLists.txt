@@ -9,8 +9,8 @@
 #            processing, render, mesh)
 # The program itself: main and the commands that do either (render, export, snap, import,
 # token), linking both halves.
-add_library(microvol_cli_common STATIC common/input_file.cpp common/report.cpp
-                                       common/terminal_progress.cpp)
+add_library(microvol_cli_common STATIC common/help_formatter.cpp common/input_file.cpp
+                                       common/report.cpp common/terminal_progress.cpp)
 target_link_libraries(microvol_cli_common PUBLIC microvol_core CLI11::CLI11)
 microvol_headers(microvol_cli_common PUBLIC daemon/cli/common)
 microvol_set_warnings(microvol_cli_common)

@@ -8,12 +8,14 @@
 #include <fmt/core.h>
 
 #include "daemon/cli/common/commands.h"
+#include "daemon/cli/common/help_formatter.h"
 #include "daemon/cli/common/report.h"
 #include "daemon/cli/online/daemon_client.h"
 #include "microvol/version.h"
 
 int main(int argc, char** argv) {
     CLI::App app{"microvol: serial-section microscopy to 3D volumes"};
+    microvol::cli::useHelpFormatter(app);  // before the subcommands, which take it over
     app.require_subcommand(1);
     app.set_version_flag("--version", fmt::format("microvol {}", microvol::kVersion));
     // Usage errors as one line, like every other error the CLI reports.

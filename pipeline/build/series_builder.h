@@ -101,8 +101,6 @@ class SeriesBuilder {
     void commit(Pending&& pending);
 
     std::size_t size() const { return registrar_.size(); }
-    // The first slice's size: every placed slice's canvas.
-    cv::Size canvas() const { return canvas_; }
     // [i] maps slice i into the first slice's frame.
     const std::vector<Transform2D>& toFirst() const { return registrar_.toFirst(); }
     // The slices the solve may still move, the newest included: the window and one.
@@ -116,7 +114,8 @@ class SeriesBuilder {
     // changed since it was placed, on the first slice's canvas, and calls `placed(i, planes)`
     // (an error: the slice keeps what it stood with). A slice added placed, that the solve moved:
     // `remake(i)` gives its chain output again (no zones), or nullopt to leave it standing as it
-    // is for now (it is tried again by the next call). Slices before `end` are then up to date.
+    // is for now (it is tried again by the next call). Slices before `end` are then placed by
+    // their current transforms, but those left standing.
     using Remake = std::function<std::optional<ProcessedSlice>(std::size_t i)>;
     using Placed = std::function<void(std::size_t i, Result<PlacedPlanes> planes)>;
     void placeStale(std::size_t end, const Remake& remake, const Placed& placed);

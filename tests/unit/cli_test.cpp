@@ -91,6 +91,24 @@ TEST_F(CliTest, SegmentSuggestsOtsuWithoutAThreshold) {
     EXPECT_LT(summary["threshold"].get<int>(), 255);
 }
 
+// Purpose: help names each on/off option with its default. Example failure: CLI11's
+// "--mirror,--no-mirror{false}", which reads as though mirroring were off by default.
+TEST_F(CliTest, HelpShowsEachFlagsDefaultAsOnOrOff) {
+    const auto help = runCli("register --help");
+    ASSERT_EQ(help.exitCode, 0) << help.output;
+    EXPECT_NE(help.output.find("--mirror,--no-mirror=on "), std::string::npos) << help.output;
+    const auto build = runCli("build --help");
+    EXPECT_NE(build.output.find("--invert,--no-invert=off "), std::string::npos) << build.output;
+    for (const auto* output : {&help.output, &build.output}) {
+        EXPECT_EQ(output->find('{'), std::string::npos) << *output;
+    }
+    // The negated form still parses with a default shown.
+    const auto series = testing::sampleSeriesDir();
+    const auto off = runCli("register " + (series / "641_2002_2568_NM01_s064.png").string() + " " +
+                            (series / "641_2002_2568_NM01_s069.png").string() + " --no-mirror");
+    ASSERT_EQ(off.exitCode, 0) << off.output;
+}
+
 TEST_F(CliTest, BadInputGivesOneLineErrorsAndNonZeroExit) {
     const std::string ihc = testing::ihcImagePath().string();
     const struct {

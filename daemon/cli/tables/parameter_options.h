@@ -33,8 +33,10 @@ void addParameterOptions(CLI::App& command,
                 using V = std::remove_cvref_t<decltype(value)>;
                 if constexpr (std::is_same_v<V, typename Field::Switch>) {
                     if (value.flag) {
-                        command.add_flag(name + ",!--no-" + std::string(field.option),
-                                         value.ref(params), help);
+                        bool& flag = value.ref(params);
+                        // Shown as on / off (daemon/cli/common/help_formatter.h).
+                        command.add_flag(name + ",!--no-" + std::string(field.option), flag, help)
+                            ->default_str(flag ? "true" : "false");
                         return;
                     }
                 }
