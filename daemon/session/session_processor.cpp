@@ -12,8 +12,6 @@
 #include "pipeline/core/limits.h"
 #include "pipeline/core/logging.h"
 #include "pipeline/io/image.h"
-#include "pipeline/register/warp.h"
-#include "pipeline/stages/zones.h"
 
 namespace microvol::daemon {
 
