@@ -185,6 +185,14 @@ class LiveVolumeTest : public ::testing::Test {
         v1::Slice ignored;
         return daemon.stub().CaptureSlice(context().get(), request, slice ? slice : &ignored);
     }
+    // The session's slices as ListSlices gives them (empty and a failure when the call fails).
+    static v1::ListSlicesResponse listSlices(Daemon& daemon, std::int64_t session) {
+        v1::ListSlicesRequest request;
+        request.set_session_id(session);
+        v1::ListSlicesResponse listed;
+        EXPECT_TRUE(daemon.stub().ListSlices(context().get(), request, &listed).ok());
+        return listed;
+    }
     static grpc::Status render(Daemon& daemon, std::int64_t session, int width, int height,
                                v1::RenderResponse* response) {
         v1::RenderRequest request;
@@ -486,10 +494,7 @@ TEST_F(LiveVolumeTest, ReplayMetadataIsUsedAndItsSourceRecorded) {
     ASSERT_TRUE(capture(daemon, session.id(), 0).ok());   // the camera's 12 µm
     ASSERT_TRUE(log.waitForSlices(3));
 
-    v1::ListSlicesRequest list;
-    list.set_session_id(session.id());
-    v1::ListSlicesResponse listed;
-    ASSERT_TRUE(daemon.stub().ListSlices(context().get(), list, &listed).ok());
+    const auto listed = listSlices(daemon, session.id());
     ASSERT_EQ(listed.slices_size(), 3);
     const std::vector<std::pair<double, std::string>> thickness{
         {7, "camera"}, {20, "request"}, {12, "camera"}};
@@ -539,9 +544,7 @@ TEST_F(LiveVolumeTest, ReplayMetadataIsUsedAndItsSourceRecorded) {
     EXPECT_NE(status.error_message().find("default.thickness_um must be a number > 0"),
               std::string::npos)
         << status.error_message();
-    v1::ListSlicesResponse still;
-    EXPECT_TRUE(daemon.stub().ListSlices(context().get(), list, &still).ok());  // still serving
-    EXPECT_EQ(still.slices_size(), 3);
+    EXPECT_EQ(listSlices(daemon, session.id()).slices_size(), 3);  // still serving
 }
 
 // Purpose: the paper's segmentation in the live chain. A session with segmentation and no
@@ -686,10 +689,7 @@ TEST_F(LiveVolumeTest, ZonesReachLaterSlices) {
     }
     ASSERT_TRUE(log.waitForSlices(7));
 
-    v1::ListSlicesRequest list;
-    list.set_session_id(session.id());
-    v1::ListSlicesResponse listed;
-    ASSERT_TRUE(daemon.stub().ListSlices(context().get(), list, &listed).ok());
+    const auto listed = listSlices(daemon, session.id());
     ASSERT_EQ(listed.slices_size(), 7);
     for (int k = 0; k < 7; ++k) {
         const std::string expected = k < 3 ? "" : (k == 3 ? "own" : "slice 3");
@@ -1493,10 +1493,7 @@ TEST_F(LiveVolumeTest, KillSoakWithEditsAndLiveExportLosesNothing) {
 
     Daemon again(data);
     ASSERT_TRUE(again.ready());
-    v1::ListSlicesRequest list;
-    list.set_session_id(session);
-    v1::ListSlicesResponse stored;
-    ASSERT_TRUE(again.stub().ListSlices(context().get(), list, &stored).ok());
+    const auto stored = listSlices(again, session);
     std::map<int, v1::Slice> byIndex;
     for (const auto& slice : stored.slices()) {
         byIndex[slice.index()] = slice;
@@ -1996,10 +1993,7 @@ TEST_F(LiveVolumeTest, KillDuringCaptureAndProcessingLosesNothingAndResumes) {
     }
     Daemon again(dir_.path());
     ASSERT_TRUE(again.ready());
-    v1::ListSlicesRequest list;
-    list.set_session_id(session);
-    v1::ListSlicesResponse stored;
-    ASSERT_TRUE(again.stub().ListSlices(context().get(), list, &stored).ok());
+    const auto stored = listSlices(again, session);
     ASSERT_GE(stored.slices_size(), static_cast<int>(acknowledged.size()));
     for (const auto& ack : acknowledged) {
         const auto found = std::find_if(stored.slices().begin(), stored.slices().end(),
