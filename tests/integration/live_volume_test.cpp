@@ -167,14 +167,24 @@ class LiveVolumeTest : public ::testing::Test {
         }
         return log.waitForSlices(static_cast<std::uint64_t>(count));
     }
-    std::int64_t createSession(Daemon& daemon) {
+    // A session of the test's specimen: pixel size kPixelSizeUm, 50 µm sections, the replay
+    // camera playing `images` (default: the sample series); the caller adds its processing.
+    static v1::CreateSessionRequest sessionRequest(
+        const fs::path& images = fs::path(MICROVOL_SAMPLE_SERIES)) {
         v1::CreateSessionRequest request;
         request.set_specimen("mouse brain");
         request.set_pixel_size_um(kPixelSizeUm);
         request.set_default_thickness_um(50);
-        request.set_camera_uri("replay:" + std::string(MICROVOL_SAMPLE_SERIES));
+        request.set_camera_uri("replay:" + images.string());
+        return request;
+    }
+    static bool createSession(Daemon& daemon, const v1::CreateSessionRequest& request,
+                              v1::Session* session) {
+        return daemon.stub().CreateSession(context().get(), request, session).ok();
+    }
+    std::int64_t createSession(Daemon& daemon) {
         v1::Session session;
-        EXPECT_TRUE(daemon.stub().CreateSession(context().get(), request, &session).ok());
+        EXPECT_TRUE(createSession(daemon, sessionRequest(), &session));
         return session.id();
     }
     static grpc::Status capture(Daemon& daemon, std::int64_t session, double thickness,
@@ -184,6 +194,14 @@ class LiveVolumeTest : public ::testing::Test {
         request.set_thickness_um(thickness);
         v1::Slice ignored;
         return daemon.stub().CaptureSlice(context().get(), request, slice ? slice : &ignored);
+    }
+    // `microvol export --session` of the session's volume to `output` (OME-TIFF, a mesh...).
+    static testing::CommandResult exportSession(Daemon& daemon, std::int64_t session,
+                                                const fs::path& output,
+                                                const std::string& options = "") {
+        return testing::runCommand(std::string(MICROVOL_CLI) + " --socket " + daemon.socket() +
+                                   " export --session " + std::to_string(session) + " -o " +
+                                   output.string() + options);
     }
     // The session's slices as ListSlices gives them (empty and a failure when the call fails).
     static v1::ListSlicesResponse listSlices(Daemon& daemon, std::int64_t session) {
@@ -338,13 +356,11 @@ TEST_F(LiveVolumeTest, CaptureProcessRegisterRenderExport) {
     const auto waited = testing::runCommand(cli + " watch --session " + std::to_string(session) +
                                             " --until-slices 6 --timeout 30 --quiet");
     ASSERT_EQ(waited.exitCode, 0) << waited.output;
-    const auto exported = testing::runCommand(cli + " export --session " + std::to_string(session) +
-                                              " -o " + (dir_ / "cli.ome.tif"));
+    const auto exported = exportSession(daemon, session, dir_ / "cli.ome.tif");
     ASSERT_EQ(exported.exitCode, 0) << exported.output;
     EXPECT_EQ(pipeline::readOmeTiff(dir_ / "cli.ome.tif")->depth(), 6);
     // A surface mesh of the tissue (darker than the glass), in µm within the volume's extent.
-    const auto meshed = testing::runCommand(cli + " export --session " + std::to_string(session) +
-                                            " -o " + (dir_ / "tissue.stl") + " --iso 200");
+    const auto meshed = exportSession(daemon, session, dir_ / "tissue.stl", " --iso 200");
     ASSERT_EQ(meshed.exitCode, 0) << meshed.output;
     const Stl tissue = readStl(dir_ / "tissue.stl");
     const std::uint32_t triangles = tissue.triangles;
@@ -414,9 +430,7 @@ TEST_F(LiveVolumeTest, AnElasticSessionStoresFieldsAndMatchesTheOfflineBuild) {
         EXPECT_EQ(stored["elastic"]["canvas"], nlohmann::json({512, 335})) << "slice " << index;
     }
 
-    const std::string cli = std::string(MICROVOL_CLI) + " --socket " + daemon.socket();
-    const auto exported = testing::runCommand(cli + " export --session " + std::to_string(session) +
-                                              " -o " + (dir_ / "live.ome.tif"));
+    const auto exported = exportSession(daemon, session, dir_ / "live.ome.tif");
     ASSERT_EQ(exported.exitCode, 0) << exported.output;
     const auto built = testing::runCommand(std::string(MICROVOL_CLI) + " build" +
                                            sampleInputs(static_cast<std::size_t>(count)) +
@@ -481,13 +495,9 @@ TEST_F(LiveVolumeTest, ReplayMetadataIsUsedAndItsSourceRecorded) {
           {third, {{"thickness_um", 12}}}}}}.dump();
     Daemon daemon(dir_.path() / "data");
     ASSERT_TRUE(daemon.ready());
-    v1::CreateSessionRequest create;
-    create.set_specimen("mouse brain");
-    create.set_pixel_size_um(kPixelSizeUm);
-    create.set_default_thickness_um(50);
-    create.set_camera_uri("replay:" + camera.string());
+    auto create = sessionRequest(camera);
     v1::Session session;
-    ASSERT_TRUE(daemon.stub().CreateSession(context().get(), create, &session).ok());
+    ASSERT_TRUE(createSession(daemon, create, &session));
     EventLog log(daemon.stub(), session.id());
     ASSERT_TRUE(capture(daemon, session.id(), 0).ok());   // the camera's 7 µm
     ASSERT_TRUE(capture(daemon, session.id(), 20).ok());  // the request's 20 µm
@@ -506,9 +516,7 @@ TEST_F(LiveVolumeTest, ReplayMetadataIsUsedAndItsSourceRecorded) {
         EXPECT_EQ(slice.pixel_size_source(), "camera") << k;
     }
     const std::string cli = std::string(MICROVOL_CLI) + " --socket " + daemon.socket();
-    const auto exported =
-        testing::runCommand(cli + " export --session " + std::to_string(session.id()) + " -o " +
-                            (dir_ / "metadata.ome.tif"));
+    const auto exported = exportSession(daemon, session.id(), dir_ / "metadata.ome.tif");
     ASSERT_EQ(exported.exitCode, 0) << exported.output;
     auto volume = pipeline::readOmeTiff(dir_ / "metadata.ome.tif");
     ASSERT_TRUE(volume) << volume.error().message();
@@ -556,14 +564,10 @@ TEST_F(LiveVolumeTest, ReplayMetadataIsUsedAndItsSourceRecorded) {
 TEST_F(LiveVolumeTest, ASegmentedSessionHasNucleiLabelsAndOneRecordedThreshold) {
     Daemon daemon(dir_.path());
     ASSERT_TRUE(daemon.ready());
-    v1::CreateSessionRequest create;
-    create.set_specimen("mouse brain");
-    create.set_pixel_size_um(kPixelSizeUm);
-    create.set_default_thickness_um(50);
-    create.set_camera_uri("replay:" + std::string(MICROVOL_SAMPLE_SERIES));
+    auto create = sessionRequest();
     create.mutable_processing()->mutable_segmentation()->set_min_size(10);
     v1::Session session;
-    ASSERT_TRUE(daemon.stub().CreateSession(context().get(), create, &session).ok());
+    ASSERT_TRUE(createSession(daemon, create, &session));
     ASSERT_TRUE(session.processing().has_segmentation());
     EXPECT_FALSE(session.processing().segmentation().has_threshold());
     EventLog log(daemon.stub(), session.id());
@@ -615,10 +619,8 @@ TEST_F(LiveVolumeTest, ASegmentedSessionHasNucleiLabelsAndOneRecordedThreshold) 
     ASSERT_TRUE(daemon.stub().Render(context(seconds(60)).get(), labels, &byLabels).ok());
     EXPECT_NE(byLabels.png(), byClassifier.png());  // the nuclei coloured by label
 
-    const std::string cli = std::string(MICROVOL_CLI) + " --socket " + daemon.socket();
     const auto meshed =
-        testing::runCommand(cli + " export --session " + std::to_string(session.id()) + " -o " +
-                            (dir_ / "nuclei.stl") + " --source labels");
+        exportSession(daemon, session.id(), dir_ / "nuclei.stl", " --source labels");
     ASSERT_EQ(meshed.exitCode, 0) << meshed.output;
     EXPECT_GT(readStl(dir_ / "nuclei.stl").triangles, 100u)
         << "a binary STL, its size matching its count";
@@ -657,15 +659,11 @@ TEST_F(LiveVolumeTest, ZonesReachLaterSlices) {
     Daemon daemon(dir_.path() / "data");
     ASSERT_TRUE(daemon.ready());
     const std::string table = R"({"zones": [{"label": 1, "name": "lesion", "low": 0, "high": 0}]})";
-    v1::CreateSessionRequest create;
-    create.set_specimen("mouse brain");
-    create.set_pixel_size_um(kPixelSizeUm);
-    create.set_default_thickness_um(50);
-    create.set_camera_uri("replay:" + camera.string());
+    auto create = sessionRequest(camera);
     create.mutable_processing()->set_registration("rigid");
     create.mutable_processing()->mutable_zones()->set_table_json(table);
     v1::Session session;
-    ASSERT_TRUE(daemon.stub().CreateSession(context().get(), create, &session).ok());
+    ASSERT_TRUE(createSession(daemon, create, &session));
     EventLog log(daemon.stub(), session.id());
     ASSERT_TRUE(captureAndWait(daemon, log, session.id(), 4));
     // The expert outlines a region on slice 3 (in slice 3's pixels) and stores it.
@@ -695,10 +693,7 @@ TEST_F(LiveVolumeTest, ZonesReachLaterSlices) {
         const std::string expected = k < 3 ? "" : (k == 3 ? "own" : "slice 3");
         EXPECT_EQ(listed.slices(k).zones_source(), expected) << "slice " << k;
     }
-    const std::string cli = std::string(MICROVOL_CLI) + " --socket " + daemon.socket();
-    const auto exported =
-        testing::runCommand(cli + " export --session " + std::to_string(session.id()) + " -o " +
-                            (dir_ / "zoned.ome.tif"));
+    const auto exported = exportSession(daemon, session.id(), dir_ / "zoned.ome.tif");
     ASSERT_EQ(exported.exitCode, 0) << exported.output;
     auto volume = pipeline::readOmeTiff(dir_ / "zoned.ome.tif");
     ASSERT_TRUE(volume) << volume.error().message();
@@ -820,15 +815,11 @@ PlyMesh readPly(const fs::path& path) {
 TEST_F(LiveVolumeTest, WholeChainExportsEveryChannel) {
     Daemon daemon(dir_.path() / "data");
     ASSERT_TRUE(daemon.ready());
-    v1::CreateSessionRequest create;
-    create.set_specimen("mouse brain");
-    create.set_pixel_size_um(kPixelSizeUm);
-    create.set_default_thickness_um(50);
-    create.set_camera_uri("replay:" + std::string(MICROVOL_SAMPLE_SERIES));
+    auto create = sessionRequest();
     create.mutable_processing()->mutable_segmentation()->set_min_size(10);
     create.mutable_processing()->mutable_zones();  // the paper's Table 1
     v1::Session session;
-    ASSERT_TRUE(daemon.stub().CreateSession(context().get(), create, &session).ok());
+    ASSERT_TRUE(createSession(daemon, create, &session));
     EventLog log(daemon.stub(), session.id());
     ASSERT_TRUE(capture(daemon, session.id(), 50).ok());
     ASSERT_TRUE(capture(daemon, session.id(), 50).ok());
