@@ -98,7 +98,10 @@ Result<Links> knownLinks(const BatchPlan& plan, int index) {
     }
     Links links;
     try {
-        for (const auto& link : nlohmann::json::parse(*text).at("links")) {
+        // Parsed into a local first: a range over a member of the temporary parse() returns
+        // would read it after it is destroyed (found by AddressSanitizer).
+        const nlohmann::json pairs = nlohmann::json::parse(*text);
+        for (const auto& link : pairs.at("links")) {
             auto t = pipeline::transformFromJson(link.dump());
             if (!t) {
                 return tl::unexpected(t.error().withContext(plan.pairsPath(index).string()));
