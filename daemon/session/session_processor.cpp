@@ -618,7 +618,7 @@ void SessionProcessor::restack(std::int64_t sliceId, double thicknessUm) {
 }
 
 void SessionProcessor::placeStale(std::size_t end) {
-    const auto remake = [this](std::size_t i) -> std::optional<pipeline::ProcessedSlice> {
+    const auto remake = [this](std::size_t i) -> Result<std::optional<pipeline::ProcessedSlice>> {
         // Read from disk, and the solve gives another transform: while the slice may still move
         // and a rebuild is under way, its planes from disk stand (the placement it had, which a
         // partial version of the rebuild may show); once it can no longer move, or the rebuild
@@ -628,20 +628,18 @@ void SessionProcessor::placeStale(std::size_t end) {
         }
         auto chained = chainSlice(records_[i], chain_);
         if (!chained) {
-            log::get("processing")
-                ->error("session {}: slice {} of the volume not placed: {}", session_.id, i,
-                        chained.error().message());
-            return std::nullopt;
+            return tl::unexpected(chained.error());  // logged by `placed`
         }
         planesFrom_[i] = PlanesFrom::Made;
         // The slices after it are most likely moved too (an edit moves the stack above it): for
         // the rest of this rebuild they are made ahead on the second core, not read.
         planesMoved_ = true;
-        return std::move(chained->processed);
+        return std::optional(std::move(chained->processed));
     };
     const auto placed = [this](std::size_t i, Result<PlacedSlice> planes) {
         if (!planes) {
-            // Not expected: the builder checked the transform. The slice keeps its planes.
+            // Its pixels not read again, or (not expected: the builder checked the transform) not
+            // warped. The slice keeps its planes.
             log::get("processing")
                 ->error("session {}: slice {} of the volume not placed: {}", session_.id, i,
                         planes.error().message());

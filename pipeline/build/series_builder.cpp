@@ -140,12 +140,16 @@ void SeriesBuilder::placeStale(std::size_t end, const Remake& remake, const Plac
         }
         if (sources_[i].image.empty()) {
             // Added placed, and the solve gives another transform: made again from its source.
-            auto remade = remake ? remake(i) : std::nullopt;
+            auto remade = remake ? remake(i) : Result<std::optional<ProcessedSlice>>();
             if (!remade) {
-                firstLeft = std::min(firstLeft, i);
+                placed(i, tl::unexpected(remade.error()));  // it keeps its planes, for good
                 continue;
             }
-            sources_[i] = {remade->image, remade->mask, {}};
+            if (!*remade) {
+                firstLeft = std::min(firstLeft, i);  // not now: tried again by the next call
+                continue;
+            }
+            sources_[i] = {(*remade)->image, (*remade)->mask, {}};
         }
         auto planes = placeOnCanvas(
             {sources_[i].image, sources_[i].nuclei, sources_[i].zones, 0, toFirst[i]}, canvas);

@@ -113,10 +113,11 @@ class SeriesBuilder {
     // Places every slice from the first stale one up to `end` (exclusive) whose transform
     // changed since it was placed, on the first slice's canvas, and calls `placed(i, planes)`
     // (an error: the slice keeps what it stood with). A slice added placed, that the solve moved:
-    // `remake(i)` gives its chain output again (no zones), or nullopt to leave it standing as it
-    // is for now (it is tried again by the next call). Slices before `end` are then placed by
-    // their current transforms, but those left standing.
-    using Remake = std::function<std::optional<ProcessedSlice>(std::size_t i)>;
+    // `remake(i)` gives its chain output again (no zones); nullopt leaves it standing as it is for
+    // now (tried again by the next call); an error is passed to `placed` and the slice keeps its
+    // planes. Slices before `end` are then placed by their current transforms, but those left
+    // standing.
+    using Remake = std::function<Result<std::optional<ProcessedSlice>>(std::size_t i)>;
     using Placed = std::function<void(std::size_t i, Result<PlacedPlanes> planes)>;
     void placeStale(std::size_t end, const Remake& remake, const Placed& placed);
     // Slice i leaves the window (without keepAll): its planes are let go.

@@ -174,6 +174,73 @@ TEST(SeriesBuilder, ZonesAreTheSlicesOwnElseThePreviousSlicesCarriedElseNone) {
     }
 }
 
+// A slice added already placed (planes kept by an earlier build) that the solve gives another
+// transform: made again through `remake`, left standing while it says "not now", and kept as it
+// is, reported once, when making it again fails.
+TEST(SeriesBuilder, APlacedSliceTheSolveMovesIsMadeAgainOrKept) {
+    const SliceChainParams chain;
+    const auto series = madeSeries("064", 2, chain);
+    ASSERT_EQ(series.size(), 2U);
+    const cv::Size size = series[0].processed.image.size();
+    const PlacedPlanes kept{
+        cv::Mat(size, series[1].processed.image.type(), cv::Scalar::all(9)), {}, {}};
+    for (const std::string outcome : {"made", "not now", "failed"}) {
+        SeriesBuilder builder({});
+        auto first = builder.add(sliceOf(series[0], 0, chain));
+        ASSERT_TRUE(first);
+        builder.commit(std::move(*first));
+        SeriesBuilder::Slice placedSlice;
+        placedSlice.index = 1;
+        placedSlice.placed = &kept;
+        placedSlice.placedWith = "an earlier transform";
+        placedSlice.known = {Transform2D::translation(2, 3)};
+        auto second = builder.add(placedSlice);
+        ASSERT_TRUE(second) << second.error().message();
+        EXPECT_EQ(maxDifference(second->unplaced.image, kept.image), 0);
+        builder.commit(std::move(*second));
+
+        int remakes = 0;
+        std::vector<Result<PlacedPlanes>> placedOne;
+        const auto remake = [&](std::size_t i) -> Result<std::optional<ProcessedSlice>> {
+            EXPECT_EQ(i, 1U);
+            ++remakes;
+            if (outcome == "failed") {
+                return fail(ErrorCode::DataLoss, "slice 1: its pixels are gone");
+            }
+            if (outcome == "not now") {
+                return std::nullopt;
+            }
+            return std::optional(series[1].processed);
+        };
+        const auto placed = [&](std::size_t i, Result<PlacedPlanes> planes) {
+            if (i == 1) {
+                placedOne.push_back(std::move(planes));
+            }
+        };
+        builder.placeStale(2, remake, placed);
+        builder.placeStale(2, remake, placed);
+        if (outcome == "made") {
+            EXPECT_EQ(remakes, 1);
+            ASSERT_EQ(placedOne.size(), 1U);
+            ASSERT_TRUE(placedOne[0]);
+            auto expected = placeOnCanvas(
+                {series[1].processed.image, {}, {}, 0, builder.toFirst()[1]}, {size, 1.0});
+            ASSERT_TRUE(expected);
+            EXPECT_EQ(maxDifference(placedOne[0]->image, expected->image), 0);
+            EXPECT_EQ(builder.placedWith(1), toJson(builder.toFirst()[1]));
+        } else if (outcome == "not now") {
+            EXPECT_EQ(remakes, 2) << "tried again by the next call";
+            EXPECT_TRUE(placedOne.empty());
+            EXPECT_EQ(builder.placedWith(1), "an earlier transform");
+        } else {
+            EXPECT_EQ(remakes, 1) << "a failure is not retried";
+            ASSERT_EQ(placedOne.size(), 1U);
+            ASSERT_FALSE(placedOne[0]);
+            EXPECT_NE(placedOne[0].error().message().find("gone"), std::string::npos);
+        }
+    }
+}
+
 TEST(SeriesBuilder, AddChangesNothingUntilCommittedAndBadSlicesAreNamed) {
     const SliceChainParams chain;
     const auto series = madeSeries("064", 2, chain);
