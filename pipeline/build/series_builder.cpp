@@ -115,10 +115,7 @@ void SeriesBuilder::commit(Pending&& pending) {
     if (sources_.empty()) {
         canvas_ = pending.unplaced.image.size();  // every slice's: SeriesRegistrar::accepts
     }
-    sources_.push_back(
-        pending.hasSources_
-            ? Sources{pending.unplaced.image, pending.unplaced.nuclei, pending.unplaced.zones}
-            : Sources{});
+    sources_.push_back(pending.hasSources_ ? std::move(pending.unplaced) : PlacedPlanes{});
     placedWith_.push_back(std::move(pending.placedWith_));
     if (pending.hasSources_) {
         zoneLabels_ = std::move(pending.zoneLabels_);
@@ -168,7 +165,7 @@ void SeriesBuilder::release(std::size_t i) {
 }
 
 StackSlice SeriesBuilder::stackSlice(std::size_t i) const {
-    const Sources& s = sources_.at(i);
+    const PlacedPlanes& s = sources_.at(i);
     return {s.image, s.nuclei, s.zones, 0, {}};
 }
 

@@ -129,14 +129,11 @@ class SeriesBuilder {
     StackSlice stackSlice(std::size_t i) const;
 
   private:
-    struct Sources {
-        cv::Mat image;
-        cv::Mat nuclei;
-        cv::Mat zones;
-    };
     Params params_;
     SeriesRegistrar registrar_;
-    std::vector<Sources> sources_;  // [i] empty where not held (released, or added placed)
+    // [i] slice i's planes unplaced, as Pending::unplaced; empty where not held (released, or
+    // added placed).
+    std::vector<PlacedPlanes> sources_;
     std::vector<std::string> placedWith_;
     cv::Size canvas_;  // the first slice's size
     // The slices from this one on may stand placed by another transform than their toFirst.

@@ -129,6 +129,11 @@ TEST_F(CliTest, BadInputGivesOneLineErrorsAndNonZeroExit) {
         // build once processed and registered the whole series first).
         {"build " + ihc + " " + ihc + " --thickness 5 --pixel-size 1 -o " + path("no/v.ome.tif"),
          "--output: folder " + path("no") + " does not exist"},
+        // A registration rule that cannot hold: refused before any section is read (the
+        // truncated one would fail the read).
+        {"build " + (testing::testDataDir() / "bad" / "half.jpg").string() + " " + ihc +
+             " --thickness 5 --pixel-size 1 -o " + path("v.ome.tif") + " --min-scale 2",
+         "registration: minimum scale must be within (0, 1], got 2"},
         {"segment " + ihc + " -o " + path("o.png") + " --mask-out " + path("no/m.png"),
          "--mask-out: folder " + path("no") + " does not exist"},
         {"render " + path("v.ome.tif") + " -o " + path("no/r.png"),

@@ -65,6 +65,10 @@ int runBuild(const BuildOptions& o) {
         }
         params.registration.registration = *registration;
     }
+    // Checked before any section is read: a bad rule costs no read.
+    if (auto ok = pipeline::validate(params.registration); !ok) {
+        return failed(ok.error());
+    }
     // Every slice is kept to the end: the frame is the reference slice's, known once the series
     // is registered.
     params.keepAll = true;
@@ -104,9 +108,6 @@ int runBuild(const BuildOptions& o) {
                 outlines = std::move(*read);
                 params.zones = true;
                 params.zoneTableJson = outlines->tableJson;
-            }
-            if (auto ok = pipeline::validate(params.registration); !ok) {
-                return failed(ok.error());
             }
             builder.emplace(params);
         }
