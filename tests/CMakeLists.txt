@@ -138,6 +138,10 @@ if(MICROVOL_HAVE_V4L2)
         -static
     )
     microvol_set_warnings(microvol_v4l2_kernel_tests)
+    # Never sanitized: the sanitizer runtimes cannot be linked statically (the debug preset's
+    # flags are taken back for this one program; a no-op in other builds).
+    target_compile_options(microvol_v4l2_kernel_tests PRIVATE -fno-sanitize=all)
+    target_link_options(microvol_v4l2_kernel_tests PRIVATE -fno-sanitize=all)
     find_program(QEMU_SYSTEM_X86_64 qemu-system-x86_64)
     add_test(NAME v4l2_kernel_vivid
         COMMAND "${CMAKE_CURRENT_SOURCE_DIR}/kernel/run-in-vm.sh"
