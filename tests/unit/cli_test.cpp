@@ -19,6 +19,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "pipeline/export/ome_tiff.h"
+#include "pipeline/export/ome_zarr_reader.h"
 #include "pipeline/io/file_list.h"
 #include "pipeline/io/image.h"
 #include "pipeline/io/image_file.h"
@@ -40,6 +41,16 @@ testing::CommandResult runCli(const std::string& args) {
 class CliTest : public ::testing::Test {
   protected:
     std::string path(const std::string& name) const { return scratch_ / name; }
+    // The first `count` bundled sample sections, copied into the scratch folder "series".
+    fs::path sampleSeries(std::size_t count) const {
+        const auto sample = *pipeline::expandSliceInputs({testing::sampleSeriesDir()});
+        const fs::path series = path("series");
+        fs::create_directories(series);
+        for (std::size_t k = 0; k < count; ++k) {
+            fs::copy_file(sample[k], series / sample[k].filename());
+        }
+        return series;
+    }
 
     testing::ScratchDir scratch_{"microvol-cli"};
 };
@@ -295,6 +306,27 @@ TEST_F(CliTest, RegisterPrintsTheTransformAndWritesWarpedAndOverlay) {
         << bad.output;
 }
 
+// A QuPath-style GeoJSON of one 200 × 150 px rectangle of zone 2 ("region2").
+void writeRectangleOutline(const std::string& file) {
+    std::ofstream(file) << R"({"type": "FeatureCollection", "features": [{"type": "Feature",
+        "geometry": {"type": "Polygon", "coordinates": [[[150, 100], [350, 100], [350, 250],
+        [150, 250], [150, 100]]]}, "properties": {"classification": {"name": "region2"}}}]})";
+}
+
+// That rectangle given as slice 1's outlines: in the zones channel of every slice from 1 on
+// (moved with the sections, in the volume's frame; ±10 % of its area), on slice 0 not at all.
+constexpr int kRectangle = 200 * 150;
+void expectTheRectangleFromSlice1(const pipeline::Volume& volume) {
+    for (int z = 0; z < volume.depth(); ++z) {
+        const int zone = cv::countNonZero(volume.labelSlice(z, pipeline::LabelChannel::Zones) == 2);
+        if (z == 0) {
+            EXPECT_EQ(zone, 0);
+        } else {
+            EXPECT_NEAR(zone, kRectangle, 0.1 * kRectangle) << "slice " << z;
+        }
+    }
+}
+
 // Purpose: zones over a series offline. Outlines given for slice 1 only reach slices 2 and 3 (by
 // the registration) in `build`'s zones channel and in `process`'s zone labels, not slice 0; the
 // zoned slices are gray with the zone's gray range; both say where each slice's zones came from.
@@ -305,9 +337,7 @@ TEST_F(CliTest, OutlinesOfOneSliceReachTheFollowingOnesInBuildAndProcess) {
         inputs += " " + (series / ("641_2002_2568_NM01_s" + std::string(n) + ".png")).string();
     }
     const std::string geojson = path("s1.geojson");
-    std::ofstream(geojson) << R"({"type": "FeatureCollection", "features": [{"type": "Feature",
-        "geometry": {"type": "Polygon", "coordinates": [[[150, 100], [350, 100], [350, 250],
-        [150, 250], [150, 100]]]}, "properties": {"classification": {"name": "region2"}}}]})";
+    writeRectangleOutline(geojson);
     const auto built =
         runCli("build" + inputs +
                " --thickness 50 --pixel-size 4 --reference first --segment "
@@ -318,16 +348,7 @@ TEST_F(CliTest, OutlinesOfOneSliceReachTheFollowingOnesInBuildAndProcess) {
               nlohmann::json({"density", "nuclei", "zones"}));
     auto volume = pipeline::readOmeTiff(path("z.ome.tif"));
     ASSERT_TRUE(volume) << volume.error().message();
-    const int rectangle = 200 * 150;
-    for (int z = 0; z < 4; ++z) {
-        const int zone =
-            cv::countNonZero(volume->labelSlice(z, pipeline::LabelChannel::Zones) == 2);
-        if (z == 0) {
-            EXPECT_EQ(zone, 0);
-        } else {  // the rectangle, moved with the sections (in slice 0's frame)
-            EXPECT_NEAR(zone, rectangle, 0.1 * rectangle) << "slice " << z;
-        }
-    }
+    expectTheRectangleFromSlice1(*volume);
     std::ifstream transforms(path("zt.json"));
     const auto t = nlohmann::json::parse(transforms);
     EXPECT_EQ(t["slices"][0]["zones_source"], "");
@@ -362,7 +383,7 @@ TEST_F(CliTest, OutlinesOfOneSliceReachTheFollowingOnesInBuildAndProcess) {
         if (k == 0) {
             EXPECT_EQ(zone, 0);
         } else {  // each slice's own frame: the rectangle where its tissue carries it
-            EXPECT_NEAR(zone, rectangle, 0.1 * rectangle) << "slice " << k;
+            EXPECT_NEAR(zone, kRectangle, 0.1 * kRectangle) << "slice " << k;
         }
         auto image = pipeline::readImage(path("zp") + fmt::format("/processed/{:04}.png", k));
         ASSERT_TRUE(image);
@@ -590,12 +611,7 @@ TEST_F(CliTest, BuildAndProcessReadWholeSlides) {
 // rerun of the same command does again. Example failure: a batch whose slices are registered
 // or stacked differently from build, or a rerun that redoes finished tasks.
 TEST_F(CliTest, ABatchWritesTheBuildsStoreAndARerunRedoesOnlyWhatFailed) {
-    const auto sample = *pipeline::expandSliceInputs({testing::sampleSeriesDir()});
-    const fs::path series = path("series");
-    fs::create_directories(series);
-    for (std::size_t k = 0; k < 6; ++k) {
-        fs::copy_file(sample[k], series / sample[k].filename());
-    }
+    const fs::path series = sampleSeries(6);
     for (const char* dir : {"b", "t"}) {
         fs::create_directories(path(dir));
     }
@@ -604,7 +620,7 @@ TEST_F(CliTest, ABatchWritesTheBuildsStoreAndARerunRedoesOnlyWhatFailed) {
     const auto built = runCli("build" + args + " -o " + path("b/vol.ome.zarr"));
     ASSERT_EQ(built.exitCode, 0) << built.output;
 
-    const fs::path victim = series / sample[2].filename();
+    const fs::path victim = pipeline::expandSliceInputs({series})->at(2);
     const std::string whole = testing::fileBytes(victim);
     std::ofstream(victim, std::ios::binary | std::ios::trunc) << whole.substr(0, whole.size() / 2);
     const std::string batch =
@@ -684,18 +700,51 @@ TEST_F(CliTest, ABatchMatchesBuildForEachRegistrationAndSixteenBitSections) {
     }
 }
 
+// Purpose: zones through a batch. Outlines of slice 1 reach the later slices by the series
+// builder's rule in the stack task, and the store equals build's with the same outlines, zones
+// channel included; an outline whose file is missing is refused with the plan, before any task
+// runs. Example failure: a batch that carries zones by the final transforms instead of the ones
+// build carries them by, that finishes slices without them, or that runs the chain tasks first.
+TEST_F(CliTest, ABatchWithOutlinesWritesTheBuildsZones) {
+    const fs::path series = sampleSeries(5);
+    const std::string geojson = path("s1.geojson");
+    writeRectangleOutline(geojson);
+    for (const char* dir : {"b", "t"}) {
+        fs::create_directories(path(dir));
+    }
+    const std::string args =
+        " " + series.string() + " --thickness 50 --pixel-size 4 --segment --outlines 1=" + geojson;
+    const auto built = runCli("build" + args + " -o " + path("b/v.ome.zarr"));
+    ASSERT_EQ(built.exitCode, 0) << built.output;
+    const auto batch =
+        runCli("batch" + args + " -o " + path("t/v.ome.zarr") + " --work " + path("w"));
+    ASSERT_EQ(batch.exitCode, 0) << batch.output;
+    EXPECT_TRUE(testing::sameTree(path("b/v.ome.zarr"), path("t/v.ome.zarr")));
+    // The zones are there: the rectangle on slices 1..4 (carried), none on slice 0.
+    auto store = pipeline::OmeZarrReader::open(path("t/v.ome.zarr"));
+    ASSERT_TRUE(store) << store.error().message();
+    auto volume = store->readLevel(0);
+    ASSERT_TRUE(volume) << volume.error().message();
+    ASSERT_TRUE(volume->hasLabels(pipeline::LabelChannel::Zones));
+    expectTheRectangleFromSlice1(*volume);
+
+    const auto missing =
+        runCli("batch " + series.string() + " --thickness 50 --pixel-size 4 --outlines 2=" +
+               path("absent.geojson") + " -o " + path("t/x.ome.zarr") + " --work " + path("w2"));
+    EXPECT_NE(missing.exitCode, 0);
+    EXPECT_NE(missing.output.find(path("absent.geojson") + ": no such zones file"),
+              std::string::npos)
+        << missing.output;
+    EXPECT_FALSE(fs::exists(path("w2/slices/0000.tif")));
+}
+
 // Purpose: an OME-Zarr store (what build -o *.zarr and batch write) is read by render and export
 // at one pyramid level: level 0 renders the very image of the same build's OME-TIFF, a memory
 // budget below level 0 picks level 1 and says so, and an export of level 1 is the level's grid.
 // Example failure: a store read with its samples or labels misplaced, a budget ignored, a level
 // exported with the full level's spacing.
 TEST_F(CliTest, RenderAndExportReadAStoreLevelByLevel) {
-    const auto sample = *pipeline::expandSliceInputs({testing::sampleSeriesDir()});
-    const fs::path series = path("series");
-    fs::create_directories(series);
-    for (std::size_t k = 0; k < 5; ++k) {
-        fs::copy_file(sample[k], series / sample[k].filename());
-    }
+    const fs::path series = sampleSeries(5);
     const std::string args = " " + series.string() +
                              " --thickness 50,40,50,60,50 --pixel-size 4 "
                              "--segment -o ";

@@ -5,6 +5,7 @@
 
 #include "daemon/cli/common/commands.h"
 #include "daemon/cli/common/input_file.h"
+#include "daemon/cli/offline/series_zones.h"
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/file_list.h"
 
@@ -55,6 +56,37 @@ std::vector<std::string> argumentsOf(const CLI::App& app, const std::vector<fs::
     return args;
 }
 
+// An --outlines value INDEX=FILE with FILE absolute (a value without '=' is left as it is:
+// checkZoneOptions refuses it).
+std::string absoluteOutline(const std::string& item) {
+    const auto equals = item.find('=');
+    if (equals == std::string::npos) {
+        return item;
+    }
+    return item.substr(0, equals + 1) +
+           fs::absolute(item.substr(equals + 1)).lexically_normal().string();
+}
+std::string absoluteFile(const std::string& file) {
+    return file.empty() ? file : fs::absolute(file).lexically_normal().string();
+}
+
+// The zone files among a build's arguments (--outlines, --zone-table values) made absolute.
+void absoluteZoneFiles(std::vector<std::string>& args) {
+    for (std::size_t i = 0; i + 1 < args.size(); ++i) {
+        if (args[i] == "--outlines") {
+            args[i + 1] = absoluteOutline(args[i + 1]);
+        } else if (args[i] == "--zone-table") {
+            args[i + 1] = absoluteFile(args[i + 1]);
+        }
+    }
+}
+void absoluteZoneFiles(ZoneOptions& zones) {
+    for (auto& item : zones.outlines) {
+        item = absoluteOutline(item);
+    }
+    zones.table = absoluteFile(zones.table);
+}
+
 }  // namespace
 
 Result<BatchStage> parseBatchStage(const std::string& name) {
@@ -89,6 +121,15 @@ fs::path BatchPlan::processedPath(int index) const {
 fs::path BatchPlan::nucleiPath(int index) const {
     return work / "slices" / fmt::format("{:04}-nuclei.png", index);
 }
+fs::path BatchPlan::enhancedPath(int index) const {
+    return work / "slices" / fmt::format("{:04}-enhanced.tif", index);
+}
+fs::path BatchPlan::zonedPath(int index) const {
+    return work / "stack" / fmt::format("{:04}.tif", index);
+}
+fs::path BatchPlan::zoneLabelsPath(int index) const {
+    return work / "stack" / fmt::format("{:04}-zones.png", index);
+}
 fs::path BatchPlan::pairsPath(int index) const {
     return work / "pairs" / fmt::format("{:04}.json", index);
 }
@@ -98,7 +139,8 @@ bool BatchPlan::done(BatchStage stage, int index) const {
     switch (stage) {
         case BatchStage::Chain:
             return fs::exists(processedPath(index), ec) &&
-                   (!options.segment || fs::exists(nucleiPath(index), ec));
+                   (!options.segment || fs::exists(nucleiPath(index), ec)) &&
+                   (!zones() || fs::exists(enhancedPath(index), ec));
         case BatchStage::Pairs:
             return fs::exists(pairsPath(index), ec);
         case BatchStage::Stack:
@@ -142,11 +184,6 @@ Result<BatchPlan> planFromArgs(const fs::path& work, std::vector<std::string> ar
                     "-o {}: a batch writes an OME-Zarr store (a name ending in .zarr)",
                     plan.options.output);
     }
-    if (plan.options.zones.enabled()) {
-        return fail(ErrorCode::InvalidArgument,
-                    "--outlines: zones carried from slice to slice need the whole series in one "
-                    "process; use microvol build");
-    }
     if (auto ok = checkPixelSize(plan.options.pixelSize); !ok) {
         return tl::unexpected(ok.error());
     }
@@ -163,12 +200,18 @@ Result<BatchPlan> planFromArgs(const fs::path& work, std::vector<std::string> ar
         return tl::unexpected(thicknesses.error());
     }
     plan.thicknesses = std::move(*thicknesses);
+    // Refused here, not by the stack task after every chain and pairs task has run.
+    if (auto ok = checkZoneOptions(plan.options.zones, plan.inputs.size()); !ok) {
+        return tl::unexpected(ok.error());
+    }
     if (auto reference = parseReference(plan.options.reference); !reference) {
         return tl::unexpected(reference.error());
     }
     plan.options.output = fs::absolute(plan.options.output).lexically_normal().string();
     // Tasks run elsewhere, in other directories: every path absolute, every input named.
     plan.buildArgs = argumentsOf(parser.app, plan.inputs, plan.options.output);
+    absoluteZoneFiles(plan.buildArgs);
+    absoluteZoneFiles(plan.options.zones);
     plan.options.inputs.clear();
     for (const auto& input : plan.inputs) {
         plan.options.inputs.push_back(input.string());
@@ -206,7 +249,7 @@ Result<BatchPlan> loadPlan(const fs::path& work) {
 
 Status savePlan(const BatchPlan& plan) {
     std::error_code ec;
-    for (const char* dir : {"slices", "pairs", "logs"}) {
+    for (const char* dir : {"slices", "pairs", "stack", "logs"}) {
         fs::create_directories(plan.work / dir, ec);
         if (ec) {
             return fail(ErrorCode::Io, "{}: {}", (plan.work / dir).string(), ec.message());

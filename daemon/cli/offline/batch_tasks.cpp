@@ -7,12 +7,13 @@
 #include <nlohmann/json.hpp>
 
 #include "daemon/cli/common/input_file.h"
+#include "daemon/cli/offline/series_zones.h"
+#include "pipeline/build/series_builder.h"
 #include "pipeline/export/ome_zarr.h"
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/image.h"
 #include "pipeline/io/image_file.h"
 #include "pipeline/io/section_file.h"
-#include "pipeline/register/series_registrar.h"
 #include "pipeline/volume/slice_stack.h"
 
 namespace microvol::cli {
@@ -47,9 +48,15 @@ Status runChain(const BatchPlan& plan, int index) {
     if (!slice) {
         return tl::unexpected(slice.error().withContext(input.string()));
     }
-    // The mask first: the processed slice is what says the task is done.
+    // The mask (and, with zones, the half the stack task finishes with them) first: the
+    // processed slice is what says the task is done.
     if (plan.options.segment) {
         if (auto ok = pipeline::writeImage(plan.nucleiPath(index), slice->mask); !ok) {
+            return ok;
+        }
+    }
+    if (plan.zones()) {
+        if (auto ok = pipeline::writeImage(plan.enhancedPath(index), half->enhanced); !ok) {
             return ok;
         }
     }
@@ -114,6 +121,118 @@ Result<Links> knownLinks(const BatchPlan& plan, int index) {
     return links;
 }
 
+// Pass 1 of the stack task: every slice through the series builder, in order, as `build` adds
+// them (registration from the pairs, zones by the series' rule). With zones, each zoned slice
+// and its zone labels go to the work directory (the volume's frame, the reference slice's, is
+// known only once every slice is registered); only the builder's window is held.
+Result<std::vector<pipeline::Transform2D>> buildSeries(const BatchPlan& plan, int reference) {
+    const int n = plan.slices();
+    pipeline::SeriesBuilder::Params params;
+    params.registration.automatic = plan.registers();
+    if (params.registration.automatic) {
+        auto registration = buildRegistration(plan.options);
+        if (!registration) {
+            return tl::unexpected(registration.error());
+        }
+        params.registration.registration = *registration;
+    }
+    if (auto ok = pipeline::validate(params.registration); !ok) {
+        return tl::unexpected(ok.error());
+    }
+    auto first = processedSlice(plan, 0);
+    if (!first) {
+        return tl::unexpected(first.error());
+    }
+    // The plan carries the threshold: the chain is the chain tasks' (its merge finishes zones).
+    auto chain = buildChain(plan.options, *first);
+    if (!chain) {
+        return tl::unexpected(chain.error());
+    }
+    std::optional<SeriesOutlines> outlines;
+    if (plan.zones()) {
+        auto read = seriesOutlines(plan.options.zones, static_cast<std::size_t>(n), *first);
+        if (!read) {
+            return tl::unexpected(read.error());
+        }
+        outlines = std::move(*read);
+        params.zones = true;
+        params.zoneTableJson = outlines->tableJson;
+    }
+    pipeline::SeriesBuilder builder(params);
+    for (int i = 0; i < n; ++i) {
+        if (!plan.done(BatchStage::Chain, i)) {
+            return tl::unexpected(processedSlice(plan, i).error());  // names the missing task
+        }
+        // What the chain task stored: with zones, the chain's first half (the builder finishes
+        // it with the zones; the slice without them is that half finished again, not a second
+        // file read); else the processed slice, all the builder takes. Read before the mask:
+        // the other order made glibc return and fault in the image's pages again for every
+        // slice (+15 % for the task at 24 × 2048², measured).
+        auto stored = pipeline::readImage(outlines ? plan.enhancedPath(i) : plan.processedPath(i));
+        if (!stored) {
+            return tl::unexpected(stored.error());
+        }
+        cv::Mat mask;
+        if (plan.options.segment) {
+            auto read = pipeline::readImage(plan.nucleiPath(i));
+            if (!read) {
+                return tl::unexpected(read.error());
+            }
+            mask = std::move(*read);
+        }
+        const pipeline::PreparedSlice prepared{*stored, mask};
+        auto processed = outlines ? pipeline::finishSlice(prepared, chain->params, i)
+                                  : pipeline::ProcessedSlice{*stored, mask};
+        if (!processed) {
+            return tl::unexpected(processed.error());
+        }
+        pipeline::SeriesBuilder::Slice slice;
+        slice.index = i;
+        slice.prepared = &prepared;
+        slice.processed = &*processed;
+        slice.chain = &chain->params;
+        if (outlines) {
+            auto own = outlinesOf(*outlines, i, processed->image);
+            if (!own) {
+                return tl::unexpected(own.error());
+            }
+            slice.ownZones = std::move(*own);
+        }
+        if (params.registration.automatic) {
+            auto known = knownLinks(plan, i);
+            if (!known) {
+                return tl::unexpected(known.error());
+            }
+            slice.known = std::move(*known);
+        }
+        auto added = builder.add(slice);
+        if (!added) {
+            return tl::unexpected(added.error());
+        }
+        builder.commit(std::move(*added));
+        if (outlines) {
+            const auto zoned = builder.stackSlice(static_cast<std::size_t>(i));
+            if (auto ok = pipeline::writeImage(plan.zoneLabelsPath(i), zoned.zones); !ok) {
+                return tl::unexpected(ok.error());
+            }
+            if (auto ok = pipeline::writeImage(plan.zonedPath(i), zoned.image); !ok) {
+                return tl::unexpected(ok.error());
+            }
+        }
+        builder.release(static_cast<std::size_t>(i));
+    }
+    auto toReference = pipeline::inFrameOf(builder.toFirst(), static_cast<std::size_t>(reference));
+    if (!toReference) {
+        return tl::unexpected(toReference.error());
+    }
+    return std::move(*toReference);
+}
+
+// Slice `index` as it stacks: zoned (pass 1) with zones, else as the chain task left it.
+Result<cv::Mat> stackedImage(const BatchPlan& plan, int index) {
+    return plan.zones() ? pipeline::readImage(plan.zonedPath(index)) : processedSlice(plan, index);
+}
+
 Status runStack(const BatchPlan& plan) {
     const int n = plan.slices();
     auto reference = parseReference(plan.options.reference);
@@ -124,21 +243,11 @@ Status runStack(const BatchPlan& plan) {
     if (!r) {
         return tl::unexpected(r.error());
     }
-    std::vector<pipeline::Transform2D> toReference(static_cast<std::size_t>(n));
-    if (plan.registers()) {
-        auto params = buildRegistration(plan.options);
-        if (!params) {
-            return tl::unexpected(params.error());
-        }
-        auto series = pipeline::registerSeries(
-            n, [&](int i) { return processedSlice(plan, i); },
-            [&](int i) { return knownLinks(plan, i); }, *params, *reference);
-        if (!series) {
-            return tl::unexpected(series.error());
-        }
-        toReference = std::move(series->toReference);
+    auto toReference = buildSeries(plan, *r);
+    if (!toReference) {
+        return tl::unexpected(toReference.error());
     }
-    auto first = processedSlice(plan, *r);
+    auto first = stackedImage(plan, *r);
     if (!first) {
         return tl::unexpected(first.error());
     }
@@ -153,10 +262,13 @@ Status runStack(const BatchPlan& plan) {
     if (plan.options.segment) {
         shape.labels.push_back(pipeline::LabelChannel::Nuclei);
     }
+    if (plan.zones()) {
+        shape.labels.push_back(pipeline::LabelChannel::Zones);
+    }
     const int type = first->type();
     return pipeline::writeOmeZarr(
         plan.output(), shape, [&](int z) -> Result<pipeline::ZarrSection> {
-            auto image = processedSlice(plan, z);
+            auto image = stackedImage(plan, z);
             if (!image) {
                 return tl::unexpected(image.error());
             }
@@ -165,23 +277,26 @@ Status runStack(const BatchPlan& plan) {
                             "slice {}: pixel format differs from slice {} (one series, one format)",
                             z, *r);
             }
-            cv::Mat nuclei;
-            if (plan.options.segment) {
-                auto mask = pipeline::readImage(plan.nucleiPath(z));
-                if (!mask) {
-                    return tl::unexpected(mask.error());
-                }
-                nuclei = std::move(*mask);
+            const auto labels = [&](bool present,
+                                    const std::filesystem::path& file) -> Result<cv::Mat> {
+                return present ? pipeline::readImage(file) : Result<cv::Mat>(cv::Mat{});
+            };
+            auto nuclei = labels(plan.options.segment, plan.nucleiPath(z));
+            auto zones = labels(plan.zones(), plan.zoneLabelsPath(z));
+            if (!nuclei || !zones) {
+                return tl::unexpected(!nuclei ? nuclei.error() : zones.error());
             }
             const double thickness = plan.thicknesses[static_cast<std::size_t>(z)];
             auto placed = pipeline::placeOnCanvas(
-                {*image, nuclei, {}, thickness, toReference[static_cast<std::size_t>(z)]}, stack);
+                {*image, *nuclei, *zones, thickness, (*toReference)[static_cast<std::size_t>(z)]},
+                stack);
             if (!placed) {
                 return tl::unexpected(placed.error().withContext(fmt::format("slice {}", z)));
             }
             pipeline::ZarrSection section{pipeline::grayOf(placed->image), thickness, {}};
             section.labels[static_cast<std::size_t>(pipeline::LabelChannel::Nuclei)] =
                 placed->nuclei;
+            section.labels[static_cast<std::size_t>(pipeline::LabelChannel::Zones)] = placed->zones;
             return section;
         });
 }

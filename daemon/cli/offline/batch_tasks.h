@@ -8,8 +8,9 @@
 //   chain N   slice N read (a whole slide at the pixel size) and through the 2D chain
 //   pairs N   slice N registered to each of the slices before it that the stack solve links it
 //             to (SeriesRegistrar's neighbours), from the chain's results
-//   stack     the stack solve over every slice, from the pairs, and the volume written slice by
-//             slice into the OME-Zarr store: the store `microvol build -o` writes, byte for byte
+//   stack     every slice added in order to the series builder (the stack solve from the pairs;
+//             zones with --outlines), then the volume written slice by slice into the OME-Zarr
+//             store: the store `microvol build -o` writes, byte for byte
 
 #include "daemon/cli/offline/batch_plan.h"
 #include "pipeline/core/error.h"

@@ -81,6 +81,27 @@ void addZoneOptions(CLI::App& command, ZoneOptions& o) {
                        "JSON zone table for the outlines (default: the paper's Table 1)");
 }
 
+Status checkZoneOptions(const ZoneOptions& o, std::size_t slices) {
+    auto files = outlineFiles(o, slices);
+    if (!files) {
+        return tl::unexpected(files.error());
+    }
+    std::vector<std::string> named;
+    for (const auto& [index, file] : *files) {
+        named.push_back(file);
+    }
+    if (!o.table.empty()) {
+        named.push_back(o.table);
+    }
+    for (const auto& file : named) {
+        std::error_code ec;
+        if (!std::filesystem::is_regular_file(file, ec)) {
+            return fail(ErrorCode::NotFound, "{}: no such zones file", file);
+        }
+    }
+    return {};
+}
+
 Result<SeriesOutlines> seriesOutlines(const ZoneOptions& o, std::size_t slices,
                                       const cv::Mat& first) {
     auto files = outlineFiles(o, slices);

@@ -28,6 +28,11 @@ struct ZoneOptions {
 
 void addZoneOptions(CLI::App& command, ZoneOptions& options);
 
+// The options checked without reading the series (a batch's plan): each outline INDEX=FILE with
+// INDEX in 0..slices-1 and given once, and every file named (outlines, table) a file that is
+// there. Errors name the option or the file.
+Status checkZoneOptions(const ZoneOptions& options, std::size_t slices);
+
 // The outlines of a series as the options give them: the zone table, and which slices have
 // outlines of their own (the builder carries them on: pipeline/build/series_builder.h).
 struct SeriesOutlines {
