@@ -33,6 +33,7 @@
 #include "pipeline/stages/zones.h"
 #include "pipeline/stages/zones_geojson.h"
 #include "tests/support/daemon_process.h"
+#include "tests/support/sanitizers.h"
 #include "tests/support/scratch.h"
 
 namespace microvol {
@@ -1311,6 +1312,9 @@ TEST_F(LiveVolumeTest, ConcurrentRendersWhileCapturing) {
     EXPECT_EQ(ok + refused, 32);
     EXPECT_GT(ok, 0);
     EXPECT_FALSE(backwards);
+    if (testing::kAddressSanitizer) {
+        GTEST_SKIP() << testing::kResidentMemoryUnderAsan;
+    }
     // Resident memory: nine 512x335 RGB slices and their volume are ~10 MB; renders and
     // buffers must not pile up beyond a few hundred MB.
     const long rssKb = residentKb(daemon);

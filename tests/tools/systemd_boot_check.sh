@@ -30,6 +30,13 @@ DESTDIR=$stage cmake --install "$build" --prefix /usr/local >/dev/null
 unit=$stage/usr/local/lib/systemd/system/microvold.service
 grep -q '^ExecStart=/usr/local/bin/microvold ' "$unit" ||
   { echo "the unit does not start /usr/local/bin/microvold (configured with another prefix?)"; exit 1; }
+# A daemon built with AddressSanitizer (the debug preset): LeakSanitizer's scan at exit needs
+# ptrace, which the unit's system-call filter forbids, so it would fail every stop. Leaks are
+# the other tests' to find; ASan's checks of each access still run here.
+if ldd "$stage/usr/local/bin/microvold" 2>/dev/null | grep -q libasan; then
+  mkdir -p "$unit.d"
+  printf '[Service]\nEnvironment=ASAN_OPTIONS=detect_leaks=0\n' > "$unit.d/asan.conf"
+fi
 
 # The check, run by systemd once microvold's start job has ended (Wants=, not Requires=: it
 # also runs, and reports, when microvold failed).

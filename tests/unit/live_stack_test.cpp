@@ -13,6 +13,7 @@
 
 #include "daemon/session/live_stack.h"
 #include "pipeline/core/limits.h"
+#include "tests/support/sanitizers.h"
 #include "tests/tools/synthetic_volume.h"
 
 namespace microvol {
@@ -278,6 +279,9 @@ TEST(LiveStack, AFiveThousandSectionSeriesStaysWithinItsBudgetAndRendersReduced)
     ASSERT_FALSE(image.empty());
     EXPECT_GT(cv::countNonZero(coverage(image)), 0.1 * static_cast<double>(image.total()))
         << "tissue in the render";
+    if (testing::kAddressSanitizer) {
+        GTEST_SKIP() << testing::kResidentMemoryUnderAsan;
+    }
     // The process: the budget, plus the renderer's block structures and per-slice bookkeeping
     // (histograms, 2 KiB a slice) — 48 MiB is far below one more level's 410 MiB.
     const long after = statusKb("VmRSS");
