@@ -636,7 +636,9 @@ TEST_F(CliTest, ABatchWritesTheBuildsStoreAndARerunRedoesOnlyWhatFailed) {
     std::ofstream(victim, std::ios::binary | std::ios::trunc) << whole;
     const auto rerun = runCli(batch);
     ASSERT_EQ(rerun.exitCode, 0) << rerun.output;
-    const auto report = nlohmann::json::parse(rerun.output);
+    // The report is the last line (review notes of the stack task, if any, come before it).
+    const auto report = nlohmann::json::parse(
+        rerun.output.substr(rerun.output.rfind('\n', rerun.output.size() - 2) + 1));
     EXPECT_EQ(report["tasks_to_run"], nlohmann::json({{"chain", 1}, {"pairs", 5}, {"stack", 1}}));
     EXPECT_EQ(fs::last_write_time(path("w") + "/slices/0000.tif"), finished);
     EXPECT_TRUE(testing::sameTree(path("b/vol.ome.zarr"), path("t/vol.ome.zarr")));
@@ -714,12 +716,18 @@ TEST_F(CliTest, ABatchWithOutlinesWritesTheBuildsZones) {
     }
     const std::string args =
         " " + series.string() + " --thickness 50 --pixel-size 4 --segment --outlines 1=" + geojson;
-    const auto built = runCli("build" + args + " -o " + path("b/v.ome.zarr"));
+    const auto built = runCli("build" + args + " -o " + path("b/v.ome.zarr") +
+                              " --transforms-out " + path("b/t.json"));
     ASSERT_EQ(built.exitCode, 0) << built.output;
-    const auto batch =
-        runCli("batch" + args + " -o " + path("t/v.ome.zarr") + " --work " + path("w"));
+    const auto batch = runCli("batch" + args + " -o " + path("t/v.ome.zarr") + " --work " +
+                              path("w") + " --transforms-out " + path("t/t.json"));
     ASSERT_EQ(batch.exitCode, 0) << batch.output;
     EXPECT_TRUE(testing::sameTree(path("b/v.ome.zarr"), path("t/v.ome.zarr")));
+    // The same report of the transforms and of where each slice's zones came from.
+    ASSERT_TRUE(fs::exists(path("t/t.json"))) << "--transforms-out is not ignored";
+    const auto report = nlohmann::json::parse(testing::fileBytes(path("t/t.json")));
+    EXPECT_EQ(report, nlohmann::json::parse(testing::fileBytes(path("b/t.json"))));
+    EXPECT_EQ(report["slices"][3]["zones_source"], "slice 1");
     // The zones are there: the rectangle on slices 1..4 (carried), none on slice 0.
     auto store = pipeline::OmeZarrReader::open(path("t/v.ome.zarr"));
     ASSERT_TRUE(store) << store.error().message();

@@ -70,21 +70,23 @@ std::string absoluteFile(const std::string& file) {
     return file.empty() ? file : fs::absolute(file).lexically_normal().string();
 }
 
-// The zone files among a build's arguments (--outlines, --zone-table values) made absolute.
-void absoluteZoneFiles(std::vector<std::string>& args) {
+// The files among a build's arguments that tasks read or write elsewhere (--outlines,
+// --zone-table, --transforms-out values) made absolute, in the arguments and the options.
+void absoluteFiles(std::vector<std::string>& args) {
     for (std::size_t i = 0; i + 1 < args.size(); ++i) {
         if (args[i] == "--outlines") {
             args[i + 1] = absoluteOutline(args[i + 1]);
-        } else if (args[i] == "--zone-table") {
+        } else if (args[i] == "--zone-table" || args[i] == "--transforms-out") {
             args[i + 1] = absoluteFile(args[i + 1]);
         }
     }
 }
-void absoluteZoneFiles(ZoneOptions& zones) {
-    for (auto& item : zones.outlines) {
+void absoluteFiles(BuildOptions& options) {
+    for (auto& item : options.zones.outlines) {
         item = absoluteOutline(item);
     }
-    zones.table = absoluteFile(zones.table);
+    options.zones.table = absoluteFile(options.zones.table);
+    options.transformsOut = absoluteFile(options.transformsOut);
 }
 
 }  // namespace
@@ -210,8 +212,8 @@ Result<BatchPlan> planFromArgs(const fs::path& work, std::vector<std::string> ar
     plan.options.output = fs::absolute(plan.options.output).lexically_normal().string();
     // Tasks run elsewhere, in other directories: every path absolute, every input named.
     plan.buildArgs = argumentsOf(parser.app, plan.inputs, plan.options.output);
-    absoluteZoneFiles(plan.buildArgs);
-    absoluteZoneFiles(plan.options.zones);
+    absoluteFiles(plan.buildArgs);
+    absoluteFiles(plan.options);
     plan.options.inputs.clear();
     for (const auto& input : plan.inputs) {
         plan.options.inputs.push_back(input.string());

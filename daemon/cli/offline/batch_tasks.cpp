@@ -1,6 +1,7 @@
 #include "daemon/cli/offline/batch_tasks.h"
 
 #include <optional>
+#include <string>
 #include <vector>
 
 #include <fmt/core.h>
@@ -125,7 +126,13 @@ Result<Links> knownLinks(const BatchPlan& plan, int index) {
 // them (registration from the pairs, zones by the series' rule). With zones, each zoned slice
 // and its zone labels go to the work directory (the volume's frame, the reference slice's, is
 // known only once every slice is registered); only the builder's window is held.
-Result<std::vector<pipeline::Transform2D>> buildSeries(const BatchPlan& plan, int reference) {
+struct BuiltSeries {
+    std::vector<pipeline::Transform2D> toReference;  // [i]: slice i into the volume's frame
+    std::vector<pipeline::Transform2D> toPrevious;   // [i]: as the series places it
+    std::vector<std::string> zonesSources;           // [i]: SeriesBuilder::Pending's
+};
+Result<BuiltSeries> buildSeries(const BatchPlan& plan, int reference) {
+    BuiltSeries out;
     const int n = plan.slices();
     pipeline::SeriesBuilder::Params params;
     params.registration.automatic = plan.registers();
@@ -209,6 +216,8 @@ Result<std::vector<pipeline::Transform2D>> buildSeries(const BatchPlan& plan, in
         if (!added) {
             return tl::unexpected(added.error());
         }
+        out.toPrevious.push_back(pipeline::toPreviousOf(added->added));
+        out.zonesSources.push_back(added->zonesSource);
         builder.commit(std::move(*added));
         if (outlines) {
             const auto zoned = builder.stackSlice(static_cast<std::size_t>(i));
@@ -225,7 +234,24 @@ Result<std::vector<pipeline::Transform2D>> buildSeries(const BatchPlan& plan, in
     if (!toReference) {
         return tl::unexpected(toReference.error());
     }
-    return std::move(*toReference);
+    out.toReference = std::move(*toReference);
+    return out;
+}
+
+// build's --transforms-out report and review notes, for a registered series.
+Status reportTransforms(const BatchPlan& plan, const BuiltSeries& series) {
+    std::vector<SliceReport> report;
+    for (std::size_t k = 0; plan.registers() && k < series.toReference.size(); ++k) {
+        report.push_back(
+            {plan.inputs[k].string(), plan.thicknesses[k], series.toPrevious[k],
+             series.toReference[k],
+             plan.zones() ? std::optional<std::string>(series.zonesSources[k]) : std::nullopt});
+    }
+    printReviewNotes(report, "microvol batch");
+    if (plan.options.transformsOut.empty()) {
+        return {};
+    }
+    return pipeline::writeTextFile(plan.options.transformsOut, transformsReport(report));
 }
 
 // Slice `index` as it stacks: zoned (pass 1) with zones, else as the chain task left it.
@@ -243,10 +269,15 @@ Status runStack(const BatchPlan& plan) {
     if (!r) {
         return tl::unexpected(r.error());
     }
-    auto toReference = buildSeries(plan, *r);
-    if (!toReference) {
-        return tl::unexpected(toReference.error());
+    auto series = buildSeries(plan, *r);
+    if (!series) {
+        return tl::unexpected(series.error());
     }
+    // Before the store: a finished stack task (its store) has its report too.
+    if (auto ok = reportTransforms(plan, *series); !ok) {
+        return ok;
+    }
+    const auto& toReference = series->toReference;
     auto first = stackedImage(plan, *r);
     if (!first) {
         return tl::unexpected(first.error());
@@ -288,7 +319,7 @@ Status runStack(const BatchPlan& plan) {
             }
             const double thickness = plan.thicknesses[static_cast<std::size_t>(z)];
             auto placed = pipeline::placeOnCanvas(
-                {*image, *nuclei, *zones, thickness, (*toReference)[static_cast<std::size_t>(z)]},
+                {*image, *nuclei, *zones, thickness, toReference[static_cast<std::size_t>(z)]},
                 stack);
             if (!placed) {
                 return tl::unexpected(placed.error().withContext(fmt::format("slice {}", z)));

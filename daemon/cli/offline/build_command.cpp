@@ -143,25 +143,12 @@ int runBuild(const BuildOptions& o) {
         stack[k].thicknessUm = (*thicknesses)[k];
         stack[k].toReference = (*toReference)[k];
     }
-    nlohmann::json report;
+    std::vector<SliceReport> report;
     for (std::size_t k = 0; params.registration.automatic && k < slices; ++k) {
-        const pipeline::Transform2D& pair = toPrevious[k];
-        if (k > 0 && pair.needsReview) {
-            fmt::print(stderr, "microvol build: slice {} -> {}: score {:.3f}, needs review: {}\n",
-                       k, k - 1, pair.score, pair.review);
-        }
-        if ((*toReference)[k].needsReview) {
-            fmt::print(stderr, "microvol build: slice {}: {}\n", k, (*toReference)[k].review);
-        }
-        report["slices"].push_back(
-            {{"source", (*files)[k].string()},
-             {"thickness_um", (*thicknesses)[k]},
-             {"to_previous", nlohmann::json::parse(pipeline::toJson(pair))},
-             {"to_reference", nlohmann::json::parse(pipeline::toJson((*toReference)[k]))}});
-        if (outlines) {
-            report["slices"][k]["zones_source"] = zonesSources[k];
-        }
+        report.push_back({(*files)[k].string(), (*thicknesses)[k], toPrevious[k], (*toReference)[k],
+                          outlines ? std::optional<std::string>(zonesSources[k]) : std::nullopt});
     }
+    printReviewNotes(report, "microvol build");
     pipeline::StackParams stackParams;
     stackParams.canvas = stack[static_cast<std::size_t>(*r)].image.size();
     stackParams.pixelSizeUm = o.pixelSize;
@@ -175,7 +162,7 @@ int runBuild(const BuildOptions& o) {
         return failed(written.error());
     }
     if (!o.transformsOut.empty()) {
-        if (auto ok = pipeline::writeTextFile(o.transformsOut, report.dump(2)); !ok) {
+        if (auto ok = pipeline::writeTextFile(o.transformsOut, transformsReport(report)); !ok) {
             return failed(ok.error());
         }
     }

@@ -3,6 +3,7 @@
 #include <sstream>
 
 #include <fmt/core.h>
+#include <nlohmann/json.hpp>
 
 #include "daemon/parameters/processing_pipeline.h"
 #include "pipeline/register/series_registrar.h"
@@ -116,6 +117,35 @@ void addBuildOptions(CLI::App& sub, BuildOptions& o) {
                  "Segment nuclei, merge them into the slices and keep them as the volume's "
                  "nuclei channel");
     addZoneOptions(sub, o.zones);
+}
+
+std::string transformsReport(const std::vector<SliceReport>& slices) {
+    nlohmann::json report;
+    for (const auto& slice : slices) {
+        nlohmann::json entry{
+            {"source", slice.source},
+            {"thickness_um", slice.thicknessUm},
+            {"to_previous", nlohmann::json::parse(pipeline::toJson(slice.toPrevious))},
+            {"to_reference", nlohmann::json::parse(pipeline::toJson(slice.toReference))}};
+        if (slice.zonesSource) {
+            entry["zones_source"] = *slice.zonesSource;
+        }
+        report["slices"].push_back(std::move(entry));
+    }
+    return report.dump(2);
+}
+
+void printReviewNotes(const std::vector<SliceReport>& slices, const std::string& prefix) {
+    for (std::size_t k = 0; k < slices.size(); ++k) {
+        const pipeline::Transform2D& pair = slices[k].toPrevious;
+        if (k > 0 && pair.needsReview) {
+            fmt::print(stderr, "{}: slice {} -> {}: score {:.3f}, needs review: {}\n", prefix, k,
+                       k - 1, pair.score, pair.review);
+        }
+        if (slices[k].toReference.needsReview) {
+            fmt::print(stderr, "{}: slice {}: {}\n", prefix, k, slices[k].toReference.review);
+        }
+    }
 }
 
 }  // namespace microvol::cli

@@ -4,6 +4,7 @@
 // jobs: one definition, one set of defaults, and one resolution of them into the pipeline's
 // parameters, so that a batch makes the volume `build` makes.
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -15,6 +16,7 @@
 #include "pipeline/core/error.h"
 #include "pipeline/register/register.h"
 #include "pipeline/register/stack_alignment.h"
+#include "pipeline/register/transform.h"
 
 namespace microvol::cli {
 
@@ -55,5 +57,19 @@ Result<pipeline::RegistrationParams> buildRegistration(const BuildOptions& optio
 
 // Whether -o names an OME-Zarr store (.zarr) rather than an OME-TIFF file.
 bool writesOmeZarr(const std::string& output);
+
+// One slice as a registered build reports it (--transforms-out), build's and a batch's alike.
+struct SliceReport {
+    std::string source;  // the section's file
+    double thicknessUm = 0;
+    pipeline::Transform2D toPrevious;        // as the series places it
+    pipeline::Transform2D toReference;       // into the volume's frame
+    std::optional<std::string> zonesSource;  // with zones: "own", "slice J" or ""
+};
+// The --transforms-out JSON: {"slices": [...]} in order; an unregistered build gives no slices
+// (null).
+std::string transformsReport(const std::vector<SliceReport>& slices);
+// The registrations an expert should review, one line each on stderr ("<prefix>: slice K ...").
+void printReviewNotes(const std::vector<SliceReport>& slices, const std::string& prefix);
 
 }  // namespace microvol::cli
