@@ -23,11 +23,19 @@ namespace {
 
 using Links = std::vector<std::optional<pipeline::Transform2D>>;
 
-// A result of an earlier task, or FailedPrecondition naming the task.
-Result<cv::Mat> processedSlice(const BatchPlan& plan, int index) {
+// FailedPrecondition naming the task unless slice `index`'s chain task has run.
+Status chainTaskRan(const BatchPlan& plan, int index) {
     if (!plan.done(BatchStage::Chain, index)) {
         return fail(ErrorCode::FailedPrecondition, "slice {}: its chain task has not run (no {})",
                     index, plan.processedPath(index).string());
+    }
+    return {};
+}
+
+// A result of an earlier task, or FailedPrecondition naming the task.
+Result<cv::Mat> processedSlice(const BatchPlan& plan, int index) {
+    if (auto ran = chainTaskRan(plan, index); !ran) {
+        return tl::unexpected(ran.error());
     }
     return pipeline::readImage(plan.processedPath(index));
 }
@@ -167,8 +175,8 @@ Result<BuiltSeries> buildSeries(const BatchPlan& plan, int reference) {
     }
     pipeline::SeriesBuilder builder(params);
     for (int i = 0; i < n; ++i) {
-        if (!plan.done(BatchStage::Chain, i)) {
-            return tl::unexpected(processedSlice(plan, i).error());  // names the missing task
+        if (auto ran = chainTaskRan(plan, i); !ran) {
+            return tl::unexpected(ran.error());
         }
         // What the chain task stored: with zones, the chain's first half (the builder finishes
         // it with the zones; the slice without them is that half finished again, not a second
