@@ -7,12 +7,6 @@
 // each task prints into its log) — bounded by a section, not by the series.
 //   Args: sections, side (px).
 
-#include <fcntl.h>
-#include <sys/resource.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
-#include <chrono>
 #include <filesystem>
 #include <map>
 #include <sstream>
@@ -60,11 +54,7 @@ fs::path series(int sections, int side) {
     return dir;
 }
 
-struct Run {
-    int exitCode = -1;
-    double seconds = 0;
-    double peakRssMb = 0;
-};
+using Run = microvol::testing::MeasuredRun;
 
 // Runs the CLI with `args` (split at spaces; the paths here have none), `slurmConf` in its
 // environment when given, timing it and taking its peak resident memory.
@@ -77,31 +67,11 @@ Run runCli(const std::string& slurmConf, const std::string& args) {
         }
         from = to + 1;
     }
-    const auto start = std::chrono::steady_clock::now();
-    const pid_t pid = ::fork();
-    if (pid == 0) {
-        if (!slurmConf.empty()) {
-            ::setenv("SLURM_CONF", slurmConf.c_str(), 1);
-        }
-        const int null = ::open("/dev/null", O_WRONLY);
-        ::dup2(null, STDOUT_FILENO);
-        ::dup2(null, STDERR_FILENO);
-        std::vector<char*> argv;
-        for (auto& word : words) {
-            argv.push_back(word.data());
-        }
-        argv.push_back(nullptr);
-        ::execv(argv[0], argv.data());
-        ::_exit(127);
+    std::vector<std::pair<std::string, std::string>> environment;
+    if (!slurmConf.empty()) {
+        environment.emplace_back("SLURM_CONF", slurmConf);
     }
-    int status = 0;
-    rusage usage{};
-    ::wait4(pid, &status, 0, &usage);
-    Run run;
-    run.exitCode = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    run.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    run.peakRssMb = static_cast<double>(usage.ru_maxrss) / 1024;
-    return run;
+    return microvol::testing::runMeasured(words, environment, "/dev/null");
 }
 
 std::string buildArgs(const fs::path& dir) {
@@ -127,7 +97,7 @@ void BM_Build(benchmark::State& state) {
         const Run run =
             runCli("", "build " + buildArgs(dir) + " -o " + (out / "v.ome.zarr").string());
         report(state, run, sections);
-        state.counters["peak_rss_mb"] = run.peakRssMb;
+        state.counters["peak_rss_mb"] = run.peakRssMib;
     }
 }
 
@@ -142,7 +112,7 @@ void BM_BatchHere(benchmark::State& state) {
             runCli("", "batch " + buildArgs(dir) + " -o " + (out / "v.ome.zarr").string() +
                            " --work " + (out / "work").string());
         report(state, run, sections);
-        state.counters["peak_rss_mb"] = run.peakRssMb;
+        state.counters["peak_rss_mb"] = run.peakRssMib;
     }
 }
 

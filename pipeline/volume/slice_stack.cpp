@@ -1,12 +1,15 @@
 #include "pipeline/volume/slice_stack.h"
 
+#include <algorithm>
+#include <array>
+
 #include <opencv2/imgproc.hpp>
 
 #include "pipeline/io/image.h"
 
 namespace microvol::pipeline {
 
-Result<Volume> assembleVolume(const std::vector<StackSlice>& slices, const StackParams& params) {
+Result<Volume> assembleVolume(std::vector<StackSlice> slices, const StackParams& params) {
     if (slices.empty()) {
         return fail(ErrorCode::InvalidArgument, "stack: no slices");
     }
@@ -31,43 +34,46 @@ Result<Volume> assembleVolume(const std::vector<StackSlice>& slices, const Stack
         }
         thicknesses.push_back(s.thicknessUm);
     }
-    auto volume = Volume::create(params.canvas.width, params.canvas.height, thicknesses,
-                                 type == CV_16UC1 ? 16 : 8, params.pixelSizeUm, params.pixelSizeUm);
-    if (!volume) {
-        return volume;
+    // Checked before anything is warped: a volume over the limits costs no placement.
+    if (auto ok =
+            Volume::checkShape(params.canvas.width, params.canvas.height, thicknesses,
+                               type == CV_16UC1 ? 16 : 8, params.pixelSizeUm, params.pixelSizeUm);
+        !ok) {
+        return tl::unexpected(ok.error());
     }
     const bool colour = type == CV_8UC3;
-    const auto labelsOf = [](const StackSlice& s, LabelChannel channel) -> const cv::Mat& {
+    const auto labelsOf = [](const auto& s, LabelChannel channel) -> const cv::Mat& {
         return channel == LabelChannel::Nuclei ? s.nuclei : s.zones;
     };
-    if (colour) {
-        volume->enableColour();
-    }
+    // A label channel exists when any slice has it; the slices without it share one zero plane.
+    std::array<bool, kLabelChannels.size()> hasLabels{};
     for (const LabelChannel channel : kLabelChannels) {
-        if (std::any_of(slices.begin(), slices.end(),
-                        [&](const StackSlice& s) { return !labelsOf(s, channel).empty(); })) {
-            volume->enableLabels(channel);
-        }
+        hasLabels[static_cast<std::size_t>(channel)] =
+            std::any_of(slices.begin(), slices.end(),
+                        [&](const StackSlice& s) { return !labelsOf(s, channel).empty(); });
     }
+    const cv::Mat noLabels = cv::Mat::zeros(params.canvas, CV_8UC1);
+    Volume::Planes planes;
     for (std::size_t k = 0; k < slices.size(); ++k) {
-        const int z = static_cast<int>(k);
         auto placed = placeOnCanvas(slices[k], params);
         if (!placed) {
             return tl::unexpected(placed.error().withContext(fmt::format("slice {}", k)));
         }
-        grayOf(placed->image).copyTo(volume->slice(z));
+        slices[k] = {};  // its unplaced planes go now (freed where the caller moved them in)
+        planes.density.push_back(grayOf(placed->image));
         if (colour) {
-            placed->image.copyTo(volume->colourSlice(z));
+            planes.colour.push_back(placed->image);
         }
         for (const LabelChannel channel : kLabelChannels) {
-            const cv::Mat& labels =
-                channel == LabelChannel::Nuclei ? placed->nuclei : placed->zones;
-            if (!labels.empty()) {
-                labels.copyTo(volume->labelSlice(z, channel));
+            const auto c = static_cast<std::size_t>(channel);
+            const cv::Mat& labels = labelsOf(*placed, channel);
+            if (hasLabels[c]) {
+                planes.labels[c].push_back(labels.empty() ? noLabels : labels);
             }
         }
     }
-    return volume;
+    return Volume::fromPlanes(std::move(planes), std::move(thicknesses), params.pixelSizeUm,
+                              params.pixelSizeUm);
 }
 
 Result<PlacedPlanes> placeOnCanvas(const StackSlice& slice, const StackParams& params) {

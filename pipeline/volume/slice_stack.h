@@ -31,8 +31,10 @@ struct StackParams {
     Interpolation interpolation = Interpolation::Linear;
 };
 
-// All slices must share one pixel format. Errors name the slice.
-Result<Volume> assembleVolume(const std::vector<StackSlice>& slices, const StackParams& params);
+// All slices must share one pixel format. Errors name the slice. Each slice's planes are let go
+// as soon as it is placed, so a caller that moves its slices in (and keeps no other reference)
+// holds about one copy of the series at the peak, not the slices and the volume side by side.
+Result<Volume> assembleVolume(std::vector<StackSlice> slices, const StackParams& params);
 
 // One slice as assembleVolume places it on the canvas: its image warped (uncovered canvas white),
 // and its label planes by nearest neighbour (empty where the slice has none). For stacking a

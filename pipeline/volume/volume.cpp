@@ -92,6 +92,11 @@ Status checkPlanes(const std::vector<cv::Mat>& planes, std::string_view channel,
 
 }  // namespace
 
+Status Volume::checkShape(int width, int height, const std::vector<double>& thicknessesUm, int bits,
+                          double spacingXUm, double spacingYUm) {
+    return checkGeometry(width, height, thicknessesUm, bits, spacingXUm, spacingYUm);
+}
+
 Result<Volume> Volume::create(int width, int height, std::vector<double> thicknessesUm, int bits,
                               double spacingXUm, double spacingYUm) {
     if (auto ok = checkGeometry(width, height, thicknessesUm, bits, spacingXUm, spacingYUm); !ok) {

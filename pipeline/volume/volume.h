@@ -54,6 +54,10 @@ class Volume {
     // per slice.
     static Result<Volume> create(int width, int height, std::vector<double> thicknessesUm, int bits,
                                  double spacingXUm, double spacingYUm);
+    // What create() and fromPlanes() require of a volume's shape (the errors they give), for a
+    // caller to check before it makes the planes.
+    static Status checkShape(int width, int height, const std::vector<double>& thicknessesUm,
+                             int bits, double spacingXUm, double spacingYUm);
     // A volume of existing planes, shared, not copied; the same rules as create(), and every plane
     // as Planes says (errors name the slice and the channel).
     static Result<Volume> fromPlanes(Planes planes, std::vector<double> thicknessesUm,

@@ -24,6 +24,7 @@
 #include "pipeline/io/image.h"
 #include "pipeline/io/image_file.h"
 #include "tests/support/file_tree.h"
+#include "tests/support/sanitizers.h"
 #include "tests/support/scratch.h"
 #include "tests/support/slides.h"
 #include "tests/support/test_data.h"
@@ -809,6 +810,77 @@ TEST_F(CliTest, RenderAndExportReadAStoreLevelByLevel) {
     EXPECT_NE(tiffLevel.exitCode, 0);
     EXPECT_NE(tiffLevel.output.find("an OME-TIFF has one resolution"), std::string::npos)
         << tiffLevel.output;
+}
+
+// Purpose: `build` holds one copy of the series at its peak, writing OME-Zarr or OME-TIFF: each
+// processed slice is let go once it is placed, so the slices and the placed volume are never
+// held side by side. Measured as the growth of the peak resident memory from 1 to 8 sections
+// of 1024² RGB with --segment (the libraries' share cancels out): ~5 bytes a pixel for each
+// section more (placed: density, colour, nuclei), where holding both took ~10. Example failure:
+// a build that assembles the volume while its series builder still holds every slice.
+TEST_F(CliTest, BuildHoldsOneCopyOfTheSeriesAtItsPeak) {
+    constexpr int kSections = 8;
+    constexpr int kSide = 1024;
+    const fs::path one = path("one");
+    const fs::path eight = path("eight");
+    fs::create_directories(one);
+    fs::create_directories(eight);
+    for (int k = 0; k < kSections; ++k) {
+        testing::SyntheticOptions options;
+        options.width = kSide;
+        options.height = kSide;
+        options.format = PixelFormat::RGB8;
+        options.nucleusCount = kSide * kSide / 3000;
+        options.seed = static_cast<std::uint64_t>(k) + 21;
+        const auto image = testing::makeSyntheticSection(options).image;
+        ASSERT_TRUE(pipeline::writeImage(eight / fmt::format("s{}.png", k), image));
+        if (k == 0) {
+            ASSERT_TRUE(pipeline::writeImage(one / "s0.png", image));
+        }
+    }
+    const auto build = [&](const fs::path& series, const std::string& output) {
+        const auto run =
+            testing::runMeasured({MICROVOL_CLI, "build", series.string(), "--thickness", "5",
+                                  "--pixel-size", "1", "--segment", "-o", path(output)},
+                                 {}, path("build.log"));
+        EXPECT_EQ(run.exitCode, 0) << testing::fileBytes(path("build.log"));
+        return run.peakRssMib;
+    };
+    const double mibPerBytePerPixel = kSide * kSide / (1024.0 * 1024.0);
+    for (const std::string extension : {".ome.zarr", ".ome.tif"}) {
+        const double base = build(one, "one" + extension);
+        const double peak = build(eight, "eight" + extension);
+        const double perSection = (peak - base) / (kSections - 1) / mibPerBytePerPixel;
+        RecordProperty("bytes_per_pixel_per_section" + extension, std::to_string(perSection));
+        if (testing::kAddressSanitizer) {
+            continue;  // after the runs' own checks: the bound is the release build's
+        }
+        EXPECT_LT(perSection, 7.0)
+            << extension << ": peak " << peak << " MiB, one section " << base << " MiB";
+    }
+    // Both outputs hold the same placed slices: the store's density and nuclei are the
+    // OME-TIFF's, voxel for voxel.
+    auto store = pipeline::OmeZarrReader::open(path("eight.ome.zarr"));
+    ASSERT_TRUE(store) << store.error().message();
+    auto zarr = store->readLevel(0);
+    ASSERT_TRUE(zarr) << zarr.error().message();
+    auto tiff = pipeline::readOmeTiff(path("eight.ome.tif"));
+    ASSERT_TRUE(tiff) << tiff.error().message();
+    ASSERT_EQ(zarr->depth(), kSections);
+    ASSERT_EQ(tiff->depth(), kSections);
+    EXPECT_TRUE(tiff->hasColour());
+    ASSERT_TRUE(zarr->hasLabels(pipeline::LabelChannel::Nuclei));
+    ASSERT_TRUE(tiff->hasLabels(pipeline::LabelChannel::Nuclei));
+    for (int z = 0; z < kSections; ++z) {
+        EXPECT_EQ(cv::norm(zarr->slice(z), tiff->slice(z), cv::NORM_INF), 0) << "slice " << z;
+        const cv::Mat zarrNuclei = zarr->labelSlice(z, pipeline::LabelChannel::Nuclei);
+        const cv::Mat tiffNuclei = tiff->labelSlice(z, pipeline::LabelChannel::Nuclei);
+        EXPECT_EQ(cv::norm(zarrNuclei, tiffNuclei, cv::NORM_INF), 0) << "slice " << z;
+        EXPECT_GT(cv::countNonZero(tiffNuclei), 100) << "slice " << z << ": nuclei were kept";
+    }
+    if (testing::kAddressSanitizer) {
+        GTEST_SKIP() << testing::kResidentMemoryUnderAsan;
+    }
 }
 
 // Purpose: a long build says how far it is on a terminal — each stage's slices, with the time

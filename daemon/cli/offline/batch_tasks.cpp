@@ -8,9 +8,9 @@
 #include <nlohmann/json.hpp>
 
 #include "daemon/cli/common/input_file.h"
+#include "daemon/cli/offline/series_store.h"
 #include "daemon/cli/offline/series_zones.h"
 #include "pipeline/build/series_builder.h"
-#include "pipeline/export/ome_zarr.h"
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/image.h"
 #include "pipeline/io/image_file.h"
@@ -138,6 +138,8 @@ struct BuiltSeries {
     std::vector<pipeline::Transform2D> toReference;  // [i]: slice i into the volume's frame
     std::vector<pipeline::Transform2D> toPrevious;   // [i]: as the series places it
     std::vector<std::string> zonesSources;           // [i]: SeriesBuilder::Pending's
+    cv::Size canvas;  // every slice's size (the series builder accepts no other)
+    int type = 0;     // every slice's pixel format, as it stacks
 };
 Result<BuiltSeries> buildSeries(const BatchPlan& plan, int reference) {
     BuiltSeries out;
@@ -227,12 +229,14 @@ Result<BuiltSeries> buildSeries(const BatchPlan& plan, int reference) {
         out.toPrevious.push_back(pipeline::toPreviousOf(added->added));
         out.zonesSources.push_back(added->zonesSource);
         builder.commit(std::move(*added));
+        const auto stacked = builder.stackSlice(static_cast<std::size_t>(i));
+        out.canvas = stacked.image.size();
+        out.type = stacked.image.type();  // with zones, the zoned slice's (zones map gray levels)
         if (outlines) {
-            const auto zoned = builder.stackSlice(static_cast<std::size_t>(i));
-            if (auto ok = pipeline::writeImage(plan.zoneLabelsPath(i), zoned.zones); !ok) {
+            if (auto ok = pipeline::writeImage(plan.zoneLabelsPath(i), stacked.zones); !ok) {
                 return tl::unexpected(ok.error());
             }
-            if (auto ok = pipeline::writeImage(plan.zonedPath(i), zoned.image); !ok) {
+            if (auto ok = pipeline::writeImage(plan.zonedPath(i), stacked.image); !ok) {
                 return tl::unexpected(ok.error());
             }
         }
@@ -286,58 +290,31 @@ Status runStack(const BatchPlan& plan) {
         return ok;
     }
     const auto& toReference = series->toReference;
-    auto first = stackedImage(plan, *r);
-    if (!first) {
-        return tl::unexpected(first.error());
-    }
-    const pipeline::StackParams stack{first->size(), plan.options.pixelSize};
-    pipeline::ZarrVolumeShape shape{first->cols,
-                                    first->rows,
-                                    first->type() == CV_16UC1 ? 16 : 8,
-                                    plan.options.pixelSize,
-                                    plan.options.pixelSize,
-                                    n,
-                                    {}};
+    SeriesStoreShape shape{series->canvas, series->type, plan.options.pixelSize, n, {}};
     if (plan.options.segment) {
         shape.labels.push_back(pipeline::LabelChannel::Nuclei);
     }
     if (plan.zones()) {
         shape.labels.push_back(pipeline::LabelChannel::Zones);
     }
-    const int type = first->type();
-    return pipeline::writeOmeZarr(
-        plan.output(), shape, [&](int z) -> Result<pipeline::ZarrSection> {
-            auto image = stackedImage(plan, z);
-            if (!image) {
-                return tl::unexpected(image.error());
-            }
-            if (image->type() != type) {
-                return fail(ErrorCode::InvalidArgument,
-                            "slice {}: pixel format differs from slice {} (one series, one format)",
-                            z, *r);
-            }
-            const auto labels = [&](bool present,
-                                    const std::filesystem::path& file) -> Result<cv::Mat> {
-                return present ? pipeline::readImage(file) : Result<cv::Mat>(cv::Mat{});
-            };
-            auto nuclei = labels(plan.options.segment, plan.nucleiPath(z));
-            auto zones = labels(plan.zones(), plan.zoneLabelsPath(z));
-            if (!nuclei || !zones) {
-                return tl::unexpected(!nuclei ? nuclei.error() : zones.error());
-            }
-            const double thickness = plan.thicknesses[static_cast<std::size_t>(z)];
-            auto placed = pipeline::placeOnCanvas(
-                {*image, *nuclei, *zones, thickness, toReference[static_cast<std::size_t>(z)]},
-                stack);
-            if (!placed) {
-                return tl::unexpected(placed.error().withContext(fmt::format("slice {}", z)));
-            }
-            pipeline::ZarrSection section{pipeline::grayOf(placed->image), thickness, {}};
-            section.labels[static_cast<std::size_t>(pipeline::LabelChannel::Nuclei)] =
-                placed->nuclei;
-            section.labels[static_cast<std::size_t>(pipeline::LabelChannel::Zones)] = placed->zones;
-            return section;
-        });
+    return writeSeriesStore(plan.output(), shape, [&](int z) -> Result<pipeline::StackSlice> {
+        auto image = stackedImage(plan, z);
+        if (!image) {
+            return tl::unexpected(image.error());
+        }
+        const auto labels = [&](bool present,
+                                const std::filesystem::path& file) -> Result<cv::Mat> {
+            return present ? pipeline::readImage(file) : Result<cv::Mat>(cv::Mat{});
+        };
+        auto nuclei = labels(plan.options.segment, plan.nucleiPath(z));
+        auto zones = labels(plan.zones(), plan.zoneLabelsPath(z));
+        if (!nuclei || !zones) {
+            return tl::unexpected(!nuclei ? nuclei.error() : zones.error());
+        }
+        return pipeline::StackSlice{std::move(*image), std::move(*nuclei), std::move(*zones),
+                                    plan.thicknesses[static_cast<std::size_t>(z)],
+                                    toReference[static_cast<std::size_t>(z)]};
+    });
 }
 
 }  // namespace

@@ -1,9 +1,12 @@
 // microvol build: slices -> 2D chain -> the series builder (registration, zones; the daemon's
 // live volume uses the same) -> volume (OME-TIFF or OME-Zarr) in the reference slice's frame, in
-// one process with the whole series in memory (`microvol batch` runs the same as jobs).
+// one process that holds the processed series until it is registered, and about one copy of it
+// at the peak (`microvol batch` runs the same as jobs, each holding a few sections).
 
+#include <algorithm>
 #include <filesystem>
 #include <memory>
+#include <numeric>
 #include <optional>
 #include <string>
 #include <vector>
@@ -15,9 +18,9 @@
 #include "daemon/cli/common/report.h"
 #include "daemon/cli/common/terminal_progress.h"
 #include "daemon/cli/offline/build_options.h"
+#include "daemon/cli/offline/series_store.h"
 #include "pipeline/build/series_builder.h"
 #include "pipeline/export/ome_tiff.h"
-#include "pipeline/export/ome_zarr.h"
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/file_list.h"
 #include "pipeline/io/section_file.h"
@@ -149,31 +152,54 @@ int runBuild(const BuildOptions& o) {
                           outlines ? std::optional<std::string>(zonesSources[k]) : std::nullopt});
     }
     printReviewNotes(report, "microvol build");
-    pipeline::StackParams stackParams;
-    stackParams.canvas = stack[static_cast<std::size_t>(*r)].image.size();
-    stackParams.pixelSizeUm = o.pixelSize;
-    auto volume = pipeline::assembleVolume(stack, stackParams);
-    if (!volume) {
-        return failed(volume.error());
+    const cv::Mat& referenceImage = stack[static_cast<std::size_t>(*r)].image;
+    SeriesStoreShape shape{
+        referenceImage.size(), referenceImage.type(), o.pixelSize, static_cast<int>(slices), {}};
+    // A label channel where any slice has one, as assembleVolume makes it.
+    for (const auto channel : pipeline::kLabelChannels) {
+        if (std::any_of(stack.begin(), stack.end(), [&](const pipeline::StackSlice& s) {
+                return !(channel == pipeline::LabelChannel::Nuclei ? s.nuclei : s.zones).empty();
+            })) {
+            shape.labels.push_back(channel);
+        }
     }
-    const auto written = writesOmeZarr(o.output) ? pipeline::writeOmeZarr(o.output, *volume)
-                                                 : pipeline::writeOmeTiff(o.output, *volume);
-    if (!written) {
-        return failed(written.error());
+    // From here `stack` holds the only references to the slices, and each is let go once it is
+    // placed: the series is never held unplaced and placed at once.
+    builder.reset();
+    std::vector<std::string> channels;
+    if (writesOmeZarr(o.output)) {
+        const auto written = writeSeriesStore(o.output, shape, [&](int z) {
+            return Result<pipeline::StackSlice>(std::move(stack[static_cast<std::size_t>(z)]));
+        });
+        if (!written) {
+            return failed(written.error());
+        }
+        channels.emplace_back("density");  // the store keeps no colours (ome_zarr.h)
+        for (const auto channel : shape.labels) {
+            channels.emplace_back(pipeline::labelChannelName(channel));
+        }
+    } else {
+        auto volume = pipeline::assembleVolume(std::move(stack), {shape.canvas, o.pixelSize});
+        if (!volume) {
+            return failed(volume.error());
+        }
+        if (auto ok = pipeline::writeOmeTiff(o.output, *volume); !ok) {
+            return failed(ok.error());
+        }
+        channels = pipeline::channelNames(*volume);
     }
     if (!o.transformsOut.empty()) {
         if (auto ok = pipeline::writeTextFile(o.transformsOut, transformsReport(report)); !ok) {
             return failed(ok.error());
         }
     }
-    fmt::print(
-        "{}\n",
-        nlohmann::json{
-            {"volume", o.output},
-            {"size", {volume->width(), volume->height(), volume->depth()}},
-            {"channels", pipeline::channelNames(*volume)},
-            {"spacing_um", {volume->spacingXUm(), volume->spacingYUm(), volume->meanThicknessUm()}}}
-            .dump());
+    const double meanThickness = std::accumulate(thicknesses->begin(), thicknesses->end(), 0.0) /
+                                 static_cast<double>(slices);
+    fmt::print("{}\n", nlohmann::json{{"volume", o.output},
+                                      {"size", {shape.canvas.width, shape.canvas.height, slices}},
+                                      {"channels", channels},
+                                      {"spacing_um", {o.pixelSize, o.pixelSize, meanThickness}}}
+                           .dump());
     return kExitOk;
 }
 
