@@ -16,6 +16,7 @@
 
 #include "microvol/version.h"
 #include "pipeline/io/atomic_file.h"
+#include "pipeline/io/image_file.h"
 
 namespace microvol::pipeline {
 
@@ -166,6 +167,7 @@ Status writeOmeTiff(const std::filesystem::path& path, const Volume& v,
                                        OIIO::ImageSpec(v.width(), v.height(), 1, type));
     for (auto& spec : specs) {
         spec.attribute("compression", "zip");
+        spec.attribute("tiff:zipquality", kTiffZipLevel);
         spec.attribute("tiff:PlanarConfiguration", "contig");
     }
     specs.front().attribute("ImageDescription", omeXml(v, channels));

@@ -243,6 +243,7 @@ Status writeImage(const std::filesystem::path& path, const cv::Mat& image,
     OIIO::ImageSpec spec(image.cols, image.rows, image.channels(), type);
     if (ext == ".tif" || ext == ".tiff") {
         spec.attribute("compression", "zip");
+        spec.attribute("tiff:zipquality", kTiffZipLevel);
     }
     if (!description.empty()) {
         spec.attribute("ImageDescription", std::string(description));

@@ -36,6 +36,11 @@ Result<cv::Mat> decodeImage(std::string_view bytes, const std::string& name, int
 // Number of pages (subimages) of an image file: 1 for single images, N for multi-page TIFF.
 Result<int> countPages(const std::filesystem::path& path);
 
+// The zlib level of every TIFF microvol writes (slices, a batch's intermediates, OME-TIFF
+// volumes): 2 rather than zlib's default of 6. On processed sections level 6 took 1.6-6x as long
+// to compress, for files only 3-10 % smaller (bench/README.md "TIFF compression level").
+inline constexpr int kTiffZipLevel = 2;
+
 // Writes a pipeline image, or an RGBA8 render (CV_8UC4, R G B A order), by extension (.png,
 // .tif/.tiff, .jpg/.jpeg, ...). The file appears complete or not at all:
 // pixels go to a temporary file in the same directory that is renamed into place. JPEG cannot
