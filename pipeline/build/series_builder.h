@@ -17,11 +17,11 @@
 //      when the caller asks (placeStale): when a version is published, and as a slice leaves the
 //      window, so a long series warps each slice once.
 //
-// A caller that needs another frame (the offline build's reference slice, chosen once the series
-// is registered) keeps every slice (Params::keepAll) and places them at the end in that frame
-// (stackSlice + inFrameOf). Adding is two steps, so that a caller can check and record a slice
-// before it joins: add() computes everything and changes nothing; commit() makes it part of the
-// series.
+// A caller that places in another frame (the offline build: the reference slice's) takes each
+// slice once it and the reference slice have left the window (stackSlice + inFrameOf, then
+// release), or keeps every slice to the end (Params::keepAll). Adding is two steps, so that a
+// caller can check and record a slice before it joins: add() computes everything and changes
+// nothing; commit() makes it part of the series.
 
 #include <cstddef>
 #include <functional>

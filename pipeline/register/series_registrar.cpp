@@ -246,20 +246,30 @@ Transform2D toPreviousOf(const SeriesRegistrar::Added& added) {
     return toPrevious;
 }
 
-Result<std::vector<Transform2D>> inFrameOf(const std::vector<Transform2D>& toFirst,
-                                           std::size_t reference) {
+Result<Transform2D> inFrameOf(const std::vector<Transform2D>& toFirst, std::size_t reference,
+                              std::size_t slice) {
     auto firstToReference = toFirst.at(reference).affine().inverse();
     if (!firstToReference) {
         return tl::unexpected(firstToReference.error().withContext("stack"));
     }
+    const Transform2D& t = toFirst.at(slice);
+    Transform2D toReference = firstToReference->compose(t);
+    toReference.needsReview = t.needsReview;
+    toReference.review = t.review;
+    toReference.provenance = t.provenance;
+    return toReference;
+}
+
+Result<std::vector<Transform2D>> inFrameOf(const std::vector<Transform2D>& toFirst,
+                                           std::size_t reference) {
     std::vector<Transform2D> out;
     out.reserve(toFirst.size());
-    for (const auto& t : toFirst) {
-        Transform2D toReference = firstToReference->compose(t);
-        toReference.needsReview = t.needsReview;
-        toReference.review = t.review;
-        toReference.provenance = t.provenance;
-        out.push_back(std::move(toReference));
+    for (std::size_t i = 0; i < toFirst.size(); ++i) {
+        auto toReference = inFrameOf(toFirst, reference, i);
+        if (!toReference) {
+            return tl::unexpected(toReference.error());
+        }
+        out.push_back(std::move(*toReference));
     }
     return out;
 }

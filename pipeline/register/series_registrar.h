@@ -131,6 +131,9 @@ Transform2D toPreviousOf(const SeriesRegistrar::Added& added);
 // transform that cannot be inverted.
 Result<std::vector<Transform2D>> inFrameOf(const std::vector<Transform2D>& toFirst,
                                            std::size_t reference);
+// The same for slice `slice` alone.
+Result<Transform2D> inFrameOf(const std::vector<Transform2D>& toFirst, std::size_t reference,
+                              std::size_t slice);
 
 // Registers a whole series with a SeriesRegistrar, then expresses the transforms in the frame of
 // `reference` (a change of frame only: the alignment is the same for any choice). The pairwise

@@ -53,6 +53,37 @@ class CliTest : public ::testing::Test {
         return series;
     }
 
+    // `count` synthetic RGB sections of side² (seeds seed, seed + 1, ...; nuclei ~ side² / 3000)
+    // as PNG files in the scratch folder `name`.
+    fs::path syntheticRgbSeries(const std::string& name, int count, int side,
+                                std::uint64_t seed) const {
+        const fs::path dir = path(name);
+        fs::create_directories(dir);
+        for (int k = 0; k < count; ++k) {
+            testing::SyntheticOptions options;
+            options.width = side;
+            options.height = side;
+            options.format = PixelFormat::RGB8;
+            options.nucleusCount = side * side / 3000;
+            options.seed = seed + static_cast<std::uint64_t>(k);
+            EXPECT_TRUE(pipeline::writeImage(dir / fmt::format("s{:02}.png", k),
+                                             testing::makeSyntheticSection(options).image));
+        }
+        return dir;
+    }
+    // The peak resident memory (MiB) of `build SERIES --thickness 5 --pixel-size 1 --segment
+    // EXTRA... -o OUTPUT`, which must succeed.
+    double buildPeakMib(const fs::path& series, const std::vector<std::string>& extra,
+                        const std::string& output) const {
+        std::vector<std::string> argv{MICROVOL_CLI,   "build", series.string(), "--thickness", "5",
+                                      "--pixel-size", "1",     "--segment"};
+        argv.insert(argv.end(), extra.begin(), extra.end());
+        argv.insert(argv.end(), {"-o", path(output)});
+        const auto run = testing::runMeasured(argv, {}, path("build.log"));
+        EXPECT_EQ(run.exitCode, 0) << testing::fileBytes(path("build.log"));
+        return run.peakRssMib;
+    }
+
     testing::ScratchDir scratch_{"microvol-cli"};
 };
 
@@ -812,44 +843,34 @@ TEST_F(CliTest, RenderAndExportReadAStoreLevelByLevel) {
         << tiffLevel.output;
 }
 
+// The density and nuclei of two volumes, voxel for voxel.
+void expectSameDensityAndNuclei(const pipeline::Volume& a, const pipeline::Volume& b,
+                                const std::string& what) {
+    ASSERT_EQ(a.depth(), b.depth()) << what;
+    for (int z = 0; z < a.depth(); ++z) {
+        EXPECT_EQ(cv::norm(a.slice(z), b.slice(z), cv::NORM_INF), 0) << what << ", slice " << z;
+        EXPECT_EQ(cv::norm(a.labelSlice(z, pipeline::LabelChannel::Nuclei),
+                           b.labelSlice(z, pipeline::LabelChannel::Nuclei), cv::NORM_INF),
+                  0)
+            << what << ", slice " << z;
+    }
+}
+
 // Purpose: `build` holds one copy of the series at its peak, writing OME-Zarr or OME-TIFF: each
 // processed slice is let go once it is placed, so the slices and the placed volume are never
 // held side by side. Measured as the growth of the peak resident memory from 1 to 8 sections
-// of 1024² RGB with --segment (the libraries' share cancels out): ~5 bytes a pixel for each
+// of 1536² RGB with --segment (the libraries' share cancels out): ~5 bytes a pixel for each
 // section more (placed: density, colour, nuclei), where holding both took ~10. Example failure:
 // a build that assembles the volume while its series builder still holds every slice.
 TEST_F(CliTest, BuildHoldsOneCopyOfTheSeriesAtItsPeak) {
     constexpr int kSections = 8;
-    constexpr int kSide = 1024;
-    const fs::path one = path("one");
-    const fs::path eight = path("eight");
-    fs::create_directories(one);
-    fs::create_directories(eight);
-    for (int k = 0; k < kSections; ++k) {
-        testing::SyntheticOptions options;
-        options.width = kSide;
-        options.height = kSide;
-        options.format = PixelFormat::RGB8;
-        options.nucleusCount = kSide * kSide / 3000;
-        options.seed = static_cast<std::uint64_t>(k) + 21;
-        const auto image = testing::makeSyntheticSection(options).image;
-        ASSERT_TRUE(pipeline::writeImage(eight / fmt::format("s{}.png", k), image));
-        if (k == 0) {
-            ASSERT_TRUE(pipeline::writeImage(one / "s0.png", image));
-        }
-    }
-    const auto build = [&](const fs::path& series, const std::string& output) {
-        const auto run =
-            testing::runMeasured({MICROVOL_CLI, "build", series.string(), "--thickness", "5",
-                                  "--pixel-size", "1", "--segment", "-o", path(output)},
-                                 {}, path("build.log"));
-        EXPECT_EQ(run.exitCode, 0) << testing::fileBytes(path("build.log"));
-        return run.peakRssMib;
-    };
+    constexpr int kSide = 1536;  // the sections' bytes well above the run-to-run noise
+    const fs::path one = syntheticRgbSeries("one", 1, kSide, 21);
+    const fs::path eight = syntheticRgbSeries("eight", kSections, kSide, 21);
     const double mibPerBytePerPixel = kSide * kSide / (1024.0 * 1024.0);
     for (const std::string extension : {".ome.zarr", ".ome.tif"}) {
-        const double base = build(one, "one" + extension);
-        const double peak = build(eight, "eight" + extension);
+        const double base = buildPeakMib(one, {}, "one" + extension);
+        const double peak = buildPeakMib(eight, {}, "eight" + extension);
         const double perSection = (peak - base) / (kSections - 1) / mibPerBytePerPixel;
         RecordProperty("bytes_per_pixel_per_section" + extension, std::to_string(perSection));
         if (testing::kAddressSanitizer) {
@@ -867,20 +888,62 @@ TEST_F(CliTest, BuildHoldsOneCopyOfTheSeriesAtItsPeak) {
     auto tiff = pipeline::readOmeTiff(path("eight.ome.tif"));
     ASSERT_TRUE(tiff) << tiff.error().message();
     ASSERT_EQ(zarr->depth(), kSections);
-    ASSERT_EQ(tiff->depth(), kSections);
     EXPECT_TRUE(tiff->hasColour());
     ASSERT_TRUE(zarr->hasLabels(pipeline::LabelChannel::Nuclei));
-    ASSERT_TRUE(tiff->hasLabels(pipeline::LabelChannel::Nuclei));
+    expectSameDensityAndNuclei(*zarr, *tiff, "OME-Zarr and OME-TIFF");
     for (int z = 0; z < kSections; ++z) {
-        EXPECT_EQ(cv::norm(zarr->slice(z), tiff->slice(z), cv::NORM_INF), 0) << "slice " << z;
-        const cv::Mat zarrNuclei = zarr->labelSlice(z, pipeline::LabelChannel::Nuclei);
-        const cv::Mat tiffNuclei = tiff->labelSlice(z, pipeline::LabelChannel::Nuclei);
-        EXPECT_EQ(cv::norm(zarrNuclei, tiffNuclei, cv::NORM_INF), 0) << "slice " << z;
-        EXPECT_GT(cv::countNonZero(tiffNuclei), 100) << "slice " << z << ": nuclei were kept";
+        EXPECT_GT(cv::countNonZero(tiff->labelSlice(z, pipeline::LabelChannel::Nuclei)), 100)
+            << "slice " << z << ": nuclei were kept";
     }
     if (testing::kAddressSanitizer) {
         GTEST_SKIP() << testing::kResidentMemoryUnderAsan;
     }
+}
+
+// Purpose: `build -o x.ome.zarr` places and writes each slice as soon as it and the reference
+// slice have left the stack solve's window, and that is the volume placed once the whole series
+// is registered (the OME-TIFF build, which places at the end): 14 of the bundled sections, more
+// than the window, for --reference first and middle. With --reference first only the window is
+// held: the peak grows by the window's sections, not the series'. Example failure: a slice placed
+// while the solve can still move it, or a streamed build that holds every section anyway.
+TEST_F(CliTest, ABuildStoreIsWrittenAsItsSlicesSettle) {
+    const fs::path series = sampleSeries(14);
+    for (const char* reference : {"first", "middle"}) {
+        const std::string args = "build " + series.string() +
+                                 " --thickness 50 --pixel-size 4 --segment --reference " +
+                                 reference + " -o " + path(reference);
+        const auto zarr = runCli(args + ".ome.zarr");
+        ASSERT_EQ(zarr.exitCode, 0) << zarr.output;
+        const auto tiff = runCli(args + ".ome.tif");
+        ASSERT_EQ(tiff.exitCode, 0) << tiff.output;
+        auto store = pipeline::OmeZarrReader::open(path(reference) + ".ome.zarr");
+        ASSERT_TRUE(store) << store.error().message();
+        auto streamed = store->readLevel(0);
+        ASSERT_TRUE(streamed) << streamed.error().message();
+        auto assembled = pipeline::readOmeTiff(path(reference) + ".ome.tif");
+        ASSERT_TRUE(assembled) << assembled.error().message();
+        expectSameDensityAndNuclei(*streamed, *assembled, reference);
+    }
+
+    // Memory: 1 and 24 synthetic sections of 1024² RGB, --reference first.
+    constexpr int kSections = 24;
+    constexpr int kSide = 1024;
+    const double base = buildPeakMib(syntheticRgbSeries("one", 1, kSide, 41),
+                                     {"--reference", "first"}, "one.ome.zarr");
+    const double peak = buildPeakMib(syntheticRgbSeries("many", kSections, kSide, 41),
+                                     {"--reference", "first"}, "many.ome.zarr");
+    // A section held unplaced: its image and nuclei mask, 4 bytes a pixel.
+    const double sectionMib = 4.0 * kSide * kSide / (1024.0 * 1024.0);
+    const double sectionsHeld = (peak - base) / sectionMib;
+    RecordProperty("sections_held", std::to_string(sectionsHeld));
+    auto store = pipeline::OmeZarrReader::open(path("many.ome.zarr"));
+    ASSERT_TRUE(store) << store.error().message();
+    EXPECT_EQ(store->depth(), kSections);
+    if (testing::kAddressSanitizer) {
+        GTEST_SKIP() << testing::kResidentMemoryUnderAsan;
+    }
+    // The window (8) and the newest, a placed slice and the writer's: well under the 23 more.
+    EXPECT_LT(sectionsHeld, 16.0) << "peak " << peak << " MiB, one section " << base << " MiB";
 }
 
 // Purpose: a long build says how far it is on a terminal — each stage's slices, with the time

@@ -1,7 +1,8 @@
 // microvol build: slices -> 2D chain -> the series builder (registration, zones; the daemon's
 // live volume uses the same) -> volume (OME-TIFF or OME-Zarr) in the reference slice's frame, in
-// one process that holds the processed series until it is registered, and about one copy of it
-// at the peak (`microvol batch` runs the same as jobs, each holding a few sections).
+// one process. An OME-Zarr store is written slice by slice as the slices settle (with the first
+// slice as reference, only the solve's window is held); an OME-TIFF volume once the series is
+// registered, about one copy of it held at the peak (`microvol batch` runs the same as jobs).
 
 #include <algorithm>
 #include <filesystem>
@@ -72,27 +73,30 @@ int runBuild(const BuildOptions& o) {
     if (auto ok = pipeline::validate(params.registration); !ok) {
         return failed(ok.error());
     }
-    // Every slice is kept to the end: the frame is the reference slice's, known once the series
-    // is registered.
-    params.keepAll = true;
+    // An OME-Zarr store is written as the slices settle (below); an OME-TIFF volume is assembled
+    // once the series is registered. Either way each slice is taken from the builder once.
+    const bool streams = writesOmeZarr(o.output);
+    const auto referenceSlice = static_cast<std::size_t>(*r);
     std::optional<ResolvedChain> chain;
     std::optional<SeriesOutlines> outlines;
     std::optional<pipeline::SeriesBuilder> builder;
     std::vector<pipeline::Transform2D> toPrevious;  // [k]: slice k's, as the series places it
     std::vector<std::string> zonesSources;
-    // One slice at a time: read, the 2D chain, then the builder (registration, zones).
-    for (std::size_t k = 0; k < slices; ++k) {
+    std::size_t added = 0;  // sections in the builder
+    // The next section: read, the 2D chain, then the builder (registration, zones).
+    const auto addNext = [&]() -> Status {
+        const std::size_t k = added;
         const int index = static_cast<int>(k);
         const std::string file = (*files)[k].string();
         auto section =
             pipeline::readSection((*files)[k], 0, o.pixelSize);  // a slide at --pixel-size
         if (!section) {
-            return failed(section.error());
+            return tl::unexpected(section.error());
         }
         if (!chain) {  // the series' chain, its threshold suggested on the first slice
             auto resolved = buildChain(o, section->image);
             if (!resolved) {
-                return failed(resolved.error());
+                return tl::unexpected(resolved.error());
             }
             chain = std::move(*resolved);
         }
@@ -100,13 +104,13 @@ int runBuild(const BuildOptions& o) {
         auto processed = half ? pipeline::finishSlice(*half, chain->params, index)
                               : Result<pipeline::ProcessedSlice>(tl::unexpected(half.error()));
         if (!processed) {
-            return failed(processed.error().withContext(file));
+            return tl::unexpected(processed.error().withContext(file));
         }
         if (!builder) {
             if (o.zones.enabled()) {
                 auto read = seriesOutlines(o.zones, slices, processed->image);
                 if (!read) {
-                    return failed(read.error());
+                    return tl::unexpected(read.error());
                 }
                 outlines = std::move(*read);
                 params.zones = true;
@@ -122,55 +126,84 @@ int runBuild(const BuildOptions& o) {
         if (outlines) {
             auto own = outlinesOf(*outlines, index, processed->image);
             if (!own) {
-                return failed(own.error());
+                return tl::unexpected(own.error());
             }
             slice.ownZones = std::move(*own);
         }
-        auto added = builder->add(slice);
-        if (!added) {
-            return failed(added.error().withContext(file));
+        auto pending = builder->add(slice);
+        if (!pending) {
+            return tl::unexpected(pending.error().withContext(file));
         }
-        toPrevious.push_back(pipeline::toPreviousOf(added->added));
-        zonesSources.push_back(added->zonesSource);
-        builder->commit(std::move(*added));
-        progress.update("building, slice", k + 1, slices);
-    }
-    progress.end();  // the review notes below go on lines of their own
-    auto toReference = pipeline::inFrameOf(builder->toFirst(), static_cast<std::size_t>(*r));
-    if (!toReference) {
-        return failed(toReference.error());
-    }
-    std::vector<pipeline::StackSlice> stack;
-    for (std::size_t k = 0; k < slices; ++k) {
-        stack.push_back(builder->stackSlice(k));
-        stack[k].thicknessUm = (*thicknesses)[k];
-        stack[k].toReference = (*toReference)[k];
-    }
-    std::vector<SliceReport> report;
-    for (std::size_t k = 0; params.registration.automatic && k < slices; ++k) {
-        report.push_back({(*files)[k].string(), (*thicknesses)[k], toPrevious[k], (*toReference)[k],
-                          outlines ? std::optional<std::string>(zonesSources[k]) : std::nullopt});
-    }
-    printReviewNotes(report, "microvol build");
-    const cv::Mat& referenceImage = stack[static_cast<std::size_t>(*r)].image;
-    SeriesStoreShape shape{
-        referenceImage.size(), referenceImage.type(), o.pixelSize, static_cast<int>(slices), {}};
-    // A label channel where any slice has one, as assembleVolume makes it.
-    for (const auto channel : pipeline::kLabelChannels) {
-        if (std::any_of(stack.begin(), stack.end(), [&](const pipeline::StackSlice& s) {
-                return !(channel == pipeline::LabelChannel::Nuclei ? s.nuclei : s.zones).empty();
-            })) {
-            shape.labels.push_back(channel);
+        toPrevious.push_back(pipeline::toPreviousOf(pending->added));
+        zonesSources.push_back(pending->zonesSource);
+        builder->commit(std::move(*pending));
+        ++added;
+        progress.update("building, slice", added, slices);
+        return {};
+    };
+    // The slices taken from the builder, in the reference frame: [k] until it is placed.
+    std::vector<pipeline::StackSlice> stack(slices);
+    std::vector<pipeline::Transform2D> toReference(slices);  // [k]: for the report
+    std::size_t taken = 0;
+    // Takes the slices before `end` from the builder (each then held only by `stack`); once every
+    // section is in, all the rest, and the builder goes with its registration images.
+    const auto takeUpTo = [&](std::size_t end) -> Status {
+        end = added == slices ? slices : end;
+        for (; taken < end; ++taken) {
+            auto inFrame = pipeline::inFrameOf(builder->toFirst(), referenceSlice, taken);
+            if (!inFrame) {
+                return tl::unexpected(inFrame.error());
+            }
+            toReference[taken] = *inFrame;
+            stack[taken] = builder->stackSlice(taken);
+            stack[taken].thicknessUm = (*thicknesses)[taken];
+            stack[taken].toReference = std::move(*inFrame);
+            builder->release(taken);
         }
-    }
-    // From here `stack` holds the only references to the slices, and each is let go once it is
-    // placed: the series is never held unplaced and placed at once.
-    builder.reset();
+        if (taken == slices) {
+            builder.reset();
+        }
+        return {};
+    };
+    // A slice's transform stops changing once it has left the solve's window (stack_alignment.h).
+    const auto settled = [&](std::size_t i) {
+        return added == slices || i + builder->windowKeep() < added;
+    };
     std::vector<std::string> channels;
-    if (writesOmeZarr(o.output)) {
-        const auto written = writeSeriesStore(o.output, shape, [&](int z) {
-            return Result<pipeline::StackSlice>(std::move(stack[static_cast<std::size_t>(z)]));
-        });
+    cv::Size canvas;  // every slice's size (the builder accepts no other)
+    if (streams) {
+        // Slice z is placed and written once it and the reference slice have settled, so the
+        // sections held are those since the older of the two, the solve's window at least
+        // (--reference first: only that).
+        if (auto ok = addNext(); !ok) {
+            return failed(ok.error());
+        }
+        int type = 0;
+        {  // not held on to: slice 0 is let go once written, like any other
+            const cv::Mat first = builder->stackSlice(0).image;
+            canvas = first.size();
+            type = first.type();
+        }
+        SeriesStoreShape shape{canvas, type, o.pixelSize, static_cast<int>(slices), {}};
+        if (o.segment) {  // every slice has a mask with --segment, and zones with outlines
+            shape.labels.push_back(pipeline::LabelChannel::Nuclei);
+        }
+        if (outlines) {
+            shape.labels.push_back(pipeline::LabelChannel::Zones);
+        }
+        const auto written =
+            writeSeriesStore(o.output, shape, [&](int z) -> Result<pipeline::StackSlice> {
+                const auto i = static_cast<std::size_t>(z);
+                while (!settled(i) || !settled(referenceSlice)) {
+                    if (auto ok = addNext(); !ok) {
+                        return tl::unexpected(ok.error());
+                    }
+                }
+                if (auto ok = takeUpTo(i + 1); !ok) {
+                    return tl::unexpected(ok.error());
+                }
+                return std::move(stack[i]);
+            });
         if (!written) {
             return failed(written.error());
         }
@@ -179,7 +212,18 @@ int runBuild(const BuildOptions& o) {
             channels.emplace_back(pipeline::labelChannelName(channel));
         }
     } else {
-        auto volume = pipeline::assembleVolume(std::move(stack), {shape.canvas, o.pixelSize});
+        while (added < slices) {
+            if (auto ok = addNext(); !ok) {
+                return failed(ok.error());
+            }
+        }
+        if (auto ok = takeUpTo(slices); !ok) {
+            return failed(ok.error());
+        }
+        canvas = stack[referenceSlice].image.size();
+        // assembleVolume lets each slice go once it is placed: the series is never held
+        // unplaced and placed at once.
+        auto volume = pipeline::assembleVolume(std::move(stack), {canvas, o.pixelSize});
         if (!volume) {
             return failed(volume.error());
         }
@@ -188,6 +232,13 @@ int runBuild(const BuildOptions& o) {
         }
         channels = pipeline::channelNames(*volume);
     }
+    progress.end();  // the review notes below go on lines of their own
+    std::vector<SliceReport> report;
+    for (std::size_t k = 0; params.registration.automatic && k < slices; ++k) {
+        report.push_back({(*files)[k].string(), (*thicknesses)[k], toPrevious[k], toReference[k],
+                          outlines ? std::optional<std::string>(zonesSources[k]) : std::nullopt});
+    }
+    printReviewNotes(report, "microvol build");
     if (!o.transformsOut.empty()) {
         if (auto ok = pipeline::writeTextFile(o.transformsOut, transformsReport(report)); !ok) {
             return failed(ok.error());
@@ -196,7 +247,7 @@ int runBuild(const BuildOptions& o) {
     const double meanThickness = std::accumulate(thicknesses->begin(), thicknesses->end(), 0.0) /
                                  static_cast<double>(slices);
     fmt::print("{}\n", nlohmann::json{{"volume", o.output},
-                                      {"size", {shape.canvas.width, shape.canvas.height, slices}},
+                                      {"size", {canvas.width, canvas.height, slices}},
                                       {"channels", channels},
                                       {"spacing_um", {o.pixelSize, o.pixelSize, meanThickness}}}
                            .dump());
