@@ -46,7 +46,7 @@ add_library(microvol_cli_offline STATIC
     offline/register_command.cpp
     offline/render_file.cpp
     offline/segment_command.cpp
-    offline/series_store.cpp
+    offline/series_volume.cpp
     offline/series_zones.cpp
     offline/slide_command.cpp
     offline/slurm.cpp

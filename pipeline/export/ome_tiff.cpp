@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <functional>
+#include <numeric>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -25,34 +26,58 @@ namespace {
 constexpr int kMaxChannels = 16;
 constexpr std::array<std::string_view, 3> kColourChannelNames{"red", "green", "blue"};
 
-// The planes of one channel in the file: density, then the colours, then the label channels.
-struct ChannelPlanes {
-    std::string name;
-    std::function<cv::Mat(int z)> plane;  // CV_8UC1 or CV_16UC1 (the density's type for all)
-};
-
-std::vector<ChannelPlanes> channelsOf(const Volume& v) {
-    std::vector<ChannelPlanes> channels;
-    for (const std::string& name : channelNames(v)) {
-        const auto colour = std::find(kColourChannelNames.begin(), kColourChannelNames.end(), name);
-        if (name == "density") {
-            channels.push_back({name, [&v](int z) { return v.slice(z); }});
-        } else if (colour != kColourChannelNames.end()) {
-            const int c = static_cast<int>(colour - kColourChannelNames.begin());
-            channels.push_back({name, [&v, c](int z) {
-                                    cv::Mat plane;
-                                    cv::extractChannel(v.colourSlice(z), plane, c);
-                                    return plane;
-                                }});
-        } else {
-            const LabelChannel channel = *parseLabelChannel(name);
-            channels.push_back({name, [&v, channel](int z) { return v.labelSlice(z, channel); }});
-        }
-    }
-    return channels;
+OmeTiffShape shapeOf(const Volume& v) {
+    return {v.width(),      v.height(),        v.bits(),      v.spacingXUm(),
+            v.spacingYUm(), v.thicknessesUm(), v.hasColour(), labelChannelsOf(v)};
 }
 
-std::string omeXml(const Volume& v, const std::vector<ChannelPlanes>& channels) {
+// Section z's planes in the file's channel order, each in the density's pixel type; errors name
+// the section and what is wrong.
+Result<std::vector<cv::Mat>> planesOf(const OmeTiffSection& section, const OmeTiffShape& shape,
+                                      int z) {
+    const cv::Size size(shape.width, shape.height);
+    const int type = shape.bits == 16 ? CV_16UC1 : CV_8UC1;
+    const auto check = [&](const cv::Mat& plane, int wanted, std::string_view what) -> Status {
+        if (plane.size() != size || plane.type() != wanted) {
+            return fail(ErrorCode::InvalidArgument,
+                        "section {}: the {} must be {}x{} of type {}, got {}x{} of type {}", z,
+                        what, size.width, size.height, wanted, plane.cols, plane.rows,
+                        plane.type());
+        }
+        return {};
+    };
+    std::vector<cv::Mat> planes;
+    if (auto ok = check(section.density, type, "density"); !ok) {
+        return tl::unexpected(ok.error());
+    }
+    planes.push_back(section.density);
+    if (shape.colour) {
+        if (auto ok = check(section.colour, CV_8UC3, "colour"); !ok) {
+            return tl::unexpected(ok.error());
+        }
+        for (int c = 0; c < 3; ++c) {
+            planes.emplace_back();
+            cv::extractChannel(section.colour, planes.back(), c);
+        }
+    }
+    for (const LabelChannel channel : shape.labels) {
+        const cv::Mat& labels = section.labels[static_cast<std::size_t>(channel)];
+        if (auto ok = check(labels, CV_8UC1, fmt::format("{} labels", labelChannelName(channel)));
+            !ok) {
+            return tl::unexpected(ok.error());
+        }
+        planes.push_back(labels);
+    }
+    for (cv::Mat& plane : planes) {
+        if (plane.type() != type) {  // 8-bit colours and labels beside 16-bit density
+            plane.convertTo(plane, type);
+        }
+    }
+    return planes;
+}
+
+std::string omeXml(const OmeTiffShape& shape, const std::vector<std::string>& channels) {
+    const int depth = static_cast<int>(shape.thicknessesUm.size());
     pugi::xml_document doc;
     auto decl = doc.append_child(pugi::node_declaration);
     decl.append_attribute("version") = "1.0";
@@ -68,34 +93,35 @@ std::string omeXml(const Volume& v, const std::vector<ChannelPlanes>& channels) 
     image.append_attribute("ID") = "Image:0";
     auto pixels = image.append_child("Pixels");
     pixels.append_attribute("ID") = "Pixels:0";
-    pixels.append_attribute("DimensionOrder") = "XYZCT";
-    pixels.append_attribute("Type") = v.bits() == 16 ? "uint16" : "uint8";
-    pixels.append_attribute("SizeX") = v.width();
-    pixels.append_attribute("SizeY") = v.height();
-    pixels.append_attribute("SizeZ") = v.depth();
+    pixels.append_attribute("DimensionOrder") = "XYCZT";
+    pixels.append_attribute("Type") = shape.bits == 16 ? "uint16" : "uint8";
+    pixels.append_attribute("SizeX") = shape.width;
+    pixels.append_attribute("SizeY") = shape.height;
+    pixels.append_attribute("SizeZ") = depth;
     pixels.append_attribute("SizeC") = static_cast<int>(channels.size());
     pixels.append_attribute("SizeT") = 1;
-    pixels.append_attribute("PhysicalSizeX") = v.spacingXUm();
+    pixels.append_attribute("PhysicalSizeX") = shape.spacingXUm;
     pixels.append_attribute("PhysicalSizeXUnit") = "µm";
-    pixels.append_attribute("PhysicalSizeY") = v.spacingYUm();
+    pixels.append_attribute("PhysicalSizeY") = shape.spacingYUm;
     pixels.append_attribute("PhysicalSizeYUnit") = "µm";
-    pixels.append_attribute("PhysicalSizeZ") = v.meanThicknessUm();
+    pixels.append_attribute("PhysicalSizeZ") =
+        std::accumulate(shape.thicknessesUm.begin(), shape.thicknessesUm.end(), 0.0) / depth;
     pixels.append_attribute("PhysicalSizeZUnit") = "µm";
     pixels.append_attribute("BigEndian") = "false";
     for (std::size_t c = 0; c < channels.size(); ++c) {
         auto channel = pixels.append_child("Channel");
         channel.append_attribute("ID") = fmt::format("Channel:0:{}", c).c_str();
-        channel.append_attribute("Name") = channels[c].name.c_str();
+        channel.append_attribute("Name") = channels[c].c_str();
         channel.append_attribute("SamplesPerPixel") = 1;
     }
-    const int planeCount = v.depth() * static_cast<int>(channels.size());
+    const int planeCount = depth * static_cast<int>(channels.size());
     auto tiffData = pixels.append_child("TiffData");
     tiffData.append_attribute("IFD") = 0;
     tiffData.append_attribute("PlaneCount") = planeCount;
-    const auto z = v.zPositionsUm();
-    // XYZCT: z fastest, then the channel; the page of (z, c) is c * SizeZ + z.
-    for (std::size_t c = 0; c < channels.size(); ++c) {
-        for (int k = 0; k < v.depth(); ++k) {
+    const auto z = zPositionsOf(shape.thicknessesUm);
+    // XYCZT: the channel fastest, then z; the page of (z, c) is z * SizeC + c.
+    for (int k = 0; k < depth; ++k) {
+        for (std::size_t c = 0; c < channels.size(); ++c) {
             auto plane = pixels.append_child("Plane");
             plane.append_attribute("TheZ") = k;
             plane.append_attribute("TheC") = static_cast<int>(c);
@@ -148,8 +174,37 @@ Result<double> lengthAttribute(const pugi::xml_node& node, const char* name, con
 
 }  // namespace
 
+bool needsBigTiff(std::uint64_t planeBytes, std::uint64_t planes) {
+    // Deflate's worst case adds well under 1/256 (zlib's compressBound: ~1/3000 and 13 bytes a
+    // strip); each page's
+    // directory (~200 bytes), strip tables (8 bytes per 32 rows) and its Plane in the OME-XML
+    // (~150 bytes) take far less than 16 KiB.
+    constexpr std::uint64_t kPageOverhead = 16 * 1024;
+    constexpr std::uint64_t kClassicLimit = std::uint64_t{1} << 32;
+    const std::uint64_t bytes = planeBytes * planes;
+    return bytes + bytes / 256 + planes * kPageOverhead >= kClassicLimit;
+}
+
 Status writeOmeTiff(const std::filesystem::path& path, const Volume& v,
                     const CancelCheck& cancelled) {
+    return writeOmeTiff(
+        path, shapeOf(v),
+        [&v](int z) -> Result<OmeTiffSection> {
+            return OmeTiffSection{v.slice(z), v.hasColour() ? v.colourSlice(z) : cv::Mat{},
+                                  labelPlanesOf(v, z)};
+        },
+        cancelled);
+}
+
+Status writeOmeTiff(const std::filesystem::path& path, const OmeTiffShape& shape,
+                    const std::function<Result<OmeTiffSection>(int z)>& section,
+                    const CancelCheck& cancelled) {
+    // The file may hold more than a Volume may (kMaxVoxels): it is written a section at a time.
+    if (auto ok = Volume::checkGeometry(shape.width, shape.height, shape.thicknessesUm, shape.bits,
+                                        shape.spacingXUm, shape.spacingYUm);
+        !ok) {
+        return ok;
+    }
     auto output = OIIO::ImageOutput::create("tif");
     if (!output) {
         return fail(ErrorCode::Internal, "{}: OpenImageIO has no TIFF writer", path.string());
@@ -160,47 +215,59 @@ Status writeOmeTiff(const std::filesystem::path& path, const Volume& v,
     }
     const std::filesystem::path& temp = *tempPath;
     std::error_code ec;
-    const OIIO::TypeDesc type = v.bits() == 16 ? OIIO::TypeDesc::UINT16 : OIIO::TypeDesc::UINT8;
-    const auto channels = channelsOf(v);
-    const int cvType = v.bits() == 16 ? CV_16UC1 : CV_8UC1;
-    std::vector<OIIO::ImageSpec> specs(static_cast<std::size_t>(v.depth()) * channels.size(),
-                                       OIIO::ImageSpec(v.width(), v.height(), 1, type));
+    const OIIO::TypeDesc type = shape.bits == 16 ? OIIO::TypeDesc::UINT16 : OIIO::TypeDesc::UINT8;
+    const auto channels = channelNames(shape.colour, shape.labels);
+    const int depth = static_cast<int>(shape.thicknessesUm.size());
+    std::vector<OIIO::ImageSpec> specs(static_cast<std::size_t>(depth) * channels.size(),
+                                       OIIO::ImageSpec(shape.width, shape.height, 1, type));
+    const bool big = needsBigTiff(specs.front().image_bytes(), specs.size());
     for (auto& spec : specs) {
         spec.attribute("compression", "zip");
         spec.attribute("tiff:zipquality", kTiffZipLevel);
         spec.attribute("tiff:PlanarConfiguration", "contig");
+        if (big) {  // OpenImageIO cannot know the file's size from one page: it is told
+            spec.attribute("tiff:bigtiff", 1);
+        }
     }
-    specs.front().attribute("ImageDescription", omeXml(v, channels));
+    specs.front().attribute("ImageDescription", omeXml(shape, channels));
     if (!output->open(temp.string(), static_cast<int>(specs.size()), specs.data())) {
         std::filesystem::remove(temp, ec);
         return fail(ErrorCode::Io, "{}: cannot create: {}", path.string(), output->geterror());
     }
-    bool ok = true;
-    bool stopped = false;
+    // Any failure: the partial file goes, the first error is returned.
+    const auto abandon = [&](Error error) -> Status {
+        output->close();
+        std::filesystem::remove(temp, ec);
+        return tl::unexpected(std::move(error));
+    };
     std::size_t page = 0;
-    for (const auto& channel : channels) {
-        for (int k = 0; k < v.depth() && ok; ++k, ++page) {
-            if (cancelled && cancelled()) {
-                stopped = true;
-                ok = false;
-                break;
+    for (int z = 0; z < depth; ++z) {
+        if (cancelled && cancelled()) {
+            return abandon(
+                Error{ErrorCode::Cancelled, fmt::format("{}: cancelled", path.string())});
+        }
+        auto given = section(z);
+        if (!given) {
+            return abandon(given.error());
+        }
+        auto planes = planesOf(*given, shape, z);
+        if (!planes) {
+            return abandon(planes.error().withContext(path.string()));
+        }
+        *given = {};  // an RGB section's image goes once its channels are copied out
+        for (const cv::Mat& plane : *planes) {
+            const bool ok = (page == 0 || output->open(temp.string(), specs[page],
+                                                       OIIO::ImageOutput::AppendSubimage)) &&
+                            output->write_image(type, plane.data);
+            ++page;
+            if (!ok) {
+                return abandon(
+                    Error{ErrorCode::Io,
+                          fmt::format("{}: write failed: {}", path.string(), output->geterror())});
             }
-            if (page > 0) {
-                ok = output->open(temp.string(), specs[page], OIIO::ImageOutput::AppendSubimage);
-            }
-            cv::Mat plane = channel.plane(k);
-            if (plane.type() != cvType) {  // 8-bit colours and labels beside 16-bit density
-                plane.convertTo(plane, cvType);
-            }
-            ok = ok && output->write_image(type, plane.data);
         }
     }
-    ok = output->close() && ok;
-    if (stopped) {
-        std::filesystem::remove(temp, ec);
-        return fail(ErrorCode::Cancelled, "{}: cancelled", path.string());
-    }
-    if (!ok) {
+    if (!output->close()) {
         std::filesystem::remove(temp, ec);
         return fail(ErrorCode::Io, "{}: write failed: {}", path.string(), output->geterror());
     }

@@ -76,26 +76,6 @@ json multiscalesJson(const std::string& name, int levels, double zScale, double 
 
 }  // namespace
 
-LabelPlanes labelPlanesOf(const Volume& volume, int z) {
-    LabelPlanes planes;
-    for (const LabelChannel channel : kLabelChannels) {
-        if (volume.hasLabels(channel)) {
-            planes[static_cast<std::size_t>(channel)] = volume.labelSlice(z, channel);
-        }
-    }
-    return planes;
-}
-
-std::vector<LabelChannel> labelChannelsOf(const Volume& volume) {
-    std::vector<LabelChannel> channels;
-    for (const LabelChannel channel : kLabelChannels) {
-        if (volume.hasLabels(channel)) {
-            channels.push_back(channel);
-        }
-    }
-    return channels;
-}
-
 Status validate(const OmeZarrOptions& o) {
     if (o.chunk < 16 || o.chunk > 4096) {
         return fail(ErrorCode::InvalidArgument,

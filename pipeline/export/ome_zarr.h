@@ -45,14 +45,6 @@ struct OmeZarrOptions {
 
 Status validate(const OmeZarrOptions& options);
 
-// One section's label planes, by channel (CV_8UC1 of the store's size): given exactly for the
-// store's label channels.
-using LabelPlanes = std::array<cv::Mat, kLabelChannels.size()>;
-// Slice z of `volume`'s label channels (empty where it has none).
-LabelPlanes labelPlanesOf(const Volume& volume, int z);
-// The label channels `volume` has.
-std::vector<LabelChannel> labelChannelsOf(const Volume& volume);
-
 class OmeZarrWriter {
   public:
     // Starts a store at `path`, which must not exist yet. `name` goes into the metadata;

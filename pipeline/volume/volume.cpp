@@ -25,10 +25,8 @@ Result<LabelChannel> parseLabelChannel(std::string_view name) {
     return kLabelChannelNames.parse(name, "label channel");
 }
 
-namespace {
-
-Status checkGeometry(int width, int height, const std::vector<double>& thicknessesUm, int bits,
-                     double spacingXUm, double spacingYUm) {
+Status Volume::checkGeometry(int width, int height, const std::vector<double>& thicknessesUm,
+                             int bits, double spacingXUm, double spacingYUm) {
     if (width < 1 || height < 1 || thicknessesUm.empty()) {
         return fail(ErrorCode::InvalidArgument, "volume: size must be at least 1x1x1, got {}x{}x{}",
                     width, height, thicknessesUm.size());
@@ -48,14 +46,10 @@ Status checkGeometry(int width, int height, const std::vector<double>& thickness
                         thicknessesUm[k]);
         }
     }
-    const std::uint64_t voxels = static_cast<std::uint64_t>(width) *
-                                 static_cast<std::uint64_t>(height) * thicknessesUm.size();
-    if (voxels > kMaxVoxels) {
-        return fail(ErrorCode::ResourceExhausted, "volume: {}x{}x{} voxels exceed the limit of {}",
-                    width, height, thicknessesUm.size(), kMaxVoxels);
-    }
     return {};
 }
+
+namespace {
 
 // One zero plane per slice.
 std::vector<cv::Mat> zeroPlanes(int width, int height, std::size_t depth, int type) {
@@ -94,12 +88,21 @@ Status checkPlanes(const std::vector<cv::Mat>& planes, std::string_view channel,
 
 Status Volume::checkShape(int width, int height, const std::vector<double>& thicknessesUm, int bits,
                           double spacingXUm, double spacingYUm) {
-    return checkGeometry(width, height, thicknessesUm, bits, spacingXUm, spacingYUm);
+    if (auto ok = checkGeometry(width, height, thicknessesUm, bits, spacingXUm, spacingYUm); !ok) {
+        return ok;
+    }
+    const std::uint64_t voxels = static_cast<std::uint64_t>(width) *
+                                 static_cast<std::uint64_t>(height) * thicknessesUm.size();
+    if (voxels > kMaxVoxels) {
+        return fail(ErrorCode::ResourceExhausted, "volume: {}x{}x{} voxels exceed the limit of {}",
+                    width, height, thicknessesUm.size(), kMaxVoxels);
+    }
+    return {};
 }
 
 Result<Volume> Volume::create(int width, int height, std::vector<double> thicknessesUm, int bits,
                               double spacingXUm, double spacingYUm) {
-    if (auto ok = checkGeometry(width, height, thicknessesUm, bits, spacingXUm, spacingYUm); !ok) {
+    if (auto ok = checkShape(width, height, thicknessesUm, bits, spacingXUm, spacingYUm); !ok) {
         return tl::unexpected(ok.error());
     }
     Volume v;
@@ -121,8 +124,7 @@ Result<Volume> Volume::fromPlanes(Planes planes, std::vector<double> thicknesses
     }
     const cv::Mat& first = planes.density.front();
     const int bits = first.type() == CV_16UC1 ? 16 : first.type() == CV_8UC1 ? 8 : 0;
-    if (auto ok =
-            checkGeometry(first.cols, first.rows, thicknessesUm, bits, spacingXUm, spacingYUm);
+    if (auto ok = checkShape(first.cols, first.rows, thicknessesUm, bits, spacingXUm, spacingYUm);
         !ok) {
         return tl::unexpected(ok.error());
     }
@@ -153,11 +155,15 @@ Result<Volume> Volume::fromPlanes(Planes planes, std::vector<double> thicknesses
 }
 
 std::vector<double> Volume::zPositionsUm() const {
-    std::vector<double> z(thicknesses_.size());
+    return zPositionsOf(thicknesses_);
+}
+
+std::vector<double> zPositionsOf(const std::vector<double>& thicknessesUm) {
+    std::vector<double> z(thicknessesUm.size());
     double below = 0;
-    for (std::size_t k = 0; k < thicknesses_.size(); ++k) {
-        z[k] = below + thicknesses_[k] / 2;
-        below += thicknesses_[k];
+    for (std::size_t k = 0; k < thicknessesUm.size(); ++k) {
+        z[k] = below + thicknessesUm[k] / 2;
+        below += thicknessesUm[k];
     }
     return z;
 }
@@ -225,17 +231,39 @@ cv::Mat Volume::labelSlice(int z, LabelChannel channel) const {
     return labels(channel)[static_cast<std::size_t>(z)];
 }
 
-std::vector<std::string> channelNames(const Volume& volume) {
-    std::vector<std::string> names{"density"};
-    if (volume.hasColour()) {
-        names.insert(names.end(), {"red", "green", "blue"});
-    }
+LabelPlanes labelPlanesOf(const Volume& volume, int z) {
+    LabelPlanes planes;
     for (const LabelChannel channel : kLabelChannels) {
         if (volume.hasLabels(channel)) {
-            names.emplace_back(labelChannelName(channel));
+            planes[static_cast<std::size_t>(channel)] = volume.labelSlice(z, channel);
         }
     }
+    return planes;
+}
+
+std::vector<LabelChannel> labelChannelsOf(const Volume& volume) {
+    std::vector<LabelChannel> channels;
+    for (const LabelChannel channel : kLabelChannels) {
+        if (volume.hasLabels(channel)) {
+            channels.push_back(channel);
+        }
+    }
+    return channels;
+}
+
+std::vector<std::string> channelNames(bool colour, const std::vector<LabelChannel>& labels) {
+    std::vector<std::string> names{"density"};
+    if (colour) {
+        names.insert(names.end(), {"red", "green", "blue"});
+    }
+    for (const LabelChannel channel : labels) {
+        names.emplace_back(labelChannelName(channel));
+    }
     return names;
+}
+
+std::vector<std::string> channelNames(const Volume& volume) {
+    return channelNames(volume.hasColour(), labelChannelsOf(volume));
 }
 
 Volume resampledToUniformZ(const Volume& v) {

@@ -58,6 +58,10 @@ class Volume {
     // caller to check before it makes the planes.
     static Status checkShape(int width, int height, const std::vector<double>& thicknessesUm,
                              int bits, double spacingXUm, double spacingYUm);
+    // The same rules but the memory limit (kMaxVoxels): for a volume written to a file one
+    // section at a time, never held whole.
+    static Status checkGeometry(int width, int height, const std::vector<double>& thicknessesUm,
+                                int bits, double spacingXUm, double spacingYUm);
     // A volume of existing planes, shared, not copied; the same rules as create(), and every plane
     // as Planes says (errors name the slice and the channel).
     static Result<Volume> fromPlanes(Planes planes, std::vector<double> thicknessesUm,
@@ -119,9 +123,21 @@ class Volume {
     Planes planes_;
 };
 
+// Centre of each slice along z for these thicknesses, µm (the formula above).
+std::vector<double> zPositionsOf(const std::vector<double>& thicknessesUm);
+
+// One section's label planes, by channel (CV_8UC1; empty where there are none).
+using LabelPlanes = std::array<cv::Mat, kLabelChannels.size()>;
+// Slice z of `volume`'s label channels (empty where it has none).
+LabelPlanes labelPlanesOf(const Volume& volume, int z);
+// The label channels `volume` has, in kLabelChannels order.
+std::vector<LabelChannel> labelChannelsOf(const Volume& volume);
+
 // The volume's channels by name, in the order exports write them: "density", then "red", "green",
 // "blue" (with colour), then the label channels it has ("nuclei", "zones").
 std::vector<std::string> channelNames(const Volume& volume);
+// The same for a volume of this shape, not (yet) made.
+std::vector<std::string> channelNames(bool colour, const std::vector<LabelChannel>& labels);
 
 // A copy with uniform z spacing, each new slice linearly interpolated between the two original
 // slice centres around its z (label channels: the nearer slice); the volume itself when already

@@ -977,11 +977,11 @@ TEST_F(LiveVolumeTest, LiveOmeZarrExportGrowsWhileCapturing) {
 
     // The finished store holds what the OME-TIFF export holds.
     ASSERT_TRUE(testing::exportToFile(daemon.stub(), session, dir_ / "live.ome.tif").ok());
-    // The OME-TIFF's channel 0 is the density (then the RGB sections' colours: C, Z, Y, X).
+    // The OME-TIFF's channel 0 is the density (then the RGB sections' colours: Z, C, Y, X).
     const auto same = testing::runCommand(
         "/usr/bin/python3 -c \"import numpy, tifffile, zarr; g = zarr.open_group('" +
         store.string() + "', mode='r'); t = tifffile.imread('" + (dir_ / "live.ome.tif") +
-        "')[0]; assert numpy.array_equal(g['0'][:], t), 'differs'; "
+        "')[:, 0]; assert numpy.array_equal(g['0'][:], t), 'differs'; "
         "assert g.attrs['microvol']['thicknesses_um'] == [50, 40, 60, 50]; print('same')\"");
     EXPECT_EQ(same.exitCode, 0) << same.output;
 

@@ -178,8 +178,10 @@ def main():
         assert result["volume_level"] == 0, result
         state = c.session(session)
         assert state["volume_level"] == 0 and state["volume_bytes"] > 0, state
-        # C, Z, Y, X: the density and the RGB sections' colours (OME-TIFF channels).
-        assert tifffile.imread(tiff).shape[:2] == (4, slices), tifffile.imread(tiff).shape
+        # Z, C, Y, X (pages in XYCZT order): the density and the RGB sections' colours.
+        with tifffile.TiffFile(tiff) as read:
+            assert read.series[0].axes == "ZCYX", read.series[0].axes
+            assert read.series[0].shape[:2] == (slices, 4), read.series[0].shape
 
         ply = os.path.join(out, "py.ply")
         c.export(session, ply, format="ply", level=200)

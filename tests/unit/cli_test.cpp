@@ -900,50 +900,70 @@ TEST_F(CliTest, BuildHoldsOneCopyOfTheSeriesAtItsPeak) {
     }
 }
 
-// Purpose: `build -o x.ome.zarr` places and writes each slice as soon as it and the reference
-// slice have left the stack solve's window, and that is the volume placed once the whole series
-// is registered (the OME-TIFF build, which places at the end): 14 of the bundled sections, more
-// than the window, for --reference first and middle. With --reference first only the window is
-// held: the peak grows by the window's sections, not the series'. Example failure: a slice placed
-// while the solve can still move it, or a streamed build that holds every section anyway.
-TEST_F(CliTest, ABuildStoreIsWrittenAsItsSlicesSettle) {
+// Purpose: `build` places and writes each slice as soon as it and the reference slice have left
+// the stack solve's window, and that is the volume placed once the whole series is registered
+// (the batch's stack task, which places after the solve): 14 of the bundled sections, more than
+// the window, for --reference first and middle, to OME-Zarr (the batch's store, byte for byte)
+// and OME-TIFF (the same density and nuclei). With --reference first only the window is held,
+// for either output: the peak grows by the window's sections, not the series'. Example failure:
+// a slice placed while the solve can still move it, or a build that holds every section anyway.
+TEST_F(CliTest, ABuildIsWrittenAsItsSlicesSettle) {
     const fs::path series = sampleSeries(14);
-    for (const char* reference : {"first", "middle"}) {
-        const std::string args = "build " + series.string() +
+    for (const std::string reference : {"first", "middle"}) {
+        // The same store name in two folders: the name is in the store's metadata.
+        const std::string built = path(reference + "/built");
+        const std::string batched = path(reference + "/batched");
+        fs::create_directories(built);
+        fs::create_directories(batched);
+        const std::string args = " " + series.string() +
                                  " --thickness 50 --pixel-size 4 --segment --reference " +
-                                 reference + " -o " + path(reference);
-        const auto zarr = runCli(args + ".ome.zarr");
+                                 reference + " -o ";
+        const auto zarr = runCli("build" + args + built + "/v.ome.zarr");
         ASSERT_EQ(zarr.exitCode, 0) << zarr.output;
-        const auto tiff = runCli(args + ".ome.tif");
+        const auto tiff = runCli("build" + args + built + "/v.ome.tif");
         ASSERT_EQ(tiff.exitCode, 0) << tiff.output;
-        auto store = pipeline::OmeZarrReader::open(path(reference) + ".ome.zarr");
+        const auto batch =
+            runCli("batch" + args + batched + "/v.ome.zarr --work " + path(reference + "/work"));
+        ASSERT_EQ(batch.exitCode, 0) << batch.output;
+        EXPECT_TRUE(testing::sameTree(built + "/v.ome.zarr", batched + "/v.ome.zarr")) << reference;
+        auto store = pipeline::OmeZarrReader::open(batched + "/v.ome.zarr");
         ASSERT_TRUE(store) << store.error().message();
-        auto streamed = store->readLevel(0);
+        auto placedAtTheEnd = store->readLevel(0);
+        ASSERT_TRUE(placedAtTheEnd) << placedAtTheEnd.error().message();
+        auto streamed = pipeline::readOmeTiff(built + "/v.ome.tif");
         ASSERT_TRUE(streamed) << streamed.error().message();
-        auto assembled = pipeline::readOmeTiff(path(reference) + ".ome.tif");
-        ASSERT_TRUE(assembled) << assembled.error().message();
-        expectSameDensityAndNuclei(*streamed, *assembled, reference);
+        expectSameDensityAndNuclei(*streamed, *placedAtTheEnd, reference);
     }
 
     // Memory: 1 and 24 synthetic sections of 1024² RGB, --reference first.
     constexpr int kSections = 24;
     constexpr int kSide = 1024;
-    const double base = buildPeakMib(syntheticRgbSeries("one", 1, kSide, 41),
-                                     {"--reference", "first"}, "one.ome.zarr");
-    const double peak = buildPeakMib(syntheticRgbSeries("many", kSections, kSide, 41),
-                                     {"--reference", "first"}, "many.ome.zarr");
+    const fs::path one = syntheticRgbSeries("one", 1, kSide, 41);
+    const fs::path many = syntheticRgbSeries("many", kSections, kSide, 41);
     // A section held unplaced: its image and nuclei mask, 4 bytes a pixel.
     const double sectionMib = 4.0 * kSide * kSide / (1024.0 * 1024.0);
-    const double sectionsHeld = (peak - base) / sectionMib;
-    RecordProperty("sections_held", std::to_string(sectionsHeld));
+    for (const std::string extension : {".ome.zarr", ".ome.tif"}) {
+        const double base = buildPeakMib(one, {"--reference", "first"}, "one" + extension);
+        const double peak = buildPeakMib(many, {"--reference", "first"}, "many" + extension);
+        const double sectionsHeld = (peak - base) / sectionMib;
+        RecordProperty("sections_held" + extension, std::to_string(sectionsHeld));
+        if (testing::kAddressSanitizer) {
+            continue;  // after the runs' own checks: the bound is the release build's
+        }
+        // The window (8) and the newest, a placed slice and the writer's: well under the 23 more.
+        EXPECT_LT(sectionsHeld, 16.0)
+            << extension << ": peak " << peak << " MiB, one section " << base << " MiB";
+    }
     auto store = pipeline::OmeZarrReader::open(path("many.ome.zarr"));
     ASSERT_TRUE(store) << store.error().message();
     EXPECT_EQ(store->depth(), kSections);
+    auto tiff = pipeline::readOmeTiff(path("many.ome.tif"));
+    ASSERT_TRUE(tiff) << tiff.error().message();
+    EXPECT_EQ(tiff->depth(), kSections);
+    EXPECT_TRUE(tiff->hasColour());
     if (testing::kAddressSanitizer) {
         GTEST_SKIP() << testing::kResidentMemoryUnderAsan;
     }
-    // The window (8) and the newest, a placed slice and the writer's: well under the 23 more.
-    EXPECT_LT(sectionsHeld, 16.0) << "peak " << peak << " MiB, one section " << base << " MiB";
 }
 
 // Purpose: a long build says how far it is on a terminal — each stage's slices, with the time

@@ -196,7 +196,8 @@ g = zarr.open_group(')" + zarr.string() +
                                    R"(', mode='r')
 with tifffile.TiffFile(')" + tiff.string() +
                                    R"(') as t:
-    tif = t.series[0].asarray()
+    assert t.series[0].axes == 'ZCYX', t.series[0].axes  # a section's channels side by side
+    tif = numpy.moveaxis(t.series[0].asarray(), 1, 0)
     names = [e.get('Name') for e in ET.fromstring(t.ome_metadata).iter() if e.tag.endswith('}Channel')]
 assert names == ['density', 'nuclei', 'zones'], names
 assert tif.shape == (3, 4, 200, 300), tif.shape  # C, Z, Y, X

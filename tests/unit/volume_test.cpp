@@ -124,7 +124,7 @@ TEST_F(VolumeFiles, ACancelledOmeTiffWriteStopsAndLeavesNothing) {
     auto cancelled = writeOmeTiff(path, original, [&] { return ++asked > 2; });
     ASSERT_FALSE(cancelled);
     EXPECT_EQ(cancelled.error().code(), ErrorCode::Cancelled);
-    EXPECT_EQ(asked, 3);  // planes 0 and 1 written, stopped before plane 2
+    EXPECT_EQ(asked, 3);  // sections 0 and 1 written, stopped before section 2
     EXPECT_TRUE(fs::is_empty(dir_));
     ASSERT_TRUE(writeOmeTiff(path, original, [] { return false; }));
     EXPECT_EQ(readOmeTiff(path)->depth(), 5);
@@ -151,36 +151,176 @@ TEST_F(VolumeFiles, OmeTiffRoundTripKeepsSamplesSpacingAndThicknesses) {
     }
 }
 
+// The ramp with random colours, nuclei and zones.
+Volume everyChannel(int bits) {
+    Volume v = ramp(bits, {3, 5, 4});
+    v.enableColour();
+    v.enableLabels(LabelChannel::Nuclei);
+    v.enableLabels(LabelChannel::Zones);
+    cv::RNG rng(bits);
+    for (int z = 0; z < v.depth(); ++z) {
+        rng.fill(v.colourSlice(z), cv::RNG::UNIFORM, 0, 256);
+        rng.fill(v.labelSlice(z, LabelChannel::Nuclei), cv::RNG::UNIFORM, 0, 2);
+        v.labelSlice(z, LabelChannel::Nuclei) *= 255;
+        rng.fill(v.labelSlice(z, LabelChannel::Zones), cv::RNG::UNIFORM, 0, 5);
+    }
+    return v;
+}
+
+void expectSameChannels(const Volume& back, const Volume& original) {
+    ASSERT_EQ(back.depth(), original.depth());
+    EXPECT_EQ(back.bits(), original.bits());
+    EXPECT_EQ(back.thicknessesUm(), original.thicknessesUm());
+    EXPECT_EQ(channelNames(back), channelNames(original));
+    for (int z = 0; z < original.depth(); ++z) {
+        EXPECT_TRUE(microvol::testing::sameImage(back.slice(z), original.slice(z))) << "z " << z;
+        EXPECT_TRUE(microvol::testing::sameImage(back.colourSlice(z), original.colourSlice(z)))
+            << "z " << z;
+        for (const LabelChannel channel : kLabelChannels) {
+            EXPECT_TRUE(microvol::testing::sameImage(back.labelSlice(z, channel),
+                                                     original.labelSlice(z, channel)))
+                << labelChannelName(channel) << " z " << z;
+        }
+    }
+}
+
 TEST_F(VolumeFiles, OmeTiffKeepsEveryChannel) {
     for (int bits : {8, 16}) {
-        Volume original = ramp(bits, {3, 5, 4});
-        original.enableColour();
-        original.enableLabels(LabelChannel::Nuclei);
-        original.enableLabels(LabelChannel::Zones);
-        cv::RNG rng(bits);
-        for (int z = 0; z < original.depth(); ++z) {
-            rng.fill(original.colourSlice(z), cv::RNG::UNIFORM, 0, 256);
-            rng.fill(original.labelSlice(z, LabelChannel::Nuclei), cv::RNG::UNIFORM, 0, 2);
-            original.labelSlice(z, LabelChannel::Nuclei) *= 255;
-            rng.fill(original.labelSlice(z, LabelChannel::Zones), cv::RNG::UNIFORM, 0, 5);
-        }
+        const Volume original = everyChannel(bits);
         const fs::path path = dir_ / "channels.ome.tif";
         ASSERT_TRUE(writeOmeTiff(path, original));
         auto back = readOmeTiff(path);
         ASSERT_TRUE(back) << back.error().message();
-        EXPECT_EQ(back->bits(), bits);
-        EXPECT_EQ(channelNames(*back), channelNames(original));
-        for (int z = 0; z < 3; ++z) {
-            EXPECT_TRUE(microvol::testing::sameImage(back->slice(z), original.slice(z)));
-            EXPECT_TRUE(
-                microvol::testing::sameImage(back->colourSlice(z), original.colourSlice(z)));
-            for (const LabelChannel channel : kLabelChannels) {
-                EXPECT_TRUE(microvol::testing::sameImage(back->labelSlice(z, channel),
-                                                         original.labelSlice(z, channel)))
-                    << labelChannelName(channel) << " z " << z;
-            }
-        }
+        expectSameChannels(*back, original);
     }
+}
+
+// Purpose: a volume given a section at a time (what `build` writes, never holding the volume)
+// makes the file the whole volume makes: every channel, in order, each section asked for once;
+// a section not as the shape says, or one that cannot be given, is an error naming it that
+// leaves no file. Example failure: pages in the wrong order for the OME-XML, a section asked
+// for twice, a partial file left behind.
+TEST_F(VolumeFiles, AnOmeTiffWrittenSectionBySectionIsTheVolumesFile) {
+    for (int bits : {8, 16}) {
+        const Volume original = everyChannel(bits);
+        const OmeTiffShape shape{original.width(),
+                                 original.height(),
+                                 bits,
+                                 original.spacingXUm(),
+                                 original.spacingYUm(),
+                                 original.thicknessesUm(),
+                                 true,
+                                 {LabelChannel::Nuclei, LabelChannel::Zones}};
+        std::vector<int> asked;
+        const auto section = [&](int z) -> Result<OmeTiffSection> {
+            asked.push_back(z);
+            // Copies: the writer must not rely on the volume outliving the call.
+            return OmeTiffSection{original.slice(z).clone(),
+                                  original.colourSlice(z).clone(),
+                                  {original.labelSlice(z, LabelChannel::Nuclei).clone(),
+                                   original.labelSlice(z, LabelChannel::Zones).clone()}};
+        };
+        const fs::path path = dir_ / "sections.ome.tif";
+        ASSERT_TRUE(writeOmeTiff(path, shape, section));
+        EXPECT_EQ(asked, (std::vector<int>{0, 1, 2}));
+        auto back = readOmeTiff(path);
+        ASSERT_TRUE(back) << back.error().message();
+        expectSameChannels(*back, original);
+    }
+
+    const Volume gray = ramp(8, {3, 5, 4});
+    const OmeTiffShape shape{gray.width(), gray.height(), 8, 0.65, 0.7, {3, 5, 4}, false, {}};
+    const fs::path refusedDir = dir_ / "refused";
+    fs::create_directories(refusedDir);
+    const fs::path path = refusedDir / "refused.ome.tif";
+    const auto wrongSize = writeOmeTiff(path, shape, [&](int z) -> Result<OmeTiffSection> {
+        return OmeTiffSection{z == 2 ? cv::Mat(3, 3, CV_8UC1) : gray.slice(z), {}, {}};
+    });
+    ASSERT_FALSE(wrongSize);
+    EXPECT_EQ(wrongSize.error().code(), ErrorCode::InvalidArgument);
+    EXPECT_NE(wrongSize.error().message().find("section 2: the density must be 5x4"),
+              std::string::npos)
+        << wrongSize.error().message();
+    const auto missingLabels = writeOmeTiff(
+        path, OmeTiffShape{5, 4, 8, 0.65, 0.7, {3, 5, 4}, false, {LabelChannel::Zones}},
+        [&](int z) -> Result<OmeTiffSection> {
+            return OmeTiffSection{gray.slice(z), {}, {}};
+        });
+    ASSERT_FALSE(missingLabels);
+    EXPECT_NE(missingLabels.error().message().find("section 0: the zones labels must be 5x4"),
+              std::string::npos)
+        << missingLabels.error().message();
+    const auto unreadable = writeOmeTiff(path, shape, [&](int z) -> Result<OmeTiffSection> {
+        if (z == 1) {
+            return fail(ErrorCode::DataLoss, "slice 1: truncated");
+        }
+        return OmeTiffSection{gray.slice(z), {}, {}};
+    });
+    ASSERT_FALSE(unreadable);
+    EXPECT_EQ(unreadable.error().code(), ErrorCode::DataLoss);
+    EXPECT_EQ(unreadable.error().message(), "slice 1: truncated");
+    const auto badShape = writeOmeTiff(path, OmeTiffShape{5, 4, 8, 0.65, 0.7, {3, -1}, false, {}},
+                                       [&](int z) -> Result<OmeTiffSection> {
+                                           return OmeTiffSection{gray.slice(z), {}, {}};
+                                       });
+    ASSERT_FALSE(badShape);
+    EXPECT_NE(badShape.error().message().find("slice 1: thickness must be > 0 µm, got -1"),
+              std::string::npos)
+        << badShape.error().message();
+    EXPECT_TRUE(fs::is_empty(refusedDir)) << "a refused write left a file";
+}
+
+// Purpose: an OME-TIFF whose planes pass 4 GiB is written as a BigTIFF another reader opens,
+// its pages in order: 350 sections of 1024² in 16 bits with colour, nuclei and zones (6 planes of
+// 2 MiB a section, 4.1 GiB; constant planes, so the file itself is small and quick to write).
+// Example failure: a classic TIFF whose 32-bit offsets cannot hold the file (libtiff stops with
+// "Maximum TIFF file size exceeded" once the compressed pages reach 4 GiB).
+TEST_F(VolumeFiles, AnOmeTiffPastFourGiBOfPlanesIsABigTiff) {
+    if (!haveTifffile()) {
+        GTEST_SKIP() << "python3-tifffile is not installed (scripts/setup.sh installs it)";
+    }
+    constexpr int kSide = 1024;
+    constexpr int kSections = 350;
+    const OmeTiffShape shape{kSide, kSide,
+                             16,    0.5,
+                             0.5,   std::vector<double>(kSections, 5.0),
+                             true,  {LabelChannel::Nuclei, LabelChannel::Zones}};
+    const fs::path path = dir_ / "big.ome.tif";
+    ASSERT_TRUE(writeOmeTiff(path, shape, [&](int z) -> Result<OmeTiffSection> {
+        const cv::Mat labels(kSide, kSide, CV_8UC1, cv::Scalar(z % 256));
+        return OmeTiffSection{cv::Mat(kSide, kSide, CV_16UC1, cv::Scalar(100 * z)),
+                              cv::Mat(kSide, kSide, CV_8UC3, cv::Scalar(1, 2, 3)),
+                              {labels, labels}};
+    }));
+    const auto [status, out] = python(
+        "import tifffile\n"
+        "with tifffile.TiffFile('" +
+        path.string() +
+        "') as f:\n"
+        "    assert f.is_bigtiff, 'classic TIFF'\n"
+        "    series = f.series[0]\n"
+        "    assert series.axes == 'ZCYX' and series.shape == (350, 6, 1024, 1024), series.shape\n"
+        "    for z in (0, 123, 349):\n"
+        "        assert int(f.pages[6 * z].asarray()[5, 7]) == 100 * z, z\n"
+        "        assert int(f.pages[6 * z + 3].asarray()[5, 7]) == 3, z\n"
+        "        assert int(f.pages[6 * z + 5].asarray()[5, 7]) == z % 256, z\n"
+        "print('ok')\n");
+    EXPECT_EQ(status, 0) << out;
+}
+
+// Purpose: files whose pages could pass classic TIFF's 4 GiB are BigTIFF, decided from the
+// shape before the first page (the compressed size is not known then): the planes' bytes with
+// deflate's worst-case growth (< 1/256) and 16 KiB a page for its directory and metadata.
+// Example failure: a long series' OME-TIFF that stops at 4 GiB with a write error.
+TEST(OmeTiffLayout, BigTiffWhereThePagesCouldPassFourGiB) {
+    constexpr std::uint64_t kMiB = 1024 * 1024;
+    EXPECT_FALSE(needsBigTiff(4 * kMiB, 100));  // 400 MiB
+    EXPECT_FALSE(needsBigTiff(kMiB, 4000));     // 4000 + 15.6 + 62.5 MiB < 4096 MiB
+    EXPECT_TRUE(needsBigTiff(kMiB, 4020));      // 4020 + 15.7 + 62.8 MiB > 4096 MiB
+    EXPECT_TRUE(needsBigTiff(4096 * kMiB, 1));  // one plane of 4 GiB
+    // 1,000 sections of 1280 x 1024 RGB with nuclei and zones (6 channels): 7.3 GiB.
+    EXPECT_TRUE(needsBigTiff(1280 * 1024, 6000));
+    EXPECT_FALSE(needsBigTiff(1280 * 1024, 6 * 100));
 }
 
 TEST_F(VolumeFiles, ReadsAVolumeWrittenByTifffile) {
@@ -267,6 +407,33 @@ TEST_F(VolumeFiles, TifffileReadsOurVolumeWithItsMetadata) {
         "    assert abs(float(px['PhysicalSizeZ']) - 5) < 1e-9, px['PhysicalSizeZ']\n"
         "print('ok')\n");
     EXPECT_EQ(status, 0) << out;
+
+    // Every channel, a section's side by side (XYCZT): tifffile's axes and each plane's values.
+    Volume channels = ramp(8, {3, 5, 4});
+    channels.enableColour();
+    channels.enableLabels(LabelChannel::Zones);
+    for (int z = 0; z < channels.depth(); ++z) {
+        channels.colourSlice(z).setTo(cv::Scalar(100 + 10 * z, 101 + 10 * z, 102 + 10 * z));
+        channels.labelSlice(z, LabelChannel::Zones).setTo(z + 1);
+    }
+    const fs::path multi = dir_ / "channels.ome.tif";
+    ASSERT_TRUE(writeOmeTiff(multi, channels));
+    const auto [multiStatus, multiOut] = python(
+        "import tifffile\n"
+        "with tifffile.TiffFile('" +
+        multi.string() +
+        "') as f:\n"
+        "    series = f.series[0]\n"
+        "    assert series.axes == 'ZCYX', series.axes\n"
+        "    data = series.asarray()\n"
+        "    assert data.shape == (3, 5, 4, 5), data.shape\n"
+        "    for z in range(3):\n"
+        "        assert int(data[z, 0, 3, 4]) == 10 * (4 + 6 + 7 * z), (z, data[z, 0, 3, 4])\n"
+        "        for c in range(3):\n"
+        "            assert (data[z, 1 + c] == 100 + 10 * z + c).all(), (z, c)\n"
+        "        assert (data[z, 4] == z + 1).all(), z\n"
+        "print('ok')\n");
+    EXPECT_EQ(multiStatus, 0) << multiOut;
 }
 
 TEST_F(VolumeFiles, BadFilesGetClearErrors) {

@@ -414,15 +414,22 @@ class Client:
         return {"bytes": received, "volume_version": version, "volume_level": level}
 
     def volume_array(self, session, timeout=600):
-        """The session's newest volume as a numpy array, as tifffile reads its OME-TIFF: (z, y,
-        x) for density alone, (c, z, y, x) with more channels — density first, then the
-        sections' colours, nuclei and zones where the volume has them."""
+        """The session's newest volume as a numpy array from its OME-TIFF: (z, y, x) for density
+        alone, (c, z, y, x) with more channels — density first, then the sections' colours,
+        nuclei and zones where the volume has them."""
+        import numpy
         import tifffile  # only where arrays are asked for
 
         with tempfile.TemporaryDirectory(prefix="microvol-volume-") as directory:
             path = os.path.join(directory, "volume.ome.tif")
             self.export(session, path, timeout=timeout)
-            return tifffile.imread(path)
+            with tifffile.TiffFile(path) as tiff:
+                series = tiff.series[0]
+                array = series.asarray()
+                # The file is written a section at a time (z outer, c inner): channels first here.
+                if "C" in series.axes:
+                    array = numpy.moveaxis(array, series.axes.index("C"), 0)
+                return array
 
     def export_zarr(self, session, path, live=False, until_slices=0, chunk=0):
         """Has microvold write an OME-Zarr store at `path` (absolute, on the daemon's host);

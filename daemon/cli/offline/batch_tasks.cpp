@@ -8,7 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "daemon/cli/common/input_file.h"
-#include "daemon/cli/offline/series_store.h"
+#include "daemon/cli/offline/series_volume.h"
 #include "daemon/cli/offline/series_zones.h"
 #include "pipeline/build/series_builder.h"
 #include "pipeline/io/atomic_file.h"
@@ -290,14 +290,10 @@ Status runStack(const BatchPlan& plan) {
         return ok;
     }
     const auto& toReference = series->toReference;
-    SeriesStoreShape shape{series->canvas, series->type, plan.options.pixelSize, n, {}};
-    if (plan.options.segment) {
-        shape.labels.push_back(pipeline::LabelChannel::Nuclei);
-    }
-    if (plan.zones()) {
-        shape.labels.push_back(pipeline::LabelChannel::Zones);
-    }
-    return writeSeriesStore(plan.output(), shape, [&](int z) -> Result<pipeline::StackSlice> {
+    const SeriesVolumeShape shape{series->canvas, series->type, plan.options.pixelSize,
+                                  plan.thicknesses,
+                                  seriesLabelChannels(plan.options.segment, plan.zones())};
+    return writeSeriesVolume(plan.output(), shape, [&](int z) -> Result<pipeline::StackSlice> {
         auto image = stackedImage(plan, z);
         if (!image) {
             return tl::unexpected(image.error());

@@ -1,8 +1,8 @@
 // microvol build: slices -> 2D chain -> the series builder (registration, zones; the daemon's
 // live volume uses the same) -> volume (OME-TIFF or OME-Zarr) in the reference slice's frame, in
-// one process. An OME-Zarr store is written slice by slice as the slices settle (with the first
-// slice as reference, only the solve's window is held); an OME-TIFF volume once the series is
-// registered, about one copy of it held at the peak (`microvol batch` runs the same as jobs).
+// one process. The volume is written slice by slice as the slices settle: with the first slice
+// as reference only the solve's window is held, with the middle one half the series
+// (`microvol batch` runs the same as jobs).
 
 #include <algorithm>
 #include <filesystem>
@@ -19,9 +19,8 @@
 #include "daemon/cli/common/report.h"
 #include "daemon/cli/common/terminal_progress.h"
 #include "daemon/cli/offline/build_options.h"
-#include "daemon/cli/offline/series_store.h"
+#include "daemon/cli/offline/series_volume.h"
 #include "pipeline/build/series_builder.h"
-#include "pipeline/export/ome_tiff.h"
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/file_list.h"
 #include "pipeline/io/section_file.h"
@@ -73,9 +72,8 @@ int runBuild(const BuildOptions& o) {
     if (auto ok = pipeline::validate(params.registration); !ok) {
         return failed(ok.error());
     }
-    // An OME-Zarr store is written as the slices settle (below); an OME-TIFF volume is assembled
-    // once the series is registered. Either way each slice is taken from the builder once.
-    const bool streams = writesOmeZarr(o.output);
+    // The volume is written as the slices settle (below); each slice is taken from the builder
+    // once.
     const auto referenceSlice = static_cast<std::size_t>(*r);
     std::optional<ResolvedChain> chain;
     std::optional<SeriesOutlines> outlines;
@@ -169,68 +167,34 @@ int runBuild(const BuildOptions& o) {
     const auto settled = [&](std::size_t i) {
         return added == slices || i + builder->windowKeep() < added;
     };
-    std::vector<std::string> channels;
-    cv::Size canvas;  // every slice's size (the builder accepts no other)
-    if (streams) {
-        // Slice z is placed and written once it and the reference slice have settled, so the
-        // sections held are those since the older of the two, the solve's window at least
-        // (--reference first: only that).
-        if (auto ok = addNext(); !ok) {
-            return failed(ok.error());
-        }
-        int type = 0;
-        {  // not held on to: slice 0 is let go once written, like any other
-            const cv::Mat first = builder->stackSlice(0).image;
-            canvas = first.size();
-            type = first.type();
-        }
-        SeriesStoreShape shape{canvas, type, o.pixelSize, static_cast<int>(slices), {}};
-        if (o.segment) {  // every slice has a mask with --segment, and zones with outlines
-            shape.labels.push_back(pipeline::LabelChannel::Nuclei);
-        }
-        if (outlines) {
-            shape.labels.push_back(pipeline::LabelChannel::Zones);
-        }
-        const auto written =
-            writeSeriesStore(o.output, shape, [&](int z) -> Result<pipeline::StackSlice> {
-                const auto i = static_cast<std::size_t>(z);
-                while (!settled(i) || !settled(referenceSlice)) {
-                    if (auto ok = addNext(); !ok) {
-                        return tl::unexpected(ok.error());
-                    }
-                }
-                if (auto ok = takeUpTo(i + 1); !ok) {
+    // Slice z is placed and written once it and the reference slice have settled, so the
+    // sections held are those since the older of the two, the solve's window at least
+    // (--reference first: only that).
+    if (auto ok = addNext(); !ok) {
+        return failed(ok.error());
+    }
+    SeriesVolumeShape shape{
+        {}, 0, o.pixelSize, *thicknesses, seriesLabelChannels(o.segment, outlines.has_value())};
+    {  // not held on to: slice 0 is let go once written, like any other
+        const cv::Mat first = builder->stackSlice(0).image;
+        shape.canvas = first.size();  // every slice's (the builder accepts no other)
+        shape.type = first.type();
+    }
+    const auto written =
+        writeSeriesVolume(o.output, shape, [&](int z) -> Result<pipeline::StackSlice> {
+            const auto i = static_cast<std::size_t>(z);
+            while (!settled(i) || !settled(referenceSlice)) {
+                if (auto ok = addNext(); !ok) {
                     return tl::unexpected(ok.error());
                 }
-                return std::move(stack[i]);
-            });
-        if (!written) {
-            return failed(written.error());
-        }
-        channels.emplace_back("density");  // the store keeps no colours (ome_zarr.h)
-        for (const auto channel : shape.labels) {
-            channels.emplace_back(pipeline::labelChannelName(channel));
-        }
-    } else {
-        while (added < slices) {
-            if (auto ok = addNext(); !ok) {
-                return failed(ok.error());
             }
-        }
-        if (auto ok = takeUpTo(slices); !ok) {
-            return failed(ok.error());
-        }
-        canvas = stack[referenceSlice].image.size();
-        // assembleVolume lets each slice go once it is placed: the series is never held
-        // unplaced and placed at once.
-        auto volume = pipeline::assembleVolume(std::move(stack), {canvas, o.pixelSize});
-        if (!volume) {
-            return failed(volume.error());
-        }
-        if (auto ok = pipeline::writeOmeTiff(o.output, *volume); !ok) {
-            return failed(ok.error());
-        }
-        channels = pipeline::channelNames(*volume);
+            if (auto ok = takeUpTo(i + 1); !ok) {
+                return tl::unexpected(ok.error());
+            }
+            return std::move(stack[i]);
+        });
+    if (!written) {
+        return failed(written.error());
     }
     progress.end();  // the review notes below go on lines of their own
     std::vector<SliceReport> report;
@@ -247,8 +211,8 @@ int runBuild(const BuildOptions& o) {
     const double meanThickness = std::accumulate(thicknesses->begin(), thicknesses->end(), 0.0) /
                                  static_cast<double>(slices);
     fmt::print("{}\n", nlohmann::json{{"volume", o.output},
-                                      {"size", {canvas.width, canvas.height, slices}},
-                                      {"channels", channels},
+                                      {"size", {shape.canvas.width, shape.canvas.height, slices}},
+                                      {"channels", seriesVolumeChannels(o.output, shape)},
                                       {"spacing_um", {o.pixelSize, o.pixelSize, meanThickness}}}
                            .dump());
     return kExitOk;
