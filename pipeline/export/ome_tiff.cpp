@@ -4,7 +4,6 @@
 #include <array>
 #include <cmath>
 #include <functional>
-#include <numeric>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -104,8 +103,7 @@ std::string omeXml(const OmeTiffShape& shape, const std::vector<std::string>& ch
     pixels.append_attribute("PhysicalSizeXUnit") = "µm";
     pixels.append_attribute("PhysicalSizeY") = shape.spacingYUm;
     pixels.append_attribute("PhysicalSizeYUnit") = "µm";
-    pixels.append_attribute("PhysicalSizeZ") =
-        std::accumulate(shape.thicknessesUm.begin(), shape.thicknessesUm.end(), 0.0) / depth;
+    pixels.append_attribute("PhysicalSizeZ") = meanThicknessOf(shape.thicknessesUm);
     pixels.append_attribute("PhysicalSizeZUnit") = "µm";
     pixels.append_attribute("BigEndian") = "false";
     for (std::size_t c = 0; c < channels.size(); ++c) {
@@ -274,7 +272,16 @@ Status writeOmeTiff(const std::filesystem::path& path, const OmeTiffShape& shape
     return commitFile(temp, path);
 }
 
-Result<Volume> readOmeTiff(const std::filesystem::path& path) {
+struct OmeTiffReader::Input {
+    std::unique_ptr<OIIO::ImageInput> file;
+};
+
+OmeTiffReader::OmeTiffReader() = default;
+OmeTiffReader::OmeTiffReader(OmeTiffReader&&) noexcept = default;
+OmeTiffReader& OmeTiffReader::operator=(OmeTiffReader&&) noexcept = default;
+OmeTiffReader::~OmeTiffReader() = default;
+
+Result<OmeTiffReader> OmeTiffReader::open(const std::filesystem::path& path) {
     const std::string where = path.string();
     std::error_code ec;
     if (!std::filesystem::is_regular_file(path, ec)) {
@@ -312,23 +319,30 @@ Result<Volume> readOmeTiff(const std::filesystem::path& path) {
         return fail(ErrorCode::InvalidArgument, "{}: SizeC must be within 1..{}, got {}", where,
                     kMaxChannels, sizeC);
     }
+    if (sizeX > kMaxImageSide || sizeY > kMaxImageSide) {
+        return fail(ErrorCode::ResourceExhausted,
+                    "{}: planes of {}x{} are over the {} px a side an image may have", where, sizeX,
+                    sizeY, kMaxImageSide);
+    }
+    OmeTiffReader reader;
+    reader.where_ = where;
+    reader.input_ = std::make_unique<Input>(Input{std::move(input)});
     // Which page holds (z, c): the order of Z and C in DimensionOrder (T is 1).
     const std::string order = pixels.attribute("DimensionOrder").as_string("XYZCT");
-    const bool zFastest = order.find('Z') < order.find('C');
-    const auto pageOf = [&](int z, int c) { return zFastest ? c * sizeZ + z : z * sizeC + c; };
+    reader.zFastest_ = order.find('Z') < order.find('C');
+    reader.sizeC_ = sizeC;
     // Channel roles by name; without names (or a "density" among them) channel 0 is the density.
-    std::vector<std::string> names;
     for (const auto& node : pixels.children()) {
         if (std::string_view(node.name()).ends_with("Channel")) {
-            names.emplace_back(node.attribute("Name").as_string());
+            reader.names_.emplace_back(node.attribute("Name").as_string());
         }
     }
-    names.resize(static_cast<std::size_t>(sizeC));
+    reader.names_.resize(static_cast<std::size_t>(sizeC));
     const auto channelNamed = [&](std::string_view name) {
-        const auto it = std::find(names.begin(), names.end(), name);
-        return it == names.end() ? -1 : static_cast<int>(it - names.begin());
+        const auto it = std::find(reader.names_.begin(), reader.names_.end(), name);
+        return it == reader.names_.end() ? -1 : static_cast<int>(it - reader.names_.begin());
     };
-    const int densityChannel = std::max(0, channelNamed("density"));
+    reader.density_ = std::max(0, channelNamed("density"));
     auto sx = lengthAttribute(pixels, "PhysicalSizeX", "PhysicalSizeXUnit", where);
     auto sy = lengthAttribute(pixels, "PhysicalSizeY", "PhysicalSizeYUnit", where);
     auto sz = lengthAttribute(pixels, "PhysicalSizeZ", "PhysicalSizeZUnit", where);
@@ -366,76 +380,125 @@ Result<Volume> readOmeTiff(const std::filesystem::path& path) {
             thicknesses = t;
         }
     }
-    auto volume = Volume::create(sizeX, sizeY, thicknesses, type == "uint16" ? 16 : 8, *sx, *sy);
-    if (!volume) {
-        return tl::unexpected(volume.error().withContext(where));
+    OmeTiffShape& shape = reader.shape_;
+    shape = {sizeX, sizeY, type == "uint16" ? 16 : 8, *sx, *sy, std::move(thicknesses), false, {}};
+    if (auto ok = Volume::checkGeometry(shape.width, shape.height, shape.thicknessesUm, shape.bits,
+                                        shape.spacingXUm, shape.spacingYUm);
+        !ok) {
+        return tl::unexpected(ok.error().withContext(where));
     }
-    const OIIO::TypeDesc pixelType =
-        type == "uint16" ? OIIO::TypeDesc::UINT16 : OIIO::TypeDesc::UINT8;
-    // One page into `out` (the volume's type, or 8-bit for colours and labels: `maxValue` is the
-    // largest value the channel may hold).
-    const auto readPage = [&](int z, int c, cv::Mat out, int maxValue) -> Status {
-        const int page = pageOf(z, c);
-        if (!input->seek_subimage(page, 0)) {
-            return fail(ErrorCode::DataLoss, "{}: {} planes declared but the file has {} pages",
-                        where, sizeZ * sizeC, page);
-        }
-        const auto& spec = input->spec();
-        if (spec.width != sizeX || spec.height != sizeY || spec.nchannels != 1) {
-            return fail(ErrorCode::DataLoss, "{}: page {} is {}x{}x{} channel(s), expected {}x{}x1",
-                        where, page, spec.width, spec.height, spec.nchannels, sizeX, sizeY);
-        }
-        cv::Mat plane(sizeY, sizeX, pixelType == OIIO::TypeDesc::UINT16 ? CV_16UC1 : CV_8UC1);
-        if (!input->read_image(page, 0, 0, 1, pixelType, plane.data)) {
-            return fail(ErrorCode::DataLoss, "{}: page {} is corrupt or truncated: {}", where, page,
-                        input->geterror());
-        }
-        double highest = 0;
-        cv::minMaxLoc(plane, nullptr, &highest);
-        if (highest > maxValue) {
-            return fail(ErrorCode::InvalidArgument,
-                        "{}: channel '{}' holds {} at z {}, more than its {} allows", where,
-                        names[static_cast<std::size_t>(c)], highest, z, maxValue);
-        }
-        plane.convertTo(out, out.type());  // same type: a copy into the volume's memory
-        return {};
-    };
-    const int maxValue = type == "uint16" ? 65535 : 255;
-    std::array<int, 3> colour{};
-    for (int c = 0; c < 3; ++c) {
-        colour[static_cast<std::size_t>(c)] =
-            channelNamed(kColourChannelNames[static_cast<std::size_t>(c)]);
+    for (std::size_t c = 0; c < reader.colour_.size(); ++c) {
+        reader.colour_[c] = channelNamed(kColourChannelNames[c]);
     }
-    const bool hasColour = std::all_of(colour.begin(), colour.end(), [](int c) { return c >= 0; });
-    if (hasColour) {
-        volume->enableColour();
-    }
-    std::vector<std::pair<LabelChannel, int>> labels;
+    shape.colour =
+        std::all_of(reader.colour_.begin(), reader.colour_.end(), [](int c) { return c >= 0; });
     for (const LabelChannel channel : kLabelChannels) {
         if (const int c = channelNamed(labelChannelName(channel)); c >= 0) {
-            volume->enableLabels(channel);
-            labels.emplace_back(channel, c);
+            shape.labels.push_back(channel);
+            reader.labels_[static_cast<std::size_t>(channel)] = c;
         }
     }
-    for (int k = 0; k < sizeZ; ++k) {
-        if (auto ok = readPage(k, densityChannel, volume->slice(k), maxValue); !ok) {
-            return tl::unexpected(ok.error());
-        }
-        if (hasColour) {
-            std::array<cv::Mat, 3> planes;
-            for (std::size_t c = 0; c < 3; ++c) {
-                planes[c].create(sizeY, sizeX, CV_8UC1);
-                if (auto ok = readPage(k, colour[c], planes[c], 255); !ok) {
-                    return tl::unexpected(ok.error());
-                }
+    return reader;
+}
+
+Result<cv::Mat> OmeTiffReader::readPage(int z, int c, int type) {
+    const int page = zFastest_ ? c * depth() + z : z * sizeC_ + c;
+    if (!input_->file->seek_subimage(page, 0)) {
+        return fail(ErrorCode::DataLoss, "{}: {} planes declared but the file has {} pages", where_,
+                    depth() * sizeC_, page);
+    }
+    const auto& spec = input_->file->spec();
+    if (spec.width != shape_.width || spec.height != shape_.height || spec.nchannels != 1) {
+        return fail(ErrorCode::DataLoss, "{}: page {} is {}x{}x{} channel(s), expected {}x{}x1",
+                    where_, page, spec.width, spec.height, spec.nchannels, shape_.width,
+                    shape_.height);
+    }
+    const bool wide = shape_.bits == 16;
+    cv::Mat plane(shape_.height, shape_.width, wide ? CV_16UC1 : CV_8UC1);
+    if (!input_->file->read_image(
+            page, 0, 0, 1, wide ? OIIO::TypeDesc::UINT16 : OIIO::TypeDesc::UINT8, plane.data)) {
+        return fail(ErrorCode::DataLoss, "{}: page {} is corrupt or truncated: {}", where_, page,
+                    input_->file->geterror());
+    }
+    if (type == plane.type()) {
+        return plane;
+    }
+    // An 8-bit colour or label channel beside 16-bit density: values up to 255 only.
+    double highest = 0;
+    cv::minMaxLoc(plane, nullptr, &highest);
+    if (highest > 255) {
+        return fail(ErrorCode::InvalidArgument,
+                    "{}: channel '{}' holds {} at z {}, more than its 255 allows", where_,
+                    names_[static_cast<std::size_t>(c)], highest, z);
+    }
+    plane.convertTo(plane, type);
+    return plane;
+}
+
+Result<OmeTiffSection> OmeTiffReader::readSection(int z) {
+    if (z < 0 || z >= depth()) {
+        return fail(ErrorCode::OutOfRange, "{}: no section {}, the volume has 0..{}", where_, z,
+                    depth() - 1);
+    }
+    OmeTiffSection section;
+    auto density = readPage(z, density_, shape_.bits == 16 ? CV_16UC1 : CV_8UC1);
+    if (!density) {
+        return tl::unexpected(density.error());
+    }
+    section.density = std::move(*density);
+    if (shape_.colour) {
+        std::array<cv::Mat, 3> planes;
+        for (std::size_t c = 0; c < planes.size(); ++c) {
+            auto plane = readPage(z, colour_[c], CV_8UC1);
+            if (!plane) {
+                return tl::unexpected(plane.error());
             }
-            cv::Mat rgb = volume->colourSlice(k);
-            cv::merge(planes.data(), planes.size(), rgb);
+            planes[c] = std::move(*plane);
         }
-        for (const auto& [channel, c] : labels) {
-            if (auto ok = readPage(k, c, volume->labelSlice(k, channel), 255); !ok) {
-                return tl::unexpected(ok.error());
-            }
+        cv::merge(planes.data(), planes.size(), section.colour);
+    }
+    for (const LabelChannel channel : shape_.labels) {
+        auto plane = readPage(z, labels_[static_cast<std::size_t>(channel)], CV_8UC1);
+        if (!plane) {
+            return tl::unexpected(plane.error());
+        }
+        section.labels[static_cast<std::size_t>(channel)] = std::move(*plane);
+    }
+    return section;
+}
+
+Result<Volume> readOmeTiff(const std::filesystem::path& path) {
+    auto reader = OmeTiffReader::open(path);
+    if (!reader) {
+        return tl::unexpected(reader.error());
+    }
+    const OmeTiffShape& shape = reader->shape();
+    auto volume = Volume::create(shape.width, shape.height, shape.thicknessesUm, shape.bits,
+                                 shape.spacingXUm, shape.spacingYUm);
+    if (!volume) {
+        return tl::unexpected(volume.error().withContext(path.string()));
+    }
+    if (shape.colour) {
+        volume->enableColour();
+    }
+    for (const LabelChannel channel : shape.labels) {
+        volume->enableLabels(channel);
+    }
+    for (int z = 0; z < volume->depth(); ++z) {
+        auto section = reader->readSection(z);
+        if (!section) {
+            return tl::unexpected(section.error());
+        }
+        // Into the volume's own planes (same size and type: copies, no reallocation).
+        cv::Mat density = volume->slice(z);
+        section->density.copyTo(density);
+        if (shape.colour) {
+            cv::Mat colour = volume->colourSlice(z);
+            section->colour.copyTo(colour);
+        }
+        for (const LabelChannel channel : shape.labels) {
+            cv::Mat labels = volume->labelSlice(z, channel);
+            section->labels[static_cast<std::size_t>(channel)].copyTo(labels);
         }
     }
     return volume;

@@ -15,9 +15,12 @@
 // (unnamed channels are ignored); units nm/µm/mm/m are converted to µm; Plane PositionZ (when
 // every plane has one) gives per-slice thickness, else PhysicalSizeZ.
 
+#include <array>
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <memory>
+#include <string>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -64,7 +67,45 @@ bool needsBigTiff(std::uint64_t planeBytes, std::uint64_t planes);
 
 // Errors: NotFound, DataLoss (not TIFF, truncated, pages disagree), InvalidArgument (no or
 // unusable OME-XML, unsupported pixel type, several time points, more than 16 channels, a
-// colour or label channel with values above 255).
+// colour or label channel with values above 255), ResourceExhausted (over kMaxVoxels).
 Result<Volume> readOmeTiff(const std::filesystem::path& path);
+
+// The same file read a section at a time, never whole (an export of a volume larger than
+// memory): the OME-XML is read and checked at open(), each section's pages by readSection().
+class OmeTiffReader {
+  public:
+    // Errors as readOmeTiff's that the metadata shows, and ResourceExhausted for planes over
+    // kMaxImageSide a side (not the volume's kMaxVoxels: it is never held whole).
+    static Result<OmeTiffReader> open(const std::filesystem::path& path);
+
+    // The volume's shape: size, bits, spacings, thicknesses, and its colour and label channels.
+    const OmeTiffShape& shape() const { return shape_; }
+    int depth() const { return static_cast<int>(shape_.thicknessesUm.size()); }
+
+    // Section z: density in the volume's type, colour (CV_8UC3) and labels as the shape says.
+    // Any z; in z order a file of microvol's (XYCZT) is read front to back. Errors as
+    // readOmeTiff's for the pages, OutOfRange.
+    Result<OmeTiffSection> readSection(int z);
+
+    OmeTiffReader(OmeTiffReader&&) noexcept;
+    OmeTiffReader& operator=(OmeTiffReader&&) noexcept;
+    ~OmeTiffReader();
+
+  private:
+    struct Input;  // the TIFF decoder (OpenImageIO, kept out of this header)
+    OmeTiffReader();
+    // Page (z, c) as `type` (the file's, or 8-bit for colours and labels, checked <= 255).
+    Result<cv::Mat> readPage(int z, int c, int type);
+
+    std::string where_;
+    std::unique_ptr<Input> input_;
+    OmeTiffShape shape_;
+    bool zFastest_ = true;  // XYZCT: page c * SizeZ + z; else z * SizeC + c
+    int sizeC_ = 1;
+    std::vector<std::string> names_;  // by channel
+    int density_ = 0;                 // the channels holding each role
+    std::array<int, 3> colour_{};
+    std::array<int, kLabelChannels.size()> labels_{};
+};
 
 }  // namespace microvol::pipeline

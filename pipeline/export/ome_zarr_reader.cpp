@@ -507,4 +507,60 @@ Result<Volume> OmeZarrReader::readLevel(int k, const StepProgress& progress) con
                               level.shape.spacingYUm);
 }
 
+Result<OmeZarrReader::SectionCursor> OmeZarrReader::sections(int k) const {
+    if (k < 0 || k >= levels()) {
+        return fail(ErrorCode::OutOfRange, "ome-zarr: {} has levels 0..{}, not {}", path_.string(),
+                    levels() - 1, k);
+    }
+    const ZarrLevel& shape = levels_[static_cast<std::size_t>(k)].shape;
+    if (shape.width > kMaxImageSide || shape.height > kMaxImageSide) {
+        return fail(ErrorCode::ResourceExhausted,
+                    "ome-zarr: {}: level {} is {}x{} a section, over the {} px a side an image may "
+                    "have; read a coarser level",
+                    path_.string(), k, shape.width, shape.height, kMaxImageSide);
+    }
+    SectionCursor cursor(*this, k);
+    cursor.blocks_.resize(1 + labelChannels_.size());
+    return cursor;
+}
+
+Result<ZarrSection> OmeZarrReader::SectionCursor::read(int z) {
+    const OmeZarrReader& r = *reader_;
+    if (z < next_ || z >= r.depth()) {
+        return fail(ErrorCode::OutOfRange,
+                    "ome-zarr: {}: section {} is not within {}..{} (read in order)",
+                    r.path_.string(), z, next_, r.depth() - 1);
+    }
+    next_ = z + 1;
+    const Level& level = r.levels_[static_cast<std::size_t>(level_)];
+    ZarrSection section;
+    section.thicknessUm = r.thicknesses_[static_cast<std::size_t>(z)];
+    for (std::size_t i = 0; i < blocks_.size(); ++i) {
+        const Array& array = i == 0 ? level.density : level.labels[i - 1];
+        Block& block = blocks_[i];
+        if (z >= block.z1) {  // the next block of chunks: the last one goes first
+            block.z0 = z - z % array.chunks[0];
+            block.z1 = std::min(r.depth(), block.z0 + array.chunks[0]);
+            // readBlock takes planes by absolute z: empty headers below the block.
+            block.planes.assign(static_cast<std::size_t>(block.z1), cv::Mat());
+            const int type = array.typesize == 2 ? CV_16UC1 : CV_8UC1;
+            for (int k = block.z0; k < block.z1; ++k) {
+                block.planes[static_cast<std::size_t>(k)].create(level.shape.height,
+                                                                 level.shape.width, type);
+            }
+            if (auto ok = r.readBlock(array, block.z0, block.z1, block.planes); !ok) {
+                block.z1 = 0;
+                return tl::unexpected(ok.error());
+            }
+        }
+        cv::Mat plane = std::move(block.planes[static_cast<std::size_t>(z)]);
+        if (i == 0) {
+            section.density = std::move(plane);
+        } else {
+            section.labels[static_cast<std::size_t>(r.labelChannels_[i - 1])] = std::move(plane);
+        }
+    }
+    return section;
+}
+
 }  // namespace microvol::pipeline

@@ -15,8 +15,9 @@
 // read: Unimplemented.
 //
 // A reader holds only the metadata; readLevel() reads one level's chunks (in parallel) into a
-// new Volume. The store must not change while it is read (a growing live export may: a level
-// is read at the depth open() saw, and chunks appended later are simply not read).
+// new Volume, sections() one section at a time. The store must not change while it is read (a
+// growing live export may: a level is read at the depth open() saw, and chunks appended later are
+// simply not read).
 
 #include <cstdint>
 #include <filesystem>
@@ -26,6 +27,7 @@
 
 #include "pipeline/core/error.h"
 #include "pipeline/core/progress.h"
+#include "pipeline/export/ome_zarr.h"
 #include "pipeline/volume/volume.h"
 
 namespace microvol::pipeline {
@@ -64,6 +66,33 @@ class OmeZarrReader {
     // read. Errors: OutOfRange, ResourceExhausted (over kMaxVoxels), DataLoss (a chunk that
     // does not decompress to its size: the chunk's path), Io.
     Result<Volume> readLevel(int k, const StepProgress& progress = {}) const;
+
+    // Level `k`'s sections one at a time, in order, never the level whole: what an export to a
+    // file written a section at a time reads. Each z block of chunks is read once (a store of
+    // deeper chunks than one slice is not decompressed again for each of its slices) and let go
+    // once the cursor has passed it.
+    class SectionCursor {
+      public:
+        // Section z (0 <= z < depth(), above every earlier call's z): its density, its
+        // thickness and the store's label planes. Errors: OutOfRange, and readLevel's (but the
+        // voxel limit).
+        Result<ZarrSection> read(int z);
+
+      private:
+        friend class OmeZarrReader;
+        SectionCursor(const OmeZarrReader& reader, int level) : reader_(&reader), level_(level) {}
+        struct Block {
+            int z0 = 0;
+            int z1 = 0;                   // empty until read
+            std::vector<cv::Mat> planes;  // [z - z0]
+        };
+        const OmeZarrReader* reader_;
+        int level_;
+        int next_ = 0;               // the lowest section read() may be asked for
+        std::vector<Block> blocks_;  // by array: the density, then labelChannels()
+    };
+    // Errors: OutOfRange (no such level), ResourceExhausted (a side over kMaxImageSide).
+    Result<SectionCursor> sections(int k) const;
 
   private:
     // One Zarr array of a level: the density or a label channel's image.

@@ -178,8 +178,14 @@ bool Volume::uniformZ() const {
 }
 
 double Volume::meanThicknessUm() const {
-    return std::accumulate(thicknesses_.begin(), thicknesses_.end(), 0.0) /
-           static_cast<double>(thicknesses_.size());
+    return meanThicknessOf(thicknesses_);
+}
+
+double meanThicknessOf(const std::vector<double>& thicknessesUm) {
+    return thicknessesUm.empty()
+               ? 0.0
+               : std::accumulate(thicknessesUm.begin(), thicknessesUm.end(), 0.0) /
+                     static_cast<double>(thicknessesUm.size());
 }
 
 std::uint64_t Volume::voxelCount() const {

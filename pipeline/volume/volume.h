@@ -125,6 +125,8 @@ class Volume {
 
 // Centre of each slice along z for these thicknesses, µm (the formula above).
 std::vector<double> zPositionsOf(const std::vector<double>& thicknessesUm);
+// Their mean, µm (the z spacing of a uniform volume); 0 for none.
+double meanThicknessOf(const std::vector<double>& thicknessesUm);
 
 // One section's label planes, by channel (CV_8UC1; empty where there are none).
 using LabelPlanes = std::array<cv::Mat, kLabelChannels.size()>;

@@ -19,6 +19,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "pipeline/export/ome_tiff.h"
+#include "pipeline/export/ome_zarr.h"
 #include "pipeline/export/ome_zarr_reader.h"
 #include "pipeline/io/file_list.h"
 #include "pipeline/io/image.h"
@@ -964,6 +965,89 @@ TEST_F(CliTest, ABuildIsWrittenAsItsSlicesSettle) {
     if (testing::kAddressSanitizer) {
         GTEST_SKIP() << testing::kResidentMemoryUnderAsan;
     }
+}
+
+// Purpose: `export` converts an OME-Zarr store or an OME-TIFF to OME-TIFF or OME-Zarr a section
+// at a time, a store at full resolution by default, holding one section, not the volume: the
+// same voxels, labels and thicknesses as the input; the peak does not grow with the depth (1 and
+// 40 sections of 1024² with nuclei: the volume whole is 80 MiB); --max-memory, which only bounds
+// a volume read whole, is refused with the reason. Example failure: an export that reads the
+// volume whole (the peak grows by it), or that picks a coarser level where full resolution fits.
+TEST_F(CliTest, AVolumeFileIsExportedASectionAtATime) {
+    constexpr int kSide = 1024;
+    const auto writeStore = [&](const std::string& name, int depth) {
+        const pipeline::ZarrVolumeShape shape{
+            kSide, kSide, 8, 0.5, 0.5, depth, {pipeline::LabelChannel::Nuclei}};
+        cv::RNG rng(static_cast<std::uint64_t>(depth));
+        ASSERT_TRUE(
+            pipeline::writeOmeZarr(path(name), shape, [&](int z) -> Result<pipeline::ZarrSection> {
+                pipeline::ZarrSection section{cv::Mat(kSide, kSide, CV_8UC1), 4.0 + z % 3, {}};
+                rng.fill(section.density, cv::RNG::UNIFORM, 0, 256);
+                cv::Mat nuclei(kSide, kSide, CV_8UC1);
+                rng.fill(nuclei, cv::RNG::UNIFORM, 0, 2);
+                section.labels[0] = nuclei * 255;
+                return section;
+            }));
+    };
+    writeStore("one.ome.zarr", 1);
+    writeStore("many.ome.zarr", 40);
+    const auto exportPeakMib = [&](const std::string& store, const std::string& output) {
+        const auto run = testing::runMeasured(
+            {MICROVOL_CLI, "export", path(store), "-o", path(output)}, {}, path("export.log"));
+        EXPECT_EQ(run.exitCode, 0) << testing::fileBytes(path("export.log"));
+        return run.peakRssMib;
+    };
+    const double base = exportPeakMib("one.ome.zarr", "one.ome.tif");
+    const double peak = exportPeakMib("many.ome.zarr", "many.ome.tif");
+    const std::string report = testing::fileBytes(path("export.log"));
+    EXPECT_NE(report.find("\"volume_level\":0"), std::string::npos) << report;
+    RecordProperty("growth_mib_from_a_store", std::to_string(peak - base));
+    // And back: the OME-TIFFs (what build writes) to OME-Zarr, page by page.
+    const double tiffBase = exportPeakMib("one.ome.tif", "one-back.ome.zarr");
+    const double tiffPeak = exportPeakMib("many.ome.tif", "many-back.ome.zarr");
+    RecordProperty("growth_mib_from_an_ome_tiff", std::to_string(tiffPeak - tiffBase));
+
+    auto store = pipeline::OmeZarrReader::open(path("many.ome.zarr"));
+    ASSERT_TRUE(store) << store.error().message();
+    auto level = store->readLevel(0);
+    ASSERT_TRUE(level) << level.error().message();
+    auto tiff = pipeline::readOmeTiff(path("many.ome.tif"));
+    ASSERT_TRUE(tiff) << tiff.error().message();
+    EXPECT_EQ(tiff->thicknessesUm(), level->thicknessesUm());
+    expectSameDensityAndNuclei(*tiff, *level, "OME-TIFF from the store");
+    const auto rechunked =
+        runCli("export " + path("many.ome.zarr") + " --chunk 128 -o " + path("again.ome.zarr"));
+    ASSERT_EQ(rechunked.exitCode, 0) << rechunked.output;
+    EXPECT_EQ(nlohmann::json::parse(rechunked.output)["slices"], 40);
+    auto again = pipeline::OmeZarrReader::open(path("again.ome.zarr"));
+    ASSERT_TRUE(again) << again.error().message();
+    EXPECT_EQ(again->levels(), 4);  // 1024 → 128 px in chunks of 128
+    auto againLevel = again->readLevel(0);
+    ASSERT_TRUE(againLevel) << againLevel.error().message();
+    expectSameDensityAndNuclei(*againLevel, *level, "OME-Zarr from the store");
+    auto back = pipeline::OmeZarrReader::open(path("many-back.ome.zarr"));
+    ASSERT_TRUE(back) << back.error().message();
+    auto backLevel = back->readLevel(0);
+    ASSERT_TRUE(backLevel) << backLevel.error().message();
+    EXPECT_EQ(backLevel->thicknessesUm(), level->thicknessesUm());
+    expectSameDensityAndNuclei(*backLevel, *level, "OME-Zarr from the OME-TIFF");
+
+    const auto budget =
+        runCli("export " + path("many.ome.zarr") + " --max-memory 10 -o " + path("budget.ome.tif"));
+    EXPECT_NE(budget.exitCode, 0);
+    EXPECT_NE(budget.output.find("--max-memory bounds a level read whole (render, a mesh); an "
+                                 "export to OME-TIFF or OME-Zarr reads the store a section at a "
+                                 "time"),
+              std::string::npos)
+        << budget.output;
+    EXPECT_FALSE(fs::exists(path("budget.ome.tif")));
+    if (testing::kAddressSanitizer) {
+        GTEST_SKIP() << testing::kResidentMemoryUnderAsan;
+    }
+    // One section is 2 MiB (density and nuclei); the volume whole 80 MiB.
+    EXPECT_LT(peak - base, 20.0) << "peak " << peak << " MiB, one section " << base << " MiB";
+    EXPECT_LT(tiffPeak - tiffBase, 20.0)
+        << "peak " << tiffPeak << " MiB, one section " << tiffBase << " MiB";
 }
 
 // Purpose: a long build says how far it is on a terminal — each stage's slices, with the time

@@ -2,8 +2,9 @@
 // volume written, coarser levels equal to 2×2 means computed here by hand, labels to every
 // second pixel); stores written by an independent writer (python3-zarr) in layouts microvol never
 // writes (chunks of several slices, big-endian samples, "." separators, lz4 and uncompressed
-// arrays, a missing chunk, nanometre units); the level that fits a memory budget; and broken
-// stores refused with the file named.
+// arrays, a missing chunk, nanometre units); the level that fits a memory budget; a level read a
+// section at a time equal to the level read whole; and broken stores refused with the file
+// named.
 
 #include "pipeline/export/ome_zarr_reader.h"
 
@@ -38,6 +39,28 @@ Volume labelledVolume() {
 
 bool samePixels(const cv::Mat& a, const cv::Mat& b) {
     return a.size() == b.size() && a.type() == b.type() && cv::countNonZero(a != b) == 0;
+}
+
+// Level k read a section at a time, in order, is the level read whole: every plane, every
+// thickness.
+void expectSectionsAreTheLevel(const OmeZarrReader& reader, int k, const Volume& level) {
+    auto cursor = reader.sections(k);
+    ASSERT_TRUE(cursor) << cursor.error().message();
+    for (int z = 0; z < reader.depth(); ++z) {
+        auto section = cursor->read(z);
+        ASSERT_TRUE(section) << section.error().message();
+        EXPECT_TRUE(samePixels(section->density, level.slice(z))) << "level " << k << " z " << z;
+        EXPECT_EQ(section->thicknessUm, level.thicknessesUm()[static_cast<std::size_t>(z)]);
+        for (const LabelChannel c : kLabelChannels) {
+            const cv::Mat& labels = section->labels[static_cast<std::size_t>(c)];
+            if (level.hasLabels(c)) {
+                EXPECT_TRUE(samePixels(labels, level.labelSlice(z, c)))
+                    << "level " << k << " z " << z << " " << labelChannelName(c);
+            } else {
+                EXPECT_TRUE(labels.empty());
+            }
+        }
+    }
 }
 
 TEST(OmeZarrReader, ReadsMicrovolsStoresBackExactlyAtEveryLevel) {
@@ -110,6 +133,20 @@ TEST(OmeZarrReader, ReadsMicrovolsStoresBackExactlyAtEveryLevel) {
     EXPECT_NE(none.error().message().find("coarsest level (3, 37x21x5)"), std::string::npos)
         << none.error().message();
     EXPECT_EQ(reader->readLevel(4).error().code(), ErrorCode::OutOfRange);
+
+    // A section at a time (an export that never holds the level): the same planes.
+    expectSectionsAreTheLevel(*reader, 0, *full);
+    expectSectionsAreTheLevel(*reader, 2, *quarter);
+    auto cursor = reader->sections(0);
+    ASSERT_TRUE(cursor);
+    ASSERT_TRUE(cursor->read(2));
+    const auto back = cursor->read(1);
+    ASSERT_FALSE(back);
+    EXPECT_EQ(back.error().code(), ErrorCode::OutOfRange);
+    EXPECT_NE(back.error().message().find("section 1 is not within 3..4 (read in order)"),
+              std::string::npos)
+        << back.error().message();
+    EXPECT_EQ(reader->sections(4).error().code(), ErrorCode::OutOfRange);
 }
 
 class ForeignStore : public ::testing::Test {
@@ -182,6 +219,8 @@ root.attrs['multiscales'] = [{
             }
         }
         EXPECT_EQ(wrong, 0) << "level " << k;
+        // Chunks two slices deep, one missing: read a section at a time, each block once.
+        expectSectionsAreTheLevel(*reader, k, *volume);
     }
 }
 

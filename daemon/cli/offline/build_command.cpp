@@ -7,7 +7,6 @@
 #include <algorithm>
 #include <filesystem>
 #include <memory>
-#include <numeric>
 #include <optional>
 #include <string>
 #include <vector>
@@ -208,8 +207,7 @@ int runBuild(const BuildOptions& o) {
             return failed(ok.error());
         }
     }
-    const double meanThickness = std::accumulate(thicknesses->begin(), thicknesses->end(), 0.0) /
-                                 static_cast<double>(slices);
+    const double meanThickness = pipeline::meanThicknessOf(*thicknesses);
     fmt::print("{}\n", nlohmann::json{{"volume", o.output},
                                       {"size", {shape.canvas.width, shape.canvas.height, slices}},
                                       {"channels", seriesVolumeChannels(o.output, shape)},

@@ -21,9 +21,11 @@ struct FileExport {
     int chunk = 256;            // OME-Zarr: chunk side in x and y
 };
 
-// Writes the output (progress on a terminal for meshes and OME-Zarr) and prints the JSON report
-// (output, format, the volume level read; vertices and triangles, or slices). Returns the exit
-// code.
+// Writes the output (progress on a terminal for meshes, OME-Zarr and a store's sections) and
+// prints the JSON report (output, format, the volume level read; vertices and triangles, or
+// slices). Returns the exit code. To OME-TIFF or OME-Zarr the input is read a section at a time
+// (openVolumeSections; a store at --level, default 0: full resolution), never whole; a mesh
+// reads the volume whole (readVolumeInput).
 int exportVolumeFile(const FileExport& job);
 
 }  // namespace microvol::cli
