@@ -82,6 +82,7 @@ target_link_libraries(microvol_register
 # microvol_volume: slices stacked into an anisotropic volume.
 add_library(microvol_volume STATIC
     volume/label_colours.cpp
+    volume/slice_spill.cpp
     volume/slice_stack.cpp
     volume/volume.cpp
 )

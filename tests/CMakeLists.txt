@@ -75,6 +75,7 @@ microvol_gtest(microvol_volume_tests LABEL unit
         unit/ome_zarr_reader_test.cpp
         unit/phong_test.cpp
         unit/render_test.cpp
+        unit/slice_spill_test.cpp
         unit/volume_test.cpp
     LIBRARIES microvol_test_support nlohmann_json::nlohmann_json
     # The npm OME-Zarr reader the export test checks with (installed there by scripts/setup.sh).

@@ -1,10 +1,10 @@
 #pragma once
 
-// Stacking registered slices into a Volume: every slice is warped onto the reference slice's
-// canvas with its transform; gray slices give the density directly (8- or 16-bit), RGB slices
-// give 8-bit luma density plus their colours. Uncovered canvas becomes white (glass: no tissue).
-// Nuclei masks and zone labels become the volume's label channels (volume.h), warped by nearest
-// neighbour; a channel exists when any slice has it (slices without it: 0).
+// Registered slices placed on the reference slice's canvas, the step before a Volume: each
+// slice is warped with its transform (uncovered canvas becomes white: glass, no tissue), its
+// nuclei mask and zone labels by nearest neighbour. A volume then takes gray slices as its
+// density directly (8- or 16-bit) and RGB slices as 8-bit luma density plus their colours; the
+// labels become its label channels (volume.h), 0 for a slice without them.
 
 #include <vector>
 
@@ -31,14 +31,10 @@ struct StackParams {
     Interpolation interpolation = Interpolation::Linear;
 };
 
-// All slices must share one pixel format. Errors name the slice. Each slice's planes are let go
-// as soon as it is placed, so a caller that moves its slices in (and keeps no other reference)
-// holds about one copy of the series at the peak, not the slices and the volume side by side.
-Result<Volume> assembleVolume(std::vector<StackSlice> slices, const StackParams& params);
-
-// One slice as assembleVolume places it on the canvas: its image warped (uncovered canvas white),
-// and its label planes by nearest neighbour (empty where the slice has none). For stacking a
-// series one slice at a time (a batch writing its volume to OME-Zarr) with the same voxels.
+// One slice placed on the reference canvas: its image warped (uncovered canvas white), and its
+// label planes by nearest neighbour (empty where the slice has none). Every volume of a series is
+// made of these, one slice at a time (the offline build and batch, series_volume.h; the live
+// volume, live_stack.h).
 struct PlacedPlanes {
     cv::Mat image;  // the slice's format; the density is grayOf(image) (image.h)
     cv::Mat nuclei;

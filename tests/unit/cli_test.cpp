@@ -690,6 +690,8 @@ TEST_F(CliTest, ABatchWritesTheBuildsStoreAndARerunRedoesOnlyWhatFailed) {
     EXPECT_NE(tiff.exitCode, 0);
     EXPECT_NE(tiff.output.find("a batch writes an OME-Zarr store"), std::string::npos)
         << tiff.output;
+    EXPECT_NE(tiff.output.find("microvol export STORE -o NAME.ome.tif"), std::string::npos)
+        << tiff.output;
     const auto sbatchHere = runCli(batch + " --stack-sbatch=--cpus-per-task=4");
     EXPECT_NE(sbatchHere.exitCode, 0);
     EXPECT_NE(sbatchHere.output.find("--sbatch and --stack-sbatch are options for Slurm's jobs: "
@@ -906,8 +908,10 @@ TEST_F(CliTest, BuildHoldsOneCopyOfTheSeriesAtItsPeak) {
 // (the batch's stack task, which places after the solve): 14 of the bundled sections, more than
 // the window, for --reference first and middle, to OME-Zarr (the batch's store, byte for byte)
 // and OME-TIFF (the same density and nuclei). With --reference first only the window is held,
-// for either output: the peak grows by the window's sections, not the series'. Example failure:
-// a slice placed while the solve can still move it, or a build that holds every section anyway.
+// whichever slice is the reference (first, middle, last: the slices before it wait on disk), for
+// either output: the peak grows by the window's sections, not the series'. Example failure: a
+// slice placed while the solve can still move it, or a build that holds the slices before the
+// reference (or every section) in memory.
 TEST_F(CliTest, ABuildIsWrittenAsItsSlicesSettle) {
     const fs::path series = sampleSeries(14);
     for (const std::string reference : {"first", "middle"}) {
@@ -936,24 +940,35 @@ TEST_F(CliTest, ABuildIsWrittenAsItsSlicesSettle) {
         expectSameDensityAndNuclei(*streamed, *placedAtTheEnd, reference);
     }
 
-    // Memory: 1 and 24 synthetic sections of 1024² RGB, --reference first.
+    // Memory: 1 and 24 synthetic sections of 1024² RGB, each reference.
     constexpr int kSections = 24;
     constexpr int kSide = 1024;
     const fs::path one = syntheticRgbSeries("one", 1, kSide, 41);
     const fs::path many = syntheticRgbSeries("many", kSections, kSide, 41);
     // A section held unplaced: its image and nuclei mask, 4 bytes a pixel.
     const double sectionMib = 4.0 * kSide * kSide / (1024.0 * 1024.0);
-    for (const std::string extension : {".ome.zarr", ".ome.tif"}) {
+    for (const auto& [reference, extension] : std::vector<std::pair<std::string, std::string>>{
+             {"first", ".ome.zarr"},
+             {"first", ".ome.tif"},
+             {"middle", ".ome.zarr"},
+             {"middle", ".ome.tif"},
+             {std::to_string(kSections - 1), ".ome.tif"}}) {
         const double base = buildPeakMib(one, {"--reference", "first"}, "one" + extension);
-        const double peak = buildPeakMib(many, {"--reference", "first"}, "many" + extension);
+        const double peak = buildPeakMib(many, {"--reference", reference}, "many" + extension);
         const double sectionsHeld = (peak - base) / sectionMib;
-        RecordProperty("sections_held" + extension, std::to_string(sectionsHeld));
+        RecordProperty("sections_held_" + reference + extension, std::to_string(sectionsHeld));
         if (testing::kAddressSanitizer) {
             continue;  // after the runs' own checks: the bound is the release build's
         }
-        // The window (8) and the newest, a placed slice and the writer's: well under the 23 more.
-        EXPECT_LT(sectionsHeld, 16.0)
-            << extension << ": peak " << peak << " MiB, one section " << base << " MiB";
+        // The window (8) and the newest, a placed slice and the writer's: well under the 23 more
+        // (middle: the 12 before it held in memory would pass the bound).
+        EXPECT_LT(sectionsHeld, 16.0) << "--reference " << reference << extension << ": peak "
+                                      << peak << " MiB, one section " << base << " MiB";
+        // Nothing is left beside the output: the spill is an unnamed file.
+        for (const auto& entry : fs::directory_iterator(scratch_.path())) {
+            EXPECT_EQ(entry.path().filename().string().find("spill"), std::string::npos)
+                << entry.path();
+        }
     }
     auto store = pipeline::OmeZarrReader::open(path("many.ome.zarr"));
     ASSERT_TRUE(store) << store.error().message();

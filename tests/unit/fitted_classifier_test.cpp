@@ -118,16 +118,22 @@ TEST(ClassifierJson, EveryKindReadsBackAndBadFieldsAreNamed) {
 
 // --- renders that show unseen data ---
 
-// A volume of raw sections stacked as they are (no registration: visibility does not need it).
+// A volume of raw sections stacked as they are (no registration: visibility does not need it),
+// each on the first one's canvas.
 Volume stacked(const std::vector<cv::Mat>& images, double thicknessUm) {
-    std::vector<StackSlice> slices;
+    const StackParams params{images.front().size(), 2.0};
+    Volume::Planes planes;
     for (const auto& image : images) {
-        slices.push_back({image, {}, {}, thicknessUm, {}});
+        auto placed = placeOnCanvas({image, {}, {}, thicknessUm, {}}, params);
+        EXPECT_TRUE(placed) << placed.error().message();
+        planes.density.push_back(grayOf(placed->image));
+        if (placed->image.type() == CV_8UC3) {
+            planes.colour.push_back(placed->image);
+        }
     }
-    StackParams params;
-    params.canvas = images.front().size();
-    params.pixelSizeUm = 2.0;
-    auto volume = assembleVolume(slices, params);
+    auto volume =
+        Volume::fromPlanes(std::move(planes), std::vector<double>(images.size(), thicknessUm),
+                           params.pixelSizeUm, params.pixelSizeUm);
     EXPECT_TRUE(volume) << volume.error().message();
     return std::move(*volume);
 }

@@ -451,46 +451,31 @@ TEST_F(VolumeFiles, BadFilesGetClearErrors) {
     EXPECT_NE(plain.error().message().find("no OME-XML"), std::string::npos);
 }
 
-TEST(SliceStack, SlicesAreWarpedOntoTheReferenceCanvas) {
-    cv::Mat a(6, 8, CV_8U, cv::Scalar(255));
+// Purpose: placeOnCanvas moves a slice by its transform onto the reference canvas (uncovered
+// canvas: white glass), its labels by nearest neighbour, and leaves absent labels absent.
+// Example failure: the inverse transform applied, or labels blended between values.
+TEST(SliceStack, ASliceIsPlacedOnTheReferenceCanvas) {
     cv::Mat b(6, 8, CV_8U, cv::Scalar(255));
-    a.at<std::uint8_t>(2, 3) = 0;
-    b.at<std::uint8_t>(2, 5) = 0;  // the same structure, 2 px to the right
-    std::vector<StackSlice> slices{{a, {}, {}, 5, Transform2D::translation(0, 0)},
-                                   {b, {}, {}, 7, Transform2D::translation(-2, 0)}};
-    auto v = assembleVolume(slices, {a.size(), 0.5, Interpolation::Nearest});
-    ASSERT_TRUE(v) << v.error().message();
-    EXPECT_EQ(v->depth(), 2);
-    EXPECT_EQ(v->slice(1).at<std::uint8_t>(2, 3), 0);
-    EXPECT_EQ(v->slice(1).at<std::uint8_t>(2, 7), 255);  // uncovered: glass
-    EXPECT_DOUBLE_EQ(v->thicknessesUm()[1], 7);
-    EXPECT_FALSE(v->hasColour());
-    EXPECT_FALSE(v->hasLabels(LabelChannel::Nuclei));
-    EXPECT_FALSE(v->hasLabels(LabelChannel::Zones));
+    b.at<std::uint8_t>(2, 5) = 0;  // the structure of the reference's (2, 3), 2 px to the right
+    StackSlice slice{b, {}, {}, 7, Transform2D::translation(-2, 0)};
+    const StackParams params{cv::Size(8, 6), 0.5, Interpolation::Nearest};
+    auto placed = placeOnCanvas(slice, params);
+    ASSERT_TRUE(placed) << placed.error().message();
+    EXPECT_EQ(placed->image.size(), cv::Size(8, 6));
+    EXPECT_EQ(placed->image.at<std::uint8_t>(2, 3), 0);
+    EXPECT_EQ(placed->image.at<std::uint8_t>(2, 7), 255);  // uncovered: glass
+    EXPECT_TRUE(placed->nuclei.empty());
+    EXPECT_TRUE(placed->zones.empty());
 
-    // Zone labels of one slice make a zones channel (the other slice: 0), moved with the slice
-    // by nearest neighbour.
-    slices[1].zones = cv::Mat::zeros(6, 8, CV_8UC1);
-    slices[1].zones.at<std::uint8_t>(2, 5) = 3;
-    auto zoned = assembleVolume(slices, {a.size(), 0.5, Interpolation::Linear});
+    // Zone labels move with the slice by nearest neighbour, even where the image is blended.
+    slice.zones = cv::Mat::zeros(6, 8, CV_8UC1);
+    slice.zones.at<std::uint8_t>(2, 5) = 3;
+    auto zoned = placeOnCanvas(slice, {params.canvas, 0.5, Interpolation::Linear});
     ASSERT_TRUE(zoned) << zoned.error().message();
-    ASSERT_TRUE(zoned->hasLabels(LabelChannel::Zones));
-    EXPECT_FALSE(zoned->hasLabels(LabelChannel::Nuclei));
-    EXPECT_EQ(zoned->labelSlice(1, LabelChannel::Zones).at<std::uint8_t>(2, 3), 3);
-    EXPECT_EQ(cv::countNonZero(zoned->labelSlice(1, LabelChannel::Zones)), 1);
-    EXPECT_EQ(cv::countNonZero(zoned->labelSlice(0, LabelChannel::Zones)), 0);
-    slices[1].zones = cv::Mat::zeros(6, 8, CV_16UC1);
-    const auto wrongType = assembleVolume(slices, {a.size(), 0.5, Interpolation::Nearest});
-    ASSERT_FALSE(wrongType);
-    EXPECT_NE(wrongType.error().message().find("slice 1: the zone labels must be 8-bit"),
-              std::string::npos)
-        << wrongType.error().message();
-    slices[1].zones.release();
-
-    slices[1].image = cv::Mat(6, 8, CV_16U, cv::Scalar(1));
-    auto mixed = assembleVolume(slices, {a.size(), 0.5, Interpolation::Nearest});
-    ASSERT_FALSE(mixed);
-    EXPECT_NE(mixed.error().message().find("slice 1: pixel format differs"), std::string::npos);
+    EXPECT_TRUE(zoned->nuclei.empty());
+    ASSERT_EQ(zoned->zones.type(), CV_8UC1);
+    EXPECT_EQ(zoned->zones.at<std::uint8_t>(2, 3), 3);
+    EXPECT_EQ(cv::countNonZero(zoned->zones), 1);
 }
 
 }  // namespace

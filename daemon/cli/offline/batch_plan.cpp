@@ -183,7 +183,8 @@ Result<BatchPlan> planFromArgs(const fs::path& work, std::vector<std::string> ar
     plan.options = parser.options;
     if (!writesOmeZarr(plan.options.output)) {
         return fail(ErrorCode::InvalidArgument,
-                    "-o {}: a batch writes an OME-Zarr store (a name ending in .zarr)",
+                    "-o {}: a batch writes an OME-Zarr store (a name ending in .zarr); "
+                    "`microvol export STORE -o NAME.ome.tif` converts it a section at a time",
                     plan.options.output);
     }
     if (auto ok = checkPixelSize(plan.options.pixelSize); !ok) {

@@ -1,8 +1,9 @@
 // microvol build: slices -> 2D chain -> the series builder (registration, zones; the daemon's
 // live volume uses the same) -> volume (OME-TIFF or OME-Zarr) in the reference slice's frame, in
-// one process. The volume is written slice by slice as the slices settle: with the first slice
-// as reference only the solve's window is held, with the middle one half the series
-// (`microvol batch` runs the same as jobs).
+// one process. The volume is written slice by slice as the slices settle, so only the solve's
+// window is held whichever slice is the reference: the slices before it that settle first wait
+// on disk (a SliceSpill beside the output) until its transform is known (`microvol batch` runs
+// the same as jobs).
 
 #include <algorithm>
 #include <filesystem>
@@ -23,11 +24,22 @@
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/file_list.h"
 #include "pipeline/io/section_file.h"
+#include "pipeline/volume/slice_spill.h"
 #include "pipeline/volume/slice_stack.h"
 
 namespace microvol::cli {
 
 namespace {
+
+// Where slices wait for the reference slice: beside the output, whose file system has room for
+// the volume (/tmp may be memory, a tmpfs).
+std::filesystem::path spillDirectoryFor(const std::string& output) {
+    std::filesystem::path path(output);
+    while (!path.empty() && !path.has_filename()) {  // "x.ome.zarr/": the store itself
+        path = path.parent_path();
+    }
+    return path.has_parent_path() ? path.parent_path() : std::filesystem::path(".");
+}
 
 int runBuild(const BuildOptions& o) {
     constexpr std::string_view kName = "build";
@@ -140,35 +152,45 @@ int runBuild(const BuildOptions& o) {
     };
     // The slices taken from the builder, in the reference frame: [k] until it is placed.
     std::vector<pipeline::StackSlice> stack(slices);
+    std::vector<pipeline::Transform2D> finalToFirst;         // the builder's, once it is gone
     std::vector<pipeline::Transform2D> toReference(slices);  // [k]: for the report
     std::size_t taken = 0;
-    // Takes the slices before `end` from the builder (each then held only by `stack`); once every
-    // section is in, all the rest, and the builder goes with its registration images.
-    const auto takeUpTo = [&](std::size_t end) -> Status {
-        end = added == slices ? slices : end;
-        for (; taken < end; ++taken) {
-            auto inFrame = pipeline::inFrameOf(builder->toFirst(), referenceSlice, taken);
-            if (!inFrame) {
-                return tl::unexpected(inFrame.error());
-            }
-            toReference[taken] = *inFrame;
-            stack[taken] = builder->stackSlice(taken);
-            stack[taken].thicknessUm = (*thicknesses)[taken];
-            stack[taken].toReference = std::move(*inFrame);
-            builder->release(taken);
-        }
-        if (taken == slices) {
-            builder.reset();
-        }
-        return {};
-    };
     // A slice's transform stops changing once it has left the solve's window (stack_alignment.h).
     const auto settled = [&](std::size_t i) {
         return added == slices || i + builder->windowKeep() < added;
     };
-    // Slice z is placed and written once it and the reference slice have settled, so the
-    // sections held are those since the older of the two, the solve's window at least
-    // (--reference first: only that).
+    // Slices that settle before the reference slice has wait here, on disk, not in memory.
+    std::optional<pipeline::SliceSpill> spill;
+    const auto setAsideSettled = [&]() -> Status {
+        for (; taken < added && settled(taken) && !settled(referenceSlice); ++taken) {
+            if (!spill) {
+                auto made = pipeline::SliceSpill::create(spillDirectoryFor(o.output));
+                if (!made) {
+                    return tl::unexpected(made.error());
+                }
+                spill.emplace(std::move(*made));
+            }
+            if (auto ok = spill->put(taken, builder->stackSlice(taken)); !ok) {
+                return ok;
+            }
+            builder->release(taken);
+        }
+        return {};
+    };
+    // Takes the slices before `end` from the builder (each then held only by `stack`); once every
+    // section is in, all the rest, and the builder goes with its registration images.
+    const auto takeUpTo = [&](std::size_t end) {
+        end = added == slices ? slices : end;
+        for (; taken < end; ++taken) {
+            stack[taken] = builder->stackSlice(taken);
+            builder->release(taken);
+        }
+        if (taken == slices && builder) {
+            finalToFirst = builder->toFirst();
+            builder.reset();
+        }
+    };
+    // Slice z is placed and written once it and the reference slice have settled.
     if (auto ok = addNext(); !ok) {
         return failed(ok.error());
     }
@@ -186,11 +208,30 @@ int runBuild(const BuildOptions& o) {
                 if (auto ok = addNext(); !ok) {
                     return tl::unexpected(ok.error());
                 }
+                if (auto ok = setAsideSettled(); !ok) {
+                    return tl::unexpected(ok.error());
+                }
             }
-            if (auto ok = takeUpTo(i + 1); !ok) {
-                return tl::unexpected(ok.error());
+            takeUpTo(i + 1);
+            pipeline::StackSlice slice;
+            if (spill && spill->holds(i)) {
+                auto back = spill->take(i);
+                if (!back) {
+                    return tl::unexpected(back.error());
+                }
+                slice = std::move(*back);
+            } else {
+                slice = std::move(stack[i]);
             }
-            return std::move(stack[i]);
+            auto inFrame =
+                pipeline::inFrameOf(builder ? builder->toFirst() : finalToFirst, referenceSlice, i);
+            if (!inFrame) {
+                return tl::unexpected(inFrame.error());
+            }
+            toReference[i] = *inFrame;
+            slice.thicknessUm = (*thicknesses)[i];
+            slice.toReference = std::move(*inFrame);
+            return slice;
         });
     if (!written) {
         return failed(written.error());

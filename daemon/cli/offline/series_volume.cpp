@@ -12,7 +12,7 @@ namespace microvol::cli {
 namespace {
 
 // Slice z of the series placed on the canvas: its planes, and 0 labels where it has none of a
-// channel the volume holds (as assembleVolume makes them).
+// channel the volume holds.
 Result<pipeline::PlacedPlanes> placed(
     const SeriesVolumeShape& shape, int z,
     const std::function<Result<pipeline::StackSlice>(int)>& slice) {
@@ -63,8 +63,7 @@ std::vector<pipeline::LabelChannel> seriesLabelChannels(bool segmented, bool zon
 
 std::vector<std::string> seriesVolumeChannels(const std::filesystem::path& output,
                                               const SeriesVolumeShape& shape) {
-    return pipeline::channelNames(shape.type == CV_8UC3 && !writesOmeZarr(output.string()),
-                                  shape.labels);
+    return pipeline::channelNames(shape.colour() && !writesOmeZarr(output.string()), shape.labels);
 }
 
 Status writeSeriesVolume(const std::filesystem::path& output, const SeriesVolumeShape& shape,
@@ -85,18 +84,16 @@ Status writeSeriesVolume(const std::filesystem::path& output, const SeriesVolume
                                          labelPlanes(shape, *planes)};
         });
     }
-    const pipeline::OmeTiffShape tiff{
-        shape.canvas.width,    shape.canvas.height, bits,
-        shape.pixelSizeUm,     shape.pixelSizeUm,   shape.thicknessesUm,
-        shape.type == CV_8UC3, shape.labels};
+    const pipeline::OmeTiffShape tiff{shape.canvas.width, shape.canvas.height, bits,
+                                      shape.pixelSizeUm,  shape.pixelSizeUm,   shape.thicknessesUm,
+                                      shape.colour(),     shape.labels};
     return pipeline::writeOmeTiff(output, tiff, [&](int z) -> Result<pipeline::OmeTiffSection> {
         auto planes = placed(shape, z, slice);
         if (!planes) {
             return tl::unexpected(planes.error());
         }
-        const bool colour = shape.type == CV_8UC3;
         return pipeline::OmeTiffSection{pipeline::grayOf(planes->image),
-                                        colour ? planes->image : cv::Mat{},
+                                        shape.colour() ? planes->image : cv::Mat{},
                                         labelPlanes(shape, *planes)};
     });
 }

@@ -25,6 +25,8 @@ struct SeriesVolumeShape {
     std::vector<double> thicknessesUm;  // one per slice: the depth
     // The volume's label channels; a slice without one's labels gets 0 there.
     std::vector<pipeline::LabelChannel> labels;
+
+    bool colour() const { return type == CV_8UC3; }  // RGB sections: their colours are kept
 };
 
 // The volume's label channels, in the file's order: nuclei where the series was segmented, zones

@@ -1,0 +1,97 @@
+// SliceSpill: slices set aside on disk come back as they went in, in any order, and leave
+// nothing behind in the directory.
+
+#include "pipeline/volume/slice_spill.h"
+
+#include <filesystem>
+
+#include <gtest/gtest.h>
+
+#include "tests/support/mat_helpers.h"
+#include "tests/support/scratch.h"
+
+namespace microvol::pipeline {
+namespace {
+
+namespace fs = std::filesystem;
+
+cv::Mat random(int rows, int cols, int type, std::uint64_t seed) {
+    cv::Mat m(rows, cols, type);
+    cv::RNG rng(seed);
+    rng.fill(m, cv::RNG::UNIFORM, 0, type == CV_16UC1 ? 65536 : 256);
+    return m;
+}
+
+// Purpose: each slice taken back equals the one put, whatever its format (8-bit with nuclei and
+// zones, 16-bit without labels, RGB given as a view into a larger image), in another order than
+// put; a slice put twice, or taken when not held, is refused; the directory stays empty (an
+// unnamed file) and the bytes held go back to 0. Example failure: planes read from another
+// slice's offset, a view written with the parent's stride, or a named file left behind.
+TEST(SliceSpill, SlicesComeBackAsTheyWentIn) {
+    testing::ScratchDir dir("microvol-spill");
+    auto spill = SliceSpill::create(dir.path());
+    ASSERT_TRUE(spill) << spill.error().message();
+
+    const cv::Mat wide = random(40, 50, CV_8UC3, 3);
+    std::vector<StackSlice> slices(3);
+    slices[0].image = random(30, 20, CV_8UC1, 1);
+    slices[0].nuclei = random(30, 20, CV_8UC1, 11);
+    slices[0].zones = random(30, 20, CV_8UC1, 12);
+    slices[1].image = random(30, 20, CV_16UC1, 2);
+    slices[2].image = wide(cv::Rect(7, 5, 20, 30));  // not continuous
+    slices[2].nuclei = random(30, 20, CV_8UC1, 31);
+    ASSERT_FALSE(slices[2].image.isContinuous());
+    std::uint64_t bytes = 0;
+    for (std::size_t k = 0; k < slices.size(); ++k) {
+        ASSERT_TRUE(spill->put(k, slices[k]));
+        for (const cv::Mat* m : {&slices[k].image, &slices[k].nuclei, &slices[k].zones}) {
+            bytes += m->total() * m->elemSize();
+        }
+        EXPECT_EQ(spill->bytesHeld(), bytes);
+    }
+    EXPECT_TRUE(fs::is_empty(dir.path()));
+    const auto twice = spill->put(1, slices[1]);
+    ASSERT_FALSE(twice);
+    EXPECT_EQ(twice.error().code(), ErrorCode::AlreadyExists);
+    EXPECT_NE(twice.error().message().find("slice 1"), std::string::npos);
+
+    for (const std::size_t k : {2u, 0u, 1u}) {
+        ASSERT_TRUE(spill->holds(k));
+        auto back = spill->take(k);
+        ASSERT_TRUE(back) << back.error().message();
+        EXPECT_FALSE(spill->holds(k));
+        const std::string what = "slice " + std::to_string(k);
+        EXPECT_TRUE(testing::sameImage(back->image, slices[k].image)) << what + " image";
+        EXPECT_EQ(back->nuclei.empty(), slices[k].nuclei.empty()) << what;
+        EXPECT_EQ(back->zones.empty(), slices[k].zones.empty()) << what;
+        if (!slices[k].nuclei.empty()) {
+            EXPECT_TRUE(testing::sameImage(back->nuclei, slices[k].nuclei)) << what + " nuclei";
+        }
+        if (!slices[k].zones.empty()) {
+            EXPECT_TRUE(testing::sameImage(back->zones, slices[k].zones)) << what + " zones";
+        }
+    }
+    EXPECT_EQ(spill->bytesHeld(), 0u);
+    const auto gone = spill->take(1);
+    ASSERT_FALSE(gone);
+    EXPECT_EQ(gone.error().code(), ErrorCode::NotFound);
+    // Emptied, it starts again: a slice put now comes back too.
+    ASSERT_TRUE(spill->put(7, slices[0]));
+    auto again = spill->take(7);
+    ASSERT_TRUE(again) << again.error().message();
+    EXPECT_TRUE(testing::sameImage(again->zones, slices[0].zones)) << "slice 7 zones";
+    EXPECT_TRUE(fs::is_empty(dir.path()));
+}
+
+TEST(SliceSpill, AMissingDirectoryIsNamed) {
+    testing::ScratchDir dir("microvol-spill");
+    const fs::path missing = dir.path() / "absent";
+    auto spill = SliceSpill::create(missing);
+    ASSERT_FALSE(spill);
+    EXPECT_EQ(spill.error().code(), ErrorCode::Io);
+    EXPECT_NE(spill.error().message().find(missing.string()), std::string::npos)
+        << spill.error().message();
+}
+
+}  // namespace
+}  // namespace microvol::pipeline
