@@ -87,11 +87,16 @@ Status SliceSpill::put(std::size_t key, const StackSlice& slice) {
         return fail(ErrorCode::AlreadyExists, "slice {}: already set aside", key);
     }
     Entry entry;
+    const std::uint64_t end = end_;
+    const std::uint64_t held = bytesHeld_;
     for (auto [plane, out] : {std::pair{&slice.image, &entry.image},
                               {&slice.nuclei, &entry.nuclei},
                               {&slice.zones, &entry.zones}}) {
         auto written = write(*plane);
-        if (!written) {
+        if (!written) {  // the planes already written go again: the spill is as it was
+            end_ = end;
+            bytesHeld_ = held;
+            (void)::ftruncate(fd_, static_cast<off_t>(end));
             return tl::unexpected(written.error().withContext(fmt::format("slice {}", key)));
         }
         *out = *written;

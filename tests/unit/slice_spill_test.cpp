@@ -3,6 +3,9 @@
 
 #include "pipeline/volume/slice_spill.h"
 
+#include <sys/resource.h>
+
+#include <csignal>
 #include <filesystem>
 
 #include <gtest/gtest.h>
@@ -81,6 +84,46 @@ TEST(SliceSpill, SlicesComeBackAsTheyWentIn) {
     ASSERT_TRUE(again) << again.error().message();
     EXPECT_TRUE(testing::sameImage(again->zones, slices[0].zones)) << "slice 7 zones";
     EXPECT_TRUE(fs::is_empty(dir.path()));
+}
+
+// Purpose: a slice that cannot be set aside whole (the disk refuses its second plane: here a file
+// size limit, as a full disk would) is refused with the reason, and the spill is as it was: the
+// slices held before come back, nothing of the refused one counts, and a later put works.
+// Example failure: the first plane left counted, or the next slice written after the hole.
+TEST(SliceSpill, AFailedPutLeavesTheSpillAsItWas) {
+    testing::ScratchDir dir("microvol-spill");
+    auto spill = SliceSpill::create(dir.path());
+    ASSERT_TRUE(spill) << spill.error().message();
+    const StackSlice small{random(64, 64, CV_8UC1, 5), {}, {}, 0, {}};
+    ASSERT_TRUE(spill->put(0, small));
+    const std::uint64_t held = spill->bytesHeld();
+    const StackSlice big{random(512, 512, CV_8UC1, 6), random(512, 512, CV_8UC1, 7), {}, 0, {}};
+
+    // Writes past 400 kB fail with EFBIG (SIGXFSZ ignored, as a daemon would not be killed).
+    rlimit saved{};
+    ASSERT_EQ(::getrlimit(RLIMIT_FSIZE, &saved), 0);
+    const auto previousHandler = std::signal(SIGXFSZ, SIG_IGN);
+    rlimit limited = saved;
+    limited.rlim_cur = 400'000;
+    ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &limited), 0);
+    const auto refused = spill->put(1, big);
+    ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &saved), 0);
+    std::signal(SIGXFSZ, previousHandler);
+
+    ASSERT_FALSE(refused);
+    EXPECT_NE(refused.error().message().find("slice 1"), std::string::npos)
+        << refused.error().message();
+    EXPECT_NE(refused.error().message().find("cannot set a slice aside"), std::string::npos)
+        << refused.error().message();
+    EXPECT_FALSE(spill->holds(1));
+    EXPECT_EQ(spill->bytesHeld(), held);
+    ASSERT_TRUE(spill->put(2, big));
+    auto two = spill->take(2);
+    ASSERT_TRUE(two) << two.error().message();
+    EXPECT_TRUE(testing::sameImage(two->nuclei, big.nuclei));
+    auto zero = spill->take(0);
+    ASSERT_TRUE(zero) << zero.error().message();
+    EXPECT_TRUE(testing::sameImage(zero->image, small.image));
 }
 
 TEST(SliceSpill, AMissingDirectoryIsNamed) {
