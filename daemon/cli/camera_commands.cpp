@@ -93,7 +93,16 @@ int runSnap(const SnapOptions& o) {
     if (auto ok = (*camera)->start(); !ok) {
         return reportError(kName, ok.error());
     }
+    // A damaged frame (DataLoss: packets lost on a busy GigE link, a frame the driver flags
+    // corrupt) is discarded and the next one taken, as the daemon's capture does, up to three.
+    constexpr int kAttempts = 3;
     auto frame = (*camera)->grab(std::chrono::milliseconds(o.timeoutMs));
+    for (int attempt = 2;
+         !frame && frame.error().code() == ErrorCode::DataLoss && attempt <= kAttempts; ++attempt) {
+        fmt::print(stderr, "microvol snap: {}; discarded, taking the next frame ({} of {})\n",
+                   frame.error().message(), attempt, kAttempts);
+        frame = (*camera)->grab(std::chrono::milliseconds(o.timeoutMs));
+    }
     (*camera)->stop();
     if (!frame) {
         return reportError(kName, frame.error());

@@ -429,6 +429,78 @@ TEST_F(CliTest, OutlinesOfOneSliceReachTheFollowingOnesInBuildAndProcess) {
     }
 }
 
+// Purpose: `process --outlines` streams the series through the builder: the peak grows by the
+// few slices in flight (twice the workers), not by the series (24 sections of 1024² RGB, two
+// workers). Example failure: every slice read and prepared before the first is zoned (the old
+// code: ~12 MiB more a section, the whole series held about four times over).
+TEST_F(CliTest, ProcessWithOutlinesHoldsOnlyTheSlicesInFlight) {
+    constexpr int kSections = 24;
+    constexpr int kSide = 1024;
+    const fs::path one = syntheticRgbSeries("one", 1, kSide, 41);
+    const fs::path many = syntheticRgbSeries("many", kSections, kSide, 41);
+    const std::string geojson = path("r.geojson");
+    writeRectangleOutline(geojson);
+    const auto peakMib = [&](const fs::path& series, const std::string& out) {
+        const auto run =
+            testing::runMeasured({MICROVOL_CLI, "process", series.string(), "--outlines",
+                                  "0=" + geojson, "--threads", "2", "-o", path(out)},
+                                 {}, path("process.log"));
+        EXPECT_EQ(run.exitCode, 0) << testing::fileBytes(path("process.log"));
+        return run.peakRssMib;
+    };
+    const double base = peakMib(one, "one-out");
+    const double peak = peakMib(many, "many-out");
+    // A slice in flight: its RGB image read and prepared, its mask, the zoned slice (gray,
+    // nuclei, zones): ~11 bytes a pixel.
+    const double sliceMib = 11.0 * kSide * kSide / (1024.0 * 1024.0);
+    const double slicesHeld = (peak - base) / sliceMib;
+    RecordProperty("slices_held", std::to_string(slicesHeld));
+    std::ifstream report(path("many-out") + "/series.json");
+    const auto r = nlohmann::json::parse(report);
+    ASSERT_EQ(r["slices"].size(), static_cast<std::size_t>(kSections));
+    EXPECT_EQ(r["slices"][0]["zones_source"], "own");
+    EXPECT_EQ(r["slices"][kSections - 1]["zones_source"], "slice 0");
+    for (int k = 0; k < kSections; k += kSections - 1) {
+        auto labels = pipeline::readImage(path("many-out") + fmt::format("/zones/{:04}.png", k));
+        ASSERT_TRUE(labels) << labels.error().message();
+        EXPECT_GT(cv::countNonZero(*labels == 2), kRectangle / 2) << "slice " << k;
+    }
+    if (testing::kAddressSanitizer) {
+        GTEST_SKIP() << testing::kResidentMemoryUnderAsan;
+    }
+    // Four tokens with two workers, and the builder's window of registration images: well
+    // under the 23 more sections.
+    EXPECT_LT(slicesHeld, 10.0) << "peak " << peak << " MiB, one section " << base << " MiB";
+}
+
+// Purpose: with outlines a slice that cannot be read stops `process` (zones carry from slice to
+// slice): the exit status is non-zero, the error names the file, the slices before it are
+// written and none after it. Example failure: the broken slice skipped and its successor zoned
+// from the slice before it, or nothing said.
+TEST_F(CliTest, ProcessWithOutlinesStopsAtASliceThatCannotBeRead) {
+    const auto sample = *pipeline::expandSliceInputs({testing::sampleSeriesDir()});
+    const fs::path series = path("series");
+    fs::create_directories(series);
+    for (int k = 0; k < 5; ++k) {
+        const fs::path name = series / fmt::format("s{}.png", k);
+        if (k == 2) {
+            std::ofstream(name) << "not a png";
+        } else {
+            fs::copy_file(sample[static_cast<std::size_t>(k)], name);
+        }
+    }
+    const std::string geojson = path("r.geojson");
+    writeRectangleOutline(geojson);
+    const auto run = runCli("process " + series.string() +
+                            " --threshold 120 --outlines 0=" + geojson + " -o " + path("out"));
+    EXPECT_NE(run.exitCode, 0);
+    EXPECT_NE(run.output.find((series / "s2.png").string()), std::string::npos) << run.output;
+    for (int k = 0; k < 5; ++k) {
+        EXPECT_EQ(fs::exists(path("out") + fmt::format("/zones/{:04}.png", k)), k < 2)
+            << "slice " << k;
+    }
+}
+
 TEST_F(CliTest, BuildThenRenderASampleSeries) {
     const auto series = testing::sampleSeriesDir();
     std::string inputs;
@@ -1107,10 +1179,22 @@ TEST_F(CliTest, CamerasAndSnapFromTheReplayDriver) {
     ASSERT_TRUE(image);
     EXPECT_EQ(image->type(), CV_16UC1);
     EXPECT_EQ(image->size(), cv::Size(512, 335));
+    // A damaged frame is discarded, said so, and the next one taken (as the daemon does); three
+    // in a row fail with the reason and write nothing.
     const auto corrupt = runCli("snap '" + uri + "?fault=corrupt@0' -o " + path("c.tif"));
-    EXPECT_NE(corrupt.exitCode, 0);
-    EXPECT_NE(corrupt.output.find("arrived corrupt"), std::string::npos) << corrupt.output;
-    EXPECT_FALSE(fs::exists(path("c.tif")));
+    ASSERT_EQ(corrupt.exitCode, 0) << corrupt.output;
+    EXPECT_NE(corrupt.output.find("arrived corrupt; discarded, taking the next frame (2 of 3)"),
+              std::string::npos)
+        << corrupt.output;
+    EXPECT_NE(corrupt.output.find("\"sequence\": 1,"), std::string::npos) << corrupt.output;
+    EXPECT_TRUE(fs::exists(path("c.tif")));
+    const auto broken =
+        runCli("snap '" + uri + "?fault=corrupt@0,corrupt@1,corrupt@2' -o " + path("b.tif"));
+    EXPECT_NE(broken.exitCode, 0);
+    EXPECT_NE(broken.output.find("frame 2 (641_2002_2568_NM01_s"), std::string::npos)
+        << broken.output;
+    EXPECT_NE(broken.output.find("arrived corrupt"), std::string::npos) << broken.output;
+    EXPECT_FALSE(fs::exists(path("b.tif")));
     const auto unknown = runCli("snap v4l3:/dev/video0 -o " + path("u.tif"));
     EXPECT_NE(unknown.exitCode, 0);
     EXPECT_NE(unknown.output.find("unknown driver 'v4l3'"), std::string::npos) << unknown.output;
@@ -1126,7 +1210,7 @@ TEST_F(CliTest, CamerasAndSnapFromTheReplayDriver) {
 }
 
 // Purpose: `microvol serve-gige` plays a series as a GigE Vision camera that `microvol snap
-// aravis:127.0.0.1` (another process, the real protocol over loopback) grabs section 0 from;
+// aravis:127.0.0.1` (another process, the real protocol over loopback) grabs a section from;
 // SIGTERM stops it cleanly with its counts. Example failure: a server that never reports ready,
 // or dies on the signal.
 TEST_F(CliTest, ServeGigeThenSnapOverGigEVision) {
@@ -1156,10 +1240,16 @@ TEST_F(CliTest, ServeGigeThenSnapOverGigEVision) {
     ASSERT_EQ(snap.exitCode, 0) << snap.output;
     EXPECT_EQ(WEXITSTATUS(status), 0) << rest;
     EXPECT_NE(rest.find("\"source_failures\": 0"), std::string::npos) << rest;
-    // The fake camera's full frame holds the first section in its top-left corner.
+    // The fake camera's full frame holds a section in its top-left corner: the first, or, where
+    // snap discarded a frame damaged on the way (UDP on a loaded machine), the one its sequence
+    // says (the server takes the source's next section for each frame).
+    const auto summary = nlohmann::json::parse(snap.output.substr(snap.output.find('{')));
+    const auto sequence = summary["sequence"].get<std::size_t>();
+    ASSERT_LT(sequence, 3u) << snap.output;
+    EXPECT_EQ(sequence == 0, snap.output.find("discarded") == std::string::npos) << snap.output;
     auto grabbed = pipeline::readImage(path("g.tif"));
-    auto section =
-        pipeline::readImage(pipeline::expandSliceInputs({testing::sampleSeriesDir()})->front());
+    auto section = pipeline::readImage(
+        pipeline::expandSliceInputs({testing::sampleSeriesDir()})->at(sequence));
     ASSERT_TRUE(grabbed && section);
     const cv::Mat expected = pipeline::grayOf(*section);
     const cv::Mat corner = (*grabbed)(cv::Rect(0, 0, expected.cols, expected.rows));

@@ -2,8 +2,8 @@
 // One threshold serves the whole series, as in the paper: the given one, or Otsu's suggestion on
 // the first slice. Every slice that can be processed is written; each failure is reported by
 // file, and the exit status is non-zero if any slice failed. With --outlines the slices take tissue
-// zones (series_zones.h); zones carried from one slice to the next need the whole series, so
-// then a slice that cannot be read or processed stops the command.
+// zones (series_zones.h); zones carried from one slice to the next need every slice before, so
+// then a slice that cannot be read or processed stops the command (those before it are written).
 
 #include <unistd.h>
 
@@ -17,6 +17,7 @@
 
 #include <fmt/core.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_pipeline.h>
 #include <tbb/task_arena.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
@@ -105,9 +106,14 @@ SliceSummary processOne(const fs::path& source, int index, const pipeline::Slice
     return summary;
 }
 
-// With zones a slice may take its predecessor's (series_zones.h): the whole series is read and
-// prepared, registered (affine, to the first slice) and then finished with its zones. Returns
-// the slices' summaries and zone sources, or the error that stops the series.
+// With zones a slice may take its predecessor's (series_zones.h), so the slices go through the
+// series builder in order (registration, affine, to the first slice; then finished with their
+// zones), as `build` adds them. They stream: each slice is read and through the chain's first
+// half in parallel, added to the builder in order, and written in parallel, with a few slices in
+// flight, so memory does not grow with the series. A slice's zones are final once it is added
+// (they come from its own outlines or its predecessor's zones through the pair's registration).
+// Returns the slices' summaries and zone sources, or the error that stops the series: the first
+// slice, in order, that cannot be read or processed (the slices before it are written).
 struct ZonedRun {
     std::vector<SliceSummary> summaries;
     std::vector<std::string> sources;
@@ -116,69 +122,125 @@ Result<ZonedRun> processZoned(const std::vector<fs::path>& files,
                               const pipeline::SliceChainParams& params, const ZoneOptions& zones,
                               const fs::path& outDir, bool preview, double pixelSize) {
     const std::size_t n = files.size();
-    std::vector<cv::Mat> raw(n);
-    std::vector<pipeline::PreparedSlice> prepared(n);
-    std::vector<pipeline::ProcessedSlice> unzoned(n);
-    std::vector<std::optional<Error>> errors(n);
-    std::vector<double> pixelSizes(n, 0.0);
-    tbb::parallel_for(std::size_t{0}, n, [&](std::size_t k) {
-        const int index = static_cast<int>(k);
-        auto section = pipeline::readSection(files[k], 0, pixelSize);
-        auto half = section ? pipeline::prepareSlice(section->image, params, index)
-                            : Result<pipeline::PreparedSlice>(tl::unexpected(section.error()));
-        auto slice = half ? pipeline::finishSlice(*half, params, index)
-                          : Result<pipeline::ProcessedSlice>(tl::unexpected(half.error()));
-        if (!slice) {
-            errors[k] = slice.error().withContext(files[k].string());
-            return;
-        }
-        raw[k] = std::move(section->image);
-        pixelSizes[k] = section->pixelSizeUm;
-        prepared[k] = std::move(*half);
-        unzoned[k] = std::move(*slice);
-    });
-    for (const auto& error : errors) {
-        if (error) {  // a slice missing from the series would break the chain of zones
-            return tl::unexpected(*error);
-        }
-    }
-    // Registered (affine, to the first slice) and zoned by the series builder, as `build` does.
-    auto outlines = seriesOutlines(zones, n, unzoned.front().image);
-    if (!outlines) {
-        return tl::unexpected(outlines.error());
-    }
-    pipeline::SeriesBuilder::Params builderParams;
-    builderParams.zones = true;
-    builderParams.zoneTableJson = outlines->tableJson;
-    builderParams.keepAll = true;
-    pipeline::SeriesBuilder builder(builderParams);
+    // One slice on its way through the pipeline.
+    struct InFlight {
+        std::size_t k = 0;
+        cv::Mat raw;
+        double pixelSizeUm = 0;
+        pipeline::PreparedSlice prepared;
+        pipeline::ProcessedSlice unzoned;
+        pipeline::StackSlice zoned;
+        std::optional<Error> error;
+    };
+    using Token = std::shared_ptr<InFlight>;
     ZonedRun run{std::vector<SliceSummary>(n), std::vector<std::string>(n)};
-    for (std::size_t k = 0; k < n; ++k) {
-        const int index = static_cast<int>(k);
-        pipeline::SeriesBuilder::Slice slice;
-        slice.index = index;
-        slice.prepared = &prepared[k];
-        slice.processed = &unzoned[k];
-        slice.chain = &params;
-        auto own = outlinesOf(*outlines, index, unzoned[k].image);
+    std::optional<SeriesOutlines> outlines;
+    std::optional<pipeline::SeriesBuilder> builder;
+    std::optional<Error> failed;        // the first slice, in order, that stopped the series
+    std::atomic<bool> stopping{false};  // read by the first stage
+    std::size_t next = 0;
+    // Add to the builder in order: the first slice makes it (its size sets the outlines').
+    const auto addInOrder = [&](InFlight& slice) -> Status {
+        const int index = static_cast<int>(slice.k);
+        if (!builder) {
+            auto read = seriesOutlines(zones, n, slice.unzoned.image);
+            if (!read) {
+                return tl::unexpected(read.error());
+            }
+            outlines = std::move(*read);
+            pipeline::SeriesBuilder::Params builderParams;
+            builderParams.zones = true;
+            builderParams.zoneTableJson = outlines->tableJson;
+            builder.emplace(builderParams);
+        }
+        pipeline::SeriesBuilder::Slice added;
+        added.index = index;
+        added.prepared = &slice.prepared;
+        added.processed = &slice.unzoned;
+        added.chain = &params;
+        auto own = outlinesOf(*outlines, index, slice.unzoned.image);
         if (!own) {
             return tl::unexpected(own.error());
         }
-        slice.ownZones = std::move(*own);
-        auto added = builder.add(slice);
-        if (!added) {
-            return tl::unexpected(added.error().withContext("zones: registration"));
+        added.ownZones = std::move(*own);
+        auto pending = builder->add(added);
+        if (!pending) {
+            return tl::unexpected(pending.error().withContext("zones: registration"));
         }
-        run.sources[k] = added->zonesSource;
-        builder.commit(std::move(*added));
+        run.sources[slice.k] = pending->zonesSource;
+        builder->commit(std::move(*pending));
+        slice.zoned = builder->stackSlice(slice.k);
+        builder->release(slice.k);
+        slice.prepared = {};  // only the zoned slice (and the raw one, for a preview) goes on
+        slice.unzoned = {};
+        return {};
+    };
+    // Twice the workers: each busy while the builder takes the next slice, no more held.
+    const auto tokens = static_cast<std::size_t>(2 * tbb::this_task_arena::max_concurrency());
+    tbb::parallel_pipeline(
+        tokens,
+        tbb::make_filter<void, Token>(tbb::filter_mode::serial_in_order,
+                                      [&](tbb::flow_control& control) -> Token {
+                                          if (next == n || stopping) {
+                                              control.stop();
+                                              return nullptr;
+                                          }
+                                          auto slice = std::make_shared<InFlight>();
+                                          slice->k = next++;
+                                          return slice;
+                                      }) &
+            tbb::make_filter<Token, Token>(
+                tbb::filter_mode::parallel,
+                [&](Token slice) {
+                    const int index = static_cast<int>(slice->k);
+                    const fs::path& file = files[slice->k];
+                    auto section = pipeline::readSection(file, 0, pixelSize);
+                    auto half =
+                        section ? pipeline::prepareSlice(section->image, params, index)
+                                : Result<pipeline::PreparedSlice>(tl::unexpected(section.error()));
+                    auto unzoned =
+                        half ? pipeline::finishSlice(*half, params, index)
+                             : Result<pipeline::ProcessedSlice>(tl::unexpected(half.error()));
+                    if (!unzoned) {
+                        slice->error = unzoned.error().withContext(file.string());
+                        return slice;
+                    }
+                    slice->raw = std::move(section->image);
+                    slice->pixelSizeUm = section->pixelSizeUm;
+                    slice->prepared = std::move(*half);
+                    slice->unzoned = std::move(*unzoned);
+                    return slice;
+                }) &
+            tbb::make_filter<Token, Token>(tbb::filter_mode::serial_in_order,
+                                           [&](Token slice) -> Token {
+                                               if (failed) {
+                                                   return nullptr;
+                                               }
+                                               if (!slice->error) {
+                                                   if (auto ok = addInOrder(*slice); !ok) {
+                                                       slice->error = ok.error();
+                                                   }
+                                               }
+                                               if (slice->error) {
+                                                   failed = std::move(slice->error);
+                                                   stopping = true;
+                                                   return nullptr;
+                                               }
+                                               return slice;
+                                           }) &
+            tbb::make_filter<Token, void>(tbb::filter_mode::parallel, [&](Token slice) {
+                if (!slice) {
+                    return;
+                }
+                const pipeline::ProcessedSlice image{slice->zoned.image, slice->zoned.nuclei};
+                auto& summary = run.summaries[slice->k];
+                summary = writeOne(files[slice->k], slice->raw, image, static_cast<int>(slice->k),
+                                   outDir, preview, &slice->zoned.zones);
+                summary.pixelSizeUm = slice->pixelSizeUm;
+            }));
+    if (failed) {
+        return tl::unexpected(*failed);
     }
-    tbb::parallel_for(std::size_t{0}, n, [&](std::size_t k) {
-        const int index = static_cast<int>(k);
-        const pipeline::StackSlice zoned = builder.stackSlice(k);
-        const pipeline::ProcessedSlice slice{zoned.image, zoned.nuclei};
-        run.summaries[k] = writeOne(files[k], raw[k], slice, index, outDir, preview, &zoned.zones);
-        run.summaries[k].pixelSizeUm = pixelSizes[k];
-    });
     return run;
 }
 
