@@ -205,7 +205,9 @@ Result<ZonedRun> processZoned(const std::vector<fs::path>& files,
                         slice->error = unzoned.error().withContext(file.string());
                         return slice;
                     }
-                    slice->raw = std::move(section->image);
+                    if (preview) {  // the raw slice only for its overlay: not held otherwise
+                        slice->raw = std::move(section->image);
+                    }
                     slice->pixelSizeUm = section->pixelSizeUm;
                     slice->prepared = std::move(*half);
                     slice->unzoned = std::move(*unzoned);
