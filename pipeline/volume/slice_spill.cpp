@@ -1,6 +1,7 @@
 #include "pipeline/volume/slice_spill.h"
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -106,10 +107,10 @@ Status SliceSpill::put(std::size_t key, const StackSlice& slice) {
 }
 
 Result<SliceSpill::Plane> SliceSpill::write(const cv::Mat& plane) {
-    Plane where{end_, plane.rows, plane.cols, plane.type()};
     if (plane.empty()) {
         return Plane{};
     }
+    const Plane where{end_, plane.rows, plane.cols, plane.type()};
     // Row by row where the plane is a view into a larger image; whole where it is continuous.
     const std::size_t rowBytes = static_cast<std::size_t>(plane.cols) * plane.elemSize();
     const int pieces = plane.isContinuous() ? 1 : plane.rows;
@@ -159,6 +160,14 @@ Result<cv::Mat> SliceSpill::read(const Plane& plane) const {
         done += static_cast<std::uint64_t>(n);
     }
     return out;
+}
+
+std::uint64_t SliceSpill::bytesOnDisk() const {
+    struct stat info {};
+    if (::fstat(fd_, &info) != 0) {
+        return 0;
+    }
+    return static_cast<std::uint64_t>(info.st_blocks) * 512;  // st_blocks: 512-byte units
 }
 
 void SliceSpill::giveBack(const Plane& plane) {

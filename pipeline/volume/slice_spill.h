@@ -35,8 +35,11 @@ class SliceSpill {
     // Slice `key` as put (thickness 0, identity transform), forgotten by the spill. NotFound for
     // a key not held; DataLoss where the file gives back less than was written.
     Result<StackSlice> take(std::size_t key);
-    // Bytes held on disk now.
+    // Bytes of the slices held now.
     std::uint64_t bytesHeld() const { return bytesHeld_; }
+    // Bytes the file takes on disk now (its allocated blocks): about bytesHeld() where the file
+    // system punches holes, as a slice taken gives its space back; else the most held so far.
+    std::uint64_t bytesOnDisk() const;
 
   private:
     // Where one plane lies in the file; rows 0: none (an absent label plane).

@@ -997,7 +997,11 @@ TEST_F(CliTest, ABuildIsWrittenAsItsSlicesSettle) {
                                  reference + " -o ";
         const auto zarr = runCli("build" + args + built + "/v.ome.zarr");
         ASSERT_EQ(zarr.exitCode, 0) << zarr.output;
-        const auto tiff = runCli("build" + args + built + "/v.ome.tif");
+        // The OME-TIFF's slices wait in a directory of their own (--spill-dir), the store's
+        // beside it: the same volume either way.
+        const std::string spillDir = path(reference + "/spill");
+        fs::create_directories(spillDir);
+        const auto tiff = runCli("build" + args + built + "/v.ome.tif --spill-dir " + spillDir);
         ASSERT_EQ(tiff.exitCode, 0) << tiff.output;
         const auto batch =
             runCli("batch" + args + batched + "/v.ome.zarr --work " + path(reference + "/work"));
@@ -1052,6 +1056,43 @@ TEST_F(CliTest, ABuildIsWrittenAsItsSlicesSettle) {
     if (testing::kAddressSanitizer) {
         GTEST_SKIP() << testing::kResidentMemoryUnderAsan;
     }
+}
+
+// Purpose: the slices that wait for the reference slice go where --spill-dir says, and a
+// directory that cannot take them fails the build before any section is read, naming the
+// directory and the option, with nothing written; a build whose reference is the first slice
+// sets nothing aside and does not need the directory. Example failure: --spill-dir ignored
+// (the build succeeds beside its output), or the spill made only when the first slice settles,
+// after minutes of work.
+TEST_F(CliTest, BuildSetsSlicesAsideWhereSpillDirSays) {
+    if (!fs::is_directory("/proc/self")) {
+        GTEST_SKIP() << "no /proc here: it is the directory no file can be made in";
+    }
+    const fs::path series = sampleSeries(14);
+    const std::string common = " " + series.string() + " --thickness 50 --pixel-size 4";
+    const std::string args = common + " --spill-dir /proc -o ";
+    // A first section that cannot be read: its error would come first if sections were read.
+    const std::string unreadable = path("0000-unreadable.png");
+    std::ofstream(unreadable) << "not a PNG";
+    const auto refused = runCli("build " + unreadable + args + path("middle.ome.zarr"));
+    EXPECT_NE(refused.exitCode, 0);
+    EXPECT_EQ(refused.output.find("0000-unreadable"), std::string::npos) << refused.output;
+    EXPECT_NE(refused.output.find("/proc: cannot make a file to set slices aside in"),
+              std::string::npos)
+        << refused.output;
+    EXPECT_NE(refused.output.find("--spill-dir names another directory"), std::string::npos)
+        << refused.output;
+    EXPECT_FALSE(fs::exists(path("middle.ome.zarr")));
+
+    const auto first = runCli("build" + args + path("first.ome.zarr") + " --reference first");
+    ASSERT_EQ(first.exitCode, 0) << first.output;
+    EXPECT_TRUE(fs::exists(path("first.ome.zarr")));
+
+    const auto missing =
+        runCli("build" + common + " --spill-dir " + path("absent") + " -o " + path("x.ome.zarr"));
+    EXPECT_NE(missing.exitCode, 0);
+    EXPECT_NE(missing.output.find("--spill-dir"), std::string::npos) << missing.output;
+    EXPECT_NE(missing.output.find(path("absent")), std::string::npos) << missing.output;
 }
 
 // Purpose: `export` converts an OME-Zarr store or an OME-TIFF to OME-TIFF or OME-Zarr a section

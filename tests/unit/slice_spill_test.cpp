@@ -3,7 +3,9 @@
 
 #include "pipeline/volume/slice_spill.h"
 
+#include <fcntl.h>
 #include <sys/resource.h>
+#include <unistd.h>
 
 #include <csignal>
 #include <filesystem>
@@ -124,6 +126,49 @@ TEST(SliceSpill, AFailedPutLeavesTheSpillAsItWas) {
     auto zero = spill->take(0);
     ASSERT_TRUE(zero) << zero.error().message();
     EXPECT_TRUE(testing::sameImage(zero->image, small.image));
+}
+
+// Whether the file system of `directory` frees a range punched out of a file.
+bool punchesHoles(const fs::path& directory) {
+    const int fd = ::open(directory.c_str(), O_TMPFILE | O_RDWR, 0600);
+    if (fd < 0) {
+        return false;
+    }
+    const bool ok = ::ftruncate(fd, 1 << 20) == 0 &&
+                    ::fallocate(fd, FALLOC_FL_PUNCH_HOLE | FALLOC_FL_KEEP_SIZE, 0, 4096) == 0;
+    ::close(fd);
+    return ok;
+}
+
+// Purpose: a slice taken gives its space on disk back at once, not when the spill ends: with
+// four slices held and three taken, the file takes about one slice's bytes (plus a block at each
+// end of each plane), not four. That bounds what a build needs on disk while it drains the spill
+// into the volume. Example failure: the hole punch left out or given the wrong range.
+TEST(SliceSpill, ASliceTakenGivesItsSpaceBack) {
+    testing::ScratchDir dir("microvol-spill");
+    if (!punchesHoles(dir.path())) {
+        GTEST_SKIP() << dir.path() << ": this file system does not punch holes in files";
+    }
+    auto spill = SliceSpill::create(dir.path());
+    ASSERT_TRUE(spill) << spill.error().message();
+    std::uint64_t sliceBytes = 0;
+    for (std::size_t k = 0; k < 4; ++k) {
+        const StackSlice slice{
+            random(301, 257, CV_8UC3, 20 + k), random(301, 257, CV_8UC1, 30 + k), {}, 0, {}};
+        ASSERT_TRUE(spill->put(k, slice));
+        sliceBytes = spill->bytesHeld() / (k + 1);
+    }
+    ASSERT_GE(spill->bytesOnDisk(), 4 * sliceBytes);  // written, not sparse
+    for (std::size_t k : {2, 0, 3}) {
+        ASSERT_TRUE(spill->take(k));
+    }
+    EXPECT_EQ(spill->bytesHeld(), sliceBytes);
+    constexpr std::uint64_t kBlockSlack = 2 * 2 * 4096;  // two planes a slice, a block each end
+    EXPECT_LE(spill->bytesOnDisk(), sliceBytes + 3 * kBlockSlack) << "of " << 4 * sliceBytes;
+    auto one = spill->take(1);
+    ASSERT_TRUE(one) << one.error().message();
+    EXPECT_TRUE(testing::sameImage(one->image, random(301, 257, CV_8UC3, 21)));
+    EXPECT_EQ(spill->bytesOnDisk(), 0u);  // empty: truncated
 }
 
 TEST(SliceSpill, AMissingDirectoryIsNamed) {

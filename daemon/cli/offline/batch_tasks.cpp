@@ -174,6 +174,7 @@ Result<BuiltSeries> buildSeries(const BatchPlan& plan, int reference) {
         outlines = std::move(*read);
         params.zones = true;
         params.zoneTableJson = outlines->tableJson;
+        first->release();  // the loop reads the chain's first half instead: not held on to
     }
     pipeline::SeriesBuilder builder(params);
     for (int i = 0; i < n; ++i) {
@@ -185,7 +186,10 @@ Result<BuiltSeries> buildSeries(const BatchPlan& plan, int reference) {
         // file read); else the processed slice, all the builder takes. Read before the mask:
         // the other order made glibc return and fault in the image's pages again for every
         // slice (+15 % for the task at 24 × 2048², measured).
-        auto stored = pipeline::readImage(outlines ? plan.enhancedPath(i) : plan.processedPath(i));
+        // Without zones, slice 0's is the image read above: not read twice.
+        auto stored = i == 0 && !outlines ? std::move(first)
+                                          : pipeline::readImage(outlines ? plan.enhancedPath(i)
+                                                                         : plan.processedPath(i));
         if (!stored) {
             return tl::unexpected(stored.error());
         }

@@ -2,8 +2,8 @@
 // live volume uses the same) -> volume (OME-TIFF or OME-Zarr) in the reference slice's frame, in
 // one process. The volume is written slice by slice as the slices settle, so only the solve's
 // window is held whichever slice is the reference: the slices before it that settle first wait
-// on disk (a SliceSpill beside the output) until its transform is known (`microvol batch` runs
-// the same as jobs).
+// on disk (a SliceSpill beside the output, or in --spill-dir) until its transform is known
+// (`microvol batch` runs the same as jobs).
 
 #include <algorithm>
 #include <filesystem>
@@ -31,10 +31,13 @@ namespace microvol::cli {
 
 namespace {
 
-// Where slices wait for the reference slice: beside the output, whose file system has room for
-// the volume (/tmp may be memory, a tmpfs).
-std::filesystem::path spillDirectoryFor(const std::string& output) {
-    std::filesystem::path path(output);
+// Where slices wait for the reference slice: --spill-dir, else beside the output, whose file
+// system has room for the volume (/tmp may be memory, a tmpfs).
+std::filesystem::path spillDirectoryFor(const BuildOptions& o) {
+    if (!o.spillDir.empty()) {
+        return o.spillDir;
+    }
+    std::filesystem::path path(o.output);
     while (!path.empty() && !path.has_filename()) {  // "x.ome.zarr/": the store itself
         path = path.parent_path();
     }
@@ -159,17 +162,20 @@ int runBuild(const BuildOptions& o) {
     const auto settled = [&](std::size_t i) {
         return added == slices || i + builder->windowKeep() < added;
     };
-    // Slices that settle before the reference slice has wait here, on disk, not in memory.
+    // Slices that settle before the reference slice has wait here, on disk, not in memory. Made
+    // before the first section is read: a directory that cannot take it costs no work.
     std::optional<pipeline::SliceSpill> spill;
+    if (referenceSlice > 0) {
+        auto made = pipeline::SliceSpill::create(spillDirectoryFor(o));
+        if (!made) {
+            return failed(Error(
+                made.error().code(),
+                fmt::format("{} (--spill-dir names another directory)", made.error().message())));
+        }
+        spill.emplace(std::move(*made));
+    }
     const auto setAsideSettled = [&]() -> Status {
         for (; taken < added && settled(taken) && !settled(referenceSlice); ++taken) {
-            if (!spill) {
-                auto made = pipeline::SliceSpill::create(spillDirectoryFor(o.output));
-                if (!made) {
-                    return tl::unexpected(made.error());
-                }
-                spill.emplace(std::move(*made));
-            }
             if (auto ok = spill->put(taken, builder->stackSlice(taken)); !ok) {
                 return ok;
             }
@@ -271,6 +277,10 @@ Command addBuildCommand(CLI::App& app) {
         ->required();
     sub->add_option("--transforms-out", o->transformsOut, "Write every slice's transforms as JSON")
         ->check(outputPath());
+    sub->add_option("--spill-dir", o->spillDir,
+                    "Where the slices before the reference slice wait, uncompressed, until it is "
+                    "placed (default: the output's directory)")
+        ->check(CLI::ExistingDirectory);
     return Command{sub, [o] { return runBuild(*o); }};
 }
 

@@ -33,6 +33,8 @@ struct BuildOptions {
     ZoneOptions zones;
     std::string output;
     std::string transformsOut;
+    // build's: where slices wait for the reference slice ("" = the output's directory).
+    std::string spillDir;
 };
 
 // Registers the inputs and every option of the build itself: thickness, pixel size,
