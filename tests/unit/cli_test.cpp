@@ -473,6 +473,77 @@ TEST_F(CliTest, ProcessWithOutlinesHoldsOnlyTheSlicesInFlight) {
     EXPECT_LT(slicesHeld, 10.0) << "peak " << peak << " MiB, one section " << base << " MiB";
 }
 
+// Purpose: --max-memory bounds the slices `process` keeps in flight: with a budget smaller than
+// one slice (~16 bytes a pixel by the command's estimate) one slice goes through at a time, said
+// on stderr and in the printed JSON, and the peak falls by at least 1.5 of the three slices no
+// longer in flight (12 sections of 2048² RGB with zones, two workers: four in flight by
+// default); the outputs are the same file for file, with zones and without (two in flight by
+// default: one a worker); a negative budget
+// is refused, naming the option and the rule. Example failure: the budget ignored (four in
+// flight, the same peak), or a slice's outputs that depend on how many are in flight.
+TEST_F(CliTest, ProcessKeepsTheSlicesInFlightWithinMaxMemory) {
+    constexpr int kSections = 12;
+    constexpr int kSide = 2048;
+    // Four sections made and repeated three times over: memory does not depend on content,
+    // and a 2048² section takes seconds to make.
+    const fs::path series = syntheticRgbSeries("series", 4, kSide, 63);
+    for (int k = 4; k < kSections; ++k) {
+        fs::copy_file(series / fmt::format("s{:02}.png", k % 4),
+                      series / fmt::format("s{:02}.png", k));
+    }
+    const std::string geojson = path("r.geojson");
+    writeRectangleOutline(geojson);
+    const auto run = [&](const fs::path& input, const std::string& out,
+                         std::vector<std::string> extra) {
+        std::vector<std::string> argv{MICROVOL_CLI, "process", input.string(), "--threads",
+                                      "2",          "-o",      path(out)};
+        argv.insert(argv.end(), extra.begin(), extra.end());
+        const auto measured = testing::runMeasured(argv, {}, path(out + ".log"));
+        const std::string log = testing::fileBytes(path(out + ".log"));
+        EXPECT_EQ(measured.exitCode, 0) << log;
+        return std::pair{measured.peakRssMib, log};
+    };
+    const std::vector<std::string> zones{"--outlines", "0=" + geojson};
+    const auto [fullPeak, fullLog] = run(series, "full", zones);
+    std::vector<std::string> bounded = zones;
+    bounded.insert(bounded.end(), {"--max-memory", "40"});
+    const auto [boundedPeak, boundedLog] = run(series, "bounded", bounded);
+    EXPECT_NE(fullLog.find(R"("slices_in_flight":4)"), std::string::npos) << fullLog;
+    EXPECT_NE(boundedLog.find(R"("slices_in_flight":1)"), std::string::npos) << boundedLog;
+    EXPECT_NE(boundedLog.find("1 slice at a time (2 workers)"), std::string::npos) << boundedLog;
+    EXPECT_NE(boundedLog.find("the budget (--max-memory) is 40 MiB"), std::string::npos)
+        << boundedLog;
+    EXPECT_TRUE(testing::sameTree(path("full"), path("bounded")));
+
+    // Without zones (a smaller series: a 1024² slice is ~16 MiB by the estimate).
+    const fs::path small = syntheticRgbSeries("small", 4, 1024, 71);
+    const auto plainFull = run(small, "plain-full", {});
+    const auto plainBounded = run(small, "plain-bounded", {"--max-memory", "10"});
+    EXPECT_NE(plainFull.second.find(R"("slices_in_flight":2)"), std::string::npos)
+        << plainFull.second;
+    EXPECT_NE(plainBounded.second.find(R"("slices_in_flight":1)"), std::string::npos)
+        << plainBounded.second;
+    EXPECT_TRUE(testing::sameTree(path("plain-full"), path("plain-bounded")));
+
+    const auto negative =
+        runCli("process " + series.string() + " --max-memory -1 -o " + path("negative"));
+    EXPECT_NE(negative.exitCode, 0);
+    EXPECT_NE(negative.output.find("--max-memory must be >= 0 MiB"), std::string::npos)
+        << negative.output;
+    EXPECT_NE(negative.output.find("got -1"), std::string::npos) << negative.output;
+
+    RecordProperty("peak_mib_4_in_flight", std::to_string(fullPeak));
+    RecordProperty("peak_mib_1_in_flight", std::to_string(boundedPeak));
+    if (testing::kAddressSanitizer) {
+        GTEST_SKIP() << testing::kResidentMemoryUnderAsan;
+    }
+    // A slice in flight: ~11 bytes a pixel (as above); 3 fewer in flight (~2 slices measured,
+    // with the builder's window the same), at least 1.5 of them.
+    const double sliceMib = 11.0 * kSide * kSide / (1024.0 * 1024.0);
+    EXPECT_GT(fullPeak - boundedPeak, 1.5 * sliceMib)
+        << "peak " << fullPeak << " MiB with 4 in flight, " << boundedPeak << " MiB with 1";
+}
+
 // Purpose: with outlines a slice that cannot be read stops `process` (zones carry from slice to
 // slice): the exit status is non-zero, the error names the file, the slices before it are
 // written and none after it. Example failure: the broken slice skipped and its successor zoned

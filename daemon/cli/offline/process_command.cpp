@@ -4,10 +4,14 @@
 // file, and the exit status is non-zero if any slice failed. With --outlines the slices take tissue
 // zones (series_zones.h); zones carried from one slice to the next need every slice before, so
 // then a slice that cannot be read or processed stops the command (those before it are written).
+// The slices in flight at once are bounded by the workers and by --max-memory (slicesInFlight).
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
+#include <cmath>
+#include <cstdint>
 #include <filesystem>
 #include <memory>
 #include <mutex>
@@ -16,7 +20,6 @@
 #include <vector>
 
 #include <fmt/core.h>
-#include <tbb/parallel_for.h>
 #include <tbb/parallel_pipeline.h>
 #include <tbb/task_arena.h>
 #include <nlohmann/json.hpp>
@@ -28,6 +31,7 @@
 #include "daemon/cli/offline/chain_options.h"
 #include "daemon/cli/offline/series_zones.h"
 #include "pipeline/build/series_builder.h"
+#include "pipeline/core/memory_budget.h"
 #include "pipeline/io/atomic_file.h"
 #include "pipeline/io/file_list.h"
 #include "pipeline/io/image_file.h"
@@ -45,6 +49,7 @@ struct ProcessOptions {
     ChainOptions chain;
     ZoneOptions zones;
     int threads = 0;
+    double maxMemoryMbytes = 0;  // 0: a quarter of the machine's memory
     bool previews = false;
     double pixelSize = 0;  // to read whole slides at; 0 = each slide's finest level that fits
 };
@@ -90,6 +95,26 @@ SliceSummary writeOne(const fs::path& source, const cv::Mat& raw,
     return summary;
 }
 
+// What one slice in flight takes: its image read, the chain's working images and results, and
+// with zones the zoned slice, ~13-14 bytes a pixel measured for 2048² RGB and 16-bit gray
+// sections alike (one worker against two: the peak's growth per slice); with a preview the
+// raw image is kept for its overlay besides.
+std::uint64_t inFlightBytes(const cv::Mat& first, bool preview) {
+    constexpr std::uint64_t kWorkingBytesPerPixel = 16;
+    const std::uint64_t pixels = first.total();
+    return pixels * kWorkingBytesPerPixel + (preview ? pixels * first.elemSize() : 0);
+}
+
+// How many slices go through the chain at once: twice the workers with zones (each worker busy
+// while the series builder takes the next slice), one each without; fewer where the budget does
+// not hold them at `sliceBytes` each, and at least one.
+std::size_t slicesInFlight(int workers, bool zones, std::uint64_t budgetBytes,
+                           std::uint64_t sliceBytes) {
+    const auto wanted = static_cast<std::uint64_t>(workers) * (zones ? 2 : 1);
+    const std::uint64_t fit = sliceBytes == 0 ? wanted : budgetBytes / sliceBytes;
+    return static_cast<std::size_t>(std::max<std::uint64_t>(1, std::min(wanted, fit)));
+}
+
 // Without zones every slice is independent: read, processed and written on its own.
 SliceSummary processOne(const fs::path& source, int index, const pipeline::SliceChainParams& params,
                         const fs::path& outDir, bool preview, double pixelSize) {
@@ -120,7 +145,8 @@ struct ZonedRun {
 };
 Result<ZonedRun> processZoned(const std::vector<fs::path>& files,
                               const pipeline::SliceChainParams& params, const ZoneOptions& zones,
-                              const fs::path& outDir, bool preview, double pixelSize) {
+                              const fs::path& outDir, bool preview, double pixelSize,
+                              std::size_t tokens) {
     const std::size_t n = files.size();
     // One slice on its way through the pipeline.
     struct InFlight {
@@ -175,8 +201,6 @@ Result<ZonedRun> processZoned(const std::vector<fs::path>& files,
         slice.unzoned = {};
         return {};
     };
-    // Twice the workers: each busy while the builder takes the next slice, no more held.
-    const auto tokens = static_cast<std::size_t>(2 * tbb::this_task_arena::max_concurrency());
     tbb::parallel_pipeline(
         tokens,
         tbb::make_filter<void, Token>(tbb::filter_mode::serial_in_order,
@@ -267,7 +291,14 @@ int runProcess(const ProcessOptions& o) {
     if (!first) {
         return reportError(kName, first.error());
     }
+    if (!(o.maxMemoryMbytes >= 0) || !std::isfinite(o.maxMemoryMbytes)) {
+        return reportError(kName, Error(ErrorCode::InvalidArgument,
+                                        fmt::format("--max-memory must be >= 0 MiB (0: a quarter "
+                                                    "of the machine's memory), got {}",
+                                                    o.maxMemoryMbytes)));
+    }
     auto chain = resolveChain(o.chain, first->image);
+    const std::uint64_t sliceBytes = inFlightBytes(first->image, o.previews);
     first->image.release();  // a whole slide's section can be large
     if (!chain) {
         return reportError(kName, chain.error());
@@ -292,10 +323,24 @@ int runProcess(const ProcessOptions& o) {
     std::vector<SliceSummary> summaries(files->size());
     std::vector<std::string> zoneSources;
     tbb::task_arena arena(o.threads == 0 ? tbb::task_arena::automatic : o.threads);
+    constexpr std::uint64_t kMiB = 1 << 20;
+    const std::uint64_t budget = o.maxMemoryMbytes > 0
+                                     ? static_cast<std::uint64_t>(o.maxMemoryMbytes * kMiB)
+                                     : defaultVolumeMemoryBytes();
+    const int workers = arena.max_concurrency();
+    const std::size_t inFlight = slicesInFlight(workers, o.zones.enabled(), budget, sliceBytes);
+    if (inFlight < static_cast<std::size_t>(workers)) {  // said: fewer slices than cores at once
+        fmt::print(stderr,
+                   "microvol process: {} slice{} at a time ({} workers): a slice takes about {} "
+                   "MiB and the budget (--max-memory) is {} MiB\n",
+                   inFlight, inFlight == 1 ? "" : "s", workers, (sliceBytes + kMiB - 1) / kMiB,
+                   budget / kMiB);
+    }
     if (o.zones.enabled()) {
         Result<ZonedRun> run = tl::unexpected(Error(ErrorCode::Internal, "not run"));
         arena.execute([&] {
-            run = processZoned(*files, chain->params, o.zones, outDir, o.previews, o.pixelSize);
+            run = processZoned(*files, chain->params, o.zones, outDir, o.previews, o.pixelSize,
+                               inFlight);
         });
         if (!run) {
             return reportError(kName, run.error());
@@ -306,16 +351,28 @@ int runProcess(const ProcessOptions& o) {
         const bool showProgress = ::isatty(STDERR_FILENO) != 0;  // no carriage returns in logs
         std::mutex progressMutex;
         std::atomic<int> done{0};
+        std::size_t next = 0;
+        const auto nextSlice = [&](tbb::flow_control& control) -> std::size_t {
+            if (next == files->size()) {
+                control.stop();
+                return 0;
+            }
+            return next++;
+        };
+        const auto processAndWrite = [&](std::size_t i) {
+            summaries[i] = processOne((*files)[i], static_cast<int>(i), chain->params, outDir,
+                                      o.previews, o.pixelSize);
+            const int finished = ++done;
+            if (showProgress) {
+                std::lock_guard lock(progressMutex);
+                fmt::print(stderr, "\rmicrovol process: {}/{} slices", finished, files->size());
+            }
+        };
         arena.execute([&] {
-            tbb::parallel_for(std::size_t{0}, files->size(), [&](std::size_t i) {
-                summaries[i] = processOne((*files)[i], static_cast<int>(i), chain->params, outDir,
-                                          o.previews, o.pixelSize);
-                const int finished = ++done;
-                if (showProgress) {
-                    std::lock_guard lock(progressMutex);
-                    fmt::print(stderr, "\rmicrovol process: {}/{} slices", finished, files->size());
-                }
-            });
+            tbb::parallel_pipeline(inFlight, tbb::make_filter<void, std::size_t>(
+                                                 tbb::filter_mode::serial_in_order, nextSlice) &
+                                                 tbb::make_filter<std::size_t, void>(
+                                                     tbb::filter_mode::parallel, processAndWrite));
         });
         if (showProgress) {
             fmt::print(stderr, "\n");
@@ -352,6 +409,7 @@ int runProcess(const ProcessOptions& o) {
     fmt::print("{}\n", nlohmann::json{{"slices", summaries.size()},
                                       {"failed", failures},
                                       {"threshold", report["threshold"]},
+                                      {"slices_in_flight", inFlight},
                                       {"report", reportPath.string()}}
                            .dump());
     return failures == 0 ? kExitOk : kExitFailure;
@@ -373,6 +431,9 @@ Command addProcessCommand(CLI::App& app) {
     addZoneOptions(*sub, options->zones);
     sub->add_option("--threads", options->threads, "Worker threads, 0 = one per core")
         ->capture_default_str();
+    sub->add_option("--max-memory", options->maxMemoryMbytes,
+                    "MiB the slices in flight may take (fewer at once than the workers where "
+                    "they do not fit; default: a quarter of the machine's memory)");
     sub->add_flag("--previews", options->previews, "Also write previews/NNNN.png overlays");
     sub->add_option("--pixel-size", options->pixelSize,
                     "µm per pixel to read whole-slide images at (0 = each slide's finest level "
