@@ -32,8 +32,9 @@ render_max_gigasamples: 16
 # --allow-large), MiB, estimated before it is made: a larger one is refused with its estimate
 # and nothing is written: 1..1000000.
 mesh_max_mbytes: 1024
-# Memory every session's live volume may hold together, MiB; 0: a quarter of the machine's
-# memory. A volume whose next slice would not fit goes down a resolution level (each side halved,
+# Memory every session's live volume may hold together, MiB; 0: a quarter of what microvold may
+# take, the machine's memory or its control group's limit (a unit's MemoryMax), whichever is
+# lower. A volume whose next slice would not fit goes down a resolution level (each side halved,
 # every section kept; at most 1/32) and renders and exports say which level they come from; full
 # resolution stays in the slice store. The OME-Zarr store Render last read (store_path) takes
 # its share too. 0..100000000.

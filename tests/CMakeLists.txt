@@ -27,6 +27,7 @@ microvol_gtest(microvol_unit_tests LABEL unit
         unit/core_test.cpp
         unit/image_file_test.cpp
         unit/median_test.cpp
+        unit/memory_budget_test.cpp
         unit/merge_test.cpp
         unit/segment_test.cpp
         unit/slice_chain_test.cpp

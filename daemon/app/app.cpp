@@ -182,7 +182,8 @@ int runDaemon(int argc, char** argv) {
     // borrows.
     std::error_code ec;
     EventBus events;
-    // The live volumes' memory budget: configured, or a quarter of the machine's memory.
+    // The live volumes' memory budget: configured, or a quarter of the memory the process may take
+    // (the machine's, or its control group's limit).
     VolumeMemory volumeMemory(config.volumeMemoryMbytes > 0
                                   ? static_cast<std::uint64_t>(config.volumeMemoryMbytes) << 20
                                   : defaultVolumeMemoryBytes());

@@ -29,7 +29,8 @@ struct DaemonConfig {
     // RESOURCE_EXHAUSTED before it is made, unless the request allows it (allow_large).
     int meshMaxMbytes = kDefaultMeshMaxMbytes;
     // The memory budget of every session's live volume together, MiB (volume_memory.h): a volume
-    // that would exceed it goes down a resolution level. 0: a quarter of the machine's memory.
+    // that would exceed it goes down a resolution level. 0: a quarter of the memory the process may
+    // take (the machine's, or its control group's limit).
     int volumeMemoryMbytes = 0;
     // Remote access (off when tcpListen is empty): the same API on a TCP address, only with TLS
     // and bearer tokens (daemon/rpc/remote_access.h). Plaintext TCP is refused.

@@ -49,7 +49,8 @@ struct ProcessOptions {
     ChainOptions chain;
     ZoneOptions zones;
     int threads = 0;
-    double maxMemoryMbytes = 0;  // 0: a quarter of the machine's memory
+    double maxMemoryMbytes = 0;  // 0: a quarter of the memory the process may take (the machine's,
+                                 // or its control group's limit)
     bool previews = false;
     double pixelSize = 0;  // to read whole slides at; 0 = each slide's finest level that fits
 };
@@ -433,7 +434,8 @@ Command addProcessCommand(CLI::App& app) {
         ->capture_default_str();
     sub->add_option("--max-memory", options->maxMemoryMbytes,
                     "MiB the slices in flight may take (fewer at once than the workers where "
-                    "they do not fit; default: a quarter of the machine's memory)");
+                    "they do not fit; default: a quarter of the machine's memory or of its "
+                    "control group's limit)");
     sub->add_flag("--previews", options->previews, "Also write previews/NNNN.png overlays");
     sub->add_option("--pixel-size", options->pixelSize,
                     "µm per pixel to read whole-slide images at (0 = each slide's finest level "

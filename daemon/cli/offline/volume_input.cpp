@@ -20,7 +20,8 @@ void addVolumeInputOptions(CLI::App& command, VolumeInputOptions& o) {
                        "OME-Zarr, which reads a section at a time)");
     command.add_option("--max-memory", o.maxMemoryMbytes,
                        "OME-Zarr input read a level whole (a render, a mesh): MiB it may take "
-                       "(default: a quarter of the machine's memory)");
+                       "(default: a quarter of the machine's memory or of its control group's "
+                       "limit)");
 }
 
 namespace {

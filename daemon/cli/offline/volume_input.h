@@ -23,7 +23,8 @@ namespace microvol::cli {
 struct VolumeInputOptions {
     std::string path;
     int level = -1;              // OME-Zarr: this level; -1: the finest within maxMemoryMbytes
-    double maxMemoryMbytes = 0;  // 0: a quarter of the machine's memory
+    double maxMemoryMbytes = 0;  // 0: a quarter of the memory the process may take (the machine's,
+                                 // or its control group's limit)
 };
 
 // --level and --max-memory (the path is the command's positional argument).
