@@ -40,21 +40,8 @@ Result<pipeline::ExportFormat> formatFor(const ExportOptions& o) {
     if (!o.format.empty()) {
         return pipeline::parseExportFormat(o.format);
     }
-    const auto endsWith = [&](std::string_view suffix) {
-        return o.output.size() >= suffix.size() &&
-               o.output.compare(o.output.size() - suffix.size(), suffix.size(), suffix) == 0;
-    };
-    if (endsWith(".ply")) {
-        return pipeline::ExportFormat::Ply;
-    }
-    if (endsWith(".stl")) {
-        return pipeline::ExportFormat::Stl;
-    }
-    if (endsWith(".zarr") || endsWith(".zarr/")) {
-        return pipeline::ExportFormat::OmeZarr;
-    }
-    if (endsWith(".tif") || endsWith(".tiff")) {
-        return pipeline::ExportFormat::OmeTiff;
+    if (const auto named = pipeline::exportFormatOfName(o.output)) {
+        return *named;
     }
     return fail(ErrorCode::InvalidArgument,
                 "cannot tell the format from '{}'; give --format ome-tiff|ome-zarr|ply|stl",

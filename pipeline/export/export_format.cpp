@@ -23,6 +23,29 @@ Result<ExportFormat> parseExportFormat(std::string_view name) {
     return kNames.parse(name, "export: format");
 }
 
+std::optional<ExportFormat> exportFormatOfName(std::string_view path) {
+    while (!path.empty() && path.back() == '/') {  // "x.ome.zarr/": the store itself
+        path.remove_suffix(1);
+    }
+    const auto endsWith = [&](std::string_view suffix) {
+        return path.size() > suffix.size() &&
+               path.compare(path.size() - suffix.size(), suffix.size(), suffix) == 0;
+    };
+    if (endsWith(".tif") || endsWith(".tiff")) {
+        return ExportFormat::OmeTiff;
+    }
+    if (endsWith(".zarr")) {
+        return ExportFormat::OmeZarr;
+    }
+    if (endsWith(".ply")) {
+        return ExportFormat::Ply;
+    }
+    if (endsWith(".stl")) {
+        return ExportFormat::Stl;
+    }
+    return std::nullopt;
+}
+
 std::optional<MeshFormat> meshFormatOf(ExportFormat format) {
     switch (format) {
         case ExportFormat::Ply:

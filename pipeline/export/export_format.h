@@ -20,6 +20,9 @@ enum class ExportFormat {
 std::string_view exportFormatName(ExportFormat format);
 // Errors: InvalidArgument naming the valid formats.
 Result<ExportFormat> parseExportFormat(std::string_view name);
+// The format an output's name says: .tif or .tiff (as .ome.tif) OME-TIFF, .zarr (with or
+// without a trailing '/') OME-Zarr, .ply and .stl meshes; nullopt for any other name.
+std::optional<ExportFormat> exportFormatOfName(std::string_view path);
 // The mesh format of a mesh export; nullopt for the volume formats.
 std::optional<MeshFormat> meshFormatOf(ExportFormat format);
 

@@ -792,6 +792,12 @@ TEST_F(CliTest, BuildThenRenderASampleSeries) {
          "4 slices, 2 thicknesses"},
         {"build" + inputs + " --thickness 5 --pixel-size 0 -o " + path("x.ome.tif"),
          "pixel size must be > 0"},
+        {"build" + inputs + " --thickness 5 --pixel-size 4 -o " + path("x.png"),
+         "-o " + path("x.png") +
+             ": a volume is written as OME-TIFF (a name ending in .ome.tif) "
+             "or as an OME-Zarr store (.ome.zarr)"},
+        {"build" + inputs + " --thickness 5 --pixel-size 4 -o " + path("x.ply"),
+         "`microvol export VOLUME -o NAME.ply|.stl` makes a mesh of it"},
         {"render " + path("v.ome.tif") + " -o " + path("x.png") + " --classifier mip",
          "render: classifier 'mip' is unknown"},
         {"render " + path("v.ome.tif") + " -o " + path("x.png") + " --width 0",

@@ -219,6 +219,16 @@ TEST(Mesh, ValidatesParameters) {
         << unknown.error().message();
     EXPECT_EQ(meshFormatOf(*parseExportFormat("stl")), MeshFormat::Stl);
     EXPECT_FALSE(meshFormatOf(*parseExportFormat("ome-tiff")));
+    // By the output's name (export without --format, build's -o).
+    EXPECT_EQ(exportFormatOfName("a/v.ome.tif"), ExportFormat::OmeTiff);
+    EXPECT_EQ(exportFormatOfName("v.tiff"), ExportFormat::OmeTiff);
+    EXPECT_EQ(exportFormatOfName("v.ome.zarr/"), ExportFormat::OmeZarr);
+    EXPECT_EQ(exportFormatOfName("v.zarr"), ExportFormat::OmeZarr);
+    EXPECT_EQ(exportFormatOfName("v.ply"), ExportFormat::Ply);
+    EXPECT_EQ(exportFormatOfName("v.stl"), ExportFormat::Stl);
+    for (const char* other : {"v.png", "v.tif.png", ".tif", "zarr", "v.ome", ""}) {
+        EXPECT_FALSE(exportFormatOfName(other)) << other;
+    }
 }
 
 // Purpose: the estimate that bounds a daemon export counts exactly the triangles the mesh gets,

@@ -46,6 +46,9 @@ std::filesystem::path spillDirectoryFor(const BuildOptions& o) {
 
 int runBuild(const BuildOptions& o) {
     constexpr std::string_view kName = "build";
+    if (auto ok = checkVolumeOutput(o.output); !ok) {
+        return reportError(kName, ok.error());
+    }
     std::vector<std::filesystem::path> inputs(o.inputs.begin(), o.inputs.end());
     auto files = pipeline::expandSliceInputs(inputs);
     if (!files) {

@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "daemon/parameters/processing_pipeline.h"
+#include "pipeline/export/export_format.h"
 #include "pipeline/register/series_registrar.h"
 
 namespace microvol::cli {
@@ -91,11 +92,19 @@ Result<pipeline::RegistrationParams> buildRegistration(const BuildOptions& optio
 }
 
 bool writesOmeZarr(const std::string& output) {
-    std::string name = output;
-    while (!name.empty() && name.back() == '/') {
-        name.pop_back();
+    return pipeline::exportFormatOfName(output) == pipeline::ExportFormat::OmeZarr;
+}
+
+Status checkVolumeOutput(const std::string& output) {
+    const auto format = pipeline::exportFormatOfName(output);
+    if (format == pipeline::ExportFormat::OmeTiff || format == pipeline::ExportFormat::OmeZarr) {
+        return {};
     }
-    return name.size() >= 5 && name.compare(name.size() - 5, 5, ".zarr") == 0;
+    return fail(ErrorCode::InvalidArgument,
+                "-o {}: a volume is written as OME-TIFF (a name ending in .ome.tif) or as an "
+                "OME-Zarr store (.ome.zarr){}",
+                output,
+                format ? "; `microvol export VOLUME -o NAME.ply|.stl` makes a mesh of it" : "");
 }
 
 void addBuildOptions(CLI::App& sub, BuildOptions& o) {

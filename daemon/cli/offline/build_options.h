@@ -59,6 +59,8 @@ Result<pipeline::RegistrationParams> buildRegistration(const BuildOptions& optio
 
 // Whether -o names an OME-Zarr store (.zarr) rather than an OME-TIFF file.
 bool writesOmeZarr(const std::string& output);
+// InvalidArgument unless -o names a volume: an OME-TIFF (.tif, .tiff) or an OME-Zarr store.
+Status checkVolumeOutput(const std::string& output);
 
 // One slice as a registered build reports it (--transforms-out), build's and a batch's alike.
 struct SliceReport {
