@@ -878,10 +878,25 @@ TEST_F(CliTest, BuildAndProcessReadWholeSlides) {
         << finer.output;
 }
 
+// The density and nuclei of two volumes, voxel for voxel.
+void expectSameDensityAndNuclei(const pipeline::Volume& a, const pipeline::Volume& b,
+                                const std::string& what) {
+    ASSERT_EQ(a.depth(), b.depth()) << what;
+    for (int z = 0; z < a.depth(); ++z) {
+        EXPECT_EQ(cv::norm(a.slice(z), b.slice(z), cv::NORM_INF), 0) << what << ", slice " << z;
+        EXPECT_EQ(cv::norm(a.labelSlice(z, pipeline::LabelChannel::Nuclei),
+                           b.labelSlice(z, pipeline::LabelChannel::Nuclei), cv::NORM_INF),
+                  0)
+            << what << ", slice " << z;
+    }
+}
+
 // Purpose: `batch` runs build as tasks (here, without a cluster) into the OME-Zarr store that
-// `build -o` writes, byte for byte; a task that failed (a truncated section) is the only one a
-// rerun of the same command does again. Example failure: a batch whose slices are registered
-// or stacked differently from build, or a rerun that redoes finished tasks.
+// `build -o` writes, byte for byte, or into an OME-TIFF of the same volume; a task that failed
+// (a truncated section) is the only one a rerun of the same command does again; a name that is
+// not a volume's is refused before any task. Example failure: a batch whose slices are
+// registered or stacked differently from build, a rerun that redoes finished tasks, or an
+// OME-TIFF stack task never seen as done.
 TEST_F(CliTest, ABatchWritesTheBuildsStoreAndARerunRedoesOnlyWhatFailed) {
     const fs::path series = sampleSeries(6);
     for (const char* dir : {"b", "t"}) {
@@ -925,12 +940,25 @@ TEST_F(CliTest, ABatchWritesTheBuildsStoreAndARerunRedoesOnlyWhatFailed) {
     EXPECT_NE(other.output.find("holds the plan of a batch with other arguments"),
               std::string::npos)
         << other.output;
-    const auto tiff = runCli("batch" + args + " -o " + path("v.ome.tif") + " --work " + path("w2"));
-    EXPECT_NE(tiff.exitCode, 0);
-    EXPECT_NE(tiff.output.find("a batch writes an OME-Zarr store"), std::string::npos)
-        << tiff.output;
-    EXPECT_NE(tiff.output.find("microvol export STORE -o NAME.ome.tif"), std::string::npos)
-        << tiff.output;
+    // To an OME-TIFF: the store's volume, voxel for voxel; done once the file is there.
+    const std::string toTiff =
+        "batch" + args + " -o " + path("v.ome.tif") + " --work " + path("w2");
+    const auto tiff = runCli(toTiff);
+    ASSERT_EQ(tiff.exitCode, 0) << tiff.output;
+    auto tiffVolume = pipeline::readOmeTiff(path("v.ome.tif"));
+    ASSERT_TRUE(tiffVolume) << tiffVolume.error().message();
+    auto store = pipeline::OmeZarrReader::open(path("b/vol.ome.zarr"));
+    ASSERT_TRUE(store) << store.error().message();
+    auto storeVolume = store->readLevel(0);
+    ASSERT_TRUE(storeVolume) << storeVolume.error().message();
+    expectSameDensityAndNuclei(*tiffVolume, *storeVolume, "the batch's OME-TIFF");
+    const auto tiffAgain = runCli(toTiff);
+    ASSERT_EQ(tiffAgain.exitCode, 0) << tiffAgain.output;
+    EXPECT_EQ(nlohmann::json::parse(tiffAgain.output)["tasks_to_run"]["stack"], 0);
+    const auto png = runCli("batch" + args + " -o " + path("v.png") + " --work " + path("w3"));
+    EXPECT_NE(png.exitCode, 0);
+    EXPECT_NE(png.output.find("a volume is written as OME-TIFF"), std::string::npos) << png.output;
+    EXPECT_FALSE(fs::exists(path("w3") + "/plan.json"));
     const auto sbatchHere = runCli(batch + " --stack-sbatch=--cpus-per-task=4");
     EXPECT_NE(sbatchHere.exitCode, 0);
     EXPECT_NE(sbatchHere.output.find("--sbatch and --stack-sbatch are options for Slurm's jobs: "
@@ -1083,19 +1111,6 @@ TEST_F(CliTest, RenderAndExportReadAStoreLevelByLevel) {
     EXPECT_NE(tiffLevel.exitCode, 0);
     EXPECT_NE(tiffLevel.output.find("an OME-TIFF has one resolution"), std::string::npos)
         << tiffLevel.output;
-}
-
-// The density and nuclei of two volumes, voxel for voxel.
-void expectSameDensityAndNuclei(const pipeline::Volume& a, const pipeline::Volume& b,
-                                const std::string& what) {
-    ASSERT_EQ(a.depth(), b.depth()) << what;
-    for (int z = 0; z < a.depth(); ++z) {
-        EXPECT_EQ(cv::norm(a.slice(z), b.slice(z), cv::NORM_INF), 0) << what << ", slice " << z;
-        EXPECT_EQ(cv::norm(a.labelSlice(z, pipeline::LabelChannel::Nuclei),
-                           b.labelSlice(z, pipeline::LabelChannel::Nuclei), cv::NORM_INF),
-                  0)
-            << what << ", slice " << z;
-    }
 }
 
 // Purpose: `build` holds one copy of the series at its peak, writing OME-Zarr or OME-TIFF: each

@@ -367,8 +367,8 @@ Command addBatchCommand(CLI::App& app) {
     auto o = std::make_shared<BatchOptions>();
     CLI::App* sub = app.add_subcommand(
         "batch",
-        "Run `build` as separate tasks, here or as Slurm jobs, into an OME-Zarr store; the other "
-        "arguments are build's");
+        "Run `build` as separate tasks, here or as Slurm jobs, into an OME-Zarr store or an "
+        "OME-TIFF; the other arguments are build's");
     sub->add_option("--work", o->work,
                     "Work directory for the tasks' results (shared storage for --slurm)")
         ->required();

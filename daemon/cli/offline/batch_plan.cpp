@@ -145,8 +145,8 @@ bool BatchPlan::done(BatchStage stage, int index) const {
                    (!zones() || fs::exists(enhancedPath(index), ec));
         case BatchStage::Pairs:
             return fs::exists(pairsPath(index), ec);
-        case BatchStage::Stack:
-            return fs::exists(output() / ".zattrs", ec);
+        case BatchStage::Stack:  // a store's metadata is written last; a file renamed whole
+            return fs::exists(writesOmeZarr(options.output) ? output() / ".zattrs" : output(), ec);
     }
     return false;
 }
@@ -181,11 +181,8 @@ Result<BatchPlan> planFromArgs(const fs::path& work, std::vector<std::string> ar
     BatchPlan plan;
     plan.work = fs::absolute(work).lexically_normal();
     plan.options = parser.options;
-    if (!writesOmeZarr(plan.options.output)) {
-        return fail(ErrorCode::InvalidArgument,
-                    "-o {}: a batch writes an OME-Zarr store (a name ending in .zarr); "
-                    "`microvol export STORE -o NAME.ome.tif` converts it a section at a time",
-                    plan.options.output);
+    if (auto ok = checkVolumeOutput(plan.options.output); !ok) {
+        return tl::unexpected(ok.error());
     }
     if (auto ok = checkPixelSize(plan.options.pixelSize); !ok) {
         return tl::unexpected(ok.error());

@@ -11,9 +11,9 @@
 //     stack/NNNN.tif, NNNN-zones.png  with --outlines: slice N zoned, and its zone labels, in
 //                            its own frame (the stack task's first pass)
 //     logs/                  the Slurm tasks' output
-// and the volume, the OME-Zarr store the build's -o names (the stack task). Every file appears
-// whole or not at all (atomic_file.h), so a task that exists is done, and a resubmitted batch
-// redoes exactly the ones that do not.
+// and the volume, the OME-Zarr store or OME-TIFF the build's -o names (the stack task). Every file
+// appears whole or not at all (atomic_file.h), so a task that exists is done, and a resubmitted
+// batch redoes exactly the ones that do not.
 
 #include <filesystem>
 #include <string>
@@ -53,7 +53,7 @@ struct BatchPlan {
 };
 
 // Parses `buildArgs` as `microvol build` would (every build option and -o) and checks them for
-// a batch: an OME-Zarr output; the outlines' slices in the series and their files there (their
+// a batch: a volume's output name; the outlines' slices in the series and their files there (their
 // paths made absolute, as the inputs'). Errors name the argument.
 Result<BatchPlan> planFromArgs(const std::filesystem::path& work, std::vector<std::string> args);
 
