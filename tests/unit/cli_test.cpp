@@ -1360,10 +1360,10 @@ TEST_F(CliTest, AVolumeFileIsExportedASectionAtATime) {
         << "peak " << tiffPeak << " MiB, one section " << tiffBase << " MiB";
 }
 
-// Purpose: a long build says how far it is on a terminal — each stage's slices, with the time
-// left — and none of it reaches a pipe, whose output stays the result alone (issue 18). Example
-// failure: minutes of registration without a word, or progress lines in a script's JSON.
-TEST_F(CliTest, BuildShowsItsProgressOnATerminalOnly) {
+// Purpose: a long build or process says how far it is on a terminal — each stage's slices, with
+// the time left — and none of it reaches a pipe, whose output stays the result alone (issue 18).
+// Example failure: minutes of registration without a word, or progress lines in a script's JSON.
+TEST_F(CliTest, BuildAndProcessShowTheirProgressOnATerminalOnly) {
     if (testing::runCommand("command -v script").exitCode != 0) {
         GTEST_SKIP() << "no script(1) (Debian's bsdutils) to run the CLI on a pseudo-terminal";
     }
@@ -1387,6 +1387,25 @@ TEST_F(CliTest, BuildShowsItsProgressOnATerminalOnly) {
     ASSERT_EQ(piped.exitCode, 0) << piped.output;
     EXPECT_EQ(piped.output.find(" of 4"), std::string::npos) << piped.output;
     EXPECT_EQ(piped.output.find("s left"), std::string::npos) << piped.output;
+
+    // process, each slice as it is written, with zones (in order) and without (in parallel).
+    const std::string geojson = path("r.geojson");
+    writeRectangleOutline(geojson);
+    for (const std::string& zones : {std::string(), " --outlines 0=" + geojson}) {
+        const std::string process = "process" + inputs + zones + " -o ";
+        const auto processOnTerminal =
+            testing::runCommand("script -qec '" + std::string(MICROVOL_CLI) + " " + process +
+                                path("pt") + "' /dev/null");
+        ASSERT_EQ(processOnTerminal.exitCode, 0) << processOnTerminal.output;
+        for (const char* step : {"microvol process: processing, slice 1 of 4",
+                                 "microvol process: processing, slice 4 of 4", "s left"}) {
+            EXPECT_NE(processOnTerminal.output.find(step), std::string::npos)
+                << zones << ": " << step << " in: " << processOnTerminal.output;
+        }
+        const auto processPiped = runCli(process + path("pp"));
+        ASSERT_EQ(processPiped.exitCode, 0) << processPiped.output;
+        EXPECT_EQ(processPiped.output.find(" of 4"), std::string::npos) << processPiped.output;
+    }
 }
 
 TEST_F(CliTest, CamerasAndSnapFromTheReplayDriver) {

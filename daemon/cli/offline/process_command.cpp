@@ -6,13 +6,12 @@
 // then a slice that cannot be read or processed stops the command (those before it are written).
 // The slices in flight at once are bounded by the workers and by --max-memory (slicesInFlight).
 
-#include <unistd.h>
-
 #include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -28,6 +27,7 @@
 
 #include "daemon/cli/common/commands.h"
 #include "daemon/cli/common/report.h"
+#include "daemon/cli/common/terminal_progress.h"
 #include "daemon/cli/offline/chain_options.h"
 #include "daemon/cli/offline/series_zones.h"
 #include "pipeline/build/series_builder.h"
@@ -147,7 +147,7 @@ struct ZonedRun {
 Result<ZonedRun> processZoned(const std::vector<fs::path>& files,
                               const pipeline::SliceChainParams& params, const ZoneOptions& zones,
                               const fs::path& outDir, bool preview, double pixelSize,
-                              std::size_t tokens) {
+                              std::size_t tokens, const std::function<void()>& sliceWritten) {
     const std::size_t n = files.size();
     // One slice on its way through the pipeline.
     struct InFlight {
@@ -264,6 +264,7 @@ Result<ZonedRun> processZoned(const std::vector<fs::path>& files,
                 summary = writeOne(files[slice->k], slice->raw, image, static_cast<int>(slice->k),
                                    outDir, preview, &slice->zoned.zones);
                 summary.pixelSizeUm = slice->pixelSizeUm;
+                sliceWritten();
             }));
     if (failed) {
         return tl::unexpected(*failed);
@@ -288,15 +289,15 @@ int runProcess(const ProcessOptions& o) {
                                                     "finest level that fits), got {}",
                                                     o.pixelSize)));
     }
+    if (!(o.maxMemoryMbytes >= 0) || !std::isfinite(o.maxMemoryMbytes)) {
+        return reportError(kName, Error(ErrorCode::InvalidArgument,
+                                        fmt::format("--max-memory must be >= 0 MiB (0: the "
+                                                    "default budget), got {}",
+                                                    o.maxMemoryMbytes)));
+    }
     auto first = pipeline::readSection(files->front(), 0, o.pixelSize);
     if (!first) {
         return reportError(kName, first.error());
-    }
-    if (!(o.maxMemoryMbytes >= 0) || !std::isfinite(o.maxMemoryMbytes)) {
-        return reportError(kName, Error(ErrorCode::InvalidArgument,
-                                        fmt::format("--max-memory must be >= 0 MiB (0: a quarter "
-                                                    "of the machine's memory), got {}",
-                                                    o.maxMemoryMbytes)));
     }
     auto chain = resolveChain(o.chain, first->image);
     const std::uint64_t sliceBytes = inFlightBytes(first->image, o.previews);
@@ -337,21 +338,27 @@ int runProcess(const ProcessOptions& o) {
                    inFlight, inFlight == 1 ? "" : "s", workers, (sliceBytes + kMiB - 1) / kMiB,
                    budget / kMiB);
     }
+    // On a terminal: the slices written, with the time left at the rate so far.
+    TerminalProgress progress("process");
+    std::mutex progressMutex;  // slices are written in parallel
+    std::uint64_t written = 0;
+    const std::function<void()> sliceWritten = [&] {
+        std::lock_guard lock(progressMutex);
+        progress.update("processing, slice", ++written, files->size());
+    };
     if (o.zones.enabled()) {
         Result<ZonedRun> run = tl::unexpected(Error(ErrorCode::Internal, "not run"));
         arena.execute([&] {
             run = processZoned(*files, chain->params, o.zones, outDir, o.previews, o.pixelSize,
-                               inFlight);
+                               inFlight, sliceWritten);
         });
+        progress.end();  // what follows on lines of its own
         if (!run) {
             return reportError(kName, run.error());
         }
         summaries = std::move(run->summaries);
         zoneSources = std::move(run->sources);
     } else {
-        const bool showProgress = ::isatty(STDERR_FILENO) != 0;  // no carriage returns in logs
-        std::mutex progressMutex;
-        std::atomic<int> done{0};
         std::size_t next = 0;
         const auto nextSlice = [&](tbb::flow_control& control) -> std::size_t {
             if (next == files->size()) {
@@ -363,11 +370,7 @@ int runProcess(const ProcessOptions& o) {
         const auto processAndWrite = [&](std::size_t i) {
             summaries[i] = processOne((*files)[i], static_cast<int>(i), chain->params, outDir,
                                       o.previews, o.pixelSize);
-            const int finished = ++done;
-            if (showProgress) {
-                std::lock_guard lock(progressMutex);
-                fmt::print(stderr, "\rmicrovol process: {}/{} slices", finished, files->size());
-            }
+            sliceWritten();
         };
         arena.execute([&] {
             tbb::parallel_pipeline(inFlight, tbb::make_filter<void, std::size_t>(
@@ -375,9 +378,7 @@ int runProcess(const ProcessOptions& o) {
                                                  tbb::make_filter<std::size_t, void>(
                                                      tbb::filter_mode::parallel, processAndWrite));
         });
-        if (showProgress) {
-            fmt::print(stderr, "\n");
-        }
+        progress.end();
     }
 
     nlohmann::json report;
