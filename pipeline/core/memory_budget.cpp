@@ -40,6 +40,13 @@ std::optional<std::uint64_t> limitIn(const fs::path& file) {
     return value;
 }
 
+// `lowest` lowered to `limit`, where there is one.
+void keepLowest(std::optional<std::uint64_t>& lowest, std::optional<std::uint64_t> limit) {
+    if (limit) {
+        lowest = std::min(lowest.value_or(*limit), *limit);
+    }
+}
+
 // The lowest limit named `file` in the group at `group` (a path under `hierarchy`) and its
 // ancestors up to the hierarchy's root: a group's own limit does not lift its parent's.
 std::optional<std::uint64_t> lowestLimit(const fs::path& hierarchy, const std::string& group,
@@ -47,9 +54,7 @@ std::optional<std::uint64_t> lowestLimit(const fs::path& hierarchy, const std::s
     std::optional<std::uint64_t> lowest;
     fs::path relative = fs::path(group).relative_path();
     while (true) {
-        if (const auto limit = limitIn(hierarchy / relative / file)) {
-            lowest = std::min(lowest.value_or(*limit), *limit);
-        }
+        keepLowest(lowest, limitIn(hierarchy / relative / file));
         if (relative.empty()) {
             return lowest;
         }
@@ -76,11 +81,6 @@ std::optional<std::uint64_t> cgroupLimit(const fs::path& procSelfCgroup, const f
     std::ifstream in(procSelfCgroup);
     std::string line;
     std::optional<std::uint64_t> lowest;
-    const auto take = [&](std::optional<std::uint64_t> limit) {
-        if (limit) {
-            lowest = std::min(lowest.value_or(*limit), *limit);
-        }
-    };
     while (std::getline(in, line)) {
         const auto first = line.find(':');
         const auto second = first == std::string::npos ? first : line.find(':', first + 1);
@@ -90,10 +90,10 @@ std::optional<std::uint64_t> cgroupLimit(const fs::path& procSelfCgroup, const f
         const std::string controllers = line.substr(first + 1, second - first - 1);
         const std::string group = line.substr(second + 1);
         if (line.compare(0, first, "0") == 0 && controllers.empty()) {
-            take(lowestLimit(root, group, "memory.max"));
-            take(lowestLimit(root / "unified", group, "memory.max"));
+            keepLowest(lowest, lowestLimit(root, group, "memory.max"));
+            keepLowest(lowest, lowestLimit(root / "unified", group, "memory.max"));
         } else if (namesController(controllers, "memory")) {
-            take(lowestLimit(root / "memory", group, "memory.limit_in_bytes"));
+            keepLowest(lowest, lowestLimit(root / "memory", group, "memory.limit_in_bytes"));
         }
     }
     return lowest;

@@ -166,7 +166,8 @@ int runBuild(const BuildOptions& o) {
         return added == slices || i + builder->windowKeep() < added;
     };
     // Slices that settle before the reference slice has wait here, on disk, not in memory. Made
-    // before the first section is read: a directory that cannot take it costs no work.
+    // before the first section is read: a directory that cannot take it costs no work. Only a
+    // later reference makes slices wait (a slice settles no earlier than those before it).
     std::optional<pipeline::SliceSpill> spill;
     if (referenceSlice > 0) {
         auto made = pipeline::SliceSpill::create(spillDirectoryFor(o));
