@@ -17,6 +17,7 @@ microvol_set_warnings(microvol_bench_registration)
 add_executable(microvol_bench_render render_bench.cpp)
 target_link_libraries(microvol_bench_render PRIVATE
     microvol_test_support
+    microvol_export
     benchmark::benchmark
 )
 microvol_set_warnings(microvol_bench_render)

@@ -2,9 +2,18 @@
 // (1280×1024×44 and 640×480×44: fine pixels, thick slices), shading on, step 1 voxel, 2 threads —
 // the settings bench/peers/vtk_render_peer.py uses for VTK's vtkFixedPointVolumeRayCastMapper.
 // The renderer is prepared once per volume (as VTK caches its gradients on the first render).
+// With MICROVOL_BENCH_VOLUMES, OME-TIFF files as well (BM_RenderFile, below).
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <memory>
+#include <sstream>
+#include <string>
 
 #include <benchmark/benchmark.h>
 
+#include "pipeline/export/ome_tiff.h"
 #include "pipeline/render/fitted_classifier.h"
 #include "pipeline/render/renderer.h"
 #include "tests/tools/synthetic_volume.h"
@@ -37,6 +46,16 @@ RenderParams benchParams() {
     // 15-bit fixed point (VTKKWRCHelper_CompositeColorAndCheckEarlyTermination): the same cutoff.
     p.terminationTransmittance = 255.0 / 32768.0;
     return p;
+}
+
+// The defaults' classifier: the density classifier fitted to the volume's gray levels, as the
+// daemon and `microvol render` fit it when no classifier is given.
+ClassifierParams fittedTo(const Volume& volume) {
+    ClassifierParams c;
+    if (auto levels = tissueLevels(grayHistogram(volume))) {
+        c = fittedClassifier(c.kind, *levels);
+    }
+    return c;
 }
 
 Volume benchVolume(const benchmark::State& state) {
@@ -77,9 +96,7 @@ void BM_RenderAsUsers(benchmark::State& state) {
     RenderParams p;
     p.camera.azimuthDeg = 30;
     p.camera.elevationDeg = 20;
-    if (auto levels = tissueLevels(grayHistogram(volume))) {
-        p.classifier = fittedClassifier(p.classifier.kind, *levels);
-    }
+    p.classifier = fittedTo(volume);
     p.preview = state.range(2) != 0;
     RenderStats stats;
     for (auto _ : state) {
@@ -98,6 +115,67 @@ BENCHMARK(BM_RenderAsUsers)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 
+// Volumes the renderer was not tuned on (bench/run.sh's carry-over comparison): the OME-TIFF
+// files named in MICROVOL_BENCH_VOLUMES (separated by ':'), each rendered at BM_Render's settings
+// ("favourable") and at BM_RenderAsUsers' full-resolution defaults with two threads
+// ("defaults"), the view and image size of both. Named BM_RenderFile/<file stem>/<settings>.
+void renderFile(benchmark::State& state, const std::shared_ptr<const Volume>& volume,
+                bool defaults) {
+    const VolumeRenderer renderer(*volume);
+    RenderParams p = benchParams();
+    if (defaults) {
+        p = RenderParams{};
+        p.width = 512;
+        p.height = 512;
+        p.camera.azimuthDeg = 30;
+        p.camera.elevationDeg = 20;
+        p.classifier = fittedTo(*volume);
+    }
+    RenderStats stats;
+    for (auto _ : state) {
+        benchmark::DoNotOptimize(renderer.render(p, &stats, {}, twoThreads()));
+        p.camera.azimuthDeg += 1.0;
+    }
+    state.counters["Msamples"] = static_cast<double>(stats.samples) / 1e6;
+}
+
+// Registers renderFile for every file in MICROVOL_BENCH_VOLUMES; false when one cannot be read.
+bool registerFileVolumes() {
+    const char* list = std::getenv("MICROVOL_BENCH_VOLUMES");
+    std::istringstream paths(list != nullptr ? list : "");
+    std::string path;
+    while (std::getline(paths, path, ':')) {
+        if (path.empty()) {
+            continue;
+        }
+        auto volume = readOmeTiff(path);
+        if (!volume) {
+            std::fprintf(stderr, "microvol_bench_render: %s: %s\n", path.c_str(),
+                         volume.error().message().c_str());
+            return false;
+        }
+        auto shared = std::make_shared<const Volume>(std::move(*volume));
+        // The file's stem without ".ome".
+        const std::string name = std::filesystem::path(path).stem().stem().string();
+        for (const bool defaults : {false, true}) {
+            benchmark::RegisterBenchmark(
+                ("BM_RenderFile/" + name + (defaults ? "/defaults" : "/favourable")).c_str(),
+                renderFile, shared, defaults)
+                ->Unit(benchmark::kMillisecond)
+                ->UseRealTime();
+        }
+    }
+    return true;
+}
+
 }  // namespace
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+    benchmark::Initialize(&argc, argv);
+    if (!registerFileVolumes()) {
+        return 1;
+    }
+    benchmark::RunSpecifiedBenchmarks();
+    benchmark::Shutdown();
+    return 0;
+}

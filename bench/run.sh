@@ -117,27 +117,16 @@ if /usr/bin/python3 -c 'import vtk' 2>/dev/null && command -v xvfb-run >/dev/nul
 else
   echo "(python3-vtk9 or xvfb missing: apt-get install python3-vtk9 xvfb for the render peer)" >&2
 fi
-# At the defaults too (BM_RenderAsUsers): the density classifier fitted to the volume, which VTK
-# is given as microvol's own render reports it.
-fitted_args() {
-  "$build_dir/daemon/cli/microvol" render "$1" -o "$results/fitted.png" --width 16 --height 16 |
-    /usr/bin/python3 -c 'import json, sys; d = json.load(sys.stdin)["classifier"]["density"]
-print("--l-inf", d["l_inf"], "--l-sup", d["l_sup"], "--l", d["l"], "--exp-constant",
-      d["exp_constant"], "--opacity-scale", d["opacity_scale"])'
-}
+# At the defaults too (BM_RenderAsUsers), VTK given the classifier microvol fits.
+# shellcheck source=bench/vtk_render_pair.sh
+source bench/vtk_render_pair.sh
 for pair in $(seq 1 $pairs); do
   "$build_dir/bench/microvol_bench_render" --benchmark_out="$results/render-$pair.json" \
     --benchmark_out_format=json >/dev/null 2>&1
   if [ $have_vtk = 1 ]; then
     for shape in 1280x1024 640x480; do
-      volume="$results/inputs/volume-$shape.ome.tif"
-      xvfb-run -a /usr/bin/python3 bench/peers/vtk_render_peer.py "$volume" \
-        --size 512 --threads 2 --step 1 --exp-constant 200 --opacity-scale 0.5 --repeat 5 \
-        > "$results/vtk-$shape-$pair.json"
-      # shellcheck disable=SC2046  # the classifier's options, split into words
-      xvfb-run -a /usr/bin/python3 bench/peers/vtk_render_peer.py "$volume" \
-        --size 512 --threads 2 --step 1 --repeat 5 $(fitted_args "$volume") \
-        > "$results/vtk-defaults-$shape-$pair.json"
+      vtk_render_pair "$results/inputs/volume-$shape.ome.tif" "$results/vtk-$shape-$pair.json" \
+        "$results/vtk-defaults-$shape-$pair.json"
     done
   fi
 done
@@ -179,6 +168,9 @@ for name in ours[0]:
         ms = statistics.median(run[name] for run in ours)
         print(f"| {parts[1]}x{parts[2]}x44 8-bit | {ms:.1f} | {1000 / ms:.0f} |")
 PY
+
+# The same comparison on volumes the renderer was not tuned on (real sections, other shapes).
+BUILD_DIR="$build_dir" RESULTS="$results" bash bench/render_other_volumes.sh
 
 # The daemon end to end: ingest through a replay camera, render latency under 1/4/16 clients.
 "$build_dir/bench/microvol_bench_daemon" --benchmark_out="$results/daemon.json" \

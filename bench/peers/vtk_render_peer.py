@@ -54,7 +54,9 @@ def main():
     args = ap.parse_args()
 
     with tifffile.TiffFile(args.volume) as f:
-        data = f.asarray()  # (z, y, x)
+        data = f.asarray()  # (z, y, x), or (z, c, y, x) with colour or label channels
+        if f.series[0].axes == "ZCYX":
+            data = data[:, 0]  # the density channel, the one microvol renders
         px = tifffile.xml2dict(f.ome_metadata)["OME"]["Image"]["Pixels"]
     spacing = (float(px["PhysicalSizeX"]), float(px["PhysicalSizeY"]), float(px["PhysicalSizeZ"]))
     image = vtk.vtkImageData()
