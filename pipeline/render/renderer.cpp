@@ -80,10 +80,10 @@ class PreparedVolume {
                       ? std::make_shared<const BlockRanges>(volume(), *base, unchanged)
                       : std::make_shared<const BlockRanges>(volume())),
           planes8_(volume().bits() == 8
-                       ? render_detail::planePointers<std::uint8_t>(volume().planes().density)
+                       ? render_detail::samplerPlanes<std::uint8_t>(volume().planes().density)
                        : std::vector<const std::uint8_t*>{}),
           planes16_(volume().bits() == 16
-                        ? render_detail::planePointers<std::uint16_t>(volume().planes().density)
+                        ? render_detail::samplerPlanes<std::uint16_t>(volume().planes().density)
                         : std::vector<const std::uint16_t*>{}) {
         if (base && ranges_->firstRecomputedLayer() > 0) {
             baseSkip_ = std::move(baseSkip);  // its lower layers still hold
@@ -745,23 +745,37 @@ Result<cv::Mat> VolumeRenderer::render(const RenderParams& requested, RenderStat
     return image;
 }
 
-std::array<double, 3> volumeGradient(const Volume& volume, double x, double y, double z) {
+namespace {
+// `use(probe)` with the renderer's probe of one sample at index position (x, y, z).
+template <typename Use>
+auto probeOne(const Volume& volume, double x, double y, double z, const Use& use) {
     SampleBatch batch{{static_cast<float>(x), static_cast<float>(y), static_cast<float>(z)},
                       {0.0f, 0.0f, 0.0f}};
     batch.add(0);
     batch.pad();
-    FloatN gx{};
-    FloatN gy{};
-    FloatN gz{};
     const auto& planes = volume.planes().density;
     if (volume.bits() == 16) {
-        const auto pointers = render_detail::planePointers<std::uint16_t>(planes);
-        BatchProbe<std::uint16_t>(makeSampler(volume, pointers), batch).gradient(gx, gy, gz);
-    } else {
-        const auto pointers = render_detail::planePointers<std::uint8_t>(planes);
-        BatchProbe<std::uint8_t>(makeSampler(volume, pointers), batch).gradient(gx, gy, gz);
+        const auto pointers = render_detail::samplerPlanes<std::uint16_t>(planes);
+        return use(BatchProbe<std::uint16_t>(makeSampler(volume, pointers), batch));
     }
-    return {gx[0], gy[0], gz[0]};
+    const auto pointers = render_detail::samplerPlanes<std::uint8_t>(planes);
+    return use(BatchProbe<std::uint8_t>(makeSampler(volume, pointers), batch));
+}
+}  // namespace
+
+std::array<double, 3> volumeGradient(const Volume& volume, double x, double y, double z) {
+    return probeOne(volume, x, y, z, [](const auto& probe) {
+        FloatN gx{};
+        FloatN gy{};
+        FloatN gz{};
+        probe.gradient(gx, gy, gz);
+        return std::array<double, 3>{gx[0], gy[0], gz[0]};
+    });
+}
+
+double volumeValue(const Volume& volume, double x, double y, double z) {
+    return probeOne(volume, x, y, z,
+                    [](const auto& probe) { return static_cast<double>(probe.value()[0]); });
 }
 
 }  // namespace microvol::pipeline

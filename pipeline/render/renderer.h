@@ -149,5 +149,7 @@ class VolumeRenderer {
 // samples one voxel either side, divided by twice that axis' spacing in smallest-spacing units.
 // Exposed for tests; the renderer uses the same code.
 std::array<double, 3> volumeGradient(const Volume& volume, double x, double y, double z);
+// The trilinear value there as the renderer samples it (gray levels, 0-255 scale), likewise.
+double volumeValue(const Volume& volume, double x, double y, double z);
 
 }  // namespace microvol::pipeline

@@ -5,8 +5,9 @@
 //
 // Lanes are independent: a sample's value and gradient depend only on its own position, never on
 // which other samples share its batch, so batching cannot change an image (with or without
-// empty-space skipping, for any thread count). Samples whose 4×4×4 neighbourhood leaves the grid
-// take the clamped scalar path of Sampler.
+// empty-space skipping, for any thread count). Samples whose 4×4 neighbourhood in x and y leaves
+// the grid take the clamped scalar path of Sampler; in z the sampler's plane table repeats the
+// edge slices (samplerPlanes), so the vector path clamps there itself.
 
 #include <array>
 #include <bit>
@@ -178,8 +179,7 @@ class BatchProbe {
         fx_ = x - __builtin_convertvector(x0, FloatN);
         fy_ = y - __builtin_convertvector(y0, FloatN);
         fz_ = z - __builtin_convertvector(z0, FloatN);
-        const IntN interior =
-            (x0 >= 1) & (x0 + 2 < s.nx) & (y0 >= 1) & (y0 + 2 < s.ny) & (z0 >= 1) & (z0 + 2 < s.nz);
+        const IntN interior = (x0 >= 1) & (x0 + 2 < s.nx) & (y0 >= 1) & (y0 + 2 < s.ny);
         int firstInterior = 0;
         interiorCount_ = kLanes;
         if (!allLanes(interior)) {

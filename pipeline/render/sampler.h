@@ -44,9 +44,25 @@ std::vector<const T*> planePointers(const std::vector<cv::Mat>& planes) {
     return pointers;
 }
 
+// The density planes as a Sampler reads them: planePointers with the edge slices repeated, once
+// below and twice above (table[0] and table[1] are slice 0, table[nz + 1] and table[nz + 2]
+// slice nz - 1). Sampler::planes points at table[1], so slices z0 - 1 .. z0 + 2 of any cell are
+// in the table and clamp to the edge in z as the scalar path's indices do: no sample takes the
+// scalar path for z alone (the first and last sections are often all tissue).
+template <typename T>
+std::vector<const T*> samplerPlanes(const std::vector<cv::Mat>& planes) {
+    std::vector<const T*> table = planePointers<T>(planes);
+    if (!table.empty()) {
+        table.insert(table.begin(), table.front());
+        table.push_back(table.back());
+        table.push_back(table.back());
+    }
+    return table;
+}
+
 template <typename T>
 struct Sampler {
-    const T* const* planes;  // [z]: slice z's samples, x fastest
+    const T* const* planes;  // [z]: slice z's samples, x fastest; [-1], [nz], [nz + 1]: the edges
     int nx;
     int ny;
     int nz;
@@ -129,10 +145,10 @@ struct Sampler {
     }
 };
 
-// `planes`: planePointers of v's density (kept alive by the caller).
+// `planes`: samplerPlanes of v's density (kept alive by the caller).
 template <typename T>
 Sampler<T> makeSampler(const Volume& v, const std::vector<const T*>& planes) {
-    Sampler<T> s{planes.data(),
+    Sampler<T> s{planes.data() + 1,
                  v.width(),
                  v.height(),
                  v.depth(),

@@ -238,22 +238,32 @@ TEST(Render, GradientOfALinearRampIsExact) {
     EXPECT_NEAR(g[2], 2.5, 1e-4);
 }
 
+// Random voxels of `bits` (8 or 16), 1.5 µm pixels and 3 µm sections (z spacing ratio 2).
+Result<Volume> randomVolume(int width, int height, int depth, int bits, cv::RNG& rng) {
+    auto v = Volume::create(
+        width, height, std::vector<double>(static_cast<std::size_t>(depth), 3.0), bits, 1.5, 1.5);
+    for (int z = 0; v && z < depth; ++z) {
+        rng.fill(v->slice(z), cv::RNG::UNIFORM, 0, bits == 8 ? 256 : 65536);
+    }
+    return v;
+}
+
+// A voxel's gray level on the renderer's 0-255 scale.
+double grayAt(const Volume& v, int x, int y, int z) {
+    return v.bits() == 8 ? v.slice(z).at<std::uint8_t>(y, x)
+                         : v.slice(z).at<std::uint16_t>(y, x) / 257.0;
+}
+
 TEST(Render, GradientIsTheCentralDifferenceOfTrilinearSamples) {
     // Random 8- and 16-bit voxels; positions anywhere p ± 1 stays inside the grid, so both the
     // vectorised interior path and the clamped border path (cells next to the last voxel) are
     // hit. Reference: (f(p + e) − f(p − e)) / (2 · spacing ratio) with f a plain trilinear
     // interpolation written here.
     for (int bits : {8, 16}) {
-        auto v = Volume::create(11, 9, std::vector<double>(8, 3.0), bits, 1.5, 1.5);
-        ASSERT_TRUE(v);
         cv::RNG rng(11);
-        for (int z = 0; z < v->depth(); ++z) {
-            rng.fill(v->slice(z), cv::RNG::UNIFORM, 0, bits == 8 ? 256 : 65536);
-        }
-        const auto voxel = [&](int x, int y, int z) {
-            return bits == 8 ? v->slice(z).at<std::uint8_t>(y, x)
-                             : v->slice(z).at<std::uint16_t>(y, x) / 257.0;
-        };
+        auto v = randomVolume(11, 9, 8, bits, rng);
+        ASSERT_TRUE(v);
+        const auto voxel = [&](int x, int y, int z) { return grayAt(*v, x, y, z); };
         const auto trilinear = [&](double x, double y, double z) {
             const int x0 = static_cast<int>(std::floor(x));
             const int y0 = static_cast<int>(std::floor(y));
@@ -289,6 +299,64 @@ TEST(Render, GradientIsTheCentralDifferenceOfTrilinearSamples) {
                 EXPECT_NEAR(g[a], expected, 2e-3 * (1 + std::abs(expected)))
                     << bits << "-bit, axis " << a << " at " << p[0] << ", " << p[1] << ", " << p[2];
             }
+        }
+    }
+}
+
+TEST(Render, GradientAtTheFirstAndLastSlicesClampsToTheEdge) {
+    // Samples between the first two and the last two slices (and on the first and last), away
+    // from the x and y borders: the vector path reads the slices beyond the edge through the
+    // sampler's padded plane table (samplerPlanes). Reference, written here in double: the
+    // per-voxel central differences with the neighbour's index clamped to the grid, blended
+    // trilinearly over the sample's cell (its upper corner clamped too), over 2 · spacing ratio;
+    // and the value, a trilinear sample of the clamped cell.
+    for (int bits : {8, 16}) {
+        cv::RNG rng(23);
+        auto v = randomVolume(12, 10, 6, bits, rng);
+        ASSERT_TRUE(v);
+        const int n[3] = {v->width(), v->height(), v->depth()};
+        const auto voxel = [&](int x, int y, int z) { return grayAt(*v, x, y, z); };
+        const auto clamped = [&](int i, int a) { return std::clamp(i, 0, n[a] - 1); };
+        const auto difference = [&](const int(&c)[3], int a) {
+            int plus[3] = {c[0], c[1], c[2]};
+            int minus[3] = {c[0], c[1], c[2]};
+            plus[a] = clamped(c[a] + 1, a);
+            minus[a] = clamped(c[a] - 1, a);
+            return voxel(plus[0], plus[1], plus[2]) - voxel(minus[0], minus[1], minus[2]);
+        };
+        const double ratio[3] = {1.0, 1.0, 2.0};  // spacing / smallest spacing (1.5, 1.5, 3)
+        std::vector<double> zs = {0.0, n[2] - 1.0};
+        for (int i = 0; i < 100; ++i) {
+            zs.push_back(rng.uniform(0.0, 1.0));
+            zs.push_back(rng.uniform(n[2] - 2.0, n[2] - 1.0));
+        }
+        for (const double z : zs) {
+            const double p[3] = {rng.uniform(1.0, n[0] - 3.0), rng.uniform(1.0, n[1] - 3.0), z};
+            const int base[3] = {static_cast<int>(p[0]), static_cast<int>(p[1]),
+                                 static_cast<int>(p[2])};
+            double expected[3] = {0, 0, 0};
+            double value = 0;
+            for (int c = 0; c < 8; ++c) {
+                const int d[3] = {c & 1, (c >> 1) & 1, c >> 2};
+                double w = 1;
+                int corner[3];
+                for (int a = 0; a < 3; ++a) {
+                    const double f = p[a] - base[a];
+                    w *= d[a] != 0 ? f : 1 - f;
+                    corner[a] = clamped(base[a] + d[a], a);
+                }
+                value += w * voxel(corner[0], corner[1], corner[2]);
+                for (int a = 0; a < 3; ++a) {
+                    expected[a] += w * difference(corner, a) / (2 * ratio[a]);
+                }
+            }
+            const auto g = volumeGradient(*v, p[0], p[1], p[2]);
+            for (int a = 0; a < 3; ++a) {
+                EXPECT_NEAR(g[a], expected[a], 2e-3 * (1 + std::abs(expected[a])))
+                    << bits << "-bit, axis " << a << " at " << p[0] << ", " << p[1] << ", " << z;
+            }
+            EXPECT_NEAR(volumeValue(*v, p[0], p[1], p[2]), value, 2e-3 * (1 + value))
+                << bits << "-bit at " << p[0] << ", " << p[1] << ", " << z;
         }
     }
 }
