@@ -332,6 +332,12 @@ void SkipField::computeFrom(const BlockRanges& ranges, Footprint footprint,
         layer->distance.assign(distance.begin() + begin, distance.begin() + end);
         layers_[static_cast<std::size_t>(bz)] = std::move(layer);
     }
+    visibleOf_.clear();
+    distanceOf_.clear();
+    for (const auto& layer : layers_) {
+        visibleOf_.push_back(layer->visible.data());
+        distanceOf_.push_back(layer->distance.data());
+    }
 }
 
 }  // namespace microvol::pipeline::render_detail

@@ -119,11 +119,11 @@ class SkipField {
 
     // Whether block (bx, by, bz) can hold a visible sample.
     bool visible(int bx, int by, int bz) const {
-        return layers_[static_cast<std::size_t>(bz)]->visible[offset(bx, by)] != 0;
+        return visibleOf_[static_cast<std::size_t>(bz)][offset(bx, by)] != 0;
     }
     // Chessboard distance (>= 1, capped) from the block to the nearest block of the other kind.
     int distance(int bx, int by, int bz) const {
-        return layers_[static_cast<std::size_t>(bz)]->distance[offset(bx, by)];
+        return distanceOf_[static_cast<std::size_t>(bz)][offset(bx, by)];
     }
 
   private:
@@ -142,6 +142,10 @@ class SkipField {
 
     int countX_ = 0;
     std::vector<std::shared_ptr<const Layer>> layers_;
+    // [bz]: layer bz's visible and distance bytes. A ray's walk looks a block up at every step,
+    // and each step waits for the one before: two loads here instead of four through layers_.
+    std::vector<const std::uint8_t*> visibleOf_;
+    std::vector<const std::uint8_t*> distanceOf_;
 };
 
 // One ray's walk over the block grid, in lattice units: sample k lies at origin + k · step
